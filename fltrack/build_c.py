@@ -68,26 +68,27 @@ def fmi2_header_dir():
     return folder
 
 
-def c_sources():
-    """{name: bytes} of c_plant/src (the .c and .h files), sorted by name."""
-    src = C_PLANT / "src"
+def c_sources(src=C_PLANT / "src"):
+    """{name: bytes} of the .c and .h files in src (default c_plant/src), sorted by name."""
+    src = Path(src)
     files = sorted(p for p in src.iterdir() if p.suffix in (".c", ".h")) if src.is_dir() else []
     if not any(p.suffix == ".c" for p in files):
         raise CBuildError(f"no C sources in {src}")
     return {p.name: p.read_bytes() for p in files}
 
 
-def compile_shared_library(out_path, cc="gcc"):
-    """Compile c_plant/src/*.c into out_path (a shared library); returns out_path."""
+def compile_shared_library(out_path, cc="gcc", src=C_PLANT / "src"):
+    """Compile src/*.c (default: the C plant's) against the FMI 2 headers into out_path (a
+    shared library); returns out_path."""
     if shutil.which(cc) is None:
         raise CBuildError(f"C compiler {cc!r} not found on PATH: the C plant needs gcc")
     headers = fmi2_header_dir()
-    sources = [str(C_PLANT / "src" / n) for n in c_sources() if n.endswith(".c")]
-    cmd = [cc, *CFLAGS, f"-I{headers}", f"-I{C_PLANT / 'src'}", *sources, "-o", str(out_path),
-           "-lm"]
+    src = Path(src)
+    sources = [str(src / n) for n in c_sources(src) if n.endswith(".c")]
+    cmd = [cc, *CFLAGS, f"-I{headers}", f"-I{src}", *sources, "-o", str(out_path), "-lm"]
     proc = subprocess.run(cmd, capture_output=True, text=True)
     if proc.returncode != 0:
-        raise CBuildError(f"compiling the C plant failed:\n{' '.join(cmd)}\n{proc.stderr}")
+        raise CBuildError(f"compiling {src} failed:\n{' '.join(cmd)}\n{proc.stderr}")
     return Path(out_path)
 
 

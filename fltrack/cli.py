@@ -49,21 +49,50 @@ def cmd_run(args):
                             if args.algorithm else None, output_interval=args.output_interval,
                             overrides=overrides, adaptive=True if args.adaptive else None,
                             tolerance=args.tolerance)
-    out = Path(args.out or ROOT / "results" / scenario.name)
+    me = args.model_exchange
+    if me:
+        given = [f for f, v in (("--step", args.step), ("--algorithm", args.algorithm),
+                                ("--adaptive", args.adaptive), ("--tolerance", args.tolerance),
+                                ("--instances core", args.instances == "core")) if v]
+        if given:
+            raise MasterError(f"{', '.join(given)}: not used by --model-exchange, which "
+                              "integrates the ME FMUs with one solver (its options: --method, "
+                              "--rtol, --atol)")
+    elif (args.method, args.rtol, args.atol) != (None, None, None):
+        raise MasterError("--method, --rtol and --atol apply to --model-exchange only")
+    out = Path(args.out or ROOT / "results" / (scenario.name + ("-me" if me else "")))
     out.mkdir(parents=True, exist_ok=True)
     (out / "error.txt").unlink(missing_ok=True)
     ex = scenario.experiment
     print(f"{scenario.name}: {scenario.description}")
-    print(f"  system {scenario.system}, {ex.algorithm}, h = {ex.step:g} s, "
-          f"t = {ex.start:g} .. {ex.stop:g} s, instances: {args.instances}")
-    sim = CoSimulation(scenario.system, scenario.parameter_sets(), scenario.record,
-                       instances=args.instances)
-    result = sim.run(ex, out / "results.csv", None if args.quiet else _progress)
-    info = {"scenario": scenario.name, "algorithm": ex.algorithm, "step": ex.step,
+    if me:
+        from .me_master import MeExperiment, ModelExchange
+        from .verify import me_variant
+        notes = []
+        mex = MeExperiment(ex.start, ex.stop, ex.output_interval or ex.step, args.method or "DOP853",
+                           args.rtol or 1e-10, args.atol or 1e-10)
+        sim = ModelExchange(me_variant(scenario.system, notes), scenario.parameter_sets(),
+                            scenario.record)
+        scheme = f"model exchange ({mex.method}, rtol {mex.rtol:g}, atol {mex.atol:g})"
+        print(f"  system {scenario.system}, {scheme}, t = {ex.start:g} .. {ex.stop:g} s")
+        for n in notes:
+            print(f"  {n}")
+        result = sim.run(mex, out / "results.csv", None if args.quiet else _progress)
+    else:
+        scheme = f"{ex.algorithm}, h = {ex.step:g} s"
+        print(f"  system {scenario.system}, {scheme}, "
+              f"t = {ex.start:g} .. {ex.stop:g} s, instances: {args.instances}")
+        sim = CoSimulation(scenario.system, scenario.parameter_sets(), scenario.record,
+                           instances=args.instances)
+        result = sim.run(ex, out / "results.csv", None if args.quiet else _progress)
+    info = {"scenario": scenario.name, "algorithm": "model exchange" if me else ex.algorithm,
+            "step": None if me else ex.step,
             "real_time_factor": round((ex.stop - ex.start) / max(result.wall_time, 1e-9), 2),
-            "instances": args.instances, "completed": result.completed,
+            "instances": "fmu" if me else args.instances, "completed": result.completed,
             "steps": result.steps, "wall_time_s": round(result.wall_time, 4),
             "load_time_s": round(result.load_time, 4)}
+    if me:
+        info["solver"] = result.stats
     if result.rows >= 2:
         from .plots import agents_of, formation_metrics, plot_formation, plot_run
         res = _results(out / "results.csv")
@@ -71,7 +100,7 @@ def cmd_run(args):
         info.update(formation_summary(formation_metrics(res), res.time) if formation
                     else summary(res))
         if not args.no_plots:
-            title = f"{scenario.name} ({ex.algorithm}, h = {ex.step:g} s)"
+            title = f"{scenario.name} ({scheme})"
             if formation:
                 paths = plot_formation(out / "results.csv", out, title, gif=not args.no_gif)
             else:
@@ -80,7 +109,7 @@ def cmd_run(args):
                 print(f"  wrote {p}")
     (out / "summary.json").write_text(json.dumps(info, indent=2) + "\n")
     print(f"  wrote {out / 'results.csv'} ({result.rows} rows) and {out / 'summary.json'}")
-    if result.stats:
+    if result.stats and not me:
         st = result.stats
         info["adaptive"] = {k: st[k] for k in ("accepted", "rejected", "failed", "h_min_used",
                                                 "h_max_used")}
@@ -282,6 +311,14 @@ def main(argv=None):
                    help="override a parameter (repeatable)")
     p.add_argument("--instances", choices=("fmu", "core"), default="fmu",
                    help="fmu: through the FMUs (default); core: the model cores in-process")
+    p.add_argument("--model-exchange", action="store_true",
+                   help="integrate the ME FMUs together with one scipy solver (coupled model "
+                        "exchange; CS-only components replaced by fmus/fmi3/ variants); "
+                        "default output folder results/<scenario>-me")
+    p.add_argument("--method", help="--model-exchange: scipy solver, DOP853 (default), Radau, "
+                                    "RK45, BDF or LSODA")
+    p.add_argument("--rtol", type=float, help="--model-exchange: relative tolerance (1e-10)")
+    p.add_argument("--atol", type=float, help="--model-exchange: absolute tolerance (1e-10)")
     p.add_argument("--no-plots", action="store_true")
     p.add_argument("--no-gif", action="store_true", help="formations: skip the animation")
     p.add_argument("--quiet", action="store_true", help="no progress display")
@@ -305,7 +342,7 @@ def main(argv=None):
     p.set_defaults(func=cmd_formation)
 
     p = sub.add_parser("convergence", help="co-simulation deviation from the monolithic reference vs h")
-    p.add_argument("scenario")
+    p.add_argument("scenario", help="scenario name under scenarios/ (case_iii) or a .toml path")
     p.add_argument("--steps", type=float, nargs="+", help="communication steps [s]")
     p.add_argument("--out")
     p.add_argument("--instances", choices=("fmu", "core"), default="fmu")
@@ -313,12 +350,12 @@ def main(argv=None):
     p.set_defaults(func=cmd_convergence)
 
     p = sub.add_parser("verify", help="co-simulation against coupled model exchange (FMI 3 ME FMUs)")
-    p.add_argument("scenario")
+    p.add_argument("scenario", help="scenario name under scenarios/ (case_iii) or a .toml path")
     p.add_argument("--steps", type=float, nargs="+", help="communication steps [s]")
     p.add_argument("--stop-time", type=float, help="stop time [s] (default: the scenario's)")
     p.add_argument("--method", default="DOP853", help="scipy solver: DOP853 (default), Radau, ...")
-    p.add_argument("--rtol", type=float, default=1e-10)
-    p.add_argument("--atol", type=float, default=1e-10)
+    p.add_argument("--rtol", type=float, default=1e-10, help="relative tolerance (1e-10)")
+    p.add_argument("--atol", type=float, default=1e-10, help="absolute tolerance (1e-10)")
     p.add_argument("--out", help="output folder (default results/<scenario>-verify)")
     p.set_defaults(func=cmd_verify)
 

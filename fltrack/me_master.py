@@ -11,15 +11,20 @@ the model-exchange reference a co-simulation is verified against (``fltrack veri
 Calling sequence per instance (FMI 2.0 and FMI 3.0 ME; mixed systems are fine):
 instantiate -> parameters and unconnected inputs -> enter initialization mode (start,
 stop, tolerance) -> connected inputs in feedthrough order -> exit initialization mode ->
-event iteration (FMI 2 ``fmi2NewDiscreteStates``, FMI 3 ``fmi3UpdateDiscreteStates``, until
-no new discrete states are needed) -> continuous-time mode -> states.  While integrating,
-after every accepted solver step: outputs at the output times inside the step (dense
-output, before the step is reported), then ``completedIntegratorStep`` at the step's end.
-Events: a time event announced by the event iteration stops the solver there; a step event
-requested by completedIntegratorStep, or a time event reached, runs the event iteration and
-restarts the solver from the (possibly changed) states.  State events (event indicators)
-are refused with a message: none of fltrack's models has them, and root location through
-dense output is not implemented.
+event iteration -> continuous-time mode -> states.  While integrating, after every accepted
+solver step: outputs at the output times inside the step (dense output, before the step is
+reported), then ``completedIntegratorStep`` at the step's end.  Events: a time event
+announced by the event iteration stops the solver there; a step event requested by
+completedIntegratorStep, or a time event reached, puts every instance in event mode, runs
+the event iteration and restarts the solver from the (possibly changed) states.  The event
+iteration is the system's: in feedthrough order each instance's connected inputs are set
+from outputs already updated at this instant, then ``fmi3UpdateDiscreteStates`` /
+``fmi2NewDiscreteStates``, then its outputs are read; rounds repeat until no instance needs
+another update and no input set at the end of a round (no feedthrough, source later in the
+order) changed.  A next time event not after the current time is refused.  State events
+(event indicators) are refused with a message: none of fltrack's models has them, and root
+location through dense output is not implemented.  (system_tests/test_me_events.py tests
+all of this with a C fixture FMU that has time and step events.)
 
 Checks before anything is loaded are the co-simulation master's (``check_coupling``): names,
 causality, types, units, inputs driven twice, parameters, algebraic loops (refused: this
@@ -228,33 +233,28 @@ class MeInstance:
             self._names = ("fmi2SetReal", "fmi2GetReal", "fmi2SetContinuousStates",
                            "fmi2GetDerivatives", "fmi2SetTime")
 
-    def event_iteration(self):
-        """Discrete-state updates until none is needed: (next time event or None, terminate)."""
-        for _ in range(1000):
-            if self.v3:
-                flags = [ctypes.c_bool() for _ in range(5)]
-                nxt = ctypes.c_double()
-                st = self.f["fmi3UpdateDiscreteStates"](self.c, *[ctypes.byref(b) for b in flags],
-                                                        ctypes.byref(nxt))
-                self.check(st, "fmi3UpdateDiscreteStates", self.t)
-                need, term, _, _, defined = (b.value for b in flags)
-                t_next = nxt.value
-            else:
-                from fmpy.fmi2 import fmi2EventInfo
-                info = fmi2EventInfo()
-                st = self.f["fmi2NewDiscreteStates"](self.c, ctypes.byref(info))
-                self.check(st, "fmi2NewDiscreteStates", self.t)
-                need, term = info.newDiscreteStatesNeeded, info.terminateSimulation
-                defined, t_next = info.nextEventTimeDefined, info.nextEventTime
-            if term:
-                if self.logger.errors_of(self.name):  # pythonfmu3 ME: how an error surfaces
-                    self.check(0, "fmi3UpdateDiscreteStates" if self.v3 else
-                               "fmi2NewDiscreteStates", self.t)
-                return None, True
-            if not need:
-                return (t_next if defined else None), False
-        raise MasterError(f"component '{self.name}': the event iteration did not converge in "
-                          f"1000 iterations at t = {self.t:.6g} s", component=self.name)
+    def update_discrete(self):
+        """One fmi3UpdateDiscreteStates / fmi2NewDiscreteStates call:
+        (another update needed, terminate, next time event or None)."""
+        if self.v3:
+            flags = [ctypes.c_bool() for _ in range(5)]
+            nxt = ctypes.c_double()
+            st = self.f["fmi3UpdateDiscreteStates"](self.c, *[ctypes.byref(b) for b in flags],
+                                                    ctypes.byref(nxt))
+            self.check(st, "fmi3UpdateDiscreteStates", self.t)
+            need, term, _, _, defined = (b.value for b in flags)
+            t_next = nxt.value
+        else:
+            from fmpy.fmi2 import fmi2EventInfo
+            info = fmi2EventInfo()
+            st = self.f["fmi2NewDiscreteStates"](self.c, ctypes.byref(info))
+            self.check(st, "fmi2NewDiscreteStates", self.t)
+            need, term = info.newDiscreteStatesNeeded, info.terminateSimulation
+            defined, t_next = info.nextEventTimeDefined, info.nextEventTime
+        if term and self.logger.errors_of(self.name):  # pythonfmu3 ME: how an error surfaces
+            self.check(0, "fmi3UpdateDiscreteStates" if self.v3 else "fmi2NewDiscreteStates",
+                       self.t)
+        return bool(need), bool(term), (float(t_next) if defined else None)
 
     def enter_continuous(self):
         fname = "fmi3EnterContinuousTimeMode" if self.v3 else "fmi2EnterContinuousTimeMode"
@@ -384,7 +384,7 @@ class ModelExchange:
         self._exchange(ex.start, None)
         for inst in insts:
             inst.exit_init()
-        t_event = self._events(insts)
+        t_event = self._events(ex.start)
         for inst in insts:
             inst.enter_continuous()
         self._slices, n = [], 0
@@ -394,19 +394,45 @@ class ModelExchange:
         x0 = np.concatenate([inst.states() for inst in insts]) if n else np.zeros(0)
         return x0, t_event
 
-    def _events(self, insts):
-        t_next, term = None, False
-        for inst in insts:
-            tn, tm = inst.event_iteration()
-            term |= tm
-            if tn is not None:
-                t_next = tn if t_next is None else min(t_next, tn)
-        if term:
-            raise _Terminate()
-        return t_next
+    def _events(self, t):
+        """The event iteration of the whole system at time t (every instance in event
+        mode): in feedthrough order, each component's connected inputs are set
+        from outputs already updated at this instant, its discrete states are updated, and
+        its outputs read; an input whose source comes later in the order (no feedthrough)
+        is set at the end of the round.  Rounds repeat while a component needs another update
+        or such an input changed.  Returns the earliest next time event announced, or None."""
+        state = {}
 
-    def _exchange(self, t, X):
-        """Set (t, X) and resolve the connections in feedthrough order."""
+        def update(inst):
+            need, term, t_next = inst.update_discrete()
+            state["need"] |= need
+            state["term"] |= term
+            if t_next is not None and (state["next"] is None or t_next < state["next"]):
+                state["next"], state["by"] = t_next, inst.name
+
+        for _ in range(1000):
+            state.update(need=False, term=False, next=None)
+            for inst in self._insts:
+                inst.t = t
+            self._exchange(t, None, update)
+            if state["term"]:
+                raise _Terminate()
+            if not (state["need"] or self._late_changed):
+                t_next = state["next"]
+                if t_next is not None and t_next <= t:
+                    who = state["by"]
+                    raise MasterError(f"component '{who}' announced a time event at t = "
+                                      f"{t_next:.9g} s, not after the current time {t:.9g} s",
+                                      component=who, time=t,
+                                      log=self.logger.messages(who))
+                return t_next
+        raise MasterError(f"the event iteration did not converge in 1000 rounds at t = {t:.6g} s",
+                          time=t)
+
+    def _exchange(self, t, X, update=None):
+        """Set (t, X) (unless X is None) and resolve the connections in feedthrough order;
+        update(instance), if given, runs after an instance's inputs are set and before its
+        outputs are read (the event iteration)."""
         insts = self._insts
         ys = [None] * len(insts)
         for i, inst in enumerate(insts):
@@ -417,12 +443,18 @@ class ModelExchange:
                 u[k] = ys[s][p]
             if self._early[i]:
                 inst.set_inputs(t)
+            if update is not None:
+                update(inst)
             ys[i] = inst.get_outputs(t)
+        self._late_changed = False
         for i, inst in enumerate(insts):
             if self._late[i]:
                 u = inst.u
                 for k, s, p in self._late[i]:
-                    u[k] = ys[s][p]
+                    v = ys[s][p]
+                    if u[k] != v and v == v:   # (a NaN is not a change to iterate on)
+                        self._late_changed = True
+                    u[k] = v
                 inst.set_inputs(t)
         return ys
 
@@ -517,10 +549,7 @@ class ModelExchange:
                     if event or (t_event is not None and t >= t_event):
                         for inst in self._insts:
                             inst.enter_event()
-                        t_event = self._events(self._insts)
-                        if t_event is not None and t_event <= t:
-                            raise MasterError(f"an FMU announced a time event at t = {t_event:.9g}"
-                                              f" s, not after the current time {t:.9g} s", time=t)
+                        t_event = self._events(t)
                         for inst in self._insts:
                             inst.enter_continuous()
                         x = np.concatenate([inst.states() for inst in self._insts])

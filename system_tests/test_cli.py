@@ -1,6 +1,8 @@
 """The command line as a user runs it: results.csv, plots and summary in the output folder."""
 import json
 
+import numpy as np
+
 from fltrack.cli import main
 from fltrack.results import Results
 
@@ -25,6 +27,41 @@ def test_run_options_step_algorithm_and_set(fmus, tmp_path):
                  "--set", "controller.pole=4", "--out", str(tmp_path), "--quiet", "--no-plots"]) == 0
     info = json.loads((tmp_path / "summary.json").read_text())
     assert info["algorithm"] == "jacobi" and info["step"] == 0.02 and info["steps"] == 50
+
+
+def test_run_model_exchange(fmus3, tmp_path, capsys):
+    """--model-exchange: the coupled ME master on the scenario's system (FMI 3.0 variants
+    substituted and printed), the co-simulation's CSV, plots and summary; against the
+    co-simulation at h = 10 ms the vehicle lies within the first-order band of
+    docs/verification.md (its 40 s maximum at 10 ms, Gauss-Seidel: 0.0246 m; bound 0.025 m;
+    measured 0.0072 m over these 4 s)."""
+    me, cs = tmp_path / "me", tmp_path / "cs"
+    assert main(["run", "case_iii", "--stop-time", "4", "--model-exchange", "--method", "Radau",
+                 "--rtol", "1e-8", "--atol", "1e-8", "--out", str(me), "--quiet"]) == 0
+    text = capsys.readouterr().out
+    assert "model exchange (Radau, rtol 1e-08, atol 1e-08)" in text
+    assert "(FMI 2.0, CS only) ->" in text and "fmi3/plant.fmu (FMI 3.0, ME)" in text
+    info = json.loads((me / "summary.json").read_text())
+    assert info["completed"] and info["algorithm"] == "model exchange" and info["step"] is None
+    assert info["solver"]["method"] == "Radau" and info["solver"]["nfev"] > info["steps"] > 0
+    for png in ("path3d.png", "errors.png", "inputs.png"):
+        assert (me / png).read_bytes()[:4] == b"\x89PNG"
+    assert main(["run", "case_iii", "--stop-time", "4", "--out", str(cs), "--quiet",
+                 "--no-plots"]) == 0
+    a, b = Results(me / "results.csv"), Results(cs / "results.csv")
+    assert a.columns == b.columns
+    common = np.isin(np.round(b.time, 9), np.round(a.time, 9))
+    assert common.sum() == len(a.time)
+    dev = np.linalg.norm(a.vector("plant.o_world") - b.vector("plant.o_world")[common], axis=1)
+    assert 0 < dev.max() <= 0.025, dev.max()
+
+
+def test_run_model_exchange_refuses_cosimulation_options(fmus3, tmp_path, capsys):
+    assert main(["run", "case_iii", "--model-exchange", "--algorithm", "jacobi", "--out",
+                 str(tmp_path)]) == 2
+    assert "--algorithm: not used by --model-exchange" in capsys.readouterr().err
+    assert main(["run", "case_iii", "--rtol", "1e-6", "--out", str(tmp_path)]) == 2
+    assert "apply to --model-exchange only" in capsys.readouterr().err
 
 
 def test_failed_run_exits_1_and_keeps_results(fmus, tmp_path, capsys):

@@ -1,0 +1,164 @@
+"""Events in the coupled ME master: time events, step events and the event iteration across
+connected FMUs, with a hand-written C fixture (system_tests/fixtures/ticker: dx/dt = u; a
+time event every T samples x and u; a completed step with x >= x_reset asks for an event
+that sets x back to 0).  fltrack's own models have no events, so without this fixture the
+master's event handling would be untested.
+
+Bounds: with a constant u the solution between events is linear, which every Runge-Kutta
+method integrates exactly, so the recorded x must equal u (t - t_reset) to rounding (1e-12);
+time events must be hit exactly (the solver is stopped there, not interpolated over); a
+reset must come at the first step end with x >= x_reset, so x before it lies in
+[x_reset, x_reset + u max_step].
+"""
+import zipfile
+
+import numpy as np
+import pytest
+from fmpy.validation import validate_fmu
+
+from fltrack.build_c import _zip_bytes, compile_shared_library
+from fltrack.master import MasterError
+from fltrack.me_master import MeExperiment, ModelExchange
+from fltrack.results import Results
+from fltrack.scenario import load_scenario
+from fltrack.ssp import ComponentDef, Connection, Parameter, SystemDef
+from fltrack.verify import me_variant
+
+FIXTURE = __import__("pathlib").Path(__file__).parent / "fixtures" / "ticker"
+T, X_RESET, MAX_STEP = 0.35, 0.455, 0.01
+
+
+@pytest.fixture(scope="module")
+def ticker(tmp_path_factory):
+    d = tmp_path_factory.mktemp("ticker")
+    so = compile_shared_library(d / "ticker.so", src=FIXTURE)
+    path = d / "ticker.fmu"
+    path.write_bytes(_zip_bytes({"modelDescription.xml": (FIXTURE / "modelDescription.xml").read_bytes(),
+                                 "binaries/linux64/ticker.so": so.read_bytes()}))
+    return path
+
+
+def system(comps, connections=()):
+    return SystemDef("events", [ComponentDef(n, str(p), p) for n, p in comps],
+                     [Connection(*c) for c in connections])
+
+
+def real(values):
+    """An SSP parameter set {"component.variable": Parameter} of Real values."""
+    return {k: Parameter("Real", float(v), origin="test") for k, v in values.items()}
+
+
+OUTPUTS = ("x", "x_at_tick", "u_at_tick", "ticks", "t_tick", "resets", "t_reset")
+
+
+def outputs(*names):
+    return [f"{n}.{v}" for n in names for v in OUTPUTS]
+
+
+def run(sysdef, tmp_path, stop=2.0, record=(), params=None, **ex):
+    names = [c.name for c in sysdef.components]
+    me = ModelExchange(sysdef, [real(params)] if params else [], outputs(*names) + list(record))
+    result = me.run(MeExperiment(0.0, stop, 0.1, max_step=ex.pop("max_step", MAX_STEP), **ex),
+                    tmp_path / "events.csv")
+    return result, (Results(result.csv_path) if result.rows else None)
+
+
+def resets_of(res, name="ticker"):
+    return sorted(set(res[f"{name}.t_reset"]) - {0.0})
+
+
+def test_fixture_is_a_valid_fmu(ticker):
+    assert validate_fmu(str(ticker)) == []
+    with zipfile.ZipFile(ticker) as zf:
+        assert "binaries/linux64/ticker.so" in zf.namelist()
+
+
+def test_time_and_step_events(ticker, tmp_path):
+    result, res = run(system([("ticker", ticker)]), tmp_path,
+                      params={"ticker.T": T, "ticker.x_reset": X_RESET})
+    assert result.completed, result.error
+    t = res.time
+    x, t_reset = res["ticker.x"], res["ticker.t_reset"]
+    # between events x = u (t - t_reset), u = 1: the states were re-read after each reset
+    assert np.abs(x - (t - t_reset)).max() <= 1e-12
+    # step events: the first completed step with x >= x_reset, at most max_step late
+    resets = resets_of(res)
+    gaps = np.diff([0.0] + resets)
+    assert len(resets) == 4 and np.all(gaps >= X_RESET - 1e-12) and np.all(gaps <= X_RESET + MAX_STEP + 1e-12), gaps
+    assert res["ticker.resets"][-1] == len(resets)
+    # time events at k T exactly (the rows hold left limits: a tick at a row time shows next row)
+    ticks, t_tick = res["ticker.ticks"], res["ticker.t_tick"]
+    assert np.array_equal(ticks, np.floor((t + 1e-9) / T) - (np.abs(t / T - np.round(t / T)) < 1e-9) * (t > 0))
+    done = ticks > 0
+    assert np.abs(t_tick[done] - ticks[done] * T).max() <= 1e-12
+    # x sampled at the tick: the tick time minus the last reset before it
+    for tk, xk in zip(t_tick[done], res["ticker.x_at_tick"][done]):
+        last = max([0.0] + [r for r in resets if r <= tk])
+        assert abs(xk - (tk - last)) <= 1e-12, (tk, xk, last)
+
+
+def test_event_iteration_propagates_discrete_outputs(ticker, tmp_path):
+    """b.u = a.x_at_tick, both ticking at the same instants: in the event iteration b's input
+    is set from a's output after a's update, so b samples a's new value.  b is listed first:
+    the order is the feedthrough order (b.u_at_tick depends on b.u), not the system's."""
+    sysdef = system([("b", ticker), ("a", ticker)], [("a", "x_at_tick", "b", "u")])
+    result, res = run(sysdef, tmp_path, record=["b.u"],
+                      params={"a.T": T, "b.T": T, "a.x_reset": X_RESET, "b.x_reset": 10.0})
+    assert result.completed, result.error
+    a_tick, b_tick = res["a.x_at_tick"], res["b.u_at_tick"]
+    assert np.array_equal(a_tick, b_tick) and a_tick[-1] > 0
+    assert np.array_equal(res["b.u"], a_tick)
+    # b integrates a's held samples: x_b(t) = sum of a's samples over the tick intervals
+    for t, xb in zip(res.time, res["b.x"]):
+        k = int(np.floor(t / T + 1e-9))
+        samples = [a_tick[np.searchsorted(res.time, (j + 1) * T + 1e-9)] for j in range(k)]
+        want = sum(s * (min(t, (j + 2) * T) - (j + 1) * T) for j, s in enumerate(samples))
+        assert abs(xb - want) <= 1e-12, (t, xb, want)
+
+
+def test_events_beside_the_quadrotor_loop(ticker, fmus3, tmp_path):
+    """A ticker sampling plant.o_world[1] in the case (iii) loop of fltrack's FMI 3.0 FMUs
+    (pythonfmu3): every instance goes through event mode and back at each tick and reset,
+    the solver restarts from the states they report, and the vehicle's trajectory stays that
+    of the run without events (to the solver's tolerance, 1e-10)."""
+    sc = load_scenario("case_iii")
+    base = me_variant(sc.system)
+    (tmp_path / "a").mkdir()
+    (tmp_path / "b").mkdir()
+    me = ModelExchange(base, sc.parameter_sets())
+    plain = me.run(MeExperiment(0.0, 3.0, 0.05), tmp_path / "a" / "plain.csv")  # ticks on its grid
+    assert plain.completed, plain.error
+    sysdef = me_variant(sc.system)
+    sysdef.components.append(ComponentDef("ticker", str(ticker), ticker))
+    sysdef.connections.append(Connection("plant", "o_world[1]", "ticker", "u"))
+    me = ModelExchange(sysdef, sc.parameter_sets() + [real({"ticker.T": T, "ticker.x_reset": 1e9})],
+                       outputs("ticker"))
+    events = me.run(MeExperiment(0.0, 3.0, 0.1), tmp_path / "b" / "events.csv")
+    assert events.completed, events.error
+    a, b = Results(plain.csv_path), Results(events.csv_path)
+    assert np.array_equal(a.time[::2], b.time)
+    assert np.abs(a.vector("plant.o_world")[::2] - b.vector("plant.o_world")).max() <= 1e-7
+    assert b["ticker.ticks"][-1] == 8                       # 0.35, 0.70, ..., 2.80
+    # the input sampled at each tick is o_world[1] at that instant
+    o1 = dict(zip(np.round(a.time, 9), a["plant.o_world[1]"]))
+    for tk, uk in zip(b["ticker.t_tick"], b["ticker.u_at_tick"]):
+        if tk > 0:
+            assert abs(uk - o1[round(tk, 9)]) <= 1e-7, (tk, uk)
+
+
+def test_an_fmu_error_in_initialization_is_reported_with_its_log(ticker, tmp_path):
+    result, _ = run(system([("ticker", ticker)]), tmp_path, params={"ticker.T": 0.0})
+    assert not result.completed
+    msg = str(result.error)
+    assert "component 'ticker'" in msg and "fmi2EnterInitializationMode" in msg, msg
+    assert "T = 0: the tick period must be finite and nonzero" in msg, msg
+    assert (tmp_path / "error.txt").is_file()
+
+
+def test_a_time_event_in_the_past_is_refused(ticker, tmp_path):
+    """T < 0: the first event iteration ticks at t = 0 and announces the next tick at t = 2 T,
+    before the start."""
+    result, _ = run(system([("ticker", ticker)]), tmp_path, params={"ticker.T": -1.0})
+    assert not result.completed and result.rows == 0
+    assert ("component 'ticker' announced a time event at t = -2 s, not after the current time "
+            "0 s") in str(result.error)
