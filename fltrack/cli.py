@@ -1,7 +1,8 @@
-"""Command line: ``fltrack build | run | convergence | formation | pack | container | refs |
-check | systems | docs | validate``."""
+"""Command line: ``fltrack build | run | convergence | verify | formation | pack |
+container | refs | check | systems | docs | validate``."""
 import argparse
 import json
+import math
 import sys
 from pathlib import Path
 
@@ -57,9 +58,9 @@ def cmd_run(args):
         if given:
             raise MasterError(f"{', '.join(given)}: not used by --model-exchange, which "
                               "integrates the ME FMUs with one solver (its options: --method, "
-                              "--rtol, --atol)")
-    elif (args.method, args.rtol, args.atol) != (None, None, None):
-        raise MasterError("--method, --rtol and --atol apply to --model-exchange only")
+                              "--rtol, --atol, --max-step)")
+    elif (args.method, args.rtol, args.atol, args.max_step) != (None, None, None, None):
+        raise MasterError("--method, --rtol, --atol and --max-step apply to --model-exchange only")
     out = Path(args.out or ROOT / "results" / (scenario.name + ("-me" if me else "")))
     out.mkdir(parents=True, exist_ok=True)
     (out / "error.txt").unlink(missing_ok=True)
@@ -70,7 +71,8 @@ def cmd_run(args):
         from .verify import me_variant
         notes = []
         mex = MeExperiment(ex.start, ex.stop, ex.output_interval or ex.step, args.method or "DOP853",
-                           args.rtol or 1e-10, args.atol or 1e-10)
+                           args.rtol or 1e-10, args.atol or 1e-10,
+                           math.inf if args.max_step is None else args.max_step)
         sim = ModelExchange(me_variant(scenario.system, notes), scenario.parameter_sets(),
                             scenario.record)
         scheme = f"model exchange ({mex.method}, rtol {mex.rtol:g}, atol {mex.atol:g})"
@@ -319,6 +321,8 @@ def main(argv=None):
                                     "RK45, BDF or LSODA")
     p.add_argument("--rtol", type=float, help="--model-exchange: relative tolerance (1e-10)")
     p.add_argument("--atol", type=float, help="--model-exchange: absolute tolerance (1e-10)")
+    p.add_argument("--max-step", type=float,
+                   help="--model-exchange: largest solver step [s] (default: unbounded)")
     p.add_argument("--no-plots", action="store_true")
     p.add_argument("--no-gif", action="store_true", help="formations: skip the animation")
     p.add_argument("--quiet", action="store_true", help="no progress display")

@@ -21,10 +21,14 @@ iteration is the system's: in feedthrough order each instance's connected inputs
 from outputs already updated at this instant, then ``fmi3UpdateDiscreteStates`` /
 ``fmi2NewDiscreteStates``, then its outputs are read; rounds repeat until no instance needs
 another update and no input set at the end of a round (no feedthrough, source later in the
-order) changed.  A next time event not after the current time is refused.  State events
-(event indicators) are refused with a message: none of fltrack's models has them, and root
-location through dense output is not implemented.  (system_tests/test_me_events.py tests
-all of this with a C fixture FMU that has time and step events.)
+order) changed.  A next time event not after the current time is refused.  State events:
+after every accepted step the event indicators are read at its end; if the domain of one
+(z > 0, FMI 2 and 3) changed, the first time it changed in the step is located by
+bisection on the solver's dense output (to 1e-12 relative), the rows and the step are cut
+there (just after the crossing) and the event is handled as above.  100 state events in a
+row each within 1e-9 s of the last stop the run (Zeno behaviour) naming the component.
+(system_tests/test_me_events.py tests all of this with C fixture FMUs: a ticker with time
+and step events, a bouncing ball with an event indicator, in FMI 2.0 and 3.0.)
 
 Checks before anything is loaded are the co-simulation master's (``check_coupling``): names,
 causality, types, units, inputs driven twice, parameters, algebraic loops (refused: this
@@ -204,10 +208,8 @@ class MeInstance:
             self.nz = n.value
         else:
             self.nx, self.nz = self.info.n_states, self.info.n_event_indicators
-        if self.nz:
-            raise MasterError(f"component '{self.name}' declares {self.nz} event indicator(s): "
-                              "state events are not supported by the coupled ME master",
-                              component=self.name)
+        self.zbuf = (ctypes.c_double * max(1, self.nz))()
+        self.zview = np.frombuffer(self.zbuf, dtype=np.float64)[:self.nz]
         self.xbuf = (ctypes.c_double * max(1, self.nx))()
         self.dxbuf = (ctypes.c_double * max(1, self.nx))()
         self.xview = np.frombuffer(self.xbuf, dtype=np.float64)[:self.nx]
@@ -220,8 +222,10 @@ class MeInstance:
             self._set_x = lambda: f["fmi3SetContinuousStates"](c, self.xbuf, self.nx)
             self._get_dx = lambda: f["fmi3GetContinuousStateDerivatives"](c, self.dxbuf, self.nx)
             self._set_t = lambda t: f["fmi3SetTime"](c, t)
+            self._get_z = lambda: f["fmi3GetEventIndicators"](c, self.zbuf, self.nz)
             self._names = ("fmi3SetFloat64", "fmi3GetFloat64", "fmi3SetContinuousStates",
-                           "fmi3GetContinuousStateDerivatives", "fmi3SetTime")
+                           "fmi3GetContinuousStateDerivatives", "fmi3SetTime",
+                           "fmi3GetEventIndicators")
         else:
             f = self.f
             c = self.c
@@ -230,8 +234,9 @@ class MeInstance:
             self._set_x = lambda: f["fmi2SetContinuousStates"](c, self.xbuf, self.nx)
             self._get_dx = lambda: f["fmi2GetDerivatives"](c, self.dxbuf, self.nx)
             self._set_t = lambda t: f["fmi2SetTime"](c, t)
+            self._get_z = lambda: f["fmi2GetEventIndicators"](c, self.zbuf, self.nz)
             self._names = ("fmi2SetReal", "fmi2GetReal", "fmi2SetContinuousStates",
-                           "fmi2GetDerivatives", "fmi2SetTime")
+                           "fmi2GetDerivatives", "fmi2SetTime", "fmi2GetEventIndicators")
 
     def update_discrete(self):
         """One fmi3UpdateDiscreteStates / fmi2NewDiscreteStates call:
@@ -304,6 +309,15 @@ class MeInstance:
             self.check(st, self._names[3], t)
         return self.dxview
 
+    def indicators(self, t):
+        """The event indicators z at the time and states set (continuous-time mode)."""
+        st = self._get_z()
+        if st:
+            self.check(st, self._names[5], t)
+        if self.logger.errors and self.logger.errors_of(self.name):
+            self.check(0, self._names[5], t)
+        return self.zview
+
     def non_finite(self, t):
         """Non-finite derivatives: pythonfmu3's ME calls cannot return an error status, so
         an error is logged and the derivatives come back NaN."""
@@ -356,6 +370,7 @@ class ModelExchange:
         self.load_time = _time.perf_counter() - t0
         self.instances = {}
         self.nfev = 0
+        self.events = {"time": 0, "step": 0, "state": 0}
 
     def _load(self, ex):
         cp = self.coupling
@@ -381,6 +396,7 @@ class ModelExchange:
         self._early = [[(k, s, p) for k, s, p in links if s < i] for i, links in enumerate(self._links)]
         self._late = [[(k, s, p) for k, s, p in links if s >= i] for i, links in enumerate(self._links)]
         self._insts = insts
+        self._zinsts = [inst for inst in insts if inst.nz]
         self._exchange(ex.start, None)
         for inst in insts:
             inst.exit_init()
@@ -470,6 +486,41 @@ class ModelExchange:
                     inst.non_finite(t)
         return out
 
+    def _domains(self, t, X):
+        """(z > 0) of every event indicator at (t, X), in instance order; FMI 2 and 3: an
+        event is a change of this domain (z > 0 to z <= 0 or back)."""
+        self._exchange(t, X)
+        return np.concatenate([inst.indicators(t) > 0.0 for inst in self._zinsts])
+
+    def _changed_by(self, before, after):
+        """Names of the instances whose indicator domains differ."""
+        names, n = [], 0
+        for inst in self._zinsts:
+            if (before[n:n + inst.nz] != after[n:n + inst.nz]).any():
+                names.append(inst.name)
+            n += inst.nz
+        return names
+
+    def _locate(self, a, b, x_b, dense, dom_a):
+        """The state event in (a, b]: bisection on the solver's dense output for the first
+        time at which an indicator domain differs from dom_a, to 1e-12 relative.  Returns
+        (t, x, domains) there (just after the crossing: the domain has changed)."""
+        tol = 1e-12 * max(1.0, abs(b))
+        lo, hi, x_hi, dom_hi = a, b, x_b, None
+        for _ in range(200):
+            mid = 0.5 * (lo + hi)
+            if hi - lo <= tol or not lo < mid < hi:
+                break
+            x_mid = dense(mid)
+            dom = self._domains(mid, x_mid)
+            if (dom != dom_a).any():
+                hi, x_hi, dom_hi = mid, x_mid, dom
+            else:
+                lo = mid
+        if dom_hi is None:
+            dom_hi = self._domains(hi, x_hi)
+        return hi, x_hi, dom_hi
+
     def _row(self, t, X):
         ys = self._exchange(t, X)
         row = [t]
@@ -511,48 +562,73 @@ class ModelExchange:
                 out_times[-1] = ex.stop
                 writer.writerow(self._row(ex.start, x))
                 rows, k_out = 1, 1
+                dom = self._domains(ex.start, x) if self._zinsts else None
+                close_events, t_last_state = 0, None
                 wall0 = _time.perf_counter()
                 while t < ex.stop and k_out <= n_out:
                     t_end = ex.stop if t_event is None else min(ex.stop, t_event)
                     solver = solver_cls(self._rhs_checked, t, x, t_end, rtol=ex.rtol, atol=ex.atol,
                                         max_step=ex.max_step)
-                    event = False
+                    step_event = state_event = False
                     while solver.status == "running":
                         msg = solver.step()
                         if solver.status == "failed":
                             raise MasterError(f"{ex.method} failed at t = {solver.t:.6g} s: {msg}",
                                               time=solver.t)
                         steps += 1
-                        t_new = solver.t
+                        t_new, x_new, t_old = solver.t, solver.y, solver.t_old
                         dense = None
+                        if dom is not None:
+                            dom_new = self._domains(t_new, x_new)
+                            if (dom_new != dom).any():   # a state event in (t_old, t_new]
+                                dense = solver.dense_output()
+                                t_new, x_new, dom_new = self._locate(t_old, t_new, x_new, dense, dom)
+                                state_event = True
+                                changed = self._changed_by(dom, dom_new)
                         while k_out <= n_out and out_times[k_out] <= t_new + 1e-12 * max(1.0, abs(t_new)):
                             tk = out_times[k_out]
                             if tk >= t_new:
-                                xk = solver.y
+                                xk = x_new
                             else:
                                 dense = dense or solver.dense_output()
                                 xk = dense(tk)
                             writer.writerow(self._row(tk, xk))
                             rows += 1
                             k_out += 1
-                        self._exchange(t_new, solver.y)
-                        t, x = t_new, solver.y.copy()
+                        self._exchange(t_new, x_new)
+                        t, x = t_new, np.array(x_new, dtype=float)
                         for inst in self._insts:
                             enter, term = inst.completed_step(t)
                             if term:
                                 raise _Terminate()
-                            event |= enter
+                            step_event |= enter
                         if progress is not None:
                             progress(t, ex.stop, _time.perf_counter() - wall0)
-                        if event:
+                        if step_event or state_event:
                             break
-                    if event or (t_event is not None and t >= t_event):
+                    time_event = t_event is not None and t >= t_event
+                    if step_event or state_event or time_event:
+                        self.events["step"] += step_event
+                        self.events["time"] += time_event
+                        if state_event:
+                            self.events["state"] += 1
+                            close = t_last_state is not None and t - t_last_state <= 1e-9 * max(1.0, abs(t))
+                            close_events = close_events + 1 if close else 0
+                            t_last_state = t
+                            if close_events >= 100:
+                                raise MasterError(
+                                    f"state events accumulate at t = {t:.9g} s (100 in a row, "
+                                    f"each within 1e-9 s of the last; Zeno behaviour?), the last "
+                                    f"from component(s) {', '.join(map(repr, changed))}",
+                                    component=changed[0], time=t)
                         for inst in self._insts:
                             inst.enter_event()
                         t_event = self._events(t)
                         for inst in self._insts:
                             inst.enter_continuous()
                         x = np.concatenate([inst.states() for inst in self._insts])
+                        if dom is not None:
+                            dom = self._domains(t, x)
             except _Terminate:
                 error = None
             except MasterError as exc:
@@ -567,7 +643,8 @@ class ModelExchange:
         if error is not None:
             (csv_path.parent / "error.txt").write_text(str(error) + "\n")
         return Result(csv_path, columns, rows, t, completed, wall, self.load_time, steps, error,
-                      {"nfev": self.nfev, "method": ex.method, "rtol": ex.rtol, "atol": ex.atol})
+                      {"nfev": self.nfev, "method": ex.method, "rtol": ex.rtol, "atol": ex.atol,
+                       "events": dict(self.events)})
 
     def _rhs_checked(self, t, X):
         try:

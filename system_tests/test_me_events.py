@@ -10,7 +10,9 @@ time events must be hit exactly (the solver is stopped there, not interpolated o
 reset must come at the first step end with x >= x_reset, so x before it lies in
 [x_reset, x_reset + u max_step].
 """
+import math
 import zipfile
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -24,18 +26,36 @@ from fltrack.scenario import load_scenario
 from fltrack.ssp import ComponentDef, Connection, Parameter, SystemDef
 from fltrack.verify import me_variant
 
-FIXTURE = __import__("pathlib").Path(__file__).parent / "fixtures" / "ticker"
+FIXTURES = Path(__file__).parent / "fixtures"
 T, X_RESET, MAX_STEP = 0.35, 0.455, 0.01
+
+
+def build_fixture(name, folder, fmi3=False):
+    """fixtures/<name>/ compiled by gcc (FMI headers from fmpy) and zipped as
+    folder/<name>.fmu, or with fmi3 its FMI 3.0 description (modelDescription3.xml) and the
+    same library as folder/<name>3.fmu."""
+    src = FIXTURES / name
+    so = compile_shared_library(folder / f"{name}.so", src=src)
+    md, platform = ("modelDescription3.xml", "x86_64-linux") if fmi3 else ("modelDescription.xml", "linux64")
+    path = folder / f"{name}{'3' if fmi3 else ''}.fmu"
+    path.write_bytes(_zip_bytes({"modelDescription.xml": (src / md).read_bytes(),
+                                 f"binaries/{platform}/{name}.so": so.read_bytes()}))
+    return path
 
 
 @pytest.fixture(scope="module")
 def ticker(tmp_path_factory):
-    d = tmp_path_factory.mktemp("ticker")
-    so = compile_shared_library(d / "ticker.so", src=FIXTURE)
-    path = d / "ticker.fmu"
-    path.write_bytes(_zip_bytes({"modelDescription.xml": (FIXTURE / "modelDescription.xml").read_bytes(),
-                                 "binaries/linux64/ticker.so": so.read_bytes()}))
-    return path
+    return build_fixture("ticker", tmp_path_factory.mktemp("ticker"))
+
+
+@pytest.fixture(scope="module")
+def ball(tmp_path_factory):
+    return build_fixture("ball", tmp_path_factory.mktemp("ball"))
+
+
+@pytest.fixture(scope="module")
+def ball3(tmp_path_factory):
+    return build_fixture("ball", tmp_path_factory.mktemp("ball3"), fmi3=True)
 
 
 def system(comps, connections=()):
@@ -56,7 +76,7 @@ def outputs(*names):
 
 
 def run(sysdef, tmp_path, stop=2.0, record=(), params=None, **ex):
-    names = [c.name for c in sysdef.components]
+    names = [c.name for c in sysdef.components if Path(c.path).stem == "ticker"]
     me = ModelExchange(sysdef, [real(params)] if params else [], outputs(*names) + list(record))
     result = me.run(MeExperiment(0.0, stop, 0.1, max_step=ex.pop("max_step", MAX_STEP), **ex),
                     tmp_path / "events.csv")
@@ -67,10 +87,12 @@ def resets_of(res, name="ticker"):
     return sorted(set(res[f"{name}.t_reset"]) - {0.0})
 
 
-def test_fixture_is_a_valid_fmu(ticker):
-    assert validate_fmu(str(ticker)) == []
-    with zipfile.ZipFile(ticker) as zf:
-        assert "binaries/linux64/ticker.so" in zf.namelist()
+def test_fixtures_are_valid_fmus(ticker, ball, ball3):
+    for fmu, binary in ((ticker, "linux64/ticker"), (ball, "linux64/ball"),
+                        (ball3, "x86_64-linux/ball")):
+        assert validate_fmu(str(fmu)) == [], fmu
+        with zipfile.ZipFile(fmu) as zf:
+            assert f"binaries/{binary}.so" in zf.namelist()
 
 
 def test_time_and_step_events(ticker, tmp_path):
@@ -162,3 +184,92 @@ def test_a_time_event_in_the_past_is_refused(ticker, tmp_path):
     assert not result.completed and result.rows == 0
     assert ("component 'ticker' announced a time event at t = -2 s, not after the current time "
             "0 s") in str(result.error)
+
+
+# ------------------------------------------------------------------ state events
+H0, E, G = 1.0, 0.8, 9.81
+
+
+def bounce_times(stop):
+    """Closed form: the first impact at sqrt(2 h0 / g) with speed v1 = g t1, then flights of
+    2 e^k v1 / g."""
+    v1 = math.sqrt(2.0 * G * H0)
+    t, out, k = v1 / G, [], 1
+    while t < stop:
+        out.append(t)
+        t += 2.0 * E ** k * v1 / G
+        k += 1
+    return out
+
+
+def ball_analytic(t, times):
+    """(h, v) of the bouncing ball at t from the closed-form bounce times."""
+    v1 = math.sqrt(2.0 * G * H0)
+    past = [tb for tb in times if tb <= t]
+    if not past:
+        return H0 - 0.5 * G * t * t, -G * t
+    k = len(past)
+    s = t - past[-1]
+    v0 = E ** k * v1
+    return v0 * s - 0.5 * G * s * s, v0 - G * s
+
+
+@pytest.mark.parametrize("method, version", [("DOP853", 2), ("Radau", 2), ("DOP853", 3)])
+def test_state_events_are_located(ball, ball3, tmp_path, method, version):
+    """Bounces: an event indicator z = h.  The master locates each crossing by bisection on
+    the dense output (1e-12 relative) and the FMU bounces in event mode.  Both solvers
+    integrate a parabola exactly up to rounding and tolerance (rtol = atol = 1e-10), so the
+    bounce times and heights match the closed form to 1e-9 (measured: DOP853 4.1e-11 s and
+    5.5e-11 m, Radau 3.1e-11 s and 4.2e-11 m; BDF 1.4e-9 s, LSODA 6.6e-10 s).  The FMI 3.0
+    build of the same model goes through fmi3GetEventIndicators and fmi3UpdateDiscreteStates'
+    valuesOfContinuousStatesChanged instead."""
+    stop = 3.0
+    sysdef = system([("ball", ball if version == 2 else ball3)])
+    me = ModelExchange(sysdef, [], ["ball.h", "ball.v", "ball.bounces", "ball.t_bounce"])
+    result = me.run(MeExperiment(0.0, stop, 0.01, method=method), tmp_path / "ball.csv")
+    assert result.completed, result.error
+    res = Results(result.csv_path)
+    want = bounce_times(stop)
+    got = sorted(set(res["ball.t_bounce"]) - {0.0})
+    tol = 1e-9
+    assert len(got) == len(want) == 6 and result.stats["events"]["state"] == 6, (got, want)
+    assert np.abs(np.array(got) - want).max() <= tol, np.array(got) - want
+    h_want = np.array([ball_analytic(t, want)[0] for t in res.time])
+    assert np.abs(res["ball.h"] - h_want).max() <= tol
+    assert res["ball.h"].min() >= -1e-9                    # never stepped through the floor
+    assert res["ball.bounces"][-1] == 6
+
+
+def test_state_events_beside_time_events_and_the_quadrotor(ball, ticker, fmus3, tmp_path):
+    """A ball and a ticker beside the case (iii) loop: all event kinds in one run, through
+    pythonfmu3 instances in event mode; the bounce times and the vehicle are unchanged."""
+    sc = load_scenario("case_iii")
+    sysdef = me_variant(sc.system)
+    sysdef.components += [ComponentDef("ball", str(ball), ball),
+                          ComponentDef("ticker", str(ticker), ticker)]
+    sysdef.connections.append(Connection("ball", "h", "ticker", "u"))
+    me = ModelExchange(sysdef, sc.parameter_sets() + [real({"ticker.T": T, "ticker.x_reset": 0.3})],
+                       ["ball.t_bounce"] + outputs("ticker"))
+    result = me.run(MeExperiment(0.0, 3.0, 0.05), tmp_path / "all.csv")
+    assert result.completed, result.error
+    ev = result.stats["events"]
+    assert ev["state"] == 6 and ev["time"] == 8 and ev["step"] >= 1, ev
+    res = Results(result.csv_path)
+    got = sorted(set(res["ball.t_bounce"]) - {0.0})
+    assert np.abs(np.array(got) - bounce_times(3.0)).max() <= 1e-9
+    (tmp_path / "plain").mkdir()
+    plain = ModelExchange(me_variant(sc.system), sc.parameter_sets()).run(
+        MeExperiment(0.0, 3.0, 0.05), tmp_path / "plain" / "plain.csv")
+    d = np.abs(Results(plain.csv_path).vector("plant.o_world") - res.vector("plant.o_world")).max()
+    assert d <= 1e-7, d
+
+
+def test_zeno_behaviour_is_stopped_with_a_message(ball, tmp_path):
+    """e = 0.5: the bounces accumulate at t = t1 (1 + 2 e / (1 - e)) = 1.3546 s."""
+    result, _ = run(system([("ball", ball)]), tmp_path, stop=2.0, params={"ball.e": 0.5},
+                    max_step=float("inf"))
+    assert not result.completed
+    msg = str(result.error)
+    assert "state events accumulate" in msg and "'ball'" in msg, msg
+    t_inf = math.sqrt(2.0 * H0 / G) * (1.0 + 2.0 * 0.5 / 0.5)
+    assert abs(result.time - t_inf) <= 1e-6, result.time
