@@ -22,6 +22,39 @@ FIT_MAX_H = 0.01  # the order and constant are fitted over the asymptotic range 
 POSITION = ["plant.o_world[1]", "plant.o_world[2]", "plant.o_world[3]"]
 
 
+def vehicles(system):
+    """The components of a system that have a vehicle position (outputs o_world[1..3]), in
+    system order: ["plant"] in the single-vehicle scenarios, ["a0_plant", ...] in formations."""
+    from .master import MasterError, model_info_from_fmu
+    from .ssp import read_system
+    system = read_system(system) if isinstance(system, (str, Path)) else system
+    names = []
+    for comp in system.components:
+        v = model_info_from_fmu(comp.path).variables
+        if all(f"o_world[{i}]" in v and v[f"o_world[{i}]"].causality == "output" for i in (1, 2, 3)):
+            names.append(comp.name)
+    if not names:
+        raise MasterError(f"{system.path or system.name}: no component has the outputs "
+                          "o_world[1..3] (a vehicle position) to measure deviations on")
+    return names
+
+
+def position_columns(names):
+    return [f"{n}.o_world[{i}]" for n in names for i in (1, 2, 3)]
+
+
+def positions(column, names):
+    """(times, vehicles, 3) array of the vehicle positions; column(name) gives one column
+    (Results.__getitem__, or a monolithic reference's .column)."""
+    return np.stack([np.stack([column(f"{n}.o_world[{i}]") for i in (1, 2, 3)], axis=-1)
+                     for n in names], axis=1)
+
+
+def max_deviation(a, b):
+    """max over times and vehicles of ||a - b|| (arrays from positions())."""
+    return float(np.linalg.norm(a - b, axis=-1).max())
+
+
 def common_interval(steps, at_least=0.1):
     """The smallest multiple of every step that is >= at_least (exact, via fractions)."""
     fr = [Fraction(str(h)).limit_denominator(10 ** 9) for h in steps]
@@ -83,15 +116,17 @@ def study(scenario, steps=DEFAULT_STEPS, algorithms=("gauss-seidel", "jacobi"), 
     """The full study; returns a dict with the table, fits and stability limits.
 
     truth: None (the monolithic reference of the cores is computed) or (grid_dt, positions
-    of plant.o_world on the grid start + k grid_dt, label), e.g. the coupled-ME result."""
+    of every vehicle (positions()) on the grid start + k grid_dt, label), e.g. the
+    coupled-ME result.  The deviation is the largest over vehicles and grid times."""
     ex = scenario.experiment
     grid_dt = common_interval(steps)
+    names = vehicles(scenario.system)
     if truth is None:
         grid = np.arange(ex.start, ex.stop + 0.5 * grid_dt, grid_dt)
         progress(f"monolithic reference (DOP853, rtol = atol = {rtol:g}) on a {grid_dt:g} s grid ...")
-        ref = reference(scenario.system, scenario.parameter_sets(), POSITION, ex.start, ex.stop, grid,
-                        rtol=rtol, atol=rtol)
-        ref_o = np.stack([ref.column(c) for c in POSITION], axis=1)
+        ref = reference(scenario.system, scenario.parameter_sets(), position_columns(names),
+                        ex.start, ex.stop, grid, rtol=rtol, atol=rtol)
+        ref_o = positions(ref.column, names)
         nfev, label = ref.nfev, "monolithic"
     else:
         grid_dt, ref_o, label = truth
@@ -103,8 +138,7 @@ def study(scenario, steps=DEFAULT_STEPS, algorithms=("gauss-seidel", "jacobi"), 
             result, res = run_cosim(scenario, h, alg, instances, output_interval=grid_dt)
             row = {"algorithm": alg, "h": h, "stable": result.completed, "wall_s": result.wall_time}
             if result.completed:
-                o = res.vector("plant.o_world")
-                dev = float(np.linalg.norm(o - ref_o, axis=1).max())
+                dev = max_deviation(positions(res.__getitem__, names), ref_o)
                 row.update(max_dev_o=dev, dev_over_h=dev / h)
             else:
                 row.update(max_dev_o=math.nan, dev_over_h=math.nan,
@@ -130,15 +164,17 @@ def study(scenario, steps=DEFAULT_STEPS, algorithms=("gauss-seidel", "jacobi"), 
                 limits[alg] = {"largest_stable_h": max(stable), "smallest_unstable_h": None}
             else:
                 limits[alg] = {"largest_stable_h": None, "smallest_unstable_h": min(r["h"] for r in rows)}
-    return {"scenario": scenario.name, "steps": list(steps), "grid_dt": grid_dt,
+    return {"scenario": scenario.name, "vehicles": names, "steps": list(steps), "grid_dt": grid_dt,
             "reference": label, "reference_nfev": nfev, "table": table, "fits": fits,
             "limits": limits, "instances": instances}
 
 
 def markdown(report):
     ref = report.get("reference", "monolithic")
+    n = len(report.get("vehicles", ("plant",)))
+    over = f", the largest of the {n} vehicles" if n > 1 else ""
     lines = [f"Scenario `{report['scenario']}`, deviation = max over a {report['grid_dt']:g} s grid "
-             f"of ||o_A(cosim) - o_A({ref})||.", "",
+             f"of ||o_A(cosim) - o_A({ref})||{over}.", "",
              "| algorithm | h [s] | stable | max dev [m] | dev/h [m/s] |", "|---|---|---|---|---|"]
     for alg, rows in report["table"].items():
         for r in rows:

@@ -612,13 +612,14 @@ class ModelExchange:
                         self.events["time"] += time_event
                         if state_event:
                             self.events["state"] += 1
-                            close = t_last_state is not None and t - t_last_state <= 1e-9 * max(1.0, abs(t))
+                            near = 1e-9 * max(1.0, abs(t))
+                            close = t_last_state is not None and t - t_last_state <= near
                             close_events = close_events + 1 if close else 0
                             t_last_state = t
                             if close_events >= 100:
                                 raise MasterError(
                                     f"state events accumulate at t = {t:.9g} s (100 in a row, "
-                                    f"each within 1e-9 s of the last; Zeno behaviour?), the last "
+                                    f"each within {near:.1e} s of the last; Zeno behaviour?), the last "
                                     f"from component(s) {', '.join(map(repr, changed))}",
                                     component=changed[0], time=t)
                         for inst in self._insts:

@@ -15,9 +15,8 @@
 from copy import deepcopy
 from pathlib import Path
 
-import numpy as np
-
-from .convergence import POSITION, common_interval, study
+from .convergence import (common_interval, max_deviation, position_columns, positions, study,
+                          vehicles)
 from .master import MasterError, model_info_from_fmu
 from .me_master import MeExperiment, ModelExchange
 from .results import Results
@@ -99,17 +98,17 @@ def core_system(system, notes=None):
     return system
 
 
-def monolithic_check(scenario, grid, o_me, method, rtol, atol, notes=None):
-    """(max ||o_me - o_monolithic|| on the grid, nfev), or (None, reason) if some
-    component has no in-process core and no fltrack twin."""
+def monolithic_check(scenario, grid, o_me, method, rtol, atol, notes=None, names=("plant",)):
+    """(max over vehicles and grid of ||o_me - o_monolithic||, nfev), or (None, reason) if
+    some component has no in-process core and no fltrack twin.  o_me: positions() of the
+    vehicles names."""
     from .monolithic import reference
     system = core_system(scenario.system, notes)
     if system is None:
         return None, "a component is neither an fltrack model nor implements one's contract"
-    ref = reference(system, scenario.parameter_sets(), POSITION, grid[0], grid[-1],
-                    grid, rtol=rtol, atol=atol, method=method)
-    o_ref = np.stack([ref.column(c) for c in POSITION], axis=1)
-    return float(np.linalg.norm(o_me - o_ref, axis=1).max()), ref.nfev
+    ref = reference(system, scenario.parameter_sets(), position_columns(names), grid[0],
+                    grid[-1], grid, rtol=rtol, atol=atol, method=method)
+    return max_deviation(o_me, positions(ref.column, names)), ref.nfev
 
 
 def verify(scenario, steps=VERIFY_STEPS, algorithms=("gauss-seidel", "jacobi"), method="DOP853",
@@ -131,12 +130,13 @@ def verify(scenario, steps=VERIFY_STEPS, algorithms=("gauss-seidel", "jacobi"), 
         progress(f"  {n}")
     progress(f"  {me_result.steps} solver steps, {me_result.stats['nfev']} evaluations, "
              f"{me_wall:.2f} s (with loading)")
-    o_me = me_res.vector("plant.o_world")
+    names = vehicles(scenario.system)
+    o_me = positions(me_res.__getitem__, names)
     grid = me_res.time
     progress("monolithic reference of the cores, same method and tolerances ...")
     t0 = time.perf_counter()
     twin_notes = []
-    diff, info = monolithic_check(scenario, grid, o_me, method, rtol, atol, twin_notes)
+    diff, info = monolithic_check(scenario, grid, o_me, method, rtol, atol, twin_notes, names)
     mono_wall = time.perf_counter() - t0
     for n in twin_notes:
         progress(f"  {n}")
@@ -173,8 +173,10 @@ def markdown(report):
                       f"tolerances): max ||o_ME - o_mono|| = {chk['max_diff_m']:.3g} m, bound "
                       f"{chk['bound_m']:g} m: **{chk['status']}**."]
         lines += [f"* {n}" for n in chk.get("substitutions", [])]
+    n = len(report.get("vehicles", ("plant",)))
+    over = f" (the largest of the {n} vehicles)" if n > 1 else ""
     lines += ["", f"Co-simulation deviation = max over a {report['grid_dt']:g} s grid of "
-                  "||o_A(cosim) - o_A(ME)||:", "",
+                  f"||o_A(cosim) - o_A(ME)||{over}:", "",
               "| algorithm | h [s] | stable | max dev [m] | dev/h [m/s] | wall [s] |",
               "|---|---|---|---|---|---|"]
     for alg, rows in report["table"].items():

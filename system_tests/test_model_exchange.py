@@ -198,3 +198,19 @@ def test_verify_command(ready, tmp_path, capsys):
     assert "is not an fltrack model" in text   # the C plant is checked against its twin
     for f in ("verify.md", "verify.json", "verify.png", "model_exchange.csv"):
         assert (out / f).is_file(), f
+
+
+def test_verify_a_formation(ready, tmp_path):
+    """The seven-vehicle formation (21 FMUs): the coupled ME reference and the monolithic
+    check cover every vehicle (measured: 0.0 m), and the deviation is the largest over them
+    (first order: measured 0.0274 m at 5 ms, 0.0570 m at 10 ms, ratio 2.08; bound [1.6, 2.4])."""
+    sc = with_options(load_scenario("formation_late_nominal"), stop=2.0)
+    report = verify(sc, steps=(0.005, 0.01), algorithms=("gauss-seidel",), out_dir=tmp_path,
+                    progress=lambda *_: None)
+    assert report["vehicles"] == [f"a{k}_plant" for k in range(7)]
+    chk = report["monolithic_check"]
+    assert chk["status"] == "ok" and chk["max_diff_m"] <= 1e-6, chk
+    rows = report["table"]["gauss-seidel"]
+    assert all(r["stable"] for r in rows), rows
+    ratio = rows[1]["max_dev_o"] / rows[0]["max_dev_o"]
+    assert 1.6 <= ratio <= 2.4, ratio
