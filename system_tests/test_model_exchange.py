@@ -11,6 +11,7 @@ Bounds:
   exchanged signals, docs/convergence.md), so the fitted order over h <= 5 ms must lie in
   [0.8, 1.2] for Gauss-Seidel.
 """
+import json
 import shutil
 
 import numpy as np
@@ -214,3 +215,51 @@ def test_verify_a_formation(ready, tmp_path):
     assert all(r["stable"] for r in rows), rows
     ratio = rows[1]["max_dev_o"] / rows[0]["max_dev_o"]
     assert 1.6 <= ratio <= 2.4, ratio
+
+
+FRAME_BUG = ("""    a[0] = u[U_DCHI];
+    a[1] = u[U_DCHI + 1];
+    a[2] = u[U_DCHI + 2] - p[P_G];
+    cross(V, W, dx + X_V);
+    for (j = 0; j < 3; j++) dx[X_V + j] += R[j] * a[0] + R[3 + j] * a[1] + R[6 + j] * a[2];
+""", """    a[0] = 0.0;
+    a[1] = 0.0;
+    a[2] = -p[P_G];
+    cross(V, W, dx + X_V);
+    for (j = 0; j < 3; j++) dx[X_V + j] += R[j] * a[0] + R[3 + j] * a[1] + R[6 + j] * a[2];
+    for (j = 0; j < 3; j++) dx[X_V + j] += u[U_DCHI + j];   /* BUG: Delta_chi taken in the body frame */
+""")
+
+
+def test_verify_fails_on_a_swapped_in_plant_with_a_frame_error(ready, root, tmp_path, capsys):
+    """What `fltrack verify` is for with a plant from another tool: a copy of the C plant
+    whose only change is a frame mix-up (the world-frame disturbance Delta_chi added in the
+    body frame) passes every interface check, but its coupled-ME run leaves the monolithic
+    reference of the contract's core (measured 0.479 m within 4 s; case (iii) has a
+    disturbance), so the check fails and the command exits 1."""
+    from fltrack.build_c import _zip_bytes, compile_shared_library
+    src = tmp_path / "src"
+    src.mkdir()
+    text = (root / "c_plant" / "src" / "c_plant.c").read_text()
+    assert FRAME_BUG[0] in text
+    (src / "c_plant.c").write_text(text.replace(FRAME_BUG[0], FRAME_BUG[1]))
+    so = compile_shared_library(tmp_path / "c_plant.so", src=src)
+    fmu = tmp_path / "c_plant.fmu"
+    fmu.write_bytes(_zip_bytes({
+        "modelDescription.xml": (root / "c_plant" / "modelDescription.xml").read_bytes(),
+        "binaries/linux64/c_plant.so": so.read_bytes()}))
+    ssd = (root / "scenarios" / "quadrotor_c" / "SystemStructure.ssd").read_text()
+    assert ssd.count('source="../../fmus/c_plant.fmu"') == 1
+    ssd = ssd.replace('source="../../fmus/c_plant.fmu"', f'source="{fmu}"').replace(
+        'source="../../fmus/', f'source="{root}/fmus/')
+    (tmp_path / "SystemStructure.ssd").write_text(ssd)
+    toml = tmp_path / "buggy.toml"
+    toml.write_text((root / "scenarios" / "case_iii_cplant.toml").read_text()
+                    .replace('"quadrotor_c/SystemStructure.ssd"', f'"{tmp_path / "SystemStructure.ssd"}"')
+                    .replace('"quadrotor/case_iii.ssv"', f'"{root / "scenarios" / "quadrotor" / "case_iii.ssv"}"'))
+    out = tmp_path / "v"
+    assert main(["verify", str(toml), "--stop-time", "4", "--steps", "0.01", "--out", str(out)]) == 1
+    text = capsys.readouterr().out
+    assert "is not an fltrack model" in text and "FAILED" in text, text
+    chk = json.loads((out / "verify.json").read_text())["monolithic_check"]
+    assert chk["status"] == "failed" and chk["max_diff_m"] > 0.1, chk
