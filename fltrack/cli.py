@@ -70,9 +70,10 @@ def cmd_run(args):
         from .me_master import MeExperiment, ModelExchange
         from .verify import me_variant
         notes = []
-        mex = MeExperiment(ex.start, ex.stop, ex.output_interval or ex.step, args.method or "DOP853",
-                           args.rtol or 1e-10, args.atol or 1e-10,
-                           math.inf if args.max_step is None else args.max_step)
+        defaults = {"method": "DOP853", "rtol": 1e-10, "atol": 1e-10, "max_step": math.inf}
+        chosen = {k: d if getattr(args, k) is None else getattr(args, k)   # 0 stays 0: an error
+                  for k, d in defaults.items()}
+        mex = MeExperiment(ex.start, ex.stop, ex.output_interval or ex.step, **chosen)
         sim = ModelExchange(me_variant(scenario.system, notes), scenario.parameter_sets(),
                             scenario.record)
         scheme = f"model exchange ({mex.method}, rtol {mex.rtol:g}, atol {mex.atol:g})"

@@ -65,6 +65,9 @@ def test_run_model_exchange_refuses_cosimulation_options(fmus3, tmp_path, capsys
     assert main(["run", "case_iii", "--model-exchange", "--max-step", "0", "--stop-time", "1",
                  "--out", str(tmp_path)]) == 2
     assert "max_step must be > 0" in capsys.readouterr().err
+    assert main(["run", "case_iii", "--model-exchange", "--rtol", "0", "--stop-time", "1",
+                 "--out", str(tmp_path)]) == 2
+    assert "tolerances must be > 0 (rtol 0.0" in capsys.readouterr().err
 
 
 def test_failed_run_exits_1_and_keeps_results(fmus, tmp_path, capsys):

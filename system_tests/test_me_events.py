@@ -1,14 +1,16 @@
-"""Events in the coupled ME master: time events, step events and the event iteration across
-connected FMUs, with a hand-written C fixture (system_tests/fixtures/ticker: dx/dt = u; a
-time event every T samples x and u; a completed step with x >= x_reset asks for an event
-that sets x back to 0).  fltrack's own models have no events, so without this fixture the
-master's event handling would be untested.
+"""Events in the coupled ME master: time events, step events, the event iteration across
+connected FMUs and state events, with hand-written C fixtures compiled here
+(system_tests/fixtures/): `ticker` (FMI 2.0: dx/dt = u; a time event every T samples x and
+u; a completed step with x >= x_reset asks for an event that sets x back to 0) and `ball`
+(a bouncing ball with the event indicator z = h; FMI 2.0 and 3.0 from one library).
+fltrack's own models have no events, so without these fixtures the master's event handling
+would be untested.
 
-Bounds: with a constant u the solution between events is linear, which every Runge-Kutta
-method integrates exactly, so the recorded x must equal u (t - t_reset) to rounding (1e-12);
-time events must be hit exactly (the solver is stopped there, not interpolated over); a
-reset must come at the first step end with x >= x_reset, so x before it lies in
-[x_reset, x_reset + u max_step].
+Bounds: with a constant u the ticker's solution between events is linear, which every
+Runge-Kutta method integrates exactly, so the recorded x must equal u (t - t_reset) to
+rounding (1e-12); time events must be hit exactly (the solver is stopped there, not
+interpolated over); a reset must come at the first step end with x >= x_reset, so x before
+it lies in [x_reset, x_reset + u max_step].  The ball's bounds are at its tests.
 """
 import math
 import zipfile
@@ -19,7 +21,6 @@ import pytest
 from fmpy.validation import validate_fmu
 
 from fltrack.build_c import _zip_bytes, compile_shared_library
-from fltrack.master import MasterError
 from fltrack.me_master import MeExperiment, ModelExchange
 from fltrack.results import Results
 from fltrack.scenario import load_scenario
@@ -108,7 +109,8 @@ def test_time_and_step_events(ticker, tmp_path):
     gaps = np.diff([0.0] + resets)
     assert len(resets) == 4 and np.all(gaps >= X_RESET - 1e-12) and np.all(gaps <= X_RESET + MAX_STEP + 1e-12), gaps
     assert res["ticker.resets"][-1] == len(resets)
-    # time events at k T exactly (the rows hold left limits: a tick at a row time shows next row)
+    # time events at k T exactly; a row at a tick's time (0.7 s, 1.4 s) holds the count
+    # before the tick (one row per time: the left limit)
     ticks, t_tick = res["ticker.ticks"], res["ticker.t_tick"]
     assert np.array_equal(ticks, np.floor((t + 1e-9) / T) - (np.abs(t / T - np.round(t / T)) < 1e-9) * (t > 0))
     done = ticks > 0
