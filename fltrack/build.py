@@ -112,6 +112,30 @@ def _fmt(value, typ):
     return repr(float(value))
 
 
+def variable_attributes(vr, v):
+    """(variable attributes, type attributes) of interface variable v at value reference vr,
+    the same for FMI 2 (a ScalarVariable with a typed child) and FMI 3 (one typed element):
+    name, valueReference, description, causality, variability, initial; start, unit, min,
+    max."""
+    attrs = {"name": v.name, "valueReference": str(vr), "description": v.full_description,
+             "causality": v.causality}
+    if v.causality == "parameter":
+        attrs.update(variability="fixed", initial="exact")
+    else:
+        attrs["variability"] = "continuous" if v.type == "Real" else "discrete"
+        if v.causality == "output":
+            attrs["initial"] = "calculated"
+    tattrs = {}
+    if v.start is not None:
+        tattrs["start"] = _fmt(v.start, v.type)
+    if v.type == "Real":
+        tattrs["unit"] = v.unit
+    if v.items:
+        tattrs["min"] = str(min(v.items))
+        tattrs["max"] = str(max(v.items))
+    return attrs, tattrs
+
+
 def model_description(interface, guid="{00000000-0000-0000-0000-000000000000}"):
     """modelDescription.xml (bytes) for an FMI 2.0 Co-Simulation FMU of the interface."""
     root = ET.Element("fmiModelDescription", {
@@ -140,26 +164,8 @@ def model_description(interface, guid="{00000000-0000-0000-0000-000000000000}"):
                                                                 if v.unit}})
     mv = ET.SubElement(root, "ModelVariables")
     for vr, v in enumerate(interface.variables):
-        attrs = {"name": v.name, "valueReference": str(vr), "description": v.full_description,
-                 "causality": v.causality}
-        if v.causality == "parameter":
-            attrs.update(variability="fixed", initial="exact")
-        elif v.type == "Real":
-            attrs["variability"] = "continuous"
-        else:
-            attrs["variability"] = "discrete"
-        if v.causality == "output":
-            attrs["initial"] = "calculated"
-        sv = ET.SubElement(mv, "ScalarVariable", attrs)
-        tattrs = {}
-        if v.start is not None:
-            tattrs["start"] = _fmt(v.start, v.type)
-        if v.type == "Real":
-            tattrs["unit"] = v.unit
-        if v.items:
-            tattrs["min"] = str(min(v.items))
-            tattrs["max"] = str(max(v.items))
-        ET.SubElement(sv, v.type, tattrs)
+        attrs, tattrs = variable_attributes(vr, v)
+        ET.SubElement(ET.SubElement(mv, "ScalarVariable", attrs), v.type, tattrs)
     ms = ET.SubElement(root, "ModelStructure")
     index = {v.name: i + 1 for i, v in enumerate(interface.variables)}  # 1-based
     params = [index[n] for n in interface.parameters]

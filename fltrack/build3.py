@@ -26,8 +26,8 @@ from pathlib import Path
 from xml.etree import ElementTree as ET
 
 from . import __version__
-from .build import (BLOCKS, ROOT, BuildError, _fmt, _html, _write_zip, block_module,
-                    bundle_sources, documentation_html, header_elements)
+from .build import (BLOCKS, ROOT, BuildError, _html, _write_zip, block_module,
+                    bundle_sources, documentation_html, header_elements, variable_attributes)
 from .contract import UNITS
 from .elf_patch import ElfPatchError, patch_pythonfmu3_binary
 from .fmi3_runtime import FMI3_TYPES, LOG_CATEGORIES, BlockSlave3, expand_states
@@ -128,21 +128,8 @@ def model_description3(interface, cls, token="{00000000-0000-0000-0000-000000000
     header_elements(root, interface, units, LOG_CATEGORIES)
     mv = ET.SubElement(root, "ModelVariables")
     for vr, v in enumerate(interface.variables):
-        attrs = {"name": v.name, "valueReference": str(vr), "description": v.full_description,
-                 "causality": v.causality}
-        if v.causality == "parameter":
-            attrs.update(variability="fixed", initial="exact")
-        else:
-            attrs["variability"] = "continuous" if v.type == "Real" else "discrete"
-            if v.causality == "output":
-                attrs["initial"] = "calculated"
-        if v.type == "Real":
-            attrs["unit"] = v.unit
-        if v.items:
-            attrs["min"] = str(min(v.items))
-            attrs["max"] = str(max(v.items))
-        if v.start is not None:
-            attrs["start"] = _fmt(v.start, v.type)
+        attrs, tattrs = variable_attributes(vr, v)
+        attrs.update((k, tattrs[k]) for k in ("unit", "min", "max", "start") if k in tattrs)
         ET.SubElement(mv, FMI3_TYPES[v.type], attrs)
     for vr, name, unit, desc, of in extra:
         attrs = {"name": name, "valueReference": str(vr), "description": desc}
