@@ -801,6 +801,27 @@ def unpack(system):
     return unzipped
 
 
+class Progress:
+    """Throttles a progress callback progress(t, stop, wall seconds): at most once a second
+    while running (report(t)), and once at the end (report.done(t))."""
+
+    def __init__(self, callback, stop):
+        self.callback, self.stop = callback, stop
+        self.wall0 = _time.perf_counter()
+        self.next = self.wall0 + 1.0
+
+    def __call__(self, t):
+        if self.callback is not None:
+            now = _time.perf_counter()
+            if now >= self.next:
+                self.next = now + 1.0
+                self.callback(t, self.stop, now - self.wall0)
+
+    def done(self, t):
+        if self.callback is not None:
+            self.callback(t, self.stop, _time.perf_counter() - self.wall0)
+
+
 class CoSimulation:
     """A checked, loaded system ready to run.
 
@@ -982,8 +1003,7 @@ class CoSimulation:
             return self._adaptive_loop(ex, inst, outs, advance, exchange, write, progress)
         logger = self.logger
         errors0 = logger.errors
-        wall0 = _time.perf_counter()
-        next_report = wall0 + 1.0
+        report = Progress(progress, ex.stop)
         t = t0
         for k in range(1, n_steps + 1):
             advance(t, h)
@@ -993,13 +1013,8 @@ class CoSimulation:
                 self._check_log("stepping", t)
             if k % every == 0:
                 write(t)
-                if progress is not None:
-                    now = _time.perf_counter()
-                    if now >= next_report:
-                        next_report = now + 1.0
-                        progress(t, ex.stop, now - wall0)
-        if progress is not None:
-            progress(t, ex.stop, _time.perf_counter() - wall0)
+                report(t)
+        report.done(t)
         return t, self._rows, self._last_written
 
     def _adaptive_loop(self, ex, inst, outs, advance, exchange, write, progress):
@@ -1025,8 +1040,7 @@ class CoSimulation:
                  "h_max_used": 0.0, "steps": []}
         self._stats = stats
         logger = self.logger
-        wall0 = _time.perf_counter()
-        next_report = wall0 + 1.0
+        report = Progress(progress, ex.stop)
 
         def snapshot():
             return [[outs[i][k] for k in checked[i]] for i in range(len(inst))]
@@ -1082,13 +1096,8 @@ class CoSimulation:
             finally:
                 for c, st in zip(inst, states):
                     c.free_state(st)
-            if progress is not None:
-                now = _time.perf_counter()
-                if now >= next_report:
-                    next_report = now + 1.0
-                    progress(t, ex.stop, now - wall0)
-        if progress is not None:
-            progress(t, ex.stop, _time.perf_counter() - wall0)
+            report(t)
+        report.done(t)
         return t, self._rows, self._last_written
 
     def _check_log(self, phase, t):

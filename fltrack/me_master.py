@@ -45,7 +45,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .master import (FMI_ERROR, MasterError, Result, _Logger, _STATUS, check_coupling,
+from .master import (FMI_ERROR, MasterError, Progress, Result, _Logger, _STATUS, check_coupling,
                      default_record, model_info_from_fmu, read_with_parameters, unpack)
 
 METHODS = ("DOP853", "Radau", "RK45", "BDF", "LSODA")
@@ -565,6 +565,7 @@ class ModelExchange:
                 dom = self._domains(ex.start, x) if self._zinsts else None
                 close_events, t_last_state = 0, None
                 wall0 = _time.perf_counter()
+                report = Progress(progress, ex.stop)
                 while t < ex.stop and k_out <= n_out:
                     t_end = ex.stop if t_event is None else min(ex.stop, t_event)
                     solver = solver_cls(self._rhs_checked, t, x, t_end, rtol=ex.rtol, atol=ex.atol,
@@ -602,8 +603,7 @@ class ModelExchange:
                             if term:
                                 raise _Terminate()
                             step_event |= enter
-                        if progress is not None:
-                            progress(t, ex.stop, _time.perf_counter() - wall0)
+                        report(t)
                         if step_event or state_event:
                             break
                     time_event = t_event is not None and t >= t_event
@@ -630,6 +630,7 @@ class ModelExchange:
                         x = np.concatenate([inst.states() for inst in self._insts])
                         if dom is not None:
                             dom = self._domains(t, x)
+                report.done(t)
             except _Terminate:
                 error = None
             except MasterError as exc:

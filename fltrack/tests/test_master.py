@@ -61,3 +61,17 @@ def test_progress_is_reported(fmus, tmp_path):
     CoSimulation(sc.system, sc.parameter_sets()).run(sc.experiment, tmp_path / "r.csv",
                                                     progress=lambda t, stop, wall: seen.append(t))
     assert seen and seen[-1] == pytest.approx(1.0)
+
+
+def test_progress_is_throttled_and_reports_the_end():
+    from fltrack.master import Progress
+    seen = []
+    report = Progress(lambda t, stop, wall: seen.append((t, stop)), 2.0)
+    for k in range(1000):          # well under a second: nothing while running
+        report(k * 0.001)
+    assert seen == []
+    report.next = 0.0              # as if a second had passed
+    report(1.5)
+    report.done(2.0)
+    assert seen == [(1.5, 2.0), (2.0, 2.0)]
+    Progress(None, 1.0).done(1.0)  # no callback: nothing to do
