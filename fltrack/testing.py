@@ -1,6 +1,11 @@
 """Helpers for FMU-level tests: drive one FMU instance through fmpy, see every status and
 every logged message."""
 import ctypes
+import os
+import shutil
+import subprocess
+import sys
+import zipfile
 from pathlib import Path
 
 import numpy as np
@@ -109,3 +114,29 @@ def linear_response(a, init, times):
     from scipy.linalg import expm
     A = companion(a)
     return np.array([(expm(A * t) @ init)[1] for t in times])
+
+
+#: valgrind is missing and not required (under FLTRACK_REQUIRE_ALL=1, .ci/run, it is)
+VALGRIND_MISSING = shutil.which("valgrind") is None and not os.environ.get("FLTRACK_REQUIRE_ALL")
+
+
+def exit_errors_under_valgrind(fmu, binary_name, original, probe, folder, timeout=600):
+    """(errors with the binary as shipped, errors with fmu's own): valgrind's reports inside
+    finalizePythonInterpreter when the Python script probe (source text; it gets the FMU's
+    path as argv[1]) runs on a copy of fmu whose binary_name holds original, then on fmu."""
+    assert shutil.which("valgrind"), "valgrind is required here (FLTRACK_REQUIRE_ALL)"
+    folder = Path(folder)
+    script = folder / "probe.py"
+    script.write_text(probe)
+    unpatched = folder / "unpatched.fmu"
+    with zipfile.ZipFile(fmu) as src, zipfile.ZipFile(unpatched, "w") as dst:
+        for item in src.infolist():
+            dst.writestr(item, original if item.filename == binary_name else src.read(item))
+
+    def errors_at_exit(path):
+        r = subprocess.run(["valgrind", "--error-limit=no", sys.executable, str(script), str(path)],
+                           capture_output=True, text=True, timeout=timeout)
+        assert r.returncode == 0, r.stderr[-2000:]
+        return r.stderr.count("finalizePythonInterpreter")
+
+    return errors_at_exit(unpatched), errors_at_exit(fmu)

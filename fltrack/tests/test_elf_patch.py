@@ -1,14 +1,11 @@
 """The fix to pythonfmu 0.7.0's exit-time use-after-free (fltrack/elf_patch.py)."""
-import os
-import shutil
-import subprocess
-import sys
 import zipfile
 
 import pytest
 
 from fltrack.build import BLOCKS, pythonfmu_binaries
 from fltrack.elf_patch import ElfPatchError, is_patched, patch_pythonfmu_binary
+from fltrack.testing import VALGRIND_MISSING, exit_errors_under_valgrind
 
 ORIGINAL = pythonfmu_binaries()["linux64"].read_bytes()
 
@@ -55,25 +52,11 @@ for i in range(2):
 """
 
 
-@pytest.mark.skipif(shutil.which("valgrind") is None and not os.environ.get("FLTRACK_REQUIRE_ALL"),
-                    reason="valgrind not installed (make system-deps)")
+@pytest.mark.skipif(VALGRIND_MISSING, reason="valgrind not installed (make system-deps)")
 def test_no_use_after_free_at_exit(fmus, tmp_path):
     """valgrind on a process that instantiates the plant twice and exits: with pythonfmu's
     binary as shipped, finalizePythonInterpreter touches freed memory; with ours, not."""
-    assert shutil.which("valgrind"), "valgrind is required here (FLTRACK_REQUIRE_ALL)"
-    probe = tmp_path / "probe.py"
-    probe.write_text(EXIT_PROBE)
-    unpatched = tmp_path / "unpatched.fmu"
     name, _ = _binary(fmus["plant"])
-    with zipfile.ZipFile(fmus["plant"]) as src, zipfile.ZipFile(unpatched, "w") as dst:
-        for item in src.infolist():
-            dst.writestr(item, ORIGINAL if item.filename == name else src.read(item))
-
-    def errors_at_exit(fmu):
-        r = subprocess.run(["valgrind", "--error-limit=no", sys.executable, str(probe), str(fmu)],
-                           capture_output=True, text=True, timeout=600)
-        assert r.returncode == 0, r.stderr[-2000:]
-        return r.stderr.count("finalizePythonInterpreter")
-
-    assert errors_at_exit(unpatched) > 0      # the bug is real (and this test can see it)
-    assert errors_at_exit(fmus["plant"]) == 0
+    shipped, ours = exit_errors_under_valgrind(fmus["plant"], name, ORIGINAL, EXIT_PROBE, tmp_path)
+    assert shipped > 0      # the bug is real (and this test can see it)
+    assert ours == 0

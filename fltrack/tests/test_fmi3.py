@@ -2,8 +2,6 @@
 compliance, Co-Simulation bit-identical to the FMI 2 FMUs, Model Exchange against scipy,
 errors, independence of instances, FMU state, many instantiations, the binary patch."""
 import math
-import os
-import shutil
 import subprocess
 import sys
 import zipfile
@@ -27,6 +25,7 @@ from fltrack.elf_patch import (ElfPatchError, _symbol_offset, is_patched3,
                                patch_pythonfmu3_binary)
 from fltrack.fmi3_runtime import expand_states
 from fltrack.reference_runs import EXPERIMENTS, input_table, simulate
+from fltrack.testing import VALGRIND_MISSING, exit_errors_under_valgrind
 
 ORIGINAL3 = pythonfmu3_binaries()["x86_64-linux"].read_bytes()
 
@@ -683,25 +682,12 @@ for k, (cls, iface) in enumerate(((FMU3Slave, md.coSimulation), (FMU3Model, md.m
 """
 
 
-@pytest.mark.skipif(shutil.which("valgrind") is None and not os.environ.get("FLTRACK_REQUIRE_ALL"),
-                    reason="valgrind not installed (make system-deps)")
+@pytest.mark.skipif(VALGRIND_MISSING, reason="valgrind not installed (make system-deps)")
 def test_no_use_after_free_at_exit(fmus3, tmp_path):
     """pythonfmu3 0.3.4's binary has pythonfmu 0.7.0's exit-time bug (finalizePythonInterpreter
     after the static destructors); valgrind sees it with the binary as shipped, not with ours."""
-    assert shutil.which("valgrind"), "valgrind is required here (FLTRACK_REQUIRE_ALL)"
-    probe = tmp_path / "probe.py"
-    probe.write_text(VALGRIND_PROBE)
-    unpatched = tmp_path / "unpatched.fmu"
     name, _ = _binary3(fmus3["plant"])
-    with zipfile.ZipFile(fmus3["plant"]) as src, zipfile.ZipFile(unpatched, "w") as dst:
-        for item in src.infolist():
-            dst.writestr(item, ORIGINAL3 if item.filename == name else src.read(item))
-
-    def errors_at_exit(fmu):
-        r = subprocess.run(["valgrind", "--error-limit=no", sys.executable, str(probe), str(fmu)],
-                           capture_output=True, text=True, timeout=900)
-        assert r.returncode == 0, r.stderr[-2000:]
-        return r.stderr.count("finalizePythonInterpreter")
-
-    assert errors_at_exit(unpatched) > 0
-    assert errors_at_exit(fmus3["plant"]) == 0
+    shipped, ours = exit_errors_under_valgrind(fmus3["plant"], name, ORIGINAL3, VALGRIND_PROBE,
+                                               tmp_path, timeout=900)
+    assert shipped > 0
+    assert ours == 0
