@@ -426,14 +426,24 @@ class ModelExchange:
             if t_next is not None and (state["next"] is None or t_next < state["next"]):
                 state["next"], state["by"] = t_next, inst.name
 
+        late = [(inst, [k for k, _, _ in links])
+                for inst, links in zip(self._insts, self._late) if links]
+
+        def late_inputs():
+            return [[inst.u[k] for k in ks] for inst, ks in late]
+
         for _ in range(1000):
             state.update(need=False, term=False, next=None)
             for inst in self._insts:
                 inst.t = t
+            before = late_inputs()
             self._exchange(t, None, update)
+            # (a NaN is not a change to iterate on)
+            late_changed = any(a != b and b == b for old, new in zip(before, late_inputs())
+                               for a, b in zip(old, new))
             if state["term"]:
                 raise _Terminate()
-            if not (state["need"] or self._late_changed):
+            if not (state["need"] or late_changed):
                 t_next = state["next"]
                 if t_next is not None and t_next <= t:
                     who = state["by"]
@@ -462,15 +472,11 @@ class ModelExchange:
             if update is not None:
                 update(inst)
             ys[i] = inst.get_outputs(t)
-        self._late_changed = False
         for i, inst in enumerate(insts):
             if self._late[i]:
                 u = inst.u
                 for k, s, p in self._late[i]:
-                    v = ys[s][p]
-                    if u[k] != v and v == v:   # (a NaN is not a change to iterate on)
-                        self._late_changed = True
-                    u[k] = v
+                    u[k] = ys[s][p]
                 inst.set_inputs(t)
         return ys
 
