@@ -112,15 +112,16 @@ def fit_order(hs, devs):
 
 
 def study(scenario, steps=DEFAULT_STEPS, algorithms=("gauss-seidel", "jacobi"), instances="fmu",
-          rtol=1e-11, bisect=True, progress=print, truth=None, fit_max_h=FIT_MAX_H):
+          rtol=1e-11, bisect=True, progress=print, truth=None, fit_max_h=FIT_MAX_H, names=None):
     """The full study; returns a dict with the table, fits and stability limits.
 
     truth: None (the monolithic reference of the cores is computed) or (grid_dt, positions
     of every vehicle (positions()) on the grid start + k grid_dt, label), e.g. the
-    coupled-ME result.  The deviation is the largest over vehicles and grid times."""
+    coupled-ME result.  The deviation is the largest over vehicles and grid times; names:
+    the vehicles (default vehicles(scenario.system); a caller that has them passes them)."""
     ex = scenario.experiment
     grid_dt = common_interval(steps)
-    names = vehicles(scenario.system)
+    names = names or vehicles(scenario.system)
     if truth is None:
         grid = np.arange(ex.start, ex.stop + 0.5 * grid_dt, grid_dt)
         progress(f"monolithic reference (DOP853, rtol = atol = {rtol:g}) on a {grid_dt:g} s grid ...")

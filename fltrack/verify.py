@@ -150,7 +150,7 @@ def verify(scenario, steps=VERIFY_STEPS, algorithms=("gauss-seidel", "jacobi"), 
         check = {"status": "ok" if ok else "failed", "max_diff_m": diff, "bound_m": ME_VS_MONOLITHIC,
                  "nfev": info, "wall_s": mono_wall, "substitutions": twin_notes}
     report = study(scenario, steps, algorithms, bisect=False, progress=progress,
-                   truth=(grid_dt, o_me, "ME"), fit_max_h=fit_max_h)
+                   truth=(grid_dt, o_me, "ME"), fit_max_h=fit_max_h, names=names)
     report.update(model_exchange={"csv": str(out_dir / "model_exchange.csv"), "method": method,
                                   "rtol": rtol, "atol": atol, "steps": me_result.steps,
                                   "nfev": me_result.stats["nfev"], "wall_s": me_wall,
