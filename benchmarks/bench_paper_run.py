@@ -14,7 +14,6 @@ ratios come from the same run):
 Usage: python benchmarks/bench_paper_run.py [--repeat N]
 """
 import argparse
-import ctypes
 import os
 import platform
 import statistics

@@ -18,7 +18,6 @@ import numpy as np
 import pytest
 
 from fltrack.formation import FormationError, make_formation, write_formation
-from fltrack.master import MasterError
 from fltrack.plots import formation_metrics
 
 SAFETY = 5.0

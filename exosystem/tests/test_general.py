@@ -8,7 +8,7 @@ from scipy.integrate import solve_ivp
 
 from fltrack.contract import ParameterError
 from fltrack.exosystem import references as refs
-from fltrack.exosystem.core import GEN, OFF, OMEGA, ROT, ExosystemCore
+from fltrack.exosystem.core import GEN, OMEGA, ROT, ExosystemCore
 from fltrack.exosystem.interface import INTERFACE, PORT_SIZE
 from fltrack.geometry import exp_so3, mat_mul, orthonormality_error, transpose, vee
 

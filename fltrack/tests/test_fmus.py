@@ -1,7 +1,5 @@
 """FMU-level tests common to every block: validation, standalone runs, independence of
 instances, reproducible builds, unique bundled modules, FMU state."""
-import json
-import math
 import sys
 import zipfile
 
@@ -10,7 +8,7 @@ import pytest
 from fmpy import read_model_description, simulate_fmu
 from fmpy.validation import validate_fmu
 
-from fltrack.build import BLOCKS, bundle_sources, fmu_files, model_description
+from fltrack.build import BLOCKS, bundle_sources, fmu_files
 from fltrack.cores import core_for
 from fltrack.testing import FmuRunner
 

@@ -1,7 +1,7 @@
 """The formation generator: graphs, checks, the generated system."""
 import pytest
 
-from fltrack.formation import FormationError, formation_system, graph_edges, make_formation
+from fltrack.formation import FormationError, formation_system, make_formation
 from fltrack.master import check_coupling, model_info_from_interface
 from fltrack.ssp import component_parameters
 from fltrack.systems import CONTROLLER, EXOSYSTEM, PLANT

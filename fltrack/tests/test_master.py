@@ -2,7 +2,7 @@
 import numpy as np
 import pytest
 
-from fltrack.master import CoSimulation, Experiment, MasterError, feedthrough_order
+from fltrack.master import CoSimulation, Experiment, MasterError
 from fltrack.results import Results
 from fltrack.scenario import load_scenario, with_options
 
