@@ -6,7 +6,7 @@ VENV   := .venv
 BIN    := $(VENV)/bin
 STAMP  := $(VENV)/.fltrack-installed
 
-.PHONY: demo test build bench convergence verify system-deps clean
+.PHONY: demo test unit lint build bench convergence verify system-deps clean
 
 $(STAMP): pyproject.toml
 	$(PYTHON) -m venv $(VENV)
@@ -27,6 +27,14 @@ system-deps:
 
 test: build
 	$(BIN)/python -m pytest
+
+# the fast loop: unit tests of the cores, the contract and the pure helpers (no FMU is built)
+unit: $(STAMP)
+	$(BIN)/python -m pytest -q -m unit
+
+# pyflakes-level lint of everything (ruff; rules in pyproject.toml)
+lint: $(STAMP)
+	$(BIN)/ruff check .
 
 bench: build
 	$(BIN)/python benchmarks/bench_paper_run.py

@@ -6,12 +6,25 @@ import pytest
 
 ROOT = Path(__file__).resolve().parent
 
+#: fixtures that build FMUs: a test that uses none of them (directly or through another
+#: fixture) and is not a system test is a unit test (``make unit``)
+FMU_FIXTURES = {"fmus", "fmus3", "c_plant_fmu"}
+
+
+def pytest_collection_modifyitems(config, items):
+    for item in items:
+        rel = Path(item.fspath).resolve().relative_to(ROOT)
+        if (rel.parts[0] not in ("system_tests", "c_plant")
+                and not FMU_FIXTURES & set(getattr(item, "fixturenames", ()))):
+            item.add_marker(pytest.mark.unit)
+
 
 @pytest.fixture(scope="session")
 def fmus():
     """{block: path} of freshly built FMUs in fmus/ (where the scenarios' SSD points)."""
-    from fltrack.build import BLOCKS, build_fmu
-    return {b: build_fmu(b, ROOT / "fmus") for b in BLOCKS}
+    from fltrack.blocks import NAMES
+    from fltrack.build.fmi2 import build_fmu
+    return {b: build_fmu(b, ROOT / "fmus") for b in NAMES}
 
 
 @pytest.fixture(scope="session")
@@ -22,13 +35,13 @@ def root():
 @pytest.fixture(scope="session")
 def fmus3(fmus):
     """{block: path} of the FMI 3.0 (Model Exchange + Co-Simulation) FMUs in fmus/fmi3/."""
-    from fltrack.build3 import build_fmu3
-    from fltrack.build import BLOCKS
-    return {b: build_fmu3(b, ROOT / "fmus" / "fmi3") for b in BLOCKS}
+    from fltrack.build.fmi3 import build_fmu3
+    from fltrack.blocks import NAMES
+    return {b: build_fmu3(b, ROOT / "fmus" / "fmi3") for b in NAMES}
 
 
 @pytest.fixture(scope="session")
 def c_plant_fmu():
     """fmus/c_plant.fmu: the independent C plant (FMI 2.0 ME + CS), compiled by gcc."""
-    from fltrack.build_c import build_c_plant
+    from fltrack.build.c_plant import build_c_plant
     return build_c_plant(ROOT / "fmus")

@@ -23,15 +23,15 @@ GRID = 0.2
 
 
 def main():
-    from fltrack.build import build_all
+    from fltrack.build.fmi2 import build_all
     from fltrack.master import CoSimulation
-    from fltrack.monolithic import reference
-    from fltrack.results import Results
-    from fltrack.scenario import load_scenario
+    from fltrack.master.monolithic import monolithic_solution
+    from fltrack.studies.results import Results
+    from fltrack.studies.scenario import load_scenario
     build_all()
     sc = load_scenario("case_iii")
     grid = np.arange(0.0, 40.0 + 1e-9, GRID)
-    ref = reference(sc.system, sc.parameter_sets(), POS, 0.0, 40.0, grid, rtol=1e-11, atol=1e-11)
+    ref = monolithic_solution(sc.system, sc.parameter_sets(), POS, 0.0, 40.0, grid, rtol=1e-11, atol=1e-11)
     o_ref = np.stack([ref.column(c) for c in POS], axis=1)
 
     def run(ex, path):

@@ -22,7 +22,7 @@ STOP, H = 40.0, 0.01
 
 def run_master(kind, out):
     from fltrack.master import CoSimulation
-    from fltrack.scenario import load_scenario
+    from fltrack.studies.scenario import load_scenario
     sc = load_scenario("formation_nominal")
     t0 = time.perf_counter()
     sim = CoSimulation(sc.system, sc.parameter_sets(), [], instances=kind)
@@ -35,8 +35,8 @@ def run_master(kind, out):
 
 def lean_loop():
     """Gauss-Seidel over the cores with the checked wiring: gather, step, outputs."""
-    from fltrack.monolithic import CoupledCores
-    from fltrack.scenario import load_scenario
+    from fltrack.master.monolithic import CoupledCores
+    from fltrack.studies.scenario import load_scenario
     sc = load_scenario("formation_nominal")
     cc = CoupledCores(sc.system, sc.parameter_sets())
     x0 = cc.x0.tolist()  # Python floats: numpy scalars would slow the pure-Python cores
@@ -60,7 +60,7 @@ def main():
     ap = argparse.ArgumentParser()
     ap.add_argument("--repeat", type=int, default=3)
     args = ap.parse_args()
-    from fltrack.build import build_all
+    from fltrack.build.fmi2 import build_all
     build_all()
     print(f"machine: {machine()}")
     print(f"7-vehicle formation (21 components), {STOP:g} s at h = {H:g} s, Gauss-Seidel; "

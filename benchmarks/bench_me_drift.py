@@ -3,7 +3,7 @@ constraint-stabilising term would keep it closer.
 
 In Model Exchange the host's solver integrates R as nine unconstrained states, so R drifts
 off SO(3) by the solver's error.  Prints, on the plant's reference experiment (upside down,
-thrust 3 + sin t N, sinusoidal torques, constant disturbances; fltrack.reference_runs), 10 s:
+thrust 3 + sin t N, sinusoidal torques, constant disturbances; fltrack.build.ref_results), 10 s:
 
 1. fmpy's own ME driver (CVode) on fmus/fmi3/plant.fmu, with the plain input table, at
    several relative tolerances: the largest orthonormality_error output (max |R^T R - I|);
@@ -32,8 +32,8 @@ ROOT = Path(__file__).resolve().parent.parent
 
 
 def experiment():
-    from fltrack.cores import core_for
-    from fltrack.reference_runs import EXPERIMENTS, input_table
+    from fltrack.master.instances import core_for
+    from fltrack.build.ref_results import EXPERIMENTS, input_table
     ex = EXPERIMENTS["plant"]
     names, table = input_table("plant")
     cls = core_for("plant")

@@ -40,7 +40,7 @@ def machine():
 
 
 def scenario():
-    from fltrack.scenario import load_scenario
+    from fltrack.studies.scenario import load_scenario
     return load_scenario("case_iii")
 
 
@@ -58,7 +58,7 @@ def run_master(kind, out):
 
 def direct_loop():
     """The cores wired by hand, Gauss-Seidel exactly as the master does it."""
-    from fltrack.cores import core_for
+    from fltrack.master.instances import core_for
     from fltrack.ssp import component_parameters, read_system
     sc = scenario()
     system = read_system(sc.system)
@@ -146,7 +146,7 @@ def main():
     ap = argparse.ArgumentParser()
     ap.add_argument("--repeat", type=int, default=5)
     args = ap.parse_args()
-    from fltrack.build import build_all
+    from fltrack.build.fmi2 import build_all
     build_all()
     t0 = time.perf_counter()
     import fmpy  # noqa: F401

@@ -29,9 +29,9 @@ ROOT = Path(__file__).resolve().parent.parent
 
 
 def me_run(name, out):
-    from fltrack.me_master import MeExperiment, ModelExchange
-    from fltrack.scenario import load_scenario
-    from fltrack.verify import me_variant
+    from fltrack.master import MeExperiment, ModelExchange
+    from fltrack.studies.scenario import load_scenario
+    from fltrack.studies.verify import me_variant
     sc = load_scenario(name)
     t0 = time.perf_counter()
     me = ModelExchange(me_variant(sc.system), sc.parameter_sets(), [])
@@ -43,19 +43,19 @@ def me_run(name, out):
 
 def mono_run():
     import numpy as np
-    from fltrack.convergence import POSITION
-    from fltrack.monolithic import reference
-    from fltrack.scenario import load_scenario
+    from fltrack.studies.convergence import POSITION
+    from fltrack.master.monolithic import monolithic_solution
+    from fltrack.studies.scenario import load_scenario
     sc = load_scenario("case_iii")
     t0 = time.perf_counter()
-    ref = reference(sc.system, sc.parameter_sets(), POSITION, 0.0, 40.0, np.arange(0, 40.05, 0.1),
+    ref = monolithic_solution(sc.system, sc.parameter_sets(), POSITION, 0.0, 40.0, np.arange(0, 40.05, 0.1),
                     rtol=1e-10, atol=1e-10)
     return time.perf_counter() - t0, ref.nfev
 
 
 def cosim(name, out):
     from fltrack.master import CoSimulation
-    from fltrack.scenario import load_scenario, with_options
+    from fltrack.studies.scenario import load_scenario, with_options
     sc = with_options(load_scenario(name), step=0.01)
     t0 = time.perf_counter()
     sim = CoSimulation(sc.system, sc.parameter_sets(), [])
@@ -69,9 +69,9 @@ def main():
     ap.add_argument("--repeat", type=int, default=3)
     ap.add_argument("--no-cli", action="store_true")
     args = ap.parse_args()
-    from fltrack.build import build_all
-    from fltrack.build3 import build_all3
-    from fltrack.build_c import build_c_plant
+    from fltrack.build.fmi2 import build_all
+    from fltrack.build.fmi3 import build_all3
+    from fltrack.build.c_plant import build_c_plant
     build_all()
     build_all3()
     build_c_plant(ROOT / "fmus")

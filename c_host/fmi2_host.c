@@ -3,7 +3,7 @@
  *
  * It loads the FMUs named in a plan file (already unzipped), sets their parameters, runs
  * the initial exchange and steps the closed loop with a fixed communication step in
- * Gauss-Seidel order, writing a CSV like fltrack's Python master (fltrack/master.py):
+ * Gauss-Seidel order, writing a CSV like fltrack's Python master (fltrack/master/cosim.py):
  * "time" first, then one column "component.variable" per recorded output, every float
  * written as Python's repr() writes it.
  *

@@ -26,7 +26,7 @@ from ..contract import ModelError, ParameterError, Params, require_finite
 from ..integrators import substeps
 from .interface import INTERFACE
 
-N_STATES = 5
+N_STATES = INTERFACE.n_states
 
 
 def repeated_pole_coefficients(p):

@@ -76,4 +76,10 @@ INTERFACE = Interface(
                start=None, frame="world"),
     ],
     default_experiment={"startTime": 0.0, "stopTime": 10.0, "stepSize": 0.01},
+    # the core's 5 continuous states, in state-vector order
+    states=(
+        ("f", 1, "N", "thrust state f_A3"),
+        ("f_rate", 1, "N/s", "thrust rate df_A3/dt"),
+        ("yI", 3, "m.s", "integral of the output error int(y) dt [world frame]"),
+    ),
 )

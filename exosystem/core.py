@@ -38,8 +38,11 @@ from ..integrators import expm4, substeps
 from . import references as refs
 from .interface import GEN_GROUPS, INTERFACE, N_PORTS, PORT_SIZE
 
-N_STATES = 63
-TRANS, GEN, ROT, OMEGA, TV, TVR, OFF = 0, 12, 33, 42, 45, 48, 51
+N_STATES = INTERFACE.n_states
+# where the state groups start (exosystem/interface.py, states)
+_AT = INTERFACE.state_offsets
+TRANS, GEN, ROT, OMEGA, TV, TVR, OFF = (_AT[n] for n in ("oV_world", "gen_c", "RV", "OmegaV_body",
+                                                       "TV_body", "TV_rate_body", "bV"))
 
 
 class ExosystemCore:

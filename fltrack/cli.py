@@ -2,13 +2,12 @@
 container | refs | check | systems | docs | validate``."""
 import argparse
 import json
-import math
 import sys
 from pathlib import Path
 
+from .blocks import FMU_DIR, ROOT, SCENARIO_DIR
 from .master import ALGORITHMS, MasterError
-
-ROOT = Path(__file__).resolve().parent.parent
+from .ssp import SspError
 
 
 def _progress(t, stop, wall):
@@ -22,16 +21,15 @@ def _progress(t, stop, wall):
 def cmd_build(args):
     """The FMI 2.0 CS FMUs (fmus/), their FMI 3.0 ME + CS variants (fmus/fmi3/) and the
     independent C plant (fmus/c_plant.fmu, needs gcc)."""
-    from .build import build_all
-    from .build3 import build_all3
-    from .build_c import build_c_plant
+    from .build.c_plant import CBuildError, build_c_plant
+    from .build.fmi2 import build_all
+    from .build.fmi3 import build_all3
     out = Path(args.out)
     for path in build_all(out):
         print(f"built {path}")
     if not args.fmi2_only:
         for path in build_all3(out / "fmi3"):
             print(f"built {path}")
-        from .build_c import CBuildError
         try:
             print(f"built {build_c_plant(out)}")
         except CBuildError as exc:  # the C plant is optional for everything but its tests
@@ -40,9 +38,8 @@ def cmd_build(args):
 
 
 def cmd_run(args):
-    from .master import CoSimulation
-    from .results import summary
-    from .scenario import load_scenario, parse_override, with_options
+    from .studies.run import run_scenario
+    from .studies.scenario import load_scenario, parse_override, with_options
     scenario = load_scenario(args.scenario)
     overrides = dict(parse_override(s) for s in args.set)
     scenario = with_options(scenario, step=args.step, stop=args.stop_time,
@@ -62,65 +59,15 @@ def cmd_run(args):
     elif (args.method, args.rtol, args.atol, args.max_step) != (None, None, None, None):
         raise MasterError("--method, --rtol, --atol and --max-step apply to --model-exchange only")
     out = Path(args.out or ROOT / "results" / (scenario.name + ("-me" if me else "")))
-    out.mkdir(parents=True, exist_ok=True)
-    (out / "error.txt").unlink(missing_ok=True)
-    ex = scenario.experiment
     print(f"{scenario.name}: {scenario.description}")
-    if me:
-        from .me_master import MeExperiment, ModelExchange
-        from .verify import me_variant
-        notes = []
-        defaults = {"method": "DOP853", "rtol": 1e-10, "atol": 1e-10, "max_step": math.inf}
-        chosen = {k: d if getattr(args, k) is None else getattr(args, k)   # 0 stays 0: an error
-                  for k, d in defaults.items()}
-        mex = MeExperiment(ex.start, ex.stop, ex.output_interval or ex.step, **chosen)
-        sim = ModelExchange(me_variant(scenario.system, notes), scenario.parameter_sets(),
-                            scenario.record)
-        scheme = f"model exchange ({mex.method}, rtol {mex.rtol:g}, atol {mex.atol:g})"
-        print(f"  system {scenario.system}, {scheme}, t = {ex.start:g} .. {ex.stop:g} s")
-        for n in notes:
-            print(f"  {n}")
-        result = sim.run(mex, out / "results.csv", None if args.quiet else _progress)
-    else:
-        scheme = f"{ex.algorithm}, h = {ex.step:g} s"
-        print(f"  system {scenario.system}, {scheme}, "
-              f"t = {ex.start:g} .. {ex.stop:g} s, instances: {args.instances}")
-        sim = CoSimulation(scenario.system, scenario.parameter_sets(), scenario.record,
-                           instances=args.instances)
-        result = sim.run(ex, out / "results.csv", None if args.quiet else _progress)
-    info = {"scenario": scenario.name, "algorithm": "model exchange" if me else ex.algorithm,
-            "step": None if me else ex.step,
-            "real_time_factor": round((ex.stop - ex.start) / max(result.wall_time, 1e-9), 2),
-            "instances": "fmu" if me else args.instances, "completed": result.completed,
-            "steps": result.steps, "wall_time_s": round(result.wall_time, 4),
-            "load_time_s": round(result.load_time, 4)}
-    if me:
-        info["solver"] = result.stats
-    if result.rows >= 2:
-        from .plots import agents_of, formation_metrics, plot_formation, plot_run
-        res = _results(out / "results.csv")
-        formation = len(agents_of(res)) > 1
-        info.update(formation_summary(formation_metrics(res), res.time) if formation
-                    else summary(res))
-        if not args.no_plots:
-            title = f"{scenario.name} ({scheme})"
-            if formation:
-                paths = plot_formation(out / "results.csv", out, title, gif=not args.no_gif)
-            else:
-                paths = plot_run(out / "results.csv", out, title)
-            for p in paths:
-                print(f"  wrote {p}")
-    (out / "summary.json").write_text(json.dumps(info, indent=2) + "\n")
-    print(f"  wrote {out / 'results.csv'} ({result.rows} rows) and {out / 'summary.json'}")
-    if result.stats and not me:
-        st = result.stats
-        info["adaptive"] = {k: st[k] for k in ("accepted", "rejected", "failed", "h_min_used",
-                                                "h_max_used")}
-        (out / "adaptive_steps.csv").write_text("time,step\n" + "".join(
-            f"{t!r},{h!r}\n" for t, h in st["steps"]))
-        (out / "summary.json").write_text(json.dumps(info, indent=2) + "\n")
+    report = run_scenario(scenario, out, model_exchange=me,
+                          me_options={"method": args.method, "rtol": args.rtol,
+                                      "atol": args.atol, "max_step": args.max_step},
+                          instances=args.instances, plots=not args.no_plots,
+                          gif=not args.no_gif, progress=None if args.quiet else _progress,
+                          log=print)
+    result, info = report.result, report.summary
     if result.error is not None:
-        (out / "error.txt").write_text(str(result.error) + "\n")
         print(f"error: {result.error}", file=sys.stderr)
         print(f"  results up to t = {result.time} s are in {out / 'results.csv'}", file=sys.stderr)
         return 1
@@ -131,26 +78,10 @@ def cmd_run(args):
     return 0
 
 
-def formation_summary(m, t, last=10.0):
-    tail = t >= t[-1] - last - 1e-9
-    return {"agents": m["agents"],
-            "max_shape_error": float(m["shape"].max()),
-            "max_shape_error_last_10s": float(m["shape"][tail].max()),
-            "max_agent_norm_y_last_10s": float(max(m["y"][a][tail].max() for a in m["agents"])),
-            "min_distance": float(m["min_distance"].min()),
-            "min_distance_after_5s": float(m["min_distance"][t >= 5.0].min()) if (t >= 5.0).any()
-            else None}
-
-
-def _results(path):
-    from .results import Results
-    return Results(path)
-
-
 def cmd_convergence(args):
-    from .convergence import DEFAULT_STEPS, markdown, study
-    from .plots import plot_convergence
-    from .scenario import load_scenario
+    from .studies.convergence import DEFAULT_STEPS, markdown, study
+    from .studies.plots import plot_convergence
+    from .studies.scenario import load_scenario
     scenario = load_scenario(args.scenario)
     steps = tuple(args.steps) if args.steps else DEFAULT_STEPS
     report = study(scenario, steps, instances=args.instances, bisect=not args.no_bisect)
@@ -167,10 +98,10 @@ def cmd_convergence(args):
 
 
 def cmd_verify(args):
-    """Co-simulation against coupled model exchange (fltrack.verify)."""
-    from .plots import plot_convergence
-    from .scenario import load_scenario, with_options
-    from .verify import VERIFY_STEPS, markdown, verify
+    """Co-simulation against coupled model exchange (fltrack.studies.verify)."""
+    from .studies.plots import plot_convergence
+    from .studies.scenario import load_scenario, with_options
+    from .studies.verify import VERIFY_STEPS, markdown, verify
     scenario = with_options(load_scenario(args.scenario), stop=args.stop_time)
     out = Path(args.out or ROOT / "results" / f"{scenario.name}-verify")
     steps = tuple(args.steps) if args.steps else VERIFY_STEPS
@@ -189,8 +120,8 @@ def cmd_verify(args):
 
 def cmd_pack(args):
     """A self-contained .ssp of a scenario: FMUs inside, all parameter values inline."""
-    from .scenario import load_scenario
     from .ssp import packed, read_system, ssd_bytes, write_ssp
+    from .studies.scenario import load_scenario
     scenario = load_scenario(args.scenario)
     ex = scenario.experiment
     system, resources = packed(read_system(scenario.system), scenario.parameter_sets(), ex.start, ex.stop)
@@ -205,8 +136,8 @@ def cmd_pack(args):
 
 def cmd_container(args):
     """The whole loop of a scenario as one FMI 2 CS FMU (fmpy's container binary)."""
-    from .container import build_container
-    from .scenario import load_scenario, with_options
+    from .studies.scenario import load_scenario, with_options
+    from .toolchains.container import build_container
     scenario = with_options(load_scenario(args.scenario), step=args.step)
     ex = scenario.experiment
     out = Path(args.out or ROOT / "results" / f"{scenario.name}_container.fmu")
@@ -218,18 +149,18 @@ def cmd_container(args):
 
 def cmd_refs(args):
     """Regenerate the cross-check folders (crosscheck/<model>/) from the built FMUs."""
-    from .build import BLOCKS
-    from .reference_runs import write_crosscheck
+    from .blocks import BLOCKS
+    from .build.ref_results import write_crosscheck
     for block in BLOCKS:
-        fmu = Path(args.fmus) / f"{block}.fmu"
+        fmu = Path(args.fmus) / block.fmu_file
         if not fmu.is_file():
             raise MasterError(f"{fmu} not found: run 'fltrack build' first")
-        print(f"wrote {write_crosscheck(block, fmu, args.out)}")
+        print(f"wrote {write_crosscheck(block.name, fmu, args.out)}")
     return 0
 
 
 def cmd_systems(args):
-    from .systems import write_quadrotor, write_quadrotor_c
+    from .ssp.quadrotor import write_quadrotor, write_quadrotor_c
     out = Path(args.out)
     for p in write_quadrotor(out / "quadrotor") + write_quadrotor_c(out / "quadrotor_c",
                                                                    scenario_dir=out):
@@ -238,7 +169,7 @@ def cmd_systems(args):
 
 
 def cmd_formation(args):
-    from .formation import make_formation, write_formation
+    from .ssp.formation import make_formation, write_formation
     names = [n.strip() for n in args.names.split(",")] if args.names else None
     f = make_formation(args.n, args.radius, args.graph, names, args.edges, args.kappa,
                        phase_error=args.phase_error)
@@ -250,14 +181,14 @@ def cmd_formation(args):
 
 
 def cmd_docs(args):
-    from .docs import write_interface_docs
+    from .build.docs import write_interface_docs
     print(f"wrote {write_interface_docs(Path(args.out))}")
     return 0
 
 
 def cmd_check(args):
     """Every compliance gate (fmpy validate, fmutool -check, the capability audit)."""
-    from .compliance import audit
+    from .toolchains.compliance import audit
     fmus = sorted(Path(args.dir).rglob("*.fmu")) if Path(args.dir).is_dir() else [Path(args.dir)]
     if not fmus:
         print(f"no FMUs in {args.dir}: run 'fltrack build' first", file=sys.stderr)
@@ -294,7 +225,7 @@ def main(argv=None):
     sub = parser.add_subparsers(dest="command", required=True)
 
     p = sub.add_parser("build", help="build the FMUs into fmus/")
-    p.add_argument("--out", default=str(ROOT / "fmus"))
+    p.add_argument("--out", default=str(FMU_DIR))
     p.add_argument("--fmi2-only", action="store_true",
                    help="only the FMI 2.0 FMUs (no FMI 3.0 variants, no C plant)")
     p.set_defaults(func=cmd_build)
@@ -338,8 +269,8 @@ def main(argv=None):
     p.add_argument("--kappa", type=float, default=5.0, help="consensus gain [1/s]")
     p.add_argument("--phase-error", type=float, default=0.0,
                    help="followers' first estimate of the reference: the plan, this many rad late")
-    p.add_argument("--out", default=str(ROOT / "scenarios" / "formation"))
-    p.add_argument("--scenarios", default=str(ROOT / "scenarios"),
+    p.add_argument("--out", default=str(SCENARIO_DIR / "formation"))
+    p.add_argument("--scenarios", default=str(SCENARIO_DIR),
                    help="where to write the nominal/disturbed/mismatch scenario files")
     p.add_argument("--prefix", default="formation", help="scenario file name prefix")
     p.add_argument("--cases", default="nominal,disturbed,mismatch",
@@ -376,12 +307,12 @@ def main(argv=None):
     p.set_defaults(func=cmd_container)
 
     p = sub.add_parser("refs", help="regenerate the cross-check reference folders")
-    p.add_argument("--fmus", default=str(ROOT / "fmus"))
+    p.add_argument("--fmus", default=str(FMU_DIR))
     p.add_argument("--out", default=str(ROOT / "crosscheck"))
     p.set_defaults(func=cmd_refs)
 
     p = sub.add_parser("systems", help="regenerate the SSP system files of the paper's scenarios")
-    p.add_argument("--out", default=str(ROOT / "scenarios"),
+    p.add_argument("--out", default=str(SCENARIO_DIR),
                    help="the scenarios folder (writes quadrotor/, quadrotor_c/ and the C-plant TOMLs)")
     p.set_defaults(func=cmd_systems)
 
@@ -390,17 +321,17 @@ def main(argv=None):
     p.set_defaults(func=cmd_docs)
 
     p = sub.add_parser("check", help="compliance gates for every FMU in a folder (or one FMU)")
-    p.add_argument("dir", nargs="?", default=str(ROOT / "fmus"))
+    p.add_argument("dir", nargs="?", default=str(FMU_DIR))
     p.set_defaults(func=cmd_check)
 
     p = sub.add_parser("validate", help="fmpy validate every FMU in a folder")
-    p.add_argument("dir", nargs="?", default=str(ROOT / "fmus"))
+    p.add_argument("dir", nargs="?", default=str(FMU_DIR))
     p.set_defaults(func=cmd_validate)
 
     args = parser.parse_args(argv)
     try:
         return args.func(args)
-    except MasterError as exc:
+    except (MasterError, SspError) as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
 

@@ -1,17 +1,23 @@
-"""Interface contracts: the one table of a block's variables.
+"""Interface contracts: the one table of a block's variables and states, and the protocol
+of a model core.
 
 Each block (plant, exosystem, controller) declares its interface once, as an
-:class:`Interface` built from :class:`Var` rows.  The same table
+:class:`Interface` built from :class:`Var` rows and :class:`State` rows.  The same table
 
 * fixes the value references and the order of inputs, outputs and parameters
-  seen by the model core (``Interface.inputs`` etc.),
-* is written into the FMU's modelDescription.xml by the build,
+  seen by the model core (``Interface.inputs`` etc.), and the layout of its state vector
+  (``Interface.states``, ``Interface.state_offsets``),
+* is written into the FMU's modelDescription.xml by the build (FMI 3: the states too),
 * is what the master checks connections against (via that modelDescription),
 * generates the interface tables in docs/interfaces.md.
+
+Every block's core implements :class:`ModelCore`.
 
 Standard library only: this module is bundled into the FMUs.
 """
 import math
+from collections.abc import Sequence
+from typing import NamedTuple, Protocol
 
 CAUSALITIES = ("parameter", "input", "output")
 TYPES = ("Real", "Integer", "Boolean")
@@ -114,14 +120,24 @@ def symmetric3(name, causality, unit, description, start):
                 start=float(s), group=name) for (i, j), s in zip(idx, start)]
 
 
+class State(NamedTuple):
+    """A group of continuous states of a core, in state-vector order: size 1, 3 (a vector)
+    or 9 (a row-major 3x3 matrix), a unit of :data:`UNITS` and a description."""
+    name: str
+    size: int
+    unit: str
+    description: str
+
+
 class Interface:
-    """The ordered variable table of one block.
+    """The ordered variable table of one block, and the layout of its core's state vector.
 
     The value reference of a variable is its position in ``variables``; the core
-    sees inputs and outputs as flat lists in table order.
+    sees inputs and outputs as flat lists in table order, and its continuous states as one
+    flat list, ``states`` in order (``state_offsets[name]`` is where a group starts).
     """
 
-    def __init__(self, model_name, description, variables, default_experiment=None):
+    def __init__(self, model_name, description, variables, default_experiment=None, states=()):
         self.model_name = model_name
         self.description = description
         self.variables = []
@@ -141,6 +157,22 @@ class Interface:
         self.output_vrs = [self.index[n] for n in self.outputs]
         self.parameter_vrs = [self.index[n] for n in self.parameters]
         self.has_feedthrough = any(v.feedthrough for v in self.variables)
+        self.states = tuple(State(*row) for row in states)
+        self.state_offsets = {}
+        n = 0
+        for st in self.states:
+            where = f"{model_name}: state {st.name!r}"
+            if st.name in self.state_offsets:
+                raise ContractError(f"{where} declared twice")
+            if st.size not in (1, 3, 9):
+                raise ContractError(f"{where}: size {st.size!r}, not 1, 3 or 9")
+            if st.unit not in UNITS:
+                raise ContractError(f"{where}: unit {st.unit!r} is not in contract.UNITS")
+            if not st.description:
+                raise ContractError(f"{where}: no description")
+            self.state_offsets[st.name] = n
+            n += st.size
+        self.n_states = n
 
     def _check(self):
         for v in self.variables:
@@ -239,3 +271,32 @@ def require_finite(params, names):
         v = params[n]
         if not math.isfinite(v):
             raise ParameterError(n, f"value {v!r} is not finite")
+
+
+class ModelCore(Protocol):
+    """What every block's core provides (plant/core.py, exosystem/core.py, controller/core.py):
+    the equations, no FMI.  The adapters (fmi2_runtime, fmi3_runtime), the in-process
+    instances of the masters and the monolithic solution use only this.
+
+    ``interface`` is the block's :class:`Interface`; states, inputs and outputs are flat
+    sequences of floats in the orders it fixes.  Construction checks the parameters
+    (``{name: value}``, every parameter of the interface) and raises :class:`ParameterError`
+    naming the one at fault; the methods raise :class:`ModelError` where the model cannot
+    go on (e.g. a singular control law)."""
+
+    interface: Interface
+    n_states: int
+
+    def __init__(self, params: dict) -> None: ...
+
+    def initial_state(self) -> list:
+        """x(t0) from the parameters."""
+
+    def derivatives(self, t: float, x: Sequence[float], u: Sequence[float]) -> list:
+        """dx/dt at (t, x) with inputs u (the continuous-time model, for Model Exchange)."""
+
+    def outputs(self, t: float, x: Sequence[float], u: Sequence[float]) -> list:
+        """The outputs at (t, x, u), in ``interface.outputs`` order."""
+
+    def step(self, t: float, h: float, x: Sequence[float], u: Sequence[float]) -> list:
+        """x(t + h) from x(t) with u held over the step (the Co-Simulation step)."""

@@ -25,7 +25,7 @@ from operator import itemgetter
 from .contract import ModelError, ParameterError
 
 OK, WARNING, DISCARD, ERROR, FATAL = 0, 1, 2, 3, 4
-_STATUS_NAMES = {OK: "ok", WARNING: "warning", DISCARD: "discard", ERROR: "error", FATAL: "fatal"}
+STATUS_NAMES = {OK: "ok", WARNING: "warning", DISCARD: "discard", ERROR: "error", FATAL: "fatal"}
 
 LOG_CATEGORIES = {
     "logStatusWarning": "Log messages with fmi2Warning status.",
@@ -60,7 +60,7 @@ class Fmi2Slave:
     def log(self, status, msg):
         # the binary hands msg to the host's printf-style logger as the format string
         msg = msg.replace("%", "%%")
-        category = "logStatus" + _STATUS_NAMES.get(status, "ok").capitalize()
+        category = "logStatus" + STATUS_NAMES.get(status, "ok").capitalize()
         if category not in LOG_CATEGORIES:
             category = "logAll"
         self.log_queue.append(LogMsg(status, category, msg))
@@ -183,7 +183,7 @@ class BlockSlave(Fmi2Slave):
         except Exception as exc:
             self._internal("output evaluation", exc)
             return
-        if not _all_finite(y):
+        if not all_finite(y):
             bad = [self._vars[vr].name for vr, val in zip(self._out_vrs, y) if not math.isfinite(val)]
             self._fail(f"{self._iface.model_name}: outputs {', '.join(bad)} are not finite at "
                        f"t = {self._time:.6g} s; keeping the last finite values")
@@ -234,7 +234,7 @@ class BlockSlave(Fmi2Slave):
         except ModelError as exc:
             self._fail(f"{name}: {exc}")
             return False
-        if not _all_finite(x):
+        if not all_finite(x):
             self._fail(f"{name}: the state became non-finite in the step from t = {t:.6g} s "
                        f"(h = {h:g} s); keeping the last finite outputs")
             return False
@@ -405,7 +405,7 @@ def _contiguous(vrs):
     return None
 
 
-def _all_finite(values):
+def all_finite(values):
     s = sum(values)
     if s - s == 0.0:
         return True

@@ -38,7 +38,7 @@ import math
 import sys
 
 from .contract import ModelError
-from .fmi2_runtime import ERROR, OK, BlockSlave, _STATUS_NAMES, _all_finite
+from .fmi2_runtime import ERROR, OK, BlockSlave, STATUS_NAMES, all_finite
 
 LOG_CATEGORIES = {
     "logStatusWarning": "Log messages with fmi3Warning status.",
@@ -53,7 +53,7 @@ FMI3_TYPES = {"Real": "Float64", "Integer": "Int32", "Boolean": "Boolean"}
 
 
 def expand_states(spec):
-    """[(name, unit, description)] of the continuous states from an adapter's ``states``
+    """[(name, unit, description)] of the continuous states from an interface's ``states``
     table of (group, size, unit, description) rows, size 1, 3 or 9 (a row-major 3x3 matrix),
     in the order of the core's state vector."""
     out = []
@@ -131,7 +131,7 @@ class Fmi3Slave:
 
     def log(self, status, msg):
         # FMI 3's logMessage has no format arguments: the message goes through as it is
-        category = "logStatus" + _STATUS_NAMES.get(status, "ok").capitalize()
+        category = "logStatus" + STATUS_NAMES.get(status, "ok").capitalize()
         if category not in LOG_CATEGORIES:
             category = "logAll"
         self.log_queue.append(LogMsg(status, category, msg, True))
@@ -158,14 +158,13 @@ class Fmi3Slave:
 class BlockSlave3(Fmi3Slave, BlockSlave):
     """Generic FMI 3 ME + CS instance for a model core.
 
-    A block's fmi3.py subclasses this and sets ``core_class`` (as in fmi2.py), ``states``
-    (names of the core's state vector, see :func:`expand_states`) and
+    A block's fmi3.py subclasses this and sets ``core_class`` (as in fmi2.py) and
     ``time_in_outputs`` (False if the core's outputs do not depend on t explicitly; only
-    the model description uses it).
+    the model description uses it).  The names of the continuous states come from the
+    core's interface (``interface.states``, see :func:`expand_states`).
     """
 
     core_class = None
-    states = ()
     time_in_outputs = True
 
     def __init__(self, **kwargs):
@@ -177,7 +176,7 @@ class BlockSlave3(Fmi3Slave, BlockSlave):
             del sys.path[0]
         n_table = len(self._vars)
         self._n = n = self.core_class.n_states
-        self._state_names = [s[0] for s in expand_states(self.states)]
+        self._state_names = [s[0] for s in expand_states(self.core_class.interface.states)]
         self._time_vr = n_table
         self._x_vr0 = n_table + 1
         self._der_vr0 = n_table + 1 + n
@@ -256,7 +255,7 @@ class BlockSlave3(Fmi3Slave, BlockSlave):
                 self._fail(f"{name}: fmi3SetContinuousStates: {len(values)} values for "
                            f"{self._n} continuous states")
                 return
-            if not _all_finite(values):
+            if not all_finite(values):
                 bad = [f"{n} = {v!r}" for n, v in zip(self._state_names, values) if not math.isfinite(v)]
                 self._fail(f"{name}: fmi3SetContinuousStates: state {', '.join(bad[:4])}"
                            f"{' ...' if len(bad) > 4 else ''} is not finite (at t = {self._time:.6g} s)")
@@ -303,7 +302,7 @@ class BlockSlave3(Fmi3Slave, BlockSlave):
         except ModelError as exc:
             self._fail(f"{name}: {exc}")
             return self._nan
-        if not _all_finite(d):
+        if not all_finite(d):
             bad = [n for n, v in zip(self._state_names, d) if not math.isfinite(v)]
             self._fail(f"{name}: the derivatives of {', '.join(bad[:4])}{' ...' if len(bad) > 4 else ''} "
                        f"are not finite at t = {self._time:.6g} s (the state diverged)")

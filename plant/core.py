@@ -25,7 +25,7 @@ from .interface import INTERFACE
 #: tolerance on max |R0^T R0 - I| for the initial attitude; within it R0 is re-projected
 R0_TOLERANCE = 1e-6
 
-N_STATES = 18
+N_STATES = INTERFACE.n_states
 
 
 class PlantCore:

@@ -46,4 +46,11 @@ INTERFACE = Interface(
             "max |R_A^T R_A - I|, the integrator's drift off SO(3) (diagnostic)"),
     ],
     default_experiment={"startTime": 0.0, "stopTime": 10.0, "stepSize": 0.01},
+    # the core's 18 continuous states, in state-vector order (the FMI 3 FMU names them x.<name>[..])
+    states=(
+        ("R", 9, "1", "attitude R_A, body-to-world rotation (integrated as 9 states)"),
+        ("o_world", 3, "m", "centre-of-mass position o_A [world frame]"),
+        ("V_body", 3, "m/s", "centre-of-mass velocity V_A [body frame]"),
+        ("Omega_body", 3, "rad/s", "angular velocity Omega_A [body frame]"),
+    ),
 )

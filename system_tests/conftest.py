@@ -2,8 +2,8 @@
 import pytest
 
 from fltrack.master import CoSimulation
-from fltrack.results import Results
-from fltrack.scenario import load_scenario, with_options
+from fltrack.studies.results import Results
+from fltrack.studies.scenario import load_scenario, with_options
 
 
 @pytest.fixture(scope="session")

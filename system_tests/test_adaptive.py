@@ -5,9 +5,9 @@ import numpy as np
 import pytest
 
 from fltrack.master import CoSimulation, MasterError
-from fltrack.monolithic import reference
-from fltrack.results import Results
-from fltrack.scenario import load_scenario
+from fltrack.master.monolithic import monolithic_solution
+from fltrack.studies.results import Results
+from fltrack.studies.scenario import load_scenario
 
 POS = ["plant.o_world[1]", "plant.o_world[2]", "plant.o_world[3]"]
 
@@ -48,7 +48,7 @@ def test_adaptive_run_survives_a_first_step_that_diverges_when_fixed(fmus, tmp_p
     late = steps[steps[:, 0] > 10.0, 1]
     assert early.min() < 0.01 and late.max() > 0.08
     sc = load_scenario("case_iii")
-    ref = reference(sc.system, sc.parameter_sets(), POS, 0.0, 40.0, r.time, rtol=1e-10, atol=1e-10)
+    ref = monolithic_solution(sc.system, sc.parameter_sets(), POS, 0.0, 40.0, r.time, rtol=1e-10, atol=1e-10)
     dev = np.linalg.norm(r.vector("plant.o_world") - np.stack([ref.column(c) for c in POS], 1), axis=1)
     assert dev.max() < 0.2
 

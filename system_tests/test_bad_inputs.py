@@ -7,7 +7,7 @@ import pytest
 
 from fltrack.cli import main
 from fltrack.master import CoSimulation, Experiment, MasterError
-from fltrack.scenario import load_scenario, with_options
+from fltrack.studies.scenario import load_scenario, with_options
 
 
 def run(case="case_i", overrides=None, stop=1.0, h=0.01, system=None, out=None):

@@ -1,4 +1,4 @@
-"""The FMUs in a plain C host (c_host/fmi2_host.c, driven by fltrack.c_host).
+"""The FMUs in a plain C host (c_host/fmi2_host.c, driven by fltrack.toolchains.c_host).
 
 The minimal setup is LD_PRELOAD of this interpreter's shared libpython and nothing else: the
 runs below use an otherwise empty environment (no PATH, PYTHONHOME or PYTHONPATH).  The same
@@ -11,9 +11,9 @@ import math
 
 import pytest
 
-from fltrack.c_host import (compile_host, libpython_path, run_host, write_plan,
-                            write_single_plan)
-from fltrack.scenario import load_scenario, with_options
+from fltrack.toolchains.c_host import (compile_host, libpython_path, run_host, write_plan,
+                                       write_single_plan)
+from fltrack.studies.scenario import load_scenario, with_options
 
 H = 0.01
 STOP = 40.0          # the paper's full run (about 1.5 s in each master)

@@ -2,7 +2,7 @@
 the Python plant.
 
 The system file scenarios/quadrotor_c/SystemStructure.ssd is scenarios/quadrotor's with one
-change, the plant component's source (fltrack.systems.write_quadrotor_c); the scenarios
+change, the plant component's source (fltrack.ssp.quadrotor.write_quadrotor_c); the scenarios
 case_i_cplant and case_iii_cplant use the same parameter sets (quadrotor/case_*.ssv).  The
 C plant has its own value references: the master connects by name.
 
@@ -36,8 +36,8 @@ import numpy as np
 import pytest
 
 from fltrack.master import CoSimulation, MasterError
-from fltrack.scenario import load_scenario
-from fltrack.systems import C_PLANT_CASES, write_quadrotor_c
+from fltrack.studies.scenario import load_scenario
+from fltrack.ssp.quadrotor import C_PLANT_CASES, write_quadrotor_c
 
 HERE = Path(__file__).resolve().parent
 
@@ -62,7 +62,7 @@ def run_c(run_case, c_plant_fmu):
     def run(case, *args, **kwargs):
         if case not in SWAPPED:
             pytest.fail(f"no C-plant scenario for {case!r}: add it to "
-                        "fltrack.systems.C_PLANT_CASES")
+                        "fltrack.ssp.quadrotor.C_PLANT_CASES")
         return run_case(SWAPPED[case], *args, **kwargs)
     return run
 
@@ -76,7 +76,7 @@ def test_c_plant_system_files_are_generated(root, tmp_path):
     for path in paths:
         committed = root / "scenarios" / path.relative_to(out)
         assert committed.read_bytes() == path.read_bytes(), (
-            f"{committed} is stale: run python -c \"from fltrack.systems import "
+            f"{committed} is stale: run python -c \"from fltrack.ssp.quadrotor import "
             "write_quadrotor_c; write_quadrotor_c('scenarios/quadrotor_c', 'scenarios')\"")
 
 

@@ -4,7 +4,7 @@ import json
 import numpy as np
 
 from fltrack.cli import main
-from fltrack.results import Results
+from fltrack.studies.results import Results
 
 
 def test_run_writes_results_plots_and_summary(fmus, tmp_path, capsys):

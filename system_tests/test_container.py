@@ -3,10 +3,10 @@ import fmpy
 import numpy as np
 import pytest
 
-from fltrack.compliance import audit
-from fltrack.container import build_container
+from fltrack.toolchains.compliance import audit
+from fltrack.toolchains.container import build_container
 from fltrack.master import MasterError
-from fltrack.scenario import load_scenario, with_options
+from fltrack.studies.scenario import load_scenario, with_options
 
 RECORD = ["controller.thrust", "controller.torque_body[1]", "controller.torque_body[3]",
           "exosystem.target_jerk[1]"]

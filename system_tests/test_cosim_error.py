@@ -6,8 +6,8 @@ order, for h from 1 to 20 ms.  The bound below is 1.15 C h."""
 import numpy as np
 import pytest
 
-from fltrack.monolithic import reference
-from fltrack.scenario import load_scenario
+from fltrack.master.monolithic import monolithic_solution
+from fltrack.studies.scenario import load_scenario
 
 C_GS = 2.46
 C_JACOBI = 7.3
@@ -18,7 +18,7 @@ POS = ["plant.o_world[1]", "plant.o_world[2]", "plant.o_world[3]"]
 def truth():
     sc = load_scenario("case_iii")
     grid = np.arange(0.0, 40.0 + 1e-9, 0.2)
-    ref = reference(sc.system, sc.parameter_sets(), POS, 0.0, 40.0, grid, rtol=1e-11, atol=1e-11)
+    ref = monolithic_solution(sc.system, sc.parameter_sets(), POS, 0.0, 40.0, grid, rtol=1e-11, atol=1e-11)
     return grid, np.stack([ref.column(c) for c in POS], axis=1)
 
 

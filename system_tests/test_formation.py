@@ -17,8 +17,8 @@ Bounds, derived (docs/formation.md):
 import numpy as np
 import pytest
 
-from fltrack.formation import FormationError, make_formation, write_formation
-from fltrack.plots import formation_metrics
+from fltrack.ssp.formation import FormationError, make_formation, write_formation
+from fltrack.studies.plots import formation_metrics
 
 SAFETY = 5.0
 

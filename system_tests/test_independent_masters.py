@@ -2,7 +2,7 @@
 
 Both OSP-style tools step the FMUs *Jacobi-style without resolving direct feedthrough*: the
 controller's torque (which depends algebraically on the plant's state) reaches the plant one
-communication step late (see fltrack/independent.py for the details read from their
+communication step late (see fltrack/toolchains/libcosim_ecos.py for the details read from their
 sources).  Our master resolves feedthrough at every communication point, in both its
 Gauss-Seidel and its Jacobi mode.  So the results differ by an O(h) co-simulation error,
 not by rounding.  Three things pin that down:
@@ -50,8 +50,8 @@ import numpy as np
 import pytest
 
 from fltrack.master import CoSimulation
-from fltrack.results import Results
-from fltrack.scenario import load_scenario, with_options
+from fltrack.studies.results import Results
+from fltrack.studies.scenario import load_scenario, with_options
 
 VARIABLES = ([f"plant.o_world[{i}]" for i in (1, 2, 3)]
              + [f"exosystem.target_pos[{i}]" for i in (1, 2, 3)]
@@ -120,7 +120,7 @@ def ours(fmus, tmp_path_factory):
 @pytest.fixture(scope="module")
 def tool_run(packed, tmp_path_factory):
     """tool_run(tool, h) -> (Results, info) of the packed SSP in that tool."""
-    from fltrack.independent import run_ecos, run_libcosim
+    from fltrack.toolchains.libcosim_ecos import run_ecos, run_libcosim
     folder = tmp_path_factory.mktemp("tools")
     cache = {}
 
@@ -284,7 +284,7 @@ def test_libcosim_rejects_a_namespace_declaration_on_osp_algorithm(packed, tmp_p
     from libcosimpy.CosimExecution import CosimExecution
     from libcosimpy.CosimLogging import CosimLogLevel, log_output_level
     from libcosimpy._internal import get_last_error_message
-    from fltrack.independent import _ssd_for_libcosim, run_libcosim
+    from fltrack.toolchains.libcosim_ecos import _ssd_for_libcosim, run_libcosim
     osp = 'xmlns:osp="http://opensimulationplatform.com/SSP/OSPAnnotations"'
 
     def declare_on_algorithm(text):
@@ -310,7 +310,7 @@ def test_ecos_applies_one_named_parameter_set(packed, tmp_path):
     run_ecos renames such sets, so SSDs from other tools still run."""
     import re
     from ecospy import EcosLib, EcosSimulation
-    from fltrack.independent import _bindings, _read_ssd, run_ecos
+    from fltrack.toolchains.libcosim_ecos import _bindings, _read_ssd, run_ecos
     bindings, _ = _bindings(*_read_ssd(packed, "ecos"), "ecos")
     names = sorted({name for name, _, _ in bindings.values()})
     assert len(names) == 1, names

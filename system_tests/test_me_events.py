@@ -20,12 +20,12 @@ import numpy as np
 import pytest
 from fmpy.validation import validate_fmu
 
-from fltrack.build_c import _zip_bytes, compile_shared_library
-from fltrack.me_master import MeExperiment, ModelExchange
-from fltrack.results import Results
-from fltrack.scenario import load_scenario
+from fltrack.build.c_plant import _zip_bytes, compile_shared_library
+from fltrack.master import MeExperiment, ModelExchange
+from fltrack.studies.results import Results
+from fltrack.studies.scenario import load_scenario
 from fltrack.ssp import ComponentDef, Connection, Parameter, SystemDef
-from fltrack.verify import me_variant
+from fltrack.studies.verify import me_variant
 
 FIXTURES = Path(__file__).parent / "fixtures"
 T, X_RESET, MAX_STEP = 0.35, 0.455, 0.01

@@ -1,4 +1,4 @@
-"""The coupled Model Exchange master (fltrack.me_master) and `fltrack verify`.
+"""The coupled Model Exchange master (fltrack.master.model_exchange) and `fltrack verify`.
 
 Bounds:
 * coupled ME against the monolithic reference of the cores, same solver (DOP853) and
@@ -18,13 +18,14 @@ import numpy as np
 import pytest
 
 from fltrack.cli import main
-from fltrack.convergence import POSITION
+from fltrack.studies.convergence import POSITION
 from fltrack.master import MasterError
-from fltrack.me_master import MeExperiment, MeInstance, ModelExchange
-from fltrack.monolithic import reference
-from fltrack.results import Results
-from fltrack.scenario import load_scenario, with_options
-from fltrack.verify import me_variant, verify
+from fltrack.master import MeExperiment, ModelExchange
+from fltrack.master.model_exchange import MeInstance
+from fltrack.master.monolithic import monolithic_solution
+from fltrack.studies.results import Results
+from fltrack.studies.scenario import load_scenario, with_options
+from fltrack.studies.verify import me_variant, verify
 
 STOP = 10.0   # contains the flip (over by ~2 s) and the approach
 
@@ -49,7 +50,7 @@ def test_coupled_me_matches_the_monolithic_reference(ready, tmp_path, case):
     res = Results(result.csv_path)
     assert np.allclose(res.time, np.arange(0.0, STOP + 1e-9, 0.1), atol=1e-12, rtol=0)
     sc = load_scenario("case_iii")   # the cores: the C plant's twin is fltrack's plant
-    ref = reference(sc.system, sc.parameter_sets(), POSITION, 0.0, STOP, res.time,
+    ref = monolithic_solution(sc.system, sc.parameter_sets(), POSITION, 0.0, STOP, res.time,
                     rtol=1e-10, atol=1e-10)
     o_ref = np.stack([ref.column(c) for c in POSITION], axis=1)
     diff = np.linalg.norm(res.vector("plant.o_world") - o_ref, axis=1).max()
@@ -237,7 +238,7 @@ def test_verify_fails_on_a_swapped_in_plant_with_a_frame_error(ready, root, tmp_
     body frame) passes every interface check, but its coupled-ME run leaves the monolithic
     reference of the contract's core (measured 0.479 m within 4 s; case (iii) has a
     disturbance), so the check fails and the command exits 1."""
-    from fltrack.build_c import _zip_bytes, compile_shared_library
+    from fltrack.build.c_plant import _zip_bytes, compile_shared_library
     src = tmp_path / "src"
     src.mkdir()
     text = (root / "c_plant" / "src" / "c_plant.c").read_text()

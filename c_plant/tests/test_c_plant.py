@@ -1,4 +1,4 @@
-"""The independent C plant (c_plant/, built into fmus/c_plant.fmu by fltrack.build_c): the
+"""The independent C plant (c_plant/, built into fmus/c_plant.fmu by fltrack.build.c_plant): the
 interface contract, FMI compliance, the model against the Python plant, and its errors.
 
 The C plant shares no code with plant/: the contract (names, units, causality, start
@@ -13,7 +13,7 @@ each communication step), so |C - Py| <= e_C + e_Py.  Each error is estimated by
 extrapolation from a second run at max_substep = 5 ms: e ~ 16/15 |x(10 ms) - x(5 ms)|
 (measured error ratio per halving: 16.0-16.4 for the C plant, so the estimate is sound).
 The tests compute these estimates and require |C - Py| <= 2 (e_C + e_Py) per variable.
-Measured on the reference experiment of the plant (fltrack.reference_runs, 10 s, upside-down
+Measured on the reference experiment of the plant (fltrack.build.ref_results, 10 s, upside-down
 start, thrust 3 + sin t): |C - Py| = 6.1e-10 m in o_world (estimate bound 3.0e-9 m),
 1.4e-10 in R (1.5e-10), 5.0e-10 m/s in v_world, 1e-16 rad/s in Omega_body.
 
@@ -36,10 +36,10 @@ from fmpy import extract, read_model_description, simulate_fmu
 from fmpy.fmi2 import (FMU2Model, FMU2Slave, fmi2CoSimulation, fmi2EventInfo,
                        fmi2ModelExchange, fmi2Real, fmi2ValueReference)
 
-from fltrack.master import _Logger
+from fltrack.master.fmi_log import FmiLogger
 from fltrack.plant.core import PlantCore
 from fltrack.plant.interface import INTERFACE
-from fltrack.reference_runs import EXPERIMENTS, input_table
+from fltrack.build.ref_results import EXPERIMENTS, input_table
 
 OK, ERROR = 0, 3
 NX = 18
@@ -61,7 +61,7 @@ class Inst:
         self.vars = {v.name: v for v in self.md.modelVariables}
         self.kind = kind
         self.name = name
-        self.logger = _Logger()
+        self.logger = FmiLogger()
         cls = FMU2Model if kind == "me" else FMU2Slave
         self.fmu = cls(guid=self.md.guid, unzipDirectory=Inst._unzipped[path],
                        modelIdentifier="c_plant", instanceName=name)
@@ -190,7 +190,7 @@ def test_contract_names_units_causality_start(c_plant_fmu, fmus):
 
 
 def test_fmu_contents_and_deterministic_build(c_plant_fmu, tmp_path):
-    from fltrack.build_c import build_c_plant
+    from fltrack.build.c_plant import build_c_plant
     with zipfile.ZipFile(c_plant_fmu) as zf:
         names = zf.namelist()
         assert names == sorted(names)
@@ -227,7 +227,7 @@ def test_no_mutable_global_data(c_plant_fmu, tmp_path):
 
 def test_build_errors_name_what_is_missing(tmp_path, monkeypatch):
     import fmpy
-    from fltrack.build_c import CBuildError, build_c_plant
+    from fltrack.build.c_plant import CBuildError, build_c_plant
     with pytest.raises(CBuildError, match="C compiler 'no-such-gcc' not found on PATH"):
         build_c_plant(tmp_path, cc="no-such-gcc")
     monkeypatch.setattr(fmpy, "__file__", str(tmp_path / "fmpy" / "__init__.py"))
@@ -239,7 +239,7 @@ def test_fmpy_validate_and_the_compliance_audit(c_plant_fmu):
     """fmpy's validation, fmutool -check and the capability audit (which probes FMU state
     get/set/serialize, variable step sizes and a second instance, as declared)."""
     from fmpy.validation import validate_fmu
-    from fltrack.compliance import audit
+    from fltrack.toolchains.compliance import audit
     assert validate_fmu(str(c_plant_fmu)) == []
     assert audit(c_plant_fmu) == []
 
@@ -722,8 +722,8 @@ def test_runs_in_the_plain_c_host_without_python(c_plant_fmu, tmp_path):
     """c_host/fmi2_host.c, no LD_PRELOAD, no -p, an empty environment (no PATH, PYTHONHOME,
     PYTHONPATH): exit 0, and the CSV equals the same FMU stepped from Python with the same
     calls bit for bit (the host prints floats as repr() does)."""
-    from fltrack.c_host import compile_host, run_host, write_single_plan
-    from fltrack.reference_runs import read_csv
+    from fltrack.toolchains.c_host import compile_host, run_host, write_single_plan
+    from fltrack.build.ref_results import read_csv
     from fltrack.ssp import Parameter
     ex = EXPERIMENTS["plant"]
     u = {"thrust": 3.0, "torque_body[1]": 0.2, "dist_accel_world[1]": 0.5}
@@ -749,7 +749,7 @@ def test_runs_in_the_plain_c_host_without_python(c_plant_fmu, tmp_path):
 
 
 def test_c_host_reports_the_fmus_error(c_plant_fmu, tmp_path):
-    from fltrack.c_host import compile_host, run_host, write_single_plan
+    from fltrack.toolchains.c_host import compile_host, run_host, write_single_plan
     from fltrack.ssp import Parameter
     host = compile_host(tmp_path / "host")
     plan = write_single_plan(c_plant_fmu, tmp_path / "bad.plan", tmp_path / "unzipped",

@@ -84,8 +84,8 @@ def test_law_linearizes_the_nominal_plant_exactly():
 def test_output_derivatives_match_finite_differences_of_a_closed_loop_run(root):
     """y', y'', y''' of the law (nominal model) against finite differences of y along a
     plant run (the monolithic nominal loop, where the nominal model is exact)."""
-    from fltrack.monolithic import CoupledCores
-    from fltrack.scenario import load_scenario
+    from fltrack.master.monolithic import CoupledCores
+    from fltrack.studies.scenario import load_scenario
     from scipy.integrate import solve_ivp
     sc = load_scenario("case_i")
     cc = CoupledCores(sc.system, sc.parameter_sets())

@@ -4,11 +4,11 @@ import zipfile
 
 import pytest
 
-from fltrack.build import BLOCKS
-from fltrack.compliance import audit, fmutool_problems
+from fltrack.blocks import NAMES
+from fltrack.toolchains.compliance import audit, fmutool_problems
 
 
-@pytest.mark.parametrize("block", BLOCKS)
+@pytest.mark.parametrize("block", NAMES)
 def test_every_fmu_passes_every_gate(fmus, block):
     assert audit(fmus[block]) == []
 

@@ -9,12 +9,12 @@ from fmpy import simulate_fmu
 from fmpy.util import read_ref_opt_file
 from lxml import etree
 
-from fltrack.build import BLOCKS
-from fltrack.cores import core_for
-from fltrack.reference_runs import CROSSCHECK, EXPERIMENTS, LS_REF, read_csv, simulate
+from fltrack.blocks import NAMES
+from fltrack.master.instances import core_for
+from fltrack.build.ref_results import CROSSCHECK, EXPERIMENTS, LS_REF, read_csv, simulate
 
 
-@pytest.mark.parametrize("block", BLOCKS)
+@pytest.mark.parametrize("block", NAMES)
 def test_cross_check_folder_reproduces(fmus, block):
     """Re-simulate from <model>_ref.opt and <model>_in.csv alone (as a cross-check tool
     would) and compare with <model>_ref.csv: fmpy's cross-check tube, and the largest
@@ -39,7 +39,7 @@ def test_cross_check_folder_reproduces(fmus, block):
         assert np.abs(result[name] - ref[name]).max() <= opts["RelTol"] * scale, name
 
 
-@pytest.mark.parametrize("block", BLOCKS)
+@pytest.mark.parametrize("block", NAMES)
 def test_fmu_carries_its_reference_results(fmus, block):
     with zipfile.ZipFile(fmus[block]) as zf:
         names = set(zf.namelist())

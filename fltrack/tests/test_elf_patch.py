@@ -1,10 +1,11 @@
-"""The fix to pythonfmu 0.7.0's exit-time use-after-free (fltrack/elf_patch.py)."""
+"""The fix to pythonfmu 0.7.0's exit-time use-after-free (fltrack/build/elf_patch.py)."""
 import zipfile
 
 import pytest
 
-from fltrack.build import BLOCKS, pythonfmu_binaries
-from fltrack.elf_patch import ElfPatchError, is_patched, patch_pythonfmu_binary
+from fltrack.blocks import NAMES
+from fltrack.build.fmi2 import pythonfmu_binaries
+from fltrack.build.elf_patch import ElfPatchError, is_patched, patch_pythonfmu_binary
 from fltrack.testing import VALGRIND_MISSING, exit_errors_under_valgrind
 
 ORIGINAL = pythonfmu_binaries()["linux64"].read_bytes()
@@ -16,7 +17,7 @@ def _binary(fmu):
         return name, zf.read(name)
 
 
-@pytest.mark.parametrize("block", BLOCKS)
+@pytest.mark.parametrize("block", NAMES)
 def test_built_binaries_are_patched(fmus, block):
     _, data = _binary(fmus[block])
     assert is_patched(data) and not is_patched(ORIGINAL)
@@ -30,7 +31,7 @@ def test_patch_is_idempotent_and_refuses_unknown_binaries():
     assert patch_pythonfmu_binary(once) == once
     with pytest.raises(ElfPatchError, match="not an ELF64"):
         patch_pythonfmu_binary(b"MZ" + ORIGINAL[2:])
-    from fltrack.elf_patch import _symbol_offset
+    from fltrack.build.elf_patch import _symbol_offset
     s = _symbol_offset(ORIGINAL, b"finalizePythonInterpreter")
     changed = ORIGINAL[:s] + b"\x90" * 5 + ORIGINAL[s + 5:]
     with pytest.raises(ElfPatchError, match="not pythonfmu 0.7.0"):

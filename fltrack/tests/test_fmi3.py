@@ -16,15 +16,16 @@ from fmpy.fmi3 import FMU3Model, FMU3Slave, fmi3Float64
 from fmpy.validation import validate_fmu
 from scipy.integrate import solve_ivp
 
-from fltrack.build import BLOCKS, bundle_sources
-from fltrack.build3 import (build_fmu3, fmu3_files, instance_class, model_identifier,
-                            pythonfmu3_binaries)
-from fltrack.compliance import audit
-from fltrack.cores import core_for
-from fltrack.elf_patch import (ElfPatchError, _symbol_offset, is_patched3,
-                               patch_pythonfmu3_binary)
+from fltrack.blocks import NAMES
+from fltrack.build.bundle import bundle_sources
+from fltrack.build.fmi3 import (build_fmu3, fmu3_files, instance_class, model_identifier,
+                                pythonfmu3_binaries)
+from fltrack.toolchains.compliance import audit
+from fltrack.master.instances import core_for
+from fltrack.build.elf_patch import (ElfPatchError, _symbol_offset, is_patched3,
+                                     patch_pythonfmu3_binary)
 from fltrack.fmi3_runtime import expand_states
-from fltrack.reference_runs import EXPERIMENTS, input_table, simulate
+from fltrack.build.ref_results import EXPERIMENTS, input_table, simulate
 from fltrack.testing import VALGRIND_MISSING, exit_errors_under_valgrind
 
 ORIGINAL3 = pythonfmu3_binaries()["x86_64-linux"].read_bytes()
@@ -150,12 +151,12 @@ def _quiet(fn, *args, **kwargs):
 
 
 # ---------------------------------------------------------------------- the files
-@pytest.mark.parametrize("block", BLOCKS)
+@pytest.mark.parametrize("block", NAMES)
 def test_fmpy_validate_passes(fmus3, block):
     assert validate_fmu(str(fmus3[block])) == []
 
 
-@pytest.mark.parametrize("block", BLOCKS)
+@pytest.mark.parametrize("block", NAMES)
 def test_fmi3_fmus_pass_every_compliance_gate(fmus3, block):
     """fmpy validate, fmutool -check (it checks FMI 3.0 too), the structure audit and live
     probes of every declared capability, for Co-Simulation and Model Exchange."""
@@ -188,7 +189,7 @@ def test_the_gates_catch_a_broken_fmi3_model_description(fmus3, tmp_path, edit, 
     assert any(expect in p for p in problems), problems
 
 
-@pytest.mark.parametrize("block", BLOCKS)
+@pytest.mark.parametrize("block", NAMES)
 def test_model_description_matches_the_fmi2_fmu_and_the_core(fmus, fmus3, block):
     md2 = read_model_description(str(fmus[block]))
     md3 = read_model_description(str(fmus3[block]))
@@ -204,7 +205,7 @@ def test_model_description_matches_the_fmi2_fmu_and_the_core(fmus, fmus3, block)
                (v.valueReference, v.causality, v.unit, v.start, types[v.type]), v.name
     # time, the core's states and their derivatives follow the table
     assert md3.numberOfContinuousStates == n
-    names = [s[0] for s in expand_states(cls.states)]
+    names = [s[0] for s in expand_states(cls.core_class.interface.states)]
     assert v3["time"].valueReference == n_table and v3["time"].causality == "independent"
     for k, name in enumerate(names):
         assert v3[name].valueReference == n_table + 1 + k
@@ -239,7 +240,7 @@ def test_bundles_have_names_unique_to_their_fmu(fmus, fmus3):
     assert len(everything) == len(set(everything))
 
 
-@pytest.mark.parametrize("block", BLOCKS)
+@pytest.mark.parametrize("block", NAMES)
 def test_bundle_needs_only_the_standard_library(block):
     import ast
     sources = bundle_sources(block, adapter="fmi3")
@@ -258,7 +259,7 @@ def test_build_is_reproducible_and_the_token_follows_the_sources(tmp_path, monke
     assert b"generationDateAndTime" not in one["modelDescription.xml"]
     assert build_fmu3("plant", tmp_path / "a").read_bytes() == \
         build_fmu3("plant", tmp_path / "b").read_bytes()
-    import fltrack.build3 as build3
+    import fltrack.build.fmi3 as build3
     real = build3.bundle_sources
 
     def patched(block, adapter):
@@ -273,7 +274,7 @@ def test_build_is_reproducible_and_the_token_follows_the_sources(tmp_path, monke
 
 
 # ---------------------------------------------------------------------- running
-@pytest.mark.parametrize("block", BLOCKS)
+@pytest.mark.parametrize("block", NAMES)
 def test_cosimulation_is_bit_identical_to_the_fmi2_fmu(fmus, fmus3, block):
     """Same core, same step, same inputs: the reference experiment gives the same bits."""
     outputs2, r2 = simulate(block, fmus[block])
@@ -309,7 +310,7 @@ def _scipy_zoh(block):
 ME_TOL = {"plant": 5e-4, "exosystem": 5e-4, "controller": 5e-5}
 
 
-@pytest.mark.parametrize("block", BLOCKS)
+@pytest.mark.parametrize("block", NAMES)
 def test_model_exchange_agrees_with_scipy_on_the_reference_experiment(fmus3, block):
     ex = EXPERIMENTS[block]
     names, inp, _ = _zoh(block)
@@ -324,7 +325,7 @@ def test_model_exchange_agrees_with_scipy_on_the_reference_experiment(fmus3, blo
     assert err < ME_TOL[block], err
 
 
-@pytest.mark.parametrize("block", BLOCKS)
+@pytest.mark.parametrize("block", NAMES)
 def test_simulate_fmu_runs_both_interfaces_on_the_reference_experiment(fmus3, block):
     """fmpy's own drivers with the plain input table (CVode at its default tolerance)."""
     ex = EXPERIMENTS[block]
@@ -338,7 +339,7 @@ def test_simulate_fmu_runs_both_interfaces_on_the_reference_experiment(fmus3, bl
             assert np.all(np.isfinite(res[name])), (fmi_type, name)
 
 
-@pytest.mark.parametrize("block", BLOCKS)
+@pytest.mark.parametrize("block", NAMES)
 def test_model_exchange_rhs_is_the_core(fmus3, block):
     """What a coupled ME master does at every right-hand-side evaluation -- set time, states
     and inputs, read derivatives and outputs -- gives the core's numbers bit for bit, so an
@@ -373,51 +374,48 @@ def test_model_exchange_rhs_is_the_core(fmus3, block):
 
 
 def test_coupled_model_exchange_of_case_iii_is_the_monolithic_reference(fmus3):
-    """The three ME FMUs in one process, coupled at every right-hand-side evaluation in
-    feedthrough order (outputs of plant and exosystem, then the controller's, then all
-    inputs; fltrack.monolithic's scheme), integrated by scipy: the monolithic reference on
-    the cores, bit for bit."""
+    """The three ME FMUs in one process, coupled at every right-hand-side evaluation by the
+    exchange step (fltrack.master.exchange, in feedthrough order: outputs of plant and
+    exosystem, then the controller's, then all inputs), integrated by scipy: the monolithic
+    solution on the cores, bit for bit."""
     from fmpy.fmi3 import fmi3ValueReference
-    from fltrack.monolithic import CoupledCores
-    from fltrack.scenario import load_scenario
+    from fltrack.master.monolithic import CoupledCores
+    from fltrack.studies.scenario import load_scenario
     from fltrack.ssp import component_parameters, read_system
     sc = load_scenario("case_iii")
     cc = CoupledCores(sc.system, sc.parameter_sets())
     params = component_parameters(read_system(sc.system), sc.parameter_sets())
+    plan = cc.plan
     insts = []
-    for name, core in zip(cc.order, cc.cores):
+    for i, (name, core) in enumerate(zip(cc.order, cc.cores)):
         inst = Inst3(fmus3[name], f"coupled_{name}", me=True)
         assert inst.init({k: p.value for k, p in params.get(name, {}).items()}) is False
         iface = core.interface
-        inst.ivr = (fmi3ValueReference * len(iface.inputs))(*[iface.index[n] for n in iface.inputs])
-        inst.ovr = (fmi3ValueReference * len(iface.outputs))(*[iface.index[n] for n in iface.outputs])
+        inst.ivr = (fmi3ValueReference * len(plan.inputs[i]))(*[iface.index[n] for n in plan.inputs[i]])
+        inst.ovr = (fmi3ValueReference * len(plan.outputs[i]))(*[iface.index[n] for n in plan.outputs[i]])
         insts.append(inst)
     x0 = np.concatenate([inst.x() for inst in insts])
     assert np.array_equal(x0, cc.x0)
 
     def rhs(t, X):
         X = X.tolist()
-        us = [list(u) for u in cc.u0]
-        ys = [None] * len(insts)
+        ins = [[0.0] * len(inst.ivr) for inst in insts]
         for i, inst in enumerate(insts):
-            f, c, s = inst.fmu, inst.fmu.component, cc.slices[i]
-            for k, src, pos in cc.links[i]:
-                if ys[src] is not None:
-                    us[i][k] = ys[src][pos]
-            f.fmi3SetTime(c, t)
-            inst.set_x(X[s])
-            f.fmi3SetFloat64(c, inst.ivr, len(inst.ivr), (fmi3Float64 * len(inst.ivr))(*us[i]), len(inst.ivr))
-            y = (fmi3Float64 * len(inst.ovr))()
-            f.fmi3GetFloat64(c, inst.ovr, len(inst.ovr), y, len(inst.ovr))
-            ys[i] = list(y)
-        out = []
-        for i, inst in enumerate(insts):
-            for k, src, pos in cc.links[i]:
-                us[i][k] = ys[src][pos]
-            inst.fmu.fmi3SetFloat64(inst.fmu.component, inst.ivr, len(inst.ivr),
-                                    (fmi3Float64 * len(inst.ivr))(*us[i]), len(inst.ivr))
-            out += inst.dx()
-        return out
+            inst.fmu.fmi3SetTime(inst.fmu.component, t)
+            inst.set_x(X[cc.slices[i]])
+
+        def write(i):
+            f, c, n = insts[i].fmu, insts[i].fmu.component, len(insts[i].ivr)
+            f.fmi3SetFloat64(c, insts[i].ivr, n, (fmi3Float64 * n)(*ins[i]), n)
+
+        def read(i):
+            f, c, n = insts[i].fmu, insts[i].fmu.component, len(insts[i].ovr)
+            y = (fmi3Float64 * n)()
+            f.fmi3GetFloat64(c, insts[i].ovr, n, y, n)
+            return list(y)
+
+        plan.resolve(ins, read, write)
+        return [d for inst in insts for d in inst.dx()]
 
     kw = dict(method="DOP853", rtol=1e-8, atol=1e-8)
     a = solve_ivp(rhs, (0.0, 1.0), x0, **kw)
@@ -500,7 +498,7 @@ OUT = {"plant": "o_world[3]", "exosystem": "target_pos[1]", "controller": "thrus
 PARAM = {"plant": ("M", 1.0, 3.0), "exosystem": ("kp", 0.5, 2.0), "controller": ("pole", 5.0, 3.0)}
 
 
-@pytest.mark.parametrize("block", BLOCKS)
+@pytest.mark.parametrize("block", NAMES)
 def test_instances_are_independent(fmus3, block):
     name, a, b = PARAM[block]
 
@@ -533,7 +531,7 @@ def test_instances_are_independent(fmus3, block):
     m2.free()
 
 
-@pytest.mark.parametrize("block", BLOCKS)
+@pytest.mark.parametrize("block", NAMES)
 def test_fmu_state_replay_is_bit_identical(fmus3, block):
     start = {"plant": {"R0[2,2]": -1.0, "R0[3,3]": -1.0, "thrust": 2.0, "torque_body[1]": 0.3},
              "exosystem": {"oV0_world[1]": -50.0},
@@ -576,7 +574,7 @@ def test_fmu_state_replay_is_bit_identical(fmus3, block):
     me.free()
 
 
-@pytest.mark.parametrize("block", BLOCKS)
+@pytest.mark.parametrize("block", NAMES)
 def test_many_instantiations_in_one_process(fmus3, block):
     """pythonfmu3's binary imports the entry module once and finds the class by name (no
     borrowed-reference release as in pythonfmu 0.7.0); 100 instances in a row, alternating
@@ -611,8 +609,8 @@ def test_start_time_reaches_the_fmu_through_set_time_or_the_first_step(fmus3):
 def test_fmi2_and_fmi3_fmus_of_all_blocks_in_one_process_exit_cleanly(fmus, fmus3, tmp_path):
     probe = tmp_path / "probe.py"
     probe.write_text(EXIT_PROBE)
-    r = subprocess.run([sys.executable, str(probe)] + [str(fmus[b]) for b in BLOCKS]
-                       + [str(fmus3[b]) for b in BLOCKS], capture_output=True, text=True, timeout=600)
+    r = subprocess.run([sys.executable, str(probe)] + [str(fmus[b]) for b in NAMES]
+                       + [str(fmus3[b]) for b in NAMES], capture_output=True, text=True, timeout=600)
     assert r.returncode == 0 and r.stdout.strip() == "ok", r.stderr[-2000:]
 
 
@@ -650,7 +648,7 @@ def _binary3(fmu):
         return name, zf.read(name)
 
 
-@pytest.mark.parametrize("block", BLOCKS)
+@pytest.mark.parametrize("block", NAMES)
 def test_built_binaries_are_patched(fmus3, block):
     _, data = _binary3(fmus3[block])
     assert is_patched3(data) and not is_patched3(ORIGINAL3)

@@ -8,17 +8,19 @@ import pytest
 from fmpy import read_model_description, simulate_fmu
 from fmpy.validation import validate_fmu
 
-from fltrack.build import BLOCKS, bundle_sources, fmu_files
-from fltrack.cores import core_for
+from fltrack.blocks import NAMES
+from fltrack.build.bundle import bundle_sources
+from fltrack.build.fmi2 import fmu_files
+from fltrack.master.instances import core_for
 from fltrack.testing import FmuRunner
 
 
-@pytest.mark.parametrize("block", BLOCKS)
+@pytest.mark.parametrize("block", NAMES)
 def test_fmpy_validate_passes(fmus, block):
     assert validate_fmu(str(fmus[block])) == []
 
 
-@pytest.mark.parametrize("block", BLOCKS)
+@pytest.mark.parametrize("block", NAMES)
 def test_model_structure_lists_outputs_and_initial_unknowns(fmus, block):
     md = read_model_description(str(fmus[block]))
     outputs = {v.name for v in md.modelVariables if v.causality == "output"}
@@ -33,7 +35,7 @@ def test_model_structure_lists_outputs_and_initial_unknowns(fmus, block):
             assert v.unit
 
 
-@pytest.mark.parametrize("block", BLOCKS)
+@pytest.mark.parametrize("block", NAMES)
 def test_runs_alone_under_simulate_fmu(fmus, block):
     res = simulate_fmu(str(fmus[block]), stop_time=2.0, output_interval=0.01)
     assert len(res) == 201
@@ -63,10 +65,10 @@ def test_plant_alone_matches_its_core(fmus):
         assert res[name][-1] == pytest.approx(y[name], rel=1e-12, abs=1e-12)
 
 
-@pytest.mark.parametrize("block", BLOCKS)
+@pytest.mark.parametrize("block", NAMES)
 def test_many_instantiations_in_one_process(fmus, block):
     """pythonfmu's binary over-releases the entry module's namespace on every
-    fmi2Instantiate; the generated entry module compensates (see fltrack.build)."""
+    fmi2Instantiate; the generated entry module compensates (see fltrack.build.fmi2)."""
     for k in range(100):
         r = FmuRunner(fmus[block], f"{block}_many_{k}")
         assert r.init() == [0, 0, 0]
@@ -74,7 +76,7 @@ def test_many_instantiations_in_one_process(fmus, block):
         r.free()
 
 
-@pytest.mark.parametrize("block", BLOCKS)
+@pytest.mark.parametrize("block", NAMES)
 def test_two_instances_in_one_process_are_independent(fmus, block):
     param = {"plant": ("M", 1.0, 3.0), "exosystem": ("kp", 0.5, 2.0),
              "controller": ("pole", 5.0, 3.0)}[block]
@@ -102,21 +104,21 @@ def test_two_instances_in_one_process_are_independent(fmus, block):
     assert together["A"] != together["B"]
 
 
-@pytest.mark.parametrize("block", BLOCKS)
+@pytest.mark.parametrize("block", NAMES)
 def test_build_is_reproducible(block, tmp_path):
     one = fmu_files(block)
     two = fmu_files(block)
     assert one == two
     md = one["modelDescription.xml"].decode()
     assert "generationDateAndTime" not in md
-    from fltrack.build import build_fmu
+    from fltrack.build.fmi2 import build_fmu
     p1 = build_fmu(block, tmp_path / "a")
     p2 = build_fmu(block, tmp_path / "b")
     assert p1.read_bytes() == p2.read_bytes()
 
 
 def test_guid_changes_with_the_sources(monkeypatch):
-    import fltrack.build as build
+    import fltrack.build.fmi2 as build
     before = build.fmu_files("plant")["modelDescription.xml"]
     real = build.bundle_sources
 
@@ -142,7 +144,7 @@ def test_bundled_modules_have_names_unique_to_their_fmu(fmus):
     assert not set.intersection(*tops.values())
 
 
-@pytest.mark.parametrize("block", BLOCKS)
+@pytest.mark.parametrize("block", NAMES)
 def test_bundle_needs_only_the_standard_library(block):
     import ast
     for name, src in bundle_sources(block).items():
@@ -153,7 +155,7 @@ def test_bundle_needs_only_the_standard_library(block):
                 assert node.module.split(".")[0] in sys.stdlib_module_names, name
 
 
-@pytest.mark.parametrize("block", BLOCKS)
+@pytest.mark.parametrize("block", NAMES)
 def test_fmu_state_replay_is_bit_identical(fmus, block):
     start = {"plant": {"R0[2,2]": -1.0, "R0[3,3]": -1.0, "thrust": 2.0, "torque_body[1]": 0.3},
              "exosystem": {"oV0_world[1]": -50.0},

@@ -1,10 +1,11 @@
 """The formation generator: graphs, checks, the generated system."""
 import pytest
 
-from fltrack.formation import FormationError, formation_system, make_formation
-from fltrack.master import check_coupling, model_info_from_interface
+from fltrack.ssp.formation import FormationError, formation_system, make_formation
+from fltrack.master.model_info import model_info_from_interface
+from fltrack.master.wiring import check_coupling
 from fltrack.ssp import component_parameters
-from fltrack.systems import CONTROLLER, EXOSYSTEM, PLANT
+from fltrack.ssp.quadrotor import CONTROLLER, EXOSYSTEM, PLANT
 
 
 def test_wheel_of_seven():

@@ -1,9 +1,9 @@
 """Committed files generated from the interface tables are up to date."""
 import pytest
 
-from fltrack.docs import interface_markdown
+from fltrack.build.docs import interface_markdown
 from fltrack.ssp import read_system
-from fltrack.systems import write_quadrotor
+from fltrack.ssp.quadrotor import write_quadrotor
 
 
 def test_quadrotor_system_files_are_generated(root, tmp_path):
@@ -18,7 +18,7 @@ def test_quadrotor_system_files_are_generated(root, tmp_path):
     ("formation_late", "formation_late", 0.5, ("nominal",)),
 ])
 def test_formation_files_are_generated(root, tmp_path, folder, prefix, phase, cases):
-    from fltrack.formation import make_formation, write_formation
+    from fltrack.ssp.formation import make_formation, write_formation
     out = tmp_path / "scenarios"
     paths = write_formation(out / folder, make_formation(phase_error=phase), scenario_dir=out,
                             prefix=prefix, cases=cases)

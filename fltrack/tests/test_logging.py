@@ -1,5 +1,5 @@
 """FMU log messages reach the logger of the instance that sent them, whatever else lives
-in the process (fltrack.master._LogDispatch)."""
+in the process (fltrack.master.fmi_log.LogDispatch)."""
 import gc
 
 from fmpy import extract, read_model_description

@@ -3,8 +3,8 @@ import numpy as np
 import pytest
 
 from fltrack.master import CoSimulation, Experiment, MasterError
-from fltrack.results import Results
-from fltrack.scenario import load_scenario, with_options
+from fltrack.studies.results import Results
+from fltrack.studies.scenario import load_scenario, with_options
 
 
 def test_fmus_and_in_process_cores_give_the_same_numbers(fmus, tmp_path):
@@ -64,7 +64,7 @@ def test_progress_is_reported(fmus, tmp_path):
 
 
 def test_progress_is_throttled_and_reports_the_end():
-    from fltrack.master import Progress
+    from fltrack.master.experiment import Progress
     seen = []
     report = Progress(lambda t, stop, wall: seen.append((t, stop)), 2.0)
     for k in range(1000):          # well under a second: nothing while running

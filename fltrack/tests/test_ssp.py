@@ -6,7 +6,7 @@ import pytest
 
 from fltrack.ssp import (Parameter, SspError, component_parameters, read_ssv, read_system,
                          ssd_bytes, ssv_bytes, write_ssp)
-from fltrack.systems import quadrotor_system
+from fltrack.ssp.quadrotor import quadrotor_system
 
 
 def test_round_trip_of_the_quadrotor_system(tmp_path):

@@ -20,11 +20,9 @@ import tomllib
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 
-from .master import Experiment, MasterError
-from .ssp import Parameter, SspError, read_ssv
-
-ROOT = Path(__file__).resolve().parent.parent
-SCENARIO_DIR = ROOT / "scenarios"
+from ..blocks import SCENARIO_DIR
+from ..master import Experiment, MasterError
+from ..ssp import Parameter, SspError, read_ssv
 
 @dataclass
 class Scenario:

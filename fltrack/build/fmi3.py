@@ -1,9 +1,9 @@
 """Build the blocks into FMI 3.0 FMUs, each one FMU with Model Exchange and Co-Simulation.
 
-Same cores, same interface tables, same bundling as the FMI 2.0 FMUs (``fltrack.build``),
+Same cores, same interface tables, same bundling as the FMI 2.0 FMUs (``fltrack.build.fmi2``),
 with pythonfmu3 0.3.4's FMI 3 binary instead of pythonfmu's.  For each block the build
 
-* bundles ``<block>/fmi3.py`` and everything it imports (``build.bundle_sources``: standard
+* bundles ``<block>/fmi3.py`` and everything it imports (``build.bundle.bundle_sources``: standard
   library only) as the package ``fltrack_<block>_fmi3_<hash>``, a name no FMI 2 FMU uses;
 * writes an entry module the binary can find its class in (it reads the module's file for
   a line ``class <Name>(... Fmi3Slave ...):``);
@@ -14,7 +14,7 @@ with pythonfmu3 0.3.4's FMI 3 binary instead of pythonfmu's.  For each block the
   log categories, default experiment, and an instantiationToken that is a hash of
   everything in the FMU;
 * adds pythonfmu3's binaries, renamed to the modelIdentifier, the Linux one with its
-  exit-time use-after-free fixed (``fltrack.elf_patch.patch_pythonfmu3_binary``);
+  exit-time use-after-free fixed (``fltrack.build.elf_patch.patch_pythonfmu3_binary``);
 * zips with fixed dates and order: the same sources give the same bytes.
 """
 import hashlib
@@ -25,14 +25,14 @@ import uuid
 from pathlib import Path
 from xml.etree import ElementTree as ET
 
-from . import __version__
-from .build import (BLOCKS, ROOT, BuildError, _html, _write_zip, block_module,
-                    bundle_sources, documentation_html, header_elements, variable_attributes)
-from .contract import UNITS
+from .. import __version__, blocks
+from ..contract import UNITS
+from ..fmi3_runtime import FMI3_TYPES, LOG_CATEGORIES, BlockSlave3, expand_states
+from .bundle import BuildError, bundle_sources, get_block, write_zip
+from .description import documentation_html, header_elements, html_escape, variable_attributes
 from .elf_patch import ElfPatchError, patch_pythonfmu3_binary
-from .fmi3_runtime import FMI3_TYPES, LOG_CATEGORIES, BlockSlave3, expand_states
 
-DEFAULT_OUT3 = ROOT / "fmus" / "fmi3"
+DEFAULT_OUT3 = blocks.FMU_DIR / "fmi3"
 PYTHONFMU3_VERSION = "0.3.4"
 #: FMI 3 platform tuple -> (pythonfmu3's file name, extension)
 PLATFORMS = {"x86_64-linux": ("libpythonfmu-export.so", ".so"),
@@ -40,22 +40,22 @@ PLATFORMS = {"x86_64-linux": ("libpythonfmu-export.so", ".so"),
 
 
 def instance_class(block):
-    """The BlockSlave3 subclass of <block>/fmi3.py."""
-    mod = block_module(block, "fmi3")
+    """The FMI 3 adapter class the registry names for the block, checked to be the one
+    BlockSlave3 subclass of <block>/fmi3.py, with a core whose state vector its interface
+    names in full."""
+    b = get_block(block)
+    mod = b.module("fmi3")
     found = [obj for obj in vars(mod).values()
              if isinstance(obj, type) and issubclass(obj, BlockSlave3) and obj is not BlockSlave3]
-    if len(found) != 1:
-        raise BuildError(f"{block}/fmi3.py must define exactly one BlockSlave3 subclass, "
-                         f"found {[c.__name__ for c in found]}")
+    if [c.__name__ for c in found] != [b.fmi3]:
+        raise BuildError(f"{block}/fmi3.py must define exactly one BlockSlave3 subclass, the "
+                         f"registry's {b.fmi3!r} (fltrack/blocks.py); found "
+                         f"{[c.__name__ for c in found]}")
     cls = found[0]
-    n = sum(size for _, size, _, _ in cls.states)
+    n = cls.core_class.interface.n_states
     if n != cls.core_class.n_states:
-        raise BuildError(f"{block}/fmi3.py names {n} continuous states, the core has "
+        raise BuildError(f"{block}/interface.py names {n} continuous states, the core has "
                          f"{cls.core_class.n_states}")
-    for _, _, unit, desc in cls.states:
-        if unit not in UNITS or not desc:
-            raise BuildError(f"{block}/fmi3.py: state unit {unit!r} not in contract.UNITS or "
-                             "no description")
     return cls
 
 
@@ -84,7 +84,7 @@ def variables3(interface, cls):
     """The extra variables after the interface table, as (vr, name, unit, description,
     derivative-of vr or None); time first, then states, then derivatives."""
     n_table = len(interface.variables)
-    states = expand_states(cls.states)
+    states = expand_states(cls.core_class.interface.states)
     n = len(states)
     out = [(n_table, "time", "s", "independent variable: simulation time", None)]
     for k, (name, unit, desc) in enumerate(states):
@@ -177,7 +177,7 @@ def _unit_of(extra, vr):
 def documentation_html3(interface, cls):
     """The FMI 2 FMU's variable table plus the FMI 3 time, states and derivatives."""
     base = documentation_html(interface).decode()
-    rows = "".join(f"<tr><td>{vr}</td><td>{name}</td><td>{unit}</td><td>{_html(desc)}</td></tr>\n"
+    rows = "".join(f"<tr><td>{vr}</td><td>{name}</td><td>{unit}</td><td>{html_escape(desc)}</td></tr>\n"
                    for vr, name, unit, desc, _ in variables3(interface, cls))
     extra = ("<h2>FMI 3.0: independent variable, continuous states, derivatives</h2>\n"
              "<table border='1'><tr><th>value reference</th><th>name</th><th>unit</th>"
@@ -225,7 +225,7 @@ class {cls}Instance({cls}, Fmi3Slave):
 
 def fmu3_files(block):
     """{archive path: bytes} of the block's FMI 3 FMU, modelDescription.xml included."""
-    interface = block_module(block, "interface").INTERFACE
+    interface = get_block(block).interface
     cls = instance_class(block)
     mid = model_identifier(interface)
     sources = bundle_sources(block, adapter="fmi3")
@@ -239,7 +239,7 @@ def fmu3_files(block):
     files["resources/slavemodule.txt"] = entry.encode()
     for platform, binary in pythonfmu3_binaries().items():
         data = binary.read_bytes()
-        if platform == "x86_64-linux":  # no heap corruption at process exit: fltrack/elf_patch.py
+        if platform == "x86_64-linux":  # no heap corruption at process exit: fltrack/build/elf_patch.py
             try:
                 data = patch_pythonfmu3_binary(data)
             except ElfPatchError as exc:
@@ -257,9 +257,9 @@ def fmu3_files(block):
 def build_fmu3(block, out_dir=DEFAULT_OUT3):
     """Build out_dir/<block>.fmu (FMI 3.0, Model Exchange and Co-Simulation); returns its path."""
     path = Path(out_dir) / f"{block}.fmu"
-    _write_zip(path, fmu3_files(block))
+    write_zip(path, fmu3_files(block))
     return path
 
 
 def build_all3(out_dir=DEFAULT_OUT3):
-    return [build_fmu3(b, out_dir) for b in BLOCKS]
+    return [build_fmu3(b.name, out_dir) for b in blocks.BLOCKS]

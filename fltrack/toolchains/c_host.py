@@ -24,7 +24,8 @@ import sysconfig
 from dataclasses import dataclass
 from pathlib import Path
 
-ROOT = Path(__file__).resolve().parent.parent
+from ..blocks import ROOT
+
 HOST_SOURCE = ROOT / "c_host" / "fmi2_host.c"
 SETUPS = ("ld_preload", "dlopen", "none")
 
@@ -127,7 +128,7 @@ def _feedthrough(info, links):
 def plan_lines(sim, experiment, work_dir):
     """The plan for a checked CoSimulation ``sim`` and an Experiment (FMUs unzipped into
     work_dir).  Only the Gauss-Seidel algorithm exists in the C host."""
-    from .master import ALGORITHMS
+    from ..master import ALGORITHMS
     if ALGORITHMS.get(experiment.algorithm) != "gauss-seidel":
         raise CHostError(f"the C host implements Gauss-Seidel only, not {experiment.algorithm}")
     if getattr(experiment, "adaptive", False):
@@ -166,8 +167,8 @@ def write_plan(scenario, plan_path, work_dir=None, step=None, stop=None, record=
     """Write the plan for a scenario (name or path, as for ``fltrack run``); output at every
     step when step is given (as the system tests run the Python master).  Returns
     (plan path, the Experiment used)."""
-    from .master import CoSimulation
-    from .scenario import load_scenario, with_options
+    from ..master import CoSimulation
+    from ..studies.scenario import load_scenario, with_options
     sc = load_scenario(scenario) if not hasattr(scenario, "experiment") else scenario
     sc = with_options(sc, step=step, output_interval=step, stop=stop)
     sim = CoSimulation(sc.system, sc.parameter_sets(), sc.record + list(record))
@@ -183,7 +184,7 @@ def write_single_plan(fmu_path, plan_path, work_dir=None, start=0.0, stop=0.1, s
     """A plan for one FMU alone: default parameters (or the given
     [(variable, Parameter)]), unconnected inputs at their start values, every Real output
     recorded."""
-    from .master import model_info_from_fmu
+    from ..master.model_info import model_info_from_fmu
     info = model_info_from_fmu(fmu_path)
     plan_path = Path(plan_path)
     work_dir = Path(work_dir) if work_dir is not None else plan_path.parent / "unzipped"
@@ -256,8 +257,8 @@ def run_scenario(scenario, out_dir, step=None, stop=None, setup="ld_preload"):
     return run_plan(host, plan, out_dir / "c_host.csv", setup=setup)
 
 
-if __name__ == "__main__":  # python -m fltrack.c_host SCENARIO OUT_DIR [STEP [STOP]]
+if __name__ == "__main__":  # python -m fltrack.toolchains.c_host SCENARIO OUT_DIR [STEP [STOP]]
     args = sys.argv[1:]
     if len(args) < 2:
-        sys.exit("usage: python -m fltrack.c_host SCENARIO OUT_DIR [STEP [STOP]]")
+        sys.exit("usage: python -m fltrack.toolchains.c_host SCENARIO OUT_DIR [STEP [STOP]]")
     print(run_scenario(args[0], args[1], *(float(a) for a in args[2:4])))

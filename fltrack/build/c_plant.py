@@ -21,8 +21,9 @@ import tempfile
 import zipfile
 from pathlib import Path
 
-ROOT = Path(__file__).resolve().parent.parent
-C_PLANT = ROOT / "c_plant"
+from .. import blocks
+
+C_PLANT = blocks.ROOT / "c_plant"
 MODEL_IDENTIFIER = "c_plant"
 CFLAGS = ("-std=c99", "-O2", "-fPIC", "-shared", "-Wall", "-Wextra", "-Werror")
 _ZIP_DATE = (1980, 1, 1, 0, 0, 0)
@@ -159,6 +160,6 @@ def build_c_plant(out_dir, cc="gcc", force=False):
     return path
 
 
-if __name__ == "__main__":  # python -m fltrack.build_c [OUT_DIR]
+if __name__ == "__main__":  # python -m fltrack.build.c_plant [OUT_DIR]
     import sys
-    print(build_c_plant(sys.argv[1] if len(sys.argv) > 1 else ROOT / "fmus", force=True))
+    print(build_c_plant(sys.argv[1] if len(sys.argv) > 1 else blocks.FMU_DIR, force=True))

@@ -1,23 +1,30 @@
-"""The monolithic reference: the same model cores, coupled through the same checked wiring
+"""The monolithic solution: the same model cores, coupled through the same checked wiring
 as the co-simulation, integrated as one ODE by scipy (DOP853, tight tolerances).
 
-Every right-hand-side evaluation resolves the connections in feedthrough order (outputs of
-the plant and exosystem, then the controller's, then all inputs), so the coupling is exact
-and the only error left is the integrator's.  This is the truth the co-simulation is
-measured against.
+Every right-hand-side evaluation passes outputs to inputs in feedthrough order (the
+exchange step of :mod:`fltrack.master.exchange`), so the coupling is exact and the only
+error left is the integrator's.  This is the truth the co-simulation is measured against
+(``fltrack convergence``) and the check of the coupled model-exchange run (``fltrack verify``).
 """
 import math
+from collections.abc import Iterable
 from dataclasses import dataclass
 
 import numpy as np
 from scipy.integrate import solve_ivp
 
-from .contract import ModelError
-from .master import CoSimulation, MasterError
+from ..contract import ModelError
+from .errors import MasterError
+from .exchange import ExchangePlan
+from .instances import CoreInstance, core_for
+from .model_info import model_info_from_interface
+from .system import read_with_parameters
+from .wiring import check_coupling
 
 
 @dataclass
-class Reference:
+class MonolithicSolution:
+    """The recorded variables of the monolithic ODE sampled at the requested times."""
     time: np.ndarray
     columns: list          # "component.variable"
     values: np.ndarray     # shape (len(time), len(columns))
@@ -31,32 +38,35 @@ class Reference:
 class CoupledCores:
     """The coupled ODE of a system's cores (fltrack models only)."""
 
-    def __init__(self, system, parameter_sets=(), record=()):
-        sim = CoSimulation(system, parameter_sets, record, instances="core")
-        sim._load()
-        cp = sim.coupling
+    def __init__(self, system, parameter_sets: Iterable[dict] = (), record: Iterable[str] = ()):
+        system, params = read_with_parameters(system, parameter_sets)
+        classes = {c.name: core_for(c.path) for c in system.components}
+        infos = {n: model_info_from_interface(cls.interface) for n, cls in classes.items()}
+        cp = check_coupling(system, infos, params, record)
         self.order = cp.order
         self.record = cp.record
         self.cores, self.slices, self.u0 = [], [], []
         n = 0
         for name in self.order:
-            inst = sim.instances[name]
+            inst = CoreInstance(name, classes[name], infos[name])
             inst.set_parameters(cp.parameters.get(name, {}))
             inst.enter_init()
             self.cores.append(inst.core)
             self.slices.append(slice(n, n + inst.core.n_states))
             n += inst.core.n_states
-            self.u0.append(list(inst._u))
+            self.u0.append(list(inst.inputs))
         self.n = n
         self.x0 = np.concatenate([np.asarray(c.initial_state(), float) for c in self.cores])
+        self.plan = ExchangePlan(cp)
         idx = {name: i for i, name in enumerate(self.order)}
-        self.outputs = [c.interface.outputs for c in self.cores]
-        self.links = []
-        for name in self.order:
-            iface = self.cores[idx[name]].interface
-            self.links.append([(iface.inputs.index(l.dst_var), idx[l.src],
-                                self.cores[idx[l.src]].interface.outputs.index(l.src_var))
-                               for l in cp.links[name]])
+        iface_inputs = [c.interface.inputs for c in self.cores]
+        # positions of each component's connected inputs in its core's input vector, and of
+        # its fetched outputs in the core's output vector (None: a recorded input or
+        # parameter, never the source of a link)
+        self._in_pos = [[iface_inputs[i].index(v) for v in names]
+                        for i, names in enumerate(self.plan.inputs)]
+        self._out_pos = [[c.interface.outputs.index(v) if v in c.interface.outputs else None
+                          for v in names] for c, names in zip(self.cores, self.plan.outputs)]
         self.rec = []
         for comp, var in self.record:
             i = idx[comp]
@@ -70,20 +80,25 @@ class CoupledCores:
         self.nfev = 0
 
     def evaluate(self, t, X):
-        """(outputs per component, inputs per component) at (t, X)."""
+        """(states, inputs, outputs) per component at (t, X), connections resolved."""
         if hasattr(X, "tolist"):
             X = X.tolist()  # Python floats: numpy scalars slow the pure-Python cores ~3x
         xs = [X[s] for s in self.slices]
         us = [list(u) for u in self.u0]
         ys = [None] * len(self.cores)
-        for i, core in enumerate(self.cores):
-            for k, src, pos in self.links[i]:
-                if ys[src] is not None:
-                    us[i][k] = ys[src][pos]
-            ys[i] = core.outputs(t, xs[i], us[i])
-        for i in range(len(self.cores)):
-            for k, src, pos in self.links[i]:
-                us[i][k] = ys[src][pos]
+        conn = [[0.0] * len(p) for p in self._in_pos]
+
+        def write(i):
+            u = us[i]
+            for k, pos in enumerate(self._in_pos[i]):
+                u[pos] = conn[i][k]
+
+        def read(i):
+            ys[i] = self.cores[i].outputs(t, xs[i], us[i])
+            y = ys[i]
+            return [None if p is None else y[p] for p in self._out_pos[i]]
+
+        self.plan.resolve(conn, read, write)
         return xs, us, ys
 
     def rhs(self, t, X):
@@ -99,8 +114,9 @@ class CoupledCores:
         return [ys[i][p] if kind == "y" else us[i][p] for i, kind, p in self.rec]
 
 
-def reference(system, parameter_sets, record, t0, t1, times, rtol=1e-10, atol=1e-10,
-              method="DOP853", max_step=np.inf):
+def monolithic_solution(system, parameter_sets: Iterable[dict], record: Iterable[str], t0: float,
+                        t1: float, times, rtol: float = 1e-10, atol: float = 1e-10,
+                        method: str = "DOP853", max_step: float = np.inf) -> MonolithicSolution:
     """Integrate the coupled cores from t0 to t1 and sample the recorded variables at times."""
     cc = CoupledCores(system, parameter_sets, record)
 
@@ -118,7 +134,7 @@ def reference(system, parameter_sets, record, t0, t1, times, rtol=1e-10, atol=1e
     X = sol.sol(times)
     values = np.array([cc.recorded(t, X[:, k]) for k, t in enumerate(times)])
     cols = [f"{c}.{v}" for c, v in cc.record]
-    return Reference(times, cols, values, cc.nfev, sol.message)
+    return MonolithicSolution(times, cols, values, cc.nfev, sol.message)
 
 
 def orthonormality_drift(values, columns, prefix="plant"):

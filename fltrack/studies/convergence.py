@@ -12,8 +12,8 @@ from pathlib import Path
 
 import numpy as np
 
-from .master import CoSimulation
-from .monolithic import reference
+from ..master import CoSimulation
+from ..master.monolithic import monolithic_solution
 from .results import Results
 from .scenario import with_options
 
@@ -25,8 +25,9 @@ POSITION = ["plant.o_world[1]", "plant.o_world[2]", "plant.o_world[3]"]
 def vehicles(system):
     """The components of a system that have a vehicle position (outputs o_world[1..3]), in
     system order: ["plant"] in the single-vehicle scenarios, ["a0_plant", ...] in formations."""
-    from .master import MasterError, model_info_from_fmu
-    from .ssp import read_system
+    from ..master import MasterError
+    from ..master.model_info import model_info_from_fmu
+    from ..ssp import read_system
     system = read_system(system) if isinstance(system, (str, Path)) else system
     names = []
     for comp in system.components:
@@ -125,7 +126,7 @@ def study(scenario, steps=DEFAULT_STEPS, algorithms=("gauss-seidel", "jacobi"), 
     if truth is None:
         grid = np.arange(ex.start, ex.stop + 0.5 * grid_dt, grid_dt)
         progress(f"monolithic reference (DOP853, rtol = atol = {rtol:g}) on a {grid_dt:g} s grid ...")
-        ref = reference(scenario.system, scenario.parameter_sets(), position_columns(names),
+        ref = monolithic_solution(scenario.system, scenario.parameter_sets(), position_columns(names),
                         ex.start, ex.stop, grid, rtol=rtol, atol=rtol)
         ref_o = positions(ref.column, names)
         nfev, label = ref.nfev, "monolithic"

@@ -9,11 +9,13 @@ generator by a test.
 """
 from pathlib import Path
 
-from .contract import Interface
-from .controller.interface import INTERFACE as CONTROLLER
-from .exosystem.interface import INTERFACE as EXOSYSTEM
-from .plant.interface import INTERFACE as PLANT
-from .ssp import ComponentDef, Connection, Connector, Parameter, SystemDef, ssd_bytes, ssv_bytes
+from .. import blocks
+from ..contract import Interface
+from .files import ComponentDef, Connection, Connector, Parameter, SystemDef, ssd_bytes, ssv_bytes
+
+PLANT = blocks.block("plant").interface
+EXOSYSTEM = blocks.block("exosystem").interface
+CONTROLLER = blocks.block("controller").interface
 
 #: plant outputs measured by the controller, and exosystem outputs it tracks
 MEASUREMENTS = ("o_world", "R", "v_world", "Omega_body")
@@ -23,7 +25,7 @@ COMMANDS = ("thrust", "torque_body")
 UPSIDE_DOWN = (1.0, 0.0, 0.0, 0.0, -1.0, 0.0, 0.0, 0.0, -1.0)
 
 
-def _vec(name, v):
+def vector_values(name, v):
     return {f"{name}[{i + 1}]": float(v[i]) for i in range(3)}
 
 
@@ -41,33 +43,33 @@ def _inertia(name, diag):
 SECTION_IV = {
     "plant": {
         "M": 1.0, **_inertia("I", (1.0, 1.0, 2.0)), "g": 1.0,
-        **_vec("o0_world", (-50.0, -50.0, -50.0)), **_mat("R0", UPSIDE_DOWN),
-        **_vec("V0_body", (0.0, 0.0, 0.0)), **_vec("Omega0_body", (0.0, 0.0, 0.0)),
+        **vector_values("o0_world", (-50.0, -50.0, -50.0)), **_mat("R0", UPSIDE_DOWN),
+        **vector_values("V0_body", (0.0, 0.0, 0.0)), **vector_values("Omega0_body", (0.0, 0.0, 0.0)),
         "max_substep": 0.01,
-        **_vec("dist_accel_world", (0.0, 0.0, 0.0)), **_vec("dist_angaccel_body", (0.0, 0.0, 0.0)),
+        **vector_values("dist_accel_world", (0.0, 0.0, 0.0)), **vector_values("dist_angaccel_body", (0.0, 0.0, 0.0)),
     },
     "exosystem": {
         "k1": 10.0, "k2": 10.0, "kv": 0.5, "kp": 0.5,
-        "reference": 1, **_vec("ref_center", (0.0, 0.0, 0.0)), "ref_radius": 50.0,
+        "reference": 1, **vector_values("ref_center", (0.0, 0.0, 0.0)), "ref_radius": 50.0,
         "ref_rate": 1.0, "ref_phase": 0.0,
         # choice: the virtual structure starts at rest at the vehicle
-        **_vec("oV0_world", (-50.0, -50.0, -50.0)), **_vec("VV0_world", (0.0, 0.0, 0.0)),
-        **_vec("chiV0_world", (0.0, 0.0, 0.0)), **_vec("chiV0_rate_world", (0.0, 0.0, 0.0)),
+        **vector_values("oV0_world", (-50.0, -50.0, -50.0)), **vector_values("VV0_world", (0.0, 0.0, 0.0)),
+        **vector_values("chiV0_world", (0.0, 0.0, 0.0)), **vector_values("chiV0_rate_world", (0.0, 0.0, 0.0)),
     },
     "controller": {
         "M0": 1.0, **_inertia("I0", (1.0, 1.0, 2.0)), "g": 1.0,
         "pole": 5.0, "use_coefficients": False,
         "k_Omega": 10.0,           # choice: yaw pole at p, k_Omega = p I0_33
         "f0": 1.5,                 # paper: f/M_A = 1.5 g; choice: M_A, see paper_cases()
-        "f0_rate": 0.0, **_vec("yI0", (0.0, 0.0, 0.0)),  # choice: int(y)(0) = 0
+        "f0_rate": 0.0, **vector_values("yI0", (0.0, 0.0, 0.0)),  # choice: int(y)(0) = 0
         "f_min": 1e-3, "max_substep": 0.01,
     },
 }
 
-DISTURBED = {**{f"plant.{k}": v for k, v in _vec("dist_accel_world", (2.0, 0.0, 0.0)).items()},
-             **{f"plant.{k}": v for k, v in _vec("dist_angaccel_body", (2.0, 2.0, 2.0)).items()}}
-UNDISTURBED = {**{f"plant.{k}": v for k, v in _vec("dist_accel_world", (0.0, 0.0, 0.0)).items()},
-               **{f"plant.{k}": v for k, v in _vec("dist_angaccel_body", (0.0, 0.0, 0.0)).items()}}
+DISTURBED = {**{f"plant.{k}": v for k, v in vector_values("dist_accel_world", (2.0, 0.0, 0.0)).items()},
+             **{f"plant.{k}": v for k, v in vector_values("dist_angaccel_body", (2.0, 2.0, 2.0)).items()}}
+UNDISTURBED = {**{f"plant.{k}": v for k, v in vector_values("dist_accel_world", (0.0, 0.0, 0.0)).items()},
+               **{f"plant.{k}": v for k, v in vector_values("dist_angaccel_body", (0.0, 0.0, 0.0)).items()}}
 
 
 def _case(mass_factor, disturbed, g=1.0):
@@ -85,12 +87,12 @@ def general_case():
     0.2 rad/s about its e3 axis and the target is the point b_r of it, moving from (5, 0, 0)
     to (8, 3, 0) m during [5, 10] s; the vehicle starts upside down at that point."""
     b0 = (5.0, 0.0, 0.0)
-    return {"exosystem.Rr_rate": 0.2, **{f"exosystem.{k}": v for k, v in _vec("Rr_axis", (0.0, 0.0, 1.0)).items()},
-            **{f"exosystem.{k}": v for k, v in _vec("br0", b0).items()},
-            **{f"exosystem.{k}": v for k, v in _vec("br1", (8.0, 3.0, 0.0)).items()},
+    return {"exosystem.Rr_rate": 0.2, **{f"exosystem.{k}": v for k, v in vector_values("Rr_axis", (0.0, 0.0, 1.0)).items()},
+            **{f"exosystem.{k}": v for k, v in vector_values("br0", b0).items()},
+            **{f"exosystem.{k}": v for k, v in vector_values("br1", (8.0, 3.0, 0.0)).items()},
             "exosystem.br_t0": 5.0, "exosystem.br_duration": 5.0,
-            **{f"exosystem.{k}": v for k, v in _vec("bV0", b0).items()},
-            **{f"plant.{k}": v for k, v in _vec("o0_world", (-50.0 + b0[0], -50.0, -50.0)).items()}}
+            **{f"exosystem.{k}": v for k, v in vector_values("bV0", b0).items()},
+            **{f"plant.{k}": v for k, v in vector_values("o0_world", (-50.0 + b0[0], -50.0, -50.0)).items()}}
 
 
 def paper_cases():
@@ -173,7 +175,7 @@ def write_quadrotor(folder, fmu_dir="../../fmus"):
 
 
 # ------------------------------------------------------------------ the independent C plant
-#: the C plant (c_plant/, built by fltrack.build_c) swapped in for the Python plant
+#: the C plant (c_plant/, built by fltrack.build.c_plant) swapped in for the Python plant
 C_PLANT_FMU = "c_plant.fmu"
 #: scenario name -> (parameter set of scenarios/quadrotor, description)
 C_PLANT_CASES = {

@@ -1,7 +1,7 @@
 """docs/interfaces.md, generated from the same interface tables the FMU build uses."""
 from pathlib import Path
 
-from .build import BLOCKS, block_module
+from .. import blocks
 
 
 def _start(v):
@@ -21,9 +21,9 @@ def interface_markdown():
            "*frame* says whether a vector is in world or body coordinates.  `R` is the",
            "body-to-world rotation (its columns are the body axes in world coordinates).",
            "Outputs marked *feedthrough* depend directly on inputs at the same instant.", ""]
-    for block in BLOCKS:
-        iface = block_module(block, "interface").INTERFACE
-        out += [f"## {block} (`{iface.model_name}`)", "", iface.description, "",
+    for block in blocks.BLOCKS:
+        iface = block.interface
+        out += [f"## {block.name} (`{iface.model_name}`)", "", iface.description, "",
                 "| name | causality | type | unit | frame | start | description |",
                 "|---|---|---|---|---|---|---|"]
         for v in iface.variables:

@@ -20,7 +20,7 @@ the intended one (DllMain's DLL_PROCESS_DETACH runs before the DLL's static dest
 the win64 binary is shipped as it is.
 
 pythonfmu3 0.3.4's FMI 3 binary (x86_64-linux) has the same function with the same defect;
-``patch_pythonfmu3_binary`` applies the same one-byte fix to it (``fltrack.build3``).
+``patch_pythonfmu3_binary`` applies the same one-byte fix to it (``fltrack.build.fmi3``).
 """
 import struct
 

@@ -30,7 +30,7 @@ row each within 1e-9 s of the last stop the run (Zeno behaviour) naming the comp
 (system_tests/test_me_events.py tests all of this with C fixture FMUs: a ticker with time
 and step events, a bouncing ball with an event indicator, in FMI 2.0 and 3.0.)
 
-Checks before anything is loaded are the co-simulation master's (``check_coupling``): names,
+Checks before anything is loaded are the co-simulation master's (``wiring.check_coupling``): names,
 causality, types, units, inputs driven twice, parameters, algebraic loops (refused: this
 master resolves feedthrough by ordering, not by solving).  Every FMI status is checked; an
 error stops the run with the component, the function, the time and the FMU's log, and the
@@ -38,67 +38,18 @@ results so far stay in the CSV.
 """
 import csv
 import ctypes
-import math
 import time as _time
-from dataclasses import dataclass
+from collections.abc import Iterable
 from pathlib import Path
 
 import numpy as np
 
-from .master import (FMI_ERROR, MasterError, Progress, Result, _Logger, _STATUS, check_coupling,
-                     default_record, model_info_from_fmu, read_with_parameters, unpack)
-
-METHODS = ("DOP853", "Radau", "RK45", "BDF", "LSODA")
-
-
-@dataclass
-class MeExperiment:
-    start: float = 0.0
-    stop: float = 1.0
-    output_interval: float = 0.01
-    method: str = "DOP853"
-    rtol: float = 1e-10
-    atol: float = 1e-10
-    max_step: float = math.inf
-
-    def check(self):
-        for name in ("start", "stop", "output_interval", "rtol", "atol"):
-            v = getattr(self, name)
-            if not isinstance(v, (int, float)) or not math.isfinite(v):
-                raise MasterError(f"experiment: {name} = {v!r} is not a finite number")
-        if not self.stop > self.start:
-            raise MasterError(f"experiment: stop time {self.stop!r} must be after start time "
-                              f"{self.start!r}")
-        if not self.output_interval > 0:
-            raise MasterError(f"experiment: output interval must be > 0 s, got "
-                              f"{self.output_interval!r}")
-        n = (self.stop - self.start) / self.output_interval
-        if abs(n - round(n)) > 1e-6 * max(1.0, n):
-            raise MasterError(f"experiment: stop - start is not a multiple of the output "
-                              f"interval {self.output_interval!r} s")
-        if not (self.rtol > 0 and self.atol > 0):
-            raise MasterError(f"experiment: tolerances must be > 0 (rtol {self.rtol!r}, "
-                              f"atol {self.atol!r})")
-        if not self.max_step > 0:
-            raise MasterError(f"experiment: max_step must be > 0, got {self.max_step!r}")
-        if self.method not in METHODS:
-            raise MasterError(f"experiment: unknown method {self.method!r}; choose one of "
-                              + ", ".join(METHODS))
-        return int(round(n))
-
-
-class _Fmi3Log:
-    """fmi3LogMessageCallback collecting messages per instance (FMI 3 messages are plain
-    strings, no printf proxy needed); shares the _Logger message store."""
-
-    def __init__(self, logger, name):
-        from fmpy.fmi3 import fmi3LogMessageCallback
-        self.logger = logger
-        self.name = name.encode()
-        self.callback = fmi3LogMessageCallback(self._log)
-
-    def _log(self, env, status, category, message):
-        self.logger.record(self.name, status, message)
+from .errors import MasterError
+from .exchange import ExchangePlan
+from .experiment import MeExperiment, Progress, Result
+from .fmi_log import FMI_ERROR, STATUS, FmiLogger
+from .system import model_infos, read_with_parameters, unpack
+from .wiring import check_coupling, default_record
 
 
 class MeInstance:
@@ -125,7 +76,7 @@ class MeInstance:
         calls before it: pythonfmu3's ME calls log errors but return OK)."""
         if status >= FMI_ERROR or self.logger.errors_of(self.name):
             when = f" at t = {t:.6g} s" if t is not None else ""
-            what = (f"{fname} returned {_STATUS[status] if 0 <= status < 6 else status}"
+            what = (f"{fname} returned {STATUS[status] if 0 <= status < 6 else status}"
                     if status >= FMI_ERROR else f"reported an error (by {fname})")
             raise MasterError(f"component '{self.name}' ({Path(self.path).name}): {what}{when}",
                               component=self.name, variable=variable, time=t,
@@ -135,7 +86,7 @@ class MeInstance:
     def instantiate(self):
         uri_dir = Path(self.fmu.unzipDirectory, "resources")
         if self.v3:
-            self._log3 = _Fmi3Log(self.logger, self.name)
+            self._log3 = self.logger.fmi3_callback(self.name)
             from fmpy.fmi3 import fmi3InstanceEnvironment
             self.c = self.f["fmi3InstantiateModelExchange"](
                 self.name.encode(), self.info.guid.encode(), (str(uri_dir) + "/").encode(),
@@ -345,16 +296,13 @@ class MeInstance:
 class ModelExchange:
     """A checked system of ME FMUs, ready to integrate (see the module docstring)."""
 
-    def __init__(self, system, parameter_sets=(), record=(), echo_log=False, record_defaults=True):
+    def __init__(self, system, parameter_sets: Iterable[dict] = (), record: Iterable[str] = (),
+                 echo_log: bool = False, record_defaults: bool = True):
         t0 = _time.perf_counter()
         self.system, params = read_with_parameters(system, parameter_sets)
-        self.infos = {}
+        self.infos = model_infos(self.system)
         for comp in self.system.components:
-            try:
-                info = model_info_from_fmu(comp.path)
-            except MasterError as exc:
-                raise MasterError(f"{comp.origin}: component '{comp.name}': {exc}",
-                                  component=comp.name) from None
+            info = self.infos[comp.name]
             if not info.can_me:
                 raise MasterError(f"component '{comp.name}': {comp.path} has no Model Exchange "
                                   "interface (the coupled ME master integrates ME FMUs only; "
@@ -363,10 +311,9 @@ class ModelExchange:
             if info.fmi_version not in ("2.0",) and not info.fmi_version.startswith("3."):
                 raise MasterError(f"component '{comp.name}': FMI {info.fmi_version} is not "
                                   "supported (FMI 2.0 and 3.0 are)", component=comp.name)
-            self.infos[comp.name] = info
         record = default_record(self.system, self.infos, record_defaults) + list(record)
         self.coupling = check_coupling(self.system, self.infos, params, record)
-        self.logger = _Logger(echo_log)
+        self.logger = FmiLogger(echo_log)
         self.load_time = _time.perf_counter() - t0
         self.instances = {}
         self.nfev = 0
@@ -388,14 +335,9 @@ class ModelExchange:
             inst.enter_init(ex.start, ex.stop, ex.rtol)
         for n, inst in zip(order, insts):
             inst.configure([l.dst_var for l in cp.links[n]], cp.fetch[n])
-        idx = {n: i for i, n in enumerate(order)}
-        self._links = [[(k, idx[l.src], cp.fetch[l.src].index(l.src_var))
-                        for k, l in enumerate(cp.links[n])] for n in order]
-        # early links (source earlier in the order) are set before the outputs are read;
-        # the others, into inputs without feedthrough, after all outputs are known
-        self._early = [[(k, s, p) for k, s, p in links if s < i] for i, links in enumerate(self._links)]
-        self._late = [[(k, s, p) for k, s, p in links if s >= i] for i, links in enumerate(self._links)]
+        self._plan = ExchangePlan(cp)
         self._insts = insts
+        self._ins = [inst.u for inst in insts]
         self._zinsts = [inst for inst in insts if inst.nz]
         self._exchange(ex.start, None)
         for inst in insts:
@@ -427,7 +369,7 @@ class ModelExchange:
                 state["next"], state["by"] = t_next, inst.name
 
         late = [(inst, [k for k, _, _ in links])
-                for inst, links in zip(self._insts, self._late) if links]
+                for inst, links in zip(self._insts, self._plan.late) if links]
 
         def late_inputs():
             return [[inst.u[k] for k in ks] for inst, ks in late]
@@ -456,29 +398,16 @@ class ModelExchange:
                           time=t)
 
     def _exchange(self, t, X, update=None):
-        """Set (t, X) (unless X is None) and resolve the connections in feedthrough order;
-        update(instance), if given, runs after an instance's inputs are set and before its
-        outputs are read (the event iteration)."""
+        """Set (t, X) (unless X is None) and pass outputs to inputs in feedthrough order (the
+        exchange step); update(instance), if given, runs after an instance's early inputs
+        are set and before its outputs are read (the event iteration)."""
         insts = self._insts
-        ys = [None] * len(insts)
-        for i, inst in enumerate(insts):
-            if X is not None:
-                inst.set_time_states(t, X[self._slices[i]])
-            u = inst.u
-            for k, s, p in self._early[i]:
-                u[k] = ys[s][p]
-            if self._early[i]:
-                inst.set_inputs(t)
-            if update is not None:
-                update(inst)
-            ys[i] = inst.get_outputs(t)
-        for i, inst in enumerate(insts):
-            if self._late[i]:
-                u = inst.u
-                for k, s, p in self._late[i]:
-                    u[k] = ys[s][p]
-                inst.set_inputs(t)
-        return ys
+        if X is not None:
+            for inst, sl in zip(insts, self._slices):
+                inst.set_time_states(t, X[sl])
+        return self._plan.resolve(self._ins, lambda i: insts[i].get_outputs(t),
+                                  lambda i: insts[i].set_inputs(t),
+                                  None if update is None else lambda i: update(insts[i]))
 
     def rhs(self, t, X):
         self.nfev += 1
@@ -534,7 +463,7 @@ class ModelExchange:
             row.append(ys[i][k] if kind == "y" else self._insts[i].u[k])
         return row
 
-    def run(self, experiment, csv_path, progress=None):
+    def run(self, experiment: MeExperiment, csv_path: str | Path, progress=None) -> Result:
         """Integrate and write the CSV (time, then component.variable); returns a Result
         (with .error set, and the rows so far written, if it failed)."""
         from scipy import integrate
@@ -668,8 +597,9 @@ class _Terminate(Exception):
     """An FMU asked to terminate the simulation."""
 
 
-def run_model_exchange(system, experiment, csv_path, parameter_sets=(), record=(),
-                       raise_on_error=True):
+def run_model_exchange(system, experiment: MeExperiment, csv_path: str | Path,
+                       parameter_sets: Iterable[dict] = (), record: Iterable[str] = (),
+                       raise_on_error: bool = True) -> Result:
     me = ModelExchange(system, parameter_sets, record)
     result = me.run(experiment, csv_path)
     if result.error is not None and raise_on_error:

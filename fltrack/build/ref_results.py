@@ -1,4 +1,5 @@
-"""Reference results: one standalone experiment per FMU, run through the FMU itself.
+"""Reference results (FMI-LS-REF): one standalone experiment per FMU, run through the FMU
+itself.  (Not the monolithic reference of a system, nor an exosystem reference trajectory.)
 
 Each block has a fixed experiment (parameters, input signals, start/stop/step).  Its
 result is shipped in two forms:
@@ -18,8 +19,9 @@ from pathlib import Path
 
 import numpy as np
 
-ROOT = Path(__file__).resolve().parent.parent
-CROSSCHECK = ROOT / "crosscheck"
+from .. import blocks
+
+CROSSCHECK = blocks.ROOT / "crosscheck"
 LS_REF = "extra/org.fmi-standard.fmi-ls-ref"
 REL_TOL = 1e-6
 
@@ -48,10 +50,10 @@ def _controller_inputs():
     """The measured plant and exosystem outputs of the paper's case (iii), first 5 s (the
     flip and the climb), recorded from the in-process cores at every 10 ms step."""
     import tempfile
-    from .master import CoSimulation
-    from .results import Results
-    from .scenario import load_scenario, with_options
-    from .systems import MEASUREMENTS, TARGET
+    from ..master import CoSimulation
+    from ..ssp.quadrotor import MEASUREMENTS, TARGET
+    from ..studies.results import Results
+    from ..studies.scenario import load_scenario, with_options
     sc = with_options(load_scenario("case_iii"), stop=5.0, output_interval=0.01)
     names = ([f"plant.{n}" for g in MEASUREMENTS for n in _group("plant", g)]
              + [f"exosystem.{n}" for g in TARGET for n in _group("exosystem", g)])
@@ -63,41 +65,59 @@ def _controller_inputs():
 
 
 def _group(block, group):
-    from .cores import core_for
-    return [v.name for v in core_for(block).interface.variables if v.group == group]
+    return [v.name for v in blocks.block(block).interface.variables if v.group == group]
 
 
+#: the reference experiment of each block: start, stop, step, parameters (different from the
+#: start values), the input signals (``signals(t) -> {input: value}``, or a recorded
+#: ``table() -> (times, {input: values})``) and a description.  A block without an entry
+#: gets :func:`experiment`'s default: its start values over its default experiment.
 EXPERIMENTS = {
     "plant": {"start": 0.0, "stop": 10.0, "step": 0.01,
               "parameters": {"M": 2.0, "I[1,1]": 2.0, "I[2,2]": 2.0, "I[3,3]": 4.0,
                              "o0_world[1]": -50.0, "o0_world[2]": -50.0, "o0_world[3]": -50.0,
                              **_upside_down()},
+              "signals": _plant_inputs,
               "description": "the vehicle alone, upside down at (-50, -50, -50) m, driven by "
                              "thrust 3 + sin t N, small sinusoidal torques and constant "
                              "disturbances"},
     "exosystem": {"start": 0.0, "stop": 10.0, "step": 0.01,
                   "parameters": {"reference": 5, "oV0_world[2]": 10.0},
+                  "signals": _exosystem_inputs,
                   "description": "the virtual structure following an external reference (a "
                                  "helix of radius 10 m at 0.5 rad/s, given as position, "
                                  "velocity and acceleration inputs)"},
     "controller": {"start": 0.0, "stop": 5.0, "step": 0.01,
                    "parameters": {"M0": 1.0, "f0": 3.0, "k_Omega": 10.0},
+                   "table": _controller_inputs,
                    "description": "the control law alone, open loop, fed with the measured "
                                   "vehicle and target signals of the paper's case (iii) "
                                   "(first 5 s)"},
 }
 
 
+def experiment(block):
+    """The block's reference experiment: its EXPERIMENTS entry or, for a block without one,
+    every parameter and input at its start value over the interface's default experiment."""
+    if block in EXPERIMENTS:
+        return EXPERIMENTS[block]
+    de = blocks.block(block).interface.default_experiment
+    return {"start": float(de.get("startTime", 0.0)), "stop": float(de.get("stopTime", 1.0)),
+            "step": float(de.get("stepSize", 0.01)), "parameters": {},
+            "signals": lambda t: {},
+            "description": "the block alone, every parameter and input at its start value"}
+
+
 def input_table(block):
     """(names, structured array) of the experiment's input signals at every step."""
-    ex = EXPERIMENTS[block]
-    if block == "controller":
-        t, cols = _controller_inputs()
+    ex = experiment(block)
+    if "table" in ex:
+        t, cols = ex["table"]()
         names = list(cols)
         data = [t] + [cols[n] for n in names]
     else:
         t = np.arange(ex["start"], ex["stop"] + 0.5 * ex["step"], ex["step"])
-        f = _plant_inputs if block == "plant" else _exosystem_inputs
+        f = ex["signals"]
         names = list(f(0.0))
         rows = [f(float(ti)) for ti in t]
         data = [t] + [np.array([r[n] for r in rows]) for n in names]
@@ -110,7 +130,7 @@ def input_table(block):
 def simulate(block, fmu_path, inputs=None):
     """Run the block's experiment through its FMU (fmpy); returns (outputs, result)."""
     from fmpy import read_model_description, simulate_fmu
-    ex = EXPERIMENTS[block]
+    ex = experiment(block)
     md = read_model_description(str(fmu_path))
     outputs = [v.name for v in md.modelVariables if v.causality == "output"]
     if inputs is None:
@@ -119,7 +139,8 @@ def simulate(block, fmu_path, inputs=None):
     with contextlib.redirect_stdout(io.StringIO()):
         result = simulate_fmu(str(fmu_path), start_time=ex["start"], stop_time=ex["stop"],
                               step_size=ex["step"], output_interval=ex["step"],
-                              start_values=dict(ex["parameters"]), input=inputs, output=outputs,
+                              start_values=dict(ex["parameters"]),
+                              input=inputs if len(inputs.dtype.names) > 1 else None, output=outputs,
                               validate=False)
     return outputs, result
 
@@ -147,19 +168,18 @@ def csv_text(arr, names):
 
 
 def ref_opt_text(block):
-    ex = EXPERIMENTS[block]
+    ex = experiment(block)
     return (f"StartTime, {ex['start']!r}\nStopTime, {ex['stop']!r}\nStepSize, {ex['step']!r}\n"
             f"RelTol, {REL_TOL!r}\n")
 
 
 def ls_ref_files(block, fmu_path):
     """{archive path: bytes} of the FMI-LS-REF files for one FMU."""
-    from .ssp import Parameter, ssv_bytes
-    from .cores import core_for
-    ex = EXPERIMENTS[block]
+    from ..ssp import Parameter, ssv_bytes
+    ex = experiment(block)
     names, inputs = input_table(block)
     outputs, result = simulate(block, fmu_path, inputs)
-    iface = core_for(block).interface
+    iface = blocks.block(block).interface
     params = {n: Parameter(iface.var(n).type, v, iface.var(n).unit if iface.var(n).type == "Real" else "")
               for n, v in ex["parameters"].items()}
     manifest = f'''<?xml version="1.0" encoding="UTF-8"?>
@@ -190,9 +210,8 @@ def ls_ref_files(block, fmu_path):
 
 def write_crosscheck(block, fmu_path, folder=CROSSCHECK):
     """crosscheck/<model>/ in the FMI cross-check dialect; returns the folder."""
-    from .cores import core_for
-    model = core_for(block).interface.model_name
-    ex = EXPERIMENTS[block]
+    model = blocks.block(block).model_name
+    ex = experiment(block)
     out = Path(folder) / model
     out.mkdir(parents=True, exist_ok=True)
     names, inputs = input_table(block)

@@ -15,17 +15,16 @@ import os
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from .exosystem.interface import GEN_GROUPS, N_PORTS
-from .master import MasterError
-from .ssp import ComponentDef, Connection, SystemDef, ssd_bytes, ssv_bytes
-from .systems import (CONTROLLER, EXOSYSTEM, PLANT, SECTION_IV, _vec, connectors_of,
+from ..exosystem.interface import GEN_GROUPS, N_PORTS
+from .files import ComponentDef, Connection, SspError, SystemDef, ssd_bytes, ssv_bytes
+from .quadrotor import (CONTROLLER, EXOSYSTEM, PLANT, SECTION_IV, vector_values, connectors_of,
                       loop_connections, parameters_of, typed)
 
 GRAPHS = ("wheel", "ring", "line", "star", "complete")
 START = (-50.0, -50.0, -50.0)
 
 
-class FormationError(MasterError):
+class FormationError(SspError):
     """A formation that cannot be built; the message names the agent or edge at fault."""
 
 
@@ -163,12 +162,12 @@ def _initial_estimate(exo, phase_error):
     phase_error radians late (0: the plan exactly).  Not zero: a zero estimate (hovering at
     the origin) asks the upside-down vehicles to climb at once, so the thrust must pass
     through zero, where the law is singular (measured; docs/formation.md)."""
-    from .exosystem import references as refs
+    from ..exosystem import references as refs
     c = tuple(exo[f"ref_center[{i}]"] for i in (1, 2, 3))
     z = refs.circle27(c, exo["ref_radius"], exo["ref_rate"], exo["ref_phase"] + phase_error).generator(0.0)
     out = {}
     for k, g in enumerate(GEN_GROUPS):
-        out.update(_vec(f"gen0_{g}", z[3 * k:3 * k + 3]))
+        out.update(vector_values(f"gen0_{g}", z[3 * k:3 * k + 3]))
     return out
 
 
@@ -181,12 +180,12 @@ def formation_system(f, fmu_dir="../../fmus"):
         start = tuple(s + bi for s, bi in zip(f.start, b))  # R_V(0) = R_r(0) = I
         leader = a == f.leader
         ports = {f"nbr{k + 1}_weight": 1.0 for k in range(len(f.listens[a]))}
-        exo_values = {**SECTION_IV["exosystem"], **_vec("oV0_world", f.start), **_vec("br0", b),
-                      **_vec("br1", b), **_vec("bV0", b), "leader": leader, "kappa": f.kappa,
+        exo_values = {**SECTION_IV["exosystem"], **vector_values("oV0_world", f.start), **vector_values("br0", b),
+                      **vector_values("br1", b), **vector_values("bV0", b), "leader": leader, "kappa": f.kappa,
                       **ports}
         if not leader:
             exo_values.update(_initial_estimate(exo_values, f.phase_error))
-        plant_values = {**SECTION_IV["plant"], **_vec("o0_world", start)}
+        plant_values = {**SECTION_IV["plant"], **vector_values("o0_world", start)}
         comps += [
             ComponentDef(plant, f"{fmu_dir}/plant.fmu", Path(), connectors_of(PLANT),
                          parameters_of(PLANT, plant_values)),
@@ -220,7 +219,7 @@ def formation_system(f, fmu_dir="../../fmus"):
 def formation_cases(f, g=1.0):
     """Per-case parameter values for every agent: nominal, disturbed (Section IV (ii)),
     mismatch (Section IV (iii))."""
-    from .systems import paper_cases
+    from .quadrotor import paper_cases
     cases = {}
     for case, label in (("case_i", "nominal"), ("case_ii", "disturbed"), ("case_iii", "mismatch")):
         values = {}

@@ -14,7 +14,7 @@ from fmpy import extract, read_model_description
 from fmpy.fmi2 import (FMU2Slave, fmi2Boolean, fmi2CoSimulation, fmi2Integer, fmi2Real,
                        fmi2ValueReference)
 
-from .master import _Logger
+from ..master.fmi_log import FmiLogger
 
 STATUS = ["ok", "warning", "discard", "error", "fatal"]
 
@@ -31,7 +31,7 @@ class FmuRunner:
             FmuRunner._unzipped[path] = extract(path)
         self.unzipdir = FmuRunner._unzipped[path]
         self.vars = {v.name: v for v in self.md.modelVariables}
-        self.logger = logger or _Logger()
+        self.logger = logger or FmiLogger()
         self.name = name
         self.fmu = FMU2Slave(guid=self.md.guid, unzipDirectory=self.unzipdir,
                              modelIdentifier=self.md.coSimulation.modelIdentifier,

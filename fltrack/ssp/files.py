@@ -20,8 +20,8 @@ from urllib.parse import unquote, urlparse
 
 from lxml import etree
 
-from . import __version__
-from .contract import UNITS
+from .. import __version__
+from ..contract import UNITS
 
 SSD = "http://ssp-standard.org/SSP1/SystemStructureDescription"
 SSC = "http://ssp-standard.org/SSP1/SystemStructureCommon"

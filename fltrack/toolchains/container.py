@@ -26,8 +26,8 @@ import zipfile
 from pathlib import Path
 from xml.etree import ElementTree as ET
 
-from . import __version__
-from .master import CoSimulation, MasterError
+from .. import __version__
+from ..master import CoSimulation, MasterError
 
 _TYPES = {"Real": "Float64", "Integer": "Int32", "Boolean": "Boolean"}
 

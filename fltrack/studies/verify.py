@@ -3,9 +3,9 @@
 1. The coupled-ME reference: the scenario's system with every component that has no Model
    Exchange interface replaced by its ME variant -- fltrack's FMI 3.0 FMU of the same block
    (``fmus/fmi3/<file>`` beside ``fmus/<file>``); components that have ME (a plant from
-   another tool, say) stay -- integrated together by :mod:`fltrack.me_master`.
+   another tool, say) stay -- integrated together by :mod:`fltrack.master.model_exchange`.
 2. The check of that reference: where every component has an in-process model core, the
-   monolithic reference of the cores (:mod:`fltrack.monolithic`, same method and
+   monolithic reference of the cores (:mod:`fltrack.master.monolithic`, same method and
    tolerances) must agree with it to within 1e-6 m on the vehicle positions: the same
    equations through the FMI layer and through direct calls.
 3. The co-simulation (the scenario's own FMUs) at a list of communication steps, Gauss-Seidel
@@ -17,10 +17,12 @@ from pathlib import Path
 
 from .convergence import (common_interval, max_deviation, position_columns, positions, study,
                           vehicles)
-from .master import MasterError, model_info_from_fmu
-from .me_master import MeExperiment, ModelExchange
+from .. import blocks
+from ..master import MasterError, MeExperiment, ModelExchange
+from ..master.instances import core_for
+from ..master.model_info import model_info_from_fmu
+from ..ssp import read_system
 from .results import Results
-from .ssp import read_system
 
 VERIFY_STEPS = (0.001, 0.002, 0.005, 0.01, 0.02)
 FIT_MAX_H = 0.005     # fitted over the asymptotic range (docs/verification.md)
@@ -62,16 +64,14 @@ def run_me(scenario, grid_dt, out_csv, method="DOP853", rtol=1e-10, atol=1e-10, 
 
 
 def contract_twin(path):
-    """The fltrack block whose interface contract an FMU implements (same variable names,
-    causalities and units), or None."""
-    from .build import BLOCKS
-    from .cores import core_for
+    """The name of the fltrack block whose interface contract an FMU implements (same
+    variable names, causalities and units), or None."""
     info = model_info_from_fmu(path)
-    for block in BLOCKS:
-        iface = core_for(block).interface
+    for block in blocks.BLOCKS:
+        iface = block.interface
         if all(v.name in info.variables and info.variables[v.name].causality == v.causality
                and (info.variables[v.name].unit or "") == (v.unit or "") for v in iface.variables):
-            return block
+            return block.name
     return None
 
 
@@ -79,7 +79,6 @@ def core_system(system, notes=None):
     """A copy of the system in which a component that is not one of fltrack's models (a
     plant from another tool) is replaced by fltrack's model of the same contract, so that
     the monolithic reference of the cores can be built; None if some component has no twin."""
-    from .cores import core_for
     system = read_system(system) if isinstance(system, (str, Path)) else deepcopy(system)
     for comp in system.components:
         try:
@@ -90,7 +89,7 @@ def core_system(system, notes=None):
         block = contract_twin(comp.path)
         if block is None:
             return None
-        twin = Path(__file__).resolve().parent.parent / "fmus" / f"{block}.fmu"
+        twin = blocks.FMU_DIR / f"{block}.fmu"
         if notes is not None:
             notes.append(f"{comp.name}: {Path(comp.path).name} is not an fltrack model; its "
                          f"contract is fltrack_{block}'s, so the reference uses that core")
@@ -102,11 +101,11 @@ def monolithic_check(scenario, grid, o_me, method, rtol, atol, notes=None, names
     """(max over vehicles and grid of ||o_me - o_monolithic||, nfev), or (None, reason) if
     some component has no in-process core and no fltrack twin.  o_me: positions() of the
     vehicles names."""
-    from .monolithic import reference
+    from ..master.monolithic import monolithic_solution
     system = core_system(scenario.system, notes)
     if system is None:
         return None, "a component is neither an fltrack model nor implements one's contract"
-    ref = reference(system, scenario.parameter_sets(), position_columns(names), grid[0],
+    ref = monolithic_solution(system, scenario.parameter_sets(), position_columns(names), grid[0],
                     grid[-1], grid, rtol=rtol, atol=atol, method=method)
     return max_deviation(o_me, positions(ref.column, names)), ref.nfev
 

@@ -1,0 +1,99 @@
+"""The one registry of fltrack's blocks, and the project folders they live in.
+
+A block is a folder at the top of the project (``plant/``, ``exosystem/``, ``controller/``),
+installed as the package ``fltrack.<name>``, with the same file set:
+
+* ``core.py``       the model core: the equations, no FMI (a :class:`fltrack.contract.ModelCore`)
+* ``interface.py``  ``INTERFACE``, the block's interface contract (variables and states)
+* ``fmi2.py``       the FMI 2.0 adapter class (a ``fltrack.fmi2_runtime.BlockSlave``)
+* ``fmi3.py``       the FMI 3.0 adapter class (a ``fltrack.fmi3_runtime.BlockSlave3``)
+* ``tests/``        unit tests of the core, FMU-level tests
+
+Everything that needs the list of blocks reads :data:`BLOCKS`: the FMU builds, the
+in-process cores of the masters, the reference results, the interface docs, the packaging
+(``setup.py``) -- so adding a block is a new folder and one line here (CONTRIBUTING.md).
+
+Standard library only, and importable on its own (``setup.py`` loads this file by path).
+"""
+import importlib
+from dataclasses import dataclass
+from pathlib import Path
+
+#: the project folder: the block folders, scenarios/, fmus/, docs/ sit here
+ROOT = Path(__file__).resolve().parent.parent
+#: where ``fltrack build`` writes the FMUs (FMI 3 variants in fmus/fmi3/)
+FMU_DIR = ROOT / "fmus"
+#: where scenarios are looked up by name
+SCENARIO_DIR = ROOT / "scenarios"
+
+
+@dataclass(frozen=True)
+class Block:
+    """One block: its folder (and FMU file) name and the classes its modules define."""
+    name: str       #: folder, package ``fltrack.<name>``, FMU file ``<name>.fmu``
+    core: str       #: model core class in ``<name>/core.py``
+    fmi2: str       #: FMI 2.0 adapter class in ``<name>/fmi2.py``
+    fmi3: str       #: FMI 3.0 adapter class in ``<name>/fmi3.py``
+
+    @property
+    def package(self) -> str:
+        return f"fltrack.{self.name}"
+
+    @property
+    def folder(self) -> Path:
+        return ROOT / self.name
+
+    @property
+    def model_name(self) -> str:
+        """modelName of its FMUs (also ``INTERFACE.model_name``)."""
+        return f"fltrack_{self.name}"
+
+    @property
+    def fmu_file(self) -> str:
+        return f"{self.name}.fmu"
+
+    def module(self, kind: str):
+        """The imported module ``fltrack.<name>.<kind>`` (core, interface, fmi2, fmi3)."""
+        return importlib.import_module(f"{self.package}.{kind}")
+
+    @property
+    def interface(self):
+        return self.module("interface").INTERFACE
+
+    @property
+    def core_class(self):
+        return getattr(self.module("core"), self.core)
+
+    def adapter_class(self, fmi: str):
+        """The FMI 2 ('fmi2') or FMI 3 ('fmi3') adapter class."""
+        return getattr(self.module(fmi), getattr(self, fmi))
+
+
+#: the blocks, in the order they are built and documented
+BLOCKS = (
+    Block("plant", core="PlantCore", fmi2="PlantFmi2", fmi3="PlantFmi3"),
+    Block("exosystem", core="ExosystemCore", fmi2="ExosystemFmi2", fmi3="ExosystemFmi3"),
+    Block("controller", core="ControllerCore", fmi2="ControllerFmi2", fmi3="ControllerFmi3"),
+)
+
+NAMES = tuple(b.name for b in BLOCKS)
+
+
+class UnknownBlock(KeyError):
+    """A name that is not one of the blocks of :data:`BLOCKS`."""
+
+    def __str__(self):
+        return self.args[0]
+
+
+def block(name: str) -> Block:
+    """The block called name ('plant'), or by its model name ('fltrack_plant')."""
+    for b in BLOCKS:
+        if name in (b.name, b.model_name):
+            return b
+    raise UnknownBlock(f"unknown block {name!r}; the blocks are {', '.join(NAMES)}")
+
+
+def by_model_name(model_name: str):
+    """The block whose FMUs have this modelName, or None (an FMU fltrack did not build)."""
+    return next((b for b in BLOCKS if b.model_name == model_name), None)

@@ -1,0 +1,331 @@
+"""The co-simulation master: loads the FMI 2.0 CS FMUs named in an SSP system, checks the
+wiring, steps them with a fixed communication step and records results to CSV.
+
+Algorithms (``algorithm=``):
+
+* ``gauss-seidel`` (default): the components step one after the other in the order of the
+  feedthrough graph (a component whose outputs depend algebraically on an input comes after
+  the source of that input).  Each component's inputs are set just before it steps, from the
+  latest outputs: components earlier in the order have already reached t + h.
+* ``jacobi``: all components step from t to t + h with inputs from time t; then the
+  outputs at t + h are exchanged in feedthrough order.
+
+Either way the exchange at a communication point (:mod:`fltrack.master.exchange`) resolves
+direct feedthrough in that order, so every input seen at t is consistent with the outputs at t.  Per step each component gets
+exactly one batched fmi2SetReal, one fmi2DoStep and one fmi2GetReal, with value references
+resolved once into preallocated ctypes arrays.
+
+Errors: every problem found before stepping (unknown component or variable, wrong causality
+or type, unit mismatch, input driven twice, algebraic loop, bad parameter name or type, bad
+experiment) raises :class:`MasterError` naming the file, line, component and variable.  An
+FMU error while running stops the run: the error names the component, the FMI function, the
+time and the FMU's own log messages, and the results recorded so far are written.
+"""
+import csv
+import math
+import time as _time
+from collections.abc import Callable, Iterable
+from pathlib import Path
+
+from .errors import MasterError
+from .exchange import ExchangePlan, gather, runs
+from .experiment import ALGORITHMS, Experiment, Progress, Result
+from .fmi_log import FmiLogger
+from .instances import CoreInstance, FmuInstance, core_for
+from .model_info import model_info_from_interface
+from .system import model_infos, read_with_parameters, unpack
+from .wiring import check_coupling, default_record
+
+
+class CoSimulation:
+    """A checked, loaded system ready to run.
+
+    system: path of an .ssd/.ssp/folder, or a SystemDef.
+    parameter_sets: extra {"component.variable": Parameter} dicts applied after the SSD's own
+    bindings (e.g. the scenario's .ssv files and command-line overrides).
+    instances: "fmu" (default) or "core" to loop the model cores in this process instead.
+    """
+
+    def __init__(self, system, parameter_sets: Iterable[dict] = (), record: Iterable[str] = (),
+                 instances: str = "fmu", echo_log: bool = False, record_defaults: bool = True):
+        t0 = _time.perf_counter()
+        self.system, params = read_with_parameters(system, parameter_sets)
+        self.logger = FmiLogger(echo_log)
+        self.instances = {}
+        self.infos = {}
+        self.kind = instances
+        if instances not in ("fmu", "core"):
+            raise MasterError(f"instances must be 'fmu' or 'core', not {instances!r}")
+        if instances == "fmu":
+            self.infos = model_infos(self.system)
+        if instances == "core":
+            for comp in self.system.components:
+                self.infos[comp.name] = model_info_from_interface(core_for(comp.path).interface)
+        for name, info in self.infos.items():
+            if info.fmi_version != "2.0" or not info.can_cs:
+                raise MasterError(f"component '{name}': {self.system.component(name).path} is not an "
+                                  "FMI 2.0 Co-Simulation FMU", component=name)
+        record = default_record(self.system, self.infos, record_defaults) + list(record)
+        self.coupling = check_coupling(self.system, self.infos, params, record)
+        self.load_time = _time.perf_counter() - t0
+        self._loaded = False
+
+    def _load(self):
+        t0 = _time.perf_counter()
+        unzipped = unpack(self.system) if self.kind == "fmu" else {}
+        for comp in self.system.components:
+            info = self.infos[comp.name]
+            if self.kind == "fmu":
+                inst = FmuInstance(comp.name, comp.path, info, unzipped[comp.path], self.logger)
+            else:
+                inst = CoreInstance(comp.name, core_for(comp.path), info)
+            self.instances[comp.name] = inst
+        self._unzipped = list(unzipped.values())
+        self.load_time += _time.perf_counter() - t0
+        self._loaded = True
+
+    def run(self, experiment: Experiment, csv_path: str | Path,
+            progress: Callable[[float, float, float], None] | None = None) -> Result:
+        """Run the experiment and write the CSV; returns a Result.  On an FMU error the
+        partial results are written and the Result carries the MasterError (re-raised by the
+        caller if wanted: see :func:`run_system`)."""
+        n_steps, every = experiment.check()
+        algorithm = ALGORITHMS[experiment.algorithm]
+        cp = self.coupling
+        csv_path = Path(csv_path)
+        csv_path.parent.mkdir(parents=True, exist_ok=True)
+        columns = ["time"] + [f"{c}.{v}" for c, v in cp.record]
+        rec_pos = [(c, cp.fetch[c].index(v)) for c, v in cp.record]
+        rows = 0
+        t = experiment.start
+        last_written = None
+        error = None
+        self._rows, self._last_written, self._steps_done = 0, None, 0
+        self._stats = None
+        wall0 = _time.perf_counter()
+        with open(csv_path, "w", newline="") as fh:
+            writer = csv.writer(fh)
+            writer.writerow(columns)
+            try:
+                if not self._loaded:
+                    self._load()
+                self.logger.ensure()
+                wall0 = _time.perf_counter()
+                t, rows, last_written = self._simulate(experiment, algorithm, n_steps, every,
+                                                       writer, rec_pos, progress)
+            except MasterError as exc:
+                error = exc
+                rows = self._rows
+                last_written = self._last_written
+            finally:
+                fh.flush()
+                self._close()
+        wall = _time.perf_counter() - wall0
+        return Result(csv_path, columns, rows, last_written, error is None, wall, self.load_time,
+                      self._steps_done, error, getattr(self, "_stats", None))
+
+    def _simulate(self, ex, algorithm, n_steps, every, writer, rec_pos, progress):
+        cp = self.coupling
+        order = cp.order
+        inst = [self.instances[n] for n in order]
+        plan = ExchangePlan(cp)
+        # per component: the sources of its inputs as runs of source outputs (None: no inputs)
+        sources = [runs(links) or None for links in plan.links]
+        self._rows, self._last_written, self._steps_done = 0, None, 0
+        t0, h = ex.start, ex.step
+        for n, c in zip(order, inst):
+            c.instantiate()
+        for n, c in zip(order, inst):
+            c.setup(t0, ex.stop)
+            c.set_parameters(cp.parameters.get(n, {}))
+            c.configure([l.dst_var for l in cp.links[n]], cp.fetch[n])
+        self._check_log("setting parameters", t0)
+        for c in inst:
+            c.enter_init()
+        outs = [None] * len(inst)
+        ncomp = len(inst)
+        ins = [[_start(self.infos[n], v) for v in names] for n, names in zip(order, plan.inputs)]
+        clock = [t0]
+
+        def read(i):
+            outs[i] = inst[i].get_outputs(clock[0])
+            return outs[i]
+
+        def exchange(t):
+            """Make all outputs consistent at t (the exchange step)."""
+            clock[0] = t
+            plan.resolve(ins, read, lambda i: inst[i].set_inputs(ins[i], t))
+
+        exchange(t0)
+        for c in inst:
+            c.exit_init()
+        self._check_log("initialization", t0)
+        exchange(t0)
+        self._check_log("initialization", t0)
+        pos = {n: i for i, n in enumerate(order)}
+        rec = [(pos[c], p) for c, p in rec_pos]
+
+        def write(t):
+            writer.writerow([t] + [outs[a][b] for a, b in rec])  # csv writes repr(float)
+            self._rows += 1
+            self._last_written = t
+
+        write(t0)
+
+        def advance(t, h):
+            """One communication step of every component, from t to t + h."""
+            if algorithm == "gauss-seidel":
+                for i in range(ncomp):
+                    c = inst[i]
+                    src = sources[i]
+                    if src is not None:
+                        if len(src) == 1:
+                            a, b, e = src[0]
+                            c.set_inputs(outs[a][b:e], t)
+                        else:
+                            c.set_inputs(gather(outs, src), t)
+                    c.do_step(t, h)
+                    outs[i] = c.get_outputs(t + h)
+            else:
+                for c in inst:
+                    c.do_step(t, h)
+                exchange(t + h)
+
+        if ex.adaptive:
+            return self._adaptive_loop(ex, inst, outs, advance, exchange, write, progress)
+        logger = self.logger
+        errors0 = logger.errors
+        report = Progress(progress, ex.stop)
+        t = t0
+        for k in range(1, n_steps + 1):
+            advance(t, h)
+            t = t0 + k * h
+            self._steps_done = k
+            if logger.errors != errors0:
+                self._check_log("stepping", t)
+            if k % every == 0:
+                write(t)
+                report(t)
+        report.done(t)
+        return t, self._rows, self._last_written
+
+    def _adaptive_loop(self, ex, inst, outs, advance, exchange, write, progress):
+        """Step doubling with rollback through FMU states.  From the saved state at t, one
+        step of H and two of H/2 are compared on every connected output; the local error of
+        the zero-order-hold coupling is O(H^2), so the two-half-steps result is kept when
+        max |y_2 - y_1| / (tol + tol |y_2|) <= 1 and the next H is scaled by
+        0.9 (1/err)^(1/2) (at most 2x, at least 0.2x).  A rejected or failed trial (an FMU
+        error, e.g. a diverging flip) restores the state and halves; below step_min the
+        error stands."""
+        cp = self.coupling
+        order = cp.order
+        checked = []  # per component: positions of its connected outputs in its fetch list
+        for n in order:
+            used = {l.src_var for links in cp.links.values() for l in links if l.src == n}
+            checked.append([k for k, v in enumerate(cp.fetch[n]) if v in used])
+        tol = ex.tolerance
+        hmax = ex.step_max if ex.step_max is not None else ex.output_interval
+        oi = ex.output_interval
+        t, H = ex.start, ex.step
+        n_out = 1
+        stats = {"accepted": 0, "rejected": 0, "failed": 0, "h_min_used": math.inf,
+                 "h_max_used": 0.0, "steps": []}
+        self._stats = stats
+        logger = self.logger
+        report = Progress(progress, ex.stop)
+
+        def snapshot():
+            return [[outs[i][k] for k in checked[i]] for i in range(len(inst))]
+
+        while t < ex.stop - 1e-12 * max(1.0, abs(ex.stop)):
+            t_out = ex.start + n_out * oi
+            h = min(H, t_out - t)
+            states = [c.save_state() for c in inst]
+            mark = logger.mark()
+            try:
+                try:
+                    advance(t, h)
+                    logger.check_since(mark)
+                    y1 = snapshot()
+                    for c, st in zip(inst, states):
+                        c.restore_state(st)
+                    exchange(t)
+                    advance(t, 0.5 * h)
+                    advance(t + 0.5 * h, 0.5 * h)
+                    logger.check_since(mark)
+                    y2 = snapshot()
+                    err = 0.0
+                    for a, b in zip(y1, y2):
+                        for u, v in zip(a, b):
+                            e = abs(v - u) / (tol + tol * abs(v))
+                            if e > err:
+                                err = e
+                    failed = False
+                except MasterError:
+                    if h <= ex.step_min * (1 + 1e-9):
+                        raise
+                    failed, err = True, math.inf
+                if err <= 1.0 or (h <= ex.step_min * (1 + 1e-9) and not failed):
+                    t = t_out if abs(t + h - t_out) <= 1e-12 * max(1.0, abs(t_out)) else t + h
+                    stats["accepted"] += 1
+                    stats["h_min_used"] = min(stats["h_min_used"], h)
+                    stats["h_max_used"] = max(stats["h_max_used"], h)
+                    stats["steps"].append((t, h))
+                    self._steps_done += 1
+                    if t == t_out:
+                        write(t)
+                        n_out += 1
+                    grow = 2.0 if err == 0.0 else min(2.0, max(0.2, 0.9 / math.sqrt(err)))
+                    if h == H or grow < 1.0:
+                        H = min(hmax, max(ex.step_min, h * grow))
+                else:
+                    stats["failed" if failed else "rejected"] += 1
+                    logger.rollback(mark)
+                    for c, st in zip(inst, states):
+                        c.restore_state(st)
+                    exchange(t)
+                    H = max(ex.step_min, h * (0.5 if failed else max(0.2, 0.9 / math.sqrt(err))))
+            finally:
+                for c, st in zip(inst, states):
+                    c.free_state(st)
+            report(t)
+        report.done(t)
+        return t, self._rows, self._last_written
+
+    def _check_log(self, phase, t):
+        for name, inst in self.instances.items():
+            errs = self.logger.messages(name, "error")
+            if errs:
+                raise MasterError(f"component '{name}' reported an error during {phase} "
+                                  f"(t = {t:.6g} s)", component=name, time=t,
+                                  log=self.logger.messages(name))
+
+    def _close(self):
+        for inst in self.instances.values():
+            try:
+                inst.close()
+            except Exception:
+                pass
+        self.instances = {}
+        self._loaded = False
+
+
+def run_system(system, experiment: Experiment, csv_path: str | Path,
+               parameter_sets: Iterable[dict] = (), record: Iterable[str] = (),
+               instances: str = "fmu", progress=None, raise_on_error: bool = True) -> Result:
+    """Load, check and run a system; returns the Result (raises MasterError on failure
+    after writing the partial results, unless raise_on_error is False)."""
+    sim = CoSimulation(system, parameter_sets, record, instances)
+    result = sim.run(experiment, csv_path, progress)
+    if result.error is not None and raise_on_error:
+        raise result.error
+    return result
+
+
+def _start(info, name):
+    """An input's start value as a float (0.0 if it declares none): what an input buffer
+    holds before its first exchange."""
+    try:
+        return float(info.variables[name].start)
+    except (TypeError, ValueError):
+        return 0.0

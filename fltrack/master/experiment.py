@@ -1,0 +1,154 @@
+"""Experiments and results: what a run is asked to do (start, stop, step or solver,
+output interval), checked before anything is loaded, and what it reports back; the
+progress throttle the masters share."""
+import math
+import time as _time
+from dataclasses import dataclass
+from pathlib import Path
+
+from .errors import MasterError
+
+ALGORITHMS = {"gs": "gauss-seidel", "gauss-seidel": "gauss-seidel", "jacobi": "jacobi"}
+#: the scipy solvers of the coupled model-exchange master
+METHODS = ("DOP853", "Radau", "RK45", "BDF", "LSODA")
+
+
+@dataclass
+class Experiment:
+    """start, stop, communication step, output interval, algorithm; with adaptive=True the
+    step is only the first one and adapts (step doubling) to keep the local coupling error
+    of every connected signal below tolerance (absolute and relative), between step_min and
+    step_max (default: the output interval), the output times always hit exactly."""
+    start: float = 0.0
+    stop: float = 1.0
+    step: float = 0.01
+    output_interval: float | None = None
+    algorithm: str = "gauss-seidel"
+    adaptive: bool = False
+    tolerance: float = 1e-3
+    step_min: float = 1e-5
+    step_max: float | None = None
+
+    def check(self) -> tuple[int, int]:
+        """(number of steps, steps per output row), or MasterError naming what is wrong."""
+        for name in ("start", "stop", "step"):
+            v = getattr(self, name)
+            if not isinstance(v, (int, float)) or not math.isfinite(v):
+                raise MasterError(f"experiment: {name} = {v!r} is not a finite number")
+        if not self.step > 0.0:
+            raise MasterError(f"experiment: communication step must be > 0 s, got {self.step!r}")
+        if not self.stop > self.start:
+            raise MasterError(f"experiment: stop time {self.stop!r} must be after start time "
+                              f"{self.start!r}")
+        if self.adaptive:
+            return self._check_adaptive()
+        n = (self.stop - self.start) / self.step
+        if abs(n - round(n)) > 1e-6 * max(1.0, n):
+            raise MasterError(f"experiment: stop - start = {self.stop - self.start!r} s is not a "
+                              f"multiple of the step {self.step!r} s")
+        oi = self.output_interval if self.output_interval is not None else self.step
+        if not (isinstance(oi, (int, float)) and oi > 0.0):
+            raise MasterError(f"experiment: output interval must be > 0 s, got {oi!r}")
+        k = oi / self.step
+        if abs(k - round(k)) > 1e-6 * max(1.0, k) or round(k) < 1:
+            raise MasterError(f"experiment: output interval {oi!r} s is not a multiple of the "
+                              f"step {self.step!r} s")
+        if self.algorithm not in ALGORITHMS:
+            raise MasterError(f"experiment: unknown algorithm {self.algorithm!r}; choose "
+                              "gauss-seidel (gs) or jacobi")
+        return int(round(n)), int(round(k))
+
+    def _check_adaptive(self):
+        oi = self.output_interval
+        if not (isinstance(oi, (int, float)) and oi > 0.0):
+            raise MasterError("experiment: an adaptive step needs an output interval > 0 s")
+        n = (self.stop - self.start) / oi
+        if abs(n - round(n)) > 1e-6 * max(1.0, n):
+            raise MasterError(f"experiment: stop - start is not a multiple of the output "
+                              f"interval {oi!r} s")
+        if not self.tolerance > 0.0:
+            raise MasterError(f"experiment: tolerance must be > 0, got {self.tolerance!r}")
+        hmax = self.step_max if self.step_max is not None else oi
+        if not 0.0 < self.step_min <= self.step <= hmax:
+            raise MasterError(f"experiment: need 0 < step_min ({self.step_min!r}) <= step "
+                              f"({self.step!r}) <= step_max ({hmax!r})")
+        if self.algorithm not in ALGORITHMS:
+            raise MasterError(f"experiment: unknown algorithm {self.algorithm!r}")
+        return int(round(n)), 1
+
+
+@dataclass
+class Result:
+    """What a run did: its CSV and columns, rows written and the last time written,
+    whether it reached the stop time, wall and load seconds, steps taken, the error that
+    stopped it (None if it completed) and master-specific statistics."""
+    csv_path: Path
+    columns: list
+    rows: int
+    time: float            # last time written
+    completed: bool
+    wall_time: float
+    load_time: float
+    steps: int
+    error: MasterError | None = None
+    stats: dict | None = None
+
+
+@dataclass
+class MeExperiment:
+    """A coupled model-exchange run: start, stop, output interval, the scipy solver
+    (:data:`METHODS`) and its tolerances and largest step."""
+    start: float = 0.0
+    stop: float = 1.0
+    output_interval: float = 0.01
+    method: str = "DOP853"
+    rtol: float = 1e-10
+    atol: float = 1e-10
+    max_step: float = math.inf
+
+    def check(self) -> int:
+        """The number of output intervals, or MasterError naming what is wrong."""
+        for name in ("start", "stop", "output_interval", "rtol", "atol"):
+            v = getattr(self, name)
+            if not isinstance(v, (int, float)) or not math.isfinite(v):
+                raise MasterError(f"experiment: {name} = {v!r} is not a finite number")
+        if not self.stop > self.start:
+            raise MasterError(f"experiment: stop time {self.stop!r} must be after start time "
+                              f"{self.start!r}")
+        if not self.output_interval > 0:
+            raise MasterError(f"experiment: output interval must be > 0 s, got "
+                              f"{self.output_interval!r}")
+        n = (self.stop - self.start) / self.output_interval
+        if abs(n - round(n)) > 1e-6 * max(1.0, n):
+            raise MasterError(f"experiment: stop - start is not a multiple of the output "
+                              f"interval {self.output_interval!r} s")
+        if not (self.rtol > 0 and self.atol > 0):
+            raise MasterError(f"experiment: tolerances must be > 0 (rtol {self.rtol!r}, "
+                              f"atol {self.atol!r})")
+        if not self.max_step > 0:
+            raise MasterError(f"experiment: max_step must be > 0, got {self.max_step!r}")
+        if self.method not in METHODS:
+            raise MasterError(f"experiment: unknown method {self.method!r}; choose one of "
+                              + ", ".join(METHODS))
+        return int(round(n))
+
+
+class Progress:
+    """Throttles a progress callback progress(t, stop, wall seconds): at most once a second
+    while running (report(t)), and once at the end (report.done(t))."""
+
+    def __init__(self, callback, stop):
+        self.callback, self.stop = callback, stop
+        self.wall0 = _time.perf_counter()
+        self.next = self.wall0 + 1.0
+
+    def __call__(self, t):
+        if self.callback is not None:
+            now = _time.perf_counter()
+            if now >= self.next:
+                self.next = now + 1.0
+                self.callback(t, self.stop, now - self.wall0)
+
+    def done(self, t):
+        if self.callback is not None:
+            self.callback(t, self.stop, _time.perf_counter() - self.wall0)

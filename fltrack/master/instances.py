@@ -1,0 +1,276 @@
+"""The instances the co-simulation master steps: an FMI 2.0 Co-Simulation FMU
+(:class:`FmuInstance`) or, for the direct loop of fltrack's own models, a model core in this
+process (:class:`CoreInstance`).  Both have the same protocol: instantiate, setup,
+set_parameters, enter_init, exit_init, configure(inputs, outputs), set_inputs, get_outputs,
+do_step, save_state / restore_state / free_state, close."""
+import ctypes
+import math
+from operator import itemgetter
+from pathlib import Path
+
+from .. import blocks
+from .errors import MasterError
+from .fmi_log import FMI_WARNING, STATUS
+from .model_info import model_info_from_fmu
+
+
+def core_for(ref):
+    """The model core class of one of fltrack's blocks, by model name ('fltrack_plant'),
+    block name ('plant') or the path of one of fltrack's FMUs (read for its modelName,
+    else taken by file stem).  MasterError for a model fltrack did not write."""
+    name = str(ref)
+    if isinstance(ref, Path) or name.endswith(".fmu"):
+        path = Path(ref)
+        name = path.stem
+        if path.is_file():
+            name = model_info_from_fmu(path).model_name
+    block = blocks.by_model_name(name) or blocks.by_model_name(f"fltrack_{name}")
+    if block is None:
+        raise MasterError(f"no in-process model core for '{ref}': the core loop runs only "
+                          f"fltrack's own models ({', '.join(b.model_name for b in blocks.BLOCKS)})")
+    return block.core_class
+
+
+class FmuInstance:
+    """One FMI 2.0 CS instance, with batched get/set on preallocated arrays."""
+
+    def __init__(self, name, path, info, unzipdir, logger):
+        from fmpy.fmi2 import FMU2Slave
+        self.name = name
+        self.path = path
+        self.info = info
+        self._logger = logger
+        try:
+            self.fmu = FMU2Slave(guid=info.guid, unzipDirectory=unzipdir,
+                                 modelIdentifier=info.model_identifier, instanceName=name)
+        except Exception as exc:
+            raise MasterError(f"component '{name}': cannot load {path}: {exc}", component=name) from None
+        self._raw = self.fmu._functions
+        self.component = None
+
+    def _check(self, status, fname, t=None, variable=None):
+        if status > FMI_WARNING:
+            when = "" if t is None else f" at t = {t:.6g} s"
+            raise MasterError(f"component '{self.name}' ({Path(self.path).name}): {fname} returned "
+                              f"{STATUS[status]}{when}", component=self.name, variable=variable,
+                              time=t, log=self._logger.messages(self.name))
+
+    def instantiate(self):
+        from fmpy.fmi2 import fmi2CoSimulation
+        f = self._raw["fmi2Instantiate"]
+        uri = Path(self.fmu.unzipDirectory, "resources").as_uri()
+        self._logger.ensure()
+        self.component = f(self.name.encode(), fmi2CoSimulation, self.info.guid.encode(),
+                           uri.encode(), ctypes.byref(self._logger.callbacks), 0, 1)
+        if not self.component:
+            raise MasterError(f"component '{self.name}': fmi2Instantiate of {self.path} failed",
+                              component=self.name, log=self._logger.messages(self.name))
+        self.fmu.component = self.component
+
+    def setup(self, start, stop):
+        st = self._raw["fmi2SetupExperiment"](self.component, 0, 0.0, start, 1, stop)
+        self._check(st, "fmi2SetupExperiment", start)
+
+    def set_parameters(self, params):
+        from fmpy.fmi2 import fmi2Boolean, fmi2Integer, fmi2Real, fmi2ValueReference
+        for var, p in params.items():
+            v = self.info.variables[var]
+            vr = (fmi2ValueReference * 1)(v.vr)
+            if v.type == "Real":
+                st = self._raw["fmi2SetReal"](self.component, vr, 1, (fmi2Real * 1)(float(p.value)))
+                fname = "fmi2SetReal"
+            elif v.type in ("Integer", "Enumeration"):
+                st = self._raw["fmi2SetInteger"](self.component, vr, 1, (fmi2Integer * 1)(int(p.value)))
+                fname = "fmi2SetInteger"
+            elif v.type == "Boolean":
+                st = self._raw["fmi2SetBoolean"](self.component, vr, 1, (fmi2Boolean * 1)(int(bool(p.value))))
+                fname = "fmi2SetBoolean"
+            else:
+                raise MasterError(f"parameter '{self.name}.{var}': type {v.type} is not supported",
+                                  component=self.name, variable=var)
+            self._check(st, f"{fname}('{var}')", variable=var)
+
+    def enter_init(self):
+        self._check(self._raw["fmi2EnterInitializationMode"](self.component),
+                    "fmi2EnterInitializationMode")
+
+    def exit_init(self):
+        self._check(self._raw["fmi2ExitInitializationMode"](self.component),
+                    "fmi2ExitInitializationMode")
+
+    def configure(self, inputs, outputs):
+        from fmpy.fmi2 import fmi2Real, fmi2ValueReference
+        v = self.info.variables
+        self._n_in, self._n_out = len(inputs), len(outputs)
+        self._in_vr = (fmi2ValueReference * len(inputs))(*[v[n].vr for n in inputs])
+        self._in_val = (fmi2Real * len(inputs))()
+        self._out_vr = (fmi2ValueReference * len(outputs))(*[v[n].vr for n in outputs])
+        self._out_val = (fmi2Real * len(outputs))()
+        self._set = self._raw["fmi2SetReal"]
+        self._get = self._raw["fmi2GetReal"]
+        self._step = self._raw["fmi2DoStep"]
+        self._inputs = inputs
+
+    def set_inputs(self, values, t):
+        if self._n_in:
+            self._in_val[:] = values
+            st = self._set(self.component, self._in_vr, self._n_in, self._in_val)
+            if st > FMI_WARNING:
+                self._check(st, "fmi2SetReal", t)
+
+    def get_outputs(self, t):
+        if not self._n_out:
+            return []
+        st = self._get(self.component, self._out_vr, self._n_out, self._out_val)
+        if st > FMI_WARNING:
+            self._check(st, "fmi2GetReal", t)
+        return self._out_val  # reused buffer: read before the next get of this instance
+
+    def do_step(self, t, h):
+        st = self._step(self.component, t, h, 1)
+        if st > FMI_WARNING:
+            self._check(st, "fmi2DoStep", t)
+
+    def save_state(self):
+        try:
+            return self.fmu.getFMUstate()
+        except Exception as exc:
+            raise MasterError(f"component '{self.name}': fmi2GetFMUstate failed ({exc}); the "
+                              "adaptive step needs FMUs that can save their state",
+                              component=self.name, log=self._logger.messages(self.name)) from None
+
+    def restore_state(self, state):
+        self.fmu.setFMUstate(state)
+
+    def free_state(self, state):
+        self.fmu.freeFMUstate(state)
+
+    def close(self):
+        if self.component:
+            try:
+                self._raw["fmi2Terminate"](self.component)
+            finally:
+                self._raw["fmi2FreeInstance"](self.component)
+                self.component = None
+        try:
+            self.fmu.freeLibrary()
+        except Exception:
+            pass
+
+
+class CoreInstance:
+    """The same protocol around a model core in this process (no FMI): the direct loop."""
+
+    def __init__(self, name, core_class, info):
+        self.name = name
+        self.core_class = core_class
+        self.info = info
+        iface = core_class.interface
+        self._iface = iface
+        self._params = {n: iface.var(n).start for n in iface.parameters}
+        self._u = [iface.var(n).start for n in iface.inputs]
+        self._feedthrough = iface.has_feedthrough
+
+    def instantiate(self):
+        pass
+
+    def setup(self, start, stop):
+        self._t = start
+
+    def set_parameters(self, params):
+        for var, p in params.items():
+            if var in self._params:
+                self._params[var] = p.value
+            else:
+                self._u[self._iface.inputs.index(var)] = float(p.value)
+
+    def enter_init(self):
+        self._build()
+
+    def _build(self):
+        from ..contract import ParameterError
+        try:
+            self.core = self.core_class(self._params)
+        except ParameterError as exc:
+            raise MasterError(f"component '{self.name}': {exc}", component=self.name,
+                              variable=exc.name) from None
+        self.x = self.core.initial_state()
+        self._y = None
+
+    def exit_init(self):
+        pass
+
+    def configure(self, inputs, outputs):
+        pos = {n: i for i, n in enumerate(self._iface.inputs)}
+        self._in_pos = [pos[n] for n in inputs]
+        outs = {n: i for i, n in enumerate(self._iface.outputs)}
+        self._out_pos = [outs.get(n) for n in outputs]
+        self._out_names = list(outputs)
+        self._only_outputs = None not in self._out_pos
+        self._getter = (itemgetter(*self._out_pos) if self._only_outputs and len(outputs) > 1
+                        else None)
+
+    def set_inputs(self, values, t):
+        u = self._u
+        s = sum(values)
+        if s - s != 0.0:
+            for i, val in zip(self._in_pos, values):
+                if not math.isfinite(val):
+                    name = self._iface.inputs[i]
+                    raise MasterError(f"component '{self.name}': input '{name}' = {val!r} is not "
+                                      f"finite at t = {t:.6g} s", component=self.name,
+                                      variable=name, time=t)
+        for i, val in zip(self._in_pos, values):
+            u[i] = val
+        if self._feedthrough:
+            self._y = None
+
+    def get_outputs(self, t):
+        from ..contract import ModelError
+        if self._y is None:
+            try:
+                self._y = self.core.outputs(self._t, self.x, self._u)
+            except ModelError as exc:
+                raise MasterError(f"component '{self.name}': {exc}", component=self.name,
+                                  time=self._t) from None
+        y = self._y
+        if self._getter is not None:
+            return self._getter(y)
+        if self._only_outputs:
+            return [y[i] for i in self._out_pos]
+        # inputs or parameters being recorded
+        return [y[i] if i is not None else float(self._params[n] if n in self._params
+                                                  else self._u[self._iface.inputs.index(n)])
+                for i, n in zip(self._out_pos, self._out_names)]
+
+    def do_step(self, t, h):
+        from ..contract import ModelError
+        try:
+            self.x = self.core.step(t, h, self.x, self._u)
+        except ModelError as exc:
+            raise MasterError(f"component '{self.name}': {exc}", component=self.name, time=t) from None
+        except Exception as exc:
+            raise MasterError(f"component '{self.name}': internal error in the step from t = {t:.6g} "
+                              f"s: {type(exc).__name__}: {exc}", component=self.name, time=t) from None
+        self._t = t + h
+        self._y = None
+
+    def save_state(self):
+        return (list(self.x), self._t, list(self._u))
+
+    def restore_state(self, state):
+        self.x, self._t, u = list(state[0]), state[1], state[2]
+        self._u[:] = u
+        self._y = None
+
+    @property
+    def inputs(self) -> list:
+        """The core's input vector (interface order): start values, parameter-set values,
+        then what set_inputs wrote."""
+        return self._u
+
+    def free_state(self, state):
+        pass
+
+    def close(self):
+        pass

@@ -1,0 +1,94 @@
+"""What the masters know of a model before loading it: its variables and which inputs each
+output depends on directly, read from an FMU's modelDescription.xml (FMI 2.0 or 3.0) or
+from one of fltrack's interface tables."""
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from .errors import MasterError
+
+
+@dataclass
+class ModelVar:
+    name: str
+    vr: int
+    causality: str
+    type: str
+    unit: str = ""
+    variability: str = ""
+    start: object = None
+
+
+@dataclass
+class ModelInfo:
+    """What the master needs to know of one model: its variables and which inputs each
+    output depends on directly (None: not declared, assume all)."""
+    model_name: str
+    variables: dict
+    feedthrough: dict = field(default_factory=dict)
+    fmi_version: str = "2.0"
+    guid: str = ""
+    model_identifier: str = ""
+    can_cs: bool = True
+    can_me: bool = False
+    me_model_identifier: str = ""
+    n_states: int = 0
+    n_event_indicators: int = 0
+
+    def depends(self, output: str) -> set:
+        deps = self.feedthrough.get(output)
+        if deps is None:
+            return {n for n, v in self.variables.items() if v.causality == "input"}
+        return deps
+
+    def feeding_inputs(self) -> set:
+        """The inputs some output depends on directly (at the same instant)."""
+        out = set()
+        for name, v in self.variables.items():
+            if v.causality == "output":
+                out |= self.depends(name)
+        return out
+
+
+def model_info_from_fmu(path: str | Path) -> ModelInfo:
+    """ModelInfo from an FMU's modelDescription.xml (via fmpy)."""
+    from fmpy import read_model_description
+    path = Path(path)
+    if not path.is_file():
+        raise MasterError(f"FMU {path} not found")
+    try:
+        md = read_model_description(str(path), validate=False)
+    except Exception as exc:
+        raise MasterError(f"FMU {path} cannot be read (corrupt or not an FMU): {exc}") from None
+    variables = {}
+    for v in md.modelVariables:
+        if getattr(v, "dimensions", None):
+            continue  # FMI 3 arrays: not connectable here (the contracts use scalars)
+        variables[v.name] = ModelVar(v.name, v.valueReference, v.causality,
+                                     TYPE_NAMES.get(v.type, v.type),
+                                     v.unit or (v.declaredType.unit if v.declaredType else "") or "",
+                                     v.variability, v.start)
+    feed = {}
+    for u in md.outputs:
+        feed[u.variable.name] = (None if u.dependencies is None
+                                 else {d.name for d in u.dependencies if d.causality == "input"})
+    cs, me = md.coSimulation, md.modelExchange
+    return ModelInfo(md.modelName, variables, feed, md.fmiVersion, md.guid,
+                     cs.modelIdentifier if cs else "", cs is not None, me is not None,
+                     me.modelIdentifier if me else "", len(md.derivatives),
+                     int(md.numberOfEventIndicators or 0))
+
+
+#: FMI 3 type names as the checks (written for FMI 2 and SSP) know them
+TYPE_NAMES = {"Float64": "Real", "Float32": "Real", "Int32": "Integer", "Int64": "Integer",
+               "Int16": "Integer", "Int8": "Integer", "UInt32": "Integer", "UInt64": "Integer",
+               "UInt16": "Integer", "UInt8": "Integer"}
+
+
+def model_info_from_interface(iface) -> ModelInfo:
+    """ModelInfo of an interface table (fltrack.contract.Interface): value references are
+    table positions, dependencies the declared feedthrough."""
+    variables = {v.name: ModelVar(v.name, i, v.causality, v.type, v.unit,
+                                  "fixed" if v.causality == "parameter" else "continuous", v.start)
+                 for i, v in enumerate(iface.variables)}
+    feed = {n: set(iface.var(n).feedthrough) for n in iface.outputs}
+    return ModelInfo(iface.model_name, variables, feed)

@@ -1,0 +1,9 @@
+"""Studies: what users do with a system (host side).
+
+* ``scenario``       scenarios: a system file, parameter sets and an experiment (TOML)
+* ``run``            one scenario run: results.csv, summary.json, plots (``fltrack run``)
+* ``results``        reading results CSVs, the headline figures of a run
+* ``convergence``    co-simulation error against the communication step (``fltrack convergence``)
+* ``verify``         co-simulation against coupled model exchange (``fltrack verify``)
+* ``plots``          the figures
+"""

@@ -1,0 +1,113 @@
+"""One scenario run, as ``fltrack run`` does it: the co-simulation (or, with
+model_exchange=True, the coupled model exchange) of a scenario into a folder with
+results.csv, summary.json (the run's settings and headline figures), the plots, for an
+adaptive step adaptive_steps.csv, and on an error error.txt (the rows so far are kept)."""
+import json
+import math
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from ..master import CoSimulation, MeExperiment, ModelExchange, Result
+from .results import Results, summary
+from .scenario import Scenario
+
+#: the coupled model-exchange defaults of ``fltrack run --model-exchange``
+ME_DEFAULTS = {"method": "DOP853", "rtol": 1e-10, "atol": 1e-10, "max_step": math.inf}
+
+
+@dataclass
+class RunReport:
+    """What a run wrote: the master's Result, the summary.json contents, the files."""
+    result: Result
+    summary: dict
+    files: list = field(default_factory=list)
+
+
+def run_scenario(scenario: Scenario, out: str | Path, *, model_exchange: bool = False,
+                 me_options: dict | None = None, instances: str = "fmu", plots: bool = True,
+                 gif: bool = True, progress: Callable | None = None,
+                 log: Callable[[str], None] = lambda line: None) -> RunReport:
+    """Run a scenario into the folder out (see the module docstring).
+
+    me_options: method, rtol, atol, max_step of the coupled model exchange (None or missing:
+    :data:`ME_DEFAULTS`); instances: "fmu" or "core" (co-simulation only); log(line)
+    receives the lines ``fltrack run`` prints."""
+    from .verify import me_variant
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    (out / "error.txt").unlink(missing_ok=True)
+    ex = scenario.experiment
+    csv_path = out / "results.csv"
+    if model_exchange:
+        given = me_options or {}
+        chosen = {k: d if given.get(k) is None else given[k]   # 0 stays 0: an error
+                  for k, d in ME_DEFAULTS.items()}
+        mex = MeExperiment(ex.start, ex.stop, ex.output_interval or ex.step, **chosen)
+        notes = []
+        sim = ModelExchange(me_variant(scenario.system, notes), scenario.parameter_sets(),
+                            scenario.record)
+        scheme = f"model exchange ({mex.method}, rtol {mex.rtol:g}, atol {mex.atol:g})"
+        log(f"  system {scenario.system}, {scheme}, t = {ex.start:g} .. {ex.stop:g} s")
+        for n in notes:
+            log(f"  {n}")
+        result = sim.run(mex, csv_path, progress)
+    else:
+        scheme = f"{ex.algorithm}, h = {ex.step:g} s"
+        log(f"  system {scenario.system}, {scheme}, "
+            f"t = {ex.start:g} .. {ex.stop:g} s, instances: {instances}")
+        sim = CoSimulation(scenario.system, scenario.parameter_sets(), scenario.record,
+                           instances=instances)
+        result = sim.run(ex, csv_path, progress)
+    info = {"scenario": scenario.name,
+            "algorithm": "model exchange" if model_exchange else ex.algorithm,
+            "step": None if model_exchange else ex.step,
+            "real_time_factor": round((ex.stop - ex.start) / max(result.wall_time, 1e-9), 2),
+            "instances": "fmu" if model_exchange else instances, "completed": result.completed,
+            "steps": result.steps, "wall_time_s": round(result.wall_time, 4),
+            "load_time_s": round(result.load_time, 4)}
+    if model_exchange:
+        info["solver"] = result.stats
+    report = RunReport(result, info)
+    if result.rows >= 2:
+        from .plots import agents_of, formation_metrics, plot_formation, plot_run
+        res = Results(csv_path)
+        formation = len(agents_of(res)) > 1
+        info.update(formation_summary(formation_metrics(res), res.time) if formation
+                    else summary(res))
+        if plots:
+            title = f"{scenario.name} ({scheme})"
+            if formation:
+                paths = plot_formation(csv_path, out, title, gif=gif)
+            else:
+                paths = plot_run(csv_path, out, title)
+            for p in paths:
+                log(f"  wrote {p}")
+            report.files += paths
+    (out / "summary.json").write_text(json.dumps(info, indent=2) + "\n")
+    log(f"  wrote {csv_path} ({result.rows} rows) and {out / 'summary.json'}")
+    report.files += [csv_path, out / "summary.json"]
+    if result.stats and not model_exchange:
+        st = result.stats
+        info["adaptive"] = {k: st[k] for k in ("accepted", "rejected", "failed", "h_min_used",
+                                                "h_max_used")}
+        (out / "adaptive_steps.csv").write_text("time,step\n" + "".join(
+            f"{t!r},{h!r}\n" for t, h in st["steps"]))
+        (out / "summary.json").write_text(json.dumps(info, indent=2) + "\n")
+        report.files.append(out / "adaptive_steps.csv")
+    if result.error is not None:
+        (out / "error.txt").write_text(str(result.error) + "\n")
+        report.files.append(out / "error.txt")
+    return report
+
+
+def formation_summary(m: dict, t, last: float = 10.0) -> dict:
+    """Headline figures of a formation run from plots.formation_metrics."""
+    tail = t >= t[-1] - last - 1e-9
+    return {"agents": m["agents"],
+            "max_shape_error": float(m["shape"].max()),
+            "max_shape_error_last_10s": float(m["shape"][tail].max()),
+            "max_agent_norm_y_last_10s": float(max(m["y"][a][tail].max() for a in m["agents"])),
+            "min_distance": float(m["min_distance"].min()),
+            "min_distance_after_5s": float(m["min_distance"][t >= 5.0].min()) if (t >= 5.0).any()
+            else None}

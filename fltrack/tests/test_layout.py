@@ -1,0 +1,98 @@
+"""The layout rules of the tree (CONTRIBUTING.md), checked rather than hoped for:
+
+* the top of fltrack/ is what goes into the FMUs (standard library only), plus the two entry
+  points blocks.py and cli.py; everything else is in a subpackage and runs on the host;
+* the host-side subpackages import each other without a cycle, and no module imports a
+  private name of another;
+* every block folder is in the registry, with the block file set.
+"""
+import ast
+import sys
+
+import pytest
+
+from fltrack import blocks
+from fltrack.build.bundle import bundle_sources
+
+PKG = blocks.ROOT / "fltrack"
+ENTRY_POINTS = {"__init__.py", "blocks.py", "cli.py"}
+
+
+def _imports(path):
+    """(module, names, level) of every import in a file, function-level ones included."""
+    out = []
+    for node in ast.walk(ast.parse(path.read_text(), filename=str(path))):
+        if isinstance(node, ast.Import):
+            out += [(a.name, [], 0) for a in node.names]
+        elif isinstance(node, ast.ImportFrom):
+            out.append((node.module or "", [a.name for a in node.names], node.level))
+    return out
+
+
+def _resolve(path, module, level):
+    """Dotted name an import refers to, from the file at path inside fltrack/."""
+    if level == 0:
+        return module
+    parts = list(path.relative_to(blocks.ROOT).with_suffix("").parts)
+    base = parts[:-level]
+    return ".".join(base + ([module] if module else []))
+
+
+def test_top_level_modules_are_the_bundled_ones():
+    top = {p.name for p in PKG.glob("*.py")} - ENTRY_POINTS
+    bundled = set()
+    for b in blocks.NAMES:
+        for adapter in ("fmi2", "fmi3"):
+            bundled |= {n for n in bundle_sources(b, adapter) if "/" not in n}
+    assert top == bundled - {"__init__.py"}, (
+        "the top of fltrack/ holds what goes into the FMUs; host-side modules belong in a "
+        f"subpackage (not bundled: {sorted(top - bundled)})")
+    stdlib = set(sys.stdlib_module_names)
+    for name in sorted(top | {"blocks.py"}):
+        for module, _, level in _imports(PKG / name):
+            if level == 0:
+                assert module.split(".")[0] in stdlib, f"fltrack/{name} imports {module}"
+
+
+def _host_modules():
+    return [p for p in PKG.rglob("*.py")
+            if p.parent != PKG and "tests" not in p.relative_to(PKG).parts]
+
+
+def test_subpackages_import_each_other_without_a_cycle():
+    subs = {p.name for p in PKG.iterdir() if p.is_dir() and (p / "__init__.py").is_file()}
+    graph = {s: set() for s in subs}
+    for path in _host_modules():
+        mine = path.relative_to(PKG).parts[0]
+        for module, names, level in _imports(path):
+            target = _resolve(path, module, level).split(".")
+            if target[0] == "fltrack" and len(target) > 1 and target[1] in subs \
+                    and target[1] != mine:
+                graph[mine].add(target[1])
+    # Kahn: an acyclic graph empties
+    left = dict(graph)
+    while left:
+        free = [s for s, deps in left.items() if not deps & set(left)]
+        assert free, f"import cycle among fltrack subpackages: {sorted(left)} ({left})"
+        for s in free:
+            del left[s]
+
+
+def test_no_module_imports_a_private_name_of_another():
+    for path in [p for p in PKG.rglob("*.py") if "tests" not in p.relative_to(PKG).parts]:
+        for module, names, level in _imports(path):
+            private = [n for n in names if n.startswith("_") and not n.startswith("__")]
+            assert not private, f"{path.relative_to(blocks.ROOT)} imports {private} from {module}"
+
+
+@pytest.mark.parametrize("folder", sorted(p.parent.name for p in blocks.ROOT.glob("*/interface.py")))
+def test_every_block_folder_is_registered_with_the_block_file_set(folder):
+    assert folder in blocks.NAMES, f"{folder}/ looks like a block: add it to fltrack/blocks.py"
+    b = blocks.block(folder)
+    for f in ("__init__.py", "core.py", "interface.py", "fmi2.py", "fmi3.py"):
+        assert (b.folder / f).is_file(), f"{folder}/{f} missing"
+    assert b.interface.model_name == b.model_name
+    assert b.core_class.interface is b.interface
+    assert b.core_class.n_states == b.interface.n_states
+    for fmi in ("fmi2", "fmi3"):
+        assert b.adapter_class(fmi).core_class is b.core_class

@@ -1,0 +1,20 @@
+"""Packaging: the block folders (plant/, exosystem/, controller/, ...) are installed as
+``fltrack.<block>``, the list taken from the block registry (fltrack/blocks.py, loaded by
+path: nothing else of fltrack is imported).  Everything else is in pyproject.toml."""
+import importlib.util
+from pathlib import Path
+
+from setuptools import find_packages, setup
+
+_spec = importlib.util.spec_from_file_location(
+    "_fltrack_blocks", Path(__file__).parent / "fltrack" / "blocks.py")
+_blocks = importlib.util.module_from_spec(_spec)
+_spec.loader.exec_module(_blocks)
+
+packages = find_packages(include=["fltrack", "fltrack.*"], exclude=["fltrack.tests"])
+package_dir = {"fltrack": "fltrack"}
+for name in _blocks.NAMES:
+    packages.append(f"fltrack.{name}")
+    package_dir[f"fltrack.{name}"] = name
+
+setup(packages=packages, package_dir=package_dir)
