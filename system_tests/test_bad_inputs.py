@@ -109,17 +109,6 @@ def test_wiring_errors_in_the_system_file(fmus, root, tmp_path, old, new, error)
         CoSimulation(ssd)
 
 
-def test_algebraic_loop_is_refused(fmus, root, tmp_path):
-    """y = o_A - target_pos feeds through from target_pos: y -> target_pos is a loop."""
-    extra = ('<ssd:Connection startElement="controller" startConnector="y[1]" '
-             'endElement="controller" endConnector="target_pos[1]"/>')
-    ssd = _system_copy(root, tmp_path, lambda s: s.replace(
-        '<ssd:Connection startElement="exosystem" startConnector="target_pos[1]" '
-        'endElement="controller" endConnector="target_pos[1]"/>', extra))
-    with pytest.raises(MasterError, match="algebraic loop"):
-        CoSimulation(ssd)
-
-
 def test_unknown_parameter_name(fmus, tmp_path):
     with pytest.raises(MasterError, match="has no variable 'MM'.*did you mean 'M'"):
         run(overrides={"plant.MM": 2.0}, out=tmp_path / "r.csv")

@@ -25,6 +25,7 @@ C plant has its own value references: the master connects by name.
 3. The master's checks against a plant FMU that breaks the contract: copies of c_plant.fmu
    with an edited modelDescription.xml (docs/byo_plant.md quotes these messages).
 """
+import math
 import importlib.util
 import re
 import shutil
@@ -214,13 +215,14 @@ def _model_exchange_only(text):
 
 BROKEN = {
     "wrong unit of an output": (
-        _variable("Omega_body[1]", "unit", "rad/s", "deg/s"),
+        _variable("Omega_body[1]", "unit", "rad/s", "m/s"),
         "SystemStructure.ssd:{line}: connection plant.Omega_body[1] -> "
-        "controller.Omega_body[1]: unit mismatch, 'plant.Omega_body[1]' is in deg/s but "
-        "'controller.Omega_body[1]' in rad/s (no unit conversion)"),
+        "controller.Omega_body[1]: unit mismatch, 'plant.Omega_body[1]' is in m/s [m s-1] but "
+        "'controller.Omega_body[1]' in rad/s [s-1 rad]: different dimensions"),
     "wrong unit of a parameter": (
-        _variable("M", "unit", "kg", "g"),
-        "case_iii.ssv:{line}: parameter 'plant.M': value given in kg but the variable is in g"),
+        _variable("M", "unit", "kg", "m"),
+        "case_iii.ssv:{line}: parameter 'plant.M': value given in kg [kg] but the variable is "
+        "in m [m]: different dimensions"),
     "missing variable": (
         _rename("torque_body[3]", "tau[3]"),
         "SystemStructure.ssd:{line}: component 'plant' connector 'torque_body[3]': the FMU has "
@@ -229,11 +231,6 @@ BROKEN = {
         _thrust_as_parameter,
         "SystemStructure.ssd:{line}: component 'plant' connector 'thrust': declared "
         "kind='input' but the FMU variable has causality 'parameter'"),
-    "outputs without dependencies": (
-        _no_output_dependencies,
-        "algebraic loop: the outputs of plant, controller depend "
-        "directly on each other's outputs (direct feedthrough in a cycle); break the loop with "
-        "a component without feedthrough"),
     "Model Exchange only": (
         _model_exchange_only,
         "component 'plant': {path}/c_plant.fmu is not an FMI 2.0 Co-Simulation FMU"),
@@ -264,6 +261,41 @@ def test_master_refuses_broken_copies_with_these_messages(c_plant_fmu, fmus, tmp
                         lambda t: t.replace("<fmiModelDescription", "<fmiModelDescription ", 1))
     sc = load_scenario("case_iii_cplant")
     CoSimulation(ok, sc.parameter_sets(), sc.record)
+
+
+def test_units_of_another_factor_are_converted(c_plant_fmu, fmus, tmp_path):
+    """A plant declaring Omega_body[1] in deg/s (by its unit definition: rad, factor pi/180)
+    and M in g: the connection to the controller's rad/s converts by pi/180, the scenario's
+    M = 2 kg becomes 2000 g."""
+    edit = lambda t: _variable("M", "unit", "kg", "g")(
+        _variable("Omega_body[1]", "unit", "rad/s", "deg/s")(t))
+    ssd = _broken_system(c_plant_fmu, fmus, tmp_path / "u", edit)
+    sc = load_scenario("case_iii_cplant")
+    sim = CoSimulation(ssd, sc.parameter_sets(), sc.record)
+    link = next(l for l in sim.coupling.links["controller"] if l.dst_var == "Omega_body[1]")
+    assert link.conversion.factor == pytest.approx(math.pi / 180, rel=1e-15)
+    assert link.conversion.offset == 0.0
+    assert sim.coupling.parameters["plant"]["M"].value == pytest.approx(2000.0, rel=1e-15)
+    assert [l for links in sim.coupling.links.values() for l in links
+            if l.conversion is not None] == [link]
+
+
+def test_outputs_without_dependencies_make_an_algebraic_loop_the_master_takes(
+        c_plant_fmu, fmus, tmp_path):
+    """By the FMI rule an output without dependencies depends on every input: the plant and
+    the controller form a loop, solved by iteration; the scenario can declare the plant's
+    outputs free of feedthrough instead, which gives the usual order."""
+    ssd = _broken_system(c_plant_fmu, fmus, tmp_path / "d", _no_output_dependencies)
+    sc = load_scenario("case_iii_cplant")
+    sim = CoSimulation(ssd, sc.parameter_sets(), sc.record)
+    assert sim.coupling.loops == [["plant", "controller"]]
+    assert sim.coupling.feedthrough_notes == [
+        "plant: 22 output(s) without declared dependencies depend on every input (FMI rule)"]
+    declared = CoSimulation(ssd, sc.parameter_sets(), sc.record, no_feedthrough=["plant.*"])
+    assert declared.coupling.loops == [] and declared.coupling.order == ["plant", "exosystem",
+                                                                         "controller"]
+    assert declared.coupling.feedthrough_notes == [
+        "plant: the scenario declares no feedthrough for 22 output(s) (plant.*)"]
 
 
 def test_bad_mass_in_the_loop_names_the_parameter(run_c):

@@ -20,28 +20,19 @@ import numpy as np
 import pytest
 from fmpy.validation import validate_fmu
 
-from fltrack.build.c_plant import _zip_bytes, compile_shared_library
 from fltrack.master import MeExperiment, ModelExchange
 from fltrack.studies.results import Results
 from fltrack.studies.scenario import load_scenario
 from fltrack.ssp import ComponentDef, Connection, Parameter, SystemDef
 from fltrack.studies.verify import me_variant
+from fltrack.testing import build_fixture as _build_fixture
 
 FIXTURES = Path(__file__).parent / "fixtures"
 T, X_RESET, MAX_STEP = 0.35, 0.455, 0.01
 
 
 def build_fixture(name, folder, fmi3=False):
-    """fixtures/<name>/ compiled by gcc (FMI headers from fmpy) and zipped as
-    folder/<name>.fmu, or with fmi3 its FMI 3.0 description (modelDescription3.xml) and the
-    same library as folder/<name>3.fmu."""
-    src = FIXTURES / name
-    so = compile_shared_library(folder / f"{name}.so", src=src)
-    md, platform = ("modelDescription3.xml", "x86_64-linux") if fmi3 else ("modelDescription.xml", "linux64")
-    path = folder / f"{name}{'3' if fmi3 else ''}.fmu"
-    path.write_bytes(_zip_bytes({"modelDescription.xml": (src / md).read_bytes(),
-                                 f"binaries/{platform}/{name}.so": so.read_bytes()}))
-    return path
+    return _build_fixture(FIXTURES / name, folder, fmi3)
 
 
 @pytest.fixture(scope="module")

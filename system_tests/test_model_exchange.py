@@ -138,7 +138,12 @@ def test_cs_only_fmus_are_refused(fmus, tmp_path):
         ModelExchange(sc.system, sc.parameter_sets())
 
 
-def test_algebraic_loop_is_refused(ready, root, tmp_path):
+def test_an_algebraic_loop_is_solved_at_every_right_hand_side(ready, root, tmp_path):
+    """target_pos[1] of the controller driven by its own y[1] = o_A1 - target_pos[1]: a loop
+    of the controller with itself (gain -1, solved by the exchange step's Newton iteration at
+    every evaluation); every row satisfies y1 = o_A1 - y1 to the loop tolerance.  (Over
+    50 ms only: the target then depends on the vehicle, and the closed loop is not meant to
+    be stable.)"""
     d = tmp_path / "sys"
     (d / "fmus").mkdir(parents=True)
     for b in ("plant", "exosystem", "controller"):
@@ -150,8 +155,16 @@ def test_algebraic_loop_is_refused(ready, root, tmp_path):
         '<ssd:Connection startElement="controller" startConnector="y[1]" '
         'endElement="controller" endConnector="target_pos[1]"/>')
     (d / "SystemStructure.ssd").write_text(text)
-    with pytest.raises(MasterError, match="algebraic loop"):
-        ModelExchange(d / "SystemStructure.ssd")
+    sc = load_scenario("case_i")
+    me = ModelExchange(d / "SystemStructure.ssd", sc.parameter_sets(),
+                       ["controller.y[1]", "controller.target_pos[1]"])
+    assert me.coupling.loops == [["controller"]]
+    result = me.run(MeExperiment(0.0, 0.05, 0.01, rtol=1e-8, atol=1e-8), tmp_path / "r.csv")
+    assert result.completed, result.error
+    r = Results(tmp_path / "r.csv")
+    y, o = r["controller.y[1]"], r["plant.o_world[1]"]
+    assert abs(r["controller.target_pos[1]"] - y).max() <= 1e-10 * (1 + abs(y).max())
+    assert abs(2 * y - o).max() <= 1e-9 * (1 + abs(o).max())
 
 
 def test_an_fmu_error_stops_the_run_and_keeps_the_results(ready, tmp_path):
@@ -238,7 +251,7 @@ def test_verify_fails_on_a_swapped_in_plant_with_a_frame_error(ready, root, tmp_
     body frame) passes every interface check, but its coupled-ME run leaves the monolithic
     reference of the contract's core (measured 0.479 m within 4 s; case (iii) has a
     disturbance), so the check fails and the command exits 1."""
-    from fltrack.build.c_plant import _zip_bytes, compile_shared_library
+    from fltrack.build.c_plant import zip_bytes, compile_shared_library
     src = tmp_path / "src"
     src.mkdir()
     text = (root / "c_plant" / "src" / "c_plant.c").read_text()
@@ -246,7 +259,7 @@ def test_verify_fails_on_a_swapped_in_plant_with_a_frame_error(ready, root, tmp_
     (src / "c_plant.c").write_text(text.replace(FRAME_BUG[0], FRAME_BUG[1]))
     so = compile_shared_library(tmp_path / "c_plant.so", src=src)
     fmu = tmp_path / "c_plant.fmu"
-    fmu.write_bytes(_zip_bytes({
+    fmu.write_bytes(zip_bytes({
         "modelDescription.xml": (root / "c_plant" / "modelDescription.xml").read_bytes(),
         "binaries/linux64/c_plant.so": so.read_bytes()}))
     ssd = (root / "scenarios" / "quadrotor_c" / "SystemStructure.ssd").read_text()

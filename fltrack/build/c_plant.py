@@ -93,7 +93,7 @@ def compile_shared_library(out_path, cc="gcc", src=C_PLANT / "src"):
     return Path(out_path)
 
 
-def _zip_bytes(files):
+def zip_bytes(files):
     buf = io.BytesIO()
     with zipfile.ZipFile(buf, "w", zipfile.ZIP_DEFLATED) as zf:
         for name in sorted(files):
@@ -152,7 +152,7 @@ def build_c_plant(out_dir, cc="gcc", force=False):
     with tempfile.TemporaryDirectory(prefix="c_plant_build_") as tmp:
         so = compile_shared_library(Path(tmp) / f"{MODEL_IDENTIFIER}.so", cc)
         files[f"binaries/linux64/{MODEL_IDENTIFIER}.so"] = so.read_bytes()
-    data = _zip_bytes(files)
+    data = zip_bytes(files)
     out_dir.mkdir(parents=True, exist_ok=True)
     tmp = path.with_name(f"{path.name}.{os.getpid()}.tmp")  # unique per process; *.tmp
     tmp.write_bytes(data)

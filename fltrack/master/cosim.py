@@ -22,19 +22,23 @@ FMU error while running stops the run: the error names the component, the FMI fu
 time and the FMU's own log messages, and the results recorded so far are written.
 """
 import csv
+import dataclasses
 import math
 import time as _time
 from collections.abc import Callable, Iterable
 from pathlib import Path
 
 from .errors import MasterError
-from .exchange import ExchangePlan, gather, runs
+from .exchange import ExchangePlan, LoopOptions, convert, gather, runs
 from .experiment import ALGORITHMS, Experiment, Progress, Result
 from .fmi_log import FmiLogger
 from .instances import CoreInstance, FmuInstance, core_for
 from .model_info import model_info_from_interface
 from .system import model_infos, read_with_parameters, unpack
-from .wiring import check_coupling, default_record
+from .wiring import check_coupling, default_record, feedthrough_order
+
+
+FEEDTHROUGH = ("declared", "measured")
 
 
 class CoSimulation:
@@ -44,11 +48,27 @@ class CoSimulation:
     parameter_sets: extra {"component.variable": Parameter} dicts applied after the SSD's own
     bindings (e.g. the scenario's .ssv files and command-line overrides).
     instances: "fmu" (default) or "core" to loop the model cores in this process instead.
+    no_feedthrough: "component.output" patterns (fnmatch) of outputs declared to depend on
+    no input directly (for FMUs whose model description cannot say so).
+    feedthrough: "declared" (the model descriptions, FMI rule for outputs without
+    dependencies, and no_feedthrough) or "measured" (perturb each connected input at
+    initialization and watch the outputs: the order and the algebraic loops follow what was
+    found); measure_feedthrough: measure and report without using it.
+    loop_options: how algebraic loops are solved (:class:`fltrack.master.exchange.LoopOptions`).
     """
 
     def __init__(self, system, parameter_sets: Iterable[dict] = (), record: Iterable[str] = (),
-                 instances: str = "fmu", echo_log: bool = False, record_defaults: bool = True):
+                 instances: str = "fmu", echo_log: bool = False, record_defaults: bool = True,
+                 no_feedthrough: Iterable[str] = (), feedthrough: str = "declared",
+                 measure_feedthrough: bool = False, loop_options: LoopOptions | None = None):
         t0 = _time.perf_counter()
+        if feedthrough not in FEEDTHROUGH:
+            raise MasterError(f"feedthrough must be one of {', '.join(FEEDTHROUGH)}, not "
+                              f"{feedthrough!r}")
+        self.feedthrough = feedthrough
+        self.measure_feedthrough = measure_feedthrough
+        self.feedthrough_report = []
+        self.loop_options = (loop_options or LoopOptions()).check()
         self.system, params = read_with_parameters(system, parameter_sets)
         self.logger = FmiLogger(echo_log)
         self.instances = {}
@@ -66,9 +86,10 @@ class CoSimulation:
                 raise MasterError(f"component '{name}': {self.system.component(name).path} is not an "
                                   "FMI 2.0 Co-Simulation FMU", component=name)
         record = default_record(self.system, self.infos, record_defaults) + list(record)
-        self.coupling = check_coupling(self.system, self.infos, params, record)
+        self.coupling = check_coupling(self.system, self.infos, params, record, no_feedthrough)
         self.load_time = _time.perf_counter() - t0
         self._loaded = False
+        self._plan = None
 
     def _load(self):
         t0 = _time.perf_counter()
@@ -121,49 +142,84 @@ class CoSimulation:
                 fh.flush()
                 self._close()
         wall = _time.perf_counter() - wall0
+        stats = dict(self._stats or {})
+        if self._plan is not None and self._plan.loops:
+            stats["algebraic_loops"] = {"loops": self._plan.loop_names,
+                                        "method": self.loop_options.method,
+                                        "tolerance": self.loop_options.tolerance,
+                                        **self._plan.stats.as_dict()}
+        if self.feedthrough_report:
+            stats["feedthrough"] = {"used": self.feedthrough, "measured": self.feedthrough_report}
         return Result(csv_path, columns, rows, last_written, error is None, wall, self.load_time,
-                      self._steps_done, error, getattr(self, "_stats", None))
+                      self._steps_done, error, stats or None)
 
     def _simulate(self, ex, algorithm, n_steps, every, writer, rec_pos, progress):
         cp = self.coupling
-        order = cp.order
-        inst = [self.instances[n] for n in order]
-        plan = ExchangePlan(cp)
-        # per component: the sources of its inputs as runs of source outputs (None: no inputs)
-        sources = [runs(links) or None for links in plan.links]
         self._rows, self._last_written, self._steps_done = 0, None, 0
         t0, h = ex.start, ex.step
-        for n, c in zip(order, inst):
-            c.instantiate()
-        for n, c in zip(order, inst):
+        by_name = self.instances
+        for n in cp.order:
+            by_name[n].instantiate()
+        for n in cp.order:
+            c = by_name[n]
             c.setup(t0, ex.stop)
             c.set_parameters(cp.parameters.get(n, {}))
             c.configure([l.dst_var for l in cp.links[n]], cp.fetch[n])
         self._check_log("setting parameters", t0)
-        for c in inst:
-            c.enter_init()
-        outs = [None] * len(inst)
-        ncomp = len(inst)
-        ins = [[_start(self.infos[n], v) for v in names] for n, names in zip(order, plan.inputs)]
+        for n in cp.order:
+            by_name[n].enter_init()
+        # the structures below follow the order; arrange() builds them (again, if the
+        # feedthrough measured at initialization changes the order)
+        st = {}
+        values = {n: [_start(self.infos[n], l.dst_var) for l in cp.links[n]] for n in cp.order}
+
+        def arrange(cp):
+            plan = ExchangePlan(cp, self.loop_options)
+            order = cp.order
+            st.update(plan=plan, inst=[by_name[n] for n in order],
+                      ins=[values[n] for n in order],
+                      outs=[st.get("outs_by", {}).get(n) for n in order],
+                      sources=[runs(links) or None for links in plan.links],
+                      rec=[(order.index(c), p) for c, p in rec_pos])
+            self._plan = plan
+
+        arrange(cp)
         clock = [t0]
 
         def read(i):
-            outs[i] = inst[i].get_outputs(clock[0])
-            return outs[i]
+            st["outs"][i] = st["inst"][i].get_outputs(clock[0])
+            return st["outs"][i]
 
         def exchange(t):
             """Make all outputs consistent at t (the exchange step)."""
             clock[0] = t
-            plan.resolve(ins, read, lambda i: inst[i].set_inputs(ins[i], t))
+            inst, ins = st["inst"], st["ins"]
+            st["plan"].resolve(ins, read, lambda i: inst[i].set_inputs(ins[i], t), t=t)
 
         exchange(t0)
-        for c in inst:
-            c.exit_init()
+        for n in cp.order:
+            by_name[n].exit_init()
         self._check_log("initialization", t0)
         exchange(t0)
         self._check_log("initialization", t0)
-        pos = {n: i for i, n in enumerate(order)}
-        rec = [(pos[c], p) for c, p in rec_pos]
+        if self.feedthrough == "measured" or self.measure_feedthrough:
+            measured = self._measure_feedthrough(t0, st, read, exchange)
+            if self.feedthrough == "measured":
+                infos = {n: dataclasses.replace(
+                    info, feedthrough={o: measured.get(n, {}).get(o, set())
+                                       for o, v in info.variables.items() if v.causality == "output"})
+                    for n, info in self.infos.items()}
+                order, loops = feedthrough_order([c.name for c in self.system.components],
+                                                 cp.links, infos)
+                st["outs_by"] = dict(zip(cp.order, st["outs"]))
+                cp = dataclasses.replace(cp, order=order, loops=loops)
+                self.coupling = cp
+                arrange(cp)
+                exchange(t0)
+                self._check_log("initialization", t0)
+        plan, inst, outs, ins, sources = (st[k] for k in ("plan", "inst", "outs", "ins", "sources"))
+        rec = st["rec"]
+        ncomp = len(inst)
 
         def write(t):
             writer.writerow([t] + [outs[a][b] for a, b in rec])  # csv writes repr(float)
@@ -171,21 +227,40 @@ class CoSimulation:
             self._last_written = t
 
         write(t0)
+        conversions = plan.conversions
+        blocks = plan.blocks
+
+        def step_one(i, t, h):
+            c = inst[i]
+            src = sources[i]
+            if src is not None:
+                if len(src) == 1:
+                    a, b, e = src[0]
+                    values = outs[a][b:e]
+                else:
+                    values = gather(outs, src)
+                if conversions[i]:
+                    values = convert(list(values), conversions[i])
+                if plan.loops:
+                    ins[i][:] = values
+                c.set_inputs(values, t)
+            c.do_step(t, h)
+            outs[i] = c.get_outputs(t + h)
 
         def advance(t, h):
             """One communication step of every component, from t to t + h."""
-            if algorithm == "gauss-seidel":
+            if algorithm == "gauss-seidel" and not plan.loops:
                 for i in range(ncomp):
-                    c = inst[i]
-                    src = sources[i]
-                    if src is not None:
-                        if len(src) == 1:
-                            a, b, e = src[0]
-                            c.set_inputs(outs[a][b:e], t)
-                        else:
-                            c.set_inputs(gather(outs, src), t)
-                    c.do_step(t, h)
-                    outs[i] = c.get_outputs(t + h)
+                    step_one(i, t, h)
+            elif algorithm == "gauss-seidel":
+                # a loop's members step one after the other, then the loop is solved at t + h
+                clock[0] = t + h
+                for a, b, loop in blocks:
+                    for i in range(a, b):
+                        step_one(i, t, h)
+                    if loop is not None:
+                        plan.solve_loop(loop, ins, read,
+                                        lambda i: inst[i].set_inputs(ins[i], t + h), outs, t + h)
             else:
                 for c in inst:
                     c.do_step(t, h)
@@ -208,6 +283,48 @@ class CoSimulation:
                 report(t)
         report.done(t)
         return t, self._rows, self._last_written
+
+    def _measure_feedthrough(self, t0, st, read, exchange):
+        """{component: {output: inputs it was found to depend on}} at initialization: each
+        connected input in turn is perturbed by 1e-6 (1 + |u|) and restored, and a fetched
+        output that changes depends on it.  (A dependency whose gain vanishes at this
+        operating point is not seen.)  Fills feedthrough_report, declared against found."""
+        plan, inst, ins = st["plan"], st["inst"], st["ins"]
+        found = {}
+        self.feedthrough_report = []
+        for i, name in enumerate(plan.order):
+            deps = {o: set() for o in plan.outputs[i]}
+            if plan.inputs[i]:
+                base = list(read(i))
+                for k, var in enumerate(plan.inputs[i]):
+                    u = ins[i][k]
+                    ins[i][k] = u + 1e-6 * (1.0 + abs(u))
+                    inst[i].set_inputs(ins[i], t0)
+                    y = list(read(i))
+                    ins[i][k] = u
+                    for j, o in enumerate(plan.outputs[i]):
+                        if y[j] != base[j]:
+                            deps[o].add(var)
+                inst[i].set_inputs(ins[i], t0)
+                read(i)
+            found[name] = deps
+            info = self.infos[name]
+            connected = set(plan.inputs[i])
+            outs = [o for o in plan.outputs[i] if info.variables[o].causality == "output"]
+            declared = {(o, u) for o in outs for u in info.depends(o) & connected}
+            measured = {(o, u) for o in outs for u in deps[o]}
+            how = ("undeclared: every input, by the FMI rule" if info.undeclared & set(outs)
+                   else "from the model description")
+            line = (f"{name}: declared {len(declared)} dependencies of connected outputs on "
+                    f"connected inputs ({how}), measured {len(measured)}")
+            extra = sorted(measured - declared)
+            if extra:
+                line += ("; NOT DECLARED but measured: "
+                         + ", ".join(f"{o} <- {u}" for o, u in extra[:5])
+                         + (f" and {len(extra) - 5} more" if len(extra) > 5 else ""))
+            self.feedthrough_report.append(line)
+        exchange(t0)
+        return found
 
     def _adaptive_loop(self, ex, inst, outs, advance, exchange, write, progress):
         """Step doubling with rollback through FMU states.  From the saved state at t, one

@@ -31,8 +31,9 @@ row each within 1e-9 s of the last stop the run (Zeno behaviour) naming the comp
 and step events, a bouncing ball with an event indicator, in FMI 2.0 and 3.0.)
 
 Checks before anything is loaded are the co-simulation master's (``wiring.check_coupling``): names,
-causality, types, units, inputs driven twice, parameters, algebraic loops (refused: this
-master resolves feedthrough by ordering, not by solving).  Every FMI status is checked; an
+causality, types, units by definition (converted where the factor or offset differ),
+inputs driven twice, parameters.  An algebraic loop is solved at every right-hand side by
+the exchange step's iteration (:class:`fltrack.master.exchange.LoopSolver`).  Every FMI status is checked; an
 error stops the run with the component, the function, the time and the FMU's log, and the
 results so far stay in the CSV.
 """
@@ -45,7 +46,7 @@ from pathlib import Path
 import numpy as np
 
 from .errors import MasterError
-from .exchange import ExchangePlan
+from .exchange import ExchangePlan, LoopOptions
 from .experiment import MeExperiment, Progress, Result
 from .fmi_log import FMI_ERROR, STATUS, FmiLogger
 from .system import model_infos, read_with_parameters, unpack
@@ -297,7 +298,8 @@ class ModelExchange:
     """A checked system of ME FMUs, ready to integrate (see the module docstring)."""
 
     def __init__(self, system, parameter_sets: Iterable[dict] = (), record: Iterable[str] = (),
-                 echo_log: bool = False, record_defaults: bool = True):
+                 echo_log: bool = False, record_defaults: bool = True,
+                 no_feedthrough: Iterable[str] = (), loop_options: LoopOptions | None = None):
         t0 = _time.perf_counter()
         self.system, params = read_with_parameters(system, parameter_sets)
         self.infos = model_infos(self.system)
@@ -312,7 +314,8 @@ class ModelExchange:
                 raise MasterError(f"component '{comp.name}': FMI {info.fmi_version} is not "
                                   "supported (FMI 2.0 and 3.0 are)", component=comp.name)
         record = default_record(self.system, self.infos, record_defaults) + list(record)
-        self.coupling = check_coupling(self.system, self.infos, params, record)
+        self.coupling = check_coupling(self.system, self.infos, params, record, no_feedthrough)
+        self.loop_options = (loop_options or LoopOptions()).check()
         self.logger = FmiLogger(echo_log)
         self.load_time = _time.perf_counter() - t0
         self.instances = {}
@@ -335,7 +338,7 @@ class ModelExchange:
             inst.enter_init(ex.start, ex.stop, ex.rtol)
         for n, inst in zip(order, insts):
             inst.configure([l.dst_var for l in cp.links[n]], cp.fetch[n])
-        self._plan = ExchangePlan(cp)
+        self._plan = ExchangePlan(cp, self.loop_options)
         self._insts = insts
         self._ins = [inst.u for inst in insts]
         self._zinsts = [inst for inst in insts if inst.nz]
@@ -407,7 +410,7 @@ class ModelExchange:
                 inst.set_time_states(t, X[sl])
         return self._plan.resolve(self._ins, lambda i: insts[i].get_outputs(t),
                                   lambda i: insts[i].set_inputs(t),
-                                  None if update is None else lambda i: update(insts[i]))
+                                  None if update is None else lambda i: update(insts[i]), t)
 
     def rhs(self, t, X):
         self.nfev += 1

@@ -5,6 +5,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from .errors import MasterError
+from .units import BASE, UnitDef, unit_definitions, variable_unit
 
 
 @dataclass
@@ -16,6 +17,8 @@ class ModelVar:
     unit: str = ""
     variability: str = ""
     start: object = None
+    #: the unit by its definition (exponents, factor, offset), None if none is declared
+    unit_def: UnitDef | None = None
 
 
 @dataclass
@@ -33,6 +36,12 @@ class ModelInfo:
     me_model_identifier: str = ""
     n_states: int = 0
     n_event_indicators: int = 0
+    #: FMU state get/set (fmi2GetFMUstate / fmi3GetFMUState) declared by the interface used
+    can_get_state: bool = False
+    #: Model Exchange: the FMU needs fmi2/3CompletedIntegratorStep after every solver step
+    needs_completed_step: bool = True
+    #: outputs whose ModelStructure entry gives no dependencies (FMI rule: all inputs)
+    undeclared: frozenset = frozenset()
 
     def depends(self, output: str) -> set:
         deps = self.feedthrough.get(output)
@@ -59,6 +68,7 @@ def model_info_from_fmu(path: str | Path) -> ModelInfo:
         md = read_model_description(str(path), validate=False)
     except Exception as exc:
         raise MasterError(f"FMU {path} cannot be read (corrupt or not an FMU): {exc}") from None
+    units = unit_definitions(md)
     variables = {}
     for v in md.modelVariables:
         if getattr(v, "dimensions", None):
@@ -66,16 +76,23 @@ def model_info_from_fmu(path: str | Path) -> ModelInfo:
         variables[v.name] = ModelVar(v.name, v.valueReference, v.causality,
                                      TYPE_NAMES.get(v.type, v.type),
                                      v.unit or (v.declaredType.unit if v.declaredType else "") or "",
-                                     v.variability, v.start)
+                                     v.variability, v.start, variable_unit(units, v))
     feed = {}
     for u in md.outputs:
         feed[u.variable.name] = (None if u.dependencies is None
                                  else {d.name for d in u.dependencies if d.causality == "input"})
+    outputs = [n for n, v in variables.items() if v.causality == "output"]
+    undeclared = frozenset(n for n in outputs if feed.get(n) is None)
     cs, me = md.coSimulation, md.modelExchange
+    main = cs if cs is not None else me
+    state = bool(main and (getattr(main, "canGetAndSetFMUstate", False)
+                           or getattr(main, "canGetAndSetFMUState", False)))
+    needs_completed = bool(me is None or getattr(me, "needsCompletedIntegratorStep", True)
+                           is not False)
     return ModelInfo(md.modelName, variables, feed, md.fmiVersion, md.guid,
                      cs.modelIdentifier if cs else "", cs is not None, me is not None,
                      me.modelIdentifier if me else "", len(md.derivatives),
-                     int(md.numberOfEventIndicators or 0))
+                     int(md.numberOfEventIndicators or 0), state, needs_completed, undeclared)
 
 
 #: FMI 3 type names as the checks (written for FMI 2 and SSP) know them
@@ -87,8 +104,11 @@ TYPE_NAMES = {"Float64": "Real", "Float32": "Real", "Int32": "Integer", "Int64":
 def model_info_from_interface(iface) -> ModelInfo:
     """ModelInfo of an interface table (fltrack.contract.Interface): value references are
     table positions, dependencies the declared feedthrough."""
+    from ..contract import UNITS
     variables = {v.name: ModelVar(v.name, i, v.causality, v.type, v.unit,
-                                  "fixed" if v.causality == "parameter" else "continuous", v.start)
+                                  "fixed" if v.causality == "parameter" else "continuous", v.start,
+                                  UnitDef(v.unit, tuple(UNITS[v.unit].get(b, 0) for b in BASE))
+                                  if v.unit else None)
                  for i, v in enumerate(iface.variables)}
     feed = {n: set(iface.var(n).feedthrough) for n in iface.outputs}
-    return ModelInfo(iface.model_name, variables, feed)
+    return ModelInfo(iface.model_name, variables, feed, can_get_state=True)

@@ -1,14 +1,30 @@
 """The wiring check: a system's components, connections, parameters and record list
 checked against the models before anything is instantiated (names, causality, types,
-units, inputs driven twice, parameter values), and the feedthrough order the masters
-resolve the connections in (a cycle of direct feedthrough, an algebraic loop, is refused).
+units by their definitions, inputs driven twice, parameter values), and the feedthrough
+order the masters resolve the connections in.
+
+Units: connected variables are compared through their unit definitions (base-unit
+exponents, factor, offset; :mod:`fltrack.master.units`): different dimensions are refused
+naming both sides, a different factor or offset is converted at every exchange, a side
+without a unit (or with a name nobody defines) passes the value unchanged with a warning
+(``Coupling.warnings``).  Parameter values given in another unit are converted the same way.
+
+Feedthrough: an output depends directly on the inputs its ModelStructure entry lists; an
+entry without ``dependencies`` means every input (the FMI rule).  A scenario may declare
+outputs to have no feedthrough (``no_feedthrough``: the remedy for exporters that cannot
+say so).  Components whose outputs depend on each other's in a cycle form an **algebraic
+loop**; the order places each loop's members together (``Coupling.loops``) and the exchange
+step solves it by iteration (:mod:`fltrack.master.exchange`).
 """
+import dataclasses
+import fnmatch
 import math
 from collections.abc import Iterable
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 from .errors import MasterError, suggest
 from .model_info import ModelInfo
+from .units import Conversion, UnitError, conversion, describe, parse_si
 
 #: outputs recorded for every component that has them: vehicle, target and reference
 #: positions (the interface contracts fix these names), then default diagnostics
@@ -24,6 +40,8 @@ class Link:
     src: str
     src_var: str
     origin: str
+    #: source value -> destination unit (units of different factor or offset); None: as is
+    conversion: Conversion | None = None
 
 
 @dataclass
@@ -33,18 +51,28 @@ class Coupling:
     fetch: dict                      # component -> [output names fetched every step]
     record: list                     # [(component, variable)] in CSV column order
     parameters: dict                 # component -> {variable: Parameter}
+    #: algebraic loops: the components of each, consecutive in ``order``
+    loops: list = field(default_factory=list)
+    #: what the check let pass but a user should hear (units not declared, ...)
+    warnings: list = field(default_factory=list)
+    #: how each component's feedthrough was taken (for the run header)
+    feedthrough_notes: list = field(default_factory=list)
 
 
 def check_coupling(system, infos: dict[str, ModelInfo], parameters: dict,
-                   record: Iterable[str] = ()) -> "Coupling":
+                   record: Iterable[str] = (), no_feedthrough: Iterable[str] = ()) -> "Coupling":
     """Check the whole system against the models before anything is instantiated.
 
     system: SystemDef; infos: {component: ModelInfo}; parameters: {component: {var: Parameter}};
-    record: iterable of "component.variable".  Returns a Coupling or raises MasterError.
+    record: iterable of "component.variable"; no_feedthrough: "component.output" patterns
+    (fnmatch: "plant.*") of outputs declared to depend on no input directly.  Returns a
+    Coupling or raises MasterError.
     """
     names = [c.name for c in system.components]
     if not names:
         raise MasterError(f"{system.path}: the system has no components")
+    warnings = []
+    infos, notes = _apply_no_feedthrough(infos, no_feedthrough)
     for comp in system.components:
         info = infos[comp.name]
         for con in comp.connectors:
@@ -91,15 +119,20 @@ def check_coupling(system, infos: dict[str, ModelInfo], parameters: dict,
         if a_var.type != "Real":
             raise MasterError(f"{con.origin}: connection {con}: only Real connections are "
                               f"supported, this one is {a_var.type}", component=b, variable=bv)
-        if a_var.unit and b_var.unit and a_var.unit != b_var.unit:
+        try:
+            conv, warning = conversion(a_var.unit_def, b_var.unit_def)
+        except UnitError:
             raise MasterError(f"{con.origin}: connection {con}: unit mismatch, '{a}.{av}' is in "
-                              f"{a_var.unit} but '{b}.{bv}' in {b_var.unit} (no unit conversion)",
-                              component=b, variable=bv)
+                              f"{describe(a_var.unit_def)} but '{b}.{bv}' in "
+                              f"{describe(b_var.unit_def)}: different dimensions",
+                              component=b, variable=bv) from None
+        if warning:
+            warnings.append(f"connection {a}.{av} -> {b}.{bv}: {warning}")
         if (b, bv) in driven:
             raise MasterError(f"{con.origin}: connection {con}: input '{b}.{bv}' is already driven "
                               f"by {driven[(b, bv)]}", component=b, variable=bv)
         driven[(b, bv)] = f"'{a}.{av}' ({con.origin})"
-        links[b].append(Link(b, bv, a, av, con.origin))
+        links[b].append(Link(b, bv, a, av, con.origin, None if conv.identity else conv))
     # parameters: names, causality and types
     for comp, params in parameters.items():
         info = infos[comp]
@@ -125,9 +158,19 @@ def check_coupling(system, infos: dict[str, ModelInfo], parameters: dict,
             if v.type == "Real" and not math.isfinite(float(p.value)):
                 raise MasterError(f"{where}: value {p.value!r} is not finite", component=comp,
                                   variable=var)
-            if p.unit and v.unit and p.unit != v.unit:
-                raise MasterError(f"{where}: value given in {p.unit} but the variable is in {v.unit}",
-                                  component=comp, variable=var)
+            if p.unit and v.type == "Real" and p.unit != v.unit:
+                given = parse_si(p.unit)
+                try:
+                    conv, warning = conversion(given, v.unit_def)
+                except UnitError:
+                    raise MasterError(f"{where}: value given in {describe(given)} but the "
+                                      f"variable is in {describe(v.unit_def)}: different "
+                                      "dimensions", component=comp, variable=var) from None
+                if warning:
+                    warnings.append(f"parameter {comp}.{var}: {warning}")
+                if not conv.identity:
+                    params[var] = dataclasses.replace(p, value=conv.apply(float(p.value)),
+                                                      unit=v.unit)
     # record list
     rec = []
     for full in record:
@@ -145,7 +188,7 @@ def check_coupling(system, infos: dict[str, ModelInfo], parameters: dict,
                               component=comp, variable=var)
         if (comp, var) not in rec:
             rec.append((comp, var))
-    order = feedthrough_order(names, links, infos)
+    order, loops = feedthrough_order(names, links, infos)
     fetch = {n: [] for n in names}
     for comp in names:
         for link in links[comp]:
@@ -154,7 +197,41 @@ def check_coupling(system, infos: dict[str, ModelInfo], parameters: dict,
     for comp, var in rec:
         if var not in fetch[comp]:
             fetch[comp].append(var)
-    return Coupling(order, links, fetch, rec, parameters)
+    for comp in names:
+        undeclared = sorted(infos[comp].undeclared)
+        if undeclared and any(l.dst_var for l in links[comp]):
+            notes.append(f"{comp}: {len(undeclared)} output(s) without declared dependencies "
+                         "depend on every input (FMI rule)")
+    return Coupling(order, links, fetch, rec, parameters, loops, warnings, notes)
+
+
+def _apply_no_feedthrough(infos, patterns):
+    """(infos with the outputs matching patterns declared to have no feedthrough, notes)."""
+    patterns = list(patterns)
+    if not patterns:
+        return infos, []
+    infos = dict(infos)
+    notes = []
+    for pat in patterns:
+        comp_pat, dot, var_pat = pat.partition(".")
+        hit = False
+        for comp, info in list(infos.items()):
+            if not fnmatch.fnmatchcase(comp, comp_pat):
+                continue
+            outs = [n for n, v in info.variables.items() if v.causality == "output"
+                    and fnmatch.fnmatchcase(n, var_pat if dot else "*")]
+            if outs:
+                hit = True
+                feed = dict(info.feedthrough)
+                feed.update({n: set() for n in outs})
+                infos[comp] = dataclasses.replace(info, feedthrough=feed,
+                                                  undeclared=info.undeclared - set(outs))
+                notes.append(f"{comp}: the scenario declares no feedthrough for {len(outs)} "
+                             f"output(s) ({pat})")
+        if not hit:
+            raise MasterError(f"no_feedthrough: '{pat}' matches no output of any component "
+                              f"(components: {', '.join(infos)})")
+    return infos, notes
 
 
 def default_record(system, infos: dict[str, ModelInfo], defaults: bool = True) -> list[str]:
@@ -170,27 +247,71 @@ def default_record(system, infos: dict[str, ModelInfo], defaults: bool = True) -
     return out
 
 
-def feedthrough_order(names: list[str], links: dict, infos: dict[str, ModelInfo]) -> list[str]:
-    """Topological order of the components under direct feedthrough (Kahn, ties in system
-    order).  A cycle is an algebraic loop and is refused."""
+def feedthrough_order(names: list[str], links: dict,
+                      infos: dict[str, ModelInfo]) -> tuple[list[str], list[list[str]]]:
+    """(order, loops): the components in feedthrough order -- every component after the
+    sources of the inputs its outputs depend on directly -- and the algebraic loops, the
+    groups of components whose outputs depend on each other's directly (a strongly
+    connected component of the feedthrough graph, or one component feeding itself through).
+    A loop's members stand together in the order, in system order; between groups the order
+    is topological with ties in system order."""
+    pos = {n: i for i, n in enumerate(names)}
     deps = {n: set() for n in names}
     for comp in names:
         feeding = infos[comp].feeding_inputs()
         for link in links[comp]:
-            if link.dst_var in feeding and link.src != comp:
+            if link.dst_var in feeding:
                 deps[comp].add(link.src)
-            elif link.dst_var in feeding and link.src == comp:
-                raise MasterError(f"{link.origin}: algebraic loop: '{comp}.{link.src_var}' drives "
-                                  f"'{comp}.{link.dst_var}', which it depends on directly",
-                                  component=comp, variable=link.dst_var)
-    order, done = [], set()
-    while len(order) < len(names):
-        ready = [n for n in names if n not in done and deps[n] <= done]
-        if not ready:
-            loop = [n for n in names if n not in done]
-            raise MasterError("algebraic loop: the outputs of " + ", ".join(loop) + " depend "
-                              "directly on each other's outputs (direct feedthrough in a cycle); "
-                              "break the loop with a component without feedthrough")
-        order.append(ready[0])
-        done.add(ready[0])
-    return order
+    groups = _strongly_connected(names, deps, pos)
+    group_of = {n: k for k, g in enumerate(groups) for n in g}
+    gdeps = {k: {group_of[d] for n in g for d in deps[n]} - {k} for k, g in enumerate(groups)}
+    first = {k: min(pos[n] for n in g) for k, g in enumerate(groups)}
+    order, loops, done = [], [], set()
+    while len(done) < len(groups):
+        k = min((k for k in gdeps if k not in done and gdeps[k] <= done), key=first.get)
+        done.add(k)
+        members = sorted(groups[k], key=pos.get)
+        order += members
+        if len(members) > 1 or members[0] in deps[members[0]]:
+            loops.append(members)
+    return order, loops
+
+
+def _strongly_connected(names, deps, pos):
+    """Tarjan's strongly connected components of the graph n -> deps[n] (iterative)."""
+    index, low, on, stack, out = {}, {}, set(), [], []
+    counter = 0
+    for root in names:
+        if root in index:
+            continue
+        work = [(root, iter(sorted(deps[root], key=pos.get)))]
+        index[root] = low[root] = counter
+        counter += 1
+        stack.append(root)
+        on.add(root)
+        while work:
+            node, it = work[-1]
+            nxt = next(it, None)
+            if nxt is not None:
+                if nxt not in index:
+                    index[nxt] = low[nxt] = counter
+                    counter += 1
+                    stack.append(nxt)
+                    on.add(nxt)
+                    work.append((nxt, iter(sorted(deps[nxt], key=pos.get))))
+                elif nxt in on:
+                    low[node] = min(low[node], index[nxt])
+                continue
+            work.pop()
+            if work:
+                low[work[-1][0]] = min(low[work[-1][0]], low[node])
+            if low[node] == index[node]:
+                group = []
+                while True:
+                    m = stack.pop()
+                    on.discard(m)
+                    group.append(m)
+                    if m == node:
+                        break
+                out.append(group)
+    return out

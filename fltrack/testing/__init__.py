@@ -140,3 +140,19 @@ def exit_errors_under_valgrind(fmu, binary_name, original, probe, folder, timeou
         return r.stderr.count("finalizePythonInterpreter")
 
     return errors_at_exit(unpatched), errors_at_exit(fmu)
+
+
+def build_fixture(src, folder, fmi3=False):
+    """A test fixture FMU from C sources: src/*.c compiled by gcc (FMI headers from fmpy) and
+    zipped with src/modelDescription.xml as folder/<name>.fmu, or with fmi3 with
+    src/modelDescription3.xml (and the same library) as folder/<name>3.fmu; name is the
+    folder's name (and the modelIdentifier)."""
+    from ..build.c_plant import compile_shared_library, zip_bytes
+    src, folder = Path(src), Path(folder)
+    name = src.name
+    so = compile_shared_library(folder / f"{name}.so", src=src)
+    md, platform = ("modelDescription3.xml", "x86_64-linux") if fmi3 else ("modelDescription.xml", "linux64")
+    path = folder / f"{name}{'3' if fmi3 else ''}.fmu"
+    path.write_bytes(zip_bytes({"modelDescription.xml": (src / md).read_bytes(),
+                                f"binaries/{platform}/{name}.so": so.read_bytes()}))
+    return path
