@@ -42,16 +42,23 @@ def cmd_run(args):
     from .studies.scenario import load_scenario, parse_override, with_options
     scenario = load_scenario(args.scenario)
     overrides = dict(parse_override(s) for s in args.set)
+    coupling = {k: v for k, v in (("feedthrough", args.feedthrough),
+                                  ("loop_method", args.loop_method),
+                                  ("loop_tolerance", args.loop_tolerance)) if v is not None}
+    if args.no_feedthrough:
+        coupling["no_feedthrough"] = (list(scenario.coupling.get("no_feedthrough", []))
+                                      + args.no_feedthrough)
     scenario = with_options(scenario, step=args.step, stop=args.stop_time,
                             algorithm=ALGORITHMS.get(args.algorithm, args.algorithm)
                             if args.algorithm else None, output_interval=args.output_interval,
                             overrides=overrides, adaptive=True if args.adaptive else None,
-                            tolerance=args.tolerance)
+                            tolerance=args.tolerance, coupling=coupling)
     me = args.model_exchange
     if me:
         given = [f for f, v in (("--step", args.step), ("--algorithm", args.algorithm),
                                 ("--adaptive", args.adaptive), ("--tolerance", args.tolerance),
-                                ("--instances core", args.instances == "core")) if v]
+                                ("--instances core", args.instances == "core"),
+                                ("--feedthrough", args.feedthrough)) if v]
         if given:
             raise MasterError(f"{', '.join(given)}: not used by --model-exchange, which "
                               "integrates the ME FMUs with one solver (its options: --method, "
@@ -255,6 +262,17 @@ def main(argv=None):
     p.add_argument("--atol", type=float, help="--model-exchange: absolute tolerance (1e-10)")
     p.add_argument("--max-step", type=float,
                    help="--model-exchange: largest solver step [s] (default: unbounded)")
+    p.add_argument("--feedthrough", choices=("declared", "measured"),
+                   help="where the master takes the outputs' direct dependencies on inputs "
+                        "from: the model descriptions (declared, default) or a measurement at "
+                        "initialization (measured)")
+    p.add_argument("--no-feedthrough", action="append", default=[], metavar="COMPONENT.OUTPUT",
+                   help="declare outputs free of direct feedthrough (fnmatch pattern, e.g. "
+                        "'plant.*'; repeatable): for FMUs that cannot declare dependencies")
+    p.add_argument("--loop-method", choices=("auto", "fixed-point", "newton"),
+                   help="how algebraic loops are solved (default auto)")
+    p.add_argument("--loop-tolerance", type=float,
+                   help="algebraic loops: convergence tolerance (default 1e-10)")
     p.add_argument("--no-plots", action="store_true")
     p.add_argument("--no-gif", action="store_true", help="formations: skip the animation")
     p.add_argument("--quiet", action="store_true", help="no progress display")

@@ -37,7 +37,7 @@ import numpy as np
 import pytest
 
 from fltrack.master import CoSimulation, MasterError
-from fltrack.studies.scenario import load_scenario
+from fltrack.studies.scenario import load_scenario, with_options
 from fltrack.ssp.quadrotor import C_PLANT_CASES, write_quadrotor_c
 
 HERE = Path(__file__).resolve().parent
@@ -231,9 +231,6 @@ BROKEN = {
         _thrust_as_parameter,
         "SystemStructure.ssd:{line}: component 'plant' connector 'thrust': declared "
         "kind='input' but the FMU variable has causality 'parameter'"),
-    "Model Exchange only": (
-        _model_exchange_only,
-        "component 'plant': {path}/c_plant.fmu is not an FMI 2.0 Co-Simulation FMU"),
 }
 
 
@@ -296,6 +293,28 @@ def test_outputs_without_dependencies_make_an_algebraic_loop_the_master_takes(
                                                                          "controller"]
     assert declared.coupling.feedthrough_notes == [
         "plant: the scenario declares no feedthrough for 22 output(s) (plant.*)"]
+
+
+def test_a_model_exchange_only_plant_runs_in_the_co_simulation(c_plant_fmu, fmus, tmp_path):
+    """The C plant with its CoSimulation element removed: the co-simulation master wraps its
+    Model Exchange interface in an integrator of its own (DOP853, rtol = atol = 1e-10) with
+    the inputs held over each step.  The coupling is the same, so the run differs from the
+    C plant's own Co-Simulation (fixed 10 ms RK4 substeps, error O(h^4)) only by the plant's
+    integration error: bound 2e-5 m over 4 s of case (iii) (measured: see the assertion)."""
+    from fltrack.studies.results import Results
+    ssd = _broken_system(c_plant_fmu, fmus, tmp_path / "me", _model_exchange_only)
+    sc = with_options(load_scenario("case_iii_cplant"), stop=4.0)
+    sim = CoSimulation(ssd, sc.parameter_sets(), sc.record)
+    assert sim.kinds == {"plant": "me", "exosystem": "cs2", "controller": "cs2"}
+    sim.solver_options["plant"].rtol = sim.solver_options["plant"].atol = 1e-10
+    result = sim.run(sc.experiment, tmp_path / "me.csv")
+    assert result.completed, result.error
+    ref = CoSimulation(sc.system, sc.parameter_sets(), sc.record).run(sc.experiment,
+                                                                       tmp_path / "cs.csv")
+    a, b = Results(tmp_path / "me.csv"), Results(tmp_path / "cs.csv")
+    dev = float(np.linalg.norm(a.vector("plant.o_world") - b.vector("plant.o_world"), axis=1).max())
+    assert dev <= 2e-5, dev
+    print(f"ME-wrapped C plant vs its CS: {dev:.3g} m")
 
 
 def test_bad_mass_in_the_loop_names_the_parameter(run_c):

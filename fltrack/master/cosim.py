@@ -28,11 +28,12 @@ import time as _time
 from collections.abc import Callable, Iterable
 from pathlib import Path
 
-from .errors import MasterError
+from .errors import MasterError, suggest
 from .exchange import ExchangePlan, LoopOptions, convert, gather, runs
 from .experiment import ALGORITHMS, Experiment, Progress, Result
 from .fmi_log import FmiLogger
-from .instances import CoreInstance, FmuInstance, core_for
+from .instances import CoreInstance, Fmu3Instance, FmuInstance, core_for
+from .model_exchange import MeCsInstance, SolverOptions
 from .model_info import model_info_from_interface
 from .system import model_infos, read_with_parameters, unpack
 from .wiring import check_coupling, default_record, feedthrough_order
@@ -60,7 +61,8 @@ class CoSimulation:
     def __init__(self, system, parameter_sets: Iterable[dict] = (), record: Iterable[str] = (),
                  instances: str = "fmu", echo_log: bool = False, record_defaults: bool = True,
                  no_feedthrough: Iterable[str] = (), feedthrough: str = "declared",
-                 measure_feedthrough: bool = False, loop_options: LoopOptions | None = None):
+                 measure_feedthrough: bool = False, loop_options: LoopOptions | None = None,
+                 component_options: dict | None = None):
         t0 = _time.perf_counter()
         if feedthrough not in FEEDTHROUGH:
             raise MasterError(f"feedthrough must be one of {', '.join(FEEDTHROUGH)}, not "
@@ -81,23 +83,72 @@ class CoSimulation:
         if instances == "core":
             for comp in self.system.components:
                 self.infos[comp.name] = model_info_from_interface(core_for(comp.path).interface)
+        self.kinds = {}
+        self.solver_options = {}
+        options = dict(component_options or {})
+        for name in options:
+            if name not in self.infos:
+                raise MasterError(f"component options: no component named '{name}'"
+                                  f"{suggest(name, self.infos)}", component=name)
         for name, info in self.infos.items():
-            if info.fmi_version != "2.0" or not info.can_cs:
-                raise MasterError(f"component '{name}': {self.system.component(name).path} is not an "
-                                  "FMI 2.0 Co-Simulation FMU", component=name)
+            self.kinds[name], self.solver_options[name] = self._kind(
+                name, info, dict(options.get(name, {})))
         record = default_record(self.system, self.infos, record_defaults) + list(record)
         self.coupling = check_coupling(self.system, self.infos, params, record, no_feedthrough)
         self.load_time = _time.perf_counter() - t0
         self._loaded = False
         self._plan = None
 
+    def _kind(self, name, info, opts):
+        """How a component is stepped: ("cs2" | "cs3" | "me" | "core", SolverOptions or None).
+        An FMU with Co-Simulation steps itself; one with Model Exchange only (or with
+        interface = "me" in its component options) is integrated by the master."""
+        if self.kind == "core":
+            return "core", None
+        path = self.system.component(name).path
+        version = info.fmi_version
+        if version != "2.0" and not version.startswith("3."):
+            raise MasterError(f"component '{name}': {path} is an FMI {version} FMU; the masters "
+                              "run FMI 2.0 and 3.0", component=name)
+        interface = opts.pop("interface", None)
+        if interface not in (None, "cs", "me"):
+            raise MasterError(f"component '{name}': interface must be 'cs' or 'me', not "
+                              f"{interface!r}", component=name)
+        if interface == "cs" and not info.can_cs:
+            raise MasterError(f"component '{name}': {path} has no Co-Simulation interface",
+                              component=name)
+        if interface == "me" and not info.can_me:
+            raise MasterError(f"component '{name}': {path} has no Model Exchange interface",
+                              component=name)
+        if not (info.can_cs or info.can_me):
+            raise MasterError(f"component '{name}': {path} declares neither Co-Simulation nor "
+                              "Model Exchange", component=name)
+        if interface == "me" or not info.can_cs:
+            unknown = set(opts) - {"method", "rtol", "atol", "max_step"}
+            if unknown:
+                raise MasterError(f"component '{name}': unknown option(s) {sorted(unknown)}; a "
+                                  "Model Exchange component takes method, rtol, atol, max_step",
+                                  component=name)
+            return "me", SolverOptions(**opts).check(name)
+        if opts:
+            raise MasterError(f"component '{name}': option(s) {sorted(opts)} apply to Model "
+                              "Exchange components only (this one steps itself: Co-Simulation)",
+                              component=name)
+        return ("cs2" if version == "2.0" else "cs3"), None
+
     def _load(self):
         t0 = _time.perf_counter()
         unzipped = unpack(self.system) if self.kind == "fmu" else {}
         for comp in self.system.components:
             info = self.infos[comp.name]
-            if self.kind == "fmu":
+            kind = self.kinds[comp.name]
+            if kind == "cs2":
                 inst = FmuInstance(comp.name, comp.path, info, unzipped[comp.path], self.logger)
+            elif kind == "cs3":
+                inst = Fmu3Instance(comp.name, comp.path, info, unzipped[comp.path], self.logger)
+            elif kind == "me":
+                inst = MeCsInstance(comp.name, comp.path, info, unzipped[comp.path], self.logger,
+                                    self.solver_options[comp.name])
             else:
                 inst = CoreInstance(comp.name, core_for(comp.path), info)
             self.instances[comp.name] = inst

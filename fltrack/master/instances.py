@@ -1,8 +1,10 @@
 """The instances the co-simulation master steps: an FMI 2.0 Co-Simulation FMU
-(:class:`FmuInstance`) or, for the direct loop of fltrack's own models, a model core in this
-process (:class:`CoreInstance`).  Both have the same protocol: instantiate, setup,
-set_parameters, enter_init, exit_init, configure(inputs, outputs), set_inputs, get_outputs,
-do_step, save_state / restore_state / free_state, close."""
+(:class:`FmuInstance`), an FMI 3.0 Co-Simulation FMU (:class:`Fmu3Instance`), a Model
+Exchange FMU wrapped in an integrator of the master's
+(:class:`fltrack.master.model_exchange.MeCsInstance`) or, for the direct loop of fltrack's
+own models, a model core in this process (:class:`CoreInstance`).  All have the same
+protocol: instantiate, setup, set_parameters, configure(inputs, outputs), enter_init,
+exit_init, set_inputs, get_outputs, do_step, save_state / restore_state / free_state, close."""
 import ctypes
 import math
 from operator import itemgetter
@@ -151,6 +153,165 @@ class FmuInstance:
                 self._raw["fmi2Terminate"](self.component)
             finally:
                 self._raw["fmi2FreeInstance"](self.component)
+                self.component = None
+        try:
+            self.fmu.freeLibrary()
+        except Exception:
+            pass
+
+
+#: FMI 3 setters by the fmi_type of a variable, and the ctypes type of their values
+_FMI3_SETTERS = {"Float64": ("fmi3SetFloat64", ctypes.c_double),
+                 "Float32": ("fmi3SetFloat32", ctypes.c_float),
+                 "Int64": ("fmi3SetInt64", ctypes.c_int64), "Int32": ("fmi3SetInt32", ctypes.c_int32),
+                 "Int16": ("fmi3SetInt16", ctypes.c_int16), "Int8": ("fmi3SetInt8", ctypes.c_int8),
+                 "UInt64": ("fmi3SetUInt64", ctypes.c_uint64),
+                 "UInt32": ("fmi3SetUInt32", ctypes.c_uint32),
+                 "UInt16": ("fmi3SetUInt16", ctypes.c_uint16),
+                 "UInt8": ("fmi3SetUInt8", ctypes.c_uint8),
+                 "Boolean": ("fmi3SetBoolean", ctypes.c_bool),
+                 "Enumeration": ("fmi3SetInt64", ctypes.c_int64)}
+
+
+def fmi3_set(f, c, v, value):
+    """(status, function name) of setting one FMI 3 variable v (a ModelVar) to value, by the
+    variable's own type (an integer literal for a Float64 is a float)."""
+    fname, ctype = _FMI3_SETTERS.get(v.fmi_type or "Float64", (None, None))
+    if fname is None:
+        return None, f"type {v.fmi_type}"
+    if ctype in (ctypes.c_double, ctypes.c_float):
+        value = float(value)
+    elif ctype is ctypes.c_bool:
+        value = bool(value)
+    else:
+        value = int(value)
+    st = f[fname](c, (ctypes.c_uint32 * 1)(v.vr), 1, (ctype * 1)(value), 1)
+    return st, fname
+
+
+class Fmu3Instance:
+    """One FMI 3.0 Co-Simulation instance (fmi3DoStep), with batched get/set of Float64."""
+
+    def __init__(self, name, path, info, unzipdir, logger):
+        from fmpy.fmi3 import FMU3Slave
+        self.name, self.path, self.info, self._logger = name, path, info, logger
+        try:
+            self.fmu = FMU3Slave(guid=info.guid, unzipDirectory=unzipdir,
+                                 modelIdentifier=info.model_identifier, instanceName=name)
+        except Exception as exc:
+            raise MasterError(f"component '{name}': cannot load {path}: {exc}", component=name) from None
+        self._raw = self.fmu._functions
+        self.component = None
+        self._log3 = None
+
+    def _check(self, status, fname, t=None, variable=None):
+        if status > FMI_WARNING:
+            when = "" if t is None else f" at t = {t:.6g} s"
+            raise MasterError(f"component '{self.name}' ({Path(self.path).name}): {fname} returned "
+                              f"{STATUS[status] if 0 <= status < len(STATUS) else status}{when}",
+                              component=self.name, variable=variable, time=t,
+                              log=self._logger.messages(self.name))
+
+    def instantiate(self):
+        from fmpy.fmi3 import fmi3InstanceEnvironment, fmi3IntermediateUpdateCallback
+        self._log3 = self._logger.fmi3_callback(self.name)
+        res = str(Path(self.fmu.unzipDirectory, "resources")) + "/"
+        self.component = self._raw["fmi3InstantiateCoSimulation"](
+            self.name.encode(), self.info.guid.encode(), res.encode(), False, True, False, False,
+            None, 0, fmi3InstanceEnvironment(), self._log3.callback,
+            fmi3IntermediateUpdateCallback())
+        if not self.component:
+            raise MasterError(f"component '{self.name}': fmi3InstantiateCoSimulation of "
+                              f"{self.path} failed", component=self.name,
+                              log=self._logger.messages(self.name))
+        self.fmu.component = self.component
+
+    def setup(self, start, stop):
+        self._start, self._stop = start, stop
+
+    def set_parameters(self, params):
+        for var, p in params.items():
+            v = self.info.variables[var]
+            st, fname = fmi3_set(self._raw, self.component, v, p.value)
+            if st is None:
+                raise MasterError(f"parameter '{self.name}.{var}': {fname} is not supported",
+                                  component=self.name, variable=var)
+            self._check(st, f"{fname}('{var}')", variable=var)
+
+    def enter_init(self):
+        st = self._raw["fmi3EnterInitializationMode"](self.component, False, 0.0, self._start,
+                                                      True, self._stop)
+        self._check(st, "fmi3EnterInitializationMode", self._start)
+
+    def exit_init(self):
+        self._check(self._raw["fmi3ExitInitializationMode"](self.component),
+                    "fmi3ExitInitializationMode", self._start)
+
+    def configure(self, inputs, outputs):
+        v = self.info.variables
+        self._n_in, self._n_out = len(inputs), len(outputs)
+        self._in_vr = (ctypes.c_uint32 * max(1, len(inputs)))(*[v[n].vr for n in inputs])
+        self._in_val = (ctypes.c_double * max(1, len(inputs)))()
+        self._out_vr = (ctypes.c_uint32 * max(1, len(outputs)))(*[v[n].vr for n in outputs])
+        self._out_val = (ctypes.c_double * max(1, len(outputs)))()
+        self._set = self._raw["fmi3SetFloat64"]
+        self._get = self._raw["fmi3GetFloat64"]
+        self._step = self._raw["fmi3DoStep"]
+        self._flags = [ctypes.c_bool() for _ in range(3)]
+        self._last = ctypes.c_double()
+        self._flag_refs = [ctypes.byref(b) for b in self._flags] + [ctypes.byref(self._last)]
+
+    def set_inputs(self, values, t):
+        if self._n_in:
+            self._in_val[:self._n_in] = values
+            st = self._set(self.component, self._in_vr, self._n_in, self._in_val, self._n_in)
+            if st > FMI_WARNING:
+                self._check(st, "fmi3SetFloat64", t)
+
+    def get_outputs(self, t):
+        if not self._n_out:
+            return []
+        st = self._get(self.component, self._out_vr, self._n_out, self._out_val, self._n_out)
+        if st > FMI_WARNING:
+            self._check(st, "fmi3GetFloat64", t)
+        return self._out_val[:self._n_out] if self._n_out < len(self._out_val) else self._out_val
+
+    def do_step(self, t, h):
+        st = self._step(self.component, t, h, False, *self._flag_refs)
+        if st > FMI_WARNING:
+            self._check(st, "fmi3DoStep", t)
+        event, terminate, early = (b.value for b in self._flags)
+        if terminate:
+            raise MasterError(f"component '{self.name}' ({Path(self.path).name}): fmi3DoStep "
+                              f"asked to terminate the simulation at t = {t + h:.6g} s",
+                              component=self.name, time=t + h, log=self._logger.messages(self.name))
+        if early:
+            raise MasterError(f"component '{self.name}': fmi3DoStep returned early at t = "
+                              f"{self._last.value:.6g} s although early return was not allowed",
+                              component=self.name, time=t)
+
+    def save_state(self):
+        from fmpy.fmi3 import fmi3FMUState
+        state = fmi3FMUState()
+        st = self._raw["fmi3GetFMUState"](self.component, ctypes.byref(state))
+        if st > FMI_WARNING or not self.info.can_get_state:
+            raise MasterError(f"component '{self.name}': fmi3GetFMUState failed or is not "
+                              "supported; the adaptive step needs FMUs that can save their state",
+                              component=self.name, log=self._logger.messages(self.name))
+        return state
+
+    def restore_state(self, state):
+        self._check(self._raw["fmi3SetFMUState"](self.component, state), "fmi3SetFMUState")
+
+    def free_state(self, state):
+        self._raw["fmi3FreeFMUState"](self.component, ctypes.byref(state))
+
+    def close(self):
+        if self.component:
+            try:
+                self._raw["fmi3Terminate"](self.component)
+            finally:
+                self._raw["fmi3FreeInstance"](self.component)
                 self.component = None
         try:
             self.fmu.freeLibrary()

@@ -39,8 +39,10 @@ results so far stay in the CSV.
 """
 import csv
 import ctypes
+import math
 import time as _time
 from collections.abc import Iterable
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -49,6 +51,7 @@ from .errors import MasterError
 from .exchange import ExchangePlan, LoopOptions
 from .experiment import MeExperiment, Progress, Result
 from .fmi_log import FMI_ERROR, STATUS, FmiLogger
+from .instances import fmi3_set
 from .system import model_infos, read_with_parameters, unpack
 from .wiring import check_coupling, default_record
 
@@ -105,24 +108,27 @@ class MeInstance:
         self.fmu.component = self.c
 
     def set_values(self, values, when=None):
-        """values: {variable: (type, value)} set by name (parameters, unconnected inputs)."""
-        for var, (typ, value) in values.items():
+        """values: {variable: value} set by name (parameters, unconnected inputs), each by
+        the variable's own type (an integer literal for a Real is a float)."""
+        for var, value in values.items():
             v = self.info.variables[var]
-            vr = (ctypes.c_uint32 * 1)(v.vr)
-            if typ == "Real":
-                fname = "fmi3SetFloat64" if self.v3 else "fmi2SetReal"
-                args = (vr, 1, (ctypes.c_double * 1)(float(value)))
-            elif typ == "Integer":
-                fname = "fmi3SetInt32" if self.v3 else "fmi2SetInteger"
-                args = (vr, 1, (ctypes.c_int32 * 1)(int(value)))
-            elif typ == "Boolean":
-                fname = "fmi3SetBoolean" if self.v3 else "fmi2SetBoolean"
-                args = (vr, 1, ((ctypes.c_bool if self.v3 else ctypes.c_int) * 1)(bool(value)))
-            else:
-                raise MasterError(f"'{self.name}.{var}': type {typ} is not supported",
-                                  component=self.name, variable=var)
             if self.v3:
-                args = args + (1,)
+                st, fname = fmi3_set(self.f, self.c, v, value)
+                if st is None:
+                    raise MasterError(f"'{self.name}.{var}': {fname} is not supported",
+                                      component=self.name, variable=var)
+                self.check(st, f"{fname}('{var}')", when, var)
+                continue
+            vr = (ctypes.c_uint32 * 1)(v.vr)
+            if v.type == "Real":
+                fname, args = "fmi2SetReal", (vr, 1, (ctypes.c_double * 1)(float(value)))
+            elif v.type in ("Integer", "Enumeration"):
+                fname, args = "fmi2SetInteger", (vr, 1, (ctypes.c_int32 * 1)(int(value)))
+            elif v.type == "Boolean":
+                fname, args = "fmi2SetBoolean", (vr, 1, (ctypes.c_int * 1)(bool(value)))
+            else:
+                raise MasterError(f"'{self.name}.{var}': type {v.type} is not supported",
+                                  component=self.name, variable=var)
             self.check(self.f[fname](self.c, *args), f"{fname}('{var}')", when, var)
 
     def enter_init(self, start, stop, rtol):
@@ -294,66 +300,19 @@ class MeInstance:
             self.c = None
 
 
-class ModelExchange:
-    """A checked system of ME FMUs, ready to integrate (see the module docstring)."""
+class MeEngine:
+    """Model Exchange instances integrated together by one scipy solver, with events: what
+    the coupled ME master and an ME FMU wrapped for co-simulation (:class:`MeCsInstance`)
+    share.  A subclass sets _insts (MeInstance, in feedthrough order), _plan (their
+    ExchangePlan), _ins (their input buffers), _zinsts, _slices and logger, and calls
+    _reset_engine()."""
 
-    def __init__(self, system, parameter_sets: Iterable[dict] = (), record: Iterable[str] = (),
-                 echo_log: bool = False, record_defaults: bool = True,
-                 no_feedthrough: Iterable[str] = (), loop_options: LoopOptions | None = None):
-        t0 = _time.perf_counter()
-        self.system, params = read_with_parameters(system, parameter_sets)
-        self.infos = model_infos(self.system)
-        for comp in self.system.components:
-            info = self.infos[comp.name]
-            if not info.can_me:
-                raise MasterError(f"component '{comp.name}': {comp.path} has no Model Exchange "
-                                  "interface (the coupled ME master integrates ME FMUs only; "
-                                  "fltrack's FMI 3.0 FMUs in fmus/fmi3/ have one)",
-                                  component=comp.name)
-            if info.fmi_version not in ("2.0",) and not info.fmi_version.startswith("3."):
-                raise MasterError(f"component '{comp.name}': FMI {info.fmi_version} is not "
-                                  "supported (FMI 2.0 and 3.0 are)", component=comp.name)
-        record = default_record(self.system, self.infos, record_defaults) + list(record)
-        self.coupling = check_coupling(self.system, self.infos, params, record, no_feedthrough)
-        self.loop_options = (loop_options or LoopOptions()).check()
-        self.logger = FmiLogger(echo_log)
-        self.load_time = _time.perf_counter() - t0
-        self.instances = {}
+    def _reset_engine(self):
         self.nfev = 0
+        self.steps = 0
         self.events = {"time": 0, "step": 0, "state": 0}
-
-    def _load(self, ex):
-        cp = self.coupling
-        unzipped = unpack(self.system)
-        for comp in self.system.components:
-            self.instances[comp.name] = MeInstance(comp.name, comp.path, self.infos[comp.name],
-                                                   unzipped[comp.path], self.logger)
-        order = cp.order
-        insts = [self.instances[n] for n in order]
-        for inst in insts:
-            inst.instantiate()
-        for n, inst in zip(order, insts):
-            inst.set_values({var: (p.type, p.value) for var, p in cp.parameters.get(n, {}).items()})
-        for inst in insts:
-            inst.enter_init(ex.start, ex.stop, ex.rtol)
-        for n, inst in zip(order, insts):
-            inst.configure([l.dst_var for l in cp.links[n]], cp.fetch[n])
-        self._plan = ExchangePlan(cp, self.loop_options)
-        self._insts = insts
-        self._ins = [inst.u for inst in insts]
-        self._zinsts = [inst for inst in insts if inst.nz]
-        self._exchange(ex.start, None)
-        for inst in insts:
-            inst.exit_init()
-        t_event = self._events(ex.start)
-        for inst in insts:
-            inst.enter_continuous()
-        self._slices, n = [], 0
-        for inst in insts:
-            self._slices.append(slice(n, n + inst.nx))
-            n += inst.nx
-        x0 = np.concatenate([inst.states() for inst in insts]) if n else np.zeros(0)
-        return x0, t_event
+        self._close_events, self._t_last_state = 0, None
+        self.t_reached = None        # the time of the last accepted step (or event)
 
     def _events(self, t):
         """The event iteration of the whole system at time t (every instance in event
@@ -387,7 +346,7 @@ class ModelExchange:
             late_changed = any(a != b and b == b for old, new in zip(before, late_inputs())
                                for a, b in zip(old, new))
             if state["term"]:
-                raise _Terminate()
+                raise _Terminate(t)
             if not (state["need"] or late_changed):
                 t_next = state["next"]
                 if t_next is not None and t_next <= t:
@@ -459,6 +418,145 @@ class ModelExchange:
             dom_hi = self._domains(hi, x_hi)
         return hi, x_hi, dom_hi
 
+    def advance(self, t: float, x, t_event: float | None, t_stop: float, ex, on_step=None):
+        """Integrate from (t, x) to t_stop with one solver (ex: method, rtol, atol,
+        max_step), handling time, step and state events on the way; on_step(t_old, t_new,
+        x_new, dense), if given, runs after every accepted step (dense() returns the
+        solver's interpolant on the step).  Returns (t, x, next time event)."""
+        from scipy import integrate
+        solver_cls = getattr(integrate, ex.method)
+        dom = self._domains(t, x) if self._zinsts else None
+        tol_stop = 1e-12 * max(1.0, abs(t_stop))
+        while t < t_stop - tol_stop:
+            t_end = t_stop if t_event is None else min(t_stop, t_event)
+            solver = solver_cls(self._rhs_checked, t, x, t_end, rtol=ex.rtol, atol=ex.atol,
+                                max_step=ex.max_step)
+            step_event = state_event = False
+            while solver.status == "running":
+                msg = solver.step()
+                if solver.status == "failed":
+                    raise MasterError(f"{ex.method} failed at t = {solver.t:.6g} s: {msg}",
+                                      time=solver.t)
+                self.steps += 1
+                t_new, x_new, t_old = solver.t, solver.y, solver.t_old
+                dense = None
+                if dom is not None:
+                    dom_new = self._domains(t_new, x_new)
+                    if (dom_new != dom).any():   # a state event in (t_old, t_new]
+                        dense = solver.dense_output()
+                        t_new, x_new, dom_new = self._locate(t_old, t_new, x_new, dense, dom)
+                        state_event = True
+                        changed = self._changed_by(dom, dom_new)
+                if on_step is not None:
+                    on_step(t_old, t_new, x_new,
+                            (lambda d=dense: d) if dense is not None else solver.dense_output)
+                self._exchange(t_new, x_new)
+                t, x = t_new, np.array(x_new, dtype=float)
+                self.t_reached = t
+                for inst in self._insts:
+                    enter, term = inst.completed_step(t)
+                    if term:
+                        raise _Terminate(t)
+                    step_event |= enter
+                if step_event or state_event:
+                    break
+            time_event = t_event is not None and t >= t_event
+            if step_event or state_event or time_event:
+                self.events["step"] += step_event
+                self.events["time"] += time_event
+                if state_event:
+                    self.events["state"] += 1
+                    near = 1e-9 * max(1.0, abs(t))
+                    close = self._t_last_state is not None and t - self._t_last_state <= near
+                    self._close_events = self._close_events + 1 if close else 0
+                    self._t_last_state = t
+                    if self._close_events >= 100:
+                        raise MasterError(
+                            f"state events accumulate at t = {t:.9g} s (100 in a row, "
+                            f"each within {near:.1e} s of the last; Zeno behaviour?), the last "
+                            f"from component(s) {', '.join(map(repr, changed))}",
+                            component=changed[0], time=t)
+                for inst in self._insts:
+                    inst.enter_event()
+                t_event = self._events(t)
+                for inst in self._insts:
+                    inst.enter_continuous()
+                x = np.concatenate([inst.states() for inst in self._insts])
+                if dom is not None:
+                    dom = self._domains(t, x)
+        return t, x, t_event
+
+    def _rhs_checked(self, t, X):
+        try:
+            return self.rhs(t, X)
+        except MasterError:
+            raise
+        except Exception as exc:  # pragma: no cover - a bug here, not in an FMU
+            raise MasterError(f"internal error evaluating the coupled ODE at t = {t:.6g} s: "
+                              f"{type(exc).__name__}: {exc}", time=t) from None
+
+
+
+class ModelExchange(MeEngine):
+    """A checked system of ME FMUs, ready to integrate (see the module docstring)."""
+
+    def __init__(self, system, parameter_sets: Iterable[dict] = (), record: Iterable[str] = (),
+                 echo_log: bool = False, record_defaults: bool = True,
+                 no_feedthrough: Iterable[str] = (), loop_options: LoopOptions | None = None):
+        t0 = _time.perf_counter()
+        self.system, params = read_with_parameters(system, parameter_sets)
+        self.infos = model_infos(self.system)
+        for comp in self.system.components:
+            info = self.infos[comp.name]
+            if not info.can_me:
+                raise MasterError(f"component '{comp.name}': {comp.path} has no Model Exchange "
+                                  "interface (the coupled ME master integrates ME FMUs only; "
+                                  "fltrack's FMI 3.0 FMUs in fmus/fmi3/ have one)",
+                                  component=comp.name)
+            if info.fmi_version not in ("2.0",) and not info.fmi_version.startswith("3."):
+                raise MasterError(f"component '{comp.name}': FMI {info.fmi_version} is not "
+                                  "supported (FMI 2.0 and 3.0 are)", component=comp.name)
+        record = default_record(self.system, self.infos, record_defaults) + list(record)
+        self.coupling = check_coupling(self.system, self.infos, params, record, no_feedthrough)
+        self.loop_options = (loop_options or LoopOptions()).check()
+        self.logger = FmiLogger(echo_log)
+        self.load_time = _time.perf_counter() - t0
+        self.instances = {}
+        self._reset_engine()
+
+    def _load(self, ex):
+        cp = self.coupling
+        unzipped = unpack(self.system)
+        for comp in self.system.components:
+            self.instances[comp.name] = MeInstance(comp.name, comp.path, self.infos[comp.name],
+                                                   unzipped[comp.path], self.logger)
+        order = cp.order
+        insts = [self.instances[n] for n in order]
+        for inst in insts:
+            inst.instantiate()
+        for n, inst in zip(order, insts):
+            inst.set_values({var: p.value for var, p in cp.parameters.get(n, {}).items()})
+        for inst in insts:
+            inst.enter_init(ex.start, ex.stop, ex.rtol)
+        for n, inst in zip(order, insts):
+            inst.configure([l.dst_var for l in cp.links[n]], cp.fetch[n])
+        self._plan = ExchangePlan(cp, self.loop_options)
+        self._insts = insts
+        self._ins = [inst.u for inst in insts]
+        self._zinsts = [inst for inst in insts if inst.nz]
+        self._exchange(ex.start, None)
+        for inst in insts:
+            inst.exit_init()
+        t_event = self._events(ex.start)
+        for inst in insts:
+            inst.enter_continuous()
+        self._slices, n = [], 0
+        for inst in insts:
+            self._slices.append(slice(n, n + inst.nx))
+            n += inst.nx
+        x0 = np.concatenate([inst.states() for inst in insts]) if n else np.zeros(0)
+        return x0, t_event
+
     def _row(self, t, X):
         ys = self._exchange(t, X)
         row = [t]
@@ -469,7 +567,6 @@ class ModelExchange:
     def run(self, experiment: MeExperiment, csv_path: str | Path, progress=None) -> Result:
         """Integrate and write the CSV (time, then component.variable); returns a Result
         (with .error set, and the rows so far written, if it failed)."""
-        from scipy import integrate
         ex = experiment
         n_out = ex.check()
         cp = self.coupling
@@ -477,9 +574,8 @@ class ModelExchange:
         csv_path.parent.mkdir(parents=True, exist_ok=True)
         columns = ["time"] + [f"{c}.{v}" for c, v in cp.record]
         order = cp.order
-        rows, error, steps, t = 0, None, 0, ex.start
+        rows, error, t = 0, None, ex.start
         wall0 = _time.perf_counter()
-        solver_cls = getattr(integrate, ex.method)
         with open(csv_path, "w", newline="") as fh:
             writer = csv.writer(fh)
             writer.writerow(columns)
@@ -500,79 +596,27 @@ class ModelExchange:
                 out_times[-1] = ex.stop
                 writer.writerow(self._row(ex.start, x))
                 rows, k_out = 1, 1
-                dom = self._domains(ex.start, x) if self._zinsts else None
-                close_events, t_last_state = 0, None
                 wall0 = _time.perf_counter()
                 report = Progress(progress, ex.stop)
-                while t < ex.stop and k_out <= n_out:
-                    t_end = ex.stop if t_event is None else min(ex.stop, t_event)
-                    solver = solver_cls(self._rhs_checked, t, x, t_end, rtol=ex.rtol, atol=ex.atol,
-                                        max_step=ex.max_step)
-                    step_event = state_event = False
-                    while solver.status == "running":
-                        msg = solver.step()
-                        if solver.status == "failed":
-                            raise MasterError(f"{ex.method} failed at t = {solver.t:.6g} s: {msg}",
-                                              time=solver.t)
-                        steps += 1
-                        t_new, x_new, t_old = solver.t, solver.y, solver.t_old
-                        dense = None
-                        if dom is not None:
-                            dom_new = self._domains(t_new, x_new)
-                            if (dom_new != dom).any():   # a state event in (t_old, t_new]
-                                dense = solver.dense_output()
-                                t_new, x_new, dom_new = self._locate(t_old, t_new, x_new, dense, dom)
-                                state_event = True
-                                changed = self._changed_by(dom, dom_new)
-                        while k_out <= n_out and out_times[k_out] <= t_new + 1e-12 * max(1.0, abs(t_new)):
-                            tk = out_times[k_out]
-                            if tk >= t_new:
-                                xk = x_new
-                            else:
-                                dense = dense or solver.dense_output()
-                                xk = dense(tk)
-                            writer.writerow(self._row(tk, xk))
-                            rows += 1
-                            k_out += 1
-                        self._exchange(t_new, x_new)
-                        t, x = t_new, np.array(x_new, dtype=float)
-                        for inst in self._insts:
-                            enter, term = inst.completed_step(t)
-                            if term:
-                                raise _Terminate()
-                            step_event |= enter
-                        report(t)
-                        if step_event or state_event:
-                            break
-                    time_event = t_event is not None and t >= t_event
-                    if step_event or state_event or time_event:
-                        self.events["step"] += step_event
-                        self.events["time"] += time_event
-                        if state_event:
-                            self.events["state"] += 1
-                            near = 1e-9 * max(1.0, abs(t))
-                            close = t_last_state is not None and t - t_last_state <= near
-                            close_events = close_events + 1 if close else 0
-                            t_last_state = t
-                            if close_events >= 100:
-                                raise MasterError(
-                                    f"state events accumulate at t = {t:.9g} s (100 in a row, "
-                                    f"each within {near:.1e} s of the last; Zeno behaviour?), the last "
-                                    f"from component(s) {', '.join(map(repr, changed))}",
-                                    component=changed[0], time=t)
-                        for inst in self._insts:
-                            inst.enter_event()
-                        t_event = self._events(t)
-                        for inst in self._insts:
-                            inst.enter_continuous()
-                        x = np.concatenate([inst.states() for inst in self._insts])
-                        if dom is not None:
-                            dom = self._domains(t, x)
+
+                def rows_in(t_old, t_new, x_new, dense):
+                    """The output rows in (t_old, t_new] (dense() gives the solver's
+                    interpolant, made only when a row falls inside the step)."""
+                    nonlocal rows, k_out
+                    while k_out <= n_out and out_times[k_out] <= t_new + 1e-12 * max(1.0, abs(t_new)):
+                        tk = out_times[k_out]
+                        writer.writerow(self._row(tk, x_new if tk >= t_new else dense()(tk)))
+                        rows += 1
+                        k_out += 1
+                    report(t_new)
+
+                t, x, t_event = self.advance(ex.start, x, t_event, ex.stop, ex, rows_in)
                 report.done(t)
-            except _Terminate:
-                error = None
+            except _Terminate as stop:
+                error, t = None, stop.time
             except MasterError as exc:
                 error = exc
+                t = self.t_reached if self.t_reached is not None else t
             finally:
                 for inst in self.instances.values():
                     inst.close()
@@ -582,22 +626,144 @@ class ModelExchange:
             error = MasterError(f"an FMU requested termination at t = {t:.6g} s", time=t)
         if error is not None:
             (csv_path.parent / "error.txt").write_text(str(error) + "\n")
-        return Result(csv_path, columns, rows, t, completed, wall, self.load_time, steps, error,
-                      {"nfev": self.nfev, "method": ex.method, "rtol": ex.rtol, "atol": ex.atol,
-                       "events": dict(self.events)})
+        return Result(csv_path, columns, rows, t, completed, wall, self.load_time, self.steps,
+                      error, {"nfev": self.nfev, "method": ex.method, "rtol": ex.rtol,
+                              "atol": ex.atol, "events": dict(self.events)})
 
-    def _rhs_checked(self, t, X):
+@dataclass
+class SolverOptions:
+    """The integrator of an ME FMU wrapped for co-simulation: a scipy solver (METHODS), its
+    tolerances and largest step."""
+    method: str = "DOP853"
+    rtol: float = 1e-8
+    atol: float = 1e-8
+    max_step: float = math.inf
+
+    def check(self, name):
         try:
-            return self.rhs(t, X)
-        except MasterError:
+            MeExperiment(0.0, 1.0, 1.0, self.method, self.rtol, self.atol, self.max_step).check()
+        except MasterError as exc:
+            raise MasterError(f"component '{name}': {str(exc).replace('experiment: ', '')}",
+                              component=name) from None
+        return self
+
+
+class MeCsInstance(MeEngine):
+    """A Model Exchange FMU (FMI 2.0 or 3.0) stepped by the co-simulation master: the
+    inputs set at a communication point are held over the step, and the FMU is integrated
+    from t to t + h by a scipy solver of its own (:class:`SolverOptions`) with time, step and
+    state events handled as the coupled ME master handles them (MeEngine.advance).  When
+    its inputs change at a communication point and the FMU has event indicators or has
+    announced a time event, the event iteration runs there first (a change of a held input
+    is a discontinuity).  The CS instance protocol of fltrack.master.instances."""
+
+    def __init__(self, name, path, info, unzipdir, logger, options: SolverOptions | None = None):
+        from .wiring import Coupling
+        self.name, self.path, self.info, self.logger = name, path, info, logger
+        self.options = (options or SolverOptions()).check(name)
+        self.inst = MeInstance(name, path, info, unzipdir, logger)
+        self._insts = [self.inst]
+        self.instances = {name: self.inst}
+        # the engine's own (empty) wiring: the co-simulation master sets the inputs
+        self._plan = ExchangePlan(Coupling([name], {name: []}, {name: []}, [], {}))
+        self._reset_engine()
+        self._x = None
+        self._t_event = None
+        self._dirty = False
+
+    # the engine's exchange: time and states only (no connections inside)
+    def _exchange(self, t, X, update=None):
+        if X is not None:
+            self.inst.set_time_states(t, X)
+        if update is not None:
+            update(self.inst)
+
+    def instantiate(self):
+        self.inst.instantiate()
+
+    def setup(self, start, stop):
+        self._start, self._stop, self.t = start, stop, start
+
+    def set_parameters(self, params):
+        self.inst.set_values({var: p.value for var, p in params.items()})
+
+    def configure(self, inputs, outputs):
+        self._io = (list(inputs), list(outputs))
+
+    def enter_init(self):
+        self.inst.enter_init(self._start, self._stop, self.options.rtol)
+        self.inst.configure(*self._io)
+        self._ins = [self.inst.u]
+        self._zinsts = [self.inst] if self.inst.nz else []
+        self._slices = [slice(0, self.inst.nx)]
+
+    def exit_init(self):
+        self.inst.exit_init()
+        self._t_event = self._events(self._start)
+        self.inst.enter_continuous()
+        self._x = self.inst.states()
+        self._dirty = False
+
+    def set_inputs(self, values, t):
+        u = self.inst.u
+        if list(u[:self.inst.n_in]) != list(values):
+            u[:self.inst.n_in] = values
+            self._dirty = True
+            self.inst.set_inputs(t)
+
+    def get_outputs(self, t):
+        return self.inst.get_outputs(t)
+
+    def do_step(self, t, h):
+        if self._dirty and (self.inst.nz or self._t_event is not None):
+            self.inst.enter_event()
+            self._t_event = self._events(t)
+            self.inst.enter_continuous()
+            self._x = self.inst.states()
+        self._dirty = False
+        try:
+            t_end, self._x, self._t_event = self.advance(t, self._x, self._t_event, t + h,
+                                                         self.options)
+        except _Terminate as stop:
+            raise MasterError(f"component '{self.name}' ({Path(self.path).name}) asked to "
+                              f"terminate the simulation at t = {stop.time:.6g} s",
+                              component=self.name, time=stop.time,
+                              log=self.logger.messages(self.name)) from None
+        except MasterError as exc:
+            if exc.component is None:   # the solver's own failure: say whose
+                raise MasterError(f"component '{self.name}' (Model Exchange, integrated by the "
+                                  f"master): {exc}", component=self.name, time=exc.time) from None
             raise
-        except Exception as exc:  # pragma: no cover - a bug here, not in an FMU
-            raise MasterError(f"internal error evaluating the coupled ODE at t = {t:.6g} s: "
-                              f"{type(exc).__name__}: {exc}", time=t) from None
+        self.inst.set_time_states(t + h, self._x)
+        self.t = t + h
+
+    def save_state(self):
+        if self.inst.nz or self._t_event is not None:
+            raise MasterError(f"component '{self.name}': the adaptive step cannot save the state "
+                              "of a Model Exchange FMU with events (discrete states)",
+                              component=self.name)
+        return (np.array(self._x), self.t, list(self.inst.u[:self.inst.n_in]))
+
+    def restore_state(self, state):
+        x, t, u = state
+        self._x, self.t = np.array(x), t
+        self.inst.u[:self.inst.n_in] = u
+        self.inst.set_inputs(t)
+        self.inst.set_time_states(t, self._x)
+
+    def free_state(self, state):
+        pass
+
+    def close(self):
+        self.inst.close()
 
 
 class _Terminate(Exception):
-    """An FMU asked to terminate the simulation."""
+    """An FMU asked to terminate the simulation (at time, or where the event iteration was)."""
+
+    def __init__(self, time=None):
+        super().__init__(time)
+        self.time = time
 
 
 def run_model_exchange(system, experiment: MeExperiment, csv_path: str | Path,

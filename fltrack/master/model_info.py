@@ -19,6 +19,8 @@ class ModelVar:
     start: object = None
     #: the unit by its definition (exponents, factor, offset), None if none is declared
     unit_def: UnitDef | None = None
+    #: the type as the FMU names it (FMI 3: Float64, Int32, ...; FMI 2 as type)
+    fmi_type: str = ""
 
 
 @dataclass
@@ -38,8 +40,6 @@ class ModelInfo:
     n_event_indicators: int = 0
     #: FMU state get/set (fmi2GetFMUstate / fmi3GetFMUState) declared by the interface used
     can_get_state: bool = False
-    #: Model Exchange: the FMU needs fmi2/3CompletedIntegratorStep after every solver step
-    needs_completed_step: bool = True
     #: outputs whose ModelStructure entry gives no dependencies (FMI rule: all inputs)
     undeclared: frozenset = frozenset()
 
@@ -76,7 +76,7 @@ def model_info_from_fmu(path: str | Path) -> ModelInfo:
         variables[v.name] = ModelVar(v.name, v.valueReference, v.causality,
                                      TYPE_NAMES.get(v.type, v.type),
                                      v.unit or (v.declaredType.unit if v.declaredType else "") or "",
-                                     v.variability, v.start, variable_unit(units, v))
+                                     v.variability, v.start, variable_unit(units, v), v.type)
     feed = {}
     for u in md.outputs:
         feed[u.variable.name] = (None if u.dependencies is None
@@ -87,12 +87,10 @@ def model_info_from_fmu(path: str | Path) -> ModelInfo:
     main = cs if cs is not None else me
     state = bool(main and (getattr(main, "canGetAndSetFMUstate", False)
                            or getattr(main, "canGetAndSetFMUState", False)))
-    needs_completed = bool(me is None or getattr(me, "needsCompletedIntegratorStep", True)
-                           is not False)
     return ModelInfo(md.modelName, variables, feed, md.fmiVersion, md.guid,
                      cs.modelIdentifier if cs else "", cs is not None, me is not None,
                      me.modelIdentifier if me else "", len(md.derivatives),
-                     int(md.numberOfEventIndicators or 0), state, needs_completed, undeclared)
+                     int(md.numberOfEventIndicators or 0), state, undeclared)
 
 
 #: FMI 3 type names as the checks (written for FMI 2 and SSP) know them

@@ -46,7 +46,7 @@ def run_scenario(scenario: Scenario, out: str | Path, *, model_exchange: bool = 
         mex = MeExperiment(ex.start, ex.stop, ex.output_interval or ex.step, **chosen)
         notes = []
         sim = ModelExchange(me_variant(scenario.system, notes), scenario.parameter_sets(),
-                            scenario.record)
+                            scenario.record, **scenario.master_options(model_exchange=True))
         scheme = f"model exchange ({mex.method}, rtol {mex.rtol:g}, atol {mex.atol:g})"
         log(f"  system {scenario.system}, {scheme}, t = {ex.start:g} .. {ex.stop:g} s")
         for n in notes:
@@ -57,8 +57,12 @@ def run_scenario(scenario: Scenario, out: str | Path, *, model_exchange: bool = 
         log(f"  system {scenario.system}, {scheme}, "
             f"t = {ex.start:g} .. {ex.stop:g} s, instances: {instances}")
         sim = CoSimulation(scenario.system, scenario.parameter_sets(), scenario.record,
-                           instances=instances)
+                           instances=instances, **scenario.master_options())
+        for line in header_lines(sim):
+            log(f"  {line}")
         result = sim.run(ex, csv_path, progress)
+        for line in (result.stats or {}).get("feedthrough", {}).get("measured", []):
+            log(f"  feedthrough measured at initialization: {line}")
     info = {"scenario": scenario.name,
             "algorithm": "model exchange" if model_exchange else ex.algorithm,
             "step": None if model_exchange else ex.step,
@@ -68,6 +72,11 @@ def run_scenario(scenario: Scenario, out: str | Path, *, model_exchange: bool = 
             "load_time_s": round(result.load_time, 4)}
     if model_exchange:
         info["solver"] = result.stats
+    else:
+        for key in ("algebraic_loops", "feedthrough"):
+            if (result.stats or {}).get(key):
+                info[key] = result.stats[key]
+        info["components"] = {n: k for n, k in sim.kinds.items()}
     report = RunReport(result, info)
     if result.rows >= 2:
         from .plots import agents_of, formation_metrics, plot_formation, plot_run
@@ -87,7 +96,7 @@ def run_scenario(scenario: Scenario, out: str | Path, *, model_exchange: bool = 
     (out / "summary.json").write_text(json.dumps(info, indent=2) + "\n")
     log(f"  wrote {csv_path} ({result.rows} rows) and {out / 'summary.json'}")
     report.files += [csv_path, out / "summary.json"]
-    if result.stats and not model_exchange:
+    if result.stats and "accepted" in result.stats and not model_exchange:
         st = result.stats
         info["adaptive"] = {k: st[k] for k in ("accepted", "rejected", "failed", "h_min_used",
                                                 "h_max_used")}
@@ -99,6 +108,37 @@ def run_scenario(scenario: Scenario, out: str | Path, *, model_exchange: bool = 
         (out / "error.txt").write_text(str(result.error) + "\n")
         report.files.append(out / "error.txt")
     return report
+
+
+KIND_NAMES = {"cs2": "FMI 2.0 Co-Simulation", "cs3": "FMI 3.0 Co-Simulation",
+              "me": "Model Exchange, integrated by the master", "core": "in-process core"}
+
+
+def header_lines(sim) -> list[str]:
+    """What a co-simulation run says before it starts beyond the system and the step: how
+    each component is stepped (where not all alike), where the feedthrough information comes
+    from, the algebraic loops and how they are solved, unit warnings."""
+    out = []
+    kinds = sim.kinds
+    if len(set(kinds.values())) > 1 or set(kinds.values()) - {"cs2", "core"}:
+        for name, kind in kinds.items():
+            extra = ""
+            if kind == "me":
+                o = sim.solver_options[name]
+                extra = f" ({o.method}, rtol {o.rtol:g}, atol {o.atol:g})"
+            out.append(f"{name}: {KIND_NAMES[kind]}{extra}")
+    cp = sim.coupling
+    how = {"declared": "as declared by the model descriptions",
+           "measured": "as measured at initialization"}[sim.feedthrough]
+    out.append(f"feedthrough: {how}" + (f"; {'; '.join(cp.feedthrough_notes)}"
+                                        if cp.feedthrough_notes else ""))
+    for loop in cp.loops:
+        o = sim.loop_options
+        out.append(f"algebraic loop {{{', '.join(loop)}}}: solved at every communication point "
+                   f"({o.method}, tolerance {o.tolerance:g}, at most {o.max_iterations} "
+                   "iterations)")
+    out += [f"warning: {w}" for w in cp.warnings]
+    return out
 
 
 def formation_summary(m: dict, t, last: float = 10.0) -> dict:

@@ -15,6 +15,21 @@ scenario only says which ones, plus optional command-line overrides.
 
     [record]
     variables = ["controller.thrust"]              # added to the always-recorded positions
+
+    [coupling]                                     # all optional
+    no_feedthrough = ["plant.*"]                   # outputs declared free of feedthrough
+    feedthrough = "declared"                       # or "measured" (at initialization)
+    measure_feedthrough = false                    # measure and report, use the declared
+    loop_method = "auto"                           # algebraic loops: "fixed-point", "newton"
+    loop_tolerance = 1e-10
+    loop_max_iterations = 100
+
+    [components.plant]                             # per component, all optional
+    interface = "me"                               # step a CS+ME FMU as Model Exchange
+    method = "DOP853"                              # Model Exchange: the master's integrator
+    rtol = 1e-8
+    atol = 1e-8
+    max_step = 0.01
 """
 import tomllib
 from dataclasses import dataclass, field, replace
@@ -34,6 +49,22 @@ class Scenario:
     record: list = field(default_factory=list)
     overrides: dict = field(default_factory=dict)  # "component.variable" -> value
     description: str = ""
+    coupling: dict = field(default_factory=dict)   # the [coupling] table
+    components: dict = field(default_factory=dict)  # the [components.<name>] tables
+
+    def master_options(self, model_exchange=False):
+        """Keyword arguments of CoSimulation (or, with model_exchange, ModelExchange) from the
+        scenario's [coupling] and [components] tables."""
+        from ..master.exchange import LoopOptions
+        c = self.coupling
+        loops = LoopOptions(**{k: c[f"loop_{k}"] for k in ("method", "tolerance", "max_iterations")
+                               if f"loop_{k}" in c})
+        out = {"no_feedthrough": list(c.get("no_feedthrough", [])), "loop_options": loops}
+        if not model_exchange:
+            out.update(feedthrough=c.get("feedthrough", "declared"),
+                       measure_feedthrough=bool(c.get("measure_feedthrough", False)),
+                       component_options={k: dict(v) for k, v in self.components.items()})
+        return out
 
     def parameter_sets(self):
         sets = []
@@ -93,7 +124,8 @@ def load_scenario(ref):
     except tomllib.TOMLDecodeError as exc:
         raise MasterError(f"scenario {path}: not valid TOML: {exc}") from None
     base = path.parent
-    allowed = {"description", "system", "parameter_sets", "experiment", "record", "parameters"}
+    allowed = {"description", "system", "parameter_sets", "experiment", "record", "parameters",
+               "coupling", "components"}
     unknown = set(data) - allowed
     if unknown:
         raise MasterError(f"scenario {path.name}: unknown keys {sorted(unknown)} (allowed: "
@@ -116,12 +148,22 @@ def load_scenario(ref):
                             adaptive=ex.get("adaptive", False), tolerance=ex.get("tolerance", 1e-3),
                             step_min=ex.get("step_min", 1e-5), step_max=ex.get("step_max"))
     record = list(data.get("record", {}).get("variables", []))
+    coupling = dict(data.get("coupling", {}))
+    unknown = set(coupling) - {"no_feedthrough", "feedthrough", "measure_feedthrough",
+                               "loop_method", "loop_tolerance", "loop_max_iterations"}
+    if unknown:
+        raise MasterError(f"scenario {path.name}: unknown [coupling] keys {sorted(unknown)}")
+    components = data.get("components", {})
+    if not isinstance(components, dict) or not all(isinstance(v, dict) for v in components.values()):
+        raise MasterError(f"scenario {path.name}: [components] must hold one table per "
+                          "component ([components.plant])")
     return Scenario(path.stem, path, system, files, experiment, record,
-                    dict(data.get("parameters", {})), data.get("description", ""))
+                    dict(data.get("parameters", {})), data.get("description", ""), coupling,
+                    {k: dict(v) for k, v in components.items()})
 
 
 def with_options(scenario, step=None, stop=None, algorithm=None, output_interval=None,
-                 overrides=None, adaptive=None, tolerance=None):
+                 overrides=None, adaptive=None, tolerance=None, coupling=None):
     """A copy with command-line options applied.  A new step keeps the output interval a
     multiple of it (the interval becomes max(interval, step) rounded to a multiple)."""
     ex = scenario.experiment
@@ -143,6 +185,8 @@ def with_options(scenario, step=None, stop=None, algorithm=None, output_interval
     if tolerance is not None:
         changes["tolerance"] = tolerance
     new = replace(scenario, experiment=replace(ex, **changes))
+    if coupling:
+        new = replace(new, coupling={**scenario.coupling, **coupling})
     if overrides:
         new = replace(new, overrides={**scenario.overrides, **dict(overrides)})
     return new

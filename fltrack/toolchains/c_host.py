@@ -125,6 +125,23 @@ def _feedthrough(info, links):
     return bool(early)
 
 
+def refuse_unsupported(sim, who, error):
+    """Refuse what the Python master does that a plain FMI 2 host does not: algebraic loops,
+    unit conversions, components other than FMI 2.0 Co-Simulation."""
+    cp = sim.coupling
+    if cp.loops:
+        raise error(f"{who} cannot solve algebraic loops ("
+                    + "; ".join("{" + ", ".join(loop) + "}" for loop in cp.loops) + ")")
+    other = {n: k for n, k in sim.kinds.items() if k != "cs2"}
+    if other:
+        raise error(f"{who} runs FMI 2.0 Co-Simulation FMUs only; not "
+                    + ", ".join(f"'{n}' ({k})" for n, k in other.items()))
+    converted = [f"{l.src}.{l.src_var} -> {l.dst}.{l.dst_var}" for links in cp.links.values()
+                 for l in links if l.conversion is not None]
+    if converted:
+        raise error(f"{who} does not convert units: {', '.join(converted)}")
+
+
 def plan_lines(sim, experiment, work_dir):
     """The plan for a checked CoSimulation ``sim`` and an Experiment (FMUs unzipped into
     work_dir).  Only the Gauss-Seidel algorithm exists in the C host."""
@@ -136,6 +153,7 @@ def plan_lines(sim, experiment, work_dir):
                          "asks for an adaptive one")
     n_steps, every = experiment.check()
     cp = sim.coupling
+    refuse_unsupported(sim, "the C host", CHostError)
     paths = {c.name: c.path for c in sim.system.components}
     lines = ["# fltrack C host plan (format: c_host/fmi2_host.c)",
              f"experiment {float(experiment.start)!r} {float(experiment.stop)!r} "

@@ -42,7 +42,9 @@ def _container_binary():
 
 def build_container(system, parameter_sets, step, out_path, record=(), start=0.0, stop=None):
     """Write a FMI 2.0 CS container FMU of the system; returns its path."""
+    from .c_host import refuse_unsupported
     sim = CoSimulation(system, parameter_sets, list(record))
+    refuse_unsupported(sim, "fmpy's container FMU", MasterError)
     cp, infos = sim.coupling, sim.infos
     order = cp.order
     index = {n: i for i, n in enumerate(order)}
