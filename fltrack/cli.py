@@ -186,29 +186,64 @@ def cmd_docs(args):
     return 0
 
 
-def cmd_check(args):
-    """Every compliance gate (fmpy validate, fmutool -check, the capability audit)."""
-    from .toolchains.compliance import audit
-    fmus = sorted(Path(args.dir).rglob("*.fmu")) if Path(args.dir).is_dir() else [Path(args.dir)]
+def _fltrack_builds(path) -> bool:
+    """True if path is fmus/ (fltrack.blocks.FMU_DIR, or fmus/fmi3/) or one of the FMUs
+    'fltrack build' writes there (a block's FMU, its FMI 3 variant, c_plant.fmu): only then
+    is "run 'fltrack build' first" the fix for a missing file."""
+    from .blocks import BLOCKS
+    p, root = Path(path).resolve(), FMU_DIR.resolve()
+    files = {b.fmu_file for b in BLOCKS}
+    built = ({root / f for f in files} | {root / "fmi3" / f for f in files}
+             | {root / "c_plant.fmu", root, root / "fmi3"})
+    return p in built
+
+
+def not_found(path, what="") -> str:
+    """The message for a missing file: the build hint for what fltrack builds, else what it is."""
+    if _fltrack_builds(path):
+        return f"{path} not found: run 'fltrack build' first"
+    return f"{what + ' ' if what else ''}{path} not found"
+
+
+def _fmus_in(target, command):
+    """The .fmu files a check/validate command works on (a folder searched recursively, or
+    one file), or an error message."""
+    target = Path(target)
+    if not target.exists():
+        return None, f"{command}: {not_found(target)}"
+    if target.is_file():
+        return [target], None
+    fmus = sorted(target.rglob("*.fmu"))
     if not fmus:
-        print(f"no FMUs in {args.dir}: run 'fltrack build' first", file=sys.stderr)
+        hint = ": run 'fltrack build' first" if _fltrack_builds(target) else ""
+        return None, f"{command}: no .fmu files in {target}{hint}"
+    return fmus, None
+
+
+def cmd_check(args):
+    """Every compliance gate (fmpy validate, fmutool -check, the audit, the masters' rules,
+    the live probe) on each FMU, every finding graded error or warning
+    (fltrack.toolchains.compliance).  Exit status 1 if any FMU has an error."""
+    from .toolchains.compliance import errors, findings, report
+    fmus, problem = _fmus_in(args.dir, "check")
+    if problem:
+        print(problem, file=sys.stderr)
         return 1
     bad = 0
     for f in fmus:
-        problems = audit(f)
-        print(f"{f}: " + ("passes fmpy validate, fmutool -check and the capability audit"
-                          if not problems else f"{len(problems)} problem(s)"))
-        for p in problems:
-            print(f"  {p}")
-        bad += bool(problems)
+        found = findings(f)
+        print("\n".join(report(f, found)))
+        bad += bool(errors(found))
+    if len(fmus) > 1:
+        print(f"{len(fmus)} FMUs, {bad} with errors")
     return 1 if bad else 0
 
 
 def cmd_validate(args):
     from fmpy.validation import validate_fmu
-    fmus = sorted(Path(args.dir).rglob("*.fmu"))
-    if not fmus:
-        print(f"no FMUs in {args.dir}: run 'fltrack build' first", file=sys.stderr)
+    fmus, problem = _fmus_in(args.dir, "validate")
+    if problem:
+        print(problem, file=sys.stderr)
         return 1
     bad = 0
     for f in fmus:
@@ -320,11 +355,12 @@ def main(argv=None):
     p.add_argument("--out", default=str(ROOT / "docs" / "interfaces.md"))
     p.set_defaults(func=cmd_docs)
 
-    p = sub.add_parser("check", help="compliance gates for every FMU in a folder (or one FMU)")
+    p = sub.add_parser("check", help="compliance gates for every FMU in a folder (or one FMU), "
+                                     "findings graded error / warning; exit status 1 on errors")
     p.add_argument("dir", nargs="?", default=str(FMU_DIR))
     p.set_defaults(func=cmd_check)
 
-    p = sub.add_parser("validate", help="fmpy validate every FMU in a folder")
+    p = sub.add_parser("validate", help="fmpy validate every FMU in a folder (or one FMU)")
     p.add_argument("dir", nargs="?", default=str(FMU_DIR))
     p.set_defaults(func=cmd_validate)
 
