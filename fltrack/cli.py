@@ -124,10 +124,13 @@ def cmd_pack(args):
     from .studies.scenario import load_scenario
     scenario = load_scenario(args.scenario)
     ex = scenario.experiment
-    system, resources = packed(read_system(scenario.system), scenario.parameter_sets(), ex.start, ex.stop)
-    for path in resources.values():
-        if not path.is_file():
-            raise MasterError(f"{path} not found: run 'fltrack build' first")
+    sysdef = read_system(scenario.system)
+    for comp in sysdef.components:
+        if not comp.path.is_file():
+            where = f"{comp.origin}: " if comp.origin else ""
+            raise MasterError(f"{where}component '{comp.name}': "
+                              + not_found(comp.path, "component source"))
+    system, resources = packed(sysdef, scenario.parameter_sets(), ex.start, ex.stop)
     out = Path(args.out or ROOT / "results" / f"{scenario.name}.ssp")
     write_ssp(out, ssd_bytes(system, step=ex.step), resources)
     print(f"wrote {out}")
@@ -154,7 +157,9 @@ def cmd_refs(args):
     for block in BLOCKS:
         fmu = Path(args.fmus) / block.fmu_file
         if not fmu.is_file():
-            raise MasterError(f"{fmu} not found: run 'fltrack build' first")
+            hint = ("" if _fltrack_builds(fmu) else
+                    f" (the references come from fltrack's own FMUs: 'fltrack build --out {args.fmus}')")
+            raise MasterError(not_found(fmu, f"FMU of block '{block.name}'") + hint)
         print(f"wrote {write_crosscheck(block.name, fmu, args.out)}")
     return 0
 

@@ -5,7 +5,7 @@ from pathlib import Path
 
 import pytest
 
-from fltrack.blocks import FMU_DIR, NAMES
+from fltrack.blocks import FMU_DIR, NAMES, ROOT
 from fltrack.cli import not_found, main
 from fltrack.toolchains.compliance import (ERROR, WARNING, Finding, grade_fmpy, audit, errors,
                                            fmutool_problems, master_findings, report, verdict)
@@ -204,6 +204,21 @@ def test_the_build_hint_only_for_what_fltrack_builds(path, hint):
     message = not_found(path, "component source")
     assert ("run 'fltrack build' first" in message) == hint
     assert message.startswith(f"{path} not found" if hint else f"component source {path} not found")
+
+
+def test_pack_names_a_missing_component_source(tmp_path, capsys):
+    ssd = (ROOT / "scenarios" / "quadrotor" / "SystemStructure.ssd").read_text()
+    ssd = ssd.replace('source="../../fmus/plant.fmu"', 'source="vendor/acme_plant.fmu"')
+    (tmp_path / "sys").mkdir()
+    (tmp_path / "sys" / "SystemStructure.ssd").write_text(
+        ssd.replace("../../fmus/", str(FMU_DIR) + "/"))
+    (tmp_path / "mine.toml").write_text('system = "sys/SystemStructure.ssd"\n[experiment]\n'
+                                        'start = 0.0\nstop = 1.0\nstep = 0.01\n')
+    assert main(["pack", str(tmp_path / "mine.toml"), "--out", str(tmp_path / "x.ssp")]) == 2
+    err = capsys.readouterr().err
+    assert "component 'plant': component source " in err
+    assert f"{tmp_path / 'sys' / 'vendor' / 'acme_plant.fmu'} not found" in err
+    assert "fltrack build" not in err
 
 
 def test_check_and_validate_name_what_is_missing(tmp_path, capsys):
