@@ -79,22 +79,28 @@ def cmd_run(args):
 
 
 def cmd_convergence(args):
-    from .studies.convergence import DEFAULT_STEPS, markdown, study
+    from .studies.convergence import DEFAULT_STEPS, markdown, reference_label, study
     from .studies.plots import plot_convergence
     from .studies.scenario import load_scenario
     scenario = load_scenario(args.scenario)
     steps = tuple(args.steps) if args.steps else DEFAULT_STEPS
-    report = study(scenario, steps, instances=args.instances, bisect=not args.no_bisect)
+    report = study(scenario, steps, instances=args.instances, bisect=not args.no_bisect,
+                   reference=args.reference, levels=args.richardson_levels,
+                   h0=args.richardson_h0)
     out = Path(args.out or ROOT / "results" / f"{scenario.name}-convergence")
     out.mkdir(parents=True, exist_ok=True)
     (out / "convergence.json").write_text(json.dumps(report, indent=2) + "\n")
     md = markdown(report)
     (out / "convergence.md").write_text(md)
-    plot_convergence(report["table"], out / "convergence.png", f"{scenario.name}: deviation vs h",
-                     fits=report["fits"])
+    wrote = ["convergence.json"]
+    if report["table"]:
+        plot_convergence(report["table"], out / "convergence.png",
+                         f"{scenario.name}: deviation vs h", fits=report["fits"],
+                         reference=reference_label(report))
+        wrote.append("convergence.png")
     print(md)
-    print(f"wrote {out / 'convergence.md'}, convergence.json, convergence.png")
-    return 0
+    print(f"wrote {out / 'convergence.md'}, {', '.join(wrote)}")
+    return 0 if report["reference"].get("status", "ok") == "ok" else 1
 
 
 def cmd_verify(args):
@@ -220,6 +226,15 @@ def cmd_validate(args):
     return 1 if bad else 0
 
 
+def _richardson_options(p):
+    p.add_argument("--richardson-h0", type=float,
+                   help="Richardson reference: first step [s] of the halving (default: the "
+                        "scenario's step)")
+    p.add_argument("--richardson-levels", type=int, default=4,
+                   help="Richardson reference: stable runs h0, h0/2, ... (default 4: three "
+                        "fit the order, the fourth checks the asymptotic range)")
+
+
 def main(argv=None):
     parser = argparse.ArgumentParser(prog="fltrack", description=__doc__)
     sub = parser.add_subparsers(dest="command", required=True)
@@ -283,6 +298,11 @@ def main(argv=None):
     p.add_argument("--out")
     p.add_argument("--instances", choices=("fmu", "core"), default="fmu")
     p.add_argument("--no-bisect", action="store_true", help="skip the search for the largest stable h")
+    p.add_argument("--reference", choices=("auto", "monolithic", "richardson"), default="auto",
+                   help="auto (default): the monolithic solution of the cores where every "
+                        "component has one, else the Richardson extrapolation of the "
+                        "co-simulation under step halving")
+    _richardson_options(p)
     p.set_defaults(func=cmd_convergence)
 
     p = sub.add_parser("verify", help="co-simulation against coupled model exchange (FMI 3 ME FMUs)")

@@ -4,6 +4,7 @@
 * ``run``            one scenario run: results.csv, summary.json, plots (``fltrack run``)
 * ``results``        reading results CSVs, the headline figures of a run
 * ``convergence``    co-simulation error against the communication step (``fltrack convergence``)
-* ``verify``         co-simulation against coupled model exchange (``fltrack verify``)
+* ``richardson``     the reference from the co-simulation under step halving (the math)
+* ``verify``         co-simulation against coupled model exchange or that reference (``fltrack verify``)
 * ``plots``          the figures
 """

@@ -16,6 +16,8 @@ import numpy as np
 import pytest
 
 from fltrack.studies import richardson as rich
+from fltrack.studies.convergence import (common_interval, error_summary, markdown,
+                                         richardson_steps)
 
 T = np.linspace(0.0, 10.0, 101)
 
@@ -145,3 +147,51 @@ def test_extrapolate_and_norms():
     assert rich.extrapolate(coarse, fine, 1.0).tolist() == [[1.0, 0.0, 0.0]]
     assert rich.extrapolate(coarse, fine, 2.0).tolist() == [[2.0 - 1.0 / 3.0, 0.0, 0.0]]
     assert rich.max_norm([[[0, 3, 4]], [[0, 0, 1]]], np.zeros((2, 1, 3))) == 5.0
+
+
+def test_the_grid_holds_every_halving():
+    steps = richardson_steps(0.01)
+    assert steps[:4] == [0.01, 0.005, 0.0025, 0.00125] and len(steps) == 7
+    g = common_interval([0.001, 0.002, 0.005, 0.01, 0.02] + steps)
+    assert g == pytest.approx(0.1)
+    assert all(abs(g / h - round(g / h)) < 1e-9 for h in steps)
+
+
+def test_error_summary_keeps_the_fmus_own_message():
+    from fltrack.master import MasterError
+    err = MasterError("component 'controller' (controller.fmu): fmi2DoStep returned discard at "
+                      "t = 0.48 s\n  FMU log:\n    [error] fltrack_controller: thrust f crossed "
+                      "zero")
+    assert error_summary(err) == ("component 'controller' (controller.fmu): fmi2DoStep returned "
+                                  "discard at t = 0.48 s: [error] fltrack_controller: thrust f "
+                                  "crossed zero")
+    assert error_summary(MasterError("one line")) == "one line"
+
+
+def _richardson_report(status="ok"):
+    o_star, _, _, sols = solutions(HS, 1.0, D_scale=0.1)
+    _, fit = rich.richardson(HS, sols)
+    ref = {"kind": "richardson", "label": "Richardson", "algorithm": "gauss-seidel",
+           "runs": [{"h": 0.02, "stable": False, "wall_s": 0.1, "error": "thrust singular"}]
+           + [{"h": h, "stable": True, "wall_s": 0.1} for h in HS],
+           "used_steps": HS, "status": status, "reason": "component 'x' has no ME",
+           "text": "Richardson extrapolation of the co-simulation (gauss-seidel) at h = ...",
+           **fit}
+    if status == "failed":
+        ref.update(used_steps=[], failure="only 2 stable run(s) of the 3 tried")
+    return {"scenario": "s", "vehicles": ["plant"], "grid_dt": 0.1, "reference": ref,
+            "table": {"gauss-seidel": [{"h": 0.01, "stable": True, "max_dev_o": 0.02,
+                                        "dev_over_h": 2.0}]} if status != "failed" else {},
+            "fits": {"gauss-seidel": {"order": 1.0, "C_fit": 2.0, "C_max": 2.0,
+                                      "fit_max_h": 0.01}} if status != "failed" else {},
+            "limits": {}}
+
+
+def test_the_convergence_report_names_its_reference():
+    md = markdown(_richardson_report())
+    assert "Reference: **Richardson extrapolation of the co-simulation" in md
+    assert "because component 'x' has no ME" in md
+    assert "| 0.02 | **no**: thrust singular |" in md
+    assert "asymptotic range reached" in md and "o_A(Richardson)" in md
+    failed = markdown(_richardson_report("failed"))
+    assert "**No reference**: only 2 stable run(s)" in failed and "| algorithm |" not in failed
