@@ -104,7 +104,8 @@ def cmd_convergence(args):
 
 
 def cmd_verify(args):
-    """Co-simulation against coupled model exchange (fltrack.studies.verify)."""
+    """Co-simulation against coupled model exchange or, where some component has no ME, the
+    Richardson extrapolation of the co-simulation (fltrack.studies.verify)."""
     from .studies.plots import plot_convergence
     from .studies.scenario import load_scenario, with_options
     from .studies.verify import VERIFY_STEPS, markdown, verify
@@ -112,16 +113,25 @@ def cmd_verify(args):
     out = Path(args.out or ROOT / "results" / f"{scenario.name}-verify")
     steps = tuple(args.steps) if args.steps else VERIFY_STEPS
     report = verify(scenario, steps, method=args.method, rtol=args.rtol, atol=args.atol,
-                    out_dir=out)
+                    out_dir=out, reference=args.reference, levels=args.richardson_levels,
+                    h0=args.richardson_h0)
     (out / "verify.json").write_text(json.dumps(report, indent=2) + "\n")
     md = markdown(report)
     (out / "verify.md").write_text(md)
-    plot_convergence(report["table"], out / "verify.png",
-                     f"{scenario.name}: co-simulation vs coupled model exchange",
-                     fits=report["fits"], reference="ME")
+    wrote = ["verify.json"]
+    ref = report["reference"]
+    if report["table"]:
+        what = ("coupled model exchange" if ref["kind"] == "model_exchange"
+                else "Richardson extrapolation")
+        plot_convergence(report["table"], out / "verify.png",
+                         f"{scenario.name}: co-simulation vs {what}",
+                         fits=report["fits"], reference=ref["label"])
+        wrote.append("verify.png")
+    if report["model_exchange"] is not None:
+        wrote.append("model_exchange.csv")
     print(md)
-    print(f"wrote {out / 'verify.md'}, verify.json, verify.png, model_exchange.csv")
-    return 0 if report["monolithic_check"]["status"] != "failed" else 1
+    print(f"wrote {out / 'verify.md'}, {', '.join(wrote)}")
+    return 0 if report["ok"] else 1
 
 
 def cmd_pack(args):
@@ -305,7 +315,8 @@ def main(argv=None):
     _richardson_options(p)
     p.set_defaults(func=cmd_convergence)
 
-    p = sub.add_parser("verify", help="co-simulation against coupled model exchange (FMI 3 ME FMUs)")
+    p = sub.add_parser("verify", help="co-simulation against coupled model exchange (FMI 3 ME FMUs) "
+                                      "or a Richardson reference")
     p.add_argument("scenario", help="scenario name under scenarios/ (case_iii) or a .toml path")
     p.add_argument("--steps", type=float, nargs="+", help="communication steps [s]")
     p.add_argument("--stop-time", type=float, help="stop time [s] (default: the scenario's)")
@@ -313,6 +324,12 @@ def main(argv=None):
     p.add_argument("--rtol", type=float, default=1e-10, help="relative tolerance (1e-10)")
     p.add_argument("--atol", type=float, default=1e-10, help="absolute tolerance (1e-10)")
     p.add_argument("--out", help="output folder (default results/<scenario>-verify)")
+    p.add_argument("--reference", choices=("auto", "me", "richardson"), default="auto",
+                   help="auto (default): coupled model exchange where every component has ME "
+                        "(or an fltrack FMI 3 twin), else the Richardson extrapolation of the "
+                        "co-simulation under step halving; richardson forces the latter (and "
+                        "compares it with coupled ME where that can be built)")
+    _richardson_options(p)
     p.set_defaults(func=cmd_verify)
 
     p = sub.add_parser("pack", help="write a scenario as a self-contained .ssp (FMUs inside)")
