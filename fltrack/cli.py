@@ -86,26 +86,33 @@ def cmd_run(args):
 
 
 def cmd_convergence(args):
-    from .studies.convergence import DEFAULT_STEPS, markdown, study
+    from .studies.convergence import DEFAULT_STEPS, markdown, reference_label, study
     from .studies.plots import plot_convergence
     from .studies.scenario import load_scenario
     scenario = load_scenario(args.scenario)
     steps = tuple(args.steps) if args.steps else DEFAULT_STEPS
-    report = study(scenario, steps, instances=args.instances, bisect=not args.no_bisect)
+    report = study(scenario, steps, instances=args.instances, bisect=not args.no_bisect,
+                   reference=args.reference, levels=args.richardson_levels,
+                   h0=args.richardson_h0)
     out = Path(args.out or ROOT / "results" / f"{scenario.name}-convergence")
     out.mkdir(parents=True, exist_ok=True)
     (out / "convergence.json").write_text(json.dumps(report, indent=2) + "\n")
     md = markdown(report)
     (out / "convergence.md").write_text(md)
-    plot_convergence(report["table"], out / "convergence.png", f"{scenario.name}: deviation vs h",
-                     fits=report["fits"])
+    wrote = ["convergence.json"]
+    if report["table"]:
+        plot_convergence(report["table"], out / "convergence.png",
+                         f"{scenario.name}: deviation vs h", fits=report["fits"],
+                         reference=reference_label(report))
+        wrote.append("convergence.png")
     print(md)
-    print(f"wrote {out / 'convergence.md'}, convergence.json, convergence.png")
-    return 0
+    print(f"wrote {out / 'convergence.md'}, {', '.join(wrote)}")
+    return 0 if report["reference"].get("status", "ok") == "ok" else 1
 
 
 def cmd_verify(args):
-    """Co-simulation against coupled model exchange (fltrack.studies.verify)."""
+    """Co-simulation against coupled model exchange or, where some component has no ME, the
+    Richardson extrapolation of the co-simulation (fltrack.studies.verify)."""
     from .studies.plots import plot_convergence
     from .studies.scenario import load_scenario, with_options
     from .studies.verify import VERIFY_STEPS, markdown, verify
@@ -113,16 +120,25 @@ def cmd_verify(args):
     out = Path(args.out or ROOT / "results" / f"{scenario.name}-verify")
     steps = tuple(args.steps) if args.steps else VERIFY_STEPS
     report = verify(scenario, steps, method=args.method, rtol=args.rtol, atol=args.atol,
-                    out_dir=out)
+                    out_dir=out, reference=args.reference, levels=args.richardson_levels,
+                    h0=args.richardson_h0)
     (out / "verify.json").write_text(json.dumps(report, indent=2) + "\n")
     md = markdown(report)
     (out / "verify.md").write_text(md)
-    plot_convergence(report["table"], out / "verify.png",
-                     f"{scenario.name}: co-simulation vs coupled model exchange",
-                     fits=report["fits"], reference="ME")
+    wrote = ["verify.json"]
+    ref = report["reference"]
+    if report["table"]:
+        what = ("coupled model exchange" if ref["kind"] == "model_exchange"
+                else "Richardson extrapolation")
+        plot_convergence(report["table"], out / "verify.png",
+                         f"{scenario.name}: co-simulation vs {what}",
+                         fits=report["fits"], reference=ref["label"])
+        wrote.append("verify.png")
+    if report["model_exchange"] is not None:
+        wrote.append("model_exchange.csv")
     print(md)
-    print(f"wrote {out / 'verify.md'}, verify.json, verify.png, model_exchange.csv")
-    return 0 if report["monolithic_check"]["status"] != "failed" else 1
+    print(f"wrote {out / 'verify.md'}, {', '.join(wrote)}")
+    return 0 if report["ok"] else 1
 
 
 def cmd_pack(args):
@@ -267,6 +283,15 @@ def cmd_validate(args):
     return 1 if bad else 0
 
 
+def _richardson_options(p):
+    p.add_argument("--richardson-h0", type=float,
+                   help="Richardson reference: first step [s] of the halving (default: the "
+                        "scenario's step)")
+    p.add_argument("--richardson-levels", type=int, default=4,
+                   help="Richardson reference: stable runs h0, h0/2, ... (default 4: three "
+                        "fit the order, the fourth checks the asymptotic range)")
+
+
 def main(argv=None):
     parser = argparse.ArgumentParser(prog="fltrack", description=__doc__)
     sub = parser.add_subparsers(dest="command", required=True)
@@ -341,9 +366,15 @@ def main(argv=None):
     p.add_argument("--out")
     p.add_argument("--instances", choices=("fmu", "core"), default="fmu")
     p.add_argument("--no-bisect", action="store_true", help="skip the search for the largest stable h")
+    p.add_argument("--reference", choices=("auto", "monolithic", "richardson"), default="auto",
+                   help="auto (default): the monolithic solution of the cores where every "
+                        "component has one, else the Richardson extrapolation of the "
+                        "co-simulation under step halving")
+    _richardson_options(p)
     p.set_defaults(func=cmd_convergence)
 
-    p = sub.add_parser("verify", help="co-simulation against coupled model exchange (FMI 3 ME FMUs)")
+    p = sub.add_parser("verify", help="co-simulation against coupled model exchange (FMI 3 ME FMUs) "
+                                      "or a Richardson reference")
     p.add_argument("scenario", help="scenario name under scenarios/ (case_iii) or a .toml path")
     p.add_argument("--steps", type=float, nargs="+", help="communication steps [s]")
     p.add_argument("--stop-time", type=float, help="stop time [s] (default: the scenario's)")
@@ -351,6 +382,12 @@ def main(argv=None):
     p.add_argument("--rtol", type=float, default=1e-10, help="relative tolerance (1e-10)")
     p.add_argument("--atol", type=float, default=1e-10, help="absolute tolerance (1e-10)")
     p.add_argument("--out", help="output folder (default results/<scenario>-verify)")
+    p.add_argument("--reference", choices=("auto", "me", "richardson"), default="auto",
+                   help="auto (default): coupled model exchange where every component has ME "
+                        "(or an fltrack FMI 3 twin), else the Richardson extrapolation of the "
+                        "co-simulation under step halving; richardson forces the latter (and "
+                        "compares it with coupled ME where that can be built)")
+    _richardson_options(p)
     p.set_defaults(func=cmd_verify)
 
     p = sub.add_parser("pack", help="write a scenario as a self-contained .ssp (FMUs inside)")
