@@ -311,6 +311,7 @@ def test_a_model_exchange_only_plant_runs_in_the_co_simulation(c_plant_fmu, fmus
     assert result.completed, result.error
     ref = CoSimulation(sc.system, sc.parameter_sets(), sc.record).run(sc.experiment,
                                                                        tmp_path / "cs.csv")
+    assert ref.completed, ref.error
     a, b = Results(tmp_path / "me.csv"), Results(tmp_path / "cs.csv")
     dev = float(np.linalg.norm(a.vector("plant.o_world") - b.vector("plant.o_world"), axis=1).max())
     assert dev <= 2e-5, dev

@@ -10,7 +10,7 @@
   the block that can be swapped today, because the plant has no feedthrough, so pythonfmu's
   missing dependency information (read as "every output depends on every input") makes no
   algebraic loop.  The plant of system_tests/foreign/exporters.py does, with the
-  controller's feedthrough: that test waits for the master (xfail).
+  controller's feedthrough: the master solves that loop by iteration.
 * The guard: unstable coarse steps of the halving are reported and skipped; too few stable
   runs, or no asymptotic range, are reported (status, exit code 1), not a crash.
 
@@ -31,6 +31,7 @@ from fltrack.studies.convergence import (common_interval, markdown, richardson_r
                                          richardson_steps, study)
 from fltrack.studies.scenario import load_scenario, with_options
 from fltrack.studies.verify import verify
+from fltrack.testing import cli, swapped_scenario
 
 HERE = Path(__file__).resolve().parent
 ROOT = HERE.parent
@@ -159,29 +160,6 @@ def build_pythonfmu_controller_cs(out_dir):
     fmu = out_dir / f"{FOREIGN_ID}.fmu"
     assert fmu.is_file(), sorted(p.name for p in out_dir.iterdir())
     return fmu
-
-
-def swapped_scenario(tmp_path, block, fmu):
-    """case (iii) with fltrack's FMU of `block` replaced by `fmu` (only its source changes)."""
-    ssd = (ROOT / "scenarios" / "quadrotor" / "SystemStructure.ssd").read_text()
-    old = f'source="../../fmus/{block}.fmu"'
-    assert ssd.count(old) == 1
-    ssd = ssd.replace(old, f'source="{fmu}"').replace('source="../../fmus/',
-                                                       f'source="{ROOT}/fmus/')
-    (tmp_path / "SystemStructure.ssd").write_text(ssd)
-    toml = tmp_path / f"case_iii_foreign_{block}.toml"
-    toml.write_text((ROOT / "scenarios" / "case_iii.toml").read_text()
-                    .replace('"quadrotor/SystemStructure.ssd"', f'"{tmp_path / "SystemStructure.ssd"}"')
-                    .replace('"quadrotor/case_iii.ssv"',
-                             f'"{ROOT / "scenarios" / "quadrotor" / "case_iii.ssv"}"'))
-    return toml
-
-
-def cli(*args, timeout=600):
-    """`python -m fltrack.cli ...` in a subprocess: (returncode, stdout + stderr)."""
-    r = subprocess.run([sys.executable, "-m", "fltrack.cli", *map(str, args)], capture_output=True,
-                       text=True, cwd=ROOT, timeout=timeout)
-    return r.returncode, r.stdout + r.stderr
 
 
 @pytest.fixture(scope="module")
@@ -351,13 +329,11 @@ def test_convergence_measures_the_c_plant_against_its_contracts_core(ready, c_pl
     assert "is not an fltrack model; its contract is fltrack_plant's" in md
 
 
-@pytest.mark.xfail(strict=True, reason="needs the master's algebraic-loop / no-feedthrough "
-                                       "support (issue 10)")
 def test_verify_the_pythonfmu_plant_of_the_foreign_exporters(ready, tmp_path):
     """The CS-only plant of system_tests/foreign/exporters.py (pythonfmu's builder, no
     dependency information, no units): with the controller's feedthrough the master sees an
-    algebraic loop today and refuses the system.  Once it can run it, verify must use the
-    Richardson reference and say so."""
+    algebraic loop (plant, controller), solves it at every communication point, and verify
+    uses the Richardson reference and says so."""
     try:
         fmu = exporters.build_pythonfmu_plant_cs(tmp_path / "fmu")
     except exporters.ExporterMissing as exc:

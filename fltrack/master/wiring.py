@@ -72,6 +72,8 @@ def check_coupling(system, infos: dict[str, ModelInfo], parameters: dict,
     if not names:
         raise MasterError(f"{system.path}: the system has no components")
     warnings = []
+    unchecked = {}    # (source, destination, why) -> source variables
+    unset = {}        # (component, why) -> parameters whose given unit cannot be checked
     infos, notes = _apply_no_feedthrough(infos, no_feedthrough)
     for comp in system.components:
         info = infos[comp.name]
@@ -127,12 +129,16 @@ def check_coupling(system, infos: dict[str, ModelInfo], parameters: dict,
                               f"{describe(b_var.unit_def)}: different dimensions",
                               component=b, variable=bv) from None
         if warning:
-            warnings.append(f"connection {a}.{av} -> {b}.{bv}: {warning}")
+            unchecked.setdefault((a, b, _why_unchecked(a_var.unit_def, b_var.unit_def)),
+                                 []).append(f"{a}.{av}")
         if (b, bv) in driven:
             raise MasterError(f"{con.origin}: connection {con}: input '{b}.{bv}' is already driven "
                               f"by {driven[(b, bv)]}", component=b, variable=bv)
         driven[(b, bv)] = f"'{a}.{av}' ({con.origin})"
         links[b].append(Link(b, bv, a, av, con.origin, None if conv.identity else conv))
+    for (a, b, why), names_ in unchecked.items():
+        warnings.append(f"{len(names_)} connection(s) {a} -> {b}: {why}, so the units cannot be "
+                        f"checked; values passed unchanged ({_shown(names_)})")
     # parameters: names, causality and types
     for comp, params in parameters.items():
         info = infos[comp]
@@ -167,10 +173,16 @@ def check_coupling(system, infos: dict[str, ModelInfo], parameters: dict,
                                       f"variable is in {describe(v.unit_def)}: different "
                                       "dimensions", component=comp, variable=var) from None
                 if warning:
-                    warnings.append(f"parameter {comp}.{var}: {warning}")
+                    unset.setdefault((comp, _why_unchecked(given, v.unit_def)
+                                      .replace("source", "value").replace("destination",
+                                                                          "variable")),
+                                     []).append(f"{comp}.{var}")
                 if not conv.identity:
                     params[var] = dataclasses.replace(p, value=conv.apply(float(p.value)),
                                                       unit=v.unit)
+    for (comp, why), names_ in unset.items():
+        warnings.append(f"{len(names_)} parameter value(s) of {comp}: {why}, so the units "
+                        f"cannot be checked; values set unchanged ({_shown(names_)})")
     # record list
     rec = []
     for full in record:
@@ -203,6 +215,21 @@ def check_coupling(system, infos: dict[str, ModelInfo], parameters: dict,
             notes.append(f"{comp}: {len(undeclared)} output(s) without declared dependencies "
                          "depend on every input (FMI rule)")
     return Coupling(order, links, fetch, rec, parameters, loops, warnings, notes)
+
+
+def _shown(names):
+    return ", ".join(names[:3]) + (f", ... ({len(names)} in all)" if len(names) > 3 else "")
+
+
+def _why_unchecked(src, dst):
+    """Why a connection's units cannot be compared (conversion() gave a warning)."""
+    def side(word, u):
+        if u is None:
+            return f"the {word} declares no unit"
+        if not u.defined:
+            return f"the {word}'s unit {u.name!r} is defined nowhere"
+        return None
+    return " and ".join(x for x in (side("source", src), side("destination", dst)) if x)
 
 
 def _apply_no_feedthrough(infos, patterns):

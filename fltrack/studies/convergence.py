@@ -22,8 +22,9 @@ import numpy as np
 from .. import blocks
 from ..master import CoSimulation, MasterError
 from ..master.instances import core_for
-from ..master.model_info import model_info_from_fmu
+from ..master.model_info import model_info_from_fmu, model_info_from_interface
 from ..master.monolithic import monolithic_solution
+from ..master.units import UnitError, conversion
 from ..ssp import read_system
 from .results import Results
 from .richardson import ASYMPTOTIC_TOL, richardson
@@ -41,9 +42,6 @@ RICHARDSON_EXTRA = 3
 def vehicles(system):
     """The components of a system that have a vehicle position (outputs o_world[1..3]), in
     system order: ["plant"] in the single-vehicle scenarios, ["a0_plant", ...] in formations."""
-    from ..master import MasterError
-    from ..master.model_info import model_info_from_fmu
-    from ..ssp import read_system
     system = read_system(system) if isinstance(system, (str, Path)) else system
     names = []
     for comp in system.components:
@@ -89,7 +87,8 @@ def run_cosim(scenario, h, algorithm, instances="fmu", stop=None, output_interva
     """One co-simulation run; returns (Result, Results or None)."""
     sc = with_options(scenario, step=h, algorithm=algorithm, stop=stop,
                       output_interval=output_interval or h)
-    sim = CoSimulation(sc.system, sc.parameter_sets(), list(record), instances=instances)
+    opts = sc.master_options() if instances == "fmu" else {}
+    sim = CoSimulation(sc.system, sc.parameter_sets(), list(record), instances=instances, **opts)
     tmp = None
     if csv_path is None:
         tmp = tempfile.NamedTemporaryFile(suffix=".csv", delete=False)
@@ -122,14 +121,25 @@ def largest_stable_step(scenario, algorithm, h_ok, h_bad, instances="fmu", resol
 
 def contract_twin(path):
     """The name of the fltrack block whose interface contract an FMU implements (same
-    variable names, causalities and units), or None."""
+    variable names and causalities; units the same by definition, or not declared by the
+    FMU), or None."""
     info = model_info_from_fmu(path)
     for block in blocks.BLOCKS:
-        iface = block.interface
-        if all(v.name in info.variables and info.variables[v.name].causality == v.causality
-               and (info.variables[v.name].unit or "") == (v.unit or "") for v in iface.variables):
+        want = model_info_from_interface(block.interface).variables
+        if all(n in info.variables and info.variables[n].causality == v.causality
+               and _same_unit(info.variables[n].unit_def, v.unit_def) for n, v in want.items()):
             return block.name
     return None
+
+
+def _same_unit(have, want):
+    """The FMU's unit is the contract's by definition, or the FMU declares none."""
+    if have is None or not have.defined:
+        return True
+    try:
+        return conversion(have, want)[0].identity
+    except UnitError:
+        return False
 
 
 def is_fltrack_model(path):

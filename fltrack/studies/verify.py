@@ -97,7 +97,8 @@ def run_me(scenario, grid_dt, out_csv, method="DOP853", rtol=1e-10, atol=1e-10, 
            notes=None):
     """The coupled-ME run of a scenario on the grid; returns (Result, Results)."""
     ex = scenario.experiment
-    me = ModelExchange(me_variant(scenario.system, notes), scenario.parameter_sets(), list(record))
+    me = ModelExchange(me_variant(scenario.system, notes), scenario.parameter_sets(), list(record),
+                       **scenario.master_options(model_exchange=True))
     result = me.run(MeExperiment(ex.start, ex.stop, grid_dt, method, rtol, atol), out_csv)
     if result.error is not None:
         raise result.error

@@ -156,3 +156,32 @@ def build_fixture(src, folder, fmi3=False):
     path.write_bytes(zip_bytes({"modelDescription.xml": (src / md).read_bytes(),
                                 f"binaries/{platform}/{name}.so": so.read_bytes()}))
     return path
+
+
+def swapped_scenario(folder, block, fmu, case="case_iii"):
+    """A copy of the paper's scenario `case` in folder whose system has fltrack's FMU of
+    `block` replaced by `fmu` -- only that component's source in the system file changes
+    (the other sources point at fltrack's fmus/).  Returns the scenario TOML's path."""
+    from ..blocks import FMU_DIR, SCENARIO_DIR
+    folder = Path(folder)
+    folder.mkdir(parents=True, exist_ok=True)
+    ssd = (SCENARIO_DIR / "quadrotor" / "SystemStructure.ssd").read_text()
+    old = f'source="../../fmus/{block}.fmu"'
+    assert ssd.count(old) == 1, old
+    ssd = ssd.replace(old, f'source="{fmu}"').replace('source="../../fmus/', f'source="{FMU_DIR}/')
+    (folder / "SystemStructure.ssd").write_text(ssd)
+    text = (SCENARIO_DIR / f"{case}.toml").read_text()
+    text = text.replace('"quadrotor/SystemStructure.ssd"', f'"{folder / "SystemStructure.ssd"}"')
+    text = text.replace('"quadrotor/', f'"{SCENARIO_DIR / "quadrotor"}/')
+    toml = folder / f"{case}_foreign_{block}.toml"
+    toml.write_text(text)
+    return toml
+
+
+def cli(*args, timeout=900):
+    """`python -m fltrack.cli ARGS` in a subprocess (for FMUs that must not be loaded into
+    the test process): (returncode, stdout + stderr)."""
+    from ..blocks import ROOT
+    r = subprocess.run([sys.executable, "-m", "fltrack.cli", *map(str, args)],
+                       capture_output=True, text=True, cwd=ROOT, timeout=timeout)
+    return r.returncode, r.stdout + r.stderr
