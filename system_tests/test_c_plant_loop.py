@@ -23,7 +23,7 @@ C plant has its own value references: the master connects by name.
    flip); case (i): 8.8e-7 m (3.9e-6 m).
 
 3. The master's checks against a plant FMU that breaks the contract: copies of c_plant.fmu
-   with an edited modelDescription.xml (docs/byo_plant.md quotes these messages).
+   with an edited modelDescription.xml (docs/byo_block.md quotes these messages).
 """
 import math
 import importlib.util

@@ -2,6 +2,7 @@
 import json
 
 import numpy as np
+import pytest
 
 from fltrack.cli import main
 from fltrack.studies.results import Results
@@ -54,6 +55,22 @@ def test_run_model_exchange(fmus3, tmp_path, capsys):
     assert common.sum() == len(a.time)
     dev = np.linalg.norm(a.vector("plant.o_world") - b.vector("plant.o_world")[common], axis=1)
     assert 0 < dev.max() <= 0.025, dev.max()
+
+
+@pytest.mark.parametrize("me", [False, True])
+def test_an_integer_set_works_in_every_master(fmus3, tmp_path, capsys, me):
+    """--set plant.M=2 (an integer literal, as the README writes it) for a Float64 / Real
+    variable: the value is set by the variable's type in both masters (it used to end in
+    "fmi3SetInt32: 'M' ... is of type Float64" in model exchange), and both runs see the
+    same mass: the same trajectory as with --set plant.M=2.0."""
+    runs = {}
+    for value in ("2", "2.0"):
+        out = tmp_path / f"{me}-{value}"
+        args = ["run", "case_iii", "--stop-time", "0.2", "--set", f"plant.M={value}", "--out",
+                str(out), "--quiet", "--no-plots"] + (["--model-exchange"] if me else [])
+        assert main(args) == 0, capsys.readouterr().err
+        runs[value] = Results(out / "results.csv")
+    assert np.array_equal(runs["2"]["plant.o_world[3]"], runs["2.0"]["plant.o_world[3]"])
 
 
 def test_run_model_exchange_refuses_cosimulation_options(fmus3, tmp_path, capsys):

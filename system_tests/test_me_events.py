@@ -266,3 +266,83 @@ def test_zeno_behaviour_is_stopped_with_a_message(ball, tmp_path):
     assert "state events accumulate" in msg and "'ball'" in msg, msg
     t_inf = math.sqrt(2.0 * H0 / G) * (1.0 + 2.0 * 0.5 / 0.5)
     assert abs(result.time - t_inf) <= 1e-6, result.time
+
+
+# ------------------------------------------- the same fixtures in the co-simulation master
+def cosim_run(sysdef, tmp_path, stop, h, record, params=None, options=None, **ex):
+    """The co-simulation master stepping the ME-only fixtures (integrated by the master over
+    each communication step, inputs held)."""
+    from fltrack.master import CoSimulation, Experiment
+    sim = CoSimulation(sysdef, [real(params)] if params else [], record,
+                       component_options=options)
+    result = sim.run(Experiment(0.0, stop, h, **ex), tmp_path / "cosim.csv")
+    return sim, result, (Results(result.csv_path) if result.rows else None)
+
+
+@pytest.mark.parametrize("version", [2, 3])
+def test_state_events_inside_a_communication_step(ball, ball3, tmp_path, version):
+    """The bouncing ball (ME only) in the co-simulation master at h = 0.1 s, DOP853 at
+    rtol = atol = 1e-10: each bounce falls inside a communication step, where the wrapped
+    integrator locates it as the coupled ME master does (same code); bounce times and
+    heights at the communication points match the closed form to 1e-9."""
+    stop = 3.0
+    sysdef = system([("ball", ball if version == 2 else ball3)])
+    sim, result, res = cosim_run(sysdef, tmp_path, stop, 0.1,
+                                 ["ball.h", "ball.v", "ball.bounces", "ball.t_bounce"],
+                                 options={"ball": {"rtol": 1e-10, "atol": 1e-10}})
+    assert sim.kinds == {"ball": "me"}
+    assert result.completed, result.error
+    want = bounce_times(stop)
+    got = sorted(set(res["ball.t_bounce"]) - {0.0})
+    assert len(got) == len(want) == 6, (got, want)
+    assert np.abs(np.array(got) - want).max() <= 1e-9, np.array(got) - want
+    h_want = np.array([ball_analytic(t, want)[0] for t in res.time])
+    assert np.abs(res["ball.h"] - h_want).max() <= 1e-9
+    assert res["ball.bounces"][-1] == 6
+
+
+def test_time_and_step_events_inside_communication_steps(ticker, tmp_path):
+    """The ticker (ME only) in the co-simulation master, h = 0.1 s, max_step 0.01 s for its
+    integrator: the time events at k T (T = 0.35 s, inside steps) and the step events
+    (x >= x_reset after a completed integrator step, then reset) happen as in the coupled ME
+    master, and the two masters agree on every recorded value at the communication points
+    (but at tick times, below) to rounding (same integration code, both solvers on the same 10 ms grid -- the wrapped one
+    restarted at every communication point --, the ticker's input is its start value:
+    nothing to hold)."""
+    sysdef = system([("ticker", ticker)])
+    params = {"ticker.T": T, "ticker.x_reset": X_RESET}
+    sim, result, res = cosim_run(sysdef, tmp_path, 2.0, 0.1, outputs("ticker"), params,
+                                 {"ticker": {"max_step": MAX_STEP, "rtol": 1e-10,
+                                             "atol": 1e-10}})
+    assert sim.kinds == {"ticker": "me"}
+    assert result.completed, result.error
+    me_result, me_res = run(sysdef, tmp_path, params=params)
+    assert me_result.completed
+    resets = resets_of(res)
+    assert len(resets) == 4 and np.abs(np.array(resets) - resets_of(me_res)).max() <= 1e-12
+    # a row at a tick's time (0.7 s, 1.4 s: communication points) holds the values after
+    # the tick here -- the FMU has handled the event by the end of the step, the right limit
+    # a co-simulation reports -- where the coupled ME master records the left limit
+    at_tick = np.abs(res.time / T - np.round(res.time / T)) < 1e-9
+    at_tick &= res.time > 0
+    assert list(np.round(res.time[at_tick], 9)) == [0.7, 1.4]
+    assert np.array_equal(res["ticker.ticks"][at_tick], np.round(res.time[at_tick] / T))
+    for name in OUTPUTS:
+        diff = np.abs(res[f"ticker.{name}"] - me_res[f"ticker.{name}"])[~at_tick]
+        assert diff.max() <= 1e-12, name
+
+
+def test_component_options_are_checked(ticker, fmus):
+    from fltrack.master import CoSimulation, MasterError
+    sysdef = system([("ticker", ticker)])
+    with pytest.raises(MasterError, match=r"component 'ticker': unknown option\(s\) \['tol'\]"):
+        CoSimulation(sysdef, component_options={"ticker": {"tol": 1e-6}})
+    with pytest.raises(MasterError, match="component 'ticker': unknown method 'Euler'"):
+        CoSimulation(sysdef, component_options={"ticker": {"method": "Euler"}})
+    with pytest.raises(MasterError, match="has no Co-Simulation interface"):
+        CoSimulation(sysdef, component_options={"ticker": {"interface": "cs"}})
+    with pytest.raises(MasterError, match="no component named 'tick'.*did you mean 'ticker'"):
+        CoSimulation(sysdef, component_options={"tick": {}})
+    plant = system([("plant", fmus["plant"])])
+    with pytest.raises(MasterError, match=r"option\(s\) \['rtol'\] apply to Model Exchange"):
+        CoSimulation(plant, component_options={"plant": {"rtol": 1e-6}})

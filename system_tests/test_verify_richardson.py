@@ -289,13 +289,20 @@ def test_verify_a_cs_only_fmu_fltrack_did_not_build(foreign_controller, tmp_path
 
 
 def test_convergence_of_a_cs_only_fmu_fltrack_did_not_build(foreign_controller, tmp_path):
+    """The foreign controller declares no units but has the controller's variables and
+    causalities: it implements that contract (units not declared are no contradiction), so
+    by default the reference is the monolithic solution with fltrack's controller core; with
+    --reference richardson, the co-simulation's own extrapolation, without any core."""
     toml = swapped_scenario(tmp_path, "controller", foreign_controller)
     out = tmp_path / "c"
     rc, text = cli("convergence", toml, "--steps", 0.005, 0.01, "--no-bisect", "--out", out)
     assert rc == 0, text
-    assert "no in-process model core" in text and "Reference: **Richardson extrapolation" in text
-    assert (f"because component 'controller' ({FOREIGN_ID}.fmu) is not one of fltrack's models "
-            "and implements no fltrack block's contract") in text
+    assert "Reference: **the monolithic solution of the model cores" in text
+    assert "its contract is fltrack_controller's" in text
+    rc, text = cli("convergence", toml, "--steps", 0.005, 0.01, "--no-bisect", "--reference",
+                   "richardson", "--out", out)
+    assert rc == 0, text
+    assert "Reference: **Richardson extrapolation" in text
     rep = json.loads((out / "convergence.json").read_text())
     assert rep["reference"]["kind"] == "richardson" and rep["reference"]["status"] == "ok"
     gs = rep["table"]["gauss-seidel"]
@@ -340,7 +347,7 @@ def test_verify_the_pythonfmu_plant_of_the_foreign_exporters(ready, tmp_path):
         pytest.skip(str(exc))
     toml = swapped_scenario(tmp_path, "plant", fmu)
     out = tmp_path / "v"
-    rc, text = cli("verify", toml, "--stop-time", 4, "--steps", 0.005, 0.01, "--out", out)
+    rc, text = cli("verify", toml, "--stop-time", 4, "--steps", 0.0025, 0.005, 0.01, "--out", out)
     assert rc == 0, text
     assert "Reference: **Richardson extrapolation of the co-simulation" in text
     assert "component 'plant' (pythonfmu_plant_cs.fmu, FMI 2.0) has no Model Exchange" in text

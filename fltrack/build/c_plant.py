@@ -46,7 +46,7 @@ substeps of the classical 4th-order Runge-Kutta method, each followed by the pro
 R onto SO(3) (its polar factor).  Invalid parameters, non-finite inputs and a diverging
 state are reported through the logger with the variable's name and value and return
 fmi2Error.  FMU state get/set/serialize are supported.</p>
-<p>See docs/byo_plant.md in the fltrack repository.</p>
+<p>See docs/byo_block.md in the fltrack repository.</p>
 </body></html>
 """
 

@@ -1,25 +1,33 @@
-"""The co-simulation master: loads the FMI 2.0 CS FMUs named in an SSP system, checks the
-wiring, steps them with a fixed communication step and records results to CSV.
+"""The co-simulation master: loads the FMUs named in an SSP system, checks the wiring, steps
+them with a fixed (or adaptive) communication step and records results to CSV.
+
+Every FMU kind takes part (``fltrack.master.instances``): FMI 2.0 and FMI 3.0 Co-Simulation
+FMUs step themselves; Model-Exchange-only FMUs (FMI 2.0 or 3.0) are integrated over each
+step by the master with their inputs held (``model_exchange.MeCsInstance``); mixed in one
+system.
 
 Algorithms (``algorithm=``):
 
 * ``gauss-seidel`` (default): the components step one after the other in the order of the
   feedthrough graph (a component whose outputs depend algebraically on an input comes after
   the source of that input).  Each component's inputs are set just before it steps, from the
-  latest outputs: components earlier in the order have already reached t + h.
+  latest outputs: components earlier in the order have already reached t + h.  The members
+  of an algebraic loop step one after the other too, then the loop is solved at t + h.
 * ``jacobi``: all components step from t to t + h with inputs from time t; then the
   outputs at t + h are exchanged in feedthrough order.
 
 Either way the exchange at a communication point (:mod:`fltrack.master.exchange`) resolves
-direct feedthrough in that order, so every input seen at t is consistent with the outputs at t.  Per step each component gets
-exactly one batched fmi2SetReal, one fmi2DoStep and one fmi2GetReal, with value references
-resolved once into preallocated ctypes arrays.
+direct feedthrough in that order, algebraic loops by iteration, so every input seen at t is
+consistent with the outputs at t.  Per step each FMI 2 component gets exactly one batched
+fmi2SetReal, one fmi2DoStep and one fmi2GetReal, with value references resolved once into
+preallocated ctypes arrays (units of another factor converted on the way).
 
 Errors: every problem found before stepping (unknown component or variable, wrong causality
-or type, unit mismatch, input driven twice, algebraic loop, bad parameter name or type, bad
-experiment) raises :class:`MasterError` naming the file, line, component and variable.  An
-FMU error while running stops the run: the error names the component, the FMI function, the
-time and the FMU's own log messages, and the results recorded so far are written.
+or type, incompatible units, input driven twice, bad parameter name or type, bad component
+options, bad experiment) raises :class:`MasterError` naming the file, line, component and
+variable.  An FMU error while running, or an algebraic loop that does not converge, stops
+the run: the error names the component, the FMI function or the variable, the time and the
+FMU's own log messages, and the results recorded so far are written.
 """
 import csv
 import dataclasses
