@@ -41,6 +41,7 @@ bench: build
 	$(BIN)/python benchmarks/bench_formation.py
 	$(BIN)/python benchmarks/bench_adaptive.py
 	$(BIN)/python benchmarks/bench_verify.py
+	$(BIN)/python benchmarks/bench_swaps.py
 
 verify: build
 	$(BIN)/fltrack verify case_iii --out results/case_iii-verify
