@@ -2,15 +2,14 @@
 
 * On fltrack's own case (iii), ``--reference richardson`` against the coupled-ME reference.
 * With a Co-Simulation-only FMU that fltrack did not build (so no Model Exchange, no fltrack
-  FMI 3 twin, no in-process core, no contract twin: pythonfmu writes no units): the reference
-  is the Richardson extrapolation of the co-simulation, the reports say so and why, the
-  monolithic check is skipped with its reason, and no "run 'fltrack build'" advice appears.
-  The FMU: fltrack's controller core behind pythonfmu 0.7.0's own builder (built here, the
-  core bundled under the package name ``richardson_controller_core``); the controller is
-  the block that can be swapped today, because the plant has no feedthrough, so pythonfmu's
-  missing dependency information (read as "every output depends on every input") makes no
-  algebraic loop.  The plant of system_tests/foreign/exporters.py does, with the
-  controller's feedthrough: the master solves that loop by iteration.
+  FMI 3 twin, no in-process core): verify's reference is the Richardson extrapolation of the
+  co-simulation, the reports say so and why, the monolithic check is skipped with its
+  reason, and no "run 'fltrack build'" advice appears.  The FMU: fltrack's controller core
+  behind pythonfmu 0.7.0's own builder (system_tests/foreign/exporters.py,
+  build_pythonfmu_controller_cs); the plant has no feedthrough, so pythonfmu's missing
+  dependency information (read as "every output depends on every input") makes no
+  algebraic loop with it.  The plant of exporters.py does, with the controller's
+  feedthrough: the master solves that loop by iteration.
 * The guard: unstable coarse steps of the halving are reported and skipped; too few stable
   runs, or no asymptotic range, are reported (status, exit code 1), not a crash.
 
@@ -19,8 +18,6 @@ touches freed memory at process exit (docs/architecture.md).
 """
 import importlib.util
 import json
-import os
-import subprocess
 import sys
 from pathlib import Path
 
@@ -42,125 +39,7 @@ sys.modules[_spec.name] = exporters
 _spec.loader.exec_module(exporters)
 
 STOP = 10.0        # contains the flip (over by ~2 s), where the co-simulation error peaks
-FOREIGN_ID = "pythonfmu2_controller_cs"
-
-_CONTROLLER_SCRIPT = '''\
-"""fltrack's controller as an FMI 2.0 Co-Simulation FMU written by pythonfmu's own builder
-(system_tests/test_verify_richardson.py): ControllerCore of the bundled copy of fltrack's
-core (package richardson_controller_core).  The torques depend directly on the inputs: the
-outputs are recomputed when read after an input was set."""
-from pythonfmu import Boolean, Fmi2Causality, Fmi2Slave, Fmi2Variability, Integer, Real
-from pythonfmu.enums import Fmi2Status
-
-from richardson_controller_core.contract import ModelError, ParameterError
-from richardson_controller_core.controller.core import ControllerCore
-
-IFACE = ControllerCore.interface
-TYPES = {"Real": Real, "Integer": Integer, "Boolean": Boolean}
-
-
-class Pythonfmu2ControllerCs(Fmi2Slave):
-    author = "fltrack system_tests"
-    description = IFACE.description
-
-    def __init__(self, **kwargs):
-        super().__init__(**kwargs)
-        self.modelName = "%(id)s"
-        self.values = {v.name: (v.start if v.start is not None else 0.0) for v in IFACE.variables}
-        self.core = None
-        self.x = None
-        self.t = 0.0
-        self.stale = True
-        self.failed = None
-        for v in IFACE.variables:
-            kw = dict(causality=getattr(Fmi2Causality, v.causality),
-                      description=v.full_description, getter=self._getter(v))
-            if v.causality == "parameter":
-                kw["variability"] = Fmi2Variability.fixed
-            if v.causality != "output":
-                kw["setter"] = self._setter(v.name)
-            self.register_variable(TYPES[v.type](v.name, **kw))
-
-    def _getter(self, var):
-        name = var.name
-        if var.causality != "output":
-            return lambda: self.values[name]
-
-        def get_():
-            if self.stale and self.core is not None and self.failed is None:
-                self._outputs()
-            return self.values[name]
-        return get_
-
-    def _setter(self, name):
-        def set_(value):
-            self.values[name] = value
-            self.stale = True
-        return set_
-
-    def _outputs(self):
-        u = [self.values[n] for n in IFACE.inputs]
-        try:
-            y = self.core.outputs(self.t, self.x, u)
-        except ModelError as exc:
-            self.failed = f"{IFACE.model_name}: {exc}"
-            self.log(self.failed, Fmi2Status.error)
-            return
-        for n, val in zip(IFACE.outputs, y):
-            self.values[n] = val
-        self.stale = False
-
-    def exit_initialization_mode(self):
-        try:
-            self.core = ControllerCore({n: self.values[n] for n in IFACE.parameters})
-        except ParameterError as exc:
-            self.failed = f"{IFACE.model_name}: {exc}"
-            self.log(self.failed, Fmi2Status.error)
-            return
-        self.x = self.core.initial_state()
-        self.stale = True
-
-    def do_step(self, current_time, step_size):
-        if self.core is None or self.failed is not None:
-            self.log(self.failed or "doStep before exitInitializationMode", Fmi2Status.error)
-            return False
-        u = [self.values[n] for n in IFACE.inputs]
-        try:
-            self.x = self.core.step(current_time, step_size, self.x, u)
-        except ModelError as exc:
-            self.failed = f"{IFACE.model_name}: {exc}"
-            self.log(self.failed, Fmi2Status.error)
-            return False
-        self.t = current_time + step_size
-        self.stale = True
-        return True
-'''
-
-
-def build_pythonfmu_controller_cs(out_dir):
-    """fltrack's controller as an FMI 2.0 CS FMU from pythonfmu's own builder (a subprocess:
-    the builder imports the script and its package, which must not shadow the FMU's copy)."""
-    import tempfile
-    exporters.require("pythonfmu", load=False)
-    out_dir = Path(out_dir)
-    out_dir.mkdir(parents=True, exist_ok=True)
-    with tempfile.TemporaryDirectory(prefix="pythonfmu_ctrl_") as tmp:
-        tmp = Path(tmp)
-        src = tmp / "src"
-        src.mkdir()
-        script = src / f"{FOREIGN_ID}.py"
-        script.write_text(_CONTROLLER_SCRIPT % {"id": FOREIGN_ID})
-        pkg = exporters.bundle_core("fltrack.controller.core", "richardson_controller_core", src)
-        env = dict(os.environ, PYTHONDONTWRITEBYTECODE="1")
-        env.pop("PYTHONPATH", None)
-        r = subprocess.run([sys.executable, "-m", "pythonfmu", "build", "-f", str(script), "-d",
-                            str(out_dir), str(pkg)], capture_output=True, text=True, cwd=tmp,
-                           env=env)
-        assert r.returncode == 0, r.stdout + r.stderr
-    fmu = out_dir / f"{FOREIGN_ID}.fmu"
-    assert fmu.is_file(), sorted(p.name for p in out_dir.iterdir())
-    return fmu
-
+FOREIGN_ID = exporters.PYTHONFMU_CONTROLLER_ID
 
 @pytest.fixture(scope="module")
 def ready(fmus, fmus3):
@@ -170,7 +49,7 @@ def ready(fmus, fmus3):
 @pytest.fixture(scope="module")
 def foreign_controller(ready, tmp_path_factory):
     try:
-        return build_pythonfmu_controller_cs(tmp_path_factory.mktemp("foreign_ctrl"))
+        return exporters.build_pythonfmu_controller_cs(tmp_path_factory.mktemp("foreign_ctrl"))
     except exporters.ExporterMissing as exc:
         pytest.skip(str(exc))
 

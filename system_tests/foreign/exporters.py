@@ -38,6 +38,7 @@ from unittest import mock
 #: modelIdentifier (= file stem) of each FMU
 CASADI_PLANT_ID = "casadi_plant_me"
 PYTHONFMU_PLANT_ID = "pythonfmu_plant_cs"
+PYTHONFMU_CONTROLLER_ID = "pythonfmu2_controller_cs"
 PYTHONFMU3_CONTROLLER_ID = "pythonfmu3_controller_cs"
 
 #: the pip requirement of each exporter (what CI installs)
@@ -423,6 +424,99 @@ class PythonfmuPlantCs(Fmi2Slave):
         return True
 '''
 
+_PYTHONFMU_CONTROLLER_SCRIPT = '''\
+"""fltrack's controller as an FMI 2.0 Co-Simulation FMU written by pythonfmu's own builder
+(system_tests/foreign/exporters.py): ControllerCore of the bundled copy of fltrack's
+core (package foreign_controller2_core).  The torques depend directly on the inputs: the
+outputs are recomputed when read after an input was set."""
+from pythonfmu import Boolean, Fmi2Causality, Fmi2Slave, Fmi2Variability, Integer, Real
+from pythonfmu.enums import Fmi2Status
+
+from foreign_controller2_core.contract import ModelError, ParameterError
+from foreign_controller2_core.controller.core import ControllerCore
+
+IFACE = ControllerCore.interface
+TYPES = {"Real": Real, "Integer": Integer, "Boolean": Boolean}
+
+
+class Pythonfmu2ControllerCs(Fmi2Slave):
+    author = "fltrack system_tests"
+    description = IFACE.description
+
+    def __init__(self, **kwargs):
+        super().__init__(**kwargs)
+        self.modelName = "%(id)s"
+        self.values = {v.name: (v.start if v.start is not None else 0.0) for v in IFACE.variables}
+        self.core = None
+        self.x = None
+        self.t = 0.0
+        self.stale = True
+        self.failed = None
+        for v in IFACE.variables:
+            kw = dict(causality=getattr(Fmi2Causality, v.causality),
+                      description=v.full_description, getter=self._getter(v))
+            if v.causality == "parameter":
+                kw["variability"] = Fmi2Variability.fixed
+            if v.causality != "output":
+                kw["setter"] = self._setter(v.name)
+            self.register_variable(TYPES[v.type](v.name, **kw))
+
+    def _getter(self, var):
+        name = var.name
+        if var.causality != "output":
+            return lambda: self.values[name]
+
+        def get_():
+            if self.stale and self.core is not None and self.failed is None:
+                self._outputs()
+            return self.values[name]
+        return get_
+
+    def _setter(self, name):
+        def set_(value):
+            self.values[name] = value
+            self.stale = True
+        return set_
+
+    def _outputs(self):
+        u = [self.values[n] for n in IFACE.inputs]
+        try:
+            y = self.core.outputs(self.t, self.x, u)
+        except ModelError as exc:
+            self.failed = f"{IFACE.model_name}: {exc}"
+            self.log(self.failed, Fmi2Status.error)
+            return
+        for n, val in zip(IFACE.outputs, y):
+            self.values[n] = val
+        self.stale = False
+
+    def exit_initialization_mode(self):
+        try:
+            self.core = ControllerCore({n: self.values[n] for n in IFACE.parameters})
+        except ParameterError as exc:
+            self.failed = f"{IFACE.model_name}: {exc}"
+            self.log(self.failed, Fmi2Status.error)
+            return
+        self.x = self.core.initial_state()
+        self.stale = True
+
+    def do_step(self, current_time, step_size):
+        if self.core is None or self.failed is not None:
+            self.log(self.failed or "doStep before exitInitializationMode", Fmi2Status.error)
+            return False
+        u = [self.values[n] for n in IFACE.inputs]
+        try:
+            self.x = self.core.step(current_time, step_size, self.x, u)
+        except ModelError as exc:
+            self.failed = f"{IFACE.model_name}: {exc}"
+            self.log(self.failed, Fmi2Status.error)
+            return False
+        self.t = current_time + step_size
+        self.stale = True
+        return True
+'''
+
+
 _PYTHONFMU3_CONTROLLER_SCRIPT = '''\
 """fltrack's controller as an FMI 3.0 Co-Simulation FMU written by pythonfmu3's own builder
 (system_tests/foreign/exporters.py).  do_step calls ControllerCore.step, the outputs
@@ -572,6 +666,13 @@ def build_pythonfmu_plant_cs(out_dir):
                              "fltrack.plant.core", "foreign_plant_core", out_dir)
 
 
+def build_pythonfmu_controller_cs(out_dir):
+    """The controller as an FMI 2.0 Co-Simulation FMU built by pythonfmu 0.7.0's own builder
+    (no dependency information: by the FMI rule every output depends on every input)."""
+    return _build_python_fmu("pythonfmu", PYTHONFMU_CONTROLLER_ID, _PYTHONFMU_CONTROLLER_SCRIPT,
+                             "fltrack.controller.core", "foreign_controller2_core", out_dir)
+
+
 def build_pythonfmu3_controller_cs(out_dir):
     """The controller as an FMI 3.0 Co-Simulation FMU built by pythonfmu3 0.3.4's own builder."""
     return _build_python_fmu("pythonfmu3", PYTHONFMU3_CONTROLLER_ID,
@@ -581,10 +682,12 @@ def build_pythonfmu3_controller_cs(out_dir):
 
 BUILDERS = {CASADI_PLANT_ID: build_casadi_plant_me,
             PYTHONFMU_PLANT_ID: build_pythonfmu_plant_cs,
+            PYTHONFMU_CONTROLLER_ID: build_pythonfmu_controller_cs,
             PYTHONFMU3_CONTROLLER_ID: build_pythonfmu3_controller_cs}
 
 #: the exporter package each builder needs
 TOOLS = {CASADI_PLANT_ID: "casadi", PYTHONFMU_PLANT_ID: "pythonfmu",
+         PYTHONFMU_CONTROLLER_ID: "pythonfmu",
          PYTHONFMU3_CONTROLLER_ID: "pythonfmu3"}
 
 
