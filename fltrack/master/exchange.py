@@ -144,6 +144,30 @@ class ExchangePlan:
     def __len__(self):
         return len(self.order)
 
+    def remapped(self, inputs: list[list[str]], outputs: list[list[str]]) -> "ExchangePlan":
+        """The same plan on other buffers: component i's input buffer in the order of
+        inputs[i] and its read returning outputs[i] (e.g. a model core's whole input and
+        output vectors, so nothing is copied in between).  Every connected input and every
+        link source must be in them."""
+        import copy
+        new = copy.copy(self)
+        kmap = [[names.index(v) for v in old] for names, old in zip(inputs, self.inputs)]
+        pmap = [[names.index(v) if v in names else None for v in old]
+                for names, old in zip(outputs, self.outputs)]
+        link = lambda i, x: (kmap[i][x[0]], x[1], pmap[x[1]][x[2]])
+        new.inputs, new.outputs = [list(v) for v in inputs], [list(v) for v in outputs]
+        new.links = [[link(i, x) for x in links] for i, links in enumerate(self.links)]
+        new.early = [[link(i, x) for x in links] for i, links in enumerate(self.early)]
+        new.late = [[link(i, x) for x in links] for i, links in enumerate(self.late)]
+        new.loop_links = [[(i, kmap[i][k], s, pmap[s][p]) for i, k, s, p in ll]
+                          for ll in self.loop_links]
+        new.conversions = [[(kmap[i][k], f, o) for k, f, o in conv]
+                           for i, conv in enumerate(self.conversions)]
+        new._factor = [{k: (f, o) for k, f, o in conv} for conv in new.conversions]
+        new.stats = LoopStats()
+        new.solvers = [LoopSolver(new, j) for j in range(len(new.loops))]
+        return new
+
     def _value(self, i, k, y):
         conv = self._factor[i].get(k)
         return y if conv is None else conv[0] * y + conv[1]

@@ -57,16 +57,10 @@ class CoupledCores:
             self.u0.append(list(inst.inputs))
         self.n = n
         self.x0 = np.concatenate([np.asarray(c.initial_state(), float) for c in self.cores])
-        self.plan = ExchangePlan(cp)
+        # the exchange step on the cores' own input and output vectors
+        self.plan = ExchangePlan(cp).remapped([c.interface.inputs for c in self.cores],
+                                              [c.interface.outputs for c in self.cores])
         idx = {name: i for i, name in enumerate(self.order)}
-        iface_inputs = [c.interface.inputs for c in self.cores]
-        # positions of each component's connected inputs in its core's input vector, and of
-        # its fetched outputs in the core's output vector (None: a recorded input or
-        # parameter, never the source of a link)
-        self._in_pos = [[iface_inputs[i].index(v) for v in names]
-                        for i, names in enumerate(self.plan.inputs)]
-        self._out_pos = [[c.interface.outputs.index(v) if v in c.interface.outputs else None
-                          for v in names] for c, names in zip(self.cores, self.plan.outputs)]
         self.rec = []
         for comp, var in self.record:
             i = idx[comp]
@@ -85,20 +79,8 @@ class CoupledCores:
             X = X.tolist()  # Python floats: numpy scalars slow the pure-Python cores ~3x
         xs = [X[s] for s in self.slices]
         us = [list(u) for u in self.u0]
-        ys = [None] * len(self.cores)
-        conn = [[0.0] * len(p) for p in self._in_pos]
-
-        def write(i):
-            u = us[i]
-            for k, pos in enumerate(self._in_pos[i]):
-                u[pos] = conn[i][k]
-
-        def read(i):
-            ys[i] = self.cores[i].outputs(t, xs[i], us[i])
-            y = ys[i]
-            return [None if p is None else y[p] for p in self._out_pos[i]]
-
-        self.plan.resolve(conn, read, write)
+        cores = self.cores
+        ys = self.plan.resolve(us, lambda i: cores[i].outputs(t, xs[i], us[i]), _nothing, t=t)
         return xs, us, ys
 
     def rhs(self, t, X):
@@ -143,3 +125,7 @@ def orthonormality_drift(values, columns, prefix="plant"):
                   for i in (1, 2, 3) for j in (1, 2, 3)], axis=1).reshape(-1, 3, 3)
     err = np.einsum("nki,nkj->nij", R, R) - np.eye(3)
     return float(np.abs(err).max()) if len(err) else math.nan
+
+
+def _nothing(i):
+    """write() of the exchange on the cores: their input vectors are the buffers."""

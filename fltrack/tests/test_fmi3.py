@@ -399,7 +399,7 @@ def test_coupled_model_exchange_of_case_iii_is_the_monolithic_reference(fmus3):
 
     def rhs(t, X):
         X = X.tolist()
-        ins = [[0.0] * len(inst.ivr) for inst in insts]
+        ins = [list(u) for u in cc.u0]    # the cores' input vectors, unconnected inputs set
         for i, inst in enumerate(insts):
             inst.fmu.fmi3SetTime(inst.fmu.component, t)
             inst.set_x(X[cc.slices[i]])
