@@ -274,7 +274,7 @@ class Fmu3Instance:
         st = self._get(self.component, self._out_vr, self._n_out, self._out_val, self._n_out)
         if st > FMI_WARNING:
             self._check(st, "fmi3GetFloat64", t)
-        return self._out_val[:self._n_out] if self._n_out < len(self._out_val) else self._out_val
+        return self._out_val  # reused buffer: read before the next get of this instance
 
     def do_step(self, t, h):
         st = self._step(self.component, t, h, False, *self._flag_refs)
