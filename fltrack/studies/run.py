@@ -51,6 +51,11 @@ def run_scenario(scenario: Scenario, out: str | Path, *, model_exchange: bool = 
         log(f"  system {scenario.system}, {scheme}, t = {ex.start:g} .. {ex.stop:g} s")
         for n in notes:
             log(f"  {n}")
+        cp = sim.coupling
+        for line in cp.feedthrough_notes + [
+                f"algebraic loop {{{', '.join(loop)}}}: solved at every right-hand side"
+                for loop in cp.loops] + [f"warning: {w}" for w in cp.warnings]:
+            log(f"  {line}")
         result = sim.run(mex, csv_path, progress)
     else:
         scheme = f"{ex.algorithm}, h = {ex.step:g} s"
