@@ -97,3 +97,21 @@ def block(name: str) -> Block:
 def by_model_name(model_name: str):
     """The block whose FMUs have this modelName, or None (an FMU fltrack did not build)."""
     return next((b for b in BLOCKS if b.model_name == model_name), None)
+
+
+def built_by_fltrack(path) -> bool:
+    """True if path is fmus/ (FMU_DIR, or fmus/fmi3/) or one of the FMUs 'fltrack build'
+    writes there (a block's FMU, its FMI 3 variant, c_plant.fmu): only then is "run
+    'fltrack build' first" the fix for a missing file."""
+    p, root = Path(path).resolve(), FMU_DIR.resolve()
+    files = {b.fmu_file for b in BLOCKS}
+    built = ({root / f for f in files} | {root / "fmi3" / f for f in files}
+             | {root / "c_plant.fmu", root, root / "fmi3"})
+    return p in built
+
+
+def not_found(path, what: str = "") -> str:
+    """The message for a missing file: the build hint for what fltrack builds, else what it is."""
+    if built_by_fltrack(path):
+        return f"{path} not found: run 'fltrack build' first"
+    return f"{what + ' ' if what else ''}{path} not found"

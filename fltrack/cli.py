@@ -5,7 +5,7 @@ import json
 import sys
 from pathlib import Path
 
-from .blocks import FMU_DIR, ROOT, SCENARIO_DIR
+from .blocks import FMU_DIR, ROOT, SCENARIO_DIR, built_by_fltrack, not_found
 from .master import ALGORITHMS, MasterError
 from .ssp import SspError
 
@@ -180,7 +180,7 @@ def cmd_refs(args):
     for block in BLOCKS:
         fmu = Path(args.fmus) / block.fmu_file
         if not fmu.is_file():
-            hint = ("" if _fltrack_builds(fmu) else
+            hint = ("" if built_by_fltrack(fmu) else
                     f" (the references come from fltrack's own FMUs: 'fltrack build --out {args.fmus}')")
             raise MasterError(not_found(fmu, f"FMU of block '{block.name}'") + hint)
         print(f"wrote {write_crosscheck(block.name, fmu, args.out)}")
@@ -214,25 +214,6 @@ def cmd_docs(args):
     return 0
 
 
-def _fltrack_builds(path) -> bool:
-    """True if path is fmus/ (fltrack.blocks.FMU_DIR, or fmus/fmi3/) or one of the FMUs
-    'fltrack build' writes there (a block's FMU, its FMI 3 variant, c_plant.fmu): only then
-    is "run 'fltrack build' first" the fix for a missing file."""
-    from .blocks import BLOCKS
-    p, root = Path(path).resolve(), FMU_DIR.resolve()
-    files = {b.fmu_file for b in BLOCKS}
-    built = ({root / f for f in files} | {root / "fmi3" / f for f in files}
-             | {root / "c_plant.fmu", root, root / "fmi3"})
-    return p in built
-
-
-def not_found(path, what="") -> str:
-    """The message for a missing file: the build hint for what fltrack builds, else what it is."""
-    if _fltrack_builds(path):
-        return f"{path} not found: run 'fltrack build' first"
-    return f"{what + ' ' if what else ''}{path} not found"
-
-
 def _fmus_in(target, command):
     """The .fmu files a check/validate command works on (a folder searched recursively, or
     one file), or an error message."""
@@ -243,7 +224,7 @@ def _fmus_in(target, command):
         return [target], None
     fmus = sorted(target.rglob("*.fmu"))
     if not fmus:
-        hint = ": run 'fltrack build' first" if _fltrack_builds(target) else ""
+        hint = ": run 'fltrack build' first" if built_by_fltrack(target) else ""
         return None, f"{command}: no .fmu files in {target}{hint}"
     return fmus, None
 

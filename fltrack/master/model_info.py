@@ -4,6 +4,7 @@ from one of fltrack's interface tables."""
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from ..blocks import not_found
 from .errors import MasterError
 from .units import BASE, UnitDef, unit_definitions, variable_unit
 
@@ -63,7 +64,7 @@ def model_info_from_fmu(path: str | Path) -> ModelInfo:
     from fmpy import read_model_description
     path = Path(path)
     if not path.is_file():
-        raise MasterError(f"FMU {path} not found")
+        raise MasterError(not_found(path, "FMU"))
     try:
         md = read_model_description(str(path), validate=False)
     except Exception as exc:

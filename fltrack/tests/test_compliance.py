@@ -6,7 +6,8 @@ from pathlib import Path
 import pytest
 
 from fltrack.blocks import FMU_DIR, NAMES, ROOT
-from fltrack.cli import not_found, main
+from fltrack.blocks import not_found
+from fltrack.cli import main
 from fltrack.toolchains.compliance import (ERROR, WARNING, Finding, grade_fmpy, audit, errors,
                                            fmutool_problems, master_findings, report, verdict)
 

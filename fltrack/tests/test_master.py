@@ -75,3 +75,15 @@ def test_progress_is_throttled_and_reports_the_end():
     report.done(2.0)
     assert seen == [(1.5, 2.0), (2.0, 2.0)]
     Progress(None, 1.0).done(1.0)  # no callback: nothing to do
+
+
+def test_a_missing_fmu_gets_the_build_hint_only_if_fltrack_builds_it(tmp_path, monkeypatch):
+    """Running before building: fmus/plant.fmu missing says "run 'fltrack build' first"; a
+    user's missing FMU does not get that advice."""
+    from fltrack import blocks
+    from fltrack.master.model_info import model_info_from_fmu
+    monkeypatch.setattr(blocks, "FMU_DIR", tmp_path / "fmus")
+    with pytest.raises(MasterError, match=r"fmus/plant.fmu not found: run 'fltrack build' first$"):
+        model_info_from_fmu(tmp_path / "fmus" / "plant.fmu")
+    with pytest.raises(MasterError, match=r"^FMU \S+/vendor/acme.fmu not found$"):
+        model_info_from_fmu(tmp_path / "vendor" / "acme.fmu")
