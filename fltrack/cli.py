@@ -76,7 +76,11 @@ def cmd_run(args):
     result, info = report.result, report.summary
     if result.error is not None:
         print(f"error: {result.error}", file=sys.stderr)
-        print(f"  results up to t = {result.time} s are in {out / 'results.csv'}", file=sys.stderr)
+        if result.rows:
+            print(f"  results up to t = {result.time:g} s are in {out / 'results.csv'}",
+                  file=sys.stderr)
+        else:
+            print("  no results: the run stopped before its first row", file=sys.stderr)
         return 1
     for key in ("max_norm_y_last_10s", "peak_thrust", "peak_torque", "max_shape_error_last_10s",
                 "max_agent_norm_y_last_10s", "min_distance_after_5s"):

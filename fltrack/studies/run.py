@@ -99,7 +99,8 @@ def run_scenario(scenario: Scenario, out: str | Path, *, model_exchange: bool = 
                 log(f"  wrote {p}")
             report.files += paths
     (out / "summary.json").write_text(json.dumps(info, indent=2) + "\n")
-    log(f"  wrote {csv_path} ({result.rows} rows) and {out / 'summary.json'}")
+    rows = f"{result.rows} rows" if result.rows else "the header only: no row was reached"
+    log(f"  wrote {csv_path} ({rows}) and {out / 'summary.json'}")
     report.files += [csv_path, out / "summary.json"]
     if result.stats and "accepted" in result.stats and not model_exchange:
         st = result.stats

@@ -113,8 +113,10 @@ def find_scenario(ref):
     for c in candidates:
         if c.is_file():
             return c
-    known = ", ".join(sorted(f.stem for f in SCENARIO_DIR.glob("*.toml")))
-    raise MasterError(f"scenario {ref!r} not found (known scenarios: {known})")
+    from ..master.errors import suggest
+    names = sorted(f.stem for f in SCENARIO_DIR.glob("*.toml"))
+    raise MasterError(f"scenario {ref!r} not found{suggest(str(ref), names)} (known scenarios: "
+                      f"{', '.join(names)})")
 
 
 def load_scenario(ref):
