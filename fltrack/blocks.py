@@ -41,7 +41,9 @@ class Block:
 
     @property
     def folder(self) -> Path:
-        return ROOT / self.name
+        """Where the block's modules are: <project>/<name>/ in a checkout (installed as
+        fltrack.<name>), site-packages/fltrack/<name>/ in an installed wheel."""
+        return Path(importlib.import_module(self.package).__file__).resolve().parent
 
     @property
     def model_name(self) -> str:

@@ -22,7 +22,8 @@ def get_block(name):
 
 
 def _source_dirs():
-    return {"fltrack": blocks.ROOT / "fltrack", **{b.name: b.folder for b in blocks.BLOCKS}}
+    return {"fltrack": Path(blocks.__file__).resolve().parent,
+            **{b.name: b.folder for b in blocks.BLOCKS}}
 
 
 def bundle_sources(block: str, adapter: str = "fmi2") -> dict[str, bytes]:
