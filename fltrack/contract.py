@@ -224,15 +224,22 @@ class Params:
     def __getitem__(self, name):
         return self.values[name]
 
+    #: how an entry of a vector or matrix is read (fltrack.build.compiled reads symbols as
+    #: they are)
+    number = staticmethod(float)
+
     def vec(self, name):
-        return tuple(float(self.values[f"{name}[{i}]"]) for i in (1, 2, 3))
+        num = self.number
+        return tuple(num(self.values[f"{name}[{i}]"]) for i in (1, 2, 3))
 
     def mat(self, name):
-        return tuple(float(self.values[f"{name}[{i},{j}]"]) for i in (1, 2, 3) for j in (1, 2, 3))
+        num = self.number
+        return tuple(num(self.values[f"{name}[{i},{j}]"]) for i in (1, 2, 3) for j in (1, 2, 3))
 
     def sym(self, name):
         """A symmetric matrix given by its six entries, as a flat 3x3 tuple."""
-        g = lambda i, j: float(self.values[f"{name}[{i},{j}]"])
+        num = self.number
+        g = lambda i, j: num(self.values[f"{name}[{i},{j}]"])
         xx, yy, zz, xy, xz, yz = g(1, 1), g(2, 2), g(3, 3), g(1, 2), g(1, 3), g(2, 3)
         return (xx, xy, xz, xy, yy, yz, xz, yz, zz)
 

@@ -12,6 +12,59 @@ import math
 IDENTITY = (1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0)
 
 
+class FloatOps:
+    """The scalar operations behind the value-dependent code of the cores (floats).
+
+    A core must not branch on a value with a plain ``if`` in the code that
+    ``fltrack.build.compiled`` traces (its equations): the branch goes through
+    :func:`branch` / :func:`select`, maxima through ``OPS.max``, transcendental functions
+    through ``OPS.sqrt`` etc., and a check that raises through :func:`fails`.  For floats
+    these are the plain Python operations (the numbers are those of the direct code); the
+    generator swaps :data:`OPS` for CasADi's (``if_else``, ``fmax``, ...) while it traces.
+    """
+    sqrt = staticmethod(math.sqrt)
+    sin = staticmethod(math.sin)
+    cos = staticmethod(math.cos)
+    max = staticmethod(max)
+    abs = staticmethod(abs)
+
+    @staticmethod
+    def select(cond, a, b):
+        """a if cond else b (both already evaluated)."""
+        return a if cond else b
+
+    @staticmethod
+    def branch(cond, f, g, *args):
+        """f(*args) if cond else g(*args): only the branch taken is evaluated."""
+        return f(*args) if cond else g(*args)
+
+    @staticmethod
+    def fails(cond):
+        """The truth value of a check that raises when true (a traced function assumes it
+        is false: the compiled FMU checks it before it calls the function)."""
+        return bool(cond)
+
+
+#: the operations in use; fltrack.build.compiled replaces them while it traces a core
+OPS = FloatOps()
+
+
+def select(cond, a, b):
+    """a if cond else b, for floats and for traced symbols (both a and b are evaluated)."""
+    return OPS.select(cond, a, b)
+
+
+def branch(cond, f, g, *args):
+    """f(*args) if cond else g(*args), for floats (only the branch taken runs) and for
+    traced symbols (both are traced, the result is chosen per component)."""
+    return OPS.branch(cond, f, g, *args)
+
+
+def fails(cond):
+    """True if a raising check fails (floats); False while a core is traced."""
+    return OPS.fails(cond)
+
+
 def add(a, b):
     return (a[0] + b[0], a[1] + b[1], a[2] + b[2])
 
@@ -83,14 +136,8 @@ def exp_so3(w):
     """Rodrigues' formula: the rotation exp(w^) for a rotation vector w (radians)."""
     x, y, z = w
     t2 = x * x + y * y + z * z
-    if t2 < 1e-8:
-        # Taylor series; the truncation error is below 1e-24 here
-        a = 1.0 - t2 / 6.0 + t2 * t2 / 120.0
-        b = 0.5 - t2 / 24.0 + t2 * t2 / 720.0
-    else:
-        t = math.sqrt(t2)
-        a = math.sin(t) / t
-        b = (1.0 - math.cos(t)) / t2
+    # a = sin|w|/|w|, b = (1 - cos|w|)/|w|^2; for small |w| their Taylor series
+    a, b = OPS.branch(t2 < 1e-8, _exp_series, _exp_rodrigues, t2)
     # exp = I + a w^ + b w^ w^, with w^ w^ = w w^T - |w|^2 I
     bxy = b * x * y
     bxz = b * x * z
@@ -98,6 +145,17 @@ def exp_so3(w):
     return (1.0 - b * (y * y + z * z), bxy - a * z, bxz + a * y,
             bxy + a * z, 1.0 - b * (x * x + z * z), byz - a * x,
             bxz - a * y, byz + a * x, 1.0 - b * (x * x + y * y))
+
+
+def _exp_series(t2):
+    # Taylor series; the truncation error is below 1e-24 for t2 < 1e-8
+    return (1.0 - t2 / 6.0 + t2 * t2 / 120.0, 0.5 - t2 / 24.0 + t2 * t2 / 720.0)
+
+
+def _exp_rodrigues(t2):
+    ops = OPS
+    t = ops.sqrt(t2)
+    return (ops.sin(t) / t, (1.0 - ops.cos(t)) / t2)
 
 
 def log_so3(R):
@@ -121,9 +179,11 @@ def log_so3(R):
 def orthonormality_error(R):
     """max |(R^T R - I)_ij|: zero for an exact rotation matrix."""
     a0, a1, a2, a3, a4, a5, a6, a7, a8 = R
-    return max(abs(a0 * a0 + a3 * a3 + a6 * a6 - 1.0), abs(a1 * a1 + a4 * a4 + a7 * a7 - 1.0),
-               abs(a2 * a2 + a5 * a5 + a8 * a8 - 1.0), abs(a0 * a1 + a3 * a4 + a6 * a7),
-               abs(a0 * a2 + a3 * a5 + a6 * a8), abs(a1 * a2 + a4 * a5 + a7 * a8))
+    ops = OPS
+    fabs = ops.abs
+    return ops.max(fabs(a0 * a0 + a3 * a3 + a6 * a6 - 1.0), fabs(a1 * a1 + a4 * a4 + a7 * a7 - 1.0),
+                   fabs(a2 * a2 + a5 * a5 + a8 * a8 - 1.0), fabs(a0 * a1 + a3 * a4 + a6 * a7),
+                   fabs(a0 * a2 + a3 * a5 + a6 * a8), fabs(a1 * a2 + a4 * a5 + a7 * a8))
 
 
 def rotation_problem(R, tol=1e-6):
@@ -152,7 +212,7 @@ def is_positive_definite_sym3(S):
 
 def inverse3(A):
     d = det(A)
-    if d == 0.0:
+    if fails(d == 0.0):
         raise ZeroDivisionError("singular 3x3 matrix")
     a0, a1, a2, a3, a4, a5, a6, a7, a8 = A
     return ((a4 * a8 - a5 * a7) / d, (a2 * a7 - a1 * a8) / d, (a1 * a5 - a2 * a4) / d,
@@ -166,13 +226,17 @@ def orthonormalize(R, iterations=20):
     Used only to clean up a user-given initial attitude that is orthonormal to
     within a small tolerance; det(R) must be positive.
     """
+    ops = OPS
     X = tuple(R)
+    done = False  # converged: X is final
     for _ in range(iterations):
         Xit = transpose(inverse3(X))
         Y = tuple(0.5 * (a + b) for a, b in zip(X, Xit))
-        if max(abs(a - b) for a, b in zip(X, Y)) < 1e-15:
-            return Y
-        X = Y
+        converged = ops.max(*(ops.abs(a - b) for a, b in zip(X, Y))) < 1e-15
+        X = tuple(ops.select(done, a, b) for a, b in zip(X, Y))
+        done = ops.select(done, done, converged)
+        if done is True:  # floats: nothing changes any more (a traced loop runs on)
+            break
     return X
 
 

@@ -18,7 +18,7 @@ The co-simulation step integrates with the 4th-order Runge-Kutta-Munthe-Kaas met
 import math
 
 from ..contract import ModelError, ParameterError, Params, require_finite
-from ..geometry import (dexpinv, inverse3, mul_exp,
+from ..geometry import (branch, dexpinv, inverse3, mul_exp,
                         orthonormality_error, orthonormalize, rotation_problem)
 from .interface import INTERFACE
 
@@ -35,19 +35,29 @@ class PlantCore:
     def __init__(self, params):
         p = Params(params)
         require_finite(p, INTERFACE.parameters)
-        self.M = p.positive("M", "mass", "kg")
-        self.I = p.inertia("I", "inertia tensor")
+        p.positive("M", "mass", "kg")
+        p.inertia("I", "inertia tensor")
+        why = rotation_problem(p.mat("R0"), R0_TOLERANCE)
+        if why:
+            raise ParameterError("R0", f"initial attitude is not a rotation matrix: {why}")
+        p.positive("max_substep", "the substep", "s")
+        self._setup(p)
+
+    def _setup(self, p):
+        """The core's constants from the (checked) parameters p (a contract.Params).
+
+        Traced by fltrack.build.compiled with symbols for the parameters, like the
+        equations below: no value branches except through geometry.branch/select."""
+        self.M = p["M"]
+        self.I = p.sym("I")
         self.Iinv = inverse3(self.I)
         self.g = p["g"]
         R0 = p.mat("R0")
-        why = rotation_problem(R0, R0_TOLERANCE)
-        if why:
-            raise ParameterError("R0", f"initial attitude is not a rotation matrix: {why}")
-        self.R0 = orthonormalize(R0) if orthonormality_error(R0) > 0.0 else R0
+        self.R0 = branch(orthonormality_error(R0) > 0.0, orthonormalize, tuple, R0)
         self.o0 = p.vec("o0_world")
         self.V0 = p.vec("V0_body")
         self.W0 = p.vec("Omega0_body")
-        self.max_substep = p.positive("max_substep", "the substep", "s")
+        self.max_substep = p["max_substep"]
 
     def initial_state(self):
         return list(self.R0) + list(self.o0) + list(self.V0) + list(self.W0)
