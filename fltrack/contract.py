@@ -261,6 +261,22 @@ class Params:
         return S
 
 
+    def rotation(self, name, what, tol):
+        """The rotation matrix name (9 entries), orthonormal to within tol with det +1
+        (else a ParameterError naming it)."""
+        from .geometry import rotation_problem
+        R = self.mat(name)
+        why = rotation_problem(R, tol)
+        if why:
+            raise ParameterError(name, f"{what} is not a rotation matrix: {why}")
+        return R
+
+    def require_finite(self, names):
+        """Every parameter in names is finite (else a ParameterError naming the first that
+        is not)."""
+        require_finite(self, names)
+
+
 class ParameterError(ValueError):
     """A parameter value the model cannot run with; the message names the parameter."""
 

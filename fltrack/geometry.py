@@ -27,6 +27,7 @@ class FloatOps:
     cos = staticmethod(math.cos)
     max = staticmethod(max)
     abs = staticmethod(abs)
+    all = staticmethod(all)
 
     @staticmethod
     def select(cond, a, b):
@@ -207,7 +208,7 @@ def is_positive_definite_sym3(S):
     """Sylvester's criterion for a symmetric 3x3 matrix."""
     m1 = S[0]
     m2 = S[0] * S[4] - S[1] * S[3]
-    return m1 > 0.0 and m2 > 0.0 and det(S) > 0.0
+    return OPS.all((m1 > 0.0, m2 > 0.0, det(S) > 0.0))
 
 
 def inverse3(A):

@@ -17,9 +17,9 @@ The co-simulation step integrates with the 4th-order Runge-Kutta-Munthe-Kaas met
 """
 import math
 
-from ..contract import ModelError, ParameterError, Params, require_finite
+from ..contract import ModelError, Params
 from ..geometry import (branch, dexpinv, inverse3, mul_exp,
-                        orthonormality_error, orthonormalize, rotation_problem)
+                        orthonormality_error, orthonormalize)
 from .interface import INTERFACE
 
 #: tolerance on max |R0^T R0 - I| for the initial attitude; within it R0 is re-projected
@@ -33,13 +33,12 @@ class PlantCore:
     n_states = N_STATES
 
     def __init__(self, params):
-        p = Params(params)
-        require_finite(p, INTERFACE.parameters)
+        # the checks, all through Params (fltrack.build.compiled records them for the C FMU)
+        p = params if isinstance(params, Params) else Params(params)
+        p.require_finite(INTERFACE.parameters)
         p.positive("M", "mass", "kg")
         p.inertia("I", "inertia tensor")
-        why = rotation_problem(p.mat("R0"), R0_TOLERANCE)
-        if why:
-            raise ParameterError("R0", f"initial attitude is not a rotation matrix: {why}")
+        p.rotation("R0", "initial attitude", R0_TOLERANCE)
         p.positive("max_substep", "the substep", "s")
         self._setup(p)
 
@@ -134,6 +133,13 @@ class PlantCore:
             raise ModelError(f"the vehicle state became non-finite in the step from t = {t:.6g} s "
                              f"with h = {h:g} s")
         return x
+
+    def substep(self, t, h, x, u):
+        """One RKMK4 substep over [t, t+h] (step makes ceil(h/max_substep) of them; the
+        compiled FMU calls this one, traced, in a loop)."""
+        R, o, V, W = self._rkmk4(tuple(x[0:9]), tuple(x[9:12]), tuple(x[12:15]),
+                                 tuple(x[15:18]), u, h)
+        return list(R) + list(o) + list(V) + list(W)
 
     def _rkmk4(self, R, o, V, W, u, h):
         """One RKMK4 step: R(t) = R_n exp(theta(t)^) with

@@ -1,0 +1,698 @@
+/* fmi2_block.c -- the one FMI 2.0 layer (Model Exchange and Co-Simulation) of fltrack's
+ * compiled FMUs, for every block.  Generated per block by fltrack.build.compiled:
+ *   block.h    the interface table (value reference = row of the table), the check table
+ *   blk_gen.c  the block's core traced with CasADi: blk_init(p) -> x0, blk_checks(p) -> c,
+ *              blk_substep(p, x, u, t, h) -> x1, blk_derivatives(p, x, u, t) -> dx,
+ *              blk_outputs(p, x, u, t) -> y
+ * Value references: 0 .. N_VARS-1 the interface table, then the N_X states, then their
+ * N_X derivatives (Model Exchange).  Needs libc and libm only. */
+#include <math.h>
+#include <stdarg.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+
+#include "fmi2Functions.h"
+#include "block.h"
+#include "blk_gen.h"
+
+#define VR_X N_VARS
+#define VR_DX (N_VARS + N_X)
+#define N_VR (N_VARS + 2 * N_X)
+#define MSG_LEN 1024
+
+enum { PH_INSTANTIATED, PH_INIT, PH_RUN, PH_TERMINATED, PH_ERROR };
+enum { CAUS_PARAMETER, CAUS_INPUT, CAUS_OUTPUT };
+
+/* everything an FMU state holds (copied bit for bit by get/set/serialize) */
+typedef struct {
+    double v[N_VARS];  /* parameters, inputs, outputs by value reference */
+    double x[N_X];
+    double time, start_time;
+    int phase;
+    int params_dirty;  /* the parameters changed since x was computed from them */
+    int params_ok;
+    int outputs_stale;
+    int failed;        /* a step failed: the instance cannot go on */
+    char param_error[MSG_LEN];
+    char failure[MSG_LEN];
+} State;
+
+typedef struct {
+    fmi2CallbackFunctions cb;
+    char name[256];
+    int logging;
+    fmi2Type type;
+    State s;
+} Instance;
+
+static const char SERIAL_MAGIC[8] = {'f', 'l', 't', 'r', 'k', 'C', '2', '1'};
+
+/* ------------------------------------------------------------------ logging */
+static void logmsg(Instance *c, fmi2Status status, const char *category, const char *fmt, ...)
+{
+    char buf[2 * MSG_LEN];
+    va_list ap;
+    if (!c->cb.logger) return;
+    if (!c->logging && status == fmi2OK) return;
+    va_start(ap, fmt);
+    vsnprintf(buf, sizeof buf, fmt, ap);
+    va_end(ap);
+    c->cb.logger(c->cb.componentEnvironment, c->name, status, category, "%s", buf);
+}
+
+#define LOG_ERROR(c, ...) logmsg((c), fmi2Error, "logStatusError", __VA_ARGS__)
+
+/* Python's repr(float): the shortest digits that round-trip, fixed notation for
+ * 1e-4 <= |v| < 1e16, else d.ddde+XX; 'nan', 'inf', '-inf' */
+static void py_repr(double v, char *out, size_t n)
+{
+    char buf[64];
+    int p, e;
+    const char *ep;
+    if (isnan(v)) { snprintf(out, n, "nan"); return; }
+    if (isinf(v)) { snprintf(out, n, v > 0 ? "inf" : "-inf"); return; }
+    for (p = 1; p <= 17; p++) {
+        snprintf(buf, sizeof buf, "%.*e", p - 1, v);
+        if (strtod(buf, NULL) == v) break;
+    }
+    if (p > 17) p = 17;
+    ep = strchr(buf, 'e');
+    e = ep ? atoi(ep + 1) : 0;
+    if (e >= -4 && e < 16) {
+        int decimals = p - 1 - e;
+        snprintf(buf, sizeof buf, "%.*f", decimals > 0 ? decimals : 0, v);
+        if (!strchr(buf, '.')) strcat(buf, ".0");
+    }
+    snprintf(out, n, "%s", buf);
+}
+
+/* ------------------------------------------------------------------ the generated functions */
+static void gather(const Instance *c, const int *vrs, int n, double *out)
+{
+    int k;
+    for (k = 0; k < n; k++) out[k] = c->s.v[vrs[k]];
+}
+
+static void call(int (*f)(const casadi_real **, casadi_real **, casadi_int *, casadi_real *, int),
+                 const double **arg, double **res)
+{
+    /* the largest work sizes of the five functions (SX functions: no integer work) */
+    casadi_real w[blk_init_SZ_W + blk_checks_SZ_W + blk_substep_SZ_W + blk_derivatives_SZ_W
+                  + blk_outputs_SZ_W + 1];
+    f(arg, res, NULL, w, 0);
+}
+
+static void eval_outputs(Instance *c)
+{
+    double p[N_PAR], u[N_IN], y[N_OUT];
+    const double *arg[4];
+    double *res[1];
+    int k;
+    gather(c, PAR_VR, N_PAR, p);
+    gather(c, IN_VR, N_IN, u);
+    arg[0] = p; arg[1] = c->s.x; arg[2] = u; arg[3] = &c->s.time;
+    res[0] = y;
+    call(blk_outputs, arg, res);
+    for (k = 0; k < N_OUT; k++)
+        if (!isfinite(y[k])) {
+            LOG_ERROR(c, "%s: output '%s' is not finite at t = %.6g s; keeping the last finite values",
+                      MODEL_NAME, VAR_NAMES[OUT_VR[k]], c->s.time);
+            return;
+        }
+    for (k = 0; k < N_OUT; k++) c->s.v[OUT_VR[k]] = y[k];
+    c->s.outputs_stale = 0;
+}
+
+/* The core's parameter checks, in the core's order, with its messages (0: all pass). */
+static int check_parameters(Instance *c, char *msg, size_t n)
+{
+    double p[N_PAR], cv[N_CHECK_VALUES + 1];
+    const double *arg[1];
+    double *res[1];
+    char num[64];
+    int i, k;
+    gather(c, PAR_VR, N_PAR, p);
+    arg[0] = p; res[0] = cv;
+    call(blk_checks, arg, res);  /* the traced quantities the checks test */
+    for (i = 0; i < N_CHECKS; i++) {
+        const Check *ch = &CHECKS[i];
+        if (ch->kind == CHECK_FINITE) {
+            for (k = 0; k < ch->n_names; k++) {
+                double v = p[ch->names[k]];
+                if (!isfinite(v)) {
+                    py_repr(v, num, sizeof num);
+                    snprintf(msg, n, "parameter '%s': value %s is not finite",
+                             VAR_NAMES[PAR_VR[ch->names[k]]], num);
+                    return 1;
+                }
+            }
+            continue;
+        }
+        if (ch->kind == CHECK_POSITIVE) {
+            double v = cv[ch->offset];
+            if (!(v > 0.0)) {
+                py_repr(v, num, sizeof num);
+                snprintf(msg, n, "parameter '%s': %s%s", ch->name, ch->text, num);
+                return 1;
+            }
+        } else if (ch->kind == CHECK_INERTIA) {
+            const double *S = cv + ch->offset + 1;
+            if (!(cv[ch->offset] != 0.0)) {
+                snprintf(msg, n, "parameter '%s': %s [%g %g %g; %g %g %g; %g %g %g] is not positive definite",
+                         ch->name, ch->text, S[0], S[1], S[2], S[3], S[4], S[5], S[6], S[7], S[8]);
+                return 1;
+            }
+        } else if (ch->kind == CHECK_ROTATION) {
+            double err = cv[ch->offset], det = cv[ch->offset + 1];
+            if (err > ch->tol) {
+                snprintf(msg, n, "parameter '%s': %sit is not orthonormal (max |R^T R - I| = %.3g > %g)",
+                         ch->name, ch->text, err, ch->tol);
+                return 1;
+            }
+            if (det < 0.0) {
+                snprintf(msg, n, "parameter '%s': %sit is a reflection (det R = -1), not a rotation",
+                         ch->name, ch->text);
+                return 1;
+            }
+        }
+    }
+    return 0;
+}
+
+/* (Re)compute the initial state from the parameters when they changed; 0 if unusable. */
+static int ensure_parameters(Instance *c)
+{
+    if (c->s.params_dirty) {
+        char msg[MSG_LEN / 2];
+        c->s.params_dirty = 0;
+        if (check_parameters(c, msg, sizeof msg)) {
+            c->s.params_ok = 0;
+            snprintf(c->s.param_error, MSG_LEN, "%s: %s", MODEL_NAME, msg);
+            LOG_ERROR(c, "%s", c->s.param_error);
+            return 0;
+        } else {
+            double p[N_PAR];
+            const double *arg[1];
+            double *res[1];
+            gather(c, PAR_VR, N_PAR, p);
+            arg[0] = p; res[0] = c->s.x;
+            call(blk_init, arg, res);
+            c->s.params_ok = 1;
+            c->s.param_error[0] = 0;
+            c->s.time = c->s.start_time;
+            c->s.outputs_stale = 1;
+        }
+    }
+    return c->s.params_ok;
+}
+
+static int refresh(Instance *c)
+{
+    if (!ensure_parameters(c)) return 0;
+    if (c->s.outputs_stale) eval_outputs(c);
+    return 1;
+}
+
+/* ------------------------------------------------------------------ life cycle */
+static void reset_state(Instance *c)
+{
+    int k;
+    memset(&c->s, 0, sizeof c->s);
+    for (k = 0; k < N_VARS; k++) c->s.v[k] = VAR_START[k];
+    c->s.params_dirty = 1;
+    c->s.outputs_stale = 1;
+    c->s.phase = PH_INSTANTIATED;
+}
+
+const char *fmi2GetTypesPlatform(void) { return fmi2TypesPlatform; }
+const char *fmi2GetVersion(void) { return fmi2Version; }
+
+fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType, fmi2String fmuGUID,
+                              fmi2String fmuResourceLocation,
+                              const fmi2CallbackFunctions *functions, fmi2Boolean visible,
+                              fmi2Boolean loggingOn)
+{
+    Instance *c;
+    (void)fmuGUID; (void)fmuResourceLocation; (void)visible;
+    if (!functions) return NULL;
+    c = (Instance *)calloc(1, sizeof(Instance));
+    if (!c) return NULL;
+    c->cb = *functions;
+    snprintf(c->name, sizeof c->name, "%s", instanceName ? instanceName : MODEL_NAME);
+    c->logging = loggingOn ? 1 : 0;
+    c->type = fmuType;
+    reset_state(c);
+    return c;
+}
+
+void fmi2FreeInstance(fmi2Component comp) { free(comp); }
+
+fmi2Status fmi2SetDebugLogging(fmi2Component comp, fmi2Boolean loggingOn, size_t nCategories,
+                               const fmi2String categories[])
+{
+    Instance *c = (Instance *)comp;
+    (void)nCategories; (void)categories;
+    c->logging = loggingOn ? 1 : 0;
+    return fmi2OK;
+}
+
+fmi2Status fmi2SetupExperiment(fmi2Component comp, fmi2Boolean toleranceDefined,
+                               fmi2Real tolerance, fmi2Real startTime, fmi2Boolean stopTimeDefined,
+                               fmi2Real stopTime)
+{
+    Instance *c = (Instance *)comp;
+    (void)toleranceDefined; (void)tolerance; (void)stopTimeDefined; (void)stopTime;
+    c->s.start_time = c->s.time = startTime;
+    return fmi2OK;
+}
+
+fmi2Status fmi2EnterInitializationMode(fmi2Component comp)
+{
+    Instance *c = (Instance *)comp;
+    c->s.phase = PH_INIT;
+    return fmi2OK;
+}
+
+fmi2Status fmi2ExitInitializationMode(fmi2Component comp)
+{
+    Instance *c = (Instance *)comp;
+    if (!ensure_parameters(c)) {
+        c->s.phase = PH_ERROR;
+        return fmi2Error;
+    }
+    c->s.phase = PH_RUN;
+    return fmi2OK;
+}
+
+fmi2Status fmi2Terminate(fmi2Component comp)
+{
+    ((Instance *)comp)->s.phase = PH_TERMINATED;
+    return fmi2OK;
+}
+
+fmi2Status fmi2Reset(fmi2Component comp)
+{
+    reset_state((Instance *)comp);
+    return fmi2OK;
+}
+
+/* ------------------------------------------------------------------ get / set */
+static int bad_vr(Instance *c, const char *fname, fmi2ValueReference vr)
+{
+    LOG_ERROR(c, "%s: %s: value reference %u is not a variable of this FMU", MODEL_NAME, fname,
+              (unsigned)vr);
+    return 1;
+}
+
+fmi2Status fmi2GetReal(fmi2Component comp, const fmi2ValueReference vr[], size_t nvr,
+                       fmi2Real value[])
+{
+    Instance *c = (Instance *)comp;
+    size_t i;
+    int need_dx = 0;
+    double dx[N_X];
+    for (i = 0; i < nvr; i++) {
+        if (vr[i] >= N_VR) { bad_vr(c, "fmi2GetReal", vr[i]); return fmi2Error; }
+        if (vr[i] >= VR_DX) need_dx = 1;
+    }
+    if (c->s.outputs_stale || c->s.params_dirty) refresh(c);
+    if (need_dx) {
+        if (fmi2GetDerivatives(comp, dx, N_X) != fmi2OK) return fmi2Error;
+    }
+    for (i = 0; i < nvr; i++) {
+        fmi2ValueReference r = vr[i];
+        if (r < N_VARS) value[i] = c->s.v[r];
+        else if (r < VR_DX) value[i] = c->s.x[r - VR_X];
+        else value[i] = dx[r - VR_DX];
+    }
+    return fmi2OK;
+}
+
+fmi2Status fmi2SetReal(fmi2Component comp, const fmi2ValueReference vr[], size_t nvr,
+                       const fmi2Real value[])
+{
+    Instance *c = (Instance *)comp;
+    size_t i;
+    fmi2Status status = fmi2OK;
+    for (i = 0; i < nvr; i++) {
+        fmi2ValueReference r = vr[i];
+        if (r >= N_VARS || VAR_CAUSALITY[r] == CAUS_OUTPUT) {
+            LOG_ERROR(c, "%s: fmi2SetReal: value reference %u is not a parameter or input",
+                      MODEL_NAME, (unsigned)r);
+            status = fmi2Error;
+            continue;
+        }
+        if (VAR_CAUSALITY[r] == CAUS_PARAMETER) {
+            if (c->s.phase != PH_INSTANTIATED && c->s.phase != PH_INIT) {
+                LOG_ERROR(c, "%s: parameter '%s' is fixed: it cannot be set after "
+                          "initialization", MODEL_NAME, VAR_NAMES[r]);
+                status = fmi2Error;
+                continue;
+            }
+            c->s.v[r] = value[i];
+            c->s.params_dirty = 1;
+        } else {
+            if (!isfinite(value[i])) {
+                char num[64];
+                py_repr(value[i], num, sizeof num);
+                LOG_ERROR(c, "%s: input '%s' = %s is not finite (at t = %.6g s)", MODEL_NAME,
+                          VAR_NAMES[r], num, c->s.time);
+                status = fmi2Error;  /* refused: the input keeps its last value */
+                continue;
+            }
+            c->s.v[r] = value[i];
+        }
+        c->s.outputs_stale = 1;
+    }
+    return status;
+}
+
+fmi2Status fmi2GetInteger(fmi2Component comp, const fmi2ValueReference vr[], size_t nvr,
+                          fmi2Integer value[])
+{
+    (void)value;
+    if (nvr) { bad_vr((Instance *)comp, "fmi2GetInteger", vr[0]); return fmi2Error; }
+    return fmi2OK;
+}
+
+fmi2Status fmi2GetBoolean(fmi2Component comp, const fmi2ValueReference vr[], size_t nvr,
+                          fmi2Boolean value[])
+{
+    (void)value;
+    if (nvr) { bad_vr((Instance *)comp, "fmi2GetBoolean", vr[0]); return fmi2Error; }
+    return fmi2OK;
+}
+
+fmi2Status fmi2GetString(fmi2Component comp, const fmi2ValueReference vr[], size_t nvr,
+                         fmi2String value[])
+{
+    (void)value;
+    if (nvr) { bad_vr((Instance *)comp, "fmi2GetString", vr[0]); return fmi2Error; }
+    return fmi2OK;
+}
+
+fmi2Status fmi2SetInteger(fmi2Component comp, const fmi2ValueReference vr[], size_t nvr,
+                          const fmi2Integer value[])
+{
+    (void)value;
+    if (nvr) { bad_vr((Instance *)comp, "fmi2SetInteger", vr[0]); return fmi2Error; }
+    return fmi2OK;
+}
+
+fmi2Status fmi2SetBoolean(fmi2Component comp, const fmi2ValueReference vr[], size_t nvr,
+                          const fmi2Boolean value[])
+{
+    (void)value;
+    if (nvr) { bad_vr((Instance *)comp, "fmi2SetBoolean", vr[0]); return fmi2Error; }
+    return fmi2OK;
+}
+
+fmi2Status fmi2SetString(fmi2Component comp, const fmi2ValueReference vr[], size_t nvr,
+                         const fmi2String value[])
+{
+    (void)value;
+    if (nvr) { bad_vr((Instance *)comp, "fmi2SetString", vr[0]); return fmi2Error; }
+    return fmi2OK;
+}
+
+/* ------------------------------------------------------------------ FMU state */
+fmi2Status fmi2GetFMUstate(fmi2Component comp, fmi2FMUstate *FMUstate)
+{
+    Instance *c = (Instance *)comp;
+    State *s = *FMUstate ? (State *)*FMUstate : (State *)malloc(sizeof(State));
+    if (!s) { LOG_ERROR(c, "%s: fmi2GetFMUstate: out of memory", MODEL_NAME); return fmi2Error; }
+    memcpy(s, &c->s, sizeof(State));
+    *FMUstate = s;
+    return fmi2OK;
+}
+
+fmi2Status fmi2SetFMUstate(fmi2Component comp, fmi2FMUstate FMUstate)
+{
+    Instance *c = (Instance *)comp;
+    if (!FMUstate) { LOG_ERROR(c, "%s: fmi2SetFMUstate: no state", MODEL_NAME); return fmi2Error; }
+    memcpy(&c->s, FMUstate, sizeof(State));
+    return fmi2OK;
+}
+
+fmi2Status fmi2FreeFMUstate(fmi2Component comp, fmi2FMUstate *FMUstate)
+{
+    (void)comp;
+    if (FMUstate && *FMUstate) { free(*FMUstate); *FMUstate = NULL; }
+    return fmi2OK;
+}
+
+fmi2Status fmi2SerializedFMUstateSize(fmi2Component comp, fmi2FMUstate FMUstate, size_t *size)
+{
+    (void)comp; (void)FMUstate;
+    *size = sizeof SERIAL_MAGIC + sizeof(State);
+    return fmi2OK;
+}
+
+fmi2Status fmi2SerializeFMUstate(fmi2Component comp, fmi2FMUstate FMUstate,
+                                 fmi2Byte serializedState[], size_t size)
+{
+    Instance *c = (Instance *)comp;
+    if (!FMUstate || size < sizeof SERIAL_MAGIC + sizeof(State)) {
+        LOG_ERROR(c, "%s: fmi2SerializeFMUstate: buffer of %lu bytes, %lu needed", MODEL_NAME,
+                  (unsigned long)size, (unsigned long)(sizeof SERIAL_MAGIC + sizeof(State)));
+        return fmi2Error;
+    }
+    memcpy(serializedState, SERIAL_MAGIC, sizeof SERIAL_MAGIC);
+    memcpy(serializedState + sizeof SERIAL_MAGIC, FMUstate, sizeof(State));
+    return fmi2OK;
+}
+
+fmi2Status fmi2DeSerializeFMUstate(fmi2Component comp, const fmi2Byte serializedState[],
+                                   size_t size, fmi2FMUstate *FMUstate)
+{
+    Instance *c = (Instance *)comp;
+    State *s;
+    if (size != sizeof SERIAL_MAGIC + sizeof(State)
+        || memcmp(serializedState, SERIAL_MAGIC, sizeof SERIAL_MAGIC) != 0) {
+        LOG_ERROR(c, "%s: fmi2DeSerializeFMUstate: not a state of this FMU (%lu bytes)",
+                  MODEL_NAME, (unsigned long)size);
+        return fmi2Error;
+    }
+    s = *FMUstate ? (State *)*FMUstate : (State *)malloc(sizeof(State));
+    if (!s) return fmi2Error;
+    memcpy(s, serializedState + sizeof SERIAL_MAGIC, sizeof(State));
+    *FMUstate = s;
+    return fmi2OK;
+}
+
+fmi2Status fmi2GetDirectionalDerivative(fmi2Component comp, const fmi2ValueReference vUnknown_ref[],
+                                        size_t nUnknown, const fmi2ValueReference vKnown_ref[],
+                                        size_t nKnown, const fmi2Real dvKnown[], fmi2Real dvUnknown[])
+{
+    (void)vUnknown_ref; (void)nUnknown; (void)vKnown_ref; (void)nKnown; (void)dvKnown; (void)dvUnknown;
+    LOG_ERROR((Instance *)comp, "%s: fmi2GetDirectionalDerivative is not provided", MODEL_NAME);
+    return fmi2Error;
+}
+
+/* ------------------------------------------------------------------ Model Exchange */
+fmi2Status fmi2EnterEventMode(fmi2Component comp) { (void)comp; return fmi2OK; }
+
+fmi2Status fmi2NewDiscreteStates(fmi2Component comp, fmi2EventInfo *info)
+{
+    (void)comp;
+    info->newDiscreteStatesNeeded = fmi2False;
+    info->terminateSimulation = fmi2False;
+    info->nominalsOfContinuousStatesChanged = fmi2False;
+    info->valuesOfContinuousStatesChanged = fmi2False;
+    info->nextEventTimeDefined = fmi2False;
+    info->nextEventTime = 0.0;
+    return fmi2OK;
+}
+
+fmi2Status fmi2EnterContinuousTimeMode(fmi2Component comp) { (void)comp; return fmi2OK; }
+
+fmi2Status fmi2CompletedIntegratorStep(fmi2Component comp, fmi2Boolean noSetFMUStatePriorToCurrentPoint,
+                                       fmi2Boolean *enterEventMode, fmi2Boolean *terminateSimulation)
+{
+    (void)comp; (void)noSetFMUStatePriorToCurrentPoint;
+    *enterEventMode = fmi2False;
+    *terminateSimulation = fmi2False;
+    return fmi2OK;
+}
+
+fmi2Status fmi2SetTime(fmi2Component comp, fmi2Real time)
+{
+    Instance *c = (Instance *)comp;
+    c->s.time = time;
+    c->s.outputs_stale = 1;
+    return fmi2OK;
+}
+
+fmi2Status fmi2SetContinuousStates(fmi2Component comp, const fmi2Real x[], size_t nx)
+{
+    Instance *c = (Instance *)comp;
+    if (nx != N_X) {
+        LOG_ERROR(c, "%s: fmi2SetContinuousStates: %lu states given, the FMU has %d", MODEL_NAME,
+                  (unsigned long)nx, N_X);
+        return fmi2Error;
+    }
+    if (!ensure_parameters(c)) return fmi2Error;
+    memcpy(c->s.x, x, sizeof(double) * N_X);
+    c->s.outputs_stale = 1;
+    return fmi2OK;
+}
+
+fmi2Status fmi2GetContinuousStates(fmi2Component comp, fmi2Real x[], size_t nx)
+{
+    Instance *c = (Instance *)comp;
+    if (nx != N_X || !ensure_parameters(c)) {
+        if (nx != N_X) LOG_ERROR(c, "%s: fmi2GetContinuousStates: %lu states asked for, the FMU has %d",
+                                 MODEL_NAME, (unsigned long)nx, N_X);
+        return fmi2Error;
+    }
+    memcpy(x, c->s.x, sizeof(double) * N_X);
+    return fmi2OK;
+}
+
+fmi2Status fmi2GetDerivatives(fmi2Component comp, fmi2Real derivatives[], size_t nx)
+{
+    Instance *c = (Instance *)comp;
+    double p[N_PAR], u[N_IN];
+    const double *arg[4];
+    double *res[1];
+    if (nx != N_X) {
+        LOG_ERROR(c, "%s: fmi2GetDerivatives: %lu derivatives asked for, the FMU has %d",
+                  MODEL_NAME, (unsigned long)nx, N_X);
+        return fmi2Error;
+    }
+    if (!ensure_parameters(c)) return fmi2Error;
+    gather(c, PAR_VR, N_PAR, p);
+    gather(c, IN_VR, N_IN, u);
+    arg[0] = p; arg[1] = c->s.x; arg[2] = u; arg[3] = &c->s.time;
+    res[0] = derivatives;
+    call(blk_derivatives, arg, res);
+    return fmi2OK;
+}
+
+fmi2Status fmi2GetEventIndicators(fmi2Component comp, fmi2Real eventIndicators[], size_t ni)
+{
+    (void)comp; (void)eventIndicators;
+    return ni == 0 ? fmi2OK : fmi2Error;
+}
+
+fmi2Status fmi2GetNominalsOfContinuousStates(fmi2Component comp, fmi2Real x_nominal[], size_t nx)
+{
+    size_t k;
+    (void)comp;
+    for (k = 0; k < nx; k++) x_nominal[k] = 1.0;
+    return fmi2OK;
+}
+
+/* ------------------------------------------------------------------ Co-Simulation */
+fmi2Status fmi2SetRealInputDerivatives(fmi2Component comp, const fmi2ValueReference vr[],
+                                       size_t nvr, const fmi2Integer order[], const fmi2Real value[])
+{
+    (void)vr; (void)nvr; (void)order; (void)value;
+    LOG_ERROR((Instance *)comp, "%s: fmi2SetRealInputDerivatives: inputs are not interpolated",
+              MODEL_NAME);
+    return fmi2Error;
+}
+
+fmi2Status fmi2GetRealOutputDerivatives(fmi2Component comp, const fmi2ValueReference vr[],
+                                        size_t nvr, const fmi2Integer order[], fmi2Real value[])
+{
+    (void)vr; (void)nvr; (void)order; (void)value;
+    LOG_ERROR((Instance *)comp, "%s: fmi2GetRealOutputDerivatives: not provided", MODEL_NAME);
+    return fmi2Error;
+}
+
+fmi2Status fmi2DoStep(fmi2Component comp, fmi2Real currentCommunicationPoint,
+                      fmi2Real communicationStepSize, fmi2Boolean noSetFMUStatePriorToCurrentPoint)
+{
+    Instance *c = (Instance *)comp;
+    double t = currentCommunicationPoint, h = communicationStepSize;
+    double p[N_PAR], u[N_IN], x1[N_X], sum = 0.0, dt, tk;
+    const double *arg[5];
+    double *res[1];
+    int n, k;
+    (void)noSetFMUStatePriorToCurrentPoint;
+    if (c->s.phase != PH_RUN || !c->s.params_ok) {
+        LOG_ERROR(c, "%s: cannot step: %s", MODEL_NAME,
+                  c->s.param_error[0] ? c->s.param_error : "doStep called before exitInitializationMode");
+        return fmi2Error;
+    }
+    if (c->s.failed) {
+        LOG_ERROR(c, "%s: cannot step: %s", MODEL_NAME, c->s.failure);
+        return fmi2Error;
+    }
+    if (!(h > 0.0 && isfinite(h))) {
+        char num[64];
+        py_repr(h, num, sizeof num);
+        LOG_ERROR(c, "%s: communication step size must be > 0 s, got %s at t = %.6g s",
+                  MODEL_NAME, num, t);
+        return fmi2Error;
+    }
+    if (fabs(t - c->s.time) > 1e-9 * fmax(1.0, fabs(t))) {
+        char a[64], b[64];
+        py_repr(t, a, sizeof a);
+        py_repr(c->s.time, b, sizeof b);
+        LOG_ERROR(c, "%s: doStep at t = %s s but the FMU is at t = %s s", MODEL_NAME, a, b);
+        return fmi2Error;
+    }
+    gather(c, PAR_VR, N_PAR, p);
+    gather(c, IN_VR, N_IN, u);
+    /* the core's step: n = max(1, ceil(h/max_substep - 1e-9)) equal substeps */
+    n = (int)ceil(h / p[SUBSTEP_PAR] - 1e-9);
+    if (n < 1) n = 1;
+    dt = h / n;
+    memcpy(x1, c->s.x, sizeof x1);
+    arg[0] = p; arg[1] = x1; arg[2] = u; arg[3] = &tk; arg[4] = &dt;
+    res[0] = x1;
+    for (k = 0; k < n; k++) {
+        double xin[N_X];
+        memcpy(xin, x1, sizeof xin);
+        arg[1] = xin;
+        tk = t + k * dt;
+        call(blk_substep, arg, res);
+    }
+    for (k = 0; k < N_X; k++) sum += x1[k];
+    if (sum - sum != 0.0) {
+        char msg[MSG_LEN / 2];
+        snprintf(msg, sizeof msg, NONFINITE_TEXT, t, h);
+        snprintf(c->s.failure, MSG_LEN, "%s: %s", MODEL_NAME, msg);
+        c->s.failed = 1;
+        LOG_ERROR(c, "%s", c->s.failure);
+        return fmi2Error;
+    }
+    memcpy(c->s.x, x1, sizeof x1);
+    c->s.time = t + h;
+    eval_outputs(c);
+    return fmi2OK;
+}
+
+fmi2Status fmi2CancelStep(fmi2Component comp) { (void)comp; return fmi2Error; }
+
+fmi2Status fmi2GetStatus(fmi2Component comp, const fmi2StatusKind s, fmi2Status *value)
+{
+    (void)comp; (void)s; *value = fmi2OK; return fmi2OK;
+}
+
+fmi2Status fmi2GetRealStatus(fmi2Component comp, const fmi2StatusKind s, fmi2Real *value)
+{
+    Instance *c = (Instance *)comp;
+    if (s == fmi2LastSuccessfulTime) { *value = c->s.time; return fmi2OK; }
+    return fmi2Discard;
+}
+
+fmi2Status fmi2GetIntegerStatus(fmi2Component comp, const fmi2StatusKind s, fmi2Integer *value)
+{
+    (void)comp; (void)s; (void)value; return fmi2Discard;
+}
+
+fmi2Status fmi2GetBooleanStatus(fmi2Component comp, const fmi2StatusKind s, fmi2Boolean *value)
+{
+    (void)comp;
+    if (s == fmi2Terminated) { *value = fmi2False; return fmi2OK; }
+    return fmi2Discard;
+}
+
+fmi2Status fmi2GetStringStatus(fmi2Component comp, const fmi2StatusKind s, fmi2String *value)
+{
+    (void)comp; (void)s; (void)value; return fmi2Discard;
+}

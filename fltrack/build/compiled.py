@@ -1,0 +1,411 @@
+"""Build fmus/compiled/<block>.fmu: a block as a compiled FMI 2.0 FMU (Model Exchange and
+Co-Simulation) that needs no Python at run time, generated from the block's Python core.
+
+Generation (docs/compiled.md):
+
+1. **Trace the core.**  The core's functions are run once on CasADi SX symbols instead of
+   floats: ``_setup(p)`` + ``initial_state()`` (the initial state from the parameters),
+   ``substep(t, h, x, u)`` (one integration substep; the C layer repeats it
+   ceil(h/max_substep) times, the count being a value branch), ``derivatives(t, x, u)``
+   and ``outputs(t, x, u)``.  The parameters are symbols (inputs of every generated
+   function), not numbers.  While tracing, ``fltrack.geometry.OPS`` is swapped for
+   :class:`SxOps` (``if_else``, ``fmax``, ...), so the explicit guards of the core
+   (``geometry.branch/select/fails``) become SX conditionals.
+2. **Record the parameter checks.**  The core's ``__init__`` checks its parameters through
+   ``contract.Params`` methods (``require_finite``, ``positive``, ``inertia``,
+   ``rotation``).  :class:`RecordingParams` runs that ``__init__`` with symbols and records
+   each check with its message parts and the traced quantities it tests; the C layer
+   evaluates them in the same order and writes the same messages.
+3. **Generate C.**  casadi.CodeGenerator writes the five functions (blk_init, blk_checks,
+   blk_substep, blk_derivatives, blk_outputs) to blk_gen.c; block.h holds the interface
+   table (names, causalities, start values, value references = table order) and the
+   check table; fltrack/build/c/fmi2_block.c is the one FMI 2.0 layer for every block.
+4. **Compile and zip** (gcc -std=c99 -O2 -fPIC -shared, -lm; fixed zip dates and order).
+
+CasADi is imported only here (host side); the generated C needs only libc and libm.
+"""
+import functools
+import hashlib
+
+import json
+import os
+import re
+import shutil
+import subprocess
+import tempfile
+import uuid
+from contextlib import contextmanager
+from pathlib import Path
+from xml.etree import ElementTree as ET
+
+from .. import __version__, blocks, geometry
+from ..contract import Params
+from ..fmi3_runtime import expand_states
+from .c_plant import CBuildError, compiler_version, fmi2_header_dir, zip_bytes
+from .fmi2 import model_description
+from .fmi3 import derivative_unit
+
+C_LAYER = Path(__file__).parent / "c" / "fmi2_block.c"
+DEFAULT_OUT = blocks.FMU_DIR / "compiled"
+CFLAGS = ("-std=c99", "-O2", "-fPIC", "-shared", "-Wall", "-Wextra", "-Wno-unused-parameter",
+          "-Werror")
+#: the blocks this build knows how to generate (exosystem and controller: not yet)
+COMPILED_BLOCKS = ("plant",)
+#: the parameter that sets the substep of the co-simulation step
+SUBSTEP_PARAMETER = "max_substep"
+
+def require_casadi():
+    try:
+        import casadi
+    except ImportError:
+        raise CBuildError("the compiled FMUs are generated with CasADi, which is not "
+                          "installed (pip install casadi==3.8.2)") from None
+    return casadi
+
+def model_identifier(interface):
+    """modelIdentifier and binary name: not the Python FMU's (a library's name is its id)."""
+    return f"{interface.model_name}_compiled"
+
+# ------------------------------------------------------------------ tracing
+class SxOps:
+    """geometry.OPS for CasADi SX symbols (a plain value passes through as for floats)."""
+
+    def __init__(self, ca):
+        self.ca = ca
+        self.sqrt, self.sin, self.cos, self.abs = ca.sqrt, ca.sin, ca.cos, ca.fabs
+
+    def _symbolic(self, v):
+        return isinstance(v, self.ca.SX)
+
+    def max(self, *args):
+        return functools.reduce(self.ca.fmax, args)
+
+    def all(self, conds):
+        return functools.reduce(self.ca.logic_and, conds)
+
+    def select(self, cond, a, b):
+        if not self._symbolic(cond):
+            return a if cond else b
+        return self.ca.if_else(cond, a, b)
+
+    def branch(self, cond, f, g, *args):
+        if not self._symbolic(cond):
+            return f(*args) if cond else g(*args)
+        a, b = f(*args), g(*args)
+        if isinstance(a, (tuple, list)):
+            return type(a)(self.ca.if_else(cond, p, q) for p, q in zip(a, b))
+        return self.ca.if_else(cond, a, b)
+
+    def fails(self, cond):
+        if not self._symbolic(cond):
+            return bool(cond)
+        if cond.is_constant():
+            return bool(float(cond))
+        return False  # a check of the parameters: the C layer makes it before the call
+
+@contextmanager
+def tracing(ca):
+    """geometry.OPS = SxOps for the duration (the cores call geometry's functions)."""
+    saved = geometry.OPS
+    geometry.OPS = SxOps(ca)
+    try:
+        yield
+    finally:
+        geometry.OPS = saved
+
+class RecordingParams(Params):
+    """contract.Params on symbols: reads entries as they are and records every check the
+    core's __init__ makes (kind, parameter, message parts, traced quantities) instead of
+    making it."""
+    number = staticmethod(lambda v: v)
+
+    def __init__(self, values):
+        super().__init__(values)
+        self.checks = []
+
+    def require_finite(self, names):
+        self.checks.append({"kind": "finite", "names": list(names)})
+
+    def positive(self, name, what, unit="", why=""):
+        v = self.values[name]
+        self.checks.append({"kind": "positive", "name": name, "values": [v],
+                            "text": f"{what} must be > 0{' ' + unit if unit else ''}{why}, got "})
+        return v
+
+    def inertia(self, name, what):
+        S = self.sym(name)
+        ok = geometry.is_positive_definite_sym3(S)
+        self.checks.append({"kind": "inertia", "name": name, "values": [ok, *S],
+                            "text": what})
+        return S
+
+    def rotation(self, name, what, tol):
+        R = self.mat(name)
+        self.checks.append({"kind": "rotation", "name": name, "tol": float(tol),
+                            "values": [geometry.orthonormality_error(R), geometry.det(R)],
+                            "text": f"{what} is not a rotation matrix: "})
+        return R
+
+def trace(block):
+    """(casadi Functions {name: Function}, recorded checks) of the block's core."""
+    ca = require_casadi()
+    core_class = blocks.block(block).core_class
+    iface = core_class.interface
+    p = ca.SX.sym("p", len(iface.parameters))
+    x = ca.SX.sym("x", iface.n_states)
+    u = ca.SX.sym("u", len(iface.inputs))
+    t = ca.SX.sym("t")
+    h = ca.SX.sym("h")
+    params = RecordingParams({n: p[k] for k, n in enumerate(iface.parameters)})
+    xs = [x[k] for k in range(iface.n_states)]
+    us = [u[k] for k in range(len(iface.inputs))]
+    with tracing(ca):
+        core = core_class(params)  # records the checks, then _setup on symbols
+        x0 = core.initial_state()
+        x1 = core.substep(t, h, xs, us)
+        dx = core.derivatives(t, xs, us)
+        y = core.outputs(t, xs, us)
+    checks = params.checks
+    cvals = [v for c in checks for v in c.get("values", ())]
+    offset = 0
+    for c in checks:
+        c["offset"] = offset
+        offset += len(c.get("values", ()))
+    vc = ca.vertcat
+    fns = {
+        "blk_init": ca.Function("blk_init", [p], [vc(*x0)], ["p"], ["x0"]),
+        "blk_checks": ca.Function("blk_checks", [p], [vc(*cvals)], ["p"], ["c"]),
+        "blk_substep": ca.Function("blk_substep", [p, x, u, t, h], [vc(*x1)],
+                                   ["p", "x", "u", "t", "h"], ["x1"]),
+        "blk_derivatives": ca.Function("blk_derivatives", [p, x, u, t], [vc(*dx)],
+                                       ["p", "x", "u", "t"], ["dx"]),
+        "blk_outputs": ca.Function("blk_outputs", [p, x, u, t], [vc(*y)],
+                                   ["p", "x", "u", "t"], ["y"]),
+    }
+    for name, f in fns.items():
+        if f.has_free():
+            raise CBuildError(f"{block}: the traced {name} has free symbols {f.get_free()}")
+    return fns, checks
+
+# ------------------------------------------------------------------ C sources
+def _c_str(s):
+    """A C string literal (ASCII, no % formatting: the layer prints it with %s)."""
+    return json.dumps(s, ensure_ascii=True)
+
+def _c_double(v):
+    return repr(float(v))
+
+def block_header(block, checks):
+    """block.h: the interface table and the check table for fmi2_block.c."""
+    iface = blocks.block(block).core_class.interface
+    vr = {v.name: i for i, v in enumerate(iface.variables)}
+    pindex = {n: k for k, n in enumerate(iface.parameters)}
+    caus = {"parameter": 0, "input": 1, "output": 2}
+    lines = [f"/* generated by fltrack.build.compiled from {block}/interface.py and {block}/core.py */",
+             "#ifndef FLTRACK_BLOCK_H", "#define FLTRACK_BLOCK_H",
+             f"#define MODEL_NAME {_c_str(iface.model_name)}",
+             f"#define N_VARS {len(iface.variables)}",
+             f"#define N_PAR {len(iface.parameters)}",
+             f"#define N_IN {len(iface.inputs)}",
+             f"#define N_OUT {len(iface.outputs)}",
+             f"#define N_X {iface.n_states}",
+             f"#define SUBSTEP_PAR {pindex[SUBSTEP_PARAMETER]}",
+             f"#define N_CHECK_VALUES {sum(len(c.get('values', ())) for c in checks)}",
+             f"#define N_CHECKS {len(checks)}",
+             "static const char *const VAR_NAMES[N_VARS] = {"
+             + ", ".join(_c_str(v.name) for v in iface.variables) + "};",
+             "static const int VAR_CAUSALITY[N_VARS] = {"
+             + ", ".join(str(caus[v.causality]) for v in iface.variables) + "};",
+             "static const double VAR_START[N_VARS] = {"
+             + ", ".join(_c_double(v.start if v.start is not None else 0.0)
+                         for v in iface.variables) + "};",
+             "static const int PAR_VR[N_PAR] = {" + ", ".join(str(vr[n]) for n in iface.parameters) + "};",
+             "static const int IN_VR[N_IN] = {" + ", ".join(str(vr[n]) for n in iface.inputs) + "};",
+             "static const int OUT_VR[N_OUT] = {" + ", ".join(str(vr[n]) for n in iface.outputs) + "};",
+             "/* the model error of a non-finite state after a step (the core's ModelError) */",
+             "#define NONFINITE_TEXT " + _c_str(nonfinite_text(block)),
+             "enum { CHECK_FINITE, CHECK_POSITIVE, CHECK_INERTIA, CHECK_ROTATION };",
+             "typedef struct { int kind; int par; const char *name; const char *text; double tol; "
+             "int offset; int n_names; const int *names; } Check;"]
+    rows = []
+    for k, c in enumerate(checks):
+        kind = "CHECK_" + c["kind"].upper()
+        if c["kind"] == "finite":
+            idx = [pindex[n] for n in c["names"]]
+            lines.append(f"static const int CHECK{k}_NAMES[{len(idx)}] = {{"
+                         + ", ".join(map(str, idx)) + "};")
+            rows.append(f"{{{kind}, -1, 0, 0, 0.0, 0, {len(idx)}, CHECK{k}_NAMES}}")
+        else:
+            rows.append(f"{{{kind}, {pindex.get(c['name'], -1)}, {_c_str(c['name'])}, "
+                        f"{_c_str(c['text'])}, {_c_double(c.get('tol', 0.0))}, {c['offset']}, 0, 0}}")
+    lines.append("static const Check CHECKS[N_CHECKS] = {" + ", ".join(rows) + "};")
+    lines.append("#endif")
+    return ("\n".join(lines) + "\n").encode()
+
+def nonfinite_text(block):
+    """The core's message for a state that became non-finite in a step, as a printf format
+    of (t, h) (plant: 'the vehicle state became non-finite in the step from t = %.6g s with
+    h = %g s')."""
+    import inspect
+    src = inspect.getsource(blocks.block(block).core_class.step)
+    m = re.search(r'ModelError\(f"(the [a-z ]+ state became non-finite in the step from t = )'
+                  r'\{t:\.6g\} s "\s*f"(with h = )\{h:g\} s"\)', src)
+    if not m:
+        raise CBuildError(f"{block}: step's non-finite ModelError message not found")
+    return f"{m.group(1)}%.6g s {m.group(2)}%g s"
+
+def generated_sources(block):
+    """{name: bytes}: blk_gen.c/.h (CasADi), block.h (tables), fmi2_block.c (the layer)."""
+    ca = require_casadi()
+    fns, checks = trace(block)
+    with tempfile.TemporaryDirectory(prefix="fltrack_gen_") as tmp:
+        cg = ca.CodeGenerator("blk_gen.c", {"with_header": True})
+        for f in fns.values():
+            cg.add(f)
+        cg.generate(tmp + os.sep)
+        out = {n: (Path(tmp) / n).read_bytes() for n in ("blk_gen.c", "blk_gen.h")}
+    out["block.h"] = block_header(block, checks)
+    out["fmi2_block.c"] = C_LAYER.read_bytes()
+    return out
+
+def instruction_counts(block):
+    fns, _ = trace(block)
+    return {n: f.n_instructions() for n, f in fns.items()}
+
+# ------------------------------------------------------------------ model description
+def compiled_model_description(block, guid):
+    """modelDescription.xml: the FMI 2 CS description of the interface table (same value
+    references) with the ModelExchange element, the states (value references after the
+    table) and their derivatives."""
+    iface = blocks.block(block).core_class.interface
+    root = ET.fromstring(model_description(iface, guid))
+    mid = model_identifier(iface)
+    root.set("generationTool", f"fltrack {__version__} (fltrack.build.compiled, CasADi-generated C)")
+    cs = root.find("CoSimulation")
+    cs.set("modelIdentifier", mid)
+    cs.set("needsExecutionTool", "false")
+    me = ET.Element("ModelExchange", {
+        "modelIdentifier": mid, "needsExecutionTool": "false",
+        "completedIntegratorStepNotNeeded": "true", "canBeInstantiatedOnlyOncePerProcess": "false",
+        "canNotUseMemoryManagementFunctions": "true", "canGetAndSetFMUstate": "true",
+        "canSerializeFMUstate": "true", "providesDirectionalDerivative": "false"})
+    root.insert(list(root).index(cs), me)
+    states = expand_states(iface.states)
+    n_table, n = len(iface.variables), len(states)
+    units = root.find("UnitDefinitions")
+    have = {u.get("name") for u in units}
+    mv = root.find("ModelVariables")
+    for k, (name, unit, desc) in enumerate(states):
+        sv = ET.SubElement(mv, "ScalarVariable", {
+            "name": name, "valueReference": str(n_table + k),
+            "description": f"continuous state {k + 1} of {n} (Model Exchange): {desc}",
+            "causality": "local", "variability": "continuous", "initial": "calculated"})
+        ET.SubElement(sv, "Real", {"unit": unit})
+    for k, (name, unit, desc) in enumerate(states):
+        dunit, exps = derivative_unit(unit)
+        if dunit not in have:
+            have.add(dunit)
+            el = ET.SubElement(units, "Unit", {"name": dunit})
+            if exps:
+                ET.SubElement(el, "BaseUnit", {a: str(e) for a, e in exps.items()})
+        sv = ET.SubElement(mv, "ScalarVariable", {
+            "name": f"der({name})", "valueReference": str(n_table + n + k),
+            "description": f"derivative of {name}", "causality": "local",
+            "variability": "continuous", "initial": "calculated"})
+        ET.SubElement(sv, "Real", {"unit": dunit, "derivative": str(n_table + k + 1)})
+    units[:] = sorted(units, key=lambda u: u.get("name"))
+    ms = root.find("ModelStructure")
+    outs, iu = ms.find("Outputs"), ms.find("InitialUnknowns")
+    index = {v.name: i + 1 for i, v in enumerate(iface.variables)}
+    params = sorted(index[p] for p in iface.parameters)
+    inputs = sorted(index[p] for p in iface.inputs)
+    state_idx = [n_table + k + 1 for k in range(n)]
+    # ME: an output depends on the states (and its feedthrough inputs)
+    for el in outs:
+        deps = sorted(set(state_idx) | {int(d) for d in el.get("dependencies").split()})
+        el.set("dependencies", " ".join(map(str, deps)))
+    der = ET.Element("Derivatives")
+    for k in range(n):
+        ET.SubElement(der, "Unknown", {"index": str(n_table + n + k + 1),
+                                       "dependencies": " ".join(map(str, state_idx + inputs))})
+    ms.insert(1, der)
+    for k in range(n):  # the states (from the parameters) and their derivatives
+        ET.SubElement(iu, "Unknown", {"index": str(n_table + k + 1),
+                                      "dependencies": " ".join(map(str, params))})
+    for k in range(n):
+        ET.SubElement(iu, "Unknown", {"index": str(n_table + n + k + 1),
+                                      "dependencies": " ".join(map(str, params + inputs))})
+    iu[:] = sorted(iu, key=lambda e: int(e.get("index")))
+    ET.indent(root, space="  ")
+    return b'<?xml version="1.0" encoding="UTF-8"?>\n' + ET.tostring(root, encoding="utf-8") + b"\n"
+
+DOCUMENTATION = """<!DOCTYPE html>
+<html lang="en"><head><meta charset="utf-8"><title>{name} (compiled)</title></head>
+<body><h1>{name} (compiled)</h1>
+<p>{description}</p>
+<p>FMI 2.0 Model Exchange and Co-Simulation in C, generated by fltrack.build.compiled from
+the block's Python core (traced with CasADi SX); no Python at run time.  A communication
+step h makes ceil(h/max_substep) substeps of the core's integrator.  See docs/compiled.md
+in the fltrack repository.</p></body></html>
+"""
+
+# ------------------------------------------------------------------ build
+def compile_library(sources, out_path, cc="gcc"):
+    if shutil.which(cc) is None:
+        raise CBuildError(f"C compiler {cc!r} not found on PATH: the compiled FMUs need gcc")
+    headers = fmi2_header_dir()
+    with tempfile.TemporaryDirectory(prefix="fltrack_cc_") as tmp:
+        for n, data in sources.items():
+            (Path(tmp) / n).write_bytes(data)
+        cmd = [cc, *CFLAGS, f"-I{headers}", f"-I{tmp}", str(Path(tmp) / "fmi2_block.c"),
+               str(Path(tmp) / "blk_gen.c"), "-o", str(out_path), "-lm"]
+        proc = subprocess.run(cmd, capture_output=True, text=True)
+    if proc.returncode != 0:
+        raise CBuildError(f"compiling the generated sources failed:\n{' '.join(cmd)}\n{proc.stderr}")
+    return Path(out_path)
+
+def build_notes(cc, mid):
+    return (f"{mid}.so was built with {compiler_version(cc)}:\n\n"
+            f"    {cc} {' '.join(CFLAGS)} -I<FMI 2.0 headers> fmi2_block.c blk_gen.c "
+            f"-o {mid}.so -lm\n\nblk_gen.c/.h: CasADi-generated from the block's Python core; "
+            "block.h: the interface and check tables (fltrack.build.compiled).\n").encode()
+
+def fmu_files(block, cc="gcc"):
+    iface = blocks.block(block).core_class.interface
+    mid = model_identifier(iface)
+    src = generated_sources(block)
+    files = {f"sources/{n}": data for n, data in src.items()}
+    files["sources/build.txt"] = build_notes(cc, mid)
+    files["documentation/index.html"] = DOCUMENTATION.format(
+        name=iface.model_name, description=iface.description).encode()
+    digest = hashlib.sha256()
+    for n in sorted(files):
+        digest.update(n.encode() + b"\0" + files[n] + b"\0")
+    guid = "{" + str(uuid.UUID(hex=digest.hexdigest()[:32])) + "}"
+    files["modelDescription.xml"] = compiled_model_description(block, guid)
+    with tempfile.TemporaryDirectory(prefix="fltrack_so_") as tmp:
+        so = compile_library(src, Path(tmp) / f"{mid}.so", cc)
+        files[f"binaries/linux64/{mid}.so"] = so.read_bytes()
+    return files
+
+def build_compiled(block, out_dir=DEFAULT_OUT, cc="gcc"):
+    """Write out_dir/<block>.fmu; returns its path (CBuildError without casadi or gcc)."""
+    require_casadi()
+    if shutil.which(cc) is None:
+        raise CBuildError(f"C compiler {cc!r} not found on PATH: the compiled FMUs need gcc")
+    out_dir = Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    path = out_dir / f"{block}.fmu"
+    data = zip_bytes(fmu_files(block, cc))
+    tmp = path.with_name(f"{path.name}.{os.getpid()}.tmp")
+    tmp.write_bytes(data)
+    tmp.replace(path)
+    return path
+
+def build_all_compiled(out_dir=DEFAULT_OUT, cc="gcc"):
+    return [build_compiled(b, out_dir, cc) for b in COMPILED_BLOCKS]
+
+if __name__ == "__main__":  # python -m fltrack.build.compiled [OUT_DIR]
+    import sys
+    for p in build_all_compiled(sys.argv[1] if len(sys.argv) > 1 else DEFAULT_OUT):
+        print(p)
