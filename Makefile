@@ -13,7 +13,8 @@ $(STAMP): pyproject.toml
 	$(BIN)/python -m pip install --quiet --disable-pip-version-check -e '.[test]'
 	touch $(STAMP)
 
-# FMI 2.0 FMUs, their FMI 3.0 variants (fmus/fmi3/) and the C plant (needs gcc)
+# FMI 2.0 FMUs, their FMI 3.0 variants (fmus/fmi3/), the C plant (needs gcc) and the
+# compiled plant (fmus/compiled/, generated from the core: needs casadi and gcc)
 build: $(STAMP) system-deps
 	$(BIN)/fltrack build
 
@@ -50,4 +51,4 @@ convergence: build
 	$(BIN)/fltrack convergence case_iii --out results/case_iii-convergence
 
 clean:
-	rm -rf $(VENV) results fmus/*.fmu fmus/fmi3
+	rm -rf $(VENV) results fmus/*.fmu fmus/fmi3 fmus/compiled

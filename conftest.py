@@ -8,7 +8,7 @@ ROOT = Path(__file__).resolve().parent
 
 #: fixtures that build FMUs: a test that uses none of them (directly or through another
 #: fixture) and is not a system test is a unit test (``make unit``)
-FMU_FIXTURES = {"fmus", "fmus3", "c_plant_fmu"}
+FMU_FIXTURES = {"fmus", "fmus3", "c_plant_fmu", "compiled_plant_fmu"}
 
 
 def pytest_collection_modifyitems(config, items):
@@ -45,3 +45,11 @@ def c_plant_fmu():
     """fmus/c_plant.fmu: the independent C plant (FMI 2.0 ME + CS), compiled by gcc."""
     from fltrack.build.c_plant import build_c_plant
     return build_c_plant(ROOT / "fmus")
+
+
+@pytest.fixture(scope="session")
+def compiled_plant_fmu():
+    """fmus/compiled/plant.fmu: the plant generated from its core (needs CasADi and gcc,
+    like the C plant: without them the tests fail with the build's message)."""
+    from fltrack.build.compiled import build_compiled
+    return build_compiled("plant", ROOT / "fmus" / "compiled")

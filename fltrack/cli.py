@@ -20,7 +20,8 @@ def _progress(t, stop, wall):
 
 def cmd_build(args):
     """The FMI 2.0 CS FMUs (fmus/), their FMI 3.0 ME + CS variants (fmus/fmi3/) and the
-    independent C plant (fmus/c_plant.fmu, needs gcc)."""
+    independent C plant (fmus/c_plant.fmu, needs gcc) and the compiled plant
+    (fmus/compiled/plant.fmu, needs casadi and gcc)."""
     from .build.c_plant import CBuildError, build_c_plant
     from .build.fmi2 import build_all
     from .build.fmi3 import build_all3
@@ -34,6 +35,13 @@ def cmd_build(args):
             print(f"built {build_c_plant(out)}")
         except CBuildError as exc:  # the C plant is optional for everything but its tests
             print(f"skipped {out / 'c_plant.fmu'}: {exc}", file=sys.stderr)
+        # the blocks compiled from their cores (needs casadi and gcc; docs/compiled.md)
+        from .build.compiled import COMPILED_BLOCKS, build_compiled
+        for b in COMPILED_BLOCKS:
+            try:
+                print(f"built {build_compiled(b, out / 'compiled')}")
+            except CBuildError as exc:
+                print(f"skipped {out / 'compiled' / (b + '.fmu')}: {exc}", file=sys.stderr)
     return 0
 
 
@@ -222,7 +230,8 @@ def _fltrack_builds(path) -> bool:
     p, root = Path(path).resolve(), FMU_DIR.resolve()
     files = {b.fmu_file for b in BLOCKS}
     built = ({root / f for f in files} | {root / "fmi3" / f for f in files}
-             | {root / "c_plant.fmu", root, root / "fmi3"})
+             | {root / "c_plant.fmu", root, root / "fmi3", root / "compiled"}
+             | {root / "compiled" / f"{b}.fmu" for b in ("plant",)})
     return p in built
 
 

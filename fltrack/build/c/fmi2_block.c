@@ -337,16 +337,22 @@ fmi2Status fmi2SetReal(fmi2Component comp, const fmi2ValueReference vr[], size_t
     fmi2Status status = fmi2OK;
     for (i = 0; i < nvr; i++) {
         fmi2ValueReference r = vr[i];
-        if (r >= N_VARS || VAR_CAUSALITY[r] == CAUS_OUTPUT) {
+        if (r >= N_VARS) {
             LOG_ERROR(c, "%s: fmi2SetReal: value reference %u is not a parameter or input",
                       MODEL_NAME, (unsigned)r);
             status = fmi2Error;
             continue;
         }
+        if (VAR_CAUSALITY[r] == CAUS_OUTPUT) {
+            LOG_ERROR(c, "%s: fmi2SetReal: '%s' is an output and cannot be set", MODEL_NAME,
+                      VAR_NAMES[r]);
+            status = fmi2Error;
+            continue;
+        }
         if (VAR_CAUSALITY[r] == CAUS_PARAMETER) {
             if (c->s.phase != PH_INSTANTIATED && c->s.phase != PH_INIT) {
-                LOG_ERROR(c, "%s: parameter '%s' is fixed: it cannot be set after "
-                          "initialization", MODEL_NAME, VAR_NAMES[r]);
+                LOG_ERROR(c, "%s: fmi2SetReal: parameter '%s' is fixed and cannot be changed "
+                          "after initialization", MODEL_NAME, VAR_NAMES[r]);
                 status = fmi2Error;
                 continue;
             }

@@ -1,0 +1,259 @@
+"""The compiled plant (fmus/compiled/plant.fmu, generated from PlantCore by
+fltrack.build.compiled; docs/compiled.md) against the Python core it was generated from."""
+import ctypes
+import math
+import random
+import shutil
+import subprocess
+import zipfile
+
+import pytest
+
+from fltrack.contract import ParameterError
+from fltrack.geometry import exp_so3
+from fltrack.plant.core import PlantCore
+from fltrack.plant.interface import INTERFACE
+from fltrack.testing import FmuRunner
+
+OK, ERROR = 0, 3
+#: the agreement the brief asks for; measured: 0 (bit-identical) on every case below
+REL_TOL = 1e-12
+
+
+def rel_diff(a, b):
+    return max(abs(x - y) / max(1.0, abs(y)) for x, y in zip(a, b))
+
+
+def random_params(rng, omega_scale=1.0):
+    """Parameters with a random initial state (R0 a random rotation) and inertia."""
+    p = INTERFACE.start_values()
+    R0 = exp_so3(tuple(rng.uniform(-2, 2) for _ in range(3)))
+    p.update({f"R0[{i},{j}]": R0[3 * (i - 1) + (j - 1)] for i in (1, 2, 3) for j in (1, 2, 3)})
+    for k in (1, 2, 3):
+        p[f"o0_world[{k}]"] = rng.uniform(-3, 3)
+        p[f"V0_body[{k}]"] = rng.uniform(-2, 2)
+        p[f"Omega0_body[{k}]"] = omega_scale * rng.uniform(-3, 3)
+    p.update({"M": rng.uniform(0.5, 3), "g": 9.81, "I[1,1]": 1.3, "I[2,2]": 1.1, "I[3,3]": 2.2,
+              "I[1,2]": 0.1, "I[1,3]": -0.05, "I[2,3]": 0.02, "max_substep": 0.01})
+    return p
+
+
+def random_inputs(rng):
+    return [rng.uniform(5, 20)] + [rng.uniform(-1, 1) for _ in range(9)]
+
+
+CASES = [("random", 1.0, 0.01), ("random, 5 substeps", 1.0, 0.05),
+         ("random, h/max_substep not whole", 1.0, 0.0137),
+         ("Omega = 0 (exp_so3 at 0)", 0.0, 0.01), ("small angles (series branch)", 1e-4, 0.01)]
+
+
+@pytest.mark.parametrize("what, omega_scale, h", CASES, ids=[c[0] for c in CASES])
+def test_one_step_agrees_with_the_core(compiled_plant_fmu, what, omega_scale, h):
+    """One doStep of the compiled FMU (fmpy) and PlantCore.step from the same state and
+    inputs: all outputs agree to 1e-12 relative (measured: bit-identical)."""
+    rng = random.Random(hash(what) & 0xFFFF)
+    worst = 0.0
+    for trial in range(5):
+        p = random_params(rng, omega_scale)
+        u = random_inputs(rng)
+        core = PlantCore(p)
+        x0 = core.initial_state()
+        r = FmuRunner(compiled_plant_fmu, f"step{trial}")
+        assert r.init(**p) == [OK] * (3 + len(p))
+        assert r.get(*INTERFACE.outputs) == core.outputs(0.0, x0, u)
+        assert r.set_many(dict(zip(INTERFACE.inputs, u))) == [OK] * len(u)
+        assert r.step(h) == OK
+        y = r.get(*INTERFACE.outputs)
+        x1 = core.step(0.0, h, x0, u)
+        want = core.outputs(h, x1, u)
+        worst = max(worst, rel_diff(y, want))
+        r.free()
+    print(f"{what}: max relative difference {worst:.3g}")
+    assert worst <= REL_TOL
+
+
+def _model(fmu, name):
+    from fmpy import extract, read_model_description
+    from fmpy.fmi2 import FMU2Model
+    md = read_model_description(str(fmu))
+    m = FMU2Model(guid=md.guid, unzipDirectory=extract(str(fmu)),
+                  modelIdentifier=md.modelExchange.modelIdentifier, instanceName=name)
+    m.instantiate()
+    return md, m
+
+
+def test_model_exchange_derivatives_and_outputs_agree_with_the_core(compiled_plant_fmu):
+    from fmpy.fmi2 import fmi2Real
+    md, m = _model(compiled_plant_fmu, "me")
+    vr = {v.name: v.valueReference for v in md.modelVariables}
+    rng = random.Random(7)
+    p = random_params(rng)
+    m.setupExperiment(startTime=0.0)
+    m.setReal([vr[n] for n in p], list(p.values()))
+    m.enterInitializationMode()
+    m.exitInitializationMode()
+    m.enterContinuousTimeMode()
+    core = PlantCore(p)
+    n = INTERFACE.n_states
+    x = (fmi2Real * n)()
+    m.getContinuousStates(x, n)
+    assert list(x) == core.initial_state()
+    worst = 0.0
+    for _ in range(20):
+        xs = [xi + rng.uniform(-0.5, 0.5) for xi in core.initial_state()]
+        u = random_inputs(rng)
+        t = rng.uniform(0, 10)
+        m.setTime(t)
+        m.setContinuousStates((fmi2Real * n)(*xs), n)
+        m.setReal([vr[k] for k in INTERFACE.inputs], u)
+        dx = (fmi2Real * n)()
+        m.getDerivatives(dx, n)
+        y = m.getReal([vr[k] for k in INTERFACE.outputs])
+        # the derivative variables der(x.*) by value reference, too
+        der = m.getReal([vr[f"der({v.name})"] for v in md.modelVariables if v.name.startswith("x.")])
+        assert der == list(dx)
+        worst = max(worst, rel_diff(list(dx), core.derivatives(t, xs, u)),
+                    rel_diff(y, core.outputs(t, xs, u)))
+    print(f"ME: max relative difference {worst:.3g}")
+    assert worst <= REL_TOL
+    m.terminate()
+    m.freeInstance()
+
+
+def test_the_binary_needs_only_libc_and_libm(compiled_plant_fmu, tmp_path):
+    if shutil.which("nm") is None:
+        pytest.fail("nm (binutils) is needed to check the binary's undefined symbols")
+    with zipfile.ZipFile(compiled_plant_fmu) as zf:
+        so = [n for n in zf.namelist() if n.endswith(".so")]
+        assert so == ["binaries/linux64/fltrack_plant_compiled.so"]
+        path = tmp_path / "lib.so"
+        path.write_bytes(zf.read(so[0]))
+    out = subprocess.run(["nm", "-D", "--undefined-only", str(path)], capture_output=True,
+                         text=True, check=True).stdout
+    undefined = [line.split()[-1] for line in out.splitlines() if line.split()[0] == "U"]
+    assert undefined and all(s.endswith("@GLIBC_2.2.5") or "@GLIBC_" in s for s in undefined), out
+    libs = subprocess.run(["readelf", "-d", str(path)], capture_output=True, text=True).stdout
+    needed = sorted(w.strip("[]") for line in libs.splitlines() if "(NEEDED)" in line
+                    for w in line.split() if w.startswith("["))
+    assert set(needed) <= {"libc.so.6", "libm.so.6"}, needed
+    assert "python" not in out.lower()
+
+
+def test_validate_fmu_is_clean(compiled_plant_fmu):
+    from fmpy.validation import validate_fmu
+    assert validate_fmu(str(compiled_plant_fmu)) == []
+
+
+def _core_message(params):
+    try:
+        PlantCore(params)
+    except ParameterError as exc:
+        return f"{INTERFACE.model_name}: {exc}"
+    raise AssertionError(f"the core accepted {params}")
+
+
+BAD = [{"M": -1.0}, {"M": 0.0}, {"M": -0.0}, {"M": -1.5e-7}, {"M": math.nan}, {"g": math.inf},
+       {"I[1,2]": 5.0}, {"I[1,1]": -1.0}, {"R0[1,1]": 0.5}, {"R0[3,3]": -1.0},
+       {"R0[1,1]": -1.0, "R0[2,2]": -1.0, "R0[3,3]": -1.0}, {"max_substep": 0.0},
+       {"max_substep": -123456.789}, {"Omega0_body[2]": -math.inf}]
+
+
+@pytest.mark.parametrize("bad", BAD, ids=[str(b) for b in BAD])
+def test_bad_parameters_give_the_cores_message_with_fmi2error(compiled_plant_fmu, bad):
+    p = dict(INTERFACE.start_values(), **bad)
+    want = _core_message(p)
+    r = FmuRunner(compiled_plant_fmu, "bad")
+    st = r.init(**bad)
+    assert st[-1] == ERROR  # fmi2ExitInitializationMode
+    msgs = r.messages("error")
+    assert [m for _, m in msgs][:1] == [want]
+    assert r.step(0.01) == ERROR
+    r.free()
+
+
+def test_a_nearly_orthonormal_r0_is_projected_as_the_core_does(compiled_plant_fmu):
+    p = INTERFACE.start_values()
+    p["R0[1,2]"] = 3e-7
+    want = PlantCore(p).initial_state()
+    assert want[0:9] != [p[f"R0[{i},{j}]"] for i in (1, 2, 3) for j in (1, 2, 3)]
+    r = FmuRunner(compiled_plant_fmu, "nearly")
+    assert r.init(**{"R0[1,2]": 3e-7}) == [OK] * 4
+    assert r.get(*[f"R[{i},{j}]" for i in (1, 2, 3) for j in (1, 2, 3)]) == want[0:9]
+    r.free()
+
+
+def test_non_finite_inputs_are_refused(compiled_plant_fmu):
+    r = FmuRunner(compiled_plant_fmu, "nan_input")
+    assert r.init() == [OK] * 3
+    assert r.step(0.01) == OK
+    assert r.set_many({"thrust": math.nan, "torque_body[2]": -math.inf}) == [ERROR, ERROR]
+    msgs = [m for _, m in r.messages("error")]
+    assert msgs == ["fltrack_plant: input 'thrust' = nan is not finite (at t = 0.01 s)",
+                    "fltrack_plant: input 'torque_body[2]' = -inf is not finite (at t = 0.01 s)"]
+    assert r.get("thrust", "torque_body[2]") == [1.0, 0.0]  # not stored
+    assert r.step(0.01) == OK
+    r.free()
+
+
+def test_setting_an_output_or_a_fixed_parameter(compiled_plant_fmu):
+    r = FmuRunner(compiled_plant_fmu, "bad_set")
+    r.init()
+    assert r.set_many({"M": 3.0, "o_world[1]": 1.0}) == [ERROR, ERROR]
+    assert [m for _, m in r.messages("error")] == [
+        "fltrack_plant: fmi2SetReal: parameter 'M' is fixed and cannot be changed after "
+        "initialization", "fltrack_plant: fmi2SetReal: 'o_world[1]' is an output and cannot be set"]
+    r.free()
+
+
+def test_fmu_state_round_trip_is_bit_identical(compiled_plant_fmu):
+    from fmpy.fmi2 import fmi2FMUstate
+    r = FmuRunner(compiled_plant_fmu, "state")
+    rng = random.Random(3)
+    r.init(**random_params(rng))
+    r.set_many(dict(zip(INTERFACE.inputs, random_inputs(rng))))
+    for _ in range(10):
+        assert r.step(0.01) == OK
+    f, c = r.f, r.c
+    state = fmi2FMUstate()
+    assert f["fmi2GetFMUstate"](c, ctypes.byref(state)) == OK
+    size = ctypes.c_size_t()
+    assert f["fmi2SerializedFMUstateSize"](c, state, ctypes.byref(size)) == OK
+    buf = (ctypes.c_char * size.value)()
+    assert f["fmi2SerializeFMUstate"](c, state, buf, size) == OK
+    t0 = r.t
+    for _ in range(10):
+        assert r.step(0.01) == OK
+    after = r.get(*INTERFACE.outputs)
+    # back through the serialized bytes into a fresh state object
+    state2 = fmi2FMUstate()
+    assert f["fmi2DeSerializeFMUstate"](c, buf, size, ctypes.byref(state2)) == OK
+    assert f["fmi2SetFMUstate"](c, state2) == OK
+    r.t = t0
+    buf2 = (ctypes.c_char * size.value)()
+    assert f["fmi2SerializeFMUstate"](c, state2, buf2, size) == OK
+    assert bytes(buf2) == bytes(buf)
+    for _ in range(10):
+        assert r.step(0.01) == OK
+    assert r.get(*INTERFACE.outputs) == after
+    assert f["fmi2DeSerializeFMUstate"](c, buf, ctypes.c_size_t(size.value - 1),
+                                        ctypes.byref(state2)) == ERROR
+    f["fmi2FreeFMUstate"](c, ctypes.byref(state))
+    f["fmi2FreeFMUstate"](c, ctypes.byref(state2))
+    r.free()
+
+
+def test_a_diverging_state_is_the_cores_model_error(compiled_plant_fmu):
+    r = FmuRunner(compiled_plant_fmu, "diverge")
+    r.init()
+    r.set_many({"thrust": 1e308, "torque_body[1]": 1e308})
+    st = OK
+    for _ in range(50):
+        st = r.step(1.0)
+        if st != OK:
+            break
+    assert st == ERROR
+    msgs = [m for _, m in r.messages("error")]
+    assert msgs and msgs[0].startswith(
+        "fltrack_plant: the vehicle state became non-finite in the step from t = "), msgs
+    assert r.step(1.0) == ERROR
+    r.free()
