@@ -1,0 +1,146 @@
+"""Benchmark: one co-simulation step of the plant, compiled (fmus/compiled/plant.fmu,
+generated from PlantCore; docs/compiled.md) against the Python FMU (fmus/plant.fmu) and the
+core in-process.
+
+Per configuration (h = 10 ms, max_substep = 10 ms: one RKMK4 substep; and h = 50 ms: five),
+interleaved repetitions, the median of the repetitions' microseconds per step:
+
+* fmi2DoStep of each FMU through fmpy's FMU2Slave (ctypes call included),
+* fmi2SetReal (10 inputs) + fmi2DoStep + fmi2GetReal (22 outputs), what a master does,
+* PlantCore.step in-process (no FMI),
+* the generated substep function alone, called from a small C loop (no FMI, no ctypes;
+  needs gcc),
+
+and the agreement of the two FMUs' outputs after all the steps (bit-identical expected).
+
+Usage: python benchmarks/bench_compiled.py [--repeat N] [--steps N]
+"""
+import argparse
+import statistics
+import sys
+import time
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parent.parent
+sys.path.insert(0, str(ROOT / "benchmarks"))
+
+from bench_paper_run import machine  # noqa: E402
+
+
+def slave(path, name):
+    from fmpy import extract, read_model_description
+    from fmpy.fmi2 import FMU2Slave
+    md = read_model_description(str(path))
+    s = FMU2Slave(guid=md.guid, unzipDirectory=extract(str(path)),
+                  modelIdentifier=md.coSimulation.modelIdentifier, instanceName=name)
+    s.instantiate()
+    s.setupExperiment(startTime=0.0)
+    s.enterInitializationMode()
+    s.exitInitializationMode()
+    return s
+
+
+C_TIMER = r"""#define _POSIX_C_SOURCE 199309L
+#include <stdio.h>
+#include <time.h>
+#include "blk_gen.h"
+int main(void) {
+    double p[27] = {1, 1, 1, 2, 0, 0, 0, 1, 0, 0, 0, 1, 0, 0, 0, 1, 0, 0, 0, 1, 0, 0, 0, 0.1, -0.2, 0.3, 0.01};
+    double x[18] = {1, 0, 0, 0, 1, 0, 0, 0, 1, 0, 0, 0, 0, 0, 0, 0.1, -0.2, 0.3}, x1[18];
+    double u[10] = {12.0, 0.1, -0.2, 0.05, 0.3, -0.1, 0.2, 0.01, -0.02, 0.03}, t = 0, h = 0.01;
+    const double *arg[5] = {p, x, u, &t, &h};
+    double *res[1] = {x1};
+    double w[blk_substep_SZ_W + 1];
+    struct timespec a, b;
+    long n = 2000000, k;
+    clock_gettime(CLOCK_MONOTONIC, &a);
+    for (k = 0; k < n; k++) { blk_substep(arg, res, 0, w, 0); x[9] = x1[9] * 1e-300; }
+    clock_gettime(CLOCK_MONOTONIC, &b);
+    printf("%.4f\n", ((b.tv_sec - a.tv_sec) * 1e9 + (b.tv_nsec - a.tv_nsec)) / n / 1e3);
+    return 0;
+}
+"""
+
+
+def substep_in_c(fmu):
+    """us per call of the generated blk_substep from a C loop (None without gcc)."""
+    import shutil
+    import subprocess
+    import tempfile
+    import zipfile
+    if shutil.which("gcc") is None:
+        return None
+    with tempfile.TemporaryDirectory() as tmp, zipfile.ZipFile(fmu) as zf:
+        for n in ("blk_gen.c", "blk_gen.h"):
+            (Path(tmp) / n).write_bytes(zf.read(f"sources/{n}"))
+        (Path(tmp) / "main.c").write_text(C_TIMER)
+        exe = Path(tmp) / "timer"
+        subprocess.run(["gcc", "-std=c99", "-O2", f"-I{tmp}", str(Path(tmp) / "main.c"),
+                        str(Path(tmp) / "blk_gen.c"), "-o", str(exe), "-lm"], check=True)
+        return min(float(subprocess.run([str(exe)], capture_output=True, text=True,
+                                        check=True).stdout) for _ in range(3))
+
+
+def main():
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--repeat", type=int, default=5)
+    ap.add_argument("--steps", type=int, default=2000)
+    args = ap.parse_args()
+    from fltrack.build.compiled import build_compiled, instruction_counts
+    from fltrack.build.fmi2 import build_fmu
+    from fltrack.plant.core import PlantCore
+    from fltrack.plant.interface import INTERFACE
+    py_fmu = build_fmu("plant", ROOT / "fmus", reference=False)
+    c_fmu = build_compiled("plant", ROOT / "fmus" / "compiled")
+    ins, outs = list(INTERFACE.input_vrs), list(INTERFACE.output_vrs)
+    u = [12.0, 0.1, -0.2, 0.05, 0.3, -0.1, 0.2, 0.01, -0.02, 0.03]
+    print(f"machine: {machine()}")
+    print(f"traced instructions: {instruction_counts('plant')}")
+    us = substep_in_c(c_fmu)
+    print(f"generated blk_substep alone (C loop, best of 3): "
+          f"{'n/a (no gcc)' if us is None else f'{us:.3f} us'}")
+    for h in (0.01, 0.05):
+        times = {k: [] for k in ("compiled doStep", "python doStep", "compiled set+step+get",
+                                 "python set+step+get", "PlantCore.step")}
+        finals = {}
+        for rep in range(args.repeat):
+            for kind in ("compiled", "python"):
+                s = slave(c_fmu if kind == "compiled" else py_fmu, f"{kind}{rep}")
+                s.setReal(ins, u)
+                t = 0.0
+                t0 = time.perf_counter()
+                for _ in range(args.steps):
+                    s.doStep(t, h)
+                    t += h
+                times[f"{kind} doStep"].append((time.perf_counter() - t0) / args.steps * 1e6)
+                t0 = time.perf_counter()
+                for _ in range(args.steps):
+                    s.setReal(ins, u)
+                    s.doStep(t, h)
+                    y = s.getReal(outs)
+                    t += h
+                times[f"{kind} set+step+get"].append((time.perf_counter() - t0) / args.steps * 1e6)
+                finals[kind] = y
+                s.terminate()
+                s.freeInstance()
+            core = PlantCore(INTERFACE.start_values())
+            x = core.initial_state()
+            t = 0.0
+            t0 = time.perf_counter()
+            for _ in range(args.steps):
+                x = core.step(t, h, x, u)
+                t += h
+            times["PlantCore.step"].append((time.perf_counter() - t0) / args.steps * 1e6)
+        med = {k: statistics.median(v) for k, v in times.items()}
+        diff = max(abs(a - b) for a, b in zip(finals["compiled"], finals["python"]))
+        print(f"\nh = {h} s ({round(h / 0.01)} substep(s)), {args.steps} steps x {args.repeat} "
+              "repetitions, median us/step:")
+        for k, v in med.items():
+            print(f"  {k:24s} {v:9.2f}")
+        print(f"  python/compiled doStep: {med['python doStep'] / med['compiled doStep']:.1f}x; "
+              f"set+step+get: {med['python set+step+get'] / med['compiled set+step+get']:.1f}x")
+        print(f"  max |compiled - python| of the outputs after {2 * args.steps} steps: {diff!r}")
+
+
+if __name__ == "__main__":
+    main()
