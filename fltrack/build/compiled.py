@@ -16,8 +16,9 @@ Generation (docs/compiled.md):
    ``rotation``).  :class:`RecordingParams` runs that ``__init__`` with symbols and records
    each check with its message parts and the traced quantities it tests; the C layer
    evaluates them in the same order and writes the same messages.
-3. **Generate C.**  casadi.CodeGenerator writes the five functions (blk_init, blk_checks,
-   blk_substep, blk_derivatives, blk_outputs) to blk_gen.c; block.h holds the interface
+3. **Generate C.**  casadi.CodeGenerator writes the six functions (blk_init, blk_checks,
+   blk_substep, blk_derivatives, blk_outputs, blk_jacobian = d(dx, y)/d(x, u) for
+   fmi2GetDirectionalDerivative) to blk_gen.c; block.h holds the interface
    table (names, causalities, start values, value references = table order) and the
    check table; fltrack/build/c/fmi2_block.c is the one FMI 2.0 layer for every block.
 4. **Compile and zip** (gcc -std=c99 -O2 -fPIC -shared, -lm; fixed zip dates and order).
@@ -181,6 +182,11 @@ def trace(block):
                                        ["p", "x", "u", "t"], ["dx"]),
         "blk_outputs": ca.Function("blk_outputs", [p, x, u, t], [vc(*y)],
                                    ["p", "x", "u", "t"], ["y"]),
+        # d(dx, y)/d(x, u), dense and column-major: fmi2GetDirectionalDerivative
+        "blk_jacobian": ca.Function(
+            "blk_jacobian", [p, x, u, t],
+            [ca.densify(ca.jacobian(vc(vc(*dx), vc(*y)), vc(x, u)))],
+            ["p", "x", "u", "t"], ["J"]),
     }
     for name, f in fns.items():
         if f.has_free():
@@ -284,11 +290,12 @@ def compiled_model_description(block, guid):
     cs = root.find("CoSimulation")
     cs.set("modelIdentifier", mid)
     cs.set("needsExecutionTool", "false")
+    cs.set("providesDirectionalDerivative", "true")
     me = ET.Element("ModelExchange", {
         "modelIdentifier": mid, "needsExecutionTool": "false",
         "completedIntegratorStepNotNeeded": "true", "canBeInstantiatedOnlyOncePerProcess": "false",
         "canNotUseMemoryManagementFunctions": "true", "canGetAndSetFMUstate": "true",
-        "canSerializeFMUstate": "true", "providesDirectionalDerivative": "false"})
+        "canSerializeFMUstate": "true", "providesDirectionalDerivative": "true"})
     root.insert(list(root).index(cs), me)
     states = expand_states(iface.states)
     n_table, n = len(iface.variables), len(states)

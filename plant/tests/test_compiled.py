@@ -257,3 +257,53 @@ def test_a_diverging_state_is_the_cores_model_error(compiled_plant_fmu):
         "fltrack_plant: the vehicle state became non-finite in the step from t = "), msgs
     assert r.step(1.0) == ERROR
     r.free()
+
+
+def test_directional_derivatives_agree_with_finite_differences_of_the_core(compiled_plant_fmu):
+    """fmi2GetDirectionalDerivative (ME) of the derivatives and outputs with respect to the
+    states and inputs against central differences of PlantCore.derivatives/outputs (step
+    1e-6: truncation ~1e-12 x third derivative, rounding ~1e-10; bound 1e-7), and one
+    entry exactly: d(dV3/dt)/d thrust = 1/M."""
+    from fmpy.fmi2 import fmi2Real
+    md, m = _model(compiled_plant_fmu, "jac")
+    assert md.modelExchange.providesDirectionalDerivative
+    assert md.coSimulation.providesDirectionalDerivative
+    vr = {v.name: v.valueReference for v in md.modelVariables}
+    rng = random.Random(11)
+    p = random_params(rng)
+    m.setupExperiment(startTime=0.0)
+    m.setReal([vr[n] for n in p], list(p.values()))
+    m.enterInitializationMode()
+    m.exitInitializationMode()
+    m.enterContinuousTimeMode()
+    core = PlantCore(p)
+    n = INTERFACE.n_states
+    xs = [xi + rng.uniform(-0.3, 0.3) for xi in core.initial_state()]
+    u = random_inputs(rng)
+    m.setContinuousStates((fmi2Real * n)(*xs), n)
+    m.setReal([vr[k] for k in INTERFACE.inputs], u)
+    states = [v.name for v in md.modelVariables if v.name.startswith("x.")]
+    unknowns = [vr[f"der({s})"] for s in states] + [vr[k] for k in INTERFACE.outputs]
+    knowns = [vr[s] for s in states] + [vr[k] for k in INTERFACE.inputs]
+
+    def f(z):
+        return core.derivatives(0.0, z[:n], z[n:]) + core.outputs(0.0, z[:n], z[n:])
+
+    z0 = xs + u
+    eps = 1e-6
+    worst = 0.0
+    for j, kv in enumerate(knowns):
+        seed = [0.0] * len(knowns)
+        seed[j] = 1.0
+        got = list(m.getDirectionalDerivative(unknowns, knowns, seed))
+        zp, zm = list(z0), list(z0)
+        zp[j] += eps
+        zm[j] -= eps
+        fd = [(a - b) / (2 * eps) for a, b in zip(f(zp), f(zm))]
+        worst = max(worst, max(abs(a - b) for a, b in zip(got, fd)))
+    print(f"directional derivatives vs central differences: max difference {worst:.3g}")
+    assert worst <= 1e-7
+    d = m.getDirectionalDerivative([vr["der(x.V_body[3])"]], [vr["thrust"]], [1.0])
+    assert list(d) == [1.0 / p["M"]]
+    m.terminate()
+    m.freeInstance()

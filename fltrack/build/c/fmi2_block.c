@@ -3,7 +3,7 @@
  *   block.h    the interface table (value reference = row of the table), the check table
  *   blk_gen.c  the block's core traced with CasADi: blk_init(p) -> x0, blk_checks(p) -> c,
  *              blk_substep(p, x, u, t, h) -> x1, blk_derivatives(p, x, u, t) -> dx,
- *              blk_outputs(p, x, u, t) -> y
+ *              blk_outputs(p, x, u, t) -> y, blk_jacobian(p, x, u, t) -> d(dx, y)/d(x, u)
  * Value references: 0 .. N_VARS-1 the interface table, then the N_X states, then their
  * N_X derivatives (Model Exchange).  Needs libc and libm only. */
 #include <math.h>
@@ -99,7 +99,7 @@ static void call(int (*f)(const casadi_real **, casadi_real **, casadi_int *, ca
 {
     /* the largest work sizes of the five functions (SX functions: no integer work) */
     casadi_real w[blk_init_SZ_W + blk_checks_SZ_W + blk_substep_SZ_W + blk_derivatives_SZ_W
-                  + blk_outputs_SZ_W + 1];
+                  + blk_outputs_SZ_W + blk_jacobian_SZ_W + 1];
     f(arg, res, NULL, w, 0);
 }
 
@@ -487,13 +487,62 @@ fmi2Status fmi2DeSerializeFMUstate(fmi2Component comp, const fmi2Byte serialized
     return fmi2OK;
 }
 
+/* d(unknown)/d(known) . dvKnown from the traced Jacobian d(dx, y)/d(x, u): unknowns are
+ * derivatives or outputs, knowns states or inputs (at the current time, states, inputs) */
+static int jac_row(fmi2ValueReference vr)
+{
+    int k;
+    if (vr >= VR_DX && vr < N_VR) return (int)(vr - VR_DX);
+    for (k = 0; k < N_OUT; k++) if ((fmi2ValueReference)OUT_VR[k] == vr) return N_X + k;
+    return -1;
+}
+
+static int jac_col(fmi2ValueReference vr)
+{
+    int k;
+    if (vr >= VR_X && vr < VR_DX) return (int)(vr - VR_X);
+    for (k = 0; k < N_IN; k++) if ((fmi2ValueReference)IN_VR[k] == vr) return N_X + k;
+    return -1;
+}
+
+#define JAC_ROWS (N_X + N_OUT)
+#define JAC_COLS (N_X + N_IN)
+
 fmi2Status fmi2GetDirectionalDerivative(fmi2Component comp, const fmi2ValueReference vUnknown_ref[],
                                         size_t nUnknown, const fmi2ValueReference vKnown_ref[],
                                         size_t nKnown, const fmi2Real dvKnown[], fmi2Real dvUnknown[])
 {
-    (void)vUnknown_ref; (void)nUnknown; (void)vKnown_ref; (void)nKnown; (void)dvKnown; (void)dvUnknown;
-    LOG_ERROR((Instance *)comp, "%s: fmi2GetDirectionalDerivative is not provided", MODEL_NAME);
-    return fmi2Error;
+    Instance *c = (Instance *)comp;
+    static const char *fname = "fmi2GetDirectionalDerivative";
+    double p[N_PAR], u[N_IN], J[JAC_ROWS * JAC_COLS];
+    const double *arg[4];
+    double *res[1];
+    size_t i, k;
+    for (i = 0; i < nUnknown; i++)
+        if (jac_row(vUnknown_ref[i]) < 0) {
+            LOG_ERROR(c, "%s: %s: value reference %u is not a derivative or an output", MODEL_NAME,
+                      fname, (unsigned)vUnknown_ref[i]);
+            return fmi2Error;
+        }
+    for (k = 0; k < nKnown; k++)
+        if (jac_col(vKnown_ref[k]) < 0) {
+            LOG_ERROR(c, "%s: %s: value reference %u is not a state or an input", MODEL_NAME,
+                      fname, (unsigned)vKnown_ref[k]);
+            return fmi2Error;
+        }
+    if (!ensure_parameters(c)) return fmi2Error;
+    gather(c, PAR_VR, N_PAR, p);
+    gather(c, IN_VR, N_IN, u);
+    arg[0] = p; arg[1] = c->s.x; arg[2] = u; arg[3] = &c->s.time;
+    res[0] = J;
+    call(blk_jacobian, arg, res);
+    for (i = 0; i < nUnknown; i++) {
+        int r = jac_row(vUnknown_ref[i]);
+        double sum = 0.0;
+        for (k = 0; k < nKnown; k++) sum += J[jac_col(vKnown_ref[k]) * JAC_ROWS + r] * dvKnown[k];
+        dvUnknown[i] = sum;
+    }
+    return fmi2OK;
 }
 
 /* ------------------------------------------------------------------ Model Exchange */
