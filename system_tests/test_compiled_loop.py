@@ -42,3 +42,42 @@ def test_case_iii_with_the_compiled_plant_is_the_python_loop(fmus, compiled_plan
     print(f"max |compiled - python| over {STOP} s: {max(worst.values())!r} "
           f"({len(py.columns)} signals, {len(py.time)} rows)")
     assert max(worst.values()) == 0.0, {n: d for n, d in worst.items() if d}
+
+
+def test_the_compiled_plant_runs_in_the_c_host_without_python(compiled_plant_fmu, tmp_path):
+    """c_host/fmi2_host.c runs the compiled plant alone with no libpython in the process
+    (setup "none", an empty environment), under valgrind's memcheck when it is there; every
+    output at every step equals PlantCore.step from the same parameters (bit-identical)."""
+    import csv
+    import shutil
+    from types import SimpleNamespace
+
+    from fltrack.plant.core import PlantCore
+    from fltrack.plant.interface import INTERFACE
+    from fltrack.toolchains.c_host import compile_host, run_host, write_single_plan
+    params = {"Omega0_body[1]": 0.5, "Omega0_body[3]": -1.5, "V0_body[2]": 1.0, "M": 1.5,
+              "max_substep": 0.004}
+    plan = write_single_plan(compiled_plant_fmu, tmp_path / "p.plan", tmp_path / "unzipped",
+                             stop=1.0, step=H, parameters=[(k, SimpleNamespace(value=v))
+                                                           for k, v in params.items()])
+    host = compile_host(tmp_path / "host")
+    wrapper = (["valgrind", "--error-exitcode=99", "--leak-check=full", "-q"]
+               if shutil.which("valgrind") else [])
+    run = run_host(host, plan, tmp_path / "p.csv", setup="none", env={}, wrapper=wrapper)
+    assert run.returncode == 0, run.stderr
+    assert "python" not in run.stderr.lower()
+    with open(run.csv_path, newline="") as fh:
+        rows = list(csv.reader(fh))
+    cols = rows[0]
+    name = cols[1].split(".", 1)[0]
+    core = PlantCore(dict(INTERFACE.start_values(), **params))
+    u = [INTERFACE.var(n).start for n in INTERFACE.inputs]
+    x, t = core.initial_state(), 0.0
+    assert len(rows) == 1 + 101
+    for row in rows[1:]:
+        got = dict(zip(cols, map(float, row)))
+        assert got["time"] == round(t / H) * H or abs(got["time"] - t) < 1e-12
+        want = dict(zip(INTERFACE.outputs, core.outputs(t, x, u)))
+        assert {k: got[f"{name}.{k}"] for k in want} == want
+        x = core.step(t, H, x, u)
+        t += H
