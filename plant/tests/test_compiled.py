@@ -307,3 +307,10 @@ def test_directional_derivatives_agree_with_finite_differences_of_the_core(compi
     assert list(d) == [1.0 / p["M"]]
     m.terminate()
     m.freeInstance()
+
+
+def test_the_build_is_reproducible(compiled_plant_fmu, tmp_path):
+    """A second build gives the same bytes (generated sources, gcc output, zip)."""
+    from fltrack.build.compiled import build_compiled
+    again = build_compiled("plant", tmp_path)
+    assert again.read_bytes() == compiled_plant_fmu.read_bytes()
