@@ -224,14 +224,16 @@ def cmd_docs(args):
 
 def _fltrack_builds(path) -> bool:
     """True if path is fmus/ (fltrack.blocks.FMU_DIR, or fmus/fmi3/) or one of the FMUs
-    'fltrack build' writes there (a block's FMU, its FMI 3 variant, c_plant.fmu): only then
+    'fltrack build' writes there (a block's FMU, its FMI 3 variant, c_plant.fmu, a compiled
+    block's FMU in fmus/compiled/): only then
     is "run 'fltrack build' first" the fix for a missing file."""
     from .blocks import BLOCKS
+    from .build.compiled import COMPILED_BLOCKS
     p, root = Path(path).resolve(), FMU_DIR.resolve()
     files = {b.fmu_file for b in BLOCKS}
     built = ({root / f for f in files} | {root / "fmi3" / f for f in files}
              | {root / "c_plant.fmu", root, root / "fmi3", root / "compiled"}
-             | {root / "compiled" / f"{b}.fmu" for b in ("plant",)})
+             | {root / "compiled" / f"{b}.fmu" for b in COMPILED_BLOCKS})
     return p in built
 
 

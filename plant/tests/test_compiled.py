@@ -314,3 +314,18 @@ def test_the_build_is_reproducible(compiled_plant_fmu, tmp_path):
     from fltrack.build.compiled import build_compiled
     again = build_compiled("plant", tmp_path)
     assert again.read_bytes() == compiled_plant_fmu.read_bytes()
+
+
+def test_the_build_says_what_is_missing(monkeypatch, tmp_path):
+    """Without CasADi or gcc the build raises CBuildError naming it ('fltrack build' prints
+    it as 'skipped ...' and goes on)."""
+    import sys
+
+    from fltrack.build.c_plant import CBuildError
+    from fltrack.build.compiled import build_compiled
+    with pytest.raises(CBuildError, match="C compiler 'no-such-cc' not found"):
+        build_compiled("plant", tmp_path, cc="no-such-cc")
+    monkeypatch.setitem(sys.modules, "casadi", None)  # import casadi -> ImportError
+    with pytest.raises(CBuildError, match="generated with CasADi, which is not installed"):
+        build_compiled("plant", tmp_path)
+    assert not list(tmp_path.iterdir())
