@@ -260,7 +260,6 @@ class Params:
             raise ParameterError(name, f"{what} [{rows}] is not positive definite")
         return S
 
-
     def rotation(self, name, what, tol):
         """The rotation matrix name (9 entries), orthonormal to within tol with det +1
         (else a ParameterError naming it)."""
