@@ -34,6 +34,8 @@ class Block:
     core: str       #: model core class in ``<name>/core.py``
     fmi2: str       #: FMI 2.0 adapter class in ``<name>/fmi2.py``
     fmi3: str       #: FMI 3.0 adapter class in ``<name>/fmi3.py``
+    #: also generated as a compiled, Python-free FMU (fltrack/build/compiled.py)
+    compiled: bool = False
 
     @property
     def package(self) -> str:
@@ -73,7 +75,7 @@ class Block:
 
 #: the blocks, in the order they are built and documented
 BLOCKS = (
-    Block("plant", core="PlantCore", fmi2="PlantFmi2", fmi3="PlantFmi3"),
+    Block("plant", core="PlantCore", fmi2="PlantFmi2", fmi3="PlantFmi3", compiled=True),
     Block("exosystem", core="ExosystemCore", fmi2="ExosystemFmi2", fmi3="ExosystemFmi3"),
     Block("controller", core="ControllerCore", fmi2="ControllerFmi2", fmi3="ControllerFmi3"),
 )
@@ -102,13 +104,14 @@ def by_model_name(model_name: str):
 
 
 def built_by_fltrack(path) -> bool:
-    """True if path is fmus/ (FMU_DIR, or fmus/fmi3/) or one of the FMUs 'fltrack build'
-    writes there (a block's FMU, its FMI 3 variant, c_plant.fmu): only then is "run
-    'fltrack build' first" the fix for a missing file."""
+    """True if path is fmus/ (FMU_DIR, fmus/fmi3/, fmus/compiled/) or one of the FMUs
+    'fltrack build' writes there (a block's FMU, its FMI 3 variant, its compiled FMU,
+    c_plant.fmu): only then is "run 'fltrack build' first" the fix for a missing file."""
     p, root = Path(path).resolve(), FMU_DIR.resolve()
     files = {b.fmu_file for b in BLOCKS}
     built = ({root / f for f in files} | {root / "fmi3" / f for f in files}
-             | {root / "c_plant.fmu", root, root / "fmi3"})
+             | {root / "compiled" / b.fmu_file for b in BLOCKS if b.compiled}
+             | {root / "c_plant.fmu", root, root / "fmi3", root / "compiled"})
     return p in built
 
 

@@ -224,15 +224,22 @@ class Params:
     def __getitem__(self, name):
         return self.values[name]
 
+    #: how an entry of a vector or matrix is read (fltrack.build.compiled reads symbols as
+    #: they are)
+    number = staticmethod(float)
+
     def vec(self, name):
-        return tuple(float(self.values[f"{name}[{i}]"]) for i in (1, 2, 3))
+        num = self.number
+        return tuple(num(self.values[f"{name}[{i}]"]) for i in (1, 2, 3))
 
     def mat(self, name):
-        return tuple(float(self.values[f"{name}[{i},{j}]"]) for i in (1, 2, 3) for j in (1, 2, 3))
+        num = self.number
+        return tuple(num(self.values[f"{name}[{i},{j}]"]) for i in (1, 2, 3) for j in (1, 2, 3))
 
     def sym(self, name):
         """A symmetric matrix given by its six entries, as a flat 3x3 tuple."""
-        g = lambda i, j: float(self.values[f"{name}[{i},{j}]"])
+        num = self.number
+        g = lambda i, j: num(self.values[f"{name}[{i},{j}]"])
         xx, yy, zz, xy, xz, yz = g(1, 1), g(2, 2), g(3, 3), g(1, 2), g(1, 3), g(2, 3)
         return (xx, xy, xz, xy, yy, yz, xz, yz, zz)
 
@@ -252,6 +259,21 @@ class Params:
             rows = "; ".join(" ".join(f"{S[3 * i + j]:g}" for j in range(3)) for i in range(3))
             raise ParameterError(name, f"{what} [{rows}] is not positive definite")
         return S
+
+    def rotation(self, name, what, tol):
+        """The rotation matrix name (9 entries), orthonormal to within tol with det +1
+        (else a ParameterError naming it)."""
+        from .geometry import rotation_problem
+        R = self.mat(name)
+        why = rotation_problem(R, tol)
+        if why:
+            raise ParameterError(name, f"{what} is not a rotation matrix: {why}")
+        return R
+
+    def require_finite(self, names):
+        """Every parameter in names is finite (else a ParameterError naming the first that
+        is not)."""
+        require_finite(self, names)
 
 
 class ParameterError(ValueError):

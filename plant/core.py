@@ -17,9 +17,9 @@ The co-simulation step integrates with the 4th-order Runge-Kutta-Munthe-Kaas met
 """
 import math
 
-from ..contract import ModelError, ParameterError, Params, require_finite
-from ..geometry import (dexpinv, inverse3, mul_exp,
-                        orthonormality_error, orthonormalize, rotation_problem)
+from ..contract import ModelError, Params
+from ..geometry import (branch, dexpinv, inverse3, mul_exp,
+                        orthonormality_error, orthonormalize)
 from .interface import INTERFACE
 
 #: tolerance on max |R0^T R0 - I| for the initial attitude; within it R0 is re-projected
@@ -33,21 +33,30 @@ class PlantCore:
     n_states = N_STATES
 
     def __init__(self, params):
-        p = Params(params)
-        require_finite(p, INTERFACE.parameters)
-        self.M = p.positive("M", "mass", "kg")
-        self.I = p.inertia("I", "inertia tensor")
+        # the checks, all through Params (fltrack.build.compiled records them for the C FMU)
+        p = params if isinstance(params, Params) else Params(params)
+        p.require_finite(INTERFACE.parameters)
+        p.positive("M", "mass", "kg")
+        p.inertia("I", "inertia tensor")
+        p.rotation("R0", "initial attitude", R0_TOLERANCE)
+        p.positive("max_substep", "the substep", "s")
+        self._setup(p)
+
+    def _setup(self, p):
+        """The core's constants from the (checked) parameters p (a contract.Params).
+
+        Traced by fltrack.build.compiled with symbols for the parameters, like the
+        equations below: no value branches except through geometry.branch/select."""
+        self.M = p["M"]
+        self.I = p.sym("I")
         self.Iinv = inverse3(self.I)
         self.g = p["g"]
         R0 = p.mat("R0")
-        why = rotation_problem(R0, R0_TOLERANCE)
-        if why:
-            raise ParameterError("R0", f"initial attitude is not a rotation matrix: {why}")
-        self.R0 = orthonormalize(R0) if orthonormality_error(R0) > 0.0 else R0
+        self.R0 = branch(orthonormality_error(R0) > 0.0, orthonormalize, tuple, R0)
         self.o0 = p.vec("o0_world")
         self.V0 = p.vec("V0_body")
         self.W0 = p.vec("Omega0_body")
-        self.max_substep = p.positive("max_substep", "the substep", "s")
+        self.max_substep = p["max_substep"]
 
     def initial_state(self):
         return list(self.R0) + list(self.o0) + list(self.V0) + list(self.W0)
@@ -124,6 +133,13 @@ class PlantCore:
             raise ModelError(f"the vehicle state became non-finite in the step from t = {t:.6g} s "
                              f"with h = {h:g} s")
         return x
+
+    def substep(self, t, h, x, u):
+        """One RKMK4 substep over [t, t+h] (step makes ceil(h/max_substep) of them; the
+        compiled FMU calls this one, traced, in a loop)."""
+        R, o, V, W = self._rkmk4(tuple(x[0:9]), tuple(x[9:12]), tuple(x[12:15]),
+                                 tuple(x[15:18]), u, h)
+        return list(R) + list(o) + list(V) + list(W)
 
     def _rkmk4(self, R, o, V, W, u, h):
         """One RKMK4 step: R(t) = R_n exp(theta(t)^) with
