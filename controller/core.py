@@ -22,7 +22,9 @@ Euler equation I0 Omega' = I0 Omega x Omega + tau, whose third row gives Omega'_
 
 Controller state x (5): f, f', int(y) dt (3).  The law divides by f: |f| < f_min is an error.
 """
-from ..contract import ModelError, ParameterError, Params, require_finite
+from .. import geometry
+from ..contract import ModelError, Params
+from ..geometry import guard, select
 from ..integrators import substeps
 from .interface import INTERFACE
 
@@ -31,27 +33,63 @@ N_STATES = INTERFACE.n_states
 
 def repeated_pole_coefficients(p):
     """(a0, a1, a2, a3, a4) with s^5 + a4 s^4 + ... + a0 = (s + p)^5."""
-    return (p ** 5, 5 * p ** 4, 10 * p ** 3, 10 * p ** 2, 5 * p)
+    pw = geometry.OPS.pow  # p ** k (traced as C's pow, as Python's float power)
+    return (pw(p, 5), 5 * pw(p, 4), 10 * pw(p, 3), 10 * pw(p, 2), 5 * p)
 
 
-def hurwitz_problem(a):
-    """None if s^5 + a4 s^4 + a3 s^3 + a2 s^2 + a1 s + a0 is Hurwitz (Routh array), else why not."""
+def routh_first_column(a):
+    """(first column of the Routh array of s^5 + a4 s^4 + ... + a0 (6 entries), how many of
+    them were formed): the array stops at the first row whose leading entry is <= 0.
+    Traceable (fltrack.build.compiled): the float path stops there, a traced one forms every
+    row and counts through geometry.select."""
     coeffs = [1.0, a[4], a[3], a[2], a[1], a[0]]
     rows = [coeffs[0::2], coeffs[1::2]]
     width = len(rows[0])
     rows = [r + [0.0] * (width - len(r)) for r in rows]
+    count, alive = 2, True
     for _ in range(len(coeffs) - 2):
         top, bot = rows[-2], rows[-1]
-        if bot[0] <= 0.0:
+        stop = bot[0] <= 0.0
+        if stop is True:  # floats: stop here (traced: stop is a symbol)
             break
+        ok = select(stop, False, True)
+        alive = select(alive, ok, False)
+        count = count + select(alive, 1, 0)
         new = [(bot[0] * top[k + 1] - top[0] * bot[k + 1]) / bot[0] for k in range(width - 1)] + [0.0]
         rows.append(new)
-    first = [r[0] for r in rows[: len(coeffs)]]
-    if len(first) < len(coeffs) or any(c <= 0.0 for c in first):
-        col = ", ".join(f"{c:.6g}" for c in first)
-        return (f"s^5 + {a[4]:g} s^4 + {a[3]:g} s^3 + {a[2]:g} s^2 + {a[1]:g} s + {a[0]:g} is not "
-                f"Hurwitz (Routh first column {col} must be all > 0)")
+    return [r[0] for r in rows[: len(coeffs)]], count
+
+
+HURWITZ_TEXT = ("s^5 + %g s^4 + %g s^3 + %g s^2 + %g s + %g is not Hurwitz (Routh first column "
+                "%s must be all > 0)")
+
+
+def hurwitz_problem(a):
+    """None if s^5 + a4 s^4 + a3 s^3 + a2 s^2 + a1 s + a0 is Hurwitz (Routh array), else why not."""
+    column, count = routh_first_column(a)
+    first = column[:count]
+    if len(first) < 6 or any(c <= 0.0 for c in first):
+        col = ", ".join("%.6g" % c for c in first)
+        return HURWITZ_TEXT % (a[4], a[3], a[2], a[1], a[0], col)
     return None
+
+
+def _hurwitz_traced(a):
+    column, count = routh_first_column(a)
+    return [count, *column, a[4], a[3], a[2], a[1], a[0]]
+
+
+# fltrack.build.compiled: the C check of this problem and the quantities it tests
+hurwitz_problem.kind = "hurwitz"
+hurwitz_problem.text = HURWITZ_TEXT
+hurwitz_problem.traced = _hurwitz_traced
+
+#: the run-time errors of the law (printf formats: the compiled FMU logs the same text)
+THRUST_NOT_FINITE = "thrust state is not finite at t = %.6g s (the loop diverged)"
+THRUST_BELOW = ("thrust |f| = %.6g N fell below f_min = %g N at t = %.6g s: "
+                "the feedback linearization is singular at f = 0")
+THRUST_CROSSED = ("thrust f crossed zero (from %.6g N to %.6g N) in the step from t = %.6g s: "
+                  "the feedback linearization is singular at f = 0")
 
 
 class ControllerCore:
@@ -59,27 +97,38 @@ class ControllerCore:
     n_states = N_STATES
 
     def __init__(self, params):
-        p = Params(params)
-        require_finite(p, INTERFACE.parameters)
-        self.M0 = p.positive("M0", "nominal mass", "kg")
-        self.I0 = p.inertia("I0", "nominal inertia tensor")
+        # the checks, all through Params (fltrack.build.compiled records them for the C FMU)
+        p = params if isinstance(params, Params) else Params(params)
+        p.require_finite(INTERFACE.parameters)
+        p.positive("M0", "nominal mass", "kg")
+        p.inertia("I0", "nominal inertia tensor")
+        self.a = p.choose("use_coefficients", lambda: self._given_coefficients(p),
+                          lambda: repeated_pole_coefficients(
+                              p.positive("pole", "the repeated pole", "1/s", " (stable)")))
+        p.positive("k_Omega", "yaw damping", "N m s/rad", " to keep the zero dynamics bounded")
+        f_min = p.positive("f_min", "the thrust threshold", "N")
+        p.abs_at_least("f0", f_min, "f_min", "initial thrust", "N",
+                       ": the law is singular at f = 0")
+        p.positive("max_substep", "the substep", "s")
+        self._setup(p)
+
+    @staticmethod
+    def _given_coefficients(p):
+        a = tuple(p.number(p[f"a{k}"]) for k in range(5))
+        p.require("a0..a4", hurwitz_problem, a)
+        return a
+
+    def _setup(self, p):
+        """The core's constants from the (checked) parameters p (a contract.Params; the
+        gains self.a were chosen in __init__).  Traced by fltrack.build.compiled with
+        symbols for the parameters: no value branches."""
+        self.M0 = p["M0"]
+        self.I0 = p.sym("I0")
         self.g = p["g"]
-        if p["use_coefficients"]:
-            self.a = tuple(float(p[f"a{k}"]) for k in range(5))
-            why = hurwitz_problem(self.a)
-            if why:
-                raise ParameterError("a0..a4", why)
-        else:
-            self.a = repeated_pole_coefficients(p.positive("pole", "the repeated pole", "1/s",
-                                                           " (stable)"))
-        self.k_Omega = p.positive("k_Omega", "yaw damping", "N m s/rad",
-                                  " to keep the zero dynamics bounded")
-        self.f_min = p.positive("f_min", "the thrust threshold", "N")
+        self.k_Omega = p["k_Omega"]
+        self.f_min = p["f_min"]
         self.x0 = [p["f0"], p["f0_rate"]] + list(p.vec("yI0"))
-        if abs(self.x0[0]) < self.f_min:
-            raise ParameterError("f0", f"initial thrust |{self.x0[0]!r}| N is below f_min = "
-                                 f"{self.f_min!r} N: the law is singular at f = 0")
-        self.max_substep = p.positive("max_substep", "the substep", "s")
+        self.max_substep = p["max_substep"]
 
     def initial_state(self):
         return list(self.x0)
@@ -87,12 +136,11 @@ class ControllerCore:
     def linearizing(self, t, x, u):
         """(f'', Omega'_1, Omega'_2, y) of (21)-(24) for controller state x and inputs u."""
         f, fd, i1, i2, i3 = x
-        if not abs(f) >= self.f_min:
+        # the law divides by f: a separate check (generated as one, geometry.guard)
+        if guard("abs_floor", (f, self.f_min, t), THRUST_NOT_FINITE, THRUST_BELOW):
             if f != f:
-                raise ModelError(f"thrust state is not finite at t = {t:.6g} s (the loop diverged)")
-            raise ModelError(
-                f"thrust |f| = {abs(f):.6g} N fell below f_min = {self.f_min:g} N at t = {t:.6g} s: "
-                "the feedback linearization is singular at f = 0")
+                raise ModelError(THRUST_NOT_FINITE % t)
+            raise ModelError(THRUST_BELOW % (abs(f), self.f_min, t))
         (o1, o2, o3, r0, r1, r2, r3, r4, r5, r6, r7, r8, v1, v2, v3, w1, w2, w3,
          p01, p02, p03, p11, p12, p13, p21, p22, p23, p31, p32, p33, p41, p42, p43) = u
         a0, a1, a2, a3, a4 = self.a
@@ -157,31 +205,42 @@ class ControllerCore:
         while the inputs are held."""
         n = substeps(h, self.max_substep)
         dt = h / n
+        xk = x
+        for k in range(n):
+            xk, stages = self._rk4(t + k * dt, dt, xk, u)
+            # the law is singular at f = 0: a sign change in a step passed through it
+            if guard("same_sign", (x[0], xk[0], *stages), THRUST_CROSSED):
+                raise ModelError(THRUST_CROSSED % (x[0], xk[0], t))
+        return xk
+
+    def substep(self, t, h, x, u):
+        """One RK4 substep over [t, t+h] (step makes ceil(h/max_substep) of them; the
+        compiled FMU calls this one, traced, in a loop: its sign check names the step's
+        start, which the C layer keeps)."""
+        x1, stages = self._rk4(t, h, x, u)
+        if guard("same_sign", (x[0], x1[0], *stages), THRUST_CROSSED):
+            raise ModelError(THRUST_CROSSED % (x[0], x1[0], t))
+        return x1
+
+    def _rk4(self, s, dt, x, u):
+        """One classical RK4 substep from s: (the new state, the thrust of stages 2-4)."""
         half = 0.5 * dt
         lin = self.linearizing
         f, fd, i1, i2, i3 = x
-        sign = f > 0.0
-        for k in range(n):
-            s = t + k * dt
-            a1, _, _, y = lin(s, (f, fd, i1, i2, i3), u)
-            y1, y2, y3 = y
-            j1, j2, j3 = i1 + half * y1, i2 + half * y2, i3 + half * y3
-            f2, fd2 = f + half * fd, fd + half * a1
-            a2 = lin(s + half, (f2, fd2, j1, j2, j3), u)[0]
-            f3, fd3 = f + half * fd2, fd + half * a2
-            a3 = lin(s + half, (f3, fd3, j1, j2, j3), u)[0]
-            f4, fd4 = f + dt * fd3, fd + dt * a3
-            a4 = lin(s + dt, (f4, fd4, i1 + dt * y1, i2 + dt * y2, i3 + dt * y3), u)[0]
-            sixth = dt / 6.0
-            f, fd = (f + sixth * (fd + 2.0 * (fd2 + fd3) + fd4),
-                     fd + sixth * (a1 + 2.0 * (a2 + a3) + a4))
-            i1, i2, i3 = i1 + dt * y1, i2 + dt * y2, i3 + dt * y3
-            # the law is singular at f = 0: a sign change in a step passed through it
-            if (f > 0.0) != sign or (f2 > 0.0) != sign or (f3 > 0.0) != sign or (f4 > 0.0) != sign:
-                raise ModelError(f"thrust f crossed zero (from {x[0]:.6g} N to {f:.6g} N) in the "
-                                 f"step from t = {t:.6g} s: the feedback linearization is singular "
-                                 "at f = 0")
-        return [f, fd, i1, i2, i3]
+        a1, _, _, y = lin(s, (f, fd, i1, i2, i3), u)
+        y1, y2, y3 = y
+        j1, j2, j3 = i1 + half * y1, i2 + half * y2, i3 + half * y3
+        f2, fd2 = f + half * fd, fd + half * a1
+        a2 = lin(s + half, (f2, fd2, j1, j2, j3), u)[0]
+        f3, fd3 = f + half * fd2, fd + half * a2
+        a3 = lin(s + half, (f3, fd3, j1, j2, j3), u)[0]
+        f4, fd4 = f + dt * fd3, fd + dt * a3
+        a4 = lin(s + dt, (f4, fd4, i1 + dt * y1, i2 + dt * y2, i3 + dt * y3), u)[0]
+        sixth = dt / 6.0
+        f, fd = (f + sixth * (fd + 2.0 * (fd2 + fd3) + fd4),
+                 fd + sixth * (a1 + 2.0 * (a2 + a3) + a4))
+        i1, i2, i3 = i1 + dt * y1, i2 + dt * y2, i3 + dt * y3
+        return [f, fd, i1, i2, i3], (f2, f3, f4)
 
     def output_derivatives(self, t, x, u):
         """Nominal-model y, y', y'', y''' (each a 3-tuple), for tests and diagnostics."""

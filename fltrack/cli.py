@@ -231,7 +231,7 @@ def _fltrack_builds(path) -> bool:
     files = {b.fmu_file for b in BLOCKS}
     built = ({root / f for f in files} | {root / "fmi3" / f for f in files}
              | {root / "c_plant.fmu", root, root / "fmi3", root / "compiled"}
-             | {root / "compiled" / f"{b}.fmu" for b in ("plant",)})
+             | {root / "compiled" / f"{b}.fmu" for b in ("plant", "controller")})
     return p in built
 
 

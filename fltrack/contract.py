@@ -271,6 +271,28 @@ class Params:
             raise ParameterError(name, f"{what} is not a rotation matrix: {why}")
         return R
 
+    def abs_at_least(self, name, floor, floor_name, what, unit, why):
+        """The value of name, whose magnitude must be >= floor (else a ParameterError)."""
+        v = self.values[name]
+        if abs(v) < floor:
+            raise ParameterError(name, f"{what} |{v!r}| {unit} is below {floor_name} = "
+                                 f"{floor!r} {unit}{why}")
+        return v
+
+    def require(self, name, problem, *args):
+        """problem(*args) is None, else a ParameterError naming name with its text (a problem
+        fltrack.build.compiled can generate has ``kind`` and ``traced`` attributes: the C
+        check and the traced quantities it tests)."""
+        why = problem(*args)
+        if why:
+            raise ParameterError(name, why)
+
+    def choose(self, name, if_true, if_false):
+        """if_true() if the Boolean parameter name is true, else if_false() (only the one
+        taken runs; fltrack.build.compiled runs both and records their checks as made only
+        under that value of name)."""
+        return if_true() if self.values[name] else if_false()
+
     def require_finite(self, names):
         """Every parameter in names is finite (else a ParameterError naming the first that
         is not)."""

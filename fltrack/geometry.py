@@ -28,6 +28,8 @@ class FloatOps:
     max = staticmethod(max)
     abs = staticmethod(abs)
     all = staticmethod(all)
+    #: x ** n (n a whole number: Python's float power, C's pow; not x*x*... as CasADi's)
+    pow = staticmethod(pow)
 
     @staticmethod
     def select(cond, a, b):
@@ -44,6 +46,30 @@ class FloatOps:
         """The truth value of a check that raises when true (a traced function assumes it
         is false: the compiled FMU checks it before it calls the function)."""
         return bool(cond)
+
+    @staticmethod
+    def guard(kind, values, texts):
+        """True if the run-time check ``kind`` of ``values`` fails (see :func:`guard`)."""
+        return GUARDS[kind](*values)
+
+
+def _abs_floor(v, floor, t):
+    return not abs(v) >= floor
+
+
+def _same_sign(ref, *values):
+    s = ref > 0.0
+    for v in values:
+        if (v > 0.0) != s:
+            return True
+    return False
+
+
+#: the run-time checks a traced function may make (the compiled FMU makes the same ones in
+#: C, fltrack/build/c/fmi2_block.c): ``abs_floor`` (v, floor, t) fails if not |v| >= floor
+#: (a nan v fails); ``same_sign`` (ref, end, *others) fails if some value's sign (> 0 or
+#: not) differs from ref's
+GUARDS = {"abs_floor": _abs_floor, "same_sign": _same_sign}
 
 
 #: the operations in use; fltrack.build.compiled replaces them while it traces a core
@@ -64,6 +90,15 @@ def branch(cond, f, g, *args):
 def fails(cond):
     """True if a raising check fails (floats); False while a core is traced."""
     return OPS.fails(cond)
+
+
+def guard(kind, values, *texts):
+    """True if the run-time check ``kind`` (a key of :data:`GUARDS`) of ``values`` fails,
+    for floats: the core then raises its ModelError, whose message is ``texts`` (printf
+    formats; see fltrack.build.compiled).  While a core is traced the values and texts are
+    recorded and False is returned: the compiled FMU makes the check in C after the traced
+    function, in the order of the calls, and logs the same message."""
+    return OPS.guard(kind, values, texts)
 
 
 def add(a, b):

@@ -1,5 +1,7 @@
 """Case (iii) with fmus/compiled/plant.fmu (generated from PlantCore, docs/compiled.md)
-swapped in for the Python plant FMU: only the plant's source in the system file changes.
+swapped in for the Python plant FMU: only the plant's source in the system file changes;
+and with the compiled plant and fmus/compiled/controller.fmu (from ControllerCore) both
+swapped in (the plant's and the controller's sources change).
 
 The bound.  The compiled plant performs the Python core's IEEE-754 double operations in the
 Python core's order (the CasADi trace records them; gcc -std=c99 -O2 neither contracts nor
@@ -9,7 +11,11 @@ two operations as PlantCore.step.  plant/tests/test_compiled.py measures single 
 ME evaluations bit-identical.  The only derived bound for the closed loop is therefore 0:
 every recorded signal must be equal, at every communication step, over 40 s.  (On a host
 whose libm differed between sin/cos and sincos, the per-step difference would be rounding
-and this test would say so.)"""
+and this test would say so.)  The same holds for the compiled controller: its law is +, -,
+*, / in the core's order and pow for the repeated pole's powers (OPS.pow: C's pow, which
+Python's float power calls; CasADi's own x**5 would be x*sq(sq(x)), not bit-identical),
+its substep count the same two operations; controller/tests/test_compiled.py measures
+steps, feedthrough outputs and ME evaluations bit-identical.  Bound for both: 0."""
 import numpy as np
 
 from fltrack.master import CoSimulation
@@ -21,11 +27,12 @@ STOP = 40.0
 H = 0.01
 
 
-def _run(scenario, csv, model_identifier):
+def _run(scenario, csv, model_identifier, controller="fltrack_controller"):
     sc = with_options(load_scenario(scenario), step=H, output_interval=H, stop=STOP)
     sim = CoSimulation(sc.system, sc.parameter_sets(), sc.record)
-    # the plant really is the FMU meant (not the Python one by accident)
+    # the plant (and controller) really are the FMUs meant (not the Python ones by accident)
     assert sim.infos["plant"].model_identifier == model_identifier
+    assert sim.infos["controller"].model_identifier == controller
     result = sim.run(sc.experiment, csv)
     assert result.completed, result.error
     return Results(csv)
@@ -41,6 +48,35 @@ def test_case_iii_with_the_compiled_plant_is_the_python_loop(fmus, compiled_plan
     worst = {n: float(np.max(np.abs(py[n] - cc[n]))) for n in py.columns}
     print(f"max |compiled - python| over {STOP} s: {max(worst.values())!r} "
           f"({len(py.columns)} signals, {len(py.time)} rows)")
+    assert max(worst.values()) == 0.0, {n: d for n, d in worst.items() if d}
+
+
+def swap_second(toml, block, fmu):
+    """Swap a second block into a scenario of swapped_scenario: its source in that
+    scenario's system file becomes fmu (the way swapped_scenario swaps the first)."""
+    from fltrack.blocks import FMU_DIR
+    ssd = toml.parent / "SystemStructure.ssd"
+    text = ssd.read_text()
+    old = f'source="{FMU_DIR}/{block}.fmu"'
+    assert text.count(old) == 1, old
+    ssd.write_text(text.replace(old, f'source="{fmu}"'))
+    return toml
+
+
+def test_case_iii_with_the_compiled_plant_and_controller_is_the_python_loop(
+        fmus, compiled_plant_fmu, compiled_controller_fmu, tmp_path):
+    toml = swap_second(swapped_scenario(tmp_path / "swap2", "plant", compiled_plant_fmu),
+                       "controller", compiled_controller_fmu)
+    ssd = (tmp_path / "swap2" / "SystemStructure.ssd").read_text()
+    assert str(compiled_plant_fmu) in ssd and str(compiled_controller_fmu) in ssd
+    py = _run("case_iii", tmp_path / "python.csv", "fltrack_plant")
+    cc = _run(toml, tmp_path / "compiled.csv", "fltrack_plant_compiled",
+              "fltrack_controller_compiled")
+    assert py.columns == cc.columns and len(py.time) == len(cc.time) == round(STOP / H) + 1
+    assert "controller.torque_body[1]" in py.columns and "controller.thrust" in py.columns
+    worst = {n: float(np.max(np.abs(py[n] - cc[n]))) for n in py.columns}
+    print(f"max |compiled plant + controller - python| over {STOP} s: "
+          f"{max(worst.values())!r} ({len(py.columns)} signals, {len(py.time)} rows)")
     assert max(worst.values()) == 0.0, {n: d for n, d in worst.items() if d}
 
 

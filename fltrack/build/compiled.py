@@ -50,8 +50,8 @@ C_LAYER = Path(__file__).parent / "c" / "fmi2_block.c"
 DEFAULT_OUT = blocks.FMU_DIR / "compiled"
 CFLAGS = ("-std=c99", "-O2", "-fPIC", "-shared", "-Wall", "-Wextra", "-Wno-unused-parameter",
           "-Werror")
-#: the blocks this build knows how to generate (exosystem and controller: not yet)
-COMPILED_BLOCKS = ("plant",)
+#: the blocks this build knows how to generate (the exosystem: not yet)
+COMPILED_BLOCKS = ("plant", "controller")
 #: the parameter that sets the substep of the co-simulation step
 SUBSTEP_PARAMETER = "max_substep"
 
@@ -74,12 +74,29 @@ class SxOps:
     def __init__(self, ca):
         self.ca = ca
         self.sqrt, self.sin, self.cos, self.abs = ca.sqrt, ca.sin, ca.cos, ca.fabs
+        self.guards = []  # the run-time checks of the function being traced, in call order
+
+    def guard(self, kind, values, texts):
+        if not any(self._symbolic(v) for v in values):
+            return geometry.GUARDS[kind](*values)
+        self.guards.append({"kind": kind, "values": list(values), "texts": list(texts)})
+        return False  # the C layer makes the check after the traced function
 
     def _symbolic(self, v):
         return isinstance(v, self.ca.SX)
 
     def max(self, *args):
         return functools.reduce(self.ca.fmax, args)
+
+    def pow(self, x, n):
+        """x ** n as C's pow(x, n), which Python's float power calls: CasADi would expand a
+        constant whole exponent into products (x*sq(sq(x)) for n = 5, not bit-identical), so
+        the exponent is made non-constant: fmin(n, |x| + n) = n (also for nan/inf x)."""
+        if not self._symbolic(x):
+            return x ** n
+        if not n > 0:
+            raise CBuildError(f"OPS.pow with exponent {n!r} is not generated")
+        return self.ca.power(x, self.ca.fmin(n, self.ca.fabs(x) + n))
 
     def all(self, conds):
         return functools.reduce(self.ca.logic_and, conds)
@@ -123,26 +140,61 @@ class RecordingParams(Params):
     def __init__(self, values):
         super().__init__(values)
         self.checks = []
+        self._when = None  # (Boolean parameter, value) under which the checks are made
+
+    def _record(self, check):
+        check["when"] = self._when
+        self.checks.append(check)
+
+    def choose(self, name, if_true, if_false):
+        if self._when is not None:
+            raise CBuildError(f"nested Params.choose on {name!r} is not generated")
+        try:
+            self._when = (name, True)
+            a = if_true()
+            self._when = (name, False)
+            b = if_false()
+        finally:
+            self._when = None
+        cond = self.values[name] != 0
+        if isinstance(a, (tuple, list)):
+            return type(a)(geometry.select(cond, x, y) for x, y in zip(a, b))
+        return geometry.select(cond, a, b)
 
     def require_finite(self, names):
-        self.checks.append({"kind": "finite", "names": list(names)})
+        self._record({"kind": "finite", "names": list(names)})
+
+    def abs_at_least(self, name, floor, floor_name, what, unit, why):
+        v = self.values[name]
+        esc = lambda text: text.replace("%", "%%")
+        self._record({"kind": "abs_at_least", "name": name, "values": [v, floor],
+                      "text": f"{esc(what)} |%s| {esc(unit)} is below {esc(floor_name)} = %s "
+                              f"{esc(unit)}{esc(why)}"})
+        return v
+
+    def require(self, name, problem, *args):
+        kind = getattr(problem, "kind", None)
+        if kind not in ("hurwitz",):
+            raise CBuildError(f"parameter check {problem.__name__} of {name!r} has no C kind")
+        self._record({"kind": kind, "name": name, "values": list(problem.traced(*args)),
+                      "text": problem.text})
 
     def positive(self, name, what, unit="", why=""):
         v = self.values[name]
-        self.checks.append({"kind": "positive", "name": name, "values": [v],
+        self._record({"kind": "positive", "name": name, "values": [v],
                             "text": f"{what} must be > 0{' ' + unit if unit else ''}{why}, got "})
         return v
 
     def inertia(self, name, what):
         S = self.sym(name)
         ok = geometry.is_positive_definite_sym3(S)
-        self.checks.append({"kind": "inertia", "name": name, "values": [ok, *S],
+        self._record({"kind": "inertia", "name": name, "values": [ok, *S],
                             "text": what})
         return S
 
     def rotation(self, name, what, tol):
         R = self.mat(name)
-        self.checks.append({"kind": "rotation", "name": name, "tol": float(tol),
+        self._record({"kind": "rotation", "name": name, "tol": float(tol),
                             "values": [geometry.orthonormality_error(R), geometry.det(R)],
                             "text": f"{what} is not a rotation matrix: "})
         return R
@@ -160,12 +212,21 @@ def trace(block):
     params = RecordingParams({n: p[k] for k, n in enumerate(iface.parameters)})
     xs = [x[k] for k in range(iface.n_states)]
     us = [u[k] for k in range(len(iface.inputs))]
+    guards = {}
     with tracing(ca):
+        ops = geometry.OPS
         core = core_class(params)  # records the checks, then _setup on symbols
         x0 = core.initial_state()
+        if ops.guards:
+            raise CBuildError(f"{block}: a run-time guard in _setup/initial_state is not generated")
         x1 = core.substep(t, h, xs, us)
+        guards["substep"] = ops.guards
+        ops.guards = []
         dx = core.derivatives(t, xs, us)
+        guards["derivatives"] = ops.guards
+        ops.guards = []
         y = core.outputs(t, xs, us)
+        guards["outputs"] = ops.guards
     checks = params.checks
     cvals = [v for c in checks for v in c.get("values", ())]
     offset = 0
@@ -173,15 +234,22 @@ def trace(block):
         c["offset"] = offset
         offset += len(c.get("values", ()))
     vc = ca.vertcat
+
+    def gvec(name):  # the guards' values in call order (one 0 when there is none)
+        for k, g in enumerate(guards[name]):
+            g["offset"] = sum(len(q["values"]) for q in guards[name][:k])
+        return vc(*[v for g in guards[name] for v in g["values"]], 0)
+
     fns = {
         "blk_init": ca.Function("blk_init", [p], [vc(*x0)], ["p"], ["x0"]),
         "blk_checks": ca.Function("blk_checks", [p], [vc(*cvals)], ["p"], ["c"]),
-        "blk_substep": ca.Function("blk_substep", [p, x, u, t, h], [vc(*x1)],
-                                   ["p", "x", "u", "t", "h"], ["x1"]),
-        "blk_derivatives": ca.Function("blk_derivatives", [p, x, u, t], [vc(*dx)],
-                                       ["p", "x", "u", "t"], ["dx"]),
-        "blk_outputs": ca.Function("blk_outputs", [p, x, u, t], [vc(*y)],
-                                   ["p", "x", "u", "t"], ["y"]),
+        "blk_substep": ca.Function("blk_substep", [p, x, u, t, h], [vc(*x1), gvec("substep")],
+                                   ["p", "x", "u", "t", "h"], ["x1", "g"]),
+        "blk_derivatives": ca.Function("blk_derivatives", [p, x, u, t],
+                                       [vc(*dx), gvec("derivatives")],
+                                       ["p", "x", "u", "t"], ["dx", "g"]),
+        "blk_outputs": ca.Function("blk_outputs", [p, x, u, t], [vc(*y), gvec("outputs")],
+                                   ["p", "x", "u", "t"], ["y", "g"]),
         # d(dx, y)/d(x, u), dense and column-major: fmi2GetDirectionalDerivative
         "blk_jacobian": ca.Function(
             "blk_jacobian", [p, x, u, t],
@@ -191,7 +259,7 @@ def trace(block):
     for name, f in fns.items():
         if f.has_free():
             raise CBuildError(f"{block}: the traced {name} has free symbols {f.get_free()}")
-    return fns, checks
+    return fns, checks, guards
 
 # ------------------------------------------------------------------ C sources
 def _c_str(s):
@@ -201,8 +269,25 @@ def _c_str(s):
 def _c_double(v):
     return repr(float(v))
 
-def block_header(block, checks):
-    """block.h: the interface table and the check table for fmi2_block.c."""
+GUARD_KINDS = {"abs_floor": 2, "same_sign": 1}  # kind: number of message texts
+
+
+def _guard_table(name, guards):
+    rows = []
+    for g in guards:
+        if g["kind"] not in GUARD_KINDS or len(g["texts"]) != GUARD_KINDS[g["kind"]]:
+            raise CBuildError(f"guard {g['kind']!r} with {len(g['texts'])} texts is not generated")
+        texts = list(g["texts"]) + [""] * (2 - len(g["texts"]))
+        rows.append(f"{{GUARD_{g['kind'].upper()}, {g['offset']}, {len(g['values'])}, "
+                    f"{_c_str(texts[0])}, {_c_str(texts[1])}}}")
+    return [f"#define N_{name.upper()}_GUARDS {len(guards)}",
+            f"#define N_{name.upper()}_G {sum(len(g['values']) for g in guards) + 1}",
+            f"static const Guard {name.upper()}_GUARDS[{max(1, len(guards))}] = {{"
+            + (", ".join(rows) if rows else "{0, 0, 0, 0, 0}") + "};"]
+
+
+def block_header(block, checks, guards):
+    """block.h: the interface table and the check and guard tables for fmi2_block.c."""
     iface = blocks.block(block).core_class.interface
     vr = {v.name: i for i, v in enumerate(iface.variables)}
     pindex = {n: k for k, n in enumerate(iface.parameters)}
@@ -225,25 +310,37 @@ def block_header(block, checks):
              "static const double VAR_START[N_VARS] = {"
              + ", ".join(_c_double(v.start if v.start is not None else 0.0)
                          for v in iface.variables) + "};",
+             "static const int VAR_BOOLEAN[N_VARS] = {"
+             + ", ".join("1" if v.type == "Boolean" else "0" for v in iface.variables) + "};",
              "static const int PAR_VR[N_PAR] = {" + ", ".join(str(vr[n]) for n in iface.parameters) + "};",
              "static const int IN_VR[N_IN] = {" + ", ".join(str(vr[n]) for n in iface.inputs) + "};",
              "static const int OUT_VR[N_OUT] = {" + ", ".join(str(vr[n]) for n in iface.outputs) + "};",
              "/* the model error of a non-finite state after a step (the core's ModelError) */",
              "#define NONFINITE_TEXT " + _c_str(nonfinite_text(block)),
-             "enum { CHECK_FINITE, CHECK_POSITIVE, CHECK_INERTIA, CHECK_ROTATION };",
+             "enum { CHECK_FINITE, CHECK_POSITIVE, CHECK_INERTIA, CHECK_ROTATION, "
+             "CHECK_ABS_AT_LEAST, CHECK_HURWITZ };",
+             "/* a check is made only if when_par < 0 or (parameter when_par != 0) == when_value */",
              "typedef struct { int kind; int par; const char *name; const char *text; double tol; "
-             "int offset; int n_names; const int *names; } Check;"]
+             "int offset; int n_names; const int *names; int when_par; int when_value; } Check;",
+             "/* the run-time checks of the traced functions (geometry.guard), in call order */",
+             "enum { GUARD_ABS_FLOOR, GUARD_SAME_SIGN };",
+             "typedef struct { int kind; int offset; int n; const char *text_a; const char *text_b; } Guard;"]
+    for name in ("substep", "derivatives", "outputs"):
+        lines += _guard_table(name, guards[name])
     rows = []
     for k, c in enumerate(checks):
         kind = "CHECK_" + c["kind"].upper()
+        when = c.get("when")
+        when = f"{pindex[when[0]]}, {int(when[1])}" if when else "-1, 0"
         if c["kind"] == "finite":
             idx = [pindex[n] for n in c["names"]]
             lines.append(f"static const int CHECK{k}_NAMES[{len(idx)}] = {{"
                          + ", ".join(map(str, idx)) + "};")
-            rows.append(f"{{{kind}, -1, 0, 0, 0.0, 0, {len(idx)}, CHECK{k}_NAMES}}")
+            rows.append(f"{{{kind}, -1, 0, 0, 0.0, 0, {len(idx)}, CHECK{k}_NAMES, {when}}}")
         else:
             rows.append(f"{{{kind}, {pindex.get(c['name'], -1)}, {_c_str(c['name'])}, "
-                        f"{_c_str(c['text'])}, {_c_double(c.get('tol', 0.0))}, {c['offset']}, 0, 0}}")
+                        f"{_c_str(c['text'])}, {_c_double(c.get('tol', 0.0))}, {c['offset']}, 0, 0, "
+                        f"{when}}}")
     lines.append("static const Check CHECKS[N_CHECKS] = {" + ", ".join(rows) + "};")
     lines.append("#endif")
     return ("\n".join(lines) + "\n").encode()
@@ -256,26 +353,27 @@ def nonfinite_text(block):
     src = inspect.getsource(blocks.block(block).core_class.step)
     m = re.search(r'ModelError\(f"(the [a-z ]+ state became non-finite in the step from t = )'
                   r'\{t:\.6g\} s "\s*f"(with h = )\{h:g\} s"\)', src)
-    if not m:
-        raise CBuildError(f"{block}: step's non-finite ModelError message not found")
+    if not m:  # the core has none: the Python FMU's runtime (fltrack/fmi2_runtime.py) says
+        return ("the state became non-finite in the step from t = %.6g s (h = %g s); "
+                "keeping the last finite outputs")
     return f"{m.group(1)}%.6g s {m.group(2)}%g s"
 
 def generated_sources(block):
     """{name: bytes}: blk_gen.c/.h (CasADi), block.h (tables), fmi2_block.c (the layer)."""
     ca = require_casadi()
-    fns, checks = trace(block)
+    fns, checks, guards = trace(block)
     with tempfile.TemporaryDirectory(prefix="fltrack_gen_") as tmp:
         cg = ca.CodeGenerator("blk_gen.c", {"with_header": True})
         for f in fns.values():
             cg.add(f)
         cg.generate(tmp + os.sep)
         out = {n: (Path(tmp) / n).read_bytes() for n in ("blk_gen.c", "blk_gen.h")}
-    out["block.h"] = block_header(block, checks)
+    out["block.h"] = block_header(block, checks, guards)
     out["fmi2_block.c"] = C_LAYER.read_bytes()
     return out
 
 def instruction_counts(block):
-    fns, _ = trace(block)
+    fns, _, _ = trace(block)
     return {n: f.n_instructions() for n, f in fns.items()}
 
 # ------------------------------------------------------------------ model description

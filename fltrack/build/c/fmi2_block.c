@@ -1,9 +1,11 @@
 /* fmi2_block.c -- the one FMI 2.0 layer (Model Exchange and Co-Simulation) of fltrack's
  * compiled FMUs, for every block.  Generated per block by fltrack.build.compiled:
- *   block.h    the interface table (value reference = row of the table), the check table
+ *   block.h    the interface table (value reference = row of the table), the check table,
+ *              the guard tables (the run-time checks of the traced functions)
  *   blk_gen.c  the block's core traced with CasADi: blk_init(p) -> x0, blk_checks(p) -> c,
- *              blk_substep(p, x, u, t, h) -> x1, blk_derivatives(p, x, u, t) -> dx,
- *              blk_outputs(p, x, u, t) -> y, blk_jacobian(p, x, u, t) -> d(dx, y)/d(x, u)
+ *              blk_substep(p, x, u, t, h) -> (x1, g), blk_derivatives(p, x, u, t) -> (dx, g),
+ *              blk_outputs(p, x, u, t) -> (y, g), blk_jacobian(p, x, u, t) -> d(dx, y)/d(x, u)
+ *              (g: the values the guards of the function test, in the order of the calls)
  * Value references: 0 .. N_VARS-1 the interface table, then the N_X states, then their
  * N_X derivatives (Model Exchange).  Needs libc and libm only. */
 #include <math.h>
@@ -23,6 +25,9 @@
 
 enum { PH_INSTANTIATED, PH_INIT, PH_RUN, PH_TERMINATED, PH_ERROR };
 enum { CAUS_PARAMETER, CAUS_INPUT, CAUS_OUTPUT };
+/* how a failed instance answers fmi2DoStep: fmi2Error (a non-finite state), fmi2Discard (a
+ * model error of a guard, as the Python FMU: its doStep returns fmi2Discard) */
+enum { FAIL_NONE, FAIL_ERROR, FAIL_DISCARD };
 
 /* everything an FMU state holds (copied bit for bit by get/set/serialize) */
 typedef struct {
@@ -33,7 +38,7 @@ typedef struct {
     int params_dirty;  /* the parameters changed since x was computed from them */
     int params_ok;
     int outputs_stale;
-    int failed;        /* a step failed: the instance cannot go on */
+    int failed;        /* a step failed: the instance cannot go on (FAIL_ERROR, FAIL_DISCARD) */
     char param_error[MSG_LEN];
     char failure[MSG_LEN];
 } State;
@@ -103,25 +108,69 @@ static void call(int (*f)(const casadi_real **, casadi_real **, casadi_int *, ca
     f(arg, res, NULL, w, 0);
 }
 
-static void eval_outputs(Instance *c)
+/* The guards of a traced function (values g, in call order): 0 if all pass, else 1 and
+ * the core's message.  ref0: for GUARD_SAME_SIGN, the reference value at the start of the
+ * step (NULL: g's own), t0 the step's start time (the sign check's message names both). */
+static int check_guards(const Guard *gs, int n, const double *g, const double *ref0, double t0,
+                        char *msg, size_t len)
 {
-    double p[N_PAR], u[N_IN], y[N_OUT];
+    int i, k;
+    for (i = 0; i < n; i++) {
+        const Guard *q = &gs[i];
+        const double *v = g + q->offset;
+        if (q->kind == GUARD_ABS_FLOOR) {  /* (v, floor, t): fails unless |v| >= floor */
+            if (!(fabs(v[0]) >= v[1])) {
+                if (isnan(v[0])) snprintf(msg, len, q->text_a, v[2]);
+                else snprintf(msg, len, q->text_b, fabs(v[0]), v[1], v[2]);
+                return 1;
+            }
+        } else if (q->kind == GUARD_SAME_SIGN) {  /* (ref, end, ...): the signs of ref's */
+            int sign = v[0] > 0.0;
+            for (k = 1; k < q->n; k++)
+                if ((v[k] > 0.0) != sign) {
+                    snprintf(msg, len, q->text_a, ref0 ? ref0[i] : v[0], v[1], t0);
+                    return 1;
+                }
+        }
+    }
+    return 0;
+}
+
+static void fail(Instance *c, int how, const char *msg)
+{
+    if (!c->s.failed) {
+        c->s.failed = how;
+        snprintf(c->s.failure, MSG_LEN, "%s: %s", MODEL_NAME, msg);
+    }
+    LOG_ERROR(c, "%s: %s", MODEL_NAME, msg);
+}
+
+/* the outputs from the state and the current inputs: 0, or 1 if a guard failed (logged) */
+static int eval_outputs(Instance *c)
+{
+    double p[N_PAR], u[N_IN], y[N_OUT], g[N_OUTPUTS_G];
     const double *arg[4];
-    double *res[1];
+    double *res[2];
+    char msg[MSG_LEN / 2];
     int k;
     gather(c, PAR_VR, N_PAR, p);
     gather(c, IN_VR, N_IN, u);
     arg[0] = p; arg[1] = c->s.x; arg[2] = u; arg[3] = &c->s.time;
-    res[0] = y;
+    res[0] = y; res[1] = g;
     call(blk_outputs, arg, res);
+    if (check_guards(OUTPUTS_GUARDS, N_OUTPUTS_GUARDS, g, NULL, c->s.time, msg, sizeof msg)) {
+        fail(c, FAIL_DISCARD, msg);
+        return 1;
+    }
     for (k = 0; k < N_OUT; k++)
         if (!isfinite(y[k])) {
             LOG_ERROR(c, "%s: output '%s' is not finite at t = %.6g s; keeping the last finite values",
                       MODEL_NAME, VAR_NAMES[OUT_VR[k]], c->s.time);
-            return;
+            return 0;
         }
     for (k = 0; k < N_OUT; k++) c->s.v[OUT_VR[k]] = y[k];
     c->s.outputs_stale = 0;
+    return 0;
 }
 
 /* The core's parameter checks, in the core's order, with its messages (0: all pass). */
@@ -137,6 +186,8 @@ static int check_parameters(Instance *c, char *msg, size_t n)
     call(blk_checks, arg, res);  /* the traced quantities the checks test */
     for (i = 0; i < N_CHECKS; i++) {
         const Check *ch = &CHECKS[i];
+        if (ch->when_par >= 0 && (p[ch->when_par] != 0.0) != ch->when_value)
+            continue;  /* made only under the other value of a Boolean parameter */
         if (ch->kind == CHECK_FINITE) {
             for (k = 0; k < ch->n_names; k++) {
                 double v = p[ch->names[k]];
@@ -175,6 +226,34 @@ static int check_parameters(Instance *c, char *msg, size_t n)
                          ch->name, ch->text);
                 return 1;
             }
+        } else if (ch->kind == CHECK_ABS_AT_LEAST) {  /* (v, floor): |v| >= floor */
+            double v = cv[ch->offset], floor = cv[ch->offset + 1];
+            if (fabs(v) < floor) {
+                char num2[64], text[MSG_LEN / 4];
+                py_repr(v, num, sizeof num);
+                py_repr(floor, num2, sizeof num2);
+                snprintf(text, sizeof text, ch->text, num, num2);
+                snprintf(msg, n, "parameter '%s': %s", ch->name, text);
+                return 1;
+            }
+        } else if (ch->kind == CHECK_HURWITZ) {
+            /* (count, Routh first column (6), a4 .. a0): Hurwitz if all 6 were formed, > 0 */
+            const double *v = cv + ch->offset;
+            int count = (int)v[0], bad = count < 6;
+            char col[MSG_LEN / 8], text[MSG_LEN / 4];
+            size_t used = 0;
+            col[0] = 0;
+            for (k = 0; k < count; k++) {
+                if (v[1 + k] <= 0.0) bad = 1;
+                used += (size_t)snprintf(col + used, sizeof col - used, "%s%.6g", k ? ", " : "",
+                                         v[1 + k]);
+                if (used >= sizeof col) used = sizeof col - 1;
+            }
+            if (bad) {
+                snprintf(text, sizeof text, ch->text, v[7], v[8], v[9], v[10], v[11], col);
+                snprintf(msg, n, "parameter '%s': %s", ch->name, text);
+                return 1;
+            }
         }
     }
     return 0;
@@ -205,13 +284,6 @@ static int ensure_parameters(Instance *c)
         }
     }
     return c->s.params_ok;
-}
-
-static int refresh(Instance *c)
-{
-    if (!ensure_parameters(c)) return 0;
-    if (c->s.outputs_stale) eval_outputs(c);
-    return 1;
 }
 
 /* ------------------------------------------------------------------ life cycle */
@@ -312,11 +384,18 @@ fmi2Status fmi2GetReal(fmi2Component comp, const fmi2ValueReference vr[], size_t
     size_t i;
     int need_dx = 0;
     double dx[N_X];
+    int guard_failed = 0;
     for (i = 0; i < nvr; i++) {
-        if (vr[i] >= N_VR) { bad_vr(c, "fmi2GetReal", vr[i]); return fmi2Error; }
+        if (vr[i] >= N_VR || (vr[i] < N_VARS && VAR_BOOLEAN[vr[i]])) {
+            bad_vr(c, "fmi2GetReal", vr[i]);
+            return fmi2Error;
+        }
         if (vr[i] >= VR_DX) need_dx = 1;
     }
-    if (c->s.outputs_stale || c->s.params_dirty) refresh(c);
+    /* outputs with direct feedthrough: computed from the inputs set last, as the Python FMU */
+    if (c->s.params_dirty && !ensure_parameters(c)) {
+        /* the start values (the Python FMU also answers with them) */
+    } else if (c->s.outputs_stale) guard_failed = eval_outputs(c);
     if (need_dx) {
         if (fmi2GetDerivatives(comp, dx, N_X) != fmi2OK) return fmi2Error;
     }
@@ -326,7 +405,7 @@ fmi2Status fmi2GetReal(fmi2Component comp, const fmi2ValueReference vr[], size_t
         else if (r < VR_DX) value[i] = c->s.x[r - VR_X];
         else value[i] = dx[r - VR_DX];
     }
-    return fmi2OK;
+    return guard_failed ? fmi2Error : fmi2OK;  /* the last outputs, the core's message logged */
 }
 
 fmi2Status fmi2SetReal(fmi2Component comp, const fmi2ValueReference vr[], size_t nvr,
@@ -346,6 +425,11 @@ fmi2Status fmi2SetReal(fmi2Component comp, const fmi2ValueReference vr[], size_t
         if (VAR_CAUSALITY[r] == CAUS_OUTPUT) {
             LOG_ERROR(c, "%s: fmi2SetReal: '%s' is an output and cannot be set", MODEL_NAME,
                       VAR_NAMES[r]);
+            status = fmi2Error;
+            continue;
+        }
+        if (VAR_BOOLEAN[r]) {
+            LOG_ERROR(c, "%s: fmi2SetReal: '%s' is a Boolean", MODEL_NAME, VAR_NAMES[r]);
             status = fmi2Error;
             continue;
         }
@@ -385,8 +469,12 @@ fmi2Status fmi2GetInteger(fmi2Component comp, const fmi2ValueReference vr[], siz
 fmi2Status fmi2GetBoolean(fmi2Component comp, const fmi2ValueReference vr[], size_t nvr,
                           fmi2Boolean value[])
 {
-    (void)value;
-    if (nvr) { bad_vr((Instance *)comp, "fmi2GetBoolean", vr[0]); return fmi2Error; }
+    Instance *c = (Instance *)comp;
+    size_t i;
+    for (i = 0; i < nvr; i++) {
+        if (vr[i] >= N_VARS || !VAR_BOOLEAN[vr[i]]) { bad_vr(c, "fmi2GetBoolean", vr[i]); return fmi2Error; }
+        value[i] = c->s.v[vr[i]] != 0.0 ? fmi2True : fmi2False;
+    }
     return fmi2OK;
 }
 
@@ -409,9 +497,28 @@ fmi2Status fmi2SetInteger(fmi2Component comp, const fmi2ValueReference vr[], siz
 fmi2Status fmi2SetBoolean(fmi2Component comp, const fmi2ValueReference vr[], size_t nvr,
                           const fmi2Boolean value[])
 {
-    (void)value;
-    if (nvr) { bad_vr((Instance *)comp, "fmi2SetBoolean", vr[0]); return fmi2Error; }
-    return fmi2OK;
+    /* the Boolean variables are parameters (stored as 0.0 / 1.0, inputs of the traced code) */
+    Instance *c = (Instance *)comp;
+    size_t i;
+    fmi2Status status = fmi2OK;
+    for (i = 0; i < nvr; i++) {
+        fmi2ValueReference r = vr[i];
+        if (r >= N_VARS || !VAR_BOOLEAN[r] || VAR_CAUSALITY[r] != CAUS_PARAMETER) {
+            bad_vr(c, "fmi2SetBoolean", r);
+            status = fmi2Error;
+            continue;
+        }
+        if (c->s.phase != PH_INSTANTIATED && c->s.phase != PH_INIT) {
+            LOG_ERROR(c, "%s: fmi2SetBoolean: parameter '%s' is fixed and cannot be changed "
+                      "after initialization", MODEL_NAME, VAR_NAMES[r]);
+            status = fmi2Error;
+            continue;
+        }
+        c->s.v[r] = value[i] ? 1.0 : 0.0;
+        c->s.params_dirty = 1;
+        c->s.outputs_stale = 1;
+    }
+    return status;
 }
 
 fmi2Status fmi2SetString(fmi2Component comp, const fmi2ValueReference vr[], size_t nvr,
@@ -608,9 +715,10 @@ fmi2Status fmi2GetContinuousStates(fmi2Component comp, fmi2Real x[], size_t nx)
 fmi2Status fmi2GetDerivatives(fmi2Component comp, fmi2Real derivatives[], size_t nx)
 {
     Instance *c = (Instance *)comp;
-    double p[N_PAR], u[N_IN];
+    double p[N_PAR], u[N_IN], g[N_DERIVATIVES_G];
     const double *arg[4];
-    double *res[1];
+    double *res[2];
+    char msg[MSG_LEN / 2];
     if (nx != N_X) {
         LOG_ERROR(c, "%s: fmi2GetDerivatives: %lu derivatives asked for, the FMU has %d",
                   MODEL_NAME, (unsigned long)nx, N_X);
@@ -620,8 +728,12 @@ fmi2Status fmi2GetDerivatives(fmi2Component comp, fmi2Real derivatives[], size_t
     gather(c, PAR_VR, N_PAR, p);
     gather(c, IN_VR, N_IN, u);
     arg[0] = p; arg[1] = c->s.x; arg[2] = u; arg[3] = &c->s.time;
-    res[0] = derivatives;
+    res[0] = derivatives; res[1] = g;
     call(blk_derivatives, arg, res);
+    if (check_guards(DERIVATIVES_GUARDS, N_DERIVATIVES_GUARDS, g, NULL, c->s.time, msg, sizeof msg)) {
+        LOG_ERROR(c, "%s: %s", MODEL_NAME, msg);  /* Model Exchange: the integrator stops */
+        return fmi2Error;
+    }
     return fmi2OK;
 }
 
@@ -663,9 +775,11 @@ fmi2Status fmi2DoStep(fmi2Component comp, fmi2Real currentCommunicationPoint,
     Instance *c = (Instance *)comp;
     double t = currentCommunicationPoint, h = communicationStepSize;
     double p[N_PAR], u[N_IN], x1[N_X], sum = 0.0, dt, tk;
+    double g[N_SUBSTEP_G], ref0[N_SUBSTEP_GUARDS + 1];
     const double *arg[5];
-    double *res[1];
-    int n, k;
+    double *res[2];
+    char msg[MSG_LEN / 2];
+    int n, k, i;
     (void)noSetFMUStatePriorToCurrentPoint;
     if (c->s.phase != PH_RUN || !c->s.params_ok) {
         LOG_ERROR(c, "%s: cannot step: %s", MODEL_NAME,
@@ -674,7 +788,7 @@ fmi2Status fmi2DoStep(fmi2Component comp, fmi2Real currentCommunicationPoint,
     }
     if (c->s.failed) {
         LOG_ERROR(c, "%s: cannot step: %s", MODEL_NAME, c->s.failure);
-        return fmi2Error;
+        return c->s.failed == FAIL_DISCARD ? fmi2Discard : fmi2Error;
     }
     if (!(h > 0.0 && isfinite(h))) {
         char num[64];
@@ -698,27 +812,31 @@ fmi2Status fmi2DoStep(fmi2Component comp, fmi2Real currentCommunicationPoint,
     dt = h / n;
     memcpy(x1, c->s.x, sizeof x1);
     arg[0] = p; arg[1] = x1; arg[2] = u; arg[3] = &tk; arg[4] = &dt;
-    res[0] = x1;
+    res[0] = x1; res[1] = g;
     for (k = 0; k < n; k++) {
         double xin[N_X];
         memcpy(xin, x1, sizeof xin);
         arg[1] = xin;
         tk = t + k * dt;
         call(blk_substep, arg, res);
+        /* the core's run-time checks (geometry.guard) of this substep, in the core's order */
+        if (k == 0)
+            for (i = 0; i < N_SUBSTEP_GUARDS; i++) ref0[i] = g[SUBSTEP_GUARDS[i].offset];
+        if (check_guards(SUBSTEP_GUARDS, N_SUBSTEP_GUARDS, g, ref0, t, msg, sizeof msg)) {
+            fail(c, FAIL_DISCARD, msg);  /* the state stays at t, as the Python FMU's */
+            return fmi2Discard;
+        }
     }
     for (k = 0; k < N_X; k++) sum += x1[k];
     if (sum - sum != 0.0) {
         char msg[MSG_LEN / 2];
         snprintf(msg, sizeof msg, NONFINITE_TEXT, t, h);
-        snprintf(c->s.failure, MSG_LEN, "%s: %s", MODEL_NAME, msg);
-        c->s.failed = 1;
-        LOG_ERROR(c, "%s", c->s.failure);
+        fail(c, FAIL_ERROR, msg);
         return fmi2Error;
     }
     memcpy(c->s.x, x1, sizeof x1);
     c->s.time = t + h;
-    eval_outputs(c);
-    return fmi2OK;
+    return eval_outputs(c) ? fmi2Discard : fmi2OK;
 }
 
 fmi2Status fmi2CancelStep(fmi2Component comp) { (void)comp; return fmi2Error; }
@@ -742,8 +860,8 @@ fmi2Status fmi2GetIntegerStatus(fmi2Component comp, const fmi2StatusKind s, fmi2
 
 fmi2Status fmi2GetBooleanStatus(fmi2Component comp, const fmi2StatusKind s, fmi2Boolean *value)
 {
-    (void)comp;
-    if (s == fmi2Terminated) { *value = fmi2False; return fmi2OK; }
+    Instance *c = (Instance *)comp;
+    if (s == fmi2Terminated) { *value = c->s.failed == FAIL_DISCARD ? fmi2True : fmi2False; return fmi2OK; }
     return fmi2Discard;
 }
 

@@ -1,0 +1,352 @@
+"""The compiled controller (fmus/compiled/controller.fmu, generated from ControllerCore by
+fltrack.build.compiled; docs/compiled.md) against the Python core it was generated from:
+steps, direct-feedthrough outputs, ME derivatives, the parameter checks, the run-time
+checks of the law (the thrust floor f_min and the zero crossing, geometry.guard)."""
+import ctypes
+import math
+import random
+import shutil
+import subprocess
+import zipfile
+import zlib
+
+import pytest
+
+from fltrack.contract import ModelError, ParameterError
+from fltrack.controller.core import ControllerCore
+from fltrack.controller.interface import INTERFACE
+from fltrack.geometry import exp_so3
+from fltrack.testing import FmuRunner
+
+OK, DISCARD, ERROR = 0, 2, 3
+#: the agreement asked for; measured: 0 (bit-identical) on every case below
+REL_TOL = 1e-12
+
+
+def rel_diff(a, b):
+    return max(abs(x - y) / max(1.0, abs(y)) for x, y in zip(a, b))
+
+
+def random_params(rng, **extra):
+    p = INTERFACE.start_values()
+    p.update({"M0": rng.uniform(0.5, 3), "g": 9.81, "I0[1,1]": 1.3, "I0[2,2]": 1.1,
+              "I0[3,3]": 2.2, "I0[1,2]": 0.1, "I0[1,3]": -0.05, "I0[2,3]": 0.02,
+              "pole": rng.uniform(1, 6), "k_Omega": rng.uniform(1, 5),
+              "f0": rng.choice((-1, 1)) * rng.uniform(5, 20), "f0_rate": rng.uniform(-2, 2),
+              "max_substep": 0.01})
+    for k in (1, 2, 3):
+        p[f"yI0[{k}]"] = rng.uniform(-0.1, 0.1)
+    p.update(extra)
+    return p
+
+
+def random_inputs(rng):
+    R = exp_so3(tuple(rng.uniform(-0.5, 0.5) for _ in range(3)))
+    return ([rng.uniform(-1, 1) for _ in range(3)] + list(R)
+            + [rng.uniform(-1, 1) for _ in range(6)] + [rng.uniform(-1, 1) for _ in range(15)])
+
+
+def _coefficients(**kw):
+    return {"use_coefficients": True, "a0": 32.0, "a1": 80.0, "a2": 80.0, "a3": 40.0,
+            "a4": 10.0, **kw}  # (s + 2)^5
+
+
+CASES = [("random", 0.01, {}), ("random, 5 substeps", 0.05, {}),
+         ("random, h/max_substep not whole", 0.0137, {}),
+         ("use_coefficients", 0.01, _coefficients())]
+
+
+@pytest.mark.parametrize("what, h, extra", CASES, ids=[c[0] for c in CASES])
+def test_steps_and_feedthrough_outputs_agree_with_the_core(compiled_controller_fmu, what, h,
+                                                           extra):
+    """Outputs read after a set (direct feedthrough: the torques and y follow the inputs
+    before any step), then 5 doSteps with new inputs each time, against ControllerCore
+    from the same state and inputs: agreement to 1e-12 relative (measured: 0)."""
+    rng = random.Random(zlib.crc32(what.encode()))
+    worst = 0.0
+    model_errors = []
+    for trial in range(4):
+        p = random_params(rng, **extra)
+        core = ControllerCore(p)
+        x = core.initial_state()
+        r = FmuRunner(compiled_controller_fmu, f"step{trial}")
+        assert r.init(**p) == [OK] * (3 + len(p))
+        u0 = [INTERFACE.var(n).start for n in INTERFACE.inputs]
+        assert r.get(*INTERFACE.outputs) == core.outputs(0.0, x, u0)
+        t = 0.0
+        for _ in range(5):
+            u = random_inputs(rng)
+            assert r.set_many(dict(zip(INTERFACE.inputs, u))) == [OK] * len(u)
+            y = r.get(*INTERFACE.outputs)  # after the set, before the step
+            worst = max(worst, rel_diff(y, core.outputs(t, x, u)))
+            try:
+                x = core.step(t, h, x, u)
+            except ModelError as exc:  # random inputs may drive f through 0: the same error
+                assert r.step(h) == DISCARD
+                assert r.messages("error")[-1][1] == f"{INTERFACE.model_name}: {exc}"
+                model_errors.append(str(exc))
+                break
+            assert r.step(h) == OK
+            t += h
+            worst = max(worst, rel_diff(r.get(*INTERFACE.outputs), core.outputs(t, x, u)))
+        r.free()
+    print(f"{what}: max relative difference {worst:.3g}; the core's model errors, "
+          f"reproduced: {model_errors}")
+    assert worst <= REL_TOL
+
+
+def _model(fmu, name):
+    from fmpy import extract, read_model_description
+    from fmpy.fmi2 import FMU2Model
+    md = read_model_description(str(fmu))
+    m = FMU2Model(guid=md.guid, unzipDirectory=extract(str(fmu)),
+                  modelIdentifier=md.modelExchange.modelIdentifier, instanceName=name)
+    m.instantiate()
+    return md, m
+
+
+def _me(fmu, name, p):
+    md, m = _model(fmu, name)
+    vr = {v.name: v.valueReference for v in md.modelVariables}
+    m.setupExperiment(startTime=0.0)
+    m.setReal([vr[n] for n in p if n != "use_coefficients"],
+              [v for n, v in p.items() if n != "use_coefficients"])
+    m.setBoolean([vr["use_coefficients"]], [bool(p["use_coefficients"])])
+    m.enterInitializationMode()
+    m.exitInitializationMode()
+    m.enterContinuousTimeMode()
+    return md, m, vr
+
+
+def test_model_exchange_derivatives_and_outputs_agree_with_the_core(compiled_controller_fmu):
+    from fmpy.fmi2 import fmi2Real
+    rng = random.Random(7)
+    p = random_params(rng)
+    md, m, vr = _me(compiled_controller_fmu, "me", p)
+    core = ControllerCore(p)
+    n = INTERFACE.n_states
+    x = (fmi2Real * n)()
+    m.getContinuousStates(x, n)
+    assert list(x) == core.initial_state()
+    worst = 0.0
+    for _ in range(20):
+        xs = [xi + rng.uniform(-0.5, 0.5) for xi in core.initial_state()]
+        u = random_inputs(rng)
+        t = rng.uniform(0, 10)
+        m.setTime(t)
+        m.setContinuousStates((fmi2Real * n)(*xs), n)
+        m.setReal([vr[k] for k in INTERFACE.inputs], u)
+        dx = (fmi2Real * n)()
+        m.getDerivatives(dx, n)
+        y = m.getReal([vr[k] for k in INTERFACE.outputs])
+        worst = max(worst, rel_diff(list(dx), core.derivatives(t, xs, u)),
+                    rel_diff(y, core.outputs(t, xs, u)))
+    print(f"ME: max relative difference {worst:.3g}")
+    assert worst <= REL_TOL
+    m.terminate()
+    m.freeInstance()
+
+
+def test_the_binary_needs_only_libc_and_libm(compiled_controller_fmu, tmp_path):
+    if shutil.which("nm") is None:
+        pytest.fail("nm (binutils) is needed to check the binary's undefined symbols")
+    with zipfile.ZipFile(compiled_controller_fmu) as zf:
+        so = [n for n in zf.namelist() if n.endswith(".so")]
+        assert so == ["binaries/linux64/fltrack_controller_compiled.so"]
+        path = tmp_path / "lib.so"
+        path.write_bytes(zf.read(so[0]))
+    out = subprocess.run(["nm", "-D", "--undefined-only", str(path)], capture_output=True,
+                         text=True, check=True).stdout
+    undefined = [line.split()[-1] for line in out.splitlines() if line.split()[0] == "U"]
+    assert undefined and all("@GLIBC_" in s for s in undefined), out
+    libs = subprocess.run(["readelf", "-d", str(path)], capture_output=True, text=True).stdout
+    needed = sorted(w.strip("[]") for line in libs.splitlines() if "(NEEDED)" in line
+                    for w in line.split() if w.startswith("["))
+    assert set(needed) <= {"libc.so.6", "libm.so.6"}, needed
+    assert "python" not in out.lower()
+
+
+def test_validate_fmu_is_clean(compiled_controller_fmu):
+    from fmpy.validation import validate_fmu
+    assert validate_fmu(str(compiled_controller_fmu)) == []
+
+
+def _core_message(params):
+    try:
+        ControllerCore(params)
+    except ParameterError as exc:
+        return f"{INTERFACE.model_name}: {exc}"
+    raise AssertionError(f"the core accepted {params}")
+
+
+BAD = [{"M0": -1.0}, {"M0": -1.5e-7}, {"g": math.nan}, {"I0[1,2]": 5.0}, {"I0[1,1]": -1.0},
+       {"pole": 0.0}, {"pole": -2.5}, {"k_Omega": -0.0}, {"f_min": 0.0}, {"f0": 1e-4},
+       {"f0": -0.000999, "f0_rate": 3.0}, {"f0": 0.0}, {"max_substep": -123456.789},
+       {"yI0[2]": -math.inf}, _coefficients(a0=-1.0), _coefficients(a3=1.0, a2=1000.0),
+       _coefficients(a4=0.0), _coefficients(a4=-3.0, pole=-1.0), _coefficients(a1=math.nan)]
+
+
+@pytest.mark.parametrize("bad", BAD, ids=[str(b) for b in BAD])
+def test_bad_parameters_give_the_cores_message_with_fmi2error(compiled_controller_fmu, bad):
+    p = dict(INTERFACE.start_values(), **bad)
+    want = _core_message(p)
+    r = FmuRunner(compiled_controller_fmu, "bad")
+    st = r.init(**bad)
+    assert st[-1] == ERROR  # fmi2ExitInitializationMode
+    assert [m for _, m in r.messages("error")][:1] == [want]
+    assert r.step(0.01) == ERROR
+    r.free()
+
+
+def test_a_check_under_the_other_boolean_value_is_not_made(compiled_controller_fmu):
+    """The pole is checked only without use_coefficients, a0..a4 only with it (Params.choose)."""
+    for p in (_coefficients(pole=-1.0), {"use_coefficients": False, "a0": -1.0}):
+        ControllerCore(dict(INTERFACE.start_values(), **p))
+        r = FmuRunner(compiled_controller_fmu, "other")
+        assert r.init(**p) == [OK] * (3 + len(p))
+        assert r.step(0.01) == OK
+        r.free()
+
+
+def _core_failure(p, h, u, steps):
+    core = ControllerCore(p)
+    x, t = core.initial_state(), 0.0
+    for k in range(steps):
+        try:
+            x = core.step(t, h, x, u)
+        except ModelError as exc:
+            return k, f"{INTERFACE.model_name}: {exc}"
+        t += h
+    raise AssertionError("the core did not fail")
+
+
+FAILURES = [("below f_min in a stage", {"f0": 0.0105, "f0_rate": -1.0, "f_min": 0.01}, 0.01),
+            ("below f_min after 4 steps", {"f0": 1.0, "f0_rate": -40.0, "f_min": 0.04}, 0.01),
+            ("crossed zero", {"f0": 0.01, "f0_rate": -5.0, "f_min": 1e-9}, 0.01),
+            ("crossed zero, 4 substeps", {"f0": 0.2, "f0_rate": -20.0, "f_min": 1e-9}, 0.04),
+            ("crossed zero, 4 substeps, second step",
+             {"f0": 1.0, "f0_rate": -40.0, "f_min": 1e-9}, 0.04)]
+
+
+@pytest.mark.parametrize("what, p, h", FAILURES, ids=[f[0] for f in FAILURES])
+def test_the_laws_model_errors_are_the_cores(compiled_controller_fmu, what, p, h):
+    """The thrust floor and the zero crossing (geometry.guard in the core, checked in C
+    after each traced substep): the step the core fails at, the core's message logged at
+    fmi2Error, doStep fmi2Discard and terminated, as the Python FMU; later steps too."""
+    u = [INTERFACE.var(n).start for n in INTERFACE.inputs]
+    at, want = _core_failure(dict(INTERFACE.start_values(), **p), h, u, 200)
+    r = FmuRunner(compiled_controller_fmu, "law")
+    assert r.init(**p) == [OK] * (3 + len(p))
+    for _ in range(at):
+        assert r.step(h) == OK
+    assert r.step(h) == DISCARD
+    assert [m for _, m in r.messages("error")] == [want]
+    assert r.terminated() == (OK, True)
+    assert r.step(h) == DISCARD
+    assert [m for _, m in r.messages("error")][-1] == f"{INTERFACE.model_name}: cannot step: {want}"
+    r.free()
+
+
+def test_the_floor_in_the_outputs_and_derivatives_me(compiled_controller_fmu, capfd):
+    """ME at a thrust state below f_min: the outputs and the derivatives fail (fmi2Error)
+    with the core's message."""
+    from fmpy.fmi1 import FMICallException
+    from fmpy.fmi2 import fmi2Real
+    p = INTERFACE.start_values()
+    md, m, vr = _me(compiled_controller_fmu, "floor", p)
+    core = ControllerCore(p)
+    n = INTERFACE.n_states
+    xs = [-2e-4, 0.0, 0.0, 0.0, 0.0]
+    u = [INTERFACE.var(k).start for k in INTERFACE.inputs]
+    want = []
+    for fn in (core.derivatives, core.outputs):
+        with pytest.raises(ModelError) as exc:
+            fn(1.5, xs, u)
+        want.append(f"{INTERFACE.model_name}: {exc.value}")
+    assert want[0] == want[1] == ("fltrack_controller: thrust |f| = 0.0002 N fell below f_min = "
+                                  "0.001 N at t = 1.5 s: the feedback linearization is singular "
+                                  "at f = 0")
+    capfd.readouterr()
+    m.setTime(1.5)
+    m.setContinuousStates((fmi2Real * n)(*xs), n)
+    with pytest.raises(FMICallException):
+        m.getDerivatives((fmi2Real * n)(), n)
+    with pytest.raises(FMICallException):
+        m.getReal([vr["torque_body[1]"]])
+    out = capfd.readouterr().out
+    assert out.count(want[0]) == 2, out
+    m.freeInstance()
+
+
+def test_fmu_state_round_trip_is_bit_identical(compiled_controller_fmu):
+    from fmpy.fmi2 import fmi2FMUstate
+    r = FmuRunner(compiled_controller_fmu, "state")
+    rng = random.Random(3)
+    r.init(**random_params(rng))
+    r.set_many(dict(zip(INTERFACE.inputs, random_inputs(rng))))
+    for _ in range(10):
+        assert r.step(0.01) == OK
+    f, c = r.f, r.c
+    state = fmi2FMUstate()
+    assert f["fmi2GetFMUstate"](c, ctypes.byref(state)) == OK
+    size = ctypes.c_size_t()
+    assert f["fmi2SerializedFMUstateSize"](c, state, ctypes.byref(size)) == OK
+    buf = (ctypes.c_char * size.value)()
+    assert f["fmi2SerializeFMUstate"](c, state, buf, size) == OK
+    t0 = r.t
+    for _ in range(10):
+        assert r.step(0.01) == OK
+    after = r.get(*INTERFACE.outputs)
+    state2 = fmi2FMUstate()
+    assert f["fmi2DeSerializeFMUstate"](c, buf, size, ctypes.byref(state2)) == OK
+    assert f["fmi2SetFMUstate"](c, state2) == OK
+    r.t = t0
+    for _ in range(10):
+        assert r.step(0.01) == OK
+    assert r.get(*INTERFACE.outputs) == after
+    f["fmi2FreeFMUstate"](c, ctypes.byref(state))
+    f["fmi2FreeFMUstate"](c, ctypes.byref(state2))
+    r.free()
+
+
+def test_directional_derivatives_agree_with_finite_differences_of_the_core(
+        compiled_controller_fmu):
+    """fmi2GetDirectionalDerivative of the derivatives and outputs with respect to the
+    states and inputs against central differences of ControllerCore (step 1e-6, bound 1e-6
+    relative to max(1, |entry|)), and d tau_3 / d Omega_3 = -k_Omega exactly."""
+    rng = random.Random(11)
+    p = random_params(rng)
+    md, m, vr = _me(compiled_controller_fmu, "jac", p)
+    assert md.modelExchange.providesDirectionalDerivative
+    from fmpy.fmi2 import fmi2Real
+    core = ControllerCore(p)
+    n = INTERFACE.n_states
+    xs = [xi + rng.uniform(-0.3, 0.3) for xi in core.initial_state()]
+    u = random_inputs(rng)
+    m.setContinuousStates((fmi2Real * n)(*xs), n)
+    m.setReal([vr[k] for k in INTERFACE.inputs], u)
+    states = [v.name for v in md.modelVariables if v.name.startswith("x.")]
+    unknowns = [vr[f"der({s})"] for s in states] + [vr[k] for k in INTERFACE.outputs]
+    knowns = [vr[s] for s in states] + [vr[k] for k in INTERFACE.inputs]
+
+    def f(z):
+        return core.derivatives(0.0, z[:n], z[n:]) + core.outputs(0.0, z[:n], z[n:])
+
+    z0 = xs + u
+    eps = 1e-6
+    worst = 0.0
+    for j in range(len(knowns)):
+        seed = [0.0] * len(knowns)
+        seed[j] = 1.0
+        got = list(m.getDirectionalDerivative(unknowns, knowns, seed))
+        zp, zm = list(z0), list(z0)
+        zp[j] += eps
+        zm[j] -= eps
+        fd = [(a - b) / (2 * eps) for a, b in zip(f(zp), f(zm))]
+        worst = max(worst, max(abs(a - b) / max(1.0, abs(b)) for a, b in zip(got, fd)))
+    print(f"directional derivatives vs central differences: max relative difference {worst:.3g}")
+    assert worst <= 1e-6
+    d = m.getDirectionalDerivative([vr["torque_body[3]"]], [vr["Omega_body[3]"]], [1.0])
+    assert list(d) == [-p["k_Omega"]]
+    m.terminate()
+    m.freeInstance()
