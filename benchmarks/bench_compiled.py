@@ -13,7 +13,14 @@ interleaved repetitions, the median of the repetitions' microseconds per step:
 
 and the agreement of the two FMUs' outputs after all the steps (bit-identical expected).
 
-Usage: python benchmarks/bench_compiled.py [--repeat N] [--steps N]
+Then the closed loop of case (iii) through fltrack's master (Gauss-Seidel, h = 10 ms): the
+Python-FMU loop against the loop with the compiled plant and the compiled controller
+swapped in (fmus/compiled/controller.fmu; the exosystem stays the Python FMU), wall time
+of CoSimulation.run per communication step (instantiation, initialization and the CSV
+recording included, the same in both), interleaved repetitions, median; and the largest
+difference of the recorded signals (0 expected).
+
+Usage: python benchmarks/bench_compiled.py [--repeat N] [--steps N] [--loop-stop SECONDS]
 """
 import argparse
 import statistics
@@ -49,7 +56,7 @@ int main(void) {
     double x[18] = {1, 0, 0, 0, 1, 0, 0, 0, 1, 0, 0, 0, 0, 0, 0, 0.1, -0.2, 0.3}, x1[18];
     double u[10] = {12.0, 0.1, -0.2, 0.05, 0.3, -0.1, 0.2, 0.01, -0.02, 0.03}, t = 0, h = 0.01;
     const double *arg[5] = {p, x, u, &t, &h};
-    double *res[1] = {x1};
+    double *res[2] = {x1, 0};  /* (x1, the guards' values: not asked for) */
     double w[blk_substep_SZ_W + 1];
     struct timespec a, b;
     long n = 2000000, k;
@@ -81,10 +88,49 @@ def substep_in_c(fmu):
                                         check=True).stdout) for _ in range(3))
 
 
+def loop_benchmark(stop, repeat):
+    """(median us per step of the Python-FMU loop, of the compiled plant + controller loop,
+    max |difference| of the recorded signals) for case (iii) over stop seconds."""
+    import tempfile
+
+    import numpy as np
+
+    from fltrack.build.compiled import build_compiled
+    from fltrack.master import CoSimulation
+    from fltrack.studies.results import Results
+    from fltrack.studies.scenario import load_scenario, with_options
+    from fltrack.testing import swapped_scenario
+    sys.path.insert(0, str(ROOT / "system_tests"))
+    from test_compiled_loop import swap_second
+    plant = build_compiled("plant", ROOT / "fmus" / "compiled")
+    ctrl = build_compiled("controller", ROOT / "fmus" / "compiled")
+    h = 0.01
+    times = {"python": [], "compiled": []}
+    with tempfile.TemporaryDirectory(prefix="bench_loop_") as tmp:
+        tmp = Path(tmp)
+        toml = swap_second(swapped_scenario(tmp / "swap", "plant", plant), "controller", ctrl)
+        res = {}
+        for rep in range(repeat):
+            for kind, scenario in (("python", "case_iii"), ("compiled", toml)):
+                sc = with_options(load_scenario(scenario), step=h, output_interval=h, stop=stop)
+                csv = tmp / f"{kind}{rep}.csv"
+                t0 = time.perf_counter()
+                sim = CoSimulation(sc.system, sc.parameter_sets(), sc.record)
+                result = sim.run(sc.experiment, csv)
+                times[kind].append((time.perf_counter() - t0) / round(stop / h) * 1e6)
+                assert result.completed, result.error
+                res[kind] = Results(csv)
+        diff = max(float(np.max(np.abs(res["python"][n] - res["compiled"][n])))
+                   for n in res["python"].columns)
+    return statistics.median(times["python"]), statistics.median(times["compiled"]), diff
+
+
 def main():
     ap = argparse.ArgumentParser()
     ap.add_argument("--repeat", type=int, default=5)
     ap.add_argument("--steps", type=int, default=2000)
+    ap.add_argument("--loop-stop", type=float, default=10.0,
+                    help="simulated seconds of the case (iii) loop benchmark (0: skip it)")
     args = ap.parse_args()
     from fltrack.build.compiled import build_compiled, instruction_counts
     from fltrack.build.fmi2 import build_fmu
@@ -95,7 +141,8 @@ def main():
     ins, outs = list(INTERFACE.input_vrs), list(INTERFACE.output_vrs)
     u = [12.0, 0.1, -0.2, 0.05, 0.3, -0.1, 0.2, 0.01, -0.02, 0.03]
     print(f"machine: {machine()}")
-    print(f"traced instructions: {instruction_counts('plant')}")
+    print(f"traced instructions, plant: {instruction_counts('plant')}")
+    print(f"traced instructions, controller: {instruction_counts('controller')}")
     us = substep_in_c(c_fmu)
     print(f"generated blk_substep alone (C loop, best of 3): "
           f"{'n/a (no gcc)' if us is None else f'{us:.3f} us'}")
@@ -140,6 +187,15 @@ def main():
         print(f"  python/compiled doStep: {med['python doStep'] / med['compiled doStep']:.1f}x; "
               f"set+step+get: {med['python set+step+get'] / med['compiled set+step+get']:.1f}x")
         print(f"  max |compiled - python| of the outputs after {2 * args.steps} steps: {diff!r}")
+    if args.loop_stop > 0:
+        py, cc, diff = loop_benchmark(args.loop_stop, min(args.repeat, 3))
+        print(f"\ncase (iii) loop through the master, h = 10 ms, {args.loop_stop:g} s "
+              f"({round(args.loop_stop / 0.01)} steps) x {min(args.repeat, 3)} repetitions, "
+              "median us/step (CoSimulation.run):")
+        print(f"  Python FMUs                         {py:9.1f}")
+        print(f"  compiled plant + compiled controller {cc:8.1f}")
+        print(f"  python/compiled: {py / cc:.2f}x; max |compiled - python| of the recorded "
+              f"signals: {diff!r}")
 
 
 if __name__ == "__main__":
