@@ -350,3 +350,10 @@ def test_directional_derivatives_agree_with_finite_differences_of_the_core(
     assert list(d) == [-p["k_Omega"]]
     m.terminate()
     m.freeInstance()
+
+
+def test_the_build_is_reproducible(compiled_controller_fmu, tmp_path):
+    """A second build gives the same bytes (generated sources, gcc output, zip)."""
+    from fltrack.build.compiled import build_compiled
+    again = build_compiled("controller", tmp_path)
+    assert again.read_bytes() == compiled_controller_fmu.read_bytes()
