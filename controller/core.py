@@ -136,8 +136,11 @@ class ControllerCore:
     def linearizing(self, t, x, u):
         """(f'', Omega'_1, Omega'_2, y) of (21)-(24) for controller state x and inputs u."""
         f, fd, i1, i2, i3 = x
-        # the law divides by f: a separate check (generated as one, geometry.guard)
-        if guard("abs_floor", (f, self.f_min, t), THRUST_NOT_FINITE, THRUST_BELOW):
+        # the law divides by f: a separate check (generated as one, geometry.guard; the
+        # float path calls it only when the plain test does not pass: it is per stage)
+        ok = abs(f) >= self.f_min
+        if ok is not True and guard("abs_floor", (f, self.f_min, t), THRUST_NOT_FINITE,
+                                    THRUST_BELOW):
             if f != f:
                 raise ModelError(THRUST_NOT_FINITE % t)
             raise ModelError(THRUST_BELOW % (abs(f), self.f_min, t))
@@ -206,11 +209,16 @@ class ControllerCore:
         n = substeps(h, self.max_substep)
         dt = h / n
         xk = x
+        sign = x[0] > 0.0
         for k in range(n):
-            xk, stages = self._rk4(t + k * dt, dt, xk, u)
-            # the law is singular at f = 0: a sign change in a step passed through it
-            if guard("same_sign", (x[0], xk[0], *stages), THRUST_CROSSED):
-                raise ModelError(THRUST_CROSSED % (x[0], xk[0], t))
+            xk, (f2, f3, f4) = self._rk4(t + k * dt, dt, xk, u)
+            # the law is singular at f = 0: a sign change in a step passed through it (the
+            # guard substep makes; step is not traced, the plain test comes first)
+            f = xk[0]
+            if (((f > 0.0) != sign or (f2 > 0.0) != sign or (f3 > 0.0) != sign
+                 or (f4 > 0.0) != sign)
+                    and guard("same_sign", (x[0], f, f2, f3, f4), THRUST_CROSSED)):
+                raise ModelError(THRUST_CROSSED % (x[0], f, t))
         return xk
 
     def substep(self, t, h, x, u):

@@ -229,22 +229,27 @@ FAILURES = [("below f_min in a stage", {"f0": 0.0105, "f0_rate": -1.0, "f_min": 
 
 
 @pytest.mark.parametrize("what, p, h", FAILURES, ids=[f[0] for f in FAILURES])
-def test_the_laws_model_errors_are_the_cores(compiled_controller_fmu, what, p, h):
+def test_the_laws_model_errors_are_the_cores(fmus, compiled_controller_fmu, what, p, h):
     """The thrust floor and the zero crossing (geometry.guard in the core, checked in C
     after each traced substep): the step the core fails at, the core's message logged at
-    fmi2Error, doStep fmi2Discard and terminated, as the Python FMU; later steps too."""
+    fmi2Error, doStep fmi2Discard and terminated; later steps too -- the same messages and
+    statuses as the Python FMU (fmus/controller.fmu) gives."""
     u = [INTERFACE.var(n).start for n in INTERFACE.inputs]
     at, want = _core_failure(dict(INTERFACE.start_values(), **p), h, u, 200)
-    r = FmuRunner(compiled_controller_fmu, "law")
-    assert r.init(**p) == [OK] * (3 + len(p))
-    for _ in range(at):
-        assert r.step(h) == OK
-    assert r.step(h) == DISCARD
-    assert [m for _, m in r.messages("error")] == [want]
-    assert r.terminated() == (OK, True)
-    assert r.step(h) == DISCARD
-    assert [m for _, m in r.messages("error")][-1] == f"{INTERFACE.model_name}: cannot step: {want}"
-    r.free()
+    seen = {}
+    for kind, fmu in (("compiled", compiled_controller_fmu), ("python", fmus["controller"])):
+        r = FmuRunner(fmu, f"law_{kind}")
+        assert r.init(**p) == [OK] * (3 + len(p))
+        for _ in range(at):
+            assert r.step(h) == OK
+        assert r.step(h) == DISCARD
+        assert [m for _, m in r.messages("error")] == [want]
+        assert r.terminated() == (OK, True)
+        assert r.step(h) == DISCARD
+        seen[kind] = r.messages("error")
+        assert seen[kind][-1][1] == f"{INTERFACE.model_name}: cannot step: {want}"
+        r.free()
+    assert seen["compiled"] == seen["python"]
 
 
 def test_the_floor_in_the_outputs_and_derivatives_me(compiled_controller_fmu, capfd):

@@ -16,6 +16,10 @@ Generation (docs/compiled.md):
    ``rotation``).  :class:`RecordingParams` runs that ``__init__`` with symbols and records
    each check with its message parts and the traced quantities it tests; the C layer
    evaluates them in the same order and writes the same messages.
+   A check under one value of a Boolean parameter (``Params.choose``) carries that
+   condition.  The run-time checks of the traced equations (``geometry.guard``: the
+   controller's thrust floor and zero crossing) are recorded per traced function as a
+   second output ``g`` and a guard table; the C layer makes them after each call.
 3. **Generate C.**  casadi.CodeGenerator writes the six functions (blk_init, blk_checks,
    blk_substep, blk_derivatives, blk_outputs, blk_jacobian = d(dx, y)/d(x, u) for
    fmi2GetDirectionalDerivative) to blk_gen.c; block.h holds the interface
