@@ -280,6 +280,17 @@ def test_the_floor_in_the_outputs_and_derivatives_me(compiled_controller_fmu, ca
         m.getReal([vr["torque_body[1]"]])
     out = capfd.readouterr().out
     assert out.count(want[0]) == 2, out
+    # a nan thrust state: the floor's other message
+    xs[0] = math.nan
+    with pytest.raises(ModelError) as exc:
+        core.derivatives(2.25, xs, u)
+    nan_msg = f"{INTERFACE.model_name}: {exc.value}"
+    assert nan_msg == "fltrack_controller: thrust state is not finite at t = 2.25 s (the loop diverged)"
+    m.setTime(2.25)
+    m.setContinuousStates((fmi2Real * n)(*xs), n)
+    with pytest.raises(FMICallException):
+        m.getDerivatives((fmi2Real * n)(), n)
+    assert nan_msg in capfd.readouterr().out
     m.freeInstance()
 
 
