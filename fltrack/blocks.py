@@ -77,7 +77,8 @@ class Block:
 BLOCKS = (
     Block("plant", core="PlantCore", fmi2="PlantFmi2", fmi3="PlantFmi3", compiled=True),
     Block("exosystem", core="ExosystemCore", fmi2="ExosystemFmi2", fmi3="ExosystemFmi3"),
-    Block("controller", core="ControllerCore", fmi2="ControllerFmi2", fmi3="ControllerFmi3"),
+    Block("controller", core="ControllerCore", fmi2="ControllerFmi2", fmi3="ControllerFmi3",
+          compiled=True),
 )
 
 NAMES = tuple(b.name for b in BLOCKS)
