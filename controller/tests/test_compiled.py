@@ -2,7 +2,6 @@
 fltrack.build.compiled; docs/compiled.md) against the Python core it was generated from:
 steps, direct-feedthrough outputs, ME derivatives, the parameter checks, the run-time
 checks of the law (the thrust floor f_min and the zero crossing, geometry.guard)."""
-import ctypes
 import math
 import random
 import shutil
@@ -16,7 +15,7 @@ from fltrack.contract import ModelError, ParameterError
 from fltrack.controller.core import ControllerCore
 from fltrack.controller.interface import INTERFACE
 from fltrack.geometry import exp_so3
-from fltrack.testing import FmuRunner
+from fltrack.testing import FmuRunner, serialized_state_replay
 
 OK, DISCARD, ERROR = 0, 2, 3
 #: the agreement asked for; measured: 0 (bit-identical) on every case below
@@ -295,33 +294,14 @@ def test_the_floor_in_the_outputs_and_derivatives_me(compiled_controller_fmu, ca
 
 
 def test_fmu_state_round_trip_is_bit_identical(compiled_controller_fmu):
-    from fmpy.fmi2 import fmi2FMUstate
+    """Replay from a saved and serialized FMU state is bit-identical (and a truncated
+    serialized state is refused)."""
     r = FmuRunner(compiled_controller_fmu, "state")
     rng = random.Random(3)
     r.init(**random_params(rng))
     r.set_many(dict(zip(INTERFACE.inputs, random_inputs(rng))))
-    for _ in range(10):
-        assert r.step(0.01) == OK
-    f, c = r.f, r.c
-    state = fmi2FMUstate()
-    assert f["fmi2GetFMUstate"](c, ctypes.byref(state)) == OK
-    size = ctypes.c_size_t()
-    assert f["fmi2SerializedFMUstateSize"](c, state, ctypes.byref(size)) == OK
-    buf = (ctypes.c_char * size.value)()
-    assert f["fmi2SerializeFMUstate"](c, state, buf, size) == OK
-    t0 = r.t
-    for _ in range(10):
-        assert r.step(0.01) == OK
-    after = r.get(*INTERFACE.outputs)
-    state2 = fmi2FMUstate()
-    assert f["fmi2DeSerializeFMUstate"](c, buf, size, ctypes.byref(state2)) == OK
-    assert f["fmi2SetFMUstate"](c, state2) == OK
-    r.t = t0
-    for _ in range(10):
-        assert r.step(0.01) == OK
-    assert r.get(*INTERFACE.outputs) == after
-    f["fmi2FreeFMUstate"](c, ctypes.byref(state))
-    f["fmi2FreeFMUstate"](c, ctypes.byref(state2))
+    after, replayed = serialized_state_replay(r, INTERFACE.outputs)
+    assert replayed == after
     r.free()
 
 

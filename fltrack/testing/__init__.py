@@ -185,3 +185,40 @@ def cli(*args, timeout=900):
     r = subprocess.run([sys.executable, "-m", "fltrack.cli", *map(str, args)],
                        capture_output=True, text=True, cwd=ROOT, timeout=timeout)
     return r.returncode, r.stdout + r.stderr
+
+
+def serialized_state_replay(runner, outputs, h=0.01, n=10):
+    """The FMU state round trip of an initialized FmuRunner: n steps of h, the state saved
+    and serialized, n more steps (the outputs then: `after`), the state restored from the
+    serialized bytes into a fresh state object (serializing that again gives the same
+    bytes), n steps again (the outputs then: `replayed`).  Every status must be OK; a
+    serialized state one byte short must be refused.  Returns (after, replayed)."""
+    from fmpy.fmi2 import fmi2FMUstate
+    r, f, c = runner, runner.f, runner.c
+    for _ in range(n):
+        assert r.step(h) == 0
+    state = fmi2FMUstate()
+    assert f["fmi2GetFMUstate"](c, ctypes.byref(state)) == 0
+    size = ctypes.c_size_t()
+    assert f["fmi2SerializedFMUstateSize"](c, state, ctypes.byref(size)) == 0
+    buf = (ctypes.c_char * size.value)()
+    assert f["fmi2SerializeFMUstate"](c, state, buf, size) == 0
+    t0 = r.t
+    for _ in range(n):
+        assert r.step(h) == 0
+    after = r.get(*outputs)
+    state2 = fmi2FMUstate()
+    assert f["fmi2DeSerializeFMUstate"](c, buf, size, ctypes.byref(state2)) == 0
+    assert f["fmi2SetFMUstate"](c, state2) == 0
+    r.t = t0
+    buf2 = (ctypes.c_char * size.value)()
+    assert f["fmi2SerializeFMUstate"](c, state2, buf2, size) == 0
+    assert bytes(buf2) == bytes(buf)
+    for _ in range(n):
+        assert r.step(h) == 0
+    replayed = r.get(*outputs)
+    assert f["fmi2DeSerializeFMUstate"](c, buf, ctypes.c_size_t(size.value - 1),
+                                        ctypes.byref(state2)) > 1
+    f["fmi2FreeFMUstate"](c, ctypes.byref(state))
+    f["fmi2FreeFMUstate"](c, ctypes.byref(state2))
+    return after, replayed

@@ -1,6 +1,5 @@
 """The compiled plant (fmus/compiled/plant.fmu, generated from PlantCore by
 fltrack.build.compiled; docs/compiled.md) against the Python core it was generated from."""
-import ctypes
 import math
 import random
 import shutil
@@ -13,7 +12,7 @@ from fltrack.contract import ParameterError
 from fltrack.geometry import exp_so3
 from fltrack.plant.core import PlantCore
 from fltrack.plant.interface import INTERFACE
-from fltrack.testing import FmuRunner
+from fltrack.testing import FmuRunner, serialized_state_replay
 
 OK, ERROR = 0, 3
 #: the agreement the brief asks for; measured: 0 (bit-identical) on every case below
@@ -206,39 +205,14 @@ def test_setting_an_output_or_a_fixed_parameter(compiled_plant_fmu):
 
 
 def test_fmu_state_round_trip_is_bit_identical(compiled_plant_fmu):
-    from fmpy.fmi2 import fmi2FMUstate
+    """Replay from a saved and serialized FMU state is bit-identical (and a truncated
+    serialized state is refused)."""
     r = FmuRunner(compiled_plant_fmu, "state")
     rng = random.Random(3)
     r.init(**random_params(rng))
     r.set_many(dict(zip(INTERFACE.inputs, random_inputs(rng))))
-    for _ in range(10):
-        assert r.step(0.01) == OK
-    f, c = r.f, r.c
-    state = fmi2FMUstate()
-    assert f["fmi2GetFMUstate"](c, ctypes.byref(state)) == OK
-    size = ctypes.c_size_t()
-    assert f["fmi2SerializedFMUstateSize"](c, state, ctypes.byref(size)) == OK
-    buf = (ctypes.c_char * size.value)()
-    assert f["fmi2SerializeFMUstate"](c, state, buf, size) == OK
-    t0 = r.t
-    for _ in range(10):
-        assert r.step(0.01) == OK
-    after = r.get(*INTERFACE.outputs)
-    # back through the serialized bytes into a fresh state object
-    state2 = fmi2FMUstate()
-    assert f["fmi2DeSerializeFMUstate"](c, buf, size, ctypes.byref(state2)) == OK
-    assert f["fmi2SetFMUstate"](c, state2) == OK
-    r.t = t0
-    buf2 = (ctypes.c_char * size.value)()
-    assert f["fmi2SerializeFMUstate"](c, state2, buf2, size) == OK
-    assert bytes(buf2) == bytes(buf)
-    for _ in range(10):
-        assert r.step(0.01) == OK
-    assert r.get(*INTERFACE.outputs) == after
-    assert f["fmi2DeSerializeFMUstate"](c, buf, ctypes.c_size_t(size.value - 1),
-                                        ctypes.byref(state2)) == ERROR
-    f["fmi2FreeFMUstate"](c, ctypes.byref(state))
-    f["fmi2FreeFMUstate"](c, ctypes.byref(state2))
+    after, replayed = serialized_state_replay(r, INTERFACE.outputs)
+    assert replayed == after
     r.free()
 
 
