@@ -19,9 +19,9 @@ def _progress(t, stop, wall):
 
 
 def cmd_build(args):
-    """The FMI 2.0 CS FMUs (fmus/), their FMI 3.0 ME + CS variants (fmus/fmi3/) and the
-    independent C plant (fmus/c_plant.fmu, needs gcc) and the compiled plant
-    (fmus/compiled/plant.fmu, needs casadi and gcc)."""
+    """The FMI 2.0 CS FMUs (fmus/), their FMI 3.0 ME + CS variants (fmus/fmi3/), the
+    independent C plant (fmus/c_plant.fmu, needs gcc) and the blocks compiled from their
+    cores (fmus/compiled/, the registry's compiled blocks; needs casadi and gcc)."""
     from .build.c_plant import CBuildError, build_c_plant
     from .build.fmi2 import build_all
     from .build.fmi3 import build_all3
