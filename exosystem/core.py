@@ -31,9 +31,10 @@ Co-simulation step: exact (error coordinates and exp(A h), as derived in docs/ma
 the agent tracks a known reference with a static attitude and offset (the particle case and
 the paper's runs); otherwise RK4 with R_V advanced on SO(3) (RKMK4) in substeps.
 """
+from .. import geometry
 from .. import jets as J
 from ..contract import ParameterError, Params, require_finite
-from ..geometry import dexpinv, inverse3, mul_exp, rotation_problem
+from ..geometry import dexpinv, inverse3, mul_exp, rotation_problem, select
 from ..integrators import expm4, substeps
 from . import references as refs
 from .interface import GEN_GROUPS, INTERFACE, N_PORTS, PORT_SIZE
@@ -224,16 +225,28 @@ class ExosystemCore:
 
     # ----------------------------------------------------------------- model equations
     def neighbours(self, u):
-        """The consensus inputs as ([(time stamp, sum of w_k z_k)], sum of w_k): ports that
-        report the same time are summed first (the generator's flow is linear)."""
-        groups = {}
-        for k in self.ports:
-            base = 9 + k * PORT_SIZE
-            wk = self.weights[k]
-            acc = groups.setdefault(u[base], [0.0] * refs.N_GEN)
-            for j, v in enumerate(u[base + 1:base + PORT_SIZE]):
-                acc[j] += wk * v
-        return list(groups.items()), sum(self.weights)
+        """The consensus inputs as ([(time stamp, sum of w_k z_k, first)], sum of w_k): ports
+        that report the same time are summed first (the generator's flow is linear), in port
+        order; a group is counted once, at its first port (first is true there).
+
+        The grouping depends on the inputs, so it goes through geometry.select (traceable by
+        fltrack.build.compiled): every port carries the sum over the later ports with its
+        stamp, and only a group's first port is used (for floats: the numbers of a dict of
+        stamps, summed in port order)."""
+        ports = self.ports
+        stamps = [u[9 + k * PORT_SIZE] for k in ports]
+        out = []
+        for a, k in enumerate(ports):
+            first = geometry.OPS.all([stamps[b] != stamps[a] for b in range(a)]) if a else True
+            acc = [0.0] * refs.N_GEN
+            for b in range(a, len(ports)):
+                base = 9 + ports[b] * PORT_SIZE
+                wk = self.weights[ports[b]]
+                same = stamps[b] == stamps[a]
+                acc = [select(same, acc[j] + wk * v, acc[j])
+                       for j, v in enumerate(u[base + 1:base + PORT_SIZE])]
+            out.append((stamps[a], acc, first))
+        return out, sum(self.weights)
 
     def derivatives(self, t, x, u, nbr=None):
         """dx/dt; nbr: neighbours(u), if already computed."""
@@ -249,9 +262,9 @@ class ExosystemCore:
             zr = refs.generator_rate(z, self.rate)
             kappa = self.kappa
             pulled = [-wsum * v for v in z]
-            for stamp, zsum in groups:
+            for stamp, zsum, first in groups:
                 for j, v in enumerate(refs.propagate(zsum, self.rate, t - stamp)):
-                    pulled[j] += v
+                    pulled[j] = select(first, pulled[j] + v, pulled[j])
             out[GEN:GEN + refs.N_GEN] = [a + kappa * b for a, b in zip(zr, pulled)]
         if not self.rot_static:
             R = x[ROT:ROT + 9]
@@ -311,6 +324,8 @@ class ExosystemCore:
     # ----------------------------------------------------------------- integration
     def transition(self, h):
         """exp(A h) of the translational error dynamics, cached per step size."""
+        if not isinstance(h, (float, int)):  # traced (fltrack.build.compiled): no cache
+            return expm4(self.A, h)
         phi = self._phi.get(h)
         if phi is None:
             if len(self._phi) > 64:

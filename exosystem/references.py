@@ -22,7 +22,8 @@ Standard library only.
 """
 import math
 
-from ..geometry import mul_exp, norm
+from .. import geometry
+from ..geometry import branch, mul_exp, norm
 
 CIRCLE, HOVER, FIGURE8, HELIX, EXTERNAL = 1, 2, 3, 4, 5
 KINDS = {CIRCLE: "circle", HOVER: "hover", FIGURE8: "figure8", HELIX: "helix",
@@ -62,8 +63,9 @@ def generator_rate(z, w):
 def propagate(z, w, s):
     """The generator's own flow: z after s seconds (exactly, s may be negative)."""
     out = list(z)
-    c1, s1 = math.cos(w * s), math.sin(w * s)
-    c2, s2 = math.cos(2.0 * w * s), math.sin(2.0 * w * s)
+    ops = geometry.OPS  # traceable (fltrack.build.compiled): math.cos/sin for floats
+    c1, s1 = ops.cos(w * s), ops.sin(w * s)
+    c2, s2 = ops.cos(2.0 * w * s), ops.sin(2.0 * w * s)
     for i in range(3):
         c, v, a = z[i], z[3 + i], z[6 + i]
         out[i] = c + s * v + 0.5 * s * s * a
@@ -89,6 +91,9 @@ class Sinusoids:
         self._cache = {}  # t -> (z, derivatives): the last two times (a step's ends)
 
     def _at(self, t):
+        if not isinstance(t, (float, int)):  # traced (fltrack.build.compiled): no cache
+            z = self._generator(t)
+            return z, derivatives(z, self.rate)
         hit = self._cache.get(t)
         if hit is None:
             z = self._generator(t)
@@ -112,11 +117,12 @@ class Sinusoids:
             z[i] = self.center[i] + self.velocity[i] * t
             z[3 + i] = self.velocity[i]
         theta = self.rate * t + self.phase
+        ops = geometry.OPS
         for axis, amp, n, psi in self.terms:
             arg = n * theta + psi
             base = 9 if n == 1 else 15
-            z[base + axis] += amp * math.cos(arg)
-            z[base + 3 + axis] += amp * math.sin(arg)
+            z[base + axis] += amp * ops.cos(arg)
+            z[base + 3 + axis] += amp * ops.sin(arg)
         return z
 
 
@@ -190,10 +196,23 @@ _SMOOTHSTEP9 = (0.0, 0.0, 0.0, 0.0, 0.0, 126.0, -420.0, 540.0, -315.0, 70.0)
 def smoothstep9(tau):
     """Value and derivatives 1-4 of s(tau) = 126 tau^5 - 420 tau^6 + 540 tau^7 - 315 tau^8
     + 70 tau^9 on [0, 1] (0 before, 1 after): derivatives 1-4 vanish at both ends."""
-    if tau <= 0.0:
-        return (0.0, 0.0, 0.0, 0.0, 0.0)
-    if tau >= 1.0:
-        return (1.0, 0.0, 0.0, 0.0, 0.0)
+    # a branch on time: through geometry.branch (traced as if_else by fltrack.build.compiled)
+    return branch(tau <= 0.0, _smoothstep9_before, _smoothstep9_from, tau)
+
+
+def _smoothstep9_before(tau):
+    return (0.0, 0.0, 0.0, 0.0, 0.0)
+
+
+def _smoothstep9_after(tau):
+    return (1.0, 0.0, 0.0, 0.0, 0.0)
+
+
+def _smoothstep9_from(tau):
+    return branch(tau >= 1.0, _smoothstep9_after, _smoothstep9_inner, tau)
+
+
+def _smoothstep9_inner(tau):
     return tuple(_poly_derivative(_SMOOTHSTEP9, d, tau) for d in range(5))
 
 
@@ -224,6 +243,6 @@ class OffsetReference:
         d = [y - x for x, y in zip(self.b0, self.b1)]
         out = [tuple(self.b0[i] + s[0] * d[i] for i in range(3))]
         for k in range(1, 5):
-            f = s[k] / self.duration ** k
+            f = s[k] / geometry.OPS.pow(self.duration, k)  # Python's (C's) pow, traced too
             out.append(tuple(f * d[i] for i in range(3)))
         return tuple(out)

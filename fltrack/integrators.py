@@ -1,6 +1,8 @@
 """Fixed-step integrators on flat lists of floats (standard library only; bundled)."""
 import math
 
+from . import geometry
+
 
 def substeps(h, max_substep):
     """Number of equal substeps that keeps each one <= max_substep."""
@@ -35,16 +37,30 @@ def _mul4(A, B):
             a12 * b2 + a13 * b6 + a14 * b10 + a15 * b14, a12 * b3 + a13 * b7 + a14 * b11 + a15 * b15]
 
 
+#: the most squarings a traced expm4 makes (fltrack.build.compiled): |A h| up to 2^62
+TRACED_SQUARINGS = 64
+
+
 def expm4(A, h):
     """exp(A h) for a 4 x 4 matrix (flat list): scaling to |A h| <= 1/4 and a 12-term Taylor
     series (truncation below 1e-18 relative), then squaring; written out for speed, since an
-    adaptive step needs a new one at every step size."""
-    norm = max(sum(abs(A[4 * i + j]) for j in range(4)) for i in range(4)) * abs(h)
-    squarings = 0
-    while norm > 0.25:
-        norm *= 0.5
-        squarings += 1
-    s = h / (2 ** squarings)
+    adaptive step needs a new one at every step size.
+
+    Traceable (fltrack.build.compiled): the halvings go through geometry.select, a traced
+    loop making TRACED_SQUARINGS of them (each a no-op once |A h| <= 1/4), the float loop
+    stopping at the first that is not needed; h * 2^-n is h / 2^n exactly."""
+    ops = geometry.OPS
+    norm = ops.max(*(sum(ops.abs(A[4 * i + j]) for j in range(4)) for i in range(4))) * ops.abs(h)
+    halvings = []  # per halving: was it made (True for floats; a condition when traced)
+    scale = 1.0
+    while len(halvings) < TRACED_SQUARINGS or isinstance(norm, float):
+        big = norm > 0.25
+        if big is False:  # floats: |A h| <= 1/4 (a traced loop runs on, with no-ops)
+            break
+        norm = geometry.select(big, norm * 0.5, norm)
+        scale = geometry.select(big, scale * 0.5, scale)
+        halvings.append(big)
+    s = h * scale
     M = [a * s for a in A]
     E = [1.0, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0, 1.0]
     # Horner: I + M (I + M/2 (I + M/3 (...)))
@@ -53,6 +69,6 @@ def expm4(A, h):
         E = [e / k for e in E]
         for d in (0, 5, 10, 15):
             E[d] += 1.0
-    for _ in range(squarings):
-        E = _mul4(E, E)
+    for big in halvings:
+        E = geometry.branch(big, lambda E: _mul4(E, E), lambda E: E, E)
     return E
