@@ -232,12 +232,15 @@ class ExosystemCore:
         The grouping depends on the inputs, so it goes through geometry.select (traceable by
         fltrack.build.compiled): every port carries the sum over the later ports with its
         stamp, and only a group's first port is used (for floats: the numbers of a dict of
-        stamps, summed in port order)."""
+        stamps, summed in port order; a later port of a group carries None, not summed)."""
         ports = self.ports
         stamps = [u[9 + k * PORT_SIZE] for k in ports]
         out = []
         for a, k in enumerate(ports):
             first = geometry.OPS.all([stamps[b] != stamps[a] for b in range(a)]) if a else True
+            if first is False:  # floats: counted at an earlier port (a traced one runs on)
+                out.append((stamps[a], None, first))
+                continue
             acc = [0.0] * refs.N_GEN
             for b in range(a, len(ports)):
                 base = 9 + ports[b] * PORT_SIZE
@@ -247,6 +250,10 @@ class ExosystemCore:
                        for j, v in enumerate(u[base + 1:base + PORT_SIZE])]
             out.append((stamps[a], acc, first))
         return out, sum(self.weights)
+
+    def _pull(self, pulled, zsum, s):
+        """pulled + a neighbour group's generator state carried s seconds by its flow."""
+        return [a + b for a, b in zip(pulled, refs.propagate(zsum, self.rate, s))]
 
     def derivatives(self, t, x, u, nbr=None):
         """dx/dt; nbr: neighbours(u), if already computed."""
@@ -263,8 +270,7 @@ class ExosystemCore:
             kappa = self.kappa
             pulled = [-wsum * v for v in z]
             for stamp, zsum, first in groups:
-                for j, v in enumerate(refs.propagate(zsum, self.rate, t - stamp)):
-                    pulled[j] = select(first, pulled[j] + v, pulled[j])
+                pulled = geometry.branch(first, self._pull, _unchanged, pulled, zsum, t - stamp)
             out[GEN:GEN + refs.N_GEN] = [a + kappa * b for a, b in zip(zr, pulled)]
         if not self.rot_static:
             R = x[ROT:ROT + 9]
@@ -424,6 +430,10 @@ class ExosystemCore:
             theta = tuple(h6 * (W1[i] + 2.0 * (W2[i] + W3[i]) + W4[i]) for i in range(3))
             y[ROT:ROT + 9] = mul_exp(tuple(x[ROT:ROT + 9]), theta)
         return y
+
+
+def _unchanged(pulled, zsum, s):
+    return pulled
 
 
 def _mul_hat(R, w):
