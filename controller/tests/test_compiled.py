@@ -5,8 +5,6 @@ checks of the law (the thrust floor f_min and the zero crossing, geometry.guard)
 import math
 import random
 import shutil
-import subprocess
-import zipfile
 import zlib
 
 import pytest
@@ -15,7 +13,8 @@ from fltrack.contract import ModelError, ParameterError
 from fltrack.controller.core import ControllerCore
 from fltrack.controller.interface import INTERFACE
 from fltrack.geometry import exp_so3
-from fltrack.testing import FmuRunner, serialized_state_replay
+from fltrack.testing import (FmuRunner, model_exchange_instance, serialized_state_replay,
+                             shared_library_imports)
 
 OK, DISCARD, ERROR = 0, 2, 3
 #: the agreement asked for; measured: 0 (bit-identical) on every case below
@@ -94,34 +93,11 @@ def test_steps_and_feedthrough_outputs_agree_with_the_core(compiled_controller_f
     assert worst <= REL_TOL
 
 
-def _model(fmu, name):
-    from fmpy import extract, read_model_description
-    from fmpy.fmi2 import FMU2Model
-    md = read_model_description(str(fmu))
-    m = FMU2Model(guid=md.guid, unzipDirectory=extract(str(fmu)),
-                  modelIdentifier=md.modelExchange.modelIdentifier, instanceName=name)
-    m.instantiate()
-    return md, m
-
-
-def _me(fmu, name, p):
-    md, m = _model(fmu, name)
-    vr = {v.name: v.valueReference for v in md.modelVariables}
-    m.setupExperiment(startTime=0.0)
-    m.setReal([vr[n] for n in p if n != "use_coefficients"],
-              [v for n, v in p.items() if n != "use_coefficients"])
-    m.setBoolean([vr["use_coefficients"]], [bool(p["use_coefficients"])])
-    m.enterInitializationMode()
-    m.exitInitializationMode()
-    m.enterContinuousTimeMode()
-    return md, m, vr
-
-
 def test_model_exchange_derivatives_and_outputs_agree_with_the_core(compiled_controller_fmu):
     from fmpy.fmi2 import fmi2Real
     rng = random.Random(7)
     p = random_params(rng)
-    md, m, vr = _me(compiled_controller_fmu, "me", p)
+    md, m, vr = model_exchange_instance(compiled_controller_fmu, "me", p)
     core = ControllerCore(p)
     n = INTERFACE.n_states
     x = (fmi2Real * n)()
@@ -149,18 +125,9 @@ def test_model_exchange_derivatives_and_outputs_agree_with_the_core(compiled_con
 def test_the_binary_needs_only_libc_and_libm(compiled_controller_fmu, tmp_path):
     if shutil.which("nm") is None:
         pytest.fail("nm (binutils) is needed to check the binary's undefined symbols")
-    with zipfile.ZipFile(compiled_controller_fmu) as zf:
-        so = [n for n in zf.namelist() if n.endswith(".so")]
-        assert so == ["binaries/linux64/fltrack_controller_compiled.so"]
-        path = tmp_path / "lib.so"
-        path.write_bytes(zf.read(so[0]))
-    out = subprocess.run(["nm", "-D", "--undefined-only", str(path)], capture_output=True,
-                         text=True, check=True).stdout
-    undefined = [line.split()[-1] for line in out.splitlines() if line.split()[0] == "U"]
+    undefined, needed, out = shared_library_imports(
+        compiled_controller_fmu, "binaries/linux64/fltrack_controller_compiled.so", tmp_path)
     assert undefined and all("@GLIBC_" in s for s in undefined), out
-    libs = subprocess.run(["readelf", "-d", str(path)], capture_output=True, text=True).stdout
-    needed = sorted(w.strip("[]") for line in libs.splitlines() if "(NEEDED)" in line
-                    for w in line.split() if w.startswith("["))
     assert set(needed) <= {"libc.so.6", "libm.so.6"}, needed
     assert "python" not in out.lower()
 
@@ -257,7 +224,7 @@ def test_the_floor_in_the_outputs_and_derivatives_me(compiled_controller_fmu, ca
     from fmpy.fmi1 import FMICallException
     from fmpy.fmi2 import fmi2Real
     p = INTERFACE.start_values()
-    md, m, vr = _me(compiled_controller_fmu, "floor", p)
+    md, m, vr = model_exchange_instance(compiled_controller_fmu, "floor", p)
     core = ControllerCore(p)
     n = INTERFACE.n_states
     xs = [-2e-4, 0.0, 0.0, 0.0, 0.0]
@@ -312,7 +279,7 @@ def test_directional_derivatives_agree_with_finite_differences_of_the_core(
     relative to max(1, |entry|)), and d tau_3 / d Omega_3 = -k_Omega exactly."""
     rng = random.Random(11)
     p = random_params(rng)
-    md, m, vr = _me(compiled_controller_fmu, "jac", p)
+    md, m, vr = model_exchange_instance(compiled_controller_fmu, "jac", p)
     assert md.modelExchange.providesDirectionalDerivative
     from fmpy.fmi2 import fmi2Real
     core = ControllerCore(p)

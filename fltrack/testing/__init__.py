@@ -222,3 +222,45 @@ def serialized_state_replay(runner, outputs, h=0.01, n=10):
     f["fmi2FreeFMUstate"](c, ctypes.byref(state))
     f["fmi2FreeFMUstate"](c, ctypes.byref(state2))
     return after, replayed
+
+
+def shared_library_imports(fmu, member, folder):
+    """(undefined dynamic symbols, NEEDED libraries, nm's text) of the shared library
+    `member` of an FMU, extracted into folder (nm -D --undefined-only, readelf -d)."""
+    with zipfile.ZipFile(fmu) as zf:
+        libs = [n for n in zf.namelist() if n.endswith(".so")]
+        assert libs == [member], libs
+        path = Path(folder) / "lib.so"
+        path.write_bytes(zf.read(member))
+    out = subprocess.run(["nm", "-D", "--undefined-only", str(path)], capture_output=True,
+                         text=True, check=True).stdout
+    undefined = [line.split()[-1] for line in out.splitlines() if line.split()[0] == "U"]
+    dyn = subprocess.run(["readelf", "-d", str(path)], capture_output=True, text=True).stdout
+    needed = sorted(w.strip("[]") for line in dyn.splitlines() if "(NEEDED)" in line
+                    for w in line.split() if w.startswith("["))
+    return undefined, needed, out
+
+
+def model_exchange_instance(fmu, name, params):
+    """An FMI 2.0 ME instance (fmpy's FMU2Model) of fmu with params ({name: value}, each set
+    by its variable's type) in continuous-time mode after initialization at t = 0:
+    (model description, instance, {name: value reference})."""
+    from fmpy.fmi2 import FMU2Model
+    md = read_model_description(str(fmu))
+    m = FMU2Model(guid=md.guid, unzipDirectory=extract(str(fmu)),
+                  modelIdentifier=md.modelExchange.modelIdentifier, instanceName=name)
+    m.instantiate()
+    variables = {v.name: v for v in md.modelVariables}
+    vr = {n: v.valueReference for n, v in variables.items()}
+    m.setupExperiment(startTime=0.0)
+    reals = [n for n in params if variables[n].type == "Real"]
+    bools = [n for n in params if variables[n].type == "Boolean"]
+    assert len(reals) + len(bools) == len(params), "only Real and Boolean parameters"
+    if reals:
+        m.setReal([vr[n] for n in reals], [params[n] for n in reals])
+    if bools:
+        m.setBoolean([vr[n] for n in bools], [bool(params[n]) for n in bools])
+    m.enterInitializationMode()
+    m.exitInitializationMode()
+    m.enterContinuousTimeMode()
+    return md, m, vr

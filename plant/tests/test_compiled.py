@@ -3,8 +3,6 @@ fltrack.build.compiled; docs/compiled.md) against the Python core it was generat
 import math
 import random
 import shutil
-import subprocess
-import zipfile
 
 import pytest
 
@@ -12,7 +10,8 @@ from fltrack.contract import ParameterError
 from fltrack.geometry import exp_so3
 from fltrack.plant.core import PlantCore
 from fltrack.plant.interface import INTERFACE
-from fltrack.testing import FmuRunner, serialized_state_replay
+from fltrack.testing import (FmuRunner, model_exchange_instance, serialized_state_replay,
+                             shared_library_imports)
 
 OK, ERROR = 0, 3
 #: the agreement the brief asks for; measured: 0 (bit-identical) on every case below
@@ -71,27 +70,11 @@ def test_one_step_agrees_with_the_core(compiled_plant_fmu, what, omega_scale, h)
     assert worst <= REL_TOL
 
 
-def _model(fmu, name):
-    from fmpy import extract, read_model_description
-    from fmpy.fmi2 import FMU2Model
-    md = read_model_description(str(fmu))
-    m = FMU2Model(guid=md.guid, unzipDirectory=extract(str(fmu)),
-                  modelIdentifier=md.modelExchange.modelIdentifier, instanceName=name)
-    m.instantiate()
-    return md, m
-
-
 def test_model_exchange_derivatives_and_outputs_agree_with_the_core(compiled_plant_fmu):
     from fmpy.fmi2 import fmi2Real
-    md, m = _model(compiled_plant_fmu, "me")
-    vr = {v.name: v.valueReference for v in md.modelVariables}
     rng = random.Random(7)
     p = random_params(rng)
-    m.setupExperiment(startTime=0.0)
-    m.setReal([vr[n] for n in p], list(p.values()))
-    m.enterInitializationMode()
-    m.exitInitializationMode()
-    m.enterContinuousTimeMode()
+    md, m, vr = model_exchange_instance(compiled_plant_fmu, "me", p)
     core = PlantCore(p)
     n = INTERFACE.n_states
     x = (fmi2Real * n)()
@@ -122,18 +105,9 @@ def test_model_exchange_derivatives_and_outputs_agree_with_the_core(compiled_pla
 def test_the_binary_needs_only_libc_and_libm(compiled_plant_fmu, tmp_path):
     if shutil.which("nm") is None:
         pytest.fail("nm (binutils) is needed to check the binary's undefined symbols")
-    with zipfile.ZipFile(compiled_plant_fmu) as zf:
-        so = [n for n in zf.namelist() if n.endswith(".so")]
-        assert so == ["binaries/linux64/fltrack_plant_compiled.so"]
-        path = tmp_path / "lib.so"
-        path.write_bytes(zf.read(so[0]))
-    out = subprocess.run(["nm", "-D", "--undefined-only", str(path)], capture_output=True,
-                         text=True, check=True).stdout
-    undefined = [line.split()[-1] for line in out.splitlines() if line.split()[0] == "U"]
-    assert undefined and all(s.endswith("@GLIBC_2.2.5") or "@GLIBC_" in s for s in undefined), out
-    libs = subprocess.run(["readelf", "-d", str(path)], capture_output=True, text=True).stdout
-    needed = sorted(w.strip("[]") for line in libs.splitlines() if "(NEEDED)" in line
-                    for w in line.split() if w.startswith("["))
+    undefined, needed, out = shared_library_imports(
+        compiled_plant_fmu, "binaries/linux64/fltrack_plant_compiled.so", tmp_path)
+    assert undefined and all("@GLIBC_" in s for s in undefined), out
     assert set(needed) <= {"libc.so.6", "libm.so.6"}, needed
     assert "python" not in out.lower()
 
@@ -239,17 +213,11 @@ def test_directional_derivatives_agree_with_finite_differences_of_the_core(compi
     1e-6: truncation ~1e-12 x third derivative, rounding ~1e-10; bound 1e-7), and one
     entry exactly: d(dV3/dt)/d thrust = 1/M."""
     from fmpy.fmi2 import fmi2Real
-    md, m = _model(compiled_plant_fmu, "jac")
-    assert md.modelExchange.providesDirectionalDerivative
-    assert md.coSimulation.providesDirectionalDerivative
-    vr = {v.name: v.valueReference for v in md.modelVariables}
     rng = random.Random(11)
     p = random_params(rng)
-    m.setupExperiment(startTime=0.0)
-    m.setReal([vr[n] for n in p], list(p.values()))
-    m.enterInitializationMode()
-    m.exitInitializationMode()
-    m.enterContinuousTimeMode()
+    md, m, vr = model_exchange_instance(compiled_plant_fmu, "jac", p)
+    assert md.modelExchange.providesDirectionalDerivative
+    assert md.coSimulation.providesDirectionalDerivative
     core = PlantCore(p)
     n = INTERFACE.n_states
     xs = [xi + rng.uniform(-0.3, 0.3) for xi in core.initial_state()]
