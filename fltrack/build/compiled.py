@@ -50,7 +50,10 @@ from .c_plant import CBuildError, compiler_version, fmi2_header_dir, zip_bytes
 from .fmi2 import model_description
 from .fmi3 import derivative_unit
 
-C_LAYER = Path(__file__).parent / "c" / "fmi2_block.c"
+C_DIR = Path(__file__).parent / "c"
+C_LAYER = C_DIR / "fmi2_block.c"
+#: the C both FMI layers share (block_core.h: the state, the checks, the step, the Jacobian)
+C_CORE = (C_DIR / "block_core.h", C_DIR / "block_core.c")
 DEFAULT_OUT = blocks.FMU_DIR / "compiled"
 CFLAGS = ("-std=c99", "-O2", "-fPIC", "-shared", "-Wall", "-Wextra", "-Wno-unused-parameter",
           "-Werror")
@@ -316,6 +319,8 @@ def block_header(block, checks, guards):
                          for v in iface.variables) + "};",
              "static const int VAR_BOOLEAN[N_VARS] = {"
              + ", ".join("1" if v.type == "Boolean" else "0" for v in iface.variables) + "};",
+             "static const int VAR_INTEGER[N_VARS] = {"
+             + ", ".join("1" if v.type == "Integer" else "0" for v in iface.variables) + "};",
              "static const int PAR_VR[N_PAR] = {" + ", ".join(str(vr[n]) for n in iface.parameters) + "};",
              "static const int IN_VR[N_IN] = {" + ", ".join(str(vr[n]) for n in iface.inputs) + "};",
              "static const int OUT_VR[N_OUT] = {" + ", ".join(str(vr[n]) for n in iface.outputs) + "};",
@@ -373,6 +378,8 @@ def generated_sources(block):
         cg.generate(tmp + os.sep)
         out = {n: (Path(tmp) / n).read_bytes() for n in ("blk_gen.c", "blk_gen.h")}
     out["block.h"] = block_header(block, checks, guards)
+    for f in C_CORE:
+        out[f.name] = f.read_bytes()
     out["fmi2_block.c"] = C_LAYER.read_bytes()
     return out
 
@@ -467,7 +474,8 @@ def compile_library(sources, out_path, cc="gcc"):
         for n, data in sources.items():
             (Path(tmp) / n).write_bytes(data)
         cmd = [cc, *CFLAGS, f"-I{headers}", f"-I{tmp}", str(Path(tmp) / "fmi2_block.c"),
-               str(Path(tmp) / "blk_gen.c"), "-o", str(out_path), "-lm"]
+               str(Path(tmp) / "block_core.c"), str(Path(tmp) / "blk_gen.c"), "-o",
+               str(out_path), "-lm"]
         proc = subprocess.run(cmd, capture_output=True, text=True)
     if proc.returncode != 0:
         raise CBuildError(f"compiling the generated sources failed:\n{' '.join(cmd)}\n{proc.stderr}")
@@ -475,7 +483,7 @@ def compile_library(sources, out_path, cc="gcc"):
 
 def build_notes(cc, mid):
     return (f"{mid}.so was built with {compiler_version(cc)}:\n\n"
-            f"    {cc} {' '.join(CFLAGS)} -I<FMI 2.0 headers> fmi2_block.c blk_gen.c "
+            f"    {cc} {' '.join(CFLAGS)} -I<FMI 2.0 headers> fmi2_block.c block_core.c blk_gen.c "
             f"-o {mid}.so -lm\n\nblk_gen.c/.h: CasADi-generated from the block's Python core; "
             "block.h: the interface and check tables (fltrack.build.compiled).\n").encode()
 
