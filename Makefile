@@ -14,7 +14,8 @@ $(STAMP): pyproject.toml
 	touch $(STAMP)
 
 # FMI 2.0 FMUs, their FMI 3.0 variants (fmus/fmi3/), the C plant (needs gcc) and the
-# compiled plant (fmus/compiled/, generated from the core: needs casadi and gcc)
+# compiled blocks (FMI 2.0 in fmus/compiled/, FMI 3.0 in fmus/compiled/fmi3/, generated from
+# the cores: needs casadi and gcc)
 build: $(STAMP) system-deps
 	$(BIN)/fltrack build
 
@@ -50,5 +51,6 @@ verify: build
 convergence: build
 	$(BIN)/fltrack convergence case_iii --out results/case_iii-convergence
 
+# fmus/compiled: the compiled FMI 2.0 FMUs and (fmus/compiled/fmi3/) the FMI 3.0 ones
 clean:
 	rm -rf $(VENV) results fmus/*.fmu fmus/fmi3 fmus/compiled

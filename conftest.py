@@ -8,7 +8,8 @@ ROOT = Path(__file__).resolve().parent
 
 #: fixtures that build FMUs: a test that uses none of them (directly or through another
 #: fixture) and is not a system test is a unit test (``make unit``)
-FMU_FIXTURES = {"fmus", "fmus3", "c_plant_fmu", "compiled_plant_fmu", "compiled_controller_fmu"}
+FMU_FIXTURES = {"fmus", "fmus3", "c_plant_fmu", "compiled_plant_fmu", "compiled_controller_fmu",
+                "compiled3"}
 
 
 def pytest_collection_modifyitems(config, items):
@@ -60,3 +61,11 @@ def compiled_controller_fmu():
     """fmus/compiled/controller.fmu: the controller generated from its core (CasADi, gcc)."""
     from fltrack.build.compiled import build_compiled
     return build_compiled("controller", ROOT / "fmus" / "compiled")
+
+
+@pytest.fixture(scope="session")
+def compiled3():
+    """{block: path} of fmus/compiled/fmi3/<block>.fmu, the compiled FMI 3.0 FMUs of the
+    registry's compiled blocks (CasADi, gcc)."""
+    from fltrack.build.compiled import COMPILED_BLOCKS, build_compiled3
+    return {b: build_compiled3(b, ROOT / "fmus" / "compiled" / "fmi3") for b in COMPILED_BLOCKS}

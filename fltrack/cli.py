@@ -21,7 +21,8 @@ def _progress(t, stop, wall):
 def cmd_build(args):
     """The FMI 2.0 CS FMUs (fmus/), their FMI 3.0 ME + CS variants (fmus/fmi3/), the
     independent C plant (fmus/c_plant.fmu, needs gcc) and the blocks compiled from their
-    cores (fmus/compiled/, the registry's compiled blocks; needs casadi and gcc)."""
+    cores (fmus/compiled/ FMI 2.0 and fmus/compiled/fmi3/ FMI 3.0, the registry's compiled
+    blocks; needs casadi and gcc)."""
     from .build.c_plant import CBuildError, build_c_plant
     from .build.fmi2 import build_all
     from .build.fmi3 import build_all3
@@ -36,12 +37,14 @@ def cmd_build(args):
         except CBuildError as exc:  # the C plant is optional for everything but its tests
             print(f"skipped {out / 'c_plant.fmu'}: {exc}", file=sys.stderr)
         # the blocks compiled from their cores (needs casadi and gcc; docs/compiled.md)
-        from .build.compiled import COMPILED_BLOCKS, build_compiled
+        from .build.compiled import COMPILED_BLOCKS, build_compiled, build_compiled3
         for b in COMPILED_BLOCKS:
-            try:
-                print(f"built {build_compiled(b, out / 'compiled')}")
-            except CBuildError as exc:
-                print(f"skipped {out / 'compiled' / (b + '.fmu')}: {exc}", file=sys.stderr)
+            for build, folder in ((build_compiled, out / "compiled"),
+                                  (build_compiled3, out / "compiled" / "fmi3")):
+                try:
+                    print(f"built {build(b, folder)}")
+                except CBuildError as exc:
+                    print(f"skipped {folder / (b + '.fmu')}: {exc}", file=sys.stderr)
     return 0
 
 

@@ -321,6 +321,8 @@ def block_header(block, checks, guards):
              + ", ".join("1" if v.type == "Boolean" else "0" for v in iface.variables) + "};",
              "static const int VAR_INTEGER[N_VARS] = {"
              + ", ".join("1" if v.type == "Integer" else "0" for v in iface.variables) + "};",
+             "static const char *const STATE_NAMES[N_X] = {"
+             + ", ".join(_c_str(name) for name, _, _ in expand_states(iface.states)) + "};",
              "static const int PAR_VR[N_PAR] = {" + ", ".join(str(vr[n]) for n in iface.parameters) + "};",
              "static const int IN_VR[N_IN] = {" + ", ".join(str(vr[n]) for n in iface.inputs) + "};",
              "static const int OUT_VR[N_OUT] = {" + ", ".join(str(vr[n]) for n in iface.outputs) + "};",
@@ -466,14 +468,16 @@ in the fltrack repository.</p></body></html>
 """
 
 # ------------------------------------------------------------------ build
-def compile_library(sources, out_path, cc="gcc"):
+def compile_library(sources, out_path, cc="gcc", layer="fmi2_block.c"):
+    """gcc the FMI layer (fmi2_block.c or fmi3_block.c: fmpy's c-code/ has both standards'
+    headers), block_core.c and blk_gen.c into the shared library out_path."""
     if shutil.which(cc) is None:
         raise CBuildError(f"C compiler {cc!r} not found on PATH: the compiled FMUs need gcc")
     headers = fmi2_header_dir()
     with tempfile.TemporaryDirectory(prefix="fltrack_cc_") as tmp:
         for n, data in sources.items():
             (Path(tmp) / n).write_bytes(data)
-        cmd = [cc, *CFLAGS, f"-I{headers}", f"-I{tmp}", str(Path(tmp) / "fmi2_block.c"),
+        cmd = [cc, *CFLAGS, f"-I{headers}", f"-I{tmp}", str(Path(tmp) / layer),
                str(Path(tmp) / "block_core.c"), str(Path(tmp) / "blk_gen.c"), "-o",
                str(out_path), "-lm"]
         proc = subprocess.run(cmd, capture_output=True, text=True)
@@ -481,9 +485,9 @@ def compile_library(sources, out_path, cc="gcc"):
         raise CBuildError(f"compiling the generated sources failed:\n{' '.join(cmd)}\n{proc.stderr}")
     return Path(out_path)
 
-def build_notes(cc, mid):
+def build_notes(cc, mid, layer="fmi2_block.c", standard="2.0"):
     return (f"{mid}.so was built with {compiler_version(cc)}:\n\n"
-            f"    {cc} {' '.join(CFLAGS)} -I<FMI 2.0 headers> fmi2_block.c block_core.c blk_gen.c "
+            f"    {cc} {' '.join(CFLAGS)} -I<FMI {standard} headers> {layer} block_core.c blk_gen.c "
             f"-o {mid}.so -lm\n\nblk_gen.c/.h: CasADi-generated from the block's Python core; "
             "block.h: the interface and check tables (fltrack.build.compiled).\n").encode()
 
@@ -522,7 +526,85 @@ def build_compiled(block, out_dir=DEFAULT_OUT, cc="gcc"):
 def build_all_compiled(out_dir=DEFAULT_OUT, cc="gcc"):
     return [build_compiled(b, out_dir, cc) for b in COMPILED_BLOCKS]
 
+# ------------------------------------------------------------------ FMI 3.0
+#: fmus/compiled/fmi3/<block>.fmu: the same generated functions under the FMI 3.0 layer
+DEFAULT_OUT3 = DEFAULT_OUT / "fmi3"
+C_LAYER3 = C_DIR / "fmi3_block.c"
+
+
+def model_identifier3(interface):
+    """modelIdentifier of the compiled FMI 3 FMU (neither the Python FMI 3 FMU's nor the
+    compiled FMI 2 FMU's)."""
+    return f"{interface.model_name}_compiled_fmi3"
+
+
+def compiled_model_description3(block, token):
+    """modelDescription.xml of the compiled FMI 3.0 FMU: the Python FMI 3 FMU's description
+    (fltrack.build.fmi3.model_description3, from the same interface table: same variables,
+    value references, units, states, ModelStructure) with this FMU's modelIdentifier, no
+    execution tool, and the derivatives of the traced Jacobian (directional and adjoint)."""
+    from .fmi3 import instance_class, model_description3
+    iface = blocks.block(block).core_class.interface
+    root = ET.fromstring(model_description3(iface, instance_class(block), token))
+    root.set("generationTool", f"fltrack {__version__} (fltrack.build.compiled, CasADi-generated C)")
+    for kind in ("ModelExchange", "CoSimulation"):
+        el = root.find(kind)
+        el.set("modelIdentifier", model_identifier3(iface))
+        el.set("needsExecutionTool", "false")
+        el.set("providesDirectionalDerivatives", "true")
+        el.set("providesAdjointDerivatives", "true")
+    ET.indent(root, space="  ")
+    return b'<?xml version="1.0" encoding="UTF-8"?>\n' + ET.tostring(root, encoding="utf-8") + b"\n"
+
+
+DOCUMENTATION3 = DOCUMENTATION.replace("FMI 2.0 Model Exchange", "FMI 3.0 Model Exchange")
+
+
+def fmu3_files(block, cc="gcc"):
+    """{archive path: bytes} of the compiled FMI 3 FMU: the FMI 2 FMU's generated sources
+    with fmi3_block.c for fmi2_block.c."""
+    iface = blocks.block(block).core_class.interface
+    mid = model_identifier3(iface)
+    src = generated_sources(block)
+    del src[C_LAYER.name]
+    src[C_LAYER3.name] = C_LAYER3.read_bytes()
+    files = {f"sources/{n}": data for n, data in src.items()}
+    files["sources/build.txt"] = build_notes(cc, mid, C_LAYER3.name, "3.0")
+    files["documentation/index.html"] = DOCUMENTATION3.format(
+        name=iface.model_name, description=iface.description).encode()
+    with tempfile.TemporaryDirectory(prefix="fltrack_so_") as tmp:
+        so = compile_library(src, Path(tmp) / f"{mid}.so", cc, layer=C_LAYER3.name)
+        files[f"binaries/x86_64-linux/{mid}.so"] = so.read_bytes()
+    digest = hashlib.sha256()
+    for n in sorted(files):
+        digest.update(n.encode() + b"\0" + files[n] + b"\0")
+    token = "{" + str(uuid.UUID(hex=digest.hexdigest()[:32])) + "}"
+    files["modelDescription.xml"] = compiled_model_description3(block, token)
+    return files
+
+
+def build_compiled3(block, out_dir=DEFAULT_OUT3, cc="gcc"):
+    """Write out_dir/<block>.fmu, the compiled FMI 3.0 ME + CS FMU; returns its path
+    (CBuildError without casadi or gcc)."""
+    require_casadi()
+    if shutil.which(cc) is None:
+        raise CBuildError(f"C compiler {cc!r} not found on PATH: the compiled FMUs need gcc")
+    out_dir = Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    path = out_dir / f"{block}.fmu"
+    data = zip_bytes(fmu3_files(block, cc))
+    tmp = path.with_name(f"{path.name}.{os.getpid()}.tmp")
+    tmp.write_bytes(data)
+    tmp.replace(path)
+    return path
+
+
+def build_all_compiled3(out_dir=DEFAULT_OUT3, cc="gcc"):
+    return [build_compiled3(b, out_dir, cc) for b in COMPILED_BLOCKS]
+
+
 if __name__ == "__main__":  # python -m fltrack.build.compiled [OUT_DIR]
     import sys
-    for p in build_all_compiled(sys.argv[1] if len(sys.argv) > 1 else DEFAULT_OUT):
+    out = Path(sys.argv[1]) if len(sys.argv) > 1 else DEFAULT_OUT
+    for p in build_all_compiled(out) + build_all_compiled3(out / "fmi3"):
         print(p)

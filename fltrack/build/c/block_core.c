@@ -314,9 +314,15 @@ int core_set_real(Core *c, const char *fname, unsigned r, double value)
 
 int core_set_discrete(Core *c, const char *fname, unsigned r, double value)
 {
-    if (fixed_parameter(c, fname, r)) return CORE_ERROR;
+    if (VAR_CAUSALITY[r] == CAUS_OUTPUT) {
+        CORE_ERR(c, "%s: %s: '%s' is an output and cannot be set", MODEL_NAME, fname, VAR_NAMES[r]);
+        return CORE_ERROR;
+    }
+    if (VAR_CAUSALITY[r] == CAUS_PARAMETER) {
+        if (fixed_parameter(c, fname, r)) return CORE_ERROR;
+        c->s.params_dirty = 1;
+    }
     c->s.v[r] = value;
-    c->s.params_dirty = 1;
     c->s.outputs_stale = 1;
     return CORE_OK;
 }

@@ -65,7 +65,8 @@ int core_refresh_outputs(Core *c);
 /* a Real parameter or input of the table (vr < N_VARS, not Boolean or Integer): CORE_OK or
  * CORE_ERROR with a message naming fname and the variable */
 int core_set_real(Core *c, const char *fname, unsigned vr, double value);
-/* a Boolean or Integer parameter (stored as a double): fixed after initialization */
+/* a Boolean or Integer variable of the table (stored as a double; a parameter is fixed after
+ * initialization, an output cannot be set) */
 int core_set_discrete(Core *c, const char *fname, unsigned vr, double value);
 /* the core's step from t over h: CORE_OK, CORE_DISCARD (a guard: the core's model error; the
  * state stays at t) or CORE_ERROR (not initialized, failed before, bad t or h, non-finite) */
