@@ -264,3 +264,144 @@ def model_exchange_instance(fmu, name, params):
     m.exitInitializationMode()
     m.enterContinuousTimeMode()
     return md, m, vr
+
+
+class Fmu3Runner:
+    """One FMI 3.0 instance (Co-Simulation, or Model Exchange with me=True) through fmpy's raw
+    functions: every call returns its status (nothing raises), every logged message is kept
+    (`messages`: [(status, category, message)]).  Instantiated with loggingOn = true."""
+
+    _unzipped = {}
+
+    def __init__(self, path, name="instance", me=False):
+        from fmpy.fmi3 import (FMU3Model, FMU3Slave, fmi3InstanceEnvironment,
+                               fmi3IntermediateUpdateCallback, fmi3LogMessageCallback)
+        path = str(Path(path))
+        self.md = read_model_description(path)
+        if path not in Fmu3Runner._unzipped:
+            Fmu3Runner._unzipped[path] = extract(path)
+        unzipdir = Fmu3Runner._unzipped[path]
+        self.vars = {v.name: v for v in self.md.modelVariables}
+        self.vr = {n: v.valueReference for n, v in self.vars.items()}
+        self.me = me
+        iface = self.md.modelExchange if me else self.md.coSimulation
+        self.fmu = (FMU3Model if me else FMU3Slave)(
+            guid=self.md.guid, unzipDirectory=unzipdir, modelIdentifier=iface.modelIdentifier,
+            instanceName=name)
+        self.f = self.fmu._functions
+        self.messages = []
+        self._cb = fmi3LogMessageCallback(self._log)
+        res = (str(Path(unzipdir, "resources")) + "/").encode()
+        if me:
+            self.c = self.f["fmi3InstantiateModelExchange"](
+                name.encode(), self.md.guid.encode(), res, False, True,
+                fmi3InstanceEnvironment(), self._cb)
+        else:
+            self.c = self.f["fmi3InstantiateCoSimulation"](
+                name.encode(), self.md.guid.encode(), res, False, True, False, False, None, 0,
+                fmi3InstanceEnvironment(), self._cb, fmi3IntermediateUpdateCallback())
+        assert self.c, "fmi3Instantiate failed"
+        self.fmu.component = self.c
+        self.nx = self.md.numberOfContinuousStates
+        self.t = 0.0
+        self.terminate_requested = False
+
+    def _log(self, env, status, category, message):
+        self.messages.append((status, category.decode(), message.decode()))
+
+    def errors(self):
+        return [m for s, _, m in self.messages if s >= 3]
+
+    def _vrs(self, names_or_vrs):
+        from fmpy.fmi3 import fmi3ValueReference
+        vrs = [self.vr[n] if isinstance(n, str) else n for n in names_or_vrs]
+        return (fmi3ValueReference * len(vrs))(*vrs), len(vrs)
+
+    def set(self, values):
+        """Set variables by name (each by its type); returns the statuses."""
+        from fmpy.fmi3 import fmi3Boolean, fmi3Float64, fmi3Int32
+        out = []
+        for name, value in values.items():
+            v = self.vars[name]
+            vrs, n = self._vrs([name])
+            if v.type == "Float64":
+                out.append(self.f["fmi3SetFloat64"](self.c, vrs, n, (fmi3Float64 * 1)(value), 1))
+            elif v.type == "Int32":
+                out.append(self.f["fmi3SetInt32"](self.c, vrs, n, (fmi3Int32 * 1)(int(value)), 1))
+            else:
+                out.append(self.f["fmi3SetBoolean"](self.c, vrs, n, (fmi3Boolean * 1)(bool(value)), 1))
+        return out
+
+    def get_status(self, fname, ctype, names_or_vrs):
+        """(status, values) of fmi3Get<type> for names or value references."""
+        vrs, n = self._vrs(names_or_vrs)
+        buf = (ctype * n)()
+        st = self.f[fname](self.c, vrs, n, buf, n)
+        return st, list(buf)
+
+    def get(self, *names):
+        from fmpy.fmi3 import fmi3Float64
+        st, values = self.get_status("fmi3GetFloat64", fmi3Float64, names)
+        assert st == 0, f"fmi3GetFloat64 returned {STATUS[st]}: {self.errors()}"
+        return values
+
+    def init(self, params=(), start=0.0):
+        """Parameters, initialization (and for ME the event update and continuous-time
+        mode): the statuses of the sets, fmi3EnterInitializationMode, fmi3ExitInitializationMode."""
+        st = self.set(dict(params))
+        st.append(self.f["fmi3EnterInitializationMode"](self.c, False, 0.0, start, False, 0.0))
+        st.append(self.f["fmi3ExitInitializationMode"](self.c))
+        self.t = start
+        if self.me:
+            self.terminate_requested = self.update_discrete_states()[1]
+            self.f["fmi3EnterContinuousTimeMode"](self.c)
+        return st
+
+    def update_discrete_states(self):
+        """(status, terminateSimulation) of fmi3UpdateDiscreteStates."""
+        from fmpy.fmi3 import fmi3Boolean, fmi3Float64
+        flags = [fmi3Boolean() for _ in range(5)]
+        nxt = fmi3Float64()
+        st = self.f["fmi3UpdateDiscreteStates"](self.c, *[ctypes.byref(b) for b in flags],
+                                                ctypes.byref(nxt))
+        return st, bool(flags[1].value)
+
+    def step(self, h):
+        """(status, terminateSimulation) of fmi3DoStep from the current time."""
+        from fmpy.fmi3 import fmi3Boolean, fmi3Float64
+        event, term, early, last = fmi3Boolean(), fmi3Boolean(), fmi3Boolean(), fmi3Float64()
+        st = self.f["fmi3DoStep"](self.c, self.t, h, True, ctypes.byref(event), ctypes.byref(term),
+                                  ctypes.byref(early), ctypes.byref(last))
+        if st == 0:
+            self.t += h
+        return st, bool(term.value)
+
+    def states(self, fname="fmi3GetContinuousStates"):
+        """(status, values) of fmi3GetContinuousStates or fmi3GetContinuousStateDerivatives."""
+        from fmpy.fmi3 import fmi3Float64
+        buf = (fmi3Float64 * self.nx)()
+        st = self.f[fname](self.c, buf, self.nx)
+        return st, list(buf)
+
+    def set_states(self, x):
+        from fmpy.fmi3 import fmi3Float64
+        return self.f["fmi3SetContinuousStates"](self.c, (fmi3Float64 * self.nx)(*x), self.nx)
+
+    def free(self):
+        if self.c:
+            self.f["fmi3Terminate"](self.c)
+            self.f["fmi3FreeInstance"](self.c)
+            self.c = None
+
+
+def staircase(inp):
+    """A sampled input table (structured array with 'time') as a zero-order hold: fmpy treats
+    the duplicated time stamps as input events (it stops, applies the new value, resets
+    CVode), so Model Exchange sees exactly the held inputs.  (With the plain table fmpy
+    applies continuous inputs only at output points and does not reset CVode, which makes
+    the input timing solver-dependent.)"""
+    out = np.zeros(2 * len(inp) - 1, dtype=inp.dtype)
+    out[0::2] = inp
+    out[1::2] = inp[:-1]
+    out["time"][1::2] = inp["time"][1:]
+    return out

@@ -27,6 +27,7 @@ from fltrack.build.elf_patch import (ElfPatchError, _symbol_offset, is_patched3,
 from fltrack.fmi3_runtime import expand_states
 from fltrack.build.ref_results import EXPERIMENTS, input_table, simulate
 from fltrack.testing import VALGRIND_MISSING, exit_errors_under_valgrind
+from fltrack.testing import staircase as _staircase
 
 ORIGINAL3 = pythonfmu3_binaries()["x86_64-linux"].read_bytes()
 
@@ -131,18 +132,6 @@ def _zoh(block):
             u[i] = v
         return u
     return names, inp, u_at
-
-
-def _staircase(inp):
-    """A sampled input table as a zero-order hold: fmpy treats the duplicated time stamps as
-    input events (it stops, applies the new value, resets CVode), so Model Exchange sees
-    exactly the held inputs.  (With the plain table fmpy applies continuous inputs only at
-    output points and does not reset CVode, which makes the input timing solver-dependent.)"""
-    out = np.zeros(2 * len(inp) - 1, dtype=inp.dtype)
-    out[0::2] = inp
-    out[1::2] = inp[:-1]
-    out["time"][1::2] = inp["time"][1:]
-    return out
 
 
 def _quiet(fn, *args, **kwargs):
