@@ -117,3 +117,38 @@ def test_the_compiled_plant_runs_in_the_c_host_without_python(compiled_plant_fmu
         assert {k: got[f"{name}.{k}"] for k in want} == want
         x = core.step(t, H, x, u)
         t += H
+
+
+def test_case_iii_with_the_compiled_fmi3_plant_and_controller_is_the_python_fmi3_loop(
+        fmus3, compiled3, tmp_path):
+    """FMI 3.0 throughout (fltrack's master, cs3 components): the Python FMI 3 FMUs of all
+    three blocks (fmus/fmi3/) against the same loop with the compiled FMI 3 plant and
+    controller (fmus/compiled/fmi3/) swapped in.  Derived bound: 0, for the reasons given
+    above (the FMI 3 layer calls the same generated functions through the same
+    block_core.c as the FMI 2 one; the Python FMI 3 FMUs run the same cores as the FMI 2
+    ones, bit-identical: docs/fmi3.md)."""
+    from fltrack.testing import scenario_with_fmus
+    py = scenario_with_fmus(tmp_path / "py3", dict(fmus3))
+    cc = scenario_with_fmus(tmp_path / "cc3", {"plant": compiled3["plant"],
+                                               "exosystem": fmus3["exosystem"],
+                                               "controller": compiled3["controller"]})
+    runs = {}
+    for kind, toml, mids in (("python", py, ("fltrack_plant_fmi3", "fltrack_controller_fmi3")),
+                             ("compiled", cc, ("fltrack_plant_compiled_fmi3",
+                                               "fltrack_controller_compiled_fmi3"))):
+        sc = with_options(load_scenario(toml), step=H, output_interval=H, stop=STOP)
+        sim = CoSimulation(sc.system, sc.parameter_sets(), sc.record)
+        assert {sim.kinds[n] for n in ("plant", "exosystem", "controller")} == {"cs3"}
+        assert (sim.infos["plant"].model_identifier,
+                sim.infos["controller"].model_identifier) == mids
+        assert sim.infos["exosystem"].model_identifier == "fltrack_exosystem_fmi3"
+        result = sim.run(sc.experiment, tmp_path / f"{kind}.csv")
+        assert result.completed, result.error
+        runs[kind] = Results(tmp_path / f"{kind}.csv")
+    a, b = runs["python"], runs["compiled"]
+    assert a.columns == b.columns and len(a.time) == len(b.time) == round(STOP / H) + 1
+    assert "controller.thrust" in a.columns and "plant.o_world[1]" in a.columns
+    worst = {n: float(np.max(np.abs(a[n] - b[n]))) for n in a.columns}
+    print(f"FMI 3: max |compiled plant + controller - python| over {STOP} s: "
+          f"{max(worst.values())!r} ({len(a.columns)} signals, {len(a.time)} rows)")
+    assert max(worst.values()) == 0.0, {n: d for n, d in worst.items() if d}

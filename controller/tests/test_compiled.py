@@ -320,3 +320,52 @@ def test_the_build_is_reproducible(compiled_controller_fmu, tmp_path):
     from fltrack.build.compiled import build_compiled
     again = build_compiled("controller", tmp_path)
     assert again.read_bytes() == compiled_controller_fmu.read_bytes()
+
+
+# ---------------------------------------------------------------------- FMI 3.0
+@pytest.mark.parametrize("what, p, h", FAILURES, ids=[f[0] for f in FAILURES])
+def test_the_laws_model_errors_in_fmi3_are_the_python_fmi3_fmus(fmus3, compiled3, what, p, h):
+    """The thrust guards in the compiled FMI 3 FMU (fmus/compiled/fmi3/controller.fmu): the
+    step the core fails at, the core's message, fmi3DoStep fmi3Error with
+    terminateSimulation, then 'cannot step: ...' and fmi3Error -- message for message and
+    status for status what the Python FMI 3 FMU (fmus/fmi3/controller.fmu) gives."""
+    from fltrack.testing import Fmu3Runner
+    u = [INTERFACE.var(n).start for n in INTERFACE.inputs]
+    at, want = _core_failure(dict(INTERFACE.start_values(), **p), h, u, 200)
+    seen = {}
+    for kind, fmu in (("compiled", compiled3["controller"]), ("python", fmus3["controller"])):
+        r = Fmu3Runner(fmu, f"law3_{kind}")
+        assert r.init(p) == [OK] * (2 + len(p))
+        statuses = [r.step(h) for _ in range(at + 2)]
+        assert statuses == [(OK, False)] * at + [(ERROR, True)] * 2
+        seen[kind] = r.errors()
+        assert seen[kind] == [want, f"{INTERFACE.model_name}: cannot step: {want}"]
+        r.free()
+    assert seen["compiled"] == seen["python"]
+
+
+def test_the_floor_in_fmi3_model_exchange(fmus3, compiled3):
+    """ME at a thrust state below f_min: the compiled FMI 3 FMU's derivatives and outputs
+    fail with fmi3Error and the core's message; the Python FMI 3 FMU logs the same message
+    (its binary cannot return an error: NaN derivatives)."""
+    from fmpy.fmi3 import fmi3Float64
+    from fltrack.testing import Fmu3Runner
+    xs = [-2e-4, 0.0, 0.0, 0.0, 0.0]
+    core = ControllerCore(INTERFACE.start_values())
+    with pytest.raises(ModelError) as exc:
+        core.derivatives(1.5, xs, [INTERFACE.var(k).start for k in INTERFACE.inputs])
+    want = f"{INTERFACE.model_name}: {exc.value}"
+    seen = {}
+    for kind, fmu in (("compiled", compiled3["controller"]), ("python", fmus3["controller"])):
+        r = Fmu3Runner(fmu, f"floor3_{kind}", me=True)
+        r.init()
+        assert r.f["fmi3SetTime"](r.c, 1.5) == OK and r.set_states(xs) == OK
+        st, dx = r.states("fmi3GetContinuousStateDerivatives")
+        if kind == "compiled":
+            assert st == ERROR
+            assert r.get_status("fmi3GetFloat64", fmi3Float64, ["torque_body[1]"])[0] == ERROR
+        else:
+            assert st == OK and all(math.isnan(v) for v in dx)
+        seen[kind] = r.errors()
+        r.free()
+    assert seen["compiled"][0] == seen["python"][0] == want

@@ -162,18 +162,28 @@ def swapped_scenario(folder, block, fmu, case="case_iii"):
     """A copy of the paper's scenario `case` in folder whose system has fltrack's FMU of
     `block` replaced by `fmu` -- only that component's source in the system file changes
     (the other sources point at fltrack's fmus/).  Returns the scenario TOML's path."""
+    return scenario_with_fmus(folder, {block: fmu}, case, f"{case}_foreign_{block}.toml")
+
+
+def scenario_with_fmus(folder, fmus, case="case_iii", name=None):
+    """A copy of the paper's scenario `case` in folder whose system takes the FMU of each
+    block in `fmus` ({block: path}) instead of fltrack's fmus/<block>.fmu -- only those
+    components' sources in the system file change (the others point at fltrack's fmus/).
+    Returns the scenario TOML's path (folder/name, default <case>_with_<blocks>.toml)."""
     from ..blocks import FMU_DIR, SCENARIO_DIR
     folder = Path(folder)
     folder.mkdir(parents=True, exist_ok=True)
     ssd = (SCENARIO_DIR / "quadrotor" / "SystemStructure.ssd").read_text()
-    old = f'source="../../fmus/{block}.fmu"'
-    assert ssd.count(old) == 1, old
-    ssd = ssd.replace(old, f'source="{fmu}"').replace('source="../../fmus/', f'source="{FMU_DIR}/')
+    for block, fmu in fmus.items():
+        old = f'source="../../fmus/{block}.fmu"'
+        assert ssd.count(old) == 1, old
+        ssd = ssd.replace(old, f'source="{fmu}"')
+    ssd = ssd.replace('source="../../fmus/', f'source="{FMU_DIR}/')
     (folder / "SystemStructure.ssd").write_text(ssd)
     text = (SCENARIO_DIR / f"{case}.toml").read_text()
     text = text.replace('"quadrotor/SystemStructure.ssd"', f'"{folder / "SystemStructure.ssd"}"')
     text = text.replace('"quadrotor/', f'"{SCENARIO_DIR / "quadrotor"}/')
-    toml = folder / f"{case}_foreign_{block}.toml"
+    toml = folder / (name or f"{case}_with_{'_'.join(fmus)}.toml")
     toml.write_text(text)
     return toml
 

@@ -81,6 +81,14 @@ def test_the_binary_needs_only_libc_and_libm(compiled3, block, tmp_path):
     assert "python" not in out.lower()
 
 
+def test_every_compliance_gate_passes(compiled3, block):
+    """fmpy validate, fmutool -check (FMI 3.0), the structure audit and live probes of every
+    declared capability (FMU state, directional derivatives, variable step,
+    a second instance) for Co-Simulation and Model Exchange: nothing found."""
+    from fltrack.toolchains.compliance import audit
+    assert audit(compiled3[block]) == []
+
+
 def _md(path):
     import zipfile
     with zipfile.ZipFile(path) as zf:
