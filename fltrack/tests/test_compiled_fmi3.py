@@ -118,6 +118,60 @@ def test_the_description_is_the_python_fmi3_fmus(fmus3, compiled3, block):
         == names + [f"der({n})" for n in names]
 
 
+def test_the_build_is_reproducible(compiled3, block, tmp_path):
+    """A second build gives the same bytes (generated sources, gcc output, zip, token)."""
+    from fltrack.build.compiled import build_compiled3
+    assert build_compiled3(block, tmp_path).read_bytes() == compiled3[block].read_bytes()
+
+
+def test_the_build_says_what_is_missing(block, monkeypatch, tmp_path):
+    import sys
+
+    from fltrack.build.c_plant import CBuildError
+    from fltrack.build.compiled import build_compiled3
+    with pytest.raises(CBuildError, match="C compiler 'no-such-cc' not found"):
+        build_compiled3(block, tmp_path, cc="no-such-cc")
+    monkeypatch.setitem(sys.modules, "casadi", None)
+    with pytest.raises(CBuildError, match="generated with CasADi, which is not installed"):
+        build_compiled3(block, tmp_path)
+    assert not list(tmp_path.iterdir())
+
+
+def test_no_events(compiled3, block):
+    """A model without events as FMI 3.0 asks: no event indicators, event mode and
+    fmi3UpdateDiscreteStates change nothing and ask for nothing, fmi3CompletedIntegratorStep
+    asks for no event; a Co-Simulation instance with eventModeUsed (hasEventMode is false)
+    is refused with a message."""
+    from fmpy.fmi3 import (fmi3Boolean, fmi3InstanceEnvironment, fmi3IntermediateUpdateCallback,
+                           fmi3LogMessageCallback)
+    core, t, x, u = _random_point(block, "events")
+    r = _me_at(compiled3[block], "events", t, x, u)
+    n = ctypes.c_size_t(99)
+    assert r.f["fmi3GetNumberOfEventIndicators"](r.c, ctypes.byref(n)) == OK and n.value == 0
+    assert r.f["fmi3GetNumberOfContinuousStates"](r.c, ctypes.byref(n)) == OK and n.value == len(x)
+    before = r.states("fmi3GetContinuousStateDerivatives")
+    assert r.f["fmi3EnterEventMode"](r.c) == OK
+    flags = [fmi3Boolean(True) for _ in range(5)]
+    nxt = ctypes.c_double(-1.0)
+    assert r.f["fmi3UpdateDiscreteStates"](r.c, *[ctypes.byref(b) for b in flags],
+                                           ctypes.byref(nxt)) == OK
+    assert [b.value for b in flags] == [False] * 5
+    assert r.f["fmi3EnterContinuousTimeMode"](r.c) == OK
+    enter, term = fmi3Boolean(True), fmi3Boolean(True)
+    assert r.f["fmi3CompletedIntegratorStep"](r.c, True, ctypes.byref(enter),
+                                              ctypes.byref(term)) == OK
+    assert (enter.value, term.value) == (False, False)
+    assert r.states() == (OK, x) and r.states("fmi3GetContinuousStateDerivatives") == before
+    assert r.errors() == []
+    log = []
+    cb = fmi3LogMessageCallback(lambda env, st, cat, msg: log.append(msg.decode()))
+    c = r.f["fmi3InstantiateCoSimulation"](b"ev", r.md.guid.encode(), b"", False, True, True,
+                                           False, None, 0, fmi3InstanceEnvironment(), cb,
+                                           fmi3IntermediateUpdateCallback())
+    r.free()
+    assert not c and "eventModeUsed is not supported" in log[0]
+
+
 # ---------------------------------------------------------------------- numbers
 def test_cosimulation_of_the_reference_experiment_is_the_python_fmi3_fmus(fmus3, compiled3, block):
     """fmpy's CS driver, the block's reference experiment (fltrack/build/ref_results.py):
