@@ -18,7 +18,9 @@ Python-FMU loop against the loop with the compiled plant and the compiled contro
 swapped in (fmus/compiled/controller.fmu; the exosystem stays the Python FMU), wall time
 of CoSimulation.run per communication step (instantiation, initialization and the CSV
 recording included, the same in both), interleaved repetitions, median; and the largest
-difference of the recorded signals (0 expected).
+difference of the recorded signals (0 expected).  The same loop in FMI 3.0 throughout: the
+Python FMI 3 FMUs (fmus/fmi3/) against the compiled FMI 3 plant and controller
+(fmus/compiled/fmi3/).
 
 Usage: python benchmarks/bench_compiled.py [--repeat N] [--steps N] [--loop-stop SECONDS]
 """
@@ -88,41 +90,67 @@ def substep_in_c(fmu):
                                         check=True).stdout) for _ in range(3))
 
 
+def _time_loops(scenarios, stop, repeat, tmp):
+    """{kind: median us per step} of case (iii) loops ({kind: scenario}) run interleaved
+    through fltrack's master, and the largest |difference| of their recorded signals."""
+    import numpy as np
+
+    from fltrack.master import CoSimulation
+    from fltrack.studies.results import Results
+    from fltrack.studies.scenario import load_scenario, with_options
+    h = 0.01
+    times = {k: [] for k in scenarios}
+    res = {}
+    for rep in range(repeat):
+        for kind, scenario in scenarios.items():
+            sc = with_options(load_scenario(scenario), step=h, output_interval=h, stop=stop)
+            csv = Path(tmp) / f"{kind}{rep}.csv"
+            t0 = time.perf_counter()
+            sim = CoSimulation(sc.system, sc.parameter_sets(), sc.record)
+            result = sim.run(sc.experiment, csv)
+            times[kind].append((time.perf_counter() - t0) / round(stop / h) * 1e6)
+            assert result.completed, result.error
+            res[kind] = Results(csv)
+    first, *others = res.values()
+    diff = max(float(np.max(np.abs(first[n] - r[n]))) for r in others for n in first.columns)
+    return {k: statistics.median(v) for k, v in times.items()}, diff
+
+
 def loop_benchmark(stop, repeat):
     """(median us per step of the Python-FMU loop, of the compiled plant + controller loop,
     max |difference| of the recorded signals) for case (iii) over stop seconds."""
     import tempfile
 
-    import numpy as np
-
     from fltrack.build.compiled import build_compiled
-    from fltrack.master import CoSimulation
-    from fltrack.studies.results import Results
-    from fltrack.studies.scenario import load_scenario, with_options
     from fltrack.testing import swapped_scenario
     sys.path.insert(0, str(ROOT / "system_tests"))
     from test_compiled_loop import swap_second
     plant = build_compiled("plant", ROOT / "fmus" / "compiled")
     ctrl = build_compiled("controller", ROOT / "fmus" / "compiled")
-    h = 0.01
-    times = {"python": [], "compiled": []}
     with tempfile.TemporaryDirectory(prefix="bench_loop_") as tmp:
         tmp = Path(tmp)
         toml = swap_second(swapped_scenario(tmp / "swap", "plant", plant), "controller", ctrl)
-        res = {}
-        for rep in range(repeat):
-            for kind, scenario in (("python", "case_iii"), ("compiled", toml)):
-                sc = with_options(load_scenario(scenario), step=h, output_interval=h, stop=stop)
-                csv = tmp / f"{kind}{rep}.csv"
-                t0 = time.perf_counter()
-                sim = CoSimulation(sc.system, sc.parameter_sets(), sc.record)
-                result = sim.run(sc.experiment, csv)
-                times[kind].append((time.perf_counter() - t0) / round(stop / h) * 1e6)
-                assert result.completed, result.error
-                res[kind] = Results(csv)
-        diff = max(float(np.max(np.abs(res["python"][n] - res["compiled"][n])))
-                   for n in res["python"].columns)
-    return statistics.median(times["python"]), statistics.median(times["compiled"]), diff
+        med, diff = _time_loops({"python": "case_iii", "compiled": toml}, stop, repeat, tmp)
+    return med["python"], med["compiled"], diff
+
+
+def loop_benchmark3(stop, repeat):
+    """The same in FMI 3.0 throughout: the Python FMI 3 FMUs (fmus/fmi3/) against the loop
+    with the compiled FMI 3 plant and controller (fmus/compiled/fmi3/)."""
+    import tempfile
+
+    from fltrack.build.compiled import build_compiled3
+    from fltrack.build.fmi3 import build_fmu3
+    from fltrack.testing import scenario_with_fmus
+    py3 = {b: build_fmu3(b, ROOT / "fmus" / "fmi3") for b in ("plant", "exosystem", "controller")}
+    cc3 = dict(py3, **{b: build_compiled3(b, ROOT / "fmus" / "compiled" / "fmi3")
+                       for b in ("plant", "controller")})
+    with tempfile.TemporaryDirectory(prefix="bench_loop3_") as tmp:
+        tmp = Path(tmp)
+        med, diff = _time_loops({"python": scenario_with_fmus(tmp / "py3", py3),
+                                 "compiled": scenario_with_fmus(tmp / "cc3", cc3)},
+                                stop, repeat, tmp)
+    return med["python"], med["compiled"], diff
 
 
 def main():
@@ -194,6 +222,13 @@ def main():
               "median us/step (CoSimulation.run):")
         print(f"  Python FMUs                         {py:9.1f}")
         print(f"  compiled plant + compiled controller {cc:8.1f}")
+        print(f"  python/compiled: {py / cc:.2f}x; max |compiled - python| of the recorded "
+              f"signals: {diff!r}")
+        py, cc, diff = loop_benchmark3(args.loop_stop, min(args.repeat, 3))
+        print("\nthe same in FMI 3.0 (fmus/fmi3/ vs fmus/compiled/fmi3/ plant + controller), "
+              "median us/step:")
+        print(f"  Python FMI 3 FMUs                   {py:9.1f}")
+        print(f"  compiled FMI 3 plant + controller   {cc:9.1f}")
         print(f"  python/compiled: {py / cc:.2f}x; max |compiled - python| of the recorded "
               f"signals: {diff!r}")
 

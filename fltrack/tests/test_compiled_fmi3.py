@@ -419,8 +419,8 @@ def test_a_bad_parameter_gives_the_python_fmi3_fmus_messages(fmus3, compiled3, b
 
 def test_misused_variables_give_the_python_fmi3_fmus_messages(fmus3, compiled3, block):
     """A get or set of the wrong type, of time, a state, a derivative, an output, a fixed
-    parameter, an unknown value reference: the Python FMI 3 FMU's messages (it returns
-    fmi3OK, bound by its binary; the compiled FMU fmi3Error)."""
+    parameter, an unknown value reference, a non-finite input: the Python FMI 3 FMU's
+    messages (it returns fmi3OK, bound by its binary; the compiled FMU fmi3Error)."""
     from fmpy.fmi3 import fmi3Boolean, fmi3Float64, fmi3Int32, fmi3Int64
     iface = _iface(block)
     n_table = len(iface.variables)
@@ -440,6 +440,7 @@ def test_misused_variables_give_the_python_fmi3_fmus_messages(fmus3, compiled3, 
             sts.append(r.get_status("fmi3GetFloat64", fmi3Float64, other[:1])[0])
         for vr in (n_table, n_table + 1, n_table + 1 + n, r.vr[iface.outputs[0]], r.vr[p0]):
             sts.append(r.f["fmi3SetFloat64"](r.c, *r._vrs([vr]), (fmi3Float64 * 1)(1.0), 1))
+        sts.append(r.set({iface.inputs[0]: float("nan")})[0])  # refused (compiled: not stored)
         logs[kind], statuses[kind] = r.errors(), sts
         r.free()
     assert logs["compiled"] == logs["python"]
