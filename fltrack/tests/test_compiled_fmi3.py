@@ -408,6 +408,12 @@ def test_a_bad_parameter_gives_the_python_fmi3_fmus_messages(fmus3, compiled3, b
         me.init(BAD)
         assert me.terminate_requested
         seen[kind, "me"] = me.errors()
+        st, dx = me.states("fmi3GetContinuousStateDerivatives")
+        if kind == "compiled":
+            assert st == ERROR
+        else:  # its binary cannot return an error status
+            assert st == OK and all(v != v for v in dx)
+        seen[kind, "der"] = me.errors()[-1]
         me.free()
     assert seen["compiled"] == seen["python"]
     assert seen["compiled", "me"] == seen["python", "me"]
@@ -415,6 +421,28 @@ def test_a_bad_parameter_gives_the_python_fmi3_fmus_messages(fmus3, compiled3, b
     assert msg.startswith(f"{_iface(block).model_name}: parameter 'max_substep': ")
     assert seen["python"][1] == f"{_iface(block).model_name}: cannot step: {msg}"
     assert seen["python", "me"][1].endswith(f"requesting termination: {msg.split(': ', 1)[1]}")
+    why = msg.split(": ", 1)[1]
+    assert seen["compiled", "der"] == f"{_iface(block).model_name}: cannot evaluate the derivatives: {why}"
+    assert seen["python", "der"] == (f"{_iface(block).model_name}: cannot evaluate the derivatives "
+                                     f"(NaN returned): {why}")
+
+
+def test_a_non_finite_state_gives_the_python_fmi3_fmus_message(fmus3, compiled3, block):
+    """ME: fmi3SetContinuousStates with non-finite entries is refused with the Python FMI 3
+    FMU's message naming the states (compiled: fmi3Error and the state kept)."""
+    logs = {}
+    for kind, fmu in (("python", fmus3[block]), ("compiled", compiled3[block])):
+        r = Fmu3Runner(fmu, f"nan_state_{kind}", me=True)
+        r.init()
+        x0 = r.states()[1]
+        bad = [float("nan")] + x0[1:-1] + [float("-inf")]
+        assert r.set_states(bad) == (ERROR if kind == "compiled" else OK)
+        if kind == "compiled":
+            assert r.states() == (OK, x0)
+        logs[kind] = r.errors()
+        r.free()
+    assert logs["compiled"] == logs["python"] and len(logs["python"]) == 1
+    assert "fmi3SetContinuousStates: state x." in logs["python"][0]
 
 
 def test_misused_variables_give_the_python_fmi3_fmus_messages(fmus3, compiled3, block):
