@@ -1,5 +1,6 @@
 """Build fmus/compiled/<block>.fmu: a block as a compiled FMI 2.0 FMU (Model Exchange and
-Co-Simulation) that needs no Python at run time, generated from the block's Python core.
+Co-Simulation) that needs no Python at run time, generated from the block's Python core; and
+fmus/compiled/fmi3/<block>.fmu, the same generated C as an FMI 3.0 FMU (ME and CS).
 
 Generation (docs/compiled.md):
 
@@ -24,7 +25,8 @@ Generation (docs/compiled.md):
    blk_substep, blk_derivatives, blk_outputs, blk_jacobian = d(dx, y)/d(x, u) for
    fmi2GetDirectionalDerivative) to blk_gen.c; block.h holds the interface
    table (names, causalities, start values, value references = table order) and the
-   check table; fltrack/build/c/fmi2_block.c is the one FMI 2.0 layer for every block.
+   check table; fltrack/build/c/fmi2_block.c is the one FMI 2.0 layer for every block,
+   fmi3_block.c the FMI 3.0 one, both on block_core.c (what does not depend on the version).
 4. **Compile and zip** (gcc -std=c99 -O2 -fPIC -shared, -lm; fixed zip dates and order).
 
 CasADi is imported only here (host side); the generated C needs only libc and libm.
