@@ -72,10 +72,15 @@ def test_case_iii_with_the_compiled_plant_and_controller_is_the_python_loop(
     py = _run("case_iii", tmp_path / "python.csv", "fltrack_plant")
     cc = _run(toml, tmp_path / "compiled.csv", "fltrack_plant_compiled",
               "fltrack_controller_compiled")
-    assert py.columns == cc.columns and len(py.time) == len(cc.time) == round(STOP / H) + 1
     assert "controller.torque_body[1]" in py.columns and "controller.thrust" in py.columns
+    assert_same_loop(py, cc, "compiled plant + controller")
+
+
+def assert_same_loop(py, cc, what):
+    """Every recorded signal of the two case (iii) runs equal at every step (the bound 0)."""
+    assert py.columns == cc.columns and len(py.time) == len(cc.time) == round(STOP / H) + 1
     worst = {n: float(np.max(np.abs(py[n] - cc[n]))) for n in py.columns}
-    print(f"max |compiled plant + controller - python| over {STOP} s: "
+    print(f"max |{what} - python| over {STOP} s: "
           f"{max(worst.values())!r} ({len(py.columns)} signals, {len(py.time)} rows)")
     assert max(worst.values()) == 0.0, {n: d for n, d in worst.items() if d}
 
@@ -145,10 +150,5 @@ def test_case_iii_with_the_compiled_fmi3_plant_and_controller_is_the_python_fmi3
         result = sim.run(sc.experiment, tmp_path / f"{kind}.csv")
         assert result.completed, result.error
         runs[kind] = Results(tmp_path / f"{kind}.csv")
-    a, b = runs["python"], runs["compiled"]
-    assert a.columns == b.columns and len(a.time) == len(b.time) == round(STOP / H) + 1
-    assert "controller.thrust" in a.columns and "plant.o_world[1]" in a.columns
-    worst = {n: float(np.max(np.abs(a[n] - b[n]))) for n in a.columns}
-    print(f"FMI 3: max |compiled plant + controller - python| over {STOP} s: "
-          f"{max(worst.values())!r} ({len(a.columns)} signals, {len(a.time)} rows)")
-    assert max(worst.values()) == 0.0, {n: d for n, d in worst.items() if d}
+    assert "controller.thrust" in runs["python"].columns
+    assert_same_loop(runs["python"], runs["compiled"], "FMI 3: compiled plant + controller")

@@ -511,15 +511,16 @@ def fmu_files(block, cc="gcc"):
         files[f"binaries/linux64/{mid}.so"] = so.read_bytes()
     return files
 
-def build_compiled(block, out_dir=DEFAULT_OUT, cc="gcc"):
-    """Write out_dir/<block>.fmu; returns its path (CBuildError without casadi or gcc)."""
+def build_compiled(block, out_dir=DEFAULT_OUT, cc="gcc", files=None):
+    """Write out_dir/<block>.fmu; returns its path (CBuildError without casadi or gcc).
+    files: the function giving the FMU's files (fmu_files, the FMI 2 FMU; fmu3_files)."""
     require_casadi()
     if shutil.which(cc) is None:
         raise CBuildError(f"C compiler {cc!r} not found on PATH: the compiled FMUs need gcc")
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     path = out_dir / f"{block}.fmu"
-    data = zip_bytes(fmu_files(block, cc))
+    data = zip_bytes((files or fmu_files)(block, cc))
     tmp = path.with_name(f"{path.name}.{os.getpid()}.tmp")
     tmp.write_bytes(data)
     tmp.replace(path)
@@ -588,17 +589,7 @@ def fmu3_files(block, cc="gcc"):
 def build_compiled3(block, out_dir=DEFAULT_OUT3, cc="gcc"):
     """Write out_dir/<block>.fmu, the compiled FMI 3.0 ME + CS FMU; returns its path
     (CBuildError without casadi or gcc)."""
-    require_casadi()
-    if shutil.which(cc) is None:
-        raise CBuildError(f"C compiler {cc!r} not found on PATH: the compiled FMUs need gcc")
-    out_dir = Path(out_dir)
-    out_dir.mkdir(parents=True, exist_ok=True)
-    path = out_dir / f"{block}.fmu"
-    data = zip_bytes(fmu3_files(block, cc))
-    tmp = path.with_name(f"{path.name}.{os.getpid()}.tmp")
-    tmp.write_bytes(data)
-    tmp.replace(path)
-    return path
+    return build_compiled(block, out_dir, cc, files=fmu3_files)
 
 
 def build_all_compiled3(out_dir=DEFAULT_OUT3, cc="gcc"):

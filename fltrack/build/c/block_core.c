@@ -62,6 +62,14 @@ static void gather(const Core *c, const int *vrs, int n, double *out)
     for (k = 0; k < n; k++) out[k] = c->s.v[vrs[k]];
 }
 
+/* arg[0..3] = (p, x, u, t) of the current point, p and u gathered into the caller's arrays */
+static void at_point(const Core *c, double *p, double *u, const double **arg)
+{
+    gather(c, PAR_VR, N_PAR, p);
+    gather(c, IN_VR, N_IN, u);
+    arg[0] = p; arg[1] = c->s.x; arg[2] = u; arg[3] = &c->s.time;
+}
+
 static void call(int (*f)(const casadi_real **, casadi_real **, casadi_int *, casadi_real *, int),
                  const double **arg, double **res)
 {
@@ -116,9 +124,7 @@ static int eval_outputs(Core *c)
     double *res[2];
     char msg[MSG_LEN / 2];
     int k;
-    gather(c, PAR_VR, N_PAR, p);
-    gather(c, IN_VR, N_IN, u);
-    arg[0] = p; arg[1] = c->s.x; arg[2] = u; arg[3] = &c->s.time;
+    at_point(c, p, u, arg);
     res[0] = y; res[1] = g;
     call(blk_outputs, arg, res);
     if (check_guards(OUTPUTS_GUARDS, N_OUTPUTS_GUARDS, g, NULL, c->s.time, msg, sizeof msg)) {
@@ -410,9 +416,7 @@ int core_derivatives(Core *c, const char *fname, double *dx, size_t nx)
     char msg[MSG_LEN / 2];
     if (!count_states(c, fname, "derivatives asked for", nx) || !core_ensure_parameters(c))
         return CORE_ERROR;
-    gather(c, PAR_VR, N_PAR, p);
-    gather(c, IN_VR, N_IN, u);
-    arg[0] = p; arg[1] = c->s.x; arg[2] = u; arg[3] = &c->s.time;
+    at_point(c, p, u, arg);
     res[0] = dx; res[1] = g;
     call(blk_derivatives, arg, res);
     if (check_guards(DERIVATIVES_GUARDS, N_DERIVATIVES_GUARDS, g, NULL, c->s.time, msg, sizeof msg)) {
@@ -460,9 +464,7 @@ int core_sensitivities(Core *c, const int *rows, size_t nrows, const int *cols, 
     double *res[1];
     size_t i, k;
     if (!core_ensure_parameters(c)) return 0;
-    gather(c, PAR_VR, N_PAR, p);
-    gather(c, IN_VR, N_IN, u);
-    arg[0] = p; arg[1] = c->s.x; arg[2] = u; arg[3] = &c->s.time;
+    at_point(c, p, u, arg);
     res[0] = J;
     call(blk_jacobian, arg, res);  /* dense, column-major */
     if (!adjoint) {

@@ -215,16 +215,6 @@ static fmi3Status unsupported(fmi3Instance instance, const char *fname, const ch
     return fmi3Error;
 }
 
-fmi3Status fmi3EnterConfigurationMode(fmi3Instance instance)
-{
-    return unsupported(instance, "fmi3EnterConfigurationMode", "the FMU has no structural parameters");
-}
-
-fmi3Status fmi3ExitConfigurationMode(fmi3Instance instance)
-{
-    return unsupported(instance, "fmi3ExitConfigurationMode", "the FMU has no structural parameters");
-}
-
 /* ------------------------------------------------------------------ Float64 */
 fmi3Status fmi3GetFloat64(fmi3Instance instance, const fmi3ValueReference vr[], size_t nvr,
                           fmi3Float64 values[], size_t nValues)
@@ -272,51 +262,41 @@ fmi3Status fmi3SetFloat64(fmi3Instance instance, const fmi3ValueReference vr[], 
 }
 
 /* ------------------------------------------------------------------ Int32, Boolean */
-fmi3Status fmi3GetInt32(fmi3Instance instance, const fmi3ValueReference vr[], size_t nvr,
-                        fmi3Int32 values[], size_t nValues)
-{
-    Instance *c = (Instance *)instance;
-    size_t i;
-    if (check_types(c, "fmi3GetInt32", vr, nvr, nValues, "Int32")) return fmi3Error;
-    for (i = 0; i < nvr; i++) values[i] = (fmi3Int32)c->core.s.v[vr[i]];
-    return fmi3OK;
-}
+/* the table's Integer and Boolean variables, stored as doubles (v: the stored value, w: the
+ * value set) */
+#define GET_DISCRETE(fname, type, ctype, value_of)                                            \
+    fmi3Status fname(fmi3Instance instance, const fmi3ValueReference vr[], size_t nvr,       \
+                     ctype values[], size_t nValues)                                         \
+    {                                                                                        \
+        Instance *c = (Instance *)instance;                                                  \
+        size_t i;                                                                            \
+        if (check_types(c, #fname, vr, nvr, nValues, type)) return fmi3Error;                \
+        for (i = 0; i < nvr; i++) {                                                          \
+            double v = c->core.s.v[vr[i]];                                                   \
+            values[i] = value_of;                                                            \
+        }                                                                                    \
+        return fmi3OK;                                                                       \
+    }
+#define SET_DISCRETE(fname, type, ctype, as_double)                                           \
+    fmi3Status fname(fmi3Instance instance, const fmi3ValueReference vr[], size_t nvr,       \
+                     const ctype values[], size_t nValues)                                   \
+    {                                                                                        \
+        Instance *c = (Instance *)instance;                                                  \
+        size_t i;                                                                            \
+        fmi3Status status = fmi3OK;                                                          \
+        if (check_types(c, #fname, vr, nvr, nValues, type)) return fmi3Error;                \
+        for (i = 0; i < nvr; i++) {                                                          \
+            ctype w = values[i];                                                             \
+            if (core_set_discrete(&c->core, #fname, vr[i], as_double) != CORE_OK)            \
+                status = fmi3Error;                                                          \
+        }                                                                                    \
+        return status;                                                                       \
+    }
 
-fmi3Status fmi3SetInt32(fmi3Instance instance, const fmi3ValueReference vr[], size_t nvr,
-                        const fmi3Int32 values[], size_t nValues)
-{
-    Instance *c = (Instance *)instance;
-    size_t i;
-    fmi3Status status = fmi3OK;
-    if (check_types(c, "fmi3SetInt32", vr, nvr, nValues, "Int32")) return fmi3Error;
-    for (i = 0; i < nvr; i++)
-        if (core_set_discrete(&c->core, "fmi3SetInt32", vr[i], (double)values[i]) != CORE_OK)
-            status = fmi3Error;
-    return status;
-}
-
-fmi3Status fmi3GetBoolean(fmi3Instance instance, const fmi3ValueReference vr[], size_t nvr,
-                          fmi3Boolean values[], size_t nValues)
-{
-    Instance *c = (Instance *)instance;
-    size_t i;
-    if (check_types(c, "fmi3GetBoolean", vr, nvr, nValues, "Boolean")) return fmi3Error;
-    for (i = 0; i < nvr; i++) values[i] = c->core.s.v[vr[i]] != 0.0 ? fmi3True : fmi3False;
-    return fmi3OK;
-}
-
-fmi3Status fmi3SetBoolean(fmi3Instance instance, const fmi3ValueReference vr[], size_t nvr,
-                          const fmi3Boolean values[], size_t nValues)
-{
-    Instance *c = (Instance *)instance;
-    size_t i;
-    fmi3Status status = fmi3OK;
-    if (check_types(c, "fmi3SetBoolean", vr, nvr, nValues, "Boolean")) return fmi3Error;
-    for (i = 0; i < nvr; i++)
-        if (core_set_discrete(&c->core, "fmi3SetBoolean", vr[i], values[i] ? 1.0 : 0.0) != CORE_OK)
-            status = fmi3Error;
-    return status;
-}
+GET_DISCRETE(fmi3GetInt32, "Int32", fmi3Int32, (fmi3Int32)v)
+SET_DISCRETE(fmi3SetInt32, "Int32", fmi3Int32, (double)w)
+GET_DISCRETE(fmi3GetBoolean, "Boolean", fmi3Boolean, v != 0.0 ? fmi3True : fmi3False)
+SET_DISCRETE(fmi3SetBoolean, "Boolean", fmi3Boolean, w ? 1.0 : 0.0)
 
 /* ------------------------------------------------------------------ the types no variable has */
 /* no variable has the type: nothing to get or set (nvr = 0), else the Python FMU's message */
@@ -378,96 +358,53 @@ fmi3Status fmi3SetClock(fmi3Instance instance, const fmi3ValueReference vr[], si
     return check_types((Instance *)instance, "fmi3SetClock", vr, nvr, nvr, "Clock") ? fmi3Error : fmi3OK;
 }
 
+/* a function of a capability the FMU does not declare: fmi3Error and a message (the
+ * prototype is fmi3Functions.h's; the parameters are unused) */
+#define UNSUPPORTED(fname, why, params) \
+    fmi3Status fname params { return unsupported(instance, #fname, why); }
 #define NO_CLOCKS "the FMU has no clocks"
+#define NO_DEPENDENCIES "providesPerElementDependencies is false (see ModelStructure)"
 
-fmi3Status fmi3GetIntervalDecimal(fmi3Instance instance, const fmi3ValueReference vr[], size_t nvr,
-                                  fmi3Float64 intervals[], fmi3IntervalQualifier qualifiers[])
-{
-    (void)vr; (void)nvr; (void)intervals; (void)qualifiers;
-    return unsupported(instance, "fmi3GetIntervalDecimal", NO_CLOCKS);
-}
-
-fmi3Status fmi3GetIntervalFraction(fmi3Instance instance, const fmi3ValueReference vr[], size_t nvr,
-                                   fmi3UInt64 counters[], fmi3UInt64 resolutions[],
-                                   fmi3IntervalQualifier qualifiers[])
-{
-    (void)vr; (void)nvr; (void)counters; (void)resolutions; (void)qualifiers;
-    return unsupported(instance, "fmi3GetIntervalFraction", NO_CLOCKS);
-}
-
-fmi3Status fmi3GetShiftDecimal(fmi3Instance instance, const fmi3ValueReference vr[], size_t nvr,
-                               fmi3Float64 shifts[])
-{
-    (void)vr; (void)nvr; (void)shifts;
-    return unsupported(instance, "fmi3GetShiftDecimal", NO_CLOCKS);
-}
-
-fmi3Status fmi3GetShiftFraction(fmi3Instance instance, const fmi3ValueReference vr[], size_t nvr,
-                                fmi3UInt64 counters[], fmi3UInt64 resolutions[])
-{
-    (void)vr; (void)nvr; (void)counters; (void)resolutions;
-    return unsupported(instance, "fmi3GetShiftFraction", NO_CLOCKS);
-}
-
-fmi3Status fmi3SetIntervalDecimal(fmi3Instance instance, const fmi3ValueReference vr[], size_t nvr,
-                                  const fmi3Float64 intervals[])
-{
-    (void)vr; (void)nvr; (void)intervals;
-    return unsupported(instance, "fmi3SetIntervalDecimal", NO_CLOCKS);
-}
-
-fmi3Status fmi3SetIntervalFraction(fmi3Instance instance, const fmi3ValueReference vr[], size_t nvr,
-                                   const fmi3UInt64 counters[], const fmi3UInt64 resolutions[])
-{
-    (void)vr; (void)nvr; (void)counters; (void)resolutions;
-    return unsupported(instance, "fmi3SetIntervalFraction", NO_CLOCKS);
-}
-
-fmi3Status fmi3SetShiftDecimal(fmi3Instance instance, const fmi3ValueReference vr[], size_t nvr,
-                               const fmi3Float64 shifts[])
-{
-    (void)vr; (void)nvr; (void)shifts;
-    return unsupported(instance, "fmi3SetShiftDecimal", NO_CLOCKS);
-}
-
-fmi3Status fmi3SetShiftFraction(fmi3Instance instance, const fmi3ValueReference vr[], size_t nvr,
-                                const fmi3UInt64 counters[], const fmi3UInt64 resolutions[])
-{
-    (void)vr; (void)nvr; (void)counters; (void)resolutions;
-    return unsupported(instance, "fmi3SetShiftFraction", NO_CLOCKS);
-}
-
-fmi3Status fmi3EvaluateDiscreteStates(fmi3Instance instance)
-{
-    return unsupported(instance, "fmi3EvaluateDiscreteStates", "providesEvaluateDiscreteStates is false");
-}
-
-fmi3Status fmi3ActivateModelPartition(fmi3Instance instance, fmi3ValueReference clockReference,
-                                      fmi3Float64 activationTime)
-{
-    (void)clockReference; (void)activationTime;
-    return unsupported(instance, "fmi3ActivateModelPartition", NO_CLOCKS);
-}
-
-fmi3Status fmi3GetNumberOfVariableDependencies(fmi3Instance instance, fmi3ValueReference valueReference,
-                                               size_t *nDependencies)
-{
-    (void)valueReference; (void)nDependencies;
-    return unsupported(instance, "fmi3GetNumberOfVariableDependencies",
-                       "providesPerElementDependencies is false (see ModelStructure)");
-}
-
-fmi3Status fmi3GetVariableDependencies(fmi3Instance instance, fmi3ValueReference dependent,
-                                       size_t elementIndicesOfDependent[],
-                                       fmi3ValueReference independents[],
-                                       size_t elementIndicesOfIndependents[],
-                                       fmi3DependencyKind dependencyKinds[], size_t nDependencies)
-{
-    (void)dependent; (void)elementIndicesOfDependent; (void)independents;
-    (void)elementIndicesOfIndependents; (void)dependencyKinds; (void)nDependencies;
-    return unsupported(instance, "fmi3GetVariableDependencies",
-                       "providesPerElementDependencies is false (see ModelStructure)");
-}
+UNSUPPORTED(fmi3GetIntervalDecimal, NO_CLOCKS,
+            (fmi3Instance instance, const fmi3ValueReference vr[], size_t nvr,
+             fmi3Float64 intervals[], fmi3IntervalQualifier qualifiers[]))
+UNSUPPORTED(fmi3GetIntervalFraction, NO_CLOCKS,
+            (fmi3Instance instance, const fmi3ValueReference vr[], size_t nvr,
+             fmi3UInt64 counters[], fmi3UInt64 resolutions[], fmi3IntervalQualifier qualifiers[]))
+UNSUPPORTED(fmi3GetShiftDecimal, NO_CLOCKS,
+            (fmi3Instance instance, const fmi3ValueReference vr[], size_t nvr, fmi3Float64 shifts[]))
+UNSUPPORTED(fmi3GetShiftFraction, NO_CLOCKS,
+            (fmi3Instance instance, const fmi3ValueReference vr[], size_t nvr,
+             fmi3UInt64 counters[], fmi3UInt64 resolutions[]))
+UNSUPPORTED(fmi3SetIntervalDecimal, NO_CLOCKS,
+            (fmi3Instance instance, const fmi3ValueReference vr[], size_t nvr,
+             const fmi3Float64 intervals[]))
+UNSUPPORTED(fmi3SetIntervalFraction, NO_CLOCKS,
+            (fmi3Instance instance, const fmi3ValueReference vr[], size_t nvr,
+             const fmi3UInt64 counters[], const fmi3UInt64 resolutions[]))
+UNSUPPORTED(fmi3SetShiftDecimal, NO_CLOCKS,
+            (fmi3Instance instance, const fmi3ValueReference vr[], size_t nvr,
+             const fmi3Float64 shifts[]))
+UNSUPPORTED(fmi3SetShiftFraction, NO_CLOCKS,
+            (fmi3Instance instance, const fmi3ValueReference vr[], size_t nvr,
+             const fmi3UInt64 counters[], const fmi3UInt64 resolutions[]))
+UNSUPPORTED(fmi3ActivateModelPartition, NO_CLOCKS,
+            (fmi3Instance instance, fmi3ValueReference clockReference, fmi3Float64 activationTime))
+UNSUPPORTED(fmi3EvaluateDiscreteStates, "providesEvaluateDiscreteStates is false",
+            (fmi3Instance instance))
+UNSUPPORTED(fmi3GetNumberOfVariableDependencies, NO_DEPENDENCIES,
+            (fmi3Instance instance, fmi3ValueReference valueReference, size_t *nDependencies))
+UNSUPPORTED(fmi3GetVariableDependencies, NO_DEPENDENCIES,
+            (fmi3Instance instance, fmi3ValueReference dependent, size_t elementIndicesOfDependent[],
+             fmi3ValueReference independents[], size_t elementIndicesOfIndependents[],
+             fmi3DependencyKind dependencyKinds[], size_t nDependencies))
+UNSUPPORTED(fmi3GetOutputDerivatives, "maxOutputDerivativeOrder is 0",
+            (fmi3Instance instance, const fmi3ValueReference vr[], size_t nvr,
+             const fmi3Int32 orders[], fmi3Float64 values[], size_t nValues))
+UNSUPPORTED(fmi3EnterConfigurationMode, "the FMU has no structural parameters",
+            (fmi3Instance instance))
+UNSUPPORTED(fmi3ExitConfigurationMode, "the FMU has no structural parameters",
+            (fmi3Instance instance))
 
 /* ------------------------------------------------------------------ FMU state */
 fmi3Status fmi3GetFMUState(fmi3Instance instance, fmi3FMUState *FMUState)
@@ -586,13 +523,6 @@ fmi3Status fmi3GetAdjointDerivative(fmi3Instance instance, const fmi3ValueRefere
 {
     return sensitivities((Instance *)instance, "fmi3GetAdjointDerivative", unknowns, nUnknowns,
                          knowns, nKnowns, seed, nSeed, sensitivity, nSensitivity, 1);
-}
-
-fmi3Status fmi3GetOutputDerivatives(fmi3Instance instance, const fmi3ValueReference vr[], size_t nvr,
-                                    const fmi3Int32 orders[], fmi3Float64 values[], size_t nValues)
-{
-    (void)vr; (void)nvr; (void)orders; (void)values; (void)nValues;
-    return unsupported(instance, "fmi3GetOutputDerivatives", "maxOutputDerivativeOrder is 0");
 }
 
 /* ------------------------------------------------------------------ Model Exchange */
