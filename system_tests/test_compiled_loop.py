@@ -21,7 +21,7 @@ import numpy as np
 from fltrack.master import CoSimulation
 from fltrack.studies.results import Results
 from fltrack.studies.scenario import load_scenario, with_options
-from fltrack.testing import swapped_scenario
+from fltrack.testing import swap_second, swapped_scenario
 
 STOP = 40.0
 H = 0.01
@@ -49,18 +49,6 @@ def test_case_iii_with_the_compiled_plant_is_the_python_loop(fmus, compiled_plan
     print(f"max |compiled - python| over {STOP} s: {max(worst.values())!r} "
           f"({len(py.columns)} signals, {len(py.time)} rows)")
     assert max(worst.values()) == 0.0, {n: d for n, d in worst.items() if d}
-
-
-def swap_second(toml, block, fmu):
-    """Swap a second block into a scenario of swapped_scenario: its source in that
-    scenario's system file becomes fmu (the way swapped_scenario swaps the first)."""
-    from fltrack.blocks import FMU_DIR
-    ssd = toml.parent / "SystemStructure.ssd"
-    text = ssd.read_text()
-    old = f'source="{FMU_DIR}/{block}.fmu"'
-    assert text.count(old) == 1, old
-    ssd.write_text(text.replace(old, f'source="{fmu}"'))
-    return toml
 
 
 def test_case_iii_with_the_compiled_plant_and_controller_is_the_python_loop(

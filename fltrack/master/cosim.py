@@ -132,10 +132,11 @@ class CoSimulation:
             raise MasterError(f"component '{name}': {path} declares neither Co-Simulation nor "
                               "Model Exchange", component=name)
         if interface == "me" or not info.can_cs:
-            unknown = set(opts) - {"method", "rtol", "atol", "max_step"}
+            unknown = set(opts) - {"method", "rtol", "atol", "max_step", "jacobian"}
             if unknown:
                 raise MasterError(f"component '{name}': unknown option(s) {sorted(unknown)}; a "
-                                  "Model Exchange component takes method, rtol, atol, max_step",
+                                  "Model Exchange component takes method, rtol, atol, max_step, "
+                                  "jacobian",
                                   component=name)
             return "me", SolverOptions(**opts).check(name)
         if opts:

@@ -97,7 +97,9 @@ class Result:
 @dataclass
 class MeExperiment:
     """A coupled model-exchange run: start, stop, output interval, the scipy solver
-    (:data:`METHODS`) and its tolerances and largest step."""
+    (:data:`METHODS`), its tolerances and largest step, and for an implicit method where
+    its Jacobian comes from (``fltrack.master.jacobian.JACOBIANS``: "auto" -- the FMUs'
+    directional derivatives through the chain rule --, "fmu", "component-fd", "fd")."""
     start: float = 0.0
     stop: float = 1.0
     output_interval: float = 0.01
@@ -105,6 +107,7 @@ class MeExperiment:
     rtol: float = 1e-10
     atol: float = 1e-10
     max_step: float = math.inf
+    jacobian: str = "auto"
 
     def check(self) -> int:
         """The number of output intervals, or MasterError naming what is wrong."""
@@ -130,6 +133,8 @@ class MeExperiment:
         if self.method not in METHODS:
             raise MasterError(f"experiment: unknown method {self.method!r}; choose one of "
                               + ", ".join(METHODS))
+        from .jacobian import check_jacobian
+        check_jacobian(self.jacobian, self.method)
         return int(round(n))
 
 

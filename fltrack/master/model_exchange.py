@@ -52,6 +52,7 @@ from .exchange import ExchangePlan, LoopOptions
 from .experiment import MeExperiment, Progress, Result
 from .fmi_log import FMI_ERROR, STATUS, FmiLogger
 from .instances import fmi3_set
+from .jacobian import JacobianStats, Partials, assemble, central_step, check_jacobian
 from .system import model_infos, read_with_parameters, unpack
 from .wiring import check_coupling, default_record
 
@@ -166,6 +167,7 @@ class MeInstance:
             self.nz = n.value
         else:
             self.nx, self.nz = self.info.n_states, self.info.n_event_indicators
+        self._dd = None             # the directional-derivative buffers, made on first use
         self.zbuf = (ctypes.c_double * max(1, self.nz))()
         self.zview = np.frombuffer(self.zbuf, dtype=np.float64)[:self.nz]
         self.xbuf = (ctypes.c_double * max(1, self.nx))()
@@ -282,6 +284,97 @@ class MeInstance:
         self.check(FMI_ERROR if not self.logger.errors_of(self.name) else 0,
                    f"{self._names[3]} (non-finite derivatives)", t)
 
+    # --------------------------------------------------------------- partial derivatives
+    @property
+    def provides_derivatives(self):
+        """The model description says providesDirectionalDerivative(s) for ME."""
+        return bool(self.info.me_directional_derivatives) and len(self.info.derivative_vrs) == self.nx
+
+    def partials(self, t, exact=True, inputs=True, stats=None):
+        """This component's Partials at the time, states and inputs set (jacobian.py):
+        from fmi2/fmi3GetDirectionalDerivative if exact and the FMU provides them, else by
+        central differences of this component alone (states and inputs restored after).
+        inputs=False: no input columns (inputs held constant)."""
+        n_in = self.n_in if inputs else 0
+        if exact and self.provides_derivatives:
+            cols = self._directional(t, n_in)
+            if stats is not None:
+                stats.directional_calls += self.nx + n_in
+        else:
+            cols = self._central(t, n_in)
+            if stats is not None:
+                stats.fd_evaluations += 2 * (self.nx + n_in)
+        nx = self.nx
+        return Partials(cols[:nx, :nx], cols[:nx, nx:], cols[nx:, :nx], cols[nx:, nx:])
+
+    def _directional(self, t, n_in):
+        """[d(der, outputs)/d(states, inputs)] column by column: one call per known."""
+        if self._dd is None:
+            unknowns = list(self.info.derivative_vrs) + list(self.vr_out[:self.n_out])
+            knowns = list(self.info.state_vrs) + list(self.vr_in[:self.n_in])
+            if -1 in knowns:
+                raise MasterError(f"component '{self.name}': a state of the model description "
+                                  "has no variable (ModelStructure/Derivatives)",
+                                  component=self.name)
+            U = ctypes.c_uint32 * len(unknowns)
+            self._dd = (U(*unknowns), len(unknowns), knowns, (ctypes.c_uint32 * 1)(),
+                        (ctypes.c_double * 1)(1.0), (ctypes.c_double * max(1, len(unknowns)))())
+        unk, n_unk, knowns, known, seed, out = self._dd
+        fname = "fmi3GetDirectionalDerivative" if self.v3 else "fmi2GetDirectionalDerivative"
+        fn = self.f[fname]
+        cols = np.empty((n_unk, self.nx + n_in))
+        view = np.frombuffer(out, dtype=np.float64)[:n_unk]
+        for j in range(self.nx + n_in):
+            known[0] = knowns[j]
+            st = (fn(self.c, unk, n_unk, known, 1, seed, 1, out, n_unk) if self.v3
+                  else fn(self.c, unk, n_unk, known, 1, seed, out))
+            if st:
+                self.check(st, fname, t)
+            cols[:, j] = view
+        if self.logger.errors and self.logger.errors_of(self.name):
+            self.check(0, fname, t)
+        return cols
+
+    def _central(self, t, n_in):
+        """The same columns by central differences (jacobian.central_step) of this
+        component's derivatives and outputs; its states and inputs are restored after."""
+        x0 = self.xview.copy()
+        u0 = list(self.u[:self.n_in])
+        cols = np.empty((self.nx + self.n_out, self.nx + n_in))
+
+        def value():
+            return np.concatenate([self.derivatives(t), np.asarray(self.get_outputs(t)[:self.n_out])])
+
+        try:
+            for j in range(self.nx):
+                h = central_step(x0[j])
+                x = x0.copy()
+                x[j] = x0[j] + h
+                self.set_time_states(t, x)
+                plus = value()
+                x[j] = x0[j] - h
+                self.set_time_states(t, x)
+                cols[:, j] = (plus - value()) / (2.0 * h)
+            self.set_time_states(t, x0)
+            for k in range(n_in):
+                h = central_step(u0[k])
+                self.u[k] = u0[k] + h
+                self.set_inputs(t)
+                plus = value()
+                self.u[k] = u0[k] - h
+                self.set_inputs(t)
+                cols[:, self.nx + k] = (plus - value()) / (2.0 * h)
+                self.u[k] = u0[k]
+        finally:
+            self.u[:self.n_in] = u0
+            if self.n_in:
+                self.set_inputs(t)
+            self.set_time_states(t, x0)
+        if not np.isfinite(cols).all():
+            raise MasterError(f"component '{self.name}': the finite-difference Jacobian is not "
+                              f"finite at t = {t:.6g} s", component=self.name, time=t)
+        return cols
+
     def completed_step(self, t):
         enter, term = (ctypes.c_bool(), ctypes.c_bool()) if self.v3 else (ctypes.c_int(), ctypes.c_int())
         fname = "fmi3CompletedIntegratorStep" if self.v3 else "fmi2CompletedIntegratorStep"
@@ -310,6 +403,9 @@ class MeEngine:
     def _reset_engine(self):
         self.nfev = 0
         self.steps = 0
+        self.njev = 0                # Jacobians the solvers asked for (theirs or ours)
+        self.nlu = 0                 # LU decompositions the solvers made
+        self.jac_stats = JacobianStats()
         self.events = {"time": 0, "step": 0, "state": 0}
         self._close_events, self._t_last_state = 0, None
         self.t_reached = None        # the time of the last accepted step (or event)
@@ -383,6 +479,33 @@ class MeEngine:
                     inst.non_finite(t)
         return out
 
+    def jacobian(self, t, X, mode="fmu"):
+        """dF/dX at (t, X) by the chain rule through the connections (jacobian.py): each
+        component's partial derivatives exact where it provides directional derivatives
+        (mode "fmu"), or by its own central differences ("component-fd" or where not)."""
+        self._exchange(t, X)
+        exact = mode == "fmu"
+        parts = [inst.partials(t, exact, bool(links), self.jac_stats)
+                 for inst, links in zip(self._insts, self._plan.links)]
+        self.jac_stats.evaluations += 1
+        return assemble(self._plan, parts, t)
+
+    def _jac_checked(self, mode):
+        def jac(t, X):
+            try:
+                return self.jacobian(t, X, mode)
+            except MasterError:
+                raise
+            except Exception as exc:  # pragma: no cover - a bug here, not in an FMU
+                raise MasterError(f"internal error forming the Jacobian at t = {t:.6g} s: "
+                                  f"{type(exc).__name__}: {exc}", time=t) from None
+        return jac
+
+    def solver_stats(self):
+        """What the solvers did: Jacobians, LU decompositions, the Jacobian counts."""
+        return {"njev": self.njev, "nlu": self.nlu, **{f"jacobian_{k}": v for k, v in
+                                                       self.jac_stats.as_dict().items()}}
+
     def _domains(self, t, X):
         """(z > 0) of every event indicator at (t, X), in instance order; FMI 2 and 3: an
         event is a change of this domain (z > 0 to z <= 0 or back)."""
@@ -425,15 +548,19 @@ class MeEngine:
         solver's interpolant on the step).  Returns (t, x, next time event)."""
         from scipy import integrate
         solver_cls = getattr(integrate, ex.method)
+        mode = check_jacobian(getattr(ex, "jacobian", "auto"), ex.method)
+        extra = {} if mode is None else {"jac": None if mode == "fd" else self._jac_checked(mode)}
         dom = self._domains(t, x) if self._zinsts else None
         tol_stop = 1e-12 * max(1.0, abs(t_stop))
         while t < t_stop - tol_stop:
             t_end = t_stop if t_event is None else min(t_stop, t_event)
             solver = solver_cls(self._rhs_checked, t, x, t_end, rtol=ex.rtol, atol=ex.atol,
-                                max_step=ex.max_step)
+                                max_step=ex.max_step, **extra)
             step_event = state_event = False
+            njev, nlu = self.njev, self.nlu
             while solver.status == "running":
                 msg = solver.step()
+                self.njev, self.nlu = njev + solver.njev, nlu + solver.nlu
                 if solver.status == "failed":
                     raise MasterError(f"{ex.method} failed at t = {solver.t:.6g} s: {msg}",
                                       time=solver.t)
@@ -628,7 +755,9 @@ class ModelExchange(MeEngine):
             (csv_path.parent / "error.txt").write_text(str(error) + "\n")
         return Result(csv_path, columns, rows, t, completed, wall, self.load_time, self.steps,
                       error, {"nfev": self.nfev, "method": ex.method, "rtol": ex.rtol,
-                              "atol": ex.atol, "events": dict(self.events)})
+                              "atol": ex.atol, "events": dict(self.events),
+                              "jacobian": check_jacobian(ex.jacobian, ex.method),
+                              **self.solver_stats()})
 
 @dataclass
 class SolverOptions:
@@ -638,10 +767,14 @@ class SolverOptions:
     rtol: float = 1e-8
     atol: float = 1e-8
     max_step: float = math.inf
+    #: the Jacobian of an implicit method (jacobian.JACOBIANS): "auto" is the FMU's
+    #: directional derivatives where it provides them
+    jacobian: str = "auto"
 
     def check(self, name):
         try:
-            MeExperiment(0.0, 1.0, 1.0, self.method, self.rtol, self.atol, self.max_step).check()
+            MeExperiment(0.0, 1.0, 1.0, self.method, self.rtol, self.atol, self.max_step,
+                         self.jacobian).check()
         except MasterError as exc:
             raise MasterError(f"component '{name}': {str(exc).replace('experiment: ', '')}",
                               component=name) from None

@@ -43,6 +43,14 @@ class ModelInfo:
     can_get_state: bool = False
     #: outputs whose ModelStructure entry gives no dependencies (FMI rule: all inputs)
     undeclared: frozenset = frozenset()
+    #: the continuous states' names in state-vector order (ModelStructure/Derivatives) and
+    #: the value references of the states and of their derivatives
+    state_names: tuple = ()
+    state_vrs: tuple = ()
+    derivative_vrs: tuple = ()
+    #: Model Exchange: providesDirectionalDerivative (FMI 2) / providesDirectionalDerivatives
+    #: (FMI 3) -- fmi2/fmi3GetDirectionalDerivative gives exact partial derivatives
+    me_directional_derivatives: bool = False
 
     def depends(self, output: str) -> set:
         deps = self.feedthrough.get(output)
@@ -88,10 +96,32 @@ def model_info_from_fmu(path: str | Path) -> ModelInfo:
     main = cs if cs is not None else me
     state = bool(main and (getattr(main, "canGetAndSetFMUstate", False)
                            or getattr(main, "canGetAndSetFMUState", False)))
+    ders = [d.variable for d in md.derivatives]
+    states = [d.derivative for d in ders]
     return ModelInfo(md.modelName, variables, feed, md.fmiVersion, md.guid,
                      cs.modelIdentifier if cs else "", cs is not None, me is not None,
                      me.modelIdentifier if me else "", len(md.derivatives),
-                     int(md.numberOfEventIndicators or 0), state, undeclared)
+                     int(md.numberOfEventIndicators or 0), state, undeclared,
+                     tuple(v.name if v is not None else "" for v in states),
+                     tuple(v.valueReference if v is not None else -1 for v in states),
+                     tuple(v.valueReference for v in ders),
+                     me is not None and _provides_directional_derivatives(path, md))
+
+
+def _provides_directional_derivatives(path, md):
+    """The ModelExchange element's providesDirectionalDerivative(s) attribute (fmpy reads
+    FMI 2's; FMI 3's plural spelling is read from the XML here)."""
+    if md.fmiVersion == "2.0":
+        return bool(md.modelExchange.providesDirectionalDerivative)
+    import zipfile
+    import xml.etree.ElementTree as ET
+    try:
+        with zipfile.ZipFile(path) as zf:
+            root = ET.fromstring(zf.read("modelDescription.xml"))
+    except (OSError, KeyError, zipfile.BadZipFile, ET.ParseError):
+        return False
+    me = root.find("ModelExchange")
+    return me is not None and me.get("providesDirectionalDerivatives") in ("true", "1")
 
 
 #: FMI 3 type names as the checks (written for FMI 2 and SSP) know them

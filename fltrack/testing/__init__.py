@@ -178,6 +178,27 @@ def swapped_scenario(folder, block, fmu, case="case_iii"):
     return toml
 
 
+def swap_second(toml, block, fmu):
+    """Swap a second block into a scenario of swapped_scenario: its source in that
+    scenario's system file becomes fmu (the way swapped_scenario swaps the first)."""
+    from ..blocks import FMU_DIR
+    ssd = Path(toml).parent / "SystemStructure.ssd"
+    text = ssd.read_text()
+    old = f'source="{FMU_DIR}/{block}.fmu"'
+    assert text.count(old) == 1, old
+    ssd.write_text(text.replace(old, f'source="{fmu}"'))
+    return toml
+
+
+def compiled_scenario(folder, case="case_iii"):
+    """The paper's scenario `case` with the compiled plant and controller
+    (fmus/compiled/, FMI 2.0 ME + CS with exact directional derivatives) in place of the
+    Python FMUs; the exosystem stays fltrack's Python FMU.  Returns the TOML's path."""
+    from ..blocks import FMU_DIR
+    toml = swapped_scenario(folder, "plant", FMU_DIR / "compiled" / "plant.fmu", case)
+    return swap_second(toml, "controller", FMU_DIR / "compiled" / "controller.fmu")
+
+
 def cli(*args, timeout=900):
     """`python -m fltrack.cli ARGS` in a subprocess (for FMUs that must not be loaded into
     the test process): (returncode, stdout + stderr)."""
