@@ -1,4 +1,4 @@
-"""Command line: ``fltrack build | run | convergence | verify | formation | pack |
+"""Command line: ``fltrack build | run | convergence | verify | linearize | formation | pack |
 container | refs | check | systems | docs | validate``."""
 import argparse
 import json
@@ -71,13 +71,15 @@ def cmd_run(args):
             raise MasterError(f"{', '.join(given)}: not used by --model-exchange, which "
                               "integrates the ME FMUs with one solver (its options: --method, "
                               "--rtol, --atol, --max-step)")
-    elif (args.method, args.rtol, args.atol, args.max_step) != (None, None, None, None):
-        raise MasterError("--method, --rtol, --atol and --max-step apply to --model-exchange only")
+    elif (args.method, args.rtol, args.atol, args.max_step, args.jacobian) != (None,) * 5:
+        raise MasterError("--method, --rtol, --atol, --max-step and --jacobian apply to "
+                          "--model-exchange only")
     out = Path(args.out or ROOT / "results" / (scenario.name + ("-me" if me else "")))
     print(f"{scenario.name}: {scenario.description}")
     report = run_scenario(scenario, out, model_exchange=me,
                           me_options={"method": args.method, "rtol": args.rtol,
-                                      "atol": args.atol, "max_step": args.max_step},
+                                      "atol": args.atol, "max_step": args.max_step,
+                                      "jacobian": args.jacobian},
                           instances=args.instances, plots=not args.no_plots,
                           gif=not args.no_gif, progress=None if args.quiet else _progress,
                           log=print)
@@ -132,7 +134,7 @@ def cmd_verify(args):
     out = Path(args.out or ROOT / "results" / f"{scenario.name}-verify")
     steps = tuple(args.steps) if args.steps else VERIFY_STEPS
     report = verify(scenario, steps, method=args.method, rtol=args.rtol, atol=args.atol,
-                    out_dir=out, reference=args.reference, levels=args.richardson_levels,
+                    jacobian=args.jacobian, out_dir=out, reference=args.reference, levels=args.richardson_levels,
                     h0=args.richardson_h0)
     (out / "verify.json").write_text(json.dumps(report, indent=2) + "\n")
     md = markdown(report)
@@ -151,6 +153,28 @@ def cmd_verify(args):
     print(md)
     print(f"wrote {out / 'verify.md'}, {', '.join(wrote)}")
     return 0 if report["ok"] else 1
+
+
+def cmd_linearize(args):
+    """The closed loop linearized around its tracking solution at --at (tangent space of
+    SO(3) for rotations), its eigenvalues by block, against the pole placement
+    (fltrack.studies.linearize)."""
+    import math
+    from .studies.linearize import linearize, report_lines, write
+    from .studies.scenario import load_scenario, parse_override, with_options
+    overrides = dict(parse_override(s) for s in args.set)
+    scenario = with_options(load_scenario(args.scenario), overrides=overrides)
+    if not math.isfinite(args.at):
+        raise MasterError(f"--at {args.at!r}: not a finite time")
+    notes = []
+    lin = linearize(scenario, args.at, jacobian=args.jacobian, rtol=args.rtol, atol=args.atol,
+                    tangent=not args.embedded, notes=notes)
+    for n in notes:
+        print(f"  {n}")
+    print("\n".join(report_lines(lin, full_matrix=args.full)))
+    if args.out:
+        print(f"wrote {write(lin, args.out)}")
+    return 0
 
 
 def cmd_pack(args):
@@ -285,6 +309,16 @@ def _richardson_options(p):
                         "fit the order, the fourth checks the asymptotic range)")
 
 
+def _jacobian_option(p, prefix="", default=None):
+    from .master.jacobian import JACOBIANS
+    p.add_argument("--jacobian", choices=JACOBIANS, default=default,
+                   help=prefix + "where the solver's Jacobian comes from: fmu (the FMUs' "
+                        "directional derivatives through the connections, central differences "
+                        "of a component that provides none), component-fd (every component by "
+                        "central differences), fd (scipy's finite differences of the whole "
+                        "right-hand side); auto (default) is fmu for Radau, BDF and LSODA")
+
+
 def main(argv=None):
     parser = argparse.ArgumentParser(prog="fltrack", description=__doc__)
     sub = parser.add_subparsers(dest="command", required=True)
@@ -320,6 +354,7 @@ def main(argv=None):
     p.add_argument("--atol", type=float, help="--model-exchange: absolute tolerance (1e-10)")
     p.add_argument("--max-step", type=float,
                    help="--model-exchange: largest solver step [s] (default: unbounded)")
+    _jacobian_option(p, "--model-exchange, implicit methods: ")
     p.add_argument("--feedthrough", choices=("declared", "measured"),
                    help="where the master takes the outputs' direct dependencies on inputs "
                         "from: the model descriptions (declared, default) or a measurement at "
@@ -374,6 +409,7 @@ def main(argv=None):
     p.add_argument("--method", default="DOP853", help="scipy solver: DOP853 (default), Radau, ...")
     p.add_argument("--rtol", type=float, default=1e-10, help="relative tolerance (1e-10)")
     p.add_argument("--atol", type=float, default=1e-10, help="absolute tolerance (1e-10)")
+    _jacobian_option(p, "coupled ME, implicit methods: ", "auto")
     p.add_argument("--out", help="output folder (default results/<scenario>-verify)")
     p.add_argument("--reference", choices=("auto", "me", "richardson"), default="auto",
                    help="auto (default): coupled model exchange where every component has ME "
@@ -382,6 +418,24 @@ def main(argv=None):
                         "compares it with coupled ME where that can be built)")
     _richardson_options(p)
     p.set_defaults(func=cmd_verify)
+
+    p = sub.add_parser("linearize", help="the closed loop linearized around its tracking "
+                                         "solution at a time: A, eigenvalues, pole placement")
+    p.add_argument("scenario", help="scenario name under scenarios/ (case_i_hover) or a .toml path")
+    p.add_argument("--at", type=float, required=True, help="time T [s] of the linearization")
+    p.add_argument("--jacobian", choices=("fmu", "component-fd"), default="fmu",
+                   help="fmu (default): the FMUs' directional derivatives where provided, "
+                        "central differences of a component elsewhere; component-fd: every "
+                        "component by central differences")
+    p.add_argument("--rtol", type=float, default=1e-10, help="the run to T: relative tolerance")
+    p.add_argument("--atol", type=float, default=1e-10, help="the run to T: absolute tolerance")
+    p.add_argument("--set", action="append", default=[], metavar="COMPONENT.VARIABLE=VALUE",
+                   help="override a parameter (repeatable)")
+    p.add_argument("--embedded", action="store_true",
+                   help="keep the nine entries of each rotation matrix (no tangent space)")
+    p.add_argument("--full", action="store_true", help="print all of A (default: the vehicle loop)")
+    p.add_argument("--out", help="write A (and more) to a .npz or a .csv file")
+    p.set_defaults(func=cmd_linearize)
 
     p = sub.add_parser("pack", help="write a scenario as a self-contained .ssp (FMUs inside)")
     p.add_argument("scenario")

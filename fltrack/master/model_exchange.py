@@ -684,6 +684,28 @@ class ModelExchange(MeEngine):
         x0 = np.concatenate([inst.states() for inst in insts]) if n else np.zeros(0)
         return x0, t_event
 
+    def state_at(self, experiment: MeExperiment, t_at: float, inspect):
+        """Integrate from the experiment's start to t_at (start <= t_at <= stop; no CSV, no
+        rows) and return inspect(t_at, X) there, the instances still loaded (e.g. for
+        :meth:`jacobian`); they are closed after.  An error on the way is raised as it is
+        (MasterError naming the component and the time)."""
+        ex = experiment
+        ex.check()
+        if not ex.start <= t_at <= ex.stop:
+            raise MasterError(f"t = {t_at!r} s is outside the run {ex.start:g} .. {ex.stop:g} s")
+        try:
+            x, t_event = self._load(ex)
+            t = ex.start
+            if t_at > t:
+                t, x, _ = self.advance(t, x, t_event, t_at, ex)
+            return inspect(t, x)
+        except _Terminate as stop:
+            raise MasterError(f"an FMU requested termination at t = {stop.time:.6g} s",
+                              time=stop.time) from None
+        finally:
+            for inst in self.instances.values():
+                inst.close()
+
     def _row(self, t, X):
         ys = self._exchange(t, X)
         row = [t]

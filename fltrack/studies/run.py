@@ -9,11 +9,13 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from ..master import CoSimulation, MeExperiment, ModelExchange, Result
+from ..master.jacobian import IMPLICIT, check_jacobian
 from .results import Results, summary
 from .scenario import Scenario
 
 #: the coupled model-exchange defaults of ``fltrack run --model-exchange``
-ME_DEFAULTS = {"method": "DOP853", "rtol": 1e-10, "atol": 1e-10, "max_step": math.inf}
+ME_DEFAULTS = {"method": "DOP853", "rtol": 1e-10, "atol": 1e-10, "max_step": math.inf,
+               "jacobian": "auto"}
 
 
 @dataclass
@@ -30,7 +32,7 @@ def run_scenario(scenario: Scenario, out: str | Path, *, model_exchange: bool = 
                  log: Callable[[str], None] = lambda line: None) -> RunReport:
     """Run a scenario into the folder out (see the module docstring).
 
-    me_options: method, rtol, atol, max_step of the coupled model exchange (None or missing:
+    me_options: method, rtol, atol, max_step, jacobian of the coupled model exchange (None or missing:
     :data:`ME_DEFAULTS`); instances: "fmu" or "core" (co-simulation only); log(line)
     receives the lines ``fltrack run`` prints."""
     from .verify import me_variant
@@ -48,6 +50,8 @@ def run_scenario(scenario: Scenario, out: str | Path, *, model_exchange: bool = 
         sim = ModelExchange(me_variant(scenario.system, notes), scenario.parameter_sets(),
                             scenario.record, **scenario.master_options(model_exchange=True))
         scheme = f"model exchange ({mex.method}, rtol {mex.rtol:g}, atol {mex.atol:g})"
+        if mex.method in IMPLICIT:
+            scheme += f", Jacobian: {check_jacobian(mex.jacobian, mex.method)}"
         log(f"  system {scenario.system}, {scheme}, t = {ex.start:g} .. {ex.stop:g} s")
         for n in notes:
             log(f"  {n}")

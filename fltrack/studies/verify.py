@@ -94,12 +94,13 @@ def me_variant(system, notes=None):
 
 
 def run_me(scenario, grid_dt, out_csv, method="DOP853", rtol=1e-10, atol=1e-10, record=(),
-           notes=None):
+           notes=None, jacobian="auto"):
     """The coupled-ME run of a scenario on the grid; returns (Result, Results)."""
     ex = scenario.experiment
     me = ModelExchange(me_variant(scenario.system, notes), scenario.parameter_sets(), list(record),
                        **scenario.master_options(model_exchange=True))
-    result = me.run(MeExperiment(ex.start, ex.stop, grid_dt, method, rtol, atol), out_csv)
+    result = me.run(MeExperiment(ex.start, ex.stop, grid_dt, method, rtol, atol,
+                                 jacobian=jacobian), out_csv)
     if result.error is not None:
         raise result.error
     return result, Results(out_csv)
@@ -120,9 +121,10 @@ def monolithic_check(scenario, grid, o_me, method, rtol, atol, notes=None, names
 
 def verify(scenario, steps=VERIFY_STEPS, algorithms=("gauss-seidel", "jacobi"), method="DOP853",
            rtol=1e-10, atol=1e-10, out_dir=None, progress=print, fit_max_h=FIT_MAX_H,
-           reference="auto", levels=RICHARDSON_LEVELS, h0=None):
+           reference="auto", levels=RICHARDSON_LEVELS, h0=None, jacobian="auto"):
     """The whole verification; returns a report dict (also the coupled-ME CSV in out_dir).
 
+    jacobian: the coupled-ME run's Jacobian for an implicit method (jacobian.JACOBIANS).
     reference: "auto" (coupled ME where it can be built, else Richardson), "me" or
     "richardson"; levels, h0: the Richardson reference's stable runs and first step (default
     the scenario's step).  report["reference"] says which reference was used, and why;
@@ -157,11 +159,11 @@ def verify(scenario, steps=VERIFY_STEPS, algorithms=("gauss-seidel", "jacobi"), 
     me_report, o_me, check = None, None, None
     if why_not_me is None and use_me:
         me_report, o_me, check = _me_and_check(scenario, grid_dt, out_dir, method, rtol, atol,
-                                               names, progress)
+                                               names, progress, jacobian)
     elif why_not_me is None:
         try:      # the cross-check of a forced Richardson reference
             me_report, o_me, check = _me_and_check(scenario, grid_dt, out_dir, method, rtol,
-                                                   atol, names, progress)
+                                                   atol, names, progress, jacobian)
         except MasterError as exc:
             check = {"status": "skipped", "reason": f"the coupled-ME run failed: "
                                                     f"{str(exc).splitlines()[0]}"}
@@ -191,7 +193,8 @@ def verify(scenario, steps=VERIFY_STEPS, algorithms=("gauss-seidel", "jacobi"), 
     return report
 
 
-def _me_and_check(scenario, grid_dt, out_dir, method, rtol, atol, names, progress):
+def _me_and_check(scenario, grid_dt, out_dir, method, rtol, atol, names, progress,
+                  jacobian="auto"):
     """The coupled-ME run and its monolithic check: (model_exchange report, positions,
     monolithic_check report)."""
     import time
@@ -200,11 +203,14 @@ def _me_and_check(scenario, grid_dt, out_dir, method, rtol, atol, names, progres
              f"{grid_dt:g} s grid ...")
     t0 = time.perf_counter()
     me_result, me_res = run_me(scenario, grid_dt, out_dir / "model_exchange.csv", method, rtol,
-                               atol, notes=notes)
+                               atol, notes=notes, jacobian=jacobian)
     me_wall = time.perf_counter() - t0
     for n in notes:
         progress(f"  {n}")
-    progress(f"  {me_result.steps} solver steps, {me_result.stats['nfev']} evaluations, "
+    st = me_result.stats
+    jac = (f", Jacobian {st['jacobian']}: {st['njev']} Jacobians, {st['nlu']} LU"
+           if st["jacobian"] else "")
+    progress(f"  {me_result.steps} solver steps, {st['nfev']} evaluations{jac}, "
              f"{me_wall:.2f} s (with loading)")
     o_me = positions(me_res.__getitem__, names)
     grid = me_res.time
@@ -226,6 +232,7 @@ def _me_and_check(scenario, grid_dt, out_dir, method, rtol, atol, names, progres
                  "nfev": info, "wall_s": mono_wall, "substitutions": twin_notes}
     me_report = {"csv": str(out_dir / "model_exchange.csv"), "method": method, "rtol": rtol,
                  "atol": atol, "steps": me_result.steps, "nfev": me_result.stats["nfev"],
+                 "jacobian": st["jacobian"], "njev": st["njev"], "nlu": st["nlu"],
                  "wall_s": me_wall, "run_s": me_result.wall_time, "substitutions": notes}
     return me_report, o_me, check
 
@@ -244,7 +251,9 @@ def markdown(report):
     if me is not None:
         lines += [f"Coupled model exchange: {me['method']}, rtol = {me['rtol']:g}, atol = "
                   f"{me['atol']:g}; {me['steps']} solver steps, {me['nfev']} right-hand-side "
-                  f"evaluations, {me['wall_s']:.2f} s wall with loading.", ""]
+                  f"evaluations" + (f", Jacobian {me['jacobian']}: {me['njev']} Jacobians, "
+                                    f"{me['nlu']} LU decompositions" if me.get("jacobian")
+                                    else "") + f", {me['wall_s']:.2f} s wall with loading.", ""]
         lines += [f"* {n}" for n in me["substitutions"]]
     if chk["status"] == "skipped":
         lines += ["", f"Monolithic check skipped: {chk['reason']}."]
