@@ -350,12 +350,13 @@ def report_lines(lin, full_matrix=False):
 
 
 def write(lin, path):
-    """The linearization as .npz (A, names, J, embedded names, X, eigenvalues, t) or .csv
+    """The linearization as .npz (A, names, J, embedded names, X, dX/dt in tangent
+    coordinates, eigenvalues, t) or .csv
     (A with the state names as header and first column)."""
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     if path.suffix == ".npz":
-        np.savez(path, A=lin.A, names=np.array(lin.names), J=lin.J,
+        np.savez(path, A=lin.A, names=np.array(lin.names), J=lin.J, dX=lin.dX,
                  embedded_names=np.array(lin.embedded_names), X=lin.X, t=lin.t,
                  eigenvalues=lin.eigenvalues)
     elif path.suffix == ".csv":
