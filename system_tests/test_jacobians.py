@@ -20,7 +20,7 @@ import pytest
 
 from fltrack.cli import main
 from fltrack.master import MeExperiment, ModelExchange
-from fltrack.master.jacobian import central_step
+from fltrack.master.jacobian import central_differences
 from fltrack.studies.linearize import EPS_EXACT, EPS_FD, pole_bound
 from fltrack.studies.results import Results
 from fltrack.studies.scenario import load_scenario
@@ -40,23 +40,12 @@ def _at(toml, t_at, inspect):
     return me, me.state_at(ex, t_at, lambda t, X: inspect(me, t, X))
 
 
-def _whole_fd(me, t, X):
-    n = len(X)
-    J = np.empty((n, n))
-    for j in range(n):
-        h = central_step(X[j])
-        e = np.zeros(n)
-        e[j] = h
-        J[:, j] = (me.rhs(t, X + e) - me.rhs(t, X - e)) / (2 * h)
-    return J
-
-
 @pytest.mark.parametrize("which", ["compiled", "python"])
 def test_chain_rule_jacobian_of_the_real_fmus(which, compiled_iii, tmp_path):
     toml = compiled_iii if which == "compiled" else "case_iii"
 
     def inspect(me, t, X):
-        return me.jacobian(t, X, "fmu"), _whole_fd(me, t, X), dict(
+        return me.jacobian(t, X, "fmu"), central_differences(me.rhs, t, X), dict(
             (n, i.provides_derivatives) for n, i in me.instances.items())
 
     me, (J, Jfd, exact) = _at(toml, 2.0, inspect)
@@ -155,3 +144,36 @@ def test_linearize_bad_input(fmus, fmus3, capsys, args, message):
     assert main(["linearize", *args]) == 2
     err = capsys.readouterr().err
     assert message in err and "Traceback" not in err
+
+
+def test_me_component_in_the_cosimulation_uses_its_fmus_jacobian(compiled_iii, tmp_path,
+                                                                  monkeypatch):
+    """[components.plant] interface = "me", method = "Radau": the co-simulation master
+    integrates the compiled plant's ME interface over each step with the plant's own exact
+    Jacobian (states only: its inputs are held over the step), or with scipy's differences;
+    the two agree to rounding (1e-9 m: both are Radau at rtol 1e-9 from the same states)."""
+    from dataclasses import replace
+
+    from fltrack.master import CoSimulation
+    from fltrack.master.model_exchange import MeCsInstance
+    from fltrack.studies.scenario import with_options
+    calls = []
+    original = MeCsInstance.jacobian
+
+    def counted(self, t, X, mode="fmu"):
+        calls.append(mode)
+        return original(self, t, X, mode)
+
+    monkeypatch.setattr(MeCsInstance, "jacobian", counted)
+    sc = with_options(load_scenario(compiled_iii), stop=1.0)
+    o = {}
+    for jac in ("fmu", "fd"):
+        calls.clear()
+        opts = {"interface": "me", "method": "Radau", "rtol": 1e-9, "atol": 1e-9, "jacobian": jac}
+        sc2 = replace(sc, components={"plant": opts})
+        sim = CoSimulation(sc2.system, sc2.parameter_sets(), [], **sc2.master_options())
+        r = sim.run(sc2.experiment, tmp_path / f"{jac}.csv")
+        assert r.completed, r.error
+        o[jac] = Results(r.csv_path).vector("plant.o_world")
+        assert (len(calls) > 50) == (jac == "fmu") and set(calls) <= {"fmu"}
+    assert np.abs(o["fmu"] - o["fd"]).max() < 1e-9

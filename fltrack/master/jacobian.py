@@ -51,6 +51,20 @@ def central_step(v):
     return CENTRAL_STEP * max(1.0, abs(v))
 
 
+def central_differences(fun, t, X):
+    """dfun/dX at (t, X) by central differences, column by column (central_step): the
+    check of the chain rule on a whole coupled right-hand side."""
+    X = np.asarray(X, float)
+    n = len(X)
+    J = np.empty((n, n))
+    for j in range(n):
+        h = central_step(X[j])
+        e = np.zeros(n)
+        e[j] = h
+        J[:, j] = (np.asarray(fun(t, X + e)) - np.asarray(fun(t, X - e))) / (2.0 * h)
+    return J
+
+
 def check_jacobian(jacobian, method):
     """The Jacobian mode used with this scipy method: None for an explicit method (which
     has no use for one), "fmu", "component-fd" or "fd"; MasterError for a bad choice."""

@@ -7,7 +7,8 @@ import pytest
 
 from fltrack.master.errors import MasterError
 from fltrack.master.exchange import ExchangePlan, LoopOptions
-from fltrack.master.jacobian import Partials, assemble, central_step, check_jacobian
+from fltrack.master.jacobian import (Partials, assemble, central_differences, central_step,
+                                     check_jacobian)
 from fltrack.master.units import Conversion
 from fltrack.master.wiring import Coupling, Link
 
@@ -67,17 +68,6 @@ def system(comps, links, outputs, loops=(), loop_options=None):
     return plan, rhs, partials
 
 
-def whole_fd(rhs, t, X):
-    n = len(X)
-    J = np.zeros((n, n))
-    for j in range(n):
-        h = central_step(X[j])
-        e = np.zeros(n)
-        e[j] = h
-        J[:, j] = (rhs(t, X + e) - rhs(t, X - e)) / (2 * h)
-    return J
-
-
 def chain():
     """a (2 states) -> b (1 state, feedthrough) -> c (2 states), c -> a late (no feedthrough
     in a), a unit conversion on b -> c."""
@@ -100,7 +90,7 @@ def test_chain_rule_matches_finite_differences_of_the_coupled_rhs():
     for _ in range(5):
         X, t = rng.normal(size=5), float(rng.uniform(0, 3))
         J = assemble(plan, partials(t, X), t)
-        Jfd = whole_fd(rhs, t, X)
+        Jfd = central_differences(rhs, t, X)
         assert np.abs(J - Jfd).max() <= 1e-7 * max(1.0, np.abs(Jfd).max()), (J, Jfd)
         # the coupling matters: not just the block diagonal
         assert np.abs(J[2:3, 0:2]).max() > 1e-3 and np.abs(J[3:5, 2:3]).max() > 1e-3
@@ -120,7 +110,7 @@ def test_algebraic_loop_by_the_implicit_function_theorem():
     assert plan.loops
     X, t = np.array([0.3, -0.7]), 0.0
     J = assemble(plan, partials(t, X), t)
-    Jfd = whole_fd(rhs, t, X)
+    Jfd = central_differences(rhs, t, X)
     assert np.abs(J - Jfd).max() <= 1e-7, (J, Jfd)
     assert abs(J[0, 1]) > 1e-2          # through the loop
 
