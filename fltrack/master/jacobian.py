@@ -23,9 +23,11 @@ it is singular, the Jacobian is refused naming the loop.
 
 Each component's partial derivatives come from ``fmi2GetDirectionalDerivative`` /
 ``fmi3GetDirectionalDerivative`` where its model description says
-``providesDirectionalDerivative(s)``, otherwise from central differences of that component
-alone (its states and its inputs perturbed one at a time; :func:`central_step`), see
-``MeInstance.partials`` in :mod:`fltrack.master.model_exchange`.
+``providesDirectionalDerivative(s)``, otherwise from differences of that component alone
+(its states and its inputs perturbed one at a time: forward differences, :func:`forward_step`,
+for the solvers' Jacobians, which only steer Newton's iteration; central ones,
+:func:`central_step`, for ``fltrack linearize``), see ``MeInstance.partials`` in
+:mod:`fltrack.master.model_exchange`.
 """
 from dataclasses import dataclass
 
@@ -46,9 +48,18 @@ IMPLICIT = ("Radau", "BDF", "LSODA")
 CENTRAL_STEP = float(np.finfo(float).eps) ** (1.0 / 3.0)
 
 
+#: the relative step of forward differences (the solvers' Jacobians): u^(1/2), error ~ u^(1/2)
+FORWARD_STEP = float(np.finfo(float).eps) ** 0.5
+
+
 def central_step(v):
     """The step of the central difference in a variable of value v."""
     return CENTRAL_STEP * max(1.0, abs(v))
+
+
+def forward_step(v):
+    """The step of the forward difference in a variable of value v."""
+    return FORWARD_STEP * max(1.0, abs(v))
 
 
 def central_differences(fun, t, X):

@@ -52,7 +52,8 @@ from .exchange import ExchangePlan, LoopOptions
 from .experiment import MeExperiment, Progress, Result
 from .fmi_log import FMI_ERROR, STATUS, FmiLogger
 from .instances import fmi3_set
-from .jacobian import JacobianStats, Partials, assemble, central_step, check_jacobian
+from .jacobian import (JacobianStats, Partials, assemble, central_step, check_jacobian,
+                       forward_step)
 from .system import model_infos, read_with_parameters, unpack
 from .wiring import check_coupling, default_record
 
@@ -290,20 +291,21 @@ class MeInstance:
         """The model description says providesDirectionalDerivative(s) for ME."""
         return bool(self.info.me_directional_derivatives) and len(self.info.derivative_vrs) == self.nx
 
-    def partials(self, t, exact=True, inputs=True, stats=None):
+    def partials(self, t, exact=True, inputs=True, stats=None, central=True):
         """This component's Partials at the time, states and inputs set (jacobian.py):
         from fmi2/fmi3GetDirectionalDerivative if exact and the FMU provides them, else by
-        central differences of this component alone (states and inputs restored after).
-        inputs=False: no input columns (inputs held constant)."""
+        differences of this component alone (central, or forward with central=False: half
+        the evaluations, enough for a solver's Newton iteration; states and inputs restored
+        after).  inputs=False: no input columns (inputs held constant)."""
         n_in = self.n_in if inputs else 0
         if exact and self.provides_derivatives:
             cols = self._directional(t, n_in)
             if stats is not None:
                 stats.directional_calls += self.nx + n_in
         else:
-            cols = self._central(t, n_in)
+            cols = self._differences(t, n_in, central)
             if stats is not None:
-                stats.fd_evaluations += 2 * (self.nx + n_in)
+                stats.fd_evaluations += (2 if central else 1) * (self.nx + n_in) + (not central)
         nx = self.nx
         return Partials(cols[:nx, :nx], cols[:nx, nx:], cols[nx:, :nx], cols[nx:, nx:])
 
@@ -335,35 +337,44 @@ class MeInstance:
             self.check(0, fname, t)
         return cols
 
-    def _central(self, t, n_in):
-        """The same columns by central differences (jacobian.central_step) of this
-        component's derivatives and outputs; its states and inputs are restored after."""
+    def _differences(self, t, n_in, central=True):
+        """The same columns by differences of this component's derivatives and outputs:
+        central (jacobian.central_step) or forward (jacobian.forward_step); its states and
+        inputs are restored after."""
         x0 = self.xview.copy()
         u0 = list(self.u[:self.n_in])
         cols = np.empty((self.nx + self.n_out, self.nx + n_in))
+        step = central_step if central else forward_step
 
         def value():
             return np.concatenate([self.derivatives(t), np.asarray(self.get_outputs(t)[:self.n_out])])
 
         try:
+            base = None if central else value()
             for j in range(self.nx):
-                h = central_step(x0[j])
+                h = step(x0[j])
                 x = x0.copy()
                 x[j] = x0[j] + h
                 self.set_time_states(t, x)
                 plus = value()
-                x[j] = x0[j] - h
-                self.set_time_states(t, x)
-                cols[:, j] = (plus - value()) / (2.0 * h)
+                if central:
+                    x[j] = x0[j] - h
+                    self.set_time_states(t, x)
+                    cols[:, j] = (plus - value()) / (2.0 * h)
+                else:
+                    cols[:, j] = (plus - base) / h
             self.set_time_states(t, x0)
             for k in range(n_in):
-                h = central_step(u0[k])
+                h = step(u0[k])
                 self.u[k] = u0[k] + h
                 self.set_inputs(t)
                 plus = value()
-                self.u[k] = u0[k] - h
-                self.set_inputs(t)
-                cols[:, self.nx + k] = (plus - value()) / (2.0 * h)
+                if central:
+                    self.u[k] = u0[k] - h
+                    self.set_inputs(t)
+                    cols[:, self.nx + k] = (plus - value()) / (2.0 * h)
+                else:
+                    cols[:, self.nx + k] = (plus - base) / h
                 self.u[k] = u0[k]
         finally:
             self.u[:self.n_in] = u0
@@ -479,13 +490,14 @@ class MeEngine:
                     inst.non_finite(t)
         return out
 
-    def jacobian(self, t, X, mode="fmu"):
+    def jacobian(self, t, X, mode="fmu", central=True):
         """dF/dX at (t, X) by the chain rule through the connections (jacobian.py): each
         component's partial derivatives exact where it provides directional derivatives
-        (mode "fmu"), or by its own central differences ("component-fd" or where not)."""
+        (mode "fmu"), or by its own differences ("component-fd" or where not; central,
+        or forward with central=False, what the solvers get)."""
         self._exchange(t, X)
         exact = mode == "fmu"
-        parts = [inst.partials(t, exact, bool(links), self.jac_stats)
+        parts = [inst.partials(t, exact, bool(links), self.jac_stats, central)
                  for inst, links in zip(self._insts, self._plan.links)]
         self.jac_stats.evaluations += 1
         return assemble(self._plan, parts, t)
@@ -493,7 +505,7 @@ class MeEngine:
     def _jac_checked(self, mode):
         def jac(t, X):
             try:
-                return self.jacobian(t, X, mode)
+                return self.jacobian(t, X, mode, central=False)
             except MasterError:
                 raise
             except Exception as exc:  # pragma: no cover - a bug here, not in an FMU
