@@ -313,9 +313,9 @@ def _jacobian_option(p, prefix="", default=None):
     from .master.jacobian import JACOBIANS
     p.add_argument("--jacobian", choices=JACOBIANS, default=default,
                    help=prefix + "where the solver's Jacobian comes from: fmu (the FMUs' "
-                        "directional derivatives through the connections, central differences "
-                        "of a component that provides none), component-fd (every component by "
-                        "central differences), fd (scipy's finite differences of the whole "
+                        "directional derivatives through the connections, differences of a "
+                        "component that provides none), component-fd (every component by its "
+                        "own differences), fd (scipy's finite differences of the whole "
                         "right-hand side); auto (default) is fmu for Radau, BDF and LSODA")
 
 

@@ -37,9 +37,9 @@ from .errors import MasterError
 
 #: how the coupled ME master gets the Jacobian for an implicit solver: "fmu" (the chain rule
 #: above, each component's exact directional derivatives where it provides them, its own
-#: central differences where not), "component-fd" (the chain rule with every component by
-#: central differences), "fd" (scipy's finite differences of the whole coupled right-hand
-#: side); "auto" is "fmu" for the implicit methods and nothing for the explicit ones
+#: differences where not), "component-fd" (the chain rule with every component by its own
+#: differences), "fd" (scipy's finite differences of the whole coupled right-hand side);
+#: "auto" is "fmu" for the implicit methods and nothing for the explicit ones
 JACOBIANS = ("auto", "fmu", "component-fd", "fd")
 #: the scipy solvers that use a Jacobian
 IMPLICIT = ("Radau", "BDF", "LSODA")
