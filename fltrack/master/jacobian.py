@@ -151,7 +151,12 @@ def assemble(plan, partials, t=None):
     Gx = _block_diag([p.gx for p in partials], ny, nx)
     Gu = _block_diag([p.gu for p in partials], ny, nu)
     C = coupling_matrix(plan, nu, ny)
-    M = np.eye(sum(nu)) - C @ Gu
+    # only the connected inputs and the outputs that drive them enter (a core's input and
+    # output vectors hold many that are neither)
+    rows, cols = np.flatnonzero(C.any(axis=1)), np.flatnonzero(C.any(axis=0))
+    C, Gx, Fu = C[np.ix_(rows, cols)], Gx[cols], Fu[:, rows]
+    Gu = Gu[np.ix_(cols, rows)]
+    M = np.eye(len(rows)) - C @ Gu
     if plan.loops:
         cond = np.linalg.cond(M)
         if not cond < 1e12:

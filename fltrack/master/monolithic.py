@@ -17,6 +17,7 @@ from ..contract import ModelError
 from .errors import MasterError
 from .exchange import ExchangePlan
 from .instances import CoreInstance, core_for
+from .jacobian import IMPLICIT, Partials, assemble, forward_step
 from .model_info import model_info_from_interface
 from .system import read_with_parameters
 from .wiring import check_coupling
@@ -72,6 +73,7 @@ class CoupledCores:
             else:
                 raise MasterError(f"record: '{comp}.{var}' is not an output or input of the core")
         self.nfev = 0
+        self.njev = 0
 
     def evaluate(self, t, X):
         """(states, inputs, outputs) per component at (t, X), connections resolved."""
@@ -91,6 +93,38 @@ class CoupledCores:
             out += core.derivatives(t, x, u)
         return out
 
+    def jacobian(self, t, X):
+        """dF/dX at (t, X) by the chain rule through the connections (jacobian.py), each
+        core's partial derivatives by its own forward differences (connected inputs only:
+        the others are constants)."""
+        if hasattr(X, "tolist"):
+            X = X.tolist()
+        xs, us, ys = self.evaluate(t, X)
+        parts = []
+        for i, core in enumerate(self.cores):
+            x, u = list(xs[i]), list(us[i])
+            nx, nu, ny = len(x), len(u), len(ys[i])
+            cols = np.zeros((nx + ny, nx + nu))
+
+            def value(x, u):
+                return np.concatenate([np.asarray(core.derivatives(t, x, u), float),
+                                       np.asarray(core.outputs(t, x, u), float)])
+
+            base = value(x, u)
+            for j in range(nx):
+                h = forward_step(x[j])
+                xp = list(x)
+                xp[j] += h
+                cols[:, j] = (value(xp, u) - base) / h
+            for k in sorted({k for k, _, _ in self.plan.links[i]}):
+                h = forward_step(u[k])
+                up = list(u)
+                up[k] += h
+                cols[:, nx + k] = (value(x, up) - base) / h
+            parts.append(Partials(cols[:nx, :nx], cols[:nx, nx:], cols[nx:, :nx], cols[nx:, nx:]))
+        self.njev += 1
+        return assemble(self.plan, parts, t)
+
     def recorded(self, t, X):
         _, us, ys = self.evaluate(t, X)
         return [ys[i][p] if kind == "y" else us[i][p] for i, kind, p in self.rec]
@@ -108,8 +142,19 @@ def monolithic_solution(system, parameter_sets: Iterable[dict], record: Iterable
         except ModelError as exc:
             raise MasterError(f"monolithic reference: {exc}", time=t) from None
 
+    def jac(t, X):
+        try:
+            return cc.jacobian(t, X)
+        except ModelError as exc:
+            raise MasterError(f"monolithic reference: {exc}", time=t) from None
+
+    # an implicit method gets the Jacobian by the chain rule through the connections (each
+    # core by its own forward differences): scipy's differences of the whole right-hand side
+    # grow the step of a column that changes nothing (the exosystem's constant generator
+    # states) tenfold per Jacobian, unbounded, until it overflows (docs/linearize.md)
+    extra = {"jac": jac} if method in IMPLICIT else {}
     sol = solve_ivp(fun, (t0, t1), cc.x0, method=method, rtol=rtol, atol=atol,
-                    dense_output=True, max_step=max_step)
+                    dense_output=True, max_step=max_step, **extra)
     if not sol.success:
         raise MasterError(f"monolithic reference failed at t = {sol.t[-1]:.6g} s: {sol.message}")
     times = np.asarray(times, float)

@@ -134,3 +134,27 @@ def test_jacobian_choices_are_checked():
         check_jacobian("fmu", "RK45")
     with pytest.raises(MasterError, match="unknown jacobian 'exact'"):
         check_jacobian("exact", "Radau")
+
+
+def test_monolithic_cores_jacobian_and_radau():
+    """The monolithic solution's chain-rule Jacobian (each core by forward differences) of
+    case (iii) at t = 1 s against central differences of the whole coupled right-hand side
+    (forward differences: error ~ u^(1/2) relative, bound 1e-5 of max |J|), and Radau with
+    it against DOP853 over the first 0.2 s of the flip (positions within 1e-5 m: both at
+    rtol 1e-9)."""
+    from scipy.integrate import solve_ivp
+
+    from fltrack.master.monolithic import CoupledCores, monolithic_solution
+    from fltrack.studies.convergence import POSITION
+    from fltrack.studies.scenario import load_scenario
+    sc = load_scenario("case_iii")
+    cc = CoupledCores(sc.system, sc.parameter_sets())
+    X = solve_ivp(cc.rhs, (0.0, 1.0), cc.x0, rtol=1e-9, atol=1e-9).y[:, -1]
+    J = cc.jacobian(1.0, X)
+    Jfd = central_differences(lambda t, x: np.asarray(cc.rhs(t, x)), 1.0, X)
+    assert np.abs(J - Jfd).max() <= 1e-5 * np.abs(Jfd).max()
+    grid = np.linspace(0.0, 0.2, 5)
+    a = monolithic_solution(sc.system, sc.parameter_sets(), POSITION, 0.0, 0.2, grid, 1e-9, 1e-9)
+    b = monolithic_solution(sc.system, sc.parameter_sets(), POSITION, 0.0, 0.2, grid, 1e-9, 1e-9,
+                            method="Radau")
+    assert np.abs(a.values - b.values).max() < 1e-5
