@@ -67,6 +67,8 @@ class Linearization:
     exact: dict = field(default_factory=dict)    # component -> exact derivatives used
     components: dict = field(default_factory=dict)  # component -> slice in A
     poles: dict | None = None
+    #: rotation groups kept as nine entries (tangent=False)
+    embedded_rotations: list = field(default_factory=list)
 
     @property
     def eigenvalues(self):
@@ -253,7 +255,8 @@ def linearize(scenario, at, jacobian="fmu", method="DOP853", rtol=1e-10, atol=1e
     if len(names) != len(X):
         raise MasterError(f"scenario '{scenario.name}': the model descriptions name "
                           f"{len(names)} states but the FMUs have {len(X)}")
-    groups = rotation_groups(names, X) if tangent else []
+    found = rotation_groups(names, X)
+    groups = found if tangent else []
     E, P, tnames = tangent_maps(names, X, groups)
     A = P @ J @ E
     towner = [owner[int(np.flatnonzero(E[:, c])[0])] for c in range(E.shape[1])]
@@ -265,6 +268,7 @@ def linearize(scenario, at, jacobian="fmu", method="DOP853", rtol=1e-10, atol=1e
     lin = Linearization(scenario.name, t, A, tnames, J, names, X, P @ dX,
                         [(owner[k], base, X[k:k + 9].reshape(3, 3)) for k, base in groups],
                         spectrum_blocks(A, tnames, towner), exact, comps, expected_poles(me))
+    lin.embedded_rotations = [base for _, base in found] if not tangent else []
     return lin
 
 
@@ -299,6 +303,10 @@ def report_lines(lin, full_matrix=False):
     for comp, base, _ in lin.rotations:
         lines.append(f"  {base}: on SO(3), linearized in the tangent space dR = R xi^ "
                      "(3 coordinates for 9 entries)")
+    for base in lin.embedded_rotations:
+        lines.append(f"  {base}: on SO(3), kept as 9 entries (--embedded): 6 directions are not "
+                     "motions (the symmetric part of R^T dR); at an equilibrium their eigenvalues "
+                     "are 0, off one they do not split off (docs/linearize.md)")
     for comp, sl in lin.components.items():
         how = "exact directional derivatives" if lin.exact.get(comp) else "central differences"
         lines.append(f"  {comp}: {sl.stop - sl.start} states [{sl.start}:{sl.stop}], "
