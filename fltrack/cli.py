@@ -92,6 +92,11 @@ def cmd_run(args):
         else:
             print("  no results: the run stopped before its first row", file=sys.stderr)
         return 1
+    st = result.stats or {}
+    if me and "nfev" in st:
+        jac = (f", {st['njev']} Jacobians ({st['jacobian']}), {st['nlu']} LU decompositions"
+               if st.get("jacobian") else "")
+        print(f"  solver: {st['method']}, {result.steps} steps, {st['nfev']} right-hand sides{jac}")
     for key in ("max_norm_y_last_10s", "peak_thrust", "peak_torque", "max_shape_error_last_10s",
                 "max_agent_norm_y_last_10s", "min_distance_after_5s"):
         if info.get(key) is not None:
