@@ -177,3 +177,17 @@ def test_me_component_in_the_cosimulation_uses_its_fmus_jacobian(compiled_iii, t
         o[jac] = Results(r.csv_path).vector("plant.o_world")
         assert (len(calls) > 50) == (jac == "fmu") and set(calls) <= {"fmu"}
     assert np.abs(o["fmu"] - o["fd"]).max() < 1e-9
+
+
+@pytest.mark.parametrize("method", ["LSODA", "BDF"])
+def test_run_model_exchange_reports_the_jacobian(fmus, fmus3, tmp_path, capsys, method):
+    """`fltrack run --model-exchange --method M`: the Jacobian mode and counts in summary.json
+    (plain ints: LSODA's own counters are numpy ints) and on the screen."""
+    import json
+    assert main(["run", "case_iii", "--stop-time", "0.5", "--model-exchange", "--method", method,
+                 "--rtol", "1e-8", "--atol", "1e-8", "--no-plots", "--quiet",
+                 "--out", str(tmp_path)]) == 0
+    solver = json.loads((tmp_path / "summary.json").read_text())["solver"]
+    assert solver["jacobian"] == "fmu" and isinstance(solver["njev"], int)
+    assert solver["njev"] == solver["jacobian_evaluations"]
+    assert f"solver: {method}," in capsys.readouterr().out

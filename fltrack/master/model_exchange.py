@@ -572,7 +572,7 @@ class MeEngine:
             njev, nlu = self.njev, self.nlu
             while solver.status == "running":
                 msg = solver.step()
-                self.njev, self.nlu = njev + solver.njev, nlu + solver.nlu
+                self.njev, self.nlu = njev + int(solver.njev), nlu + int(solver.nlu)
                 if solver.status == "failed":
                     raise MasterError(f"{ex.method} failed at t = {solver.t:.6g} s: {msg}",
                                       time=solver.t)
