@@ -56,17 +56,21 @@ def cmd_run(args):
     if args.no_feedthrough:
         coupling["no_feedthrough"] = (list(scenario.coupling.get("no_feedthrough", []))
                                       + args.no_feedthrough)
+    coupling.update(_isolation_options(args))
     scenario = with_options(scenario, step=args.step, stop=args.stop_time,
                             algorithm=ALGORITHMS.get(args.algorithm, args.algorithm)
                             if args.algorithm else None, output_interval=args.output_interval,
                             overrides=overrides, adaptive=True if args.adaptive else None,
-                            tolerance=args.tolerance, coupling=coupling)
+                            tolerance=args.tolerance, coupling=coupling,
+                            allow_external=args.allow_external)
     me = args.model_exchange
     if me:
         given = [f for f, v in (("--step", args.step), ("--algorithm", args.algorithm),
                                 ("--adaptive", args.adaptive), ("--tolerance", args.tolerance),
                                 ("--instances core", args.instances == "core"),
-                                ("--feedthrough", args.feedthrough)) if v]
+                                ("--feedthrough", args.feedthrough),
+                                ("--isolate", args.isolate),
+                                ("--call-timeout", args.call_timeout)) if v]
         if given:
             raise MasterError(f"{', '.join(given)}: not used by --model-exchange, which "
                               "integrates the ME FMUs with one solver (its options: --method, "
@@ -128,7 +132,8 @@ def cmd_verify(args):
     from .studies.plots import plot_convergence
     from .studies.scenario import load_scenario, with_options
     from .studies.verify import VERIFY_STEPS, markdown, verify
-    scenario = with_options(load_scenario(args.scenario), stop=args.stop_time)
+    scenario = with_options(load_scenario(args.scenario), stop=args.stop_time,
+                            coupling=_isolation_options(args), allow_external=args.allow_external)
     out = Path(args.out or ROOT / "results" / f"{scenario.name}-verify")
     steps = tuple(args.steps) if args.steps else VERIFY_STEPS
     report = verify(scenario, steps, method=args.method, rtol=args.rtol, atol=args.atol,
@@ -155,11 +160,11 @@ def cmd_verify(args):
 
 def cmd_pack(args):
     """A self-contained .ssp of a scenario: FMUs inside, all parameter values inline."""
-    from .ssp import packed, read_system, ssd_bytes, write_ssp
-    from .studies.scenario import load_scenario
-    scenario = load_scenario(args.scenario)
+    from .ssp import packed, ssd_bytes, write_ssp
+    from .studies.scenario import load_scenario, with_options
+    scenario = with_options(load_scenario(args.scenario), allow_external=args.allow_external)
     ex = scenario.experiment
-    sysdef = read_system(scenario.system)
+    sysdef = scenario.system_def()
     for comp in sysdef.components:
         if not comp.path.is_file():
             where = f"{comp.origin}: " if comp.origin else ""
@@ -179,7 +184,7 @@ def cmd_container(args):
     scenario = with_options(load_scenario(args.scenario), step=args.step)
     ex = scenario.experiment
     out = Path(args.out or ROOT / "results" / f"{scenario.name}_container.fmu")
-    build_container(scenario.system, scenario.parameter_sets(), ex.step, out,
+    build_container(scenario.system_def(), scenario.parameter_sets(), ex.step, out,
                     record=scenario.record, start=ex.start, stop=ex.stop)
     print(f"wrote {out} (Jacobi, h = {ex.step:g} s; run it with fmpy.simulate_fmu)")
     return 0
@@ -276,6 +281,27 @@ def cmd_validate(args):
     return 1 if bad else 0
 
 
+def _isolation_options(args):
+    """The [coupling] entries of --isolate and --call-timeout."""
+    out = {"isolate": True} if args.isolate else {}
+    if args.call_timeout is not None:
+        out["call_timeout"] = args.call_timeout
+    return out
+
+
+def _trust_options(p, isolation=True):
+    p.add_argument("--allow-external", action="store_true",
+                   help="load component sources from outside the system file's folder (and "
+                        "fltrack's fmus/); for a packed .ssp, from outside the archive")
+    if isolation:
+        p.add_argument("--isolate", action="store_true",
+                       help="co-simulation: each FMU in a worker process of its own (a crash or "
+                            "hang of an FMU becomes an error naming it; costs time per step)")
+        p.add_argument("--call-timeout", type=float, metavar="SECONDS",
+                       help="--isolate: how long an FMU may take to answer before it counts as "
+                            "hung (default 60 s)")
+
+
 def _richardson_options(p):
     p.add_argument("--richardson-h0", type=float,
                    help="Richardson reference: first step [s] of the halving (default: the "
@@ -334,6 +360,7 @@ def main(argv=None):
     p.add_argument("--no-plots", action="store_true")
     p.add_argument("--no-gif", action="store_true", help="formations: skip the animation")
     p.add_argument("--quiet", action="store_true", help="no progress display")
+    _trust_options(p)
     p.set_defaults(func=cmd_run)
 
     p = sub.add_parser("formation", help="generate the SSP system of an N-agent formation")
@@ -381,11 +408,13 @@ def main(argv=None):
                         "co-simulation under step halving; richardson forces the latter (and "
                         "compares it with coupled ME where that can be built)")
     _richardson_options(p)
+    _trust_options(p)
     p.set_defaults(func=cmd_verify)
 
     p = sub.add_parser("pack", help="write a scenario as a self-contained .ssp (FMUs inside)")
     p.add_argument("scenario")
     p.add_argument("--out", help="the .ssp file (default results/<scenario>.ssp)")
+    _trust_options(p, isolation=False)
     p.set_defaults(func=cmd_pack)
 
     p = sub.add_parser("container", help="write a scenario's whole loop as one container FMU")

@@ -41,9 +41,10 @@ from .exchange import ExchangePlan, LoopOptions, convert, gather, runs
 from .experiment import ALGORITHMS, Experiment, Progress, Result
 from .fmi_log import FmiLogger
 from .instances import CoreInstance, Fmu3Instance, FmuInstance, core_for
+from .isolation import WorkerInstance
 from .model_exchange import MeCsInstance, SolverOptions
 from .model_info import model_info_from_interface
-from .system import model_infos, read_with_parameters, unpack
+from .system import model_infos, read_with_parameters, remove_unpacked, unpack
 from .wiring import check_coupling, default_record, feedthrough_order
 
 
@@ -64,13 +65,20 @@ class CoSimulation:
     initialization and watch the outputs: the order and the algebraic loops follow what was
     found); measure_feedthrough: measure and report without using it.
     loop_options: how algebraic loops are solved (:class:`fltrack.master.exchange.LoopOptions`).
+    isolate: run every FMU (True) or the named ones in a worker process of its own
+    (:mod:`fltrack.master.isolation`; also ``isolate = true`` in a component's options);
+    call_timeout: seconds an isolated FMU may take to answer (default
+    ``isolation.DEFAULT_CALL_TIMEOUT``; also per component).
+    allow_external: component sources outside the system file's folder (True: anywhere, or
+    a list of further folders; :func:`fltrack.ssp.read_system`).
     """
 
     def __init__(self, system, parameter_sets: Iterable[dict] = (), record: Iterable[str] = (),
                  instances: str = "fmu", echo_log: bool = False, record_defaults: bool = True,
                  no_feedthrough: Iterable[str] = (), feedthrough: str = "declared",
                  measure_feedthrough: bool = False, loop_options: LoopOptions | None = None,
-                 component_options: dict | None = None):
+                 component_options: dict | None = None, isolate: bool | Iterable[str] = False,
+                 call_timeout: float | None = None, allow_external=False):
         t0 = _time.perf_counter()
         if feedthrough not in FEEDTHROUGH:
             raise MasterError(f"feedthrough must be one of {', '.join(FEEDTHROUGH)}, not "
@@ -79,7 +87,7 @@ class CoSimulation:
         self.measure_feedthrough = measure_feedthrough
         self.feedthrough_report = []
         self.loop_options = (loop_options or LoopOptions()).check()
-        self.system, params = read_with_parameters(system, parameter_sets)
+        self.system, params = read_with_parameters(system, parameter_sets, allow_external)
         self.logger = FmiLogger(echo_log)
         self.instances = {}
         self.infos = {}
@@ -93,14 +101,29 @@ class CoSimulation:
                 self.infos[comp.name] = model_info_from_interface(core_for(comp.path).interface)
         self.kinds = {}
         self.solver_options = {}
+        self._paths = {c.name: c.path for c in self.system.components}
         options = dict(component_options or {})
         for name in options:
             if name not in self.infos:
                 raise MasterError(f"component options: no component named '{name}'"
                                   f"{suggest(name, self.infos)}", component=name)
+        self.isolated = {}   # component -> call timeout [s] (None: the default)
+        if not isinstance(isolate, bool):
+            isolate = list(isolate)
+            for name in isolate:
+                if name not in self.infos:
+                    raise MasterError(f"isolate: no component named '{name}'"
+                                      f"{suggest(name, self.infos)}", component=name)
         for name, info in self.infos.items():
-            self.kinds[name], self.solver_options[name] = self._kind(
-                name, info, dict(options.get(name, {})))
+            opts = dict(options.get(name, {}))
+            iso = _isolation(name, opts, isolate, call_timeout)
+            self.kinds[name], self.solver_options[name] = self._kind(name, info, opts)
+            if iso is not False:
+                if self.kinds[name] == "core":
+                    raise MasterError(f"component '{name}': isolation runs an FMU in a worker "
+                                      "process; the in-process cores (instances='core') have "
+                                      "no FMU to isolate", component=name)
+                self.isolated[name] = iso
         record = default_record(self.system, self.infos, record_defaults) + list(record)
         self.coupling = check_coupling(self.system, self.infos, params, record, no_feedthrough)
         self.load_time = _time.perf_counter() - t0
@@ -113,7 +136,7 @@ class CoSimulation:
         interface = "me" in its component options) is integrated by the master."""
         if self.kind == "core":
             return "core", None
-        path = self.system.component(name).path
+        path = self._paths[name]
         version = info.fmi_version
         if version != "2.0" and not version.startswith("3."):
             raise MasterError(f"component '{name}': {path} is an FMI {version} FMU; the masters "
@@ -147,10 +170,15 @@ class CoSimulation:
     def _load(self):
         t0 = _time.perf_counter()
         unzipped = unpack(self.system) if self.kind == "fmu" else {}
+        self._unzipped = list(unzipped.values())
         for comp in self.system.components:
             info = self.infos[comp.name]
             kind = self.kinds[comp.name]
-            if kind == "cs2":
+            if comp.name in self.isolated:
+                inst = WorkerInstance(comp.name, comp.path, kind, info, unzipped[comp.path],
+                                      self.logger, self.solver_options[comp.name],
+                                      self.isolated[comp.name])
+            elif kind == "cs2":
                 inst = FmuInstance(comp.name, comp.path, info, unzipped[comp.path], self.logger)
             elif kind == "cs3":
                 inst = Fmu3Instance(comp.name, comp.path, info, unzipped[comp.path], self.logger)
@@ -160,7 +188,6 @@ class CoSimulation:
             else:
                 inst = CoreInstance(comp.name, core_for(comp.path), info)
             self.instances[comp.name] = inst
-        self._unzipped = list(unzipped.values())
         self.load_time += _time.perf_counter() - t0
         self._loaded = True
 
@@ -235,11 +262,12 @@ class CoSimulation:
         def arrange(cp):
             plan = ExchangePlan(cp, self.loop_options)
             order = cp.order
+            position = {n: i for i, n in enumerate(order)}
             st.update(plan=plan, inst=[by_name[n] for n in order],
                       ins=[values[n] for n in order],
                       outs=[st.get("outs_by", {}).get(n) for n in order],
                       sources=[runs(links) or None for links in plan.links],
-                      rec=[(order.index(c), p) for c, p in rec_pos])
+                      rec=[(position[c], p) for c, p in rec_pos])
             self._plan = plan
 
         arrange(cp)
@@ -483,6 +511,8 @@ class CoSimulation:
             except Exception:
                 pass
         self.instances = {}
+        remove_unpacked(getattr(self, "_unzipped", ()))
+        self._unzipped = []
         self._loaded = False
 
 
@@ -496,6 +526,24 @@ def run_system(system, experiment: Experiment, csv_path: str | Path,
     if result.error is not None and raise_on_error:
         raise result.error
     return result
+
+
+def _isolation(name, opts, isolate, call_timeout):
+    """The call timeout of an isolated component (None: the default), or False if it runs in
+    this process: its options' isolate / call_timeout (popped from opts) over the master's."""
+    iso = opts.pop("isolate", None)
+    timeout = opts.pop("call_timeout", None)
+    if iso is not None and not isinstance(iso, bool):
+        raise MasterError(f"component '{name}': isolate must be true or false, not {iso!r}",
+                          component=name)
+    if iso is None:
+        iso = isolate if isinstance(isolate, bool) else name in set(isolate)
+    timeout = call_timeout if timeout is None else timeout
+    if timeout is not None and (isinstance(timeout, bool) or not isinstance(timeout, (int, float))
+                                or not timeout > 0 or not math.isfinite(timeout)):
+        raise MasterError(f"component '{name}': call_timeout must be a number of seconds > 0, "
+                          f"not {timeout!r}", component=name)
+    return (None if timeout is None else float(timeout)) if iso else False
 
 
 def _start(info, name):

@@ -14,6 +14,8 @@ class MasterError(RuntimeError):
         self.variable = variable
         self.time = time
         self.log = list(log)
+        #: the message without the FMU log (what a worker process sends back to the master)
+        self.reason = message
         if self.log:
             message += "\n  FMU log:\n" + "\n".join(f"    [{s}] {m}" for s, m in self.log)
         super().__init__(message)

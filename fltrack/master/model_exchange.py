@@ -52,7 +52,7 @@ from .exchange import ExchangePlan, LoopOptions
 from .experiment import MeExperiment, Progress, Result
 from .fmi_log import FMI_ERROR, STATUS, FmiLogger
 from .instances import fmi3_set
-from .system import model_infos, read_with_parameters, unpack
+from .system import model_infos, read_with_parameters, remove_unpacked, unpack
 from .wiring import check_coupling, default_record
 
 
@@ -502,9 +502,10 @@ class ModelExchange(MeEngine):
 
     def __init__(self, system, parameter_sets: Iterable[dict] = (), record: Iterable[str] = (),
                  echo_log: bool = False, record_defaults: bool = True,
-                 no_feedthrough: Iterable[str] = (), loop_options: LoopOptions | None = None):
+                 no_feedthrough: Iterable[str] = (), loop_options: LoopOptions | None = None,
+                 allow_external=False):
         t0 = _time.perf_counter()
-        self.system, params = read_with_parameters(system, parameter_sets)
+        self.system, params = read_with_parameters(system, parameter_sets, allow_external)
         self.infos = model_infos(self.system)
         for comp in self.system.components:
             info = self.infos[comp.name]
@@ -527,6 +528,7 @@ class ModelExchange(MeEngine):
     def _load(self, ex):
         cp = self.coupling
         unzipped = unpack(self.system)
+        self._unzipped = list(unzipped.values())
         for comp in self.system.components:
             self.instances[comp.name] = MeInstance(comp.name, comp.path, self.infos[comp.name],
                                                    unzipped[comp.path], self.logger)
@@ -620,6 +622,7 @@ class ModelExchange(MeEngine):
             finally:
                 for inst in self.instances.values():
                     inst.close()
+                remove_unpacked(getattr(self, "_unzipped", ()))
         wall = _time.perf_counter() - wall0
         completed = error is None and t >= ex.stop - 1e-9 * max(1.0, abs(ex.stop))
         if error is None and not completed:

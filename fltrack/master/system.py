@@ -1,5 +1,8 @@
 """Loading a system for a master: the SSP system file with its parameter sets, the model
 information of every component, the unpacked FMUs."""
+import atexit
+import shutil
+import tempfile
 from collections.abc import Iterable
 from pathlib import Path
 
@@ -8,29 +11,51 @@ from .errors import MasterError
 from .model_info import ModelInfo, model_info_from_fmu
 
 
-def read_with_parameters(system: str | Path | SystemDef,
-                         parameter_sets: Iterable[dict] = ()) -> tuple[SystemDef, dict]:
+def read_with_parameters(system: str | Path | SystemDef, parameter_sets: Iterable[dict] = (),
+                         allow_external=False) -> tuple[SystemDef, dict]:
     """(SystemDef, {component: {variable: Parameter}}) of a system file or SystemDef and
-    extra parameter sets, SSP errors as MasterError."""
+    extra parameter sets, SSP errors as MasterError.  allow_external: see
+    :func:`fltrack.ssp.read_system` (a SystemDef is taken as it is)."""
     try:
-        sysdef = system if not isinstance(system, (str, Path)) else read_system(system)
+        sysdef = (system if not isinstance(system, (str, Path))
+                  else read_system(system, allow_external=allow_external))
         return sysdef, component_parameters(sysdef, parameter_sets)
     except SspError as exc:
         raise MasterError(str(exc)) from None
 
 
+#: folders unpack() made that are not removed yet (removed at the latest at exit)
+_UNPACKED = set()
+
+
 def unpack(system: SystemDef) -> dict[Path, str]:
-    """{FMU path: unpacked folder} of a system's components (each FMU once)."""
+    """{FMU path: unpacked folder} of a system's components (each FMU once), in fresh
+    temporary folders: remove them with :func:`remove_unpacked` once the instances are
+    freed (what is left is removed at exit)."""
     from fmpy import extract
     unzipped = {}
     for comp in system.components:
         if comp.path not in unzipped:
+            folder = tempfile.mkdtemp(prefix="fltrack-fmu-")
+            _UNPACKED.add(folder)
+            unzipped[comp.path] = folder
             try:
-                unzipped[comp.path] = extract(str(comp.path))
+                extract(str(comp.path), unzipdir=folder)
             except Exception as exc:
+                remove_unpacked(unzipped.values())
                 raise MasterError(f"component '{comp.name}': cannot unpack {comp.path}: {exc}",
                                   component=comp.name) from None
     return unzipped
+
+
+def remove_unpacked(folders: Iterable[str]):
+    """Remove folders made by unpack() (after the instances using them are freed)."""
+    for folder in list(folders):
+        shutil.rmtree(folder, ignore_errors=True)
+        _UNPACKED.discard(folder)
+
+
+atexit.register(lambda: remove_unpacked(_UNPACKED))
 
 
 def model_infos(system: SystemDef) -> dict[str, ModelInfo]:

@@ -18,6 +18,7 @@ step solves it by iteration (:mod:`fltrack.master.exchange`).
 """
 import dataclasses
 import fnmatch
+import heapq
 import math
 from collections.abc import Iterable
 from dataclasses import dataclass, field
@@ -293,14 +294,25 @@ def feedthrough_order(names: list[str], links: dict,
     group_of = {n: k for k, g in enumerate(groups) for n in g}
     gdeps = {k: {group_of[d] for n in g for d in deps[n]} - {k} for k, g in enumerate(groups)}
     first = {k: min(pos[n] for n in g) for k, g in enumerate(groups)}
-    order, loops, done = [], [], set()
-    while len(done) < len(groups):
-        k = min((k for k in gdeps if k not in done and gdeps[k] <= done), key=first.get)
-        done.add(k)
+    # Kahn's algorithm, the ready group first in system order (a heap: linear-logarithmic)
+    waiting = {k: len(d) for k, d in gdeps.items()}
+    users = {k: [] for k in gdeps}
+    for k, d in gdeps.items():
+        for j in d:
+            users[j].append(k)
+    ready = [(first[k], k) for k, n in waiting.items() if n == 0]
+    heapq.heapify(ready)
+    order, loops = [], []
+    while ready:
+        _, k = heapq.heappop(ready)
         members = sorted(groups[k], key=pos.get)
         order += members
         if len(members) > 1 or members[0] in deps[members[0]]:
             loops.append(members)
+        for j in users[k]:
+            waiting[j] -= 1
+            if waiting[j] == 0:
+                heapq.heappush(ready, (first[j], j))
     return order, loops
 
 

@@ -10,6 +10,7 @@ Deliberately stricter than SSP 1.0 in one respect: the standard ignores a parame
 name matches nothing; fltrack reports it (a misspelt parameter silently ignored is a wrong
 simulation).  The check happens in the master, against the FMUs' model descriptions.
 """
+import hashlib
 import os
 import shutil
 import tempfile
@@ -21,6 +22,7 @@ from urllib.parse import unquote, urlparse
 from lxml import etree
 
 from .. import __version__
+from ..blocks import FMU_DIR
 from ..contract import UNITS
 
 SSD = "http://ssp-standard.org/SSP1/SystemStructureDescription"
@@ -163,7 +165,7 @@ def _read_parameter_set(path, root):
     return out
 
 
-def _read_bindings(path, el, base_dir):
+def _read_bindings(path, el, base_dir, roots=None, where=""):
     """Parameters from all ParameterBinding children of element el, in order (later wins)."""
     out = {}
     pbs = el.find(_q("ssd", "ParameterBindings"))
@@ -184,7 +186,7 @@ def _read_bindings(path, el, base_dir):
         if source:
             if pb.get("sourceBase", "SSD") != "SSD":
                 raise SspError(f"{_origin(path, pb)}: sourceBase='component' is not supported")
-            ssv = (base_dir / source).resolve()
+            ssv = _local_source(path, pb, "a parameter binding", source, base_dir, roots, where)
             if not ssv.is_file():
                 raise SspError(f"{_origin(path, pb)}: parameter file {source!r} not found "
                                f"(looked for {ssv})")
@@ -202,35 +204,118 @@ def _read_bindings(path, el, base_dir):
     return out
 
 
+def _private_dir(*parts):
+    """A folder under the temporary directory that only this user can write:
+    <tmp>/fltrack-<uid>/<parts> (created with mode 0700; refused if another user owns it or
+    others can write it, since a planted cache entry would be loaded as ours)."""
+    root = Path(tempfile.gettempdir()) / f"fltrack-{os.getuid()}"
+    try:
+        root.mkdir(mode=0o700, exist_ok=True)
+    except OSError as exc:
+        raise SspError(f"cannot create the cache folder {root}: {exc}") from None
+    st = root.lstat()
+    import stat
+    if not stat.S_ISDIR(st.st_mode) or st.st_uid != os.getuid() or st.st_mode & 0o022:
+        raise SspError(f"the cache folder {root} is not a private folder of this user "
+                       "(owner, permissions or a link): remove it")
+    folder = root.joinpath(*parts)
+    folder.mkdir(parents=True, exist_ok=True)
+    return folder
+
+
+def content_key(path, chunk=1 << 20):
+    """The SHA-256 of a file's bytes (hex): the cache key of its unpacked contents."""
+    h = hashlib.sha256()
+    with open(path, "rb") as fh:
+        while True:
+            block = fh.read(chunk)
+            if not block:
+                return h.hexdigest()
+            h.update(block)
+
+
 def _extract_ssp(path):
-    """Unpack an .ssp archive once into a cache folder; returns the folder."""
+    """Unpack an .ssp archive once into the cache, keyed by its contents (the same archive
+    anywhere, in any process, unpacks once); returns the folder."""
     path = Path(path).resolve()
-    stamp = f"{path.stat().st_size}-{int(path.stat().st_mtime_ns)}"
-    cache = Path(tempfile.gettempdir()) / "fltrack-ssp" / f"{path.stem}-{abs(hash(str(path)))}-{stamp}"
+    try:
+        key = content_key(path)
+    except OSError as exc:
+        raise SspError(f"cannot read {path}: {exc}") from None
+    parent = _private_dir("ssp")
+    cache = parent / key[:40]
     if not (cache / "SystemStructure.ssd").is_file():
+        tmp = Path(tempfile.mkdtemp(prefix="unpacking-", dir=parent))
         try:
             with zipfile.ZipFile(path) as zf:
-                tmp = Path(tempfile.mkdtemp(prefix="fltrack-ssp-"))
                 zf.extractall(tmp)
         except zipfile.BadZipFile:
+            shutil.rmtree(tmp, ignore_errors=True)
             raise SspError(f"{path}: not a valid .ssp (zip) archive") from None
-        cache.parent.mkdir(parents=True, exist_ok=True)
-        if cache.exists():
+        if cache.exists():   # incomplete: not unpacked by this code (renames are atomic)
             shutil.rmtree(cache, ignore_errors=True)
-        os.replace(tmp, cache)
+        try:
+            os.replace(tmp, cache)
+        except OSError:      # another process unpacked the same archive meanwhile
+            shutil.rmtree(tmp, ignore_errors=True)
     return cache
 
 
-def read_system(path):
+#: where a component source may come from besides the system file's own folder: fltrack's
+#: own FMU folder (what `fltrack build` wrote; the project's scenarios use it)
+TRUSTED_FOLDERS = (FMU_DIR,)
+
+
+def _confinement(path, packed, allow_external):
+    """(folders a source must lie in, or None for anywhere; what to call them)."""
+    if allow_external is True:
+        return None, ""
+    extra = [] if allow_external in (False, None) else [Path(f).resolve() for f in allow_external]
+    if packed:
+        return [path.parent.resolve()] + extra, "the .ssp archive (a packed system names its own resources)"
+    return ([path.parent.resolve()] + [Path(f).resolve() for f in TRUSTED_FOLDERS] + extra,
+            f"the system file's folder {path.parent}, fltrack's {FMU_DIR.name}/ folder"
+            + (f" and {', '.join(str(f) for f in extra)}" if extra else ""))
+
+
+def _local_source(path, el, what, source, base, roots, where):
+    """The resolved local path of a source attribute (a component's FMU, a parameter file):
+    URLs refused, file: URIs taken as paths, and a path outside roots (None: anywhere)
+    refused, each with a named error."""
+    parsed = urlparse(source)
+    if parsed.scheme == "file":
+        if parsed.netloc not in ("", "localhost"):
+            raise SspError(f"{_origin(path, el)}: {what} has source {source!r}: a file URI of "
+                           f"another host ({parsed.netloc}); only local files are read")
+        target = base / unquote(parsed.path)
+    elif len(parsed.scheme) > 1:    # one letter: a Windows drive
+        raise SspError(f"{_origin(path, el)}: {what} has source {source!r}: a {parsed.scheme}: "
+                       "URL; fltrack reads local files only (fetch it yourself and name the file)")
+    else:
+        target = base / source
+    target = target.resolve()
+    if roots is not None and not any(target.is_relative_to(r) for r in roots):
+        raise SspError(f"{_origin(path, el)}: {what} has source {source!r}, which resolves to "
+                       f"{target}, outside {where}; sources from elsewhere load only when "
+                       "allowed: allow_external in the scenario, or --allow-external")
+    return target
+
+
+def read_system(path, allow_external=False):
     """Read a system from an .ssd file, an .ssp archive or a folder holding
-    SystemStructure.ssd.  Component sources are resolved relative to the SSD."""
+    SystemStructure.ssd.  Component sources (and parameter files) are resolved relative to
+    the SSD and must lie inside its folder or fltrack's fmus/ folder -- for an .ssp, inside
+    the archive -- unless allow_external is True (anywhere) or a list of further folders;
+    URL sources are refused (SspError naming the component and the source)."""
     path = Path(path)
+    packed = False
     if path.is_dir():
         path = path / "SystemStructure.ssd"
     elif path.suffix == ".ssp":
         if not path.is_file():
             raise SspError(f"system file {path} not found")
         path = _extract_ssp(path) / "SystemStructure.ssd"
+        packed = True
     if not path.is_file():
         raise SspError(f"system file {path} not found")
     root = _parse(path)
@@ -243,7 +328,9 @@ def read_system(path):
     if sysel is None:
         raise SspError(f"{path}: no ssd:System element")
     base = path.parent
+    roots, where = _confinement(path, packed, allow_external)
     components = []
+    seen = set()
     elements = sysel.find(_q("ssd", "Elements"))
     for el in ([] if elements is None else elements):
         if not isinstance(el.tag, str):
@@ -256,8 +343,9 @@ def read_system(path):
         name = el.get("name")
         if not name:
             raise SspError(f"{_origin(path, el)}: component without a name")
-        if any(c.name == name for c in components):
+        if name in seen:
             raise SspError(f"{_origin(path, el)}: duplicate component name {name!r}")
+        seen.add(name)
         mime = el.get("type", FMU_MIME)
         if mime != FMU_MIME:
             raise SspError(f"{_origin(path, el)}: component {name!r} has type {mime!r}; only FMUs "
@@ -265,8 +353,7 @@ def read_system(path):
         source = el.get("source")
         if not source:
             raise SspError(f"{_origin(path, el)}: component {name!r} has no source")
-        if source.startswith("file:"):
-            source = unquote(urlparse(source).path)
+        fmu = _local_source(path, el, f"component {name!r}", source, base, roots, where)
         connectors = []
         cons = el.find(_q("ssd", "Connectors"))
         for c in ([] if cons is None else cons.findall(_q("ssd", "Connector"))):
@@ -276,8 +363,8 @@ def read_system(path):
                     typ = etree.QName(t).localname
                     unit = t.get("unit", "")
             connectors.append(Connector(c.get("name"), c.get("kind", "unspecified"), typ, unit))
-        comp = ComponentDef(name, source, (base / source).resolve(), connectors,
-                            _read_bindings(path, el, base), _origin(path, el))
+        comp = ComponentDef(name, source, fmu, connectors,
+                            _read_bindings(path, el, base, roots, where), _origin(path, el))
         components.append(comp)
     connections = []
     cons = sysel.find(_q("ssd", "Connections"))
@@ -295,7 +382,7 @@ def read_system(path):
         start = float(de.get("startTime")) if de.get("startTime") else None
         stop = float(de.get("stopTime")) if de.get("stopTime") else None
     return SystemDef(sysel.get("name") or root.get("name"), components, connections,
-                     _read_bindings(path, sysel, base), start, stop, path,
+                     _read_bindings(path, sysel, base, roots, where), start, stop, path,
                      sysel.get("description", ""))
 
 

@@ -298,13 +298,13 @@ def study(scenario, steps=DEFAULT_STEPS, algorithms=("gauss-seidel", "jacobi"), 
     "reference" says which, and why."""
     ex = scenario.experiment
     grid_dt = common_interval(steps)
-    names = names or vehicles(scenario.system)
+    names = names or vehicles(scenario.system_def())
     nfev = None
     if truth is None:
         if reference not in ("auto", "monolithic", "richardson"):
             raise MasterError(f"reference must be 'auto', 'monolithic' or 'richardson', not "
                               f"{reference!r}")
-        why = missing_core(scenario.system) if reference != "richardson" else None
+        why = missing_core(scenario.system_def()) if reference != "richardson" else None
         if reference == "monolithic" and why:
             raise MasterError(f"no monolithic reference: {why}")
         if reference == "richardson" or why:
@@ -320,7 +320,7 @@ def study(scenario, steps=DEFAULT_STEPS, algorithms=("gauss-seidel", "jacobi"), 
                         "table": {}, "fits": {}, "limits": {}, "instances": instances}
         else:
             notes = []
-            system = core_system(scenario.system, notes)
+            system = core_system(scenario.system_def(), notes)
             grid = np.arange(ex.start, ex.stop + 0.5 * grid_dt, grid_dt)
             progress(f"monolithic reference (DOP853, rtol = atol = {rtol:g}) on a {grid_dt:g} s grid ...")
             for n in notes:

@@ -45,7 +45,7 @@ def run_scenario(scenario: Scenario, out: str | Path, *, model_exchange: bool = 
                   for k, d in ME_DEFAULTS.items()}
         mex = MeExperiment(ex.start, ex.stop, ex.output_interval or ex.step, **chosen)
         notes = []
-        sim = ModelExchange(me_variant(scenario.system, notes), scenario.parameter_sets(),
+        sim = ModelExchange(me_variant(scenario.system_def(), notes), scenario.parameter_sets(),
                             scenario.record, **scenario.master_options(model_exchange=True))
         scheme = f"model exchange ({mex.method}, rtol {mex.rtol:g}, atol {mex.atol:g})"
         log(f"  system {scenario.system}, {scheme}, t = {ex.start:g} .. {ex.stop:g} s")
@@ -82,6 +82,8 @@ def run_scenario(scenario: Scenario, out: str | Path, *, model_exchange: bool = 
             if (result.stats or {}).get(key):
                 info[key] = result.stats[key]
         info["components"] = {n: k for n, k in sim.kinds.items()}
+        if sim.isolated:
+            info["isolated"] = sorted(sim.isolated)
     report = RunReport(result, info)
     if result.rows >= 2:
         from .plots import agents_of, formation_metrics, plot_formation, plot_run
@@ -144,6 +146,14 @@ def header_lines(sim) -> list[str]:
                    f"({o.method}, tolerance {o.tolerance:g}, at most {o.max_iterations} "
                    "iterations)")
     out += [f"warning: {w}" for w in cp.warnings]
+    if sim.isolated:
+        from ..master.isolation import DEFAULT_CALL_TIMEOUT
+        timeouts = sorted({DEFAULT_CALL_TIMEOUT if t is None else t
+                           for t in sim.isolated.values()})
+        who = ("every FMU" if len(sim.isolated) == len(kinds)
+               else ", ".join(sorted(sim.isolated)))
+        out.append(f"isolation: {who} in a worker process of its own (call timeout "
+                   f"{', '.join(f'{t:g}' for t in timeouts)} s)")
     return out
 
 

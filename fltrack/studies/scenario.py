@@ -5,6 +5,9 @@ scenario only says which ones, plus optional command-line overrides.
     description = "Section IV case (iii)"
     system = "quadrotor/SystemStructure.ssd"       # .ssd, .ssp or folder, relative to this file
     parameter_sets = ["quadrotor/case_iii.ssv"]    # applied in order, after the SSD's bindings
+    allow_external = ["../vendor"]                 # optional: folders (relative to this file)
+                                                   # component sources may come from besides
+                                                   # the system's folder and fmus/; true: any
 
     [experiment]
     start = 0.0
@@ -23,8 +26,12 @@ scenario only says which ones, plus optional command-line overrides.
     loop_method = "auto"                           # algebraic loops: "fixed-point", "newton"
     loop_tolerance = 1e-10
     loop_max_iterations = 100
+    isolate = true                                 # every FMU in a worker process of its own
+    call_timeout = 60.0                            # isolated: seconds before an FMU is hung
 
     [components.plant]                             # per component, all optional
+    isolate = true                                 # this FMU in a worker process
+    call_timeout = 5.0
     interface = "me"                               # step a CS+ME FMU as Model Exchange
     method = "DOP853"                              # Model Exchange: the master's integrator
     rtol = 1e-8
@@ -51,6 +58,16 @@ class Scenario:
     description: str = ""
     coupling: dict = field(default_factory=dict)   # the [coupling] table
     components: dict = field(default_factory=dict)  # the [components.<name>] tables
+    #: component sources from outside the system's folder: False, True (anywhere) or folders
+    allow_external: object = False
+
+    def system_def(self):
+        """The scenario's system, read with its allow_external (SystemDef)."""
+        from ..ssp import read_system
+        try:
+            return read_system(self.system, allow_external=self.allow_external)
+        except SspError as exc:
+            raise MasterError(str(exc)) from None
 
     def master_options(self, model_exchange=False):
         """Keyword arguments of CoSimulation (or, with model_exchange, ModelExchange) from the
@@ -59,11 +76,13 @@ class Scenario:
         c = self.coupling
         loops = LoopOptions(**{k: c[f"loop_{k}"] for k in ("method", "tolerance", "max_iterations")
                                if f"loop_{k}" in c})
-        out = {"no_feedthrough": list(c.get("no_feedthrough", [])), "loop_options": loops}
+        out = {"no_feedthrough": list(c.get("no_feedthrough", [])), "loop_options": loops,
+               "allow_external": self.allow_external}
         if not model_exchange:
             out.update(feedthrough=c.get("feedthrough", "declared"),
                        measure_feedthrough=bool(c.get("measure_feedthrough", False)),
-                       component_options={k: dict(v) for k, v in self.components.items()})
+                       component_options={k: dict(v) for k, v in self.components.items()},
+                       isolate=c.get("isolate", False), call_timeout=c.get("call_timeout"))
         return out
 
     def parameter_sets(self):
@@ -127,7 +146,7 @@ def load_scenario(ref):
         raise MasterError(f"scenario {path}: not valid TOML: {exc}") from None
     base = path.parent
     allowed = {"description", "system", "parameter_sets", "experiment", "record", "parameters",
-               "coupling", "components"}
+               "coupling", "components", "allow_external"}
     unknown = set(data) - allowed
     if unknown:
         raise MasterError(f"scenario {path.name}: unknown keys {sorted(unknown)} (allowed: "
@@ -152,20 +171,31 @@ def load_scenario(ref):
     record = list(data.get("record", {}).get("variables", []))
     coupling = dict(data.get("coupling", {}))
     unknown = set(coupling) - {"no_feedthrough", "feedthrough", "measure_feedthrough",
-                               "loop_method", "loop_tolerance", "loop_max_iterations"}
+                               "loop_method", "loop_tolerance", "loop_max_iterations",
+                               "isolate", "call_timeout"}
     if unknown:
         raise MasterError(f"scenario {path.name}: unknown [coupling] keys {sorted(unknown)}")
+    if not isinstance(coupling.get("isolate", False), bool):
+        raise MasterError(f"scenario {path.name}: [coupling] isolate must be true or false, not "
+                          f"{coupling['isolate']!r}")
+    external = data.get("allow_external", False)
+    if isinstance(external, list) and all(isinstance(f, str) for f in external):
+        external = [(base / f).resolve() for f in external]
+    elif not isinstance(external, bool):
+        raise MasterError(f"scenario {path.name}: allow_external must be true, false or a list "
+                          f"of folders, not {external!r}")
     components = data.get("components", {})
     if not isinstance(components, dict) or not all(isinstance(v, dict) for v in components.values()):
         raise MasterError(f"scenario {path.name}: [components] must hold one table per "
                           "component ([components.plant])")
     return Scenario(path.stem, path, system, files, experiment, record,
                     dict(data.get("parameters", {})), data.get("description", ""), coupling,
-                    {k: dict(v) for k, v in components.items()})
+                    {k: dict(v) for k, v in components.items()}, external)
 
 
 def with_options(scenario, step=None, stop=None, algorithm=None, output_interval=None,
-                 overrides=None, adaptive=None, tolerance=None, coupling=None):
+                 overrides=None, adaptive=None, tolerance=None, coupling=None,
+                 allow_external=None):
     """A copy with command-line options applied.  A new step keeps the output interval a
     multiple of it (the interval becomes max(interval, step) rounded to a multiple)."""
     ex = scenario.experiment
@@ -191,4 +221,6 @@ def with_options(scenario, step=None, stop=None, algorithm=None, output_interval
         new = replace(new, coupling={**scenario.coupling, **coupling})
     if overrides:
         new = replace(new, overrides={**scenario.overrides, **dict(overrides)})
+    if allow_external:
+        new = replace(new, allow_external=True)
     return new

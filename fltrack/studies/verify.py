@@ -97,7 +97,7 @@ def run_me(scenario, grid_dt, out_csv, method="DOP853", rtol=1e-10, atol=1e-10, 
            notes=None):
     """The coupled-ME run of a scenario on the grid; returns (Result, Results)."""
     ex = scenario.experiment
-    me = ModelExchange(me_variant(scenario.system, notes), scenario.parameter_sets(), list(record),
+    me = ModelExchange(me_variant(scenario.system_def(), notes), scenario.parameter_sets(), list(record),
                        **scenario.master_options(model_exchange=True))
     result = me.run(MeExperiment(ex.start, ex.stop, grid_dt, method, rtol, atol), out_csv)
     if result.error is not None:
@@ -110,9 +110,9 @@ def monolithic_check(scenario, grid, o_me, method, rtol, atol, notes=None, names
     some component has no in-process core and no fltrack twin.  o_me: positions() of the
     vehicles names."""
     from ..master.monolithic import monolithic_solution
-    system = core_system(scenario.system, notes)
+    system = core_system(scenario.system_def(), notes)
     if system is None:
-        return None, missing_core(scenario.system)
+        return None, missing_core(scenario.system_def())
     ref = monolithic_solution(system, scenario.parameter_sets(), position_columns(names), grid[0],
                     grid[-1], grid, rtol=rtol, atol=atol, method=method)
     return max_deviation(o_me, positions(ref.column, names)), ref.nfev
@@ -133,8 +133,8 @@ def verify(scenario, steps=VERIFY_STEPS, algorithms=("gauss-seidel", "jacobi"), 
         raise MasterError(f"reference must be one of {', '.join(REFERENCES)}, not {reference!r}")
     out_dir = Path(out_dir or tempfile.mkdtemp(prefix="fltrack-verify-"))
     out_dir.mkdir(parents=True, exist_ok=True)
-    names = vehicles(scenario.system)
-    why_not_me = missing_me(scenario.system)
+    names = vehicles(scenario.system_def())
+    why_not_me = missing_me(scenario.system_def())
     if reference == "me" and why_not_me:
         raise MasterError(f"no coupled-ME reference: {why_not_me}")
     use_me = reference == "me" or (reference == "auto" and why_not_me is None)

@@ -189,7 +189,8 @@ def write_plan(scenario, plan_path, work_dir=None, step=None, stop=None, record=
     from ..studies.scenario import load_scenario, with_options
     sc = load_scenario(scenario) if not hasattr(scenario, "experiment") else scenario
     sc = with_options(sc, step=step, output_interval=step, stop=stop)
-    sim = CoSimulation(sc.system, sc.parameter_sets(), sc.record + list(record))
+    sim = CoSimulation(sc.system, sc.parameter_sets(), sc.record + list(record),
+                       allow_external=sc.allow_external)
     plan_path = Path(plan_path)
     work_dir = Path(work_dir) if work_dir is not None else plan_path.parent / "unzipped"
     work_dir.mkdir(parents=True, exist_ok=True)
