@@ -1,6 +1,9 @@
 """What the masters know of a model before loading it: its variables and which inputs each
 output depends on directly, read from an FMU's modelDescription.xml (FMI 2.0 or 3.0) or
 from one of fltrack's interface tables."""
+import os
+import re
+import zipfile
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -59,12 +62,72 @@ class ModelInfo:
         return out
 
 
+#: limits of what a master reads from an FMU before fmpy parses its model description (a
+#: parsed variable costs about 2 kB: 10^6 of them took 2.2 GB); environment variables raise them
+LIMITS = {"FLTRACK_MAX_MODEL_DESCRIPTION_MB": 64, "FLTRACK_MAX_VARIABLES": 200_000}
+
+#: the start of a variable element: FMI 2 ScalarVariable, FMI 3 the type-named elements
+_VARIABLE_TAGS = {
+    "2": re.compile(rb"<ScalarVariable[\s>/]"),
+    "3": re.compile(rb"<(?:Float32|Float64|Int8|UInt8|Int16|UInt16|Int32|UInt32|Int64|UInt64"
+                    rb"|Boolean|String|Binary|Enumeration|Clock)[\s>/]")}
+
+
+def _limit(name):
+    raw = os.environ.get(name)
+    if raw is None:
+        return LIMITS[name]
+    try:
+        value = int(raw)
+    except ValueError:
+        raise MasterError(f"environment variable {name} = {raw!r} is not a whole number") from None
+    if value <= 0:
+        raise MasterError(f"environment variable {name} = {raw!r} must be > 0")
+    return value
+
+
+def check_model_description_size(path: Path):
+    """Refuse an FMU whose modelDescription.xml is larger than the limit (read, not taken
+    from the zip header) or declares more variables than the limit (counted in the bytes,
+    before anything is parsed).  Errors name the FMU, the figure, the limit and the
+    environment variable that raises it.  A file that is no zip is left to fmpy."""
+    max_mb = _limit("FLTRACK_MAX_MODEL_DESCRIPTION_MB")
+    max_vars = _limit("FLTRACK_MAX_VARIABLES")
+    max_bytes = max_mb << 20
+    try:
+        with zipfile.ZipFile(path) as zf:
+            try:
+                info = zf.getinfo("modelDescription.xml")
+            except KeyError:
+                return
+            if info.file_size > max_bytes:
+                size = info.file_size
+                data = None
+            else:
+                with zf.open(info) as fh:
+                    data = fh.read(max_bytes + 1)
+                size = len(data)
+    except (zipfile.BadZipFile, OSError):
+        return
+    if size > max_bytes:
+        raise MasterError(f"FMU {path}: modelDescription.xml has {size / 2 ** 20:.1f} MB, more "
+                          f"than the limit of {max_mb} MB (FLTRACK_MAX_MODEL_DESCRIPTION_MB "
+                          "raises it)")
+    version = "3" if re.search(rb'fmiVersion\s*=\s*["\']3', data[:65536]) else "2"
+    n = len(_VARIABLE_TAGS[version].findall(data))
+    if n > max_vars:
+        raise MasterError(f"FMU {path}: modelDescription.xml declares {n} variables, more than "
+                          f"the limit of {max_vars} (FLTRACK_MAX_VARIABLES raises it)")
+
+
 def model_info_from_fmu(path: str | Path) -> ModelInfo:
-    """ModelInfo from an FMU's modelDescription.xml (via fmpy)."""
+    """ModelInfo from an FMU's modelDescription.xml (via fmpy), after the size limits
+    (:func:`check_model_description_size`)."""
     from fmpy import read_model_description
     path = Path(path)
     if not path.is_file():
         raise MasterError(not_found(path, "FMU"))
+    check_model_description_size(path)
     try:
         md = read_model_description(str(path), validate=False)
     except Exception as exc:

@@ -60,10 +60,12 @@ atexit.register(lambda: remove_unpacked(_UNPACKED))
 
 def model_infos(system: SystemDef) -> dict[str, ModelInfo]:
     """{component: ModelInfo} read from each component's FMU (errors name the component)."""
-    infos = {}
+    infos, read = {}, {}
     for comp in system.components:
         try:
-            infos[comp.name] = model_info_from_fmu(comp.path)
+            if comp.path not in read:   # many components of one FMU: read it once
+                read[comp.path] = model_info_from_fmu(comp.path)
+            infos[comp.name] = read[comp.path]
         except MasterError as exc:
             raise MasterError(f"{comp.origin}: component '{comp.name}': {exc}",
                               component=comp.name) from None

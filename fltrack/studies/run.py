@@ -85,9 +85,11 @@ def run_scenario(scenario: Scenario, out: str | Path, *, model_exchange: bool = 
         if sim.isolated:
             info["isolated"] = sorted(sim.isolated)
     report = RunReport(result, info)
-    if result.rows >= 2:
+    res = Results(csv_path) if result.rows >= 2 else None
+    # the headline figures and plots are a vehicle's (a system without one: rows only)
+    if res is not None and all(res.components_with(v) for v in ("o_world", "target_pos",
+                                                                   "ref_pos")):
         from .plots import agents_of, formation_metrics, plot_formation, plot_run
-        res = Results(csv_path)
         formation = len(agents_of(res)) > 1
         info.update(formation_summary(formation_metrics(res), res.time) if formation
                     else summary(res))
