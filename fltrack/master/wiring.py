@@ -185,7 +185,7 @@ def check_coupling(system, infos: dict[str, ModelInfo], parameters: dict,
         warnings.append(f"{len(names_)} parameter value(s) of {comp}: {why}, so the units "
                         f"cannot be checked; values set unchanged ({_shown(names_)})")
     # record list
-    rec = []
+    rec, recorded = [], set()
     for full in record:
         comp, dot, var = full.partition(".")
         if not dot or comp not in infos:
@@ -199,16 +199,15 @@ def check_coupling(system, infos: dict[str, ModelInfo], parameters: dict,
         if v.type != "Real":
             raise MasterError(f"record: '{full}' is {v.type}; only Real variables are recorded",
                               component=comp, variable=var)
-        if (comp, var) not in rec:
+        if (comp, var) not in recorded:
+            recorded.add((comp, var))
             rec.append((comp, var))
     order, loops = feedthrough_order(names, links, infos)
     fetch = {n: [] for n in names}
-    for comp in names:
-        for link in links[comp]:
-            if link.src_var not in fetch[link.src]:
-                fetch[link.src].append(link.src_var)
-    for comp, var in rec:
-        if var not in fetch[comp]:
+    fetched = set()   # (component, variable): a set, as a component may feed many inputs
+    for comp, var in [(l.src, l.src_var) for n in names for l in links[n]] + rec:
+        if (comp, var) not in fetched:
+            fetched.add((comp, var))
             fetch[comp].append(var)
     for comp in names:
         undeclared = sorted(infos[comp].undeclared)

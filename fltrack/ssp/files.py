@@ -329,6 +329,7 @@ def read_system(path, allow_external=False):
         raise SspError(f"{path}: no ssd:System element")
     base = path.parent
     roots, where = _confinement(path, packed, allow_external)
+    resolved = {}   # source -> path: many components of one FMU resolve it once
     components = []
     seen = set()
     elements = sysel.find(_q("ssd", "Elements"))
@@ -353,7 +354,10 @@ def read_system(path, allow_external=False):
         source = el.get("source")
         if not source:
             raise SspError(f"{_origin(path, el)}: component {name!r} has no source")
-        fmu = _local_source(path, el, f"component {name!r}", source, base, roots, where)
+        fmu = resolved.get(source)
+        if fmu is None:
+            fmu = resolved[source] = _local_source(path, el, f"component {name!r}", source,
+                                                   base, roots, where)
         connectors = []
         cons = el.find(_q("ssd", "Connectors"))
         for c in ([] if cons is None else cons.findall(_q("ssd", "Connector"))):
