@@ -141,3 +141,38 @@ def test_isolated_runs_are_identical_to_in_process_ones(scenario, tmp_path):
     b = run(scenario, tmp_path / "b", "none", "--isolate")
     assert a[0] == b[0] == 0, (a[1], b[1])
     assert a[2] == b[2] and len(a[2]) == 11
+
+
+def test_one_component_isolated_by_the_scenario(scenario, tmp_path):
+    """[components.f] isolate = true, call_timeout = 2: only f in a worker, its hang named."""
+    import json
+    toml = scenario.parent / "faults_f.toml"
+    toml.write_text(scenario.read_text() + "\n[components.f]\nisolate = true\ncall_timeout = 2\n")
+    rc, stderr, rows, error_txt = run(toml, tmp_path, "hang")
+    assert_stopped(rc, stderr, rows, error_txt, "component 'f' (faulty.fmu): no answer in "
+                                                "fmi2DoStep at t = 0.5 s within the call timeout "
+                                                "of 2 s")
+    assert json.loads((tmp_path / "summary.json").read_text())["isolated"] == ["f"]
+
+
+def test_isolation_runs_every_kind_of_component_bit_for_bit(fmus3, tmp_path):
+    """Case (iii) for 1 s with the FMI 3 plant stepped as Model Exchange by the master, the
+    FMI 2 exosystem and the FMI 3 controller (Co-Simulation), in-process and isolated: the
+    same CSV, byte for byte."""
+    from fltrack.master import CoSimulation
+    from fltrack.studies.scenario import load_scenario, with_options
+    sc = with_options(load_scenario("case_iii"), stop=1.0)
+    csv_text = []
+    for isolate in (False, True):
+        system = sc.system_def()
+        system.component("plant").path = fmus3["plant"]
+        system.component("controller").path = fmus3["controller"]
+        sim = CoSimulation(system, sc.parameter_sets(), sc.record, isolate=isolate,
+                           component_options={"plant": {"interface": "me"}})
+        result = sim.run(sc.experiment, tmp_path / f"{isolate}.csv")
+        assert result.completed, result.error
+        assert sim.kinds == {"plant": "me", "exosystem": "cs2", "controller": "cs3"}
+        assert set(sim.isolated) == ({"plant", "exosystem", "controller"} if isolate else set())
+        csv_text.append((tmp_path / f"{isolate}.csv").read_text())
+    # the header, then t = 0 .. 1 s every 0.05 s
+    assert csv_text[0] == csv_text[1] and csv_text[0].count("\n") == 22

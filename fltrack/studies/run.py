@@ -51,6 +51,10 @@ def run_scenario(scenario: Scenario, out: str | Path, *, model_exchange: bool = 
         log(f"  system {scenario.system}, {scheme}, t = {ex.start:g} .. {ex.stop:g} s")
         for n in notes:
             log(f"  {n}")
+        if scenario.coupling.get("isolate") or any(c.get("isolate")
+                                                   for c in scenario.components.values()):
+            log("  note: isolation applies to co-simulation; the coupled model exchange runs "
+                "the FMUs in this process")
         cp = sim.coupling
         for line in cp.feedthrough_notes + [
                 f"algebraic loop {{{', '.join(loop)}}}: solved at every right-hand side"
