@@ -167,8 +167,9 @@ def test_agrees_with_the_python_plant_loop(run_case, c_plant_fmu, case, o_bound)
 # ------------------------------------------------------------------ 3. broken copies
 def _broken_system(c_plant_fmu, fmus, folder, edit):
     """folder/quadrotor_c/SystemStructure.ssd whose plant is a copy of c_plant.fmu with
-    edit(modelDescription text) applied; the other FMUs are the usual ones."""
-    fmu_dir = folder / "fmus"
+    edit(modelDescription text) applied; the other FMUs are the usual ones, copied beside
+    the system file (component sources are confined to its folder)."""
+    fmu_dir = folder / "quadrotor_c" / "fmus"
     fmu_dir.mkdir(parents=True)
     with zipfile.ZipFile(c_plant_fmu) as src, \
             zipfile.ZipFile(fmu_dir / "c_plant.fmu", "w", zipfile.ZIP_DEFLATED) as dst:
@@ -181,7 +182,7 @@ def _broken_system(c_plant_fmu, fmus, folder, edit):
             dst.writestr(info, data)
     for block in ("exosystem", "controller"):
         shutil.copy(fmus[block], fmu_dir / f"{block}.fmu")
-    return write_quadrotor_c(folder / "quadrotor_c", fmu_dir="../fmus")[0]
+    return write_quadrotor_c(folder / "quadrotor_c", fmu_dir="fmus")[0]
 
 
 def _variable(name, attr, old, new):
