@@ -161,13 +161,21 @@ def build_fixture(src, folder, fmi3=False):
 def swapped_scenario(folder, block, fmu, case="case_iii"):
     """A copy of the paper's scenario `case` in folder whose system has fltrack's FMU of
     `block` replaced by `fmu` -- only that component's source in the system file changes
-    (the other sources point at fltrack's fmus/).  Returns the scenario TOML's path."""
+    (the other sources point at fltrack's fmus/).  An fmu from outside fmus/ is copied
+    beside the system file (component sources are confined to its folder and fmus/).
+    Returns the scenario TOML's path."""
+    import shutil
     from ..blocks import FMU_DIR, SCENARIO_DIR
     folder = Path(folder)
     folder.mkdir(parents=True, exist_ok=True)
     ssd = (SCENARIO_DIR / "quadrotor" / "SystemStructure.ssd").read_text()
     old = f'source="../../fmus/{block}.fmu"'
     assert ssd.count(old) == 1, old
+    fmu = Path(fmu)
+    if not fmu.resolve().is_relative_to(FMU_DIR.resolve()):
+        if fmu.resolve() != (folder / fmu.name).resolve():
+            shutil.copyfile(fmu, folder / fmu.name)
+        fmu = Path(fmu.name)
     ssd = ssd.replace(old, f'source="{fmu}"').replace('source="../../fmus/', f'source="{FMU_DIR}/')
     (folder / "SystemStructure.ssd").write_text(ssd)
     text = (SCENARIO_DIR / f"{case}.toml").read_text()
