@@ -18,6 +18,7 @@ step solves it by iteration (:mod:`fltrack.master.exchange`).
 """
 import dataclasses
 import fnmatch
+import heapq
 import math
 from collections.abc import Iterable
 from dataclasses import dataclass, field
@@ -184,7 +185,7 @@ def check_coupling(system, infos: dict[str, ModelInfo], parameters: dict,
         warnings.append(f"{len(names_)} parameter value(s) of {comp}: {why}, so the units "
                         f"cannot be checked; values set unchanged ({_shown(names_)})")
     # record list
-    rec = []
+    rec, recorded = [], set()
     for full in record:
         comp, dot, var = full.partition(".")
         if not dot or comp not in infos:
@@ -198,16 +199,15 @@ def check_coupling(system, infos: dict[str, ModelInfo], parameters: dict,
         if v.type != "Real":
             raise MasterError(f"record: '{full}' is {v.type}; only Real variables are recorded",
                               component=comp, variable=var)
-        if (comp, var) not in rec:
+        if (comp, var) not in recorded:
+            recorded.add((comp, var))
             rec.append((comp, var))
     order, loops = feedthrough_order(names, links, infos)
     fetch = {n: [] for n in names}
-    for comp in names:
-        for link in links[comp]:
-            if link.src_var not in fetch[link.src]:
-                fetch[link.src].append(link.src_var)
-    for comp, var in rec:
-        if var not in fetch[comp]:
+    fetched = set()   # (component, variable): a set, as a component may feed many inputs
+    for comp, var in [(l.src, l.src_var) for n in names for l in links[n]] + rec:
+        if (comp, var) not in fetched:
+            fetched.add((comp, var))
             fetch[comp].append(var)
     for comp in names:
         undeclared = sorted(infos[comp].undeclared)
@@ -293,14 +293,25 @@ def feedthrough_order(names: list[str], links: dict,
     group_of = {n: k for k, g in enumerate(groups) for n in g}
     gdeps = {k: {group_of[d] for n in g for d in deps[n]} - {k} for k, g in enumerate(groups)}
     first = {k: min(pos[n] for n in g) for k, g in enumerate(groups)}
-    order, loops, done = [], [], set()
-    while len(done) < len(groups):
-        k = min((k for k in gdeps if k not in done and gdeps[k] <= done), key=first.get)
-        done.add(k)
+    # Kahn's algorithm, the ready group first in system order (a heap: linear-logarithmic)
+    waiting = {k: len(d) for k, d in gdeps.items()}
+    users = {k: [] for k in gdeps}
+    for k, d in gdeps.items():
+        for j in d:
+            users[j].append(k)
+    ready = [(first[k], k) for k, n in waiting.items() if n == 0]
+    heapq.heapify(ready)
+    order, loops = [], []
+    while ready:
+        _, k = heapq.heappop(ready)
         members = sorted(groups[k], key=pos.get)
         order += members
         if len(members) > 1 or members[0] in deps[members[0]]:
             loops.append(members)
+        for j in users[k]:
+            waiting[j] -= 1
+            if waiting[j] == 0:
+                heapq.heappush(ready, (first[j], j))
     return order, loops
 
 

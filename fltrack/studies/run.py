@@ -47,7 +47,7 @@ def run_scenario(scenario: Scenario, out: str | Path, *, model_exchange: bool = 
                   for k, d in ME_DEFAULTS.items()}
         mex = MeExperiment(ex.start, ex.stop, ex.output_interval or ex.step, **chosen)
         notes = []
-        sim = ModelExchange(me_variant(scenario.system, notes), scenario.parameter_sets(),
+        sim = ModelExchange(me_variant(scenario.system_def(), notes), scenario.parameter_sets(),
                             scenario.record, **scenario.master_options(model_exchange=True))
         scheme = f"model exchange ({mex.method}, rtol {mex.rtol:g}, atol {mex.atol:g})"
         if mex.method in IMPLICIT:
@@ -55,6 +55,10 @@ def run_scenario(scenario: Scenario, out: str | Path, *, model_exchange: bool = 
         log(f"  system {scenario.system}, {scheme}, t = {ex.start:g} .. {ex.stop:g} s")
         for n in notes:
             log(f"  {n}")
+        if scenario.coupling.get("isolate") or any(c.get("isolate")
+                                                   for c in scenario.components.values()):
+            log("  note: isolation applies to co-simulation; the coupled model exchange runs "
+                "the FMUs in this process")
         cp = sim.coupling
         for line in cp.feedthrough_notes + [
                 f"algebraic loop {{{', '.join(loop)}}}: solved at every right-hand side"
@@ -86,10 +90,14 @@ def run_scenario(scenario: Scenario, out: str | Path, *, model_exchange: bool = 
             if (result.stats or {}).get(key):
                 info[key] = result.stats[key]
         info["components"] = {n: k for n, k in sim.kinds.items()}
+        if sim.isolated:
+            info["isolated"] = sorted(sim.isolated)
     report = RunReport(result, info)
-    if result.rows >= 2:
+    res = Results(csv_path) if result.rows >= 2 else None
+    # the headline figures and plots are a vehicle's (a system without one: rows only)
+    if res is not None and all(res.components_with(v) for v in ("o_world", "target_pos",
+                                                                   "ref_pos")):
         from .plots import agents_of, formation_metrics, plot_formation, plot_run
-        res = Results(csv_path)
         formation = len(agents_of(res)) > 1
         info.update(formation_summary(formation_metrics(res), res.time) if formation
                     else summary(res))
@@ -148,6 +156,14 @@ def header_lines(sim) -> list[str]:
                    f"({o.method}, tolerance {o.tolerance:g}, at most {o.max_iterations} "
                    "iterations)")
     out += [f"warning: {w}" for w in cp.warnings]
+    if sim.isolated:
+        from ..master.isolation import DEFAULT_CALL_TIMEOUT
+        timeouts = sorted({DEFAULT_CALL_TIMEOUT if t is None else t
+                           for t in sim.isolated.values()})
+        who = ("every FMU" if len(sim.isolated) == len(kinds)
+               else ", ".join(sorted(sim.isolated)))
+        out.append(f"isolation: {who} in a worker process of its own (call timeout "
+                   f"{', '.join(f'{t:g}' for t in timeouts)} s)")
     return out
 
 

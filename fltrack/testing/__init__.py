@@ -165,6 +165,20 @@ def swapped_scenario(folder, block, fmu, case="case_iii"):
     return scenario_with_fmus(folder, {block: fmu}, case, f"{case}_foreign_{block}.toml")
 
 
+def _source_beside(folder, fmu):
+    """The source attribute for fmu in a system file in folder: an FMU from outside fmus/
+    is copied beside the system file (component sources are confined to its folder and
+    fmus/: fltrack.master.system)."""
+    import shutil
+    from ..blocks import FMU_DIR
+    fmu = Path(fmu)
+    if fmu.resolve().is_relative_to(FMU_DIR.resolve()):
+        return fmu
+    if fmu.resolve() != (folder / fmu.name).resolve():
+        shutil.copyfile(fmu, folder / fmu.name)
+    return Path(fmu.name)
+
+
 def scenario_with_fmus(folder, fmus, case="case_iii", name=None):
     """A copy of the paper's scenario `case` in folder whose system takes the FMU of each
     block in `fmus` ({block: path}) instead of fltrack's fmus/<block>.fmu -- only those
@@ -177,7 +191,7 @@ def scenario_with_fmus(folder, fmus, case="case_iii", name=None):
     for block, fmu in fmus.items():
         old = f'source="../../fmus/{block}.fmu"'
         assert ssd.count(old) == 1, old
-        ssd = ssd.replace(old, f'source="{fmu}"')
+        ssd = ssd.replace(old, f'source="{_source_beside(folder, fmu)}"')
     ssd = ssd.replace('source="../../fmus/', f'source="{FMU_DIR}/')
     (folder / "SystemStructure.ssd").write_text(ssd)
     text = (SCENARIO_DIR / f"{case}.toml").read_text()
@@ -196,7 +210,7 @@ def swap_second(toml, block, fmu):
     text = ssd.read_text()
     old = f'source="{FMU_DIR}/{block}.fmu"'
     assert text.count(old) == 1, old
-    ssd.write_text(text.replace(old, f'source="{fmu}"'))
+    ssd.write_text(text.replace(old, f'source="{_source_beside(ssd.parent, fmu)}"'))
     return toml
 
 
