@@ -4,23 +4,34 @@
 PYTHON ?= python3
 VENV   := .venv
 BIN    := $(VENV)/bin
+PIP    := $(BIN)/python -m pip install --quiet --disable-pip-version-check
+# what the demo needs (fltrack and its run-time dependencies) ...
 STAMP  := $(VENV)/.fltrack-installed
+# ... and what the tests need besides (the [test] extras: pytest, ruff, casadi, the other tools)
+TEST_STAMP := $(VENV)/.fltrack-test-installed
 
 .PHONY: demo test unit lint build bench convergence verify system-deps clean
 
-$(STAMP): pyproject.toml
+$(STAMP): pyproject.toml setup.py
 	$(PYTHON) -m venv $(VENV)
-	$(BIN)/python -m pip install --quiet --disable-pip-version-check -e '.[test]'
+	$(PIP) -e .
 	touch $(STAMP)
 
+$(TEST_STAMP): $(STAMP)
+	$(PIP) -e '.[test]'
+	touch $(TEST_STAMP)
+
 # FMI 2.0 FMUs, their FMI 3.0 variants (fmus/fmi3/), the C plant (needs gcc) and the
-# compiled plant (fmus/compiled/, generated from the core: needs casadi and gcc)
-build: $(STAMP) system-deps
+# compiled blocks (fmus/compiled/, generated from the cores: need casadi and gcc)
+build: $(TEST_STAMP) system-deps
 	$(BIN)/fltrack build
 
-# The paper's quadrotor, case (iii): results and plots in results/case_iii/
-demo: build
-	$(BIN)/fltrack run case_iii --out results/case_iii
+# The paper's quadrotor, case (iii): results and plots in results/case_iii/.  Needs only
+# fltrack's run-time dependencies and the FMI 2.0 FMUs (no test tools, no apt step);
+# --force: a second `make demo` replaces the first one's results
+demo: $(STAMP)
+	$(BIN)/fltrack build --fmi2-only
+	$(BIN)/fltrack run case_iii --out results/case_iii --force
 
 # libtbb12 (libcosimpy, ecospy), valgrind, gcc: from apt when missing and possible
 system-deps:
@@ -30,11 +41,11 @@ test: build
 	$(BIN)/python -m pytest
 
 # the fast loop: unit tests of the cores, the contract and the pure helpers (no FMU is built)
-unit: $(STAMP)
+unit: $(TEST_STAMP)
 	$(BIN)/python -m pytest -q -m unit
 
 # pyflakes-level lint of everything (ruff; rules in pyproject.toml)
-lint: $(STAMP)
+lint: $(TEST_STAMP)
 	$(BIN)/ruff check .
 
 bench: build

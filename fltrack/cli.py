@@ -10,6 +10,42 @@ from .master import ALGORITHMS, MasterError
 from .ssp import SspError
 
 
+class _HelpFormatter(argparse.ArgumentDefaultsHelpFormatter):
+    """Each option's default in its help, where it has one and the help does not say it."""
+
+    def _get_help_string(self, action):
+        text = action.help or ""
+        d = action.default
+        if (d is None or d is False or d == [] or d is argparse.SUPPRESS or "default" in text
+                or not action.option_strings):
+            return text
+        return super()._get_help_string(action)
+
+
+#: the files a run writes into its folder (fltrack.studies.run, .plots): what --force replaces
+RUN_OUTPUTS = ("results.csv", "summary.json", "error.txt", "adaptive_steps.csv", "path3d.png",
+               "errors.png", "inputs.png", "formation_paths.png", "formation_errors.png",
+               "formation_min_distance.png", "formation.gif")
+
+
+def _fresh_folder(out, names, force):
+    """Refuse a folder holding an earlier run's outputs (names) unless force; with force,
+    remove those outputs (only those) so that nothing of the earlier run is left beside the
+    new one."""
+    old = [out / n for n in names if (out / n).exists()]
+    if old and not force:
+        raise MasterError(f"{out} holds the results of an earlier run ("
+                          f"{', '.join(p.name for p in old)}): pass --force to replace them, "
+                          "or --out another folder")
+    for p in old:
+        p.unlink()
+
+
+def _fresh_file(path, force):
+    if path.exists() and not force:
+        raise MasterError(f"{path} exists: pass --force to replace it, or --out another file")
+
+
 def _progress(t, stop, wall):
     sys.stderr.write(f"\r  t = {t:8.3f} s of {stop:g} s ({100.0 * t / stop:5.1f} %), "
                      f"{wall:6.2f} s wall")
@@ -73,7 +109,9 @@ def cmd_run(args):
                               "--rtol, --atol, --max-step)")
     elif (args.method, args.rtol, args.atol, args.max_step) != (None, None, None, None):
         raise MasterError("--method, --rtol, --atol and --max-step apply to --model-exchange only")
-    out = Path(args.out or ROOT / "results" / (scenario.name + ("-me" if me else "")))
+    suffix = "-me" if me else "-adaptive" if scenario.experiment.adaptive else ""
+    out = Path(args.out or ROOT / "results" / (scenario.name + suffix))
+    _fresh_folder(out, RUN_OUTPUTS, args.force)
     print(f"{scenario.name}: {scenario.description}")
     report = run_scenario(scenario, out, model_exchange=me,
                           me_options={"method": args.method, "rtol": args.rtol,
@@ -85,10 +123,13 @@ def cmd_run(args):
     if result.error is not None:
         print(f"error: {result.error}", file=sys.stderr)
         if result.rows:
-            print(f"  results up to t = {result.time:g} s are in {out / 'results.csv'}",
-                  file=sys.stderr)
+            print(f"  results up to t = {result.time:g} s ({result.rows} rows) are in "
+                  f"{out / 'results.csv'}", file=sys.stderr)
         else:
-            print("  no results: the run stopped before its first row", file=sys.stderr)
+            print(f"  no results: the run stopped before its first row ({out / 'results.csv'} "
+                  "holds the header only)", file=sys.stderr)
+        print(f"  the error is in {out / 'error.txt'}, the run's settings in "
+              f"{out / 'summary.json'}", file=sys.stderr)
         return 1
     for key in ("max_norm_y_last_10s", "peak_thrust", "peak_torque", "max_shape_error_last_10s",
                 "max_agent_norm_y_last_10s", "min_distance_after_5s"):
@@ -107,6 +148,7 @@ def cmd_convergence(args):
                    reference=args.reference, levels=args.richardson_levels,
                    h0=args.richardson_h0)
     out = Path(args.out or ROOT / "results" / f"{scenario.name}-convergence")
+    _fresh_folder(out, ("convergence.json", "convergence.md", "convergence.png"), args.force)
     out.mkdir(parents=True, exist_ok=True)
     (out / "convergence.json").write_text(json.dumps(report, indent=2) + "\n")
     md = markdown(report)
@@ -131,6 +173,8 @@ def cmd_verify(args):
     scenario = with_options(load_scenario(args.scenario), stop=args.stop_time)
     out = Path(args.out or ROOT / "results" / f"{scenario.name}-verify")
     steps = tuple(args.steps) if args.steps else VERIFY_STEPS
+    _fresh_folder(out, ("verify.json", "verify.md", "verify.png", "model_exchange.csv"),
+                  args.force)
     report = verify(scenario, steps, method=args.method, rtol=args.rtol, atol=args.atol,
                     out_dir=out, reference=args.reference, levels=args.richardson_levels,
                     h0=args.richardson_h0)
@@ -167,6 +211,7 @@ def cmd_pack(args):
                               + not_found(comp.path, "component source"))
     system, resources = packed(sysdef, scenario.parameter_sets(), ex.start, ex.stop)
     out = Path(args.out or ROOT / "results" / f"{scenario.name}.ssp")
+    _fresh_file(out, args.force)
     write_ssp(out, ssd_bytes(system, step=ex.step), resources)
     print(f"wrote {out}")
     return 0
@@ -179,6 +224,7 @@ def cmd_container(args):
     scenario = with_options(load_scenario(args.scenario), step=args.step)
     ex = scenario.experiment
     out = Path(args.out or ROOT / "results" / f"{scenario.name}_container.fmu")
+    _fresh_file(out, args.force)
     build_container(scenario.system, scenario.parameter_sets(), ex.step, out,
                     record=scenario.record, start=ex.start, stop=ex.stop)
     print(f"wrote {out} (Jacobi, h = {ex.step:g} s; run it with fmpy.simulate_fmu)")
@@ -215,7 +261,7 @@ def cmd_formation(args):
                        phase_error=args.phase_error)
     cases = [c.strip() for c in args.cases.split(",") if c.strip()]
     for p in write_formation(args.out, f, scenario_dir=args.scenarios, prefix=args.prefix,
-                             cases=cases):
+                             cases=cases, force=args.force):
         print(f"wrote {p}")
     return 0
 
@@ -286,26 +332,46 @@ def _richardson_options(p):
 
 
 def main(argv=None):
-    parser = argparse.ArgumentParser(prog="fltrack", description=__doc__)
+    parser = argparse.ArgumentParser(prog="fltrack", description=__doc__.replace("``", ""),
+                                     formatter_class=_HelpFormatter)
     sub = parser.add_subparsers(dest="command", required=True)
+    force = {"action": "store_true",
+             "help": "replace the outputs of an earlier run (without it an existing output "
+                     "is an error)"}
+    real_sub_add = sub.add_parser
+
+    def add_parser(name, **kw):   # every subcommand: defaults in the help, its docstring
+        return real_sub_add(name, formatter_class=_HelpFormatter,
+                            description=kw.get("description", kw.get("help")), **kw)
+    sub.add_parser = add_parser
 
     p = sub.add_parser("build", help="build the FMUs into fmus/")
-    p.add_argument("--out", default=str(FMU_DIR))
+    p.add_argument("--out", default=str(FMU_DIR),
+                   help="folder for the FMUs (FMI 3.0 variants in <out>/fmi3/, compiled "
+                        "blocks in <out>/compiled/); the scenarios look in fmus/")
     p.add_argument("--fmi2-only", action="store_true",
-                   help="only the FMI 2.0 FMUs (no FMI 3.0 variants, no C plant)")
+                   help="only the FMI 2.0 FMUs (no FMI 3.0 variants, no C plant, no compiled "
+                        "blocks): all that fltrack run needs for the paper's cases")
     p.set_defaults(func=cmd_build)
 
     p = sub.add_parser("run", help="run a scenario through the FMUs; writes results.csv and plots")
     p.add_argument("scenario", help="scenario name under scenarios/ (case_iii) or a .toml path")
-    p.add_argument("--step", type=float, help="communication step h [s]")
-    p.add_argument("--stop-time", type=float, help="stop time [s]")
-    p.add_argument("--output-interval", type=float, help="time between recorded rows [s]")
+    p.add_argument("--step", type=float, help="communication step h [s] (default: the "
+                                              "scenario's)")
+    p.add_argument("--stop-time", type=float, help="stop time [s] (default: the scenario's)")
+    p.add_argument("--output-interval", type=float,
+                   help="time between recorded rows [s] (default: the scenario's)")
     p.add_argument("--adaptive", action="store_true",
                    help="adaptive communication step (step doubling, rollback via FMU state); "
                         "--step is then the first step")
-    p.add_argument("--tolerance", type=float, help="adaptive step: local error tolerance")
-    p.add_argument("--algorithm", choices=sorted(ALGORITHMS), help="gs (Gauss-Seidel) or jacobi")
-    p.add_argument("--out", help="output folder (default results/<scenario>)")
+    p.add_argument("--tolerance", type=float,
+                   help="adaptive step: local error tolerance (default: the scenario's, 1e-3 "
+                        "if it gives none)")
+    p.add_argument("--algorithm", choices=sorted(ALGORITHMS),
+                   help="gs (Gauss-Seidel) or jacobi (default: the scenario's)")
+    p.add_argument("--out", help="output folder (default results/<scenario>, "
+                                 "results/<scenario>-adaptive with --adaptive, "
+                                 "results/<scenario>-me with --model-exchange)")
     p.add_argument("--set", action="append", default=[], metavar="COMPONENT.VARIABLE=VALUE",
                    help="override a parameter (repeatable)")
     p.add_argument("--instances", choices=("fmu", "core"), default="fmu",
@@ -316,8 +382,8 @@ def main(argv=None):
                         "default output folder results/<scenario>-me")
     p.add_argument("--method", help="--model-exchange: scipy solver, DOP853 (default), Radau, "
                                     "RK45, BDF or LSODA")
-    p.add_argument("--rtol", type=float, help="--model-exchange: relative tolerance (1e-10)")
-    p.add_argument("--atol", type=float, help="--model-exchange: absolute tolerance (1e-10)")
+    p.add_argument("--rtol", type=float, help="--model-exchange: relative tolerance (default 1e-10)")
+    p.add_argument("--atol", type=float, help="--model-exchange: absolute tolerance (default 1e-10)")
     p.add_argument("--max-step", type=float,
                    help="--model-exchange: largest solver step [s] (default: unbounded)")
     p.add_argument("--feedthrough", choices=("declared", "measured"),
@@ -331,9 +397,11 @@ def main(argv=None):
                    help="how algebraic loops are solved (default auto)")
     p.add_argument("--loop-tolerance", type=float,
                    help="algebraic loops: convergence tolerance (default 1e-10)")
-    p.add_argument("--no-plots", action="store_true")
+    p.add_argument("--no-plots", action="store_true",
+                   help="write results.csv and summary.json only (no PNG, no GIF)")
     p.add_argument("--no-gif", action="store_true", help="formations: skip the animation")
     p.add_argument("--quiet", action="store_true", help="no progress display")
+    p.add_argument("--force", **force)
     p.set_defaults(func=cmd_run)
 
     p = sub.add_parser("formation", help="generate the SSP system of an N-agent formation")
@@ -345,20 +413,29 @@ def main(argv=None):
     p.add_argument("--kappa", type=float, default=5.0, help="consensus gain [1/s]")
     p.add_argument("--phase-error", type=float, default=0.0,
                    help="followers' first estimate of the reference: the plan, this many rad late")
-    p.add_argument("--out", default=str(SCENARIO_DIR / "formation"))
+    p.add_argument("--out", default=str(SCENARIO_DIR / "formation"),
+                   help="folder for the system file (SystemStructure.ssd) and the cases' .ssv")
     p.add_argument("--scenarios", default=str(SCENARIO_DIR),
                    help="where to write the nominal/disturbed/mismatch scenario files")
     p.add_argument("--prefix", default="formation", help="scenario file name prefix")
     p.add_argument("--cases", default="nominal,disturbed,mismatch",
                    help="which of nominal, disturbed, mismatch to write")
+    p.add_argument("--force", action="store_true",
+                   help="overwrite existing files with other content (by default the "
+                        "committed formation in scenarios/ is never changed)")
     p.set_defaults(func=cmd_formation)
 
     p = sub.add_parser("convergence", help="co-simulation deviation from the monolithic reference vs h")
     p.add_argument("scenario", help="scenario name under scenarios/ (case_iii) or a .toml path")
-    p.add_argument("--steps", type=float, nargs="+", help="communication steps [s]")
-    p.add_argument("--out")
-    p.add_argument("--instances", choices=("fmu", "core"), default="fmu")
+    p.add_argument("--steps", type=float, nargs="+",
+                   help="communication steps [s] (default: DEFAULT_STEPS of "
+                        "fltrack/studies/convergence.py, 1 ms to 0.1 s)")
+    p.add_argument("--out", help="output folder (default results/<scenario>-convergence)")
+    p.add_argument("--instances", choices=("fmu", "core"), default="fmu",
+                   help="fmu: the co-simulation through the FMUs; core: the model cores "
+                        "in-process")
     p.add_argument("--no-bisect", action="store_true", help="skip the search for the largest stable h")
+    p.add_argument("--force", **force)
     p.add_argument("--reference", choices=("auto", "monolithic", "richardson"), default="auto",
                    help="auto (default): the monolithic solution of the cores where every "
                         "component has one, else the Richardson extrapolation of the "
@@ -369,11 +446,14 @@ def main(argv=None):
     p = sub.add_parser("verify", help="co-simulation against coupled model exchange (FMI 3 ME FMUs) "
                                       "or a Richardson reference")
     p.add_argument("scenario", help="scenario name under scenarios/ (case_iii) or a .toml path")
-    p.add_argument("--steps", type=float, nargs="+", help="communication steps [s]")
+    p.add_argument("--steps", type=float, nargs="+",
+                   help="communication steps [s] (default: VERIFY_STEPS of "
+                        "fltrack/studies/verify.py, 1 ms to 20 ms)")
     p.add_argument("--stop-time", type=float, help="stop time [s] (default: the scenario's)")
+    p.add_argument("--force", **force)
     p.add_argument("--method", default="DOP853", help="scipy solver: DOP853 (default), Radau, ...")
-    p.add_argument("--rtol", type=float, default=1e-10, help="relative tolerance (1e-10)")
-    p.add_argument("--atol", type=float, default=1e-10, help="absolute tolerance (1e-10)")
+    p.add_argument("--rtol", type=float, default=1e-10, help="relative tolerance")
+    p.add_argument("--atol", type=float, default=1e-10, help="absolute tolerance")
     p.add_argument("--out", help="output folder (default results/<scenario>-verify)")
     p.add_argument("--reference", choices=("auto", "me", "richardson"), default="auto",
                    help="auto (default): coupled model exchange where every component has ME "
@@ -384,19 +464,23 @@ def main(argv=None):
     p.set_defaults(func=cmd_verify)
 
     p = sub.add_parser("pack", help="write a scenario as a self-contained .ssp (FMUs inside)")
-    p.add_argument("scenario")
+    p.add_argument("scenario", help="scenario name under scenarios/ (case_iii) or a .toml path")
     p.add_argument("--out", help="the .ssp file (default results/<scenario>.ssp)")
+    p.add_argument("--force", **force)
     p.set_defaults(func=cmd_pack)
 
     p = sub.add_parser("container", help="write a scenario's whole loop as one container FMU")
-    p.add_argument("scenario")
-    p.add_argument("--step", type=float, help="communication step of the container [s]")
+    p.add_argument("scenario", help="scenario name under scenarios/ (case_iii) or a .toml path")
+    p.add_argument("--step", type=float,
+                   help="communication step of the container [s] (default: the scenario's)")
     p.add_argument("--out", help="the .fmu file (default results/<scenario>_container.fmu)")
+    p.add_argument("--force", **force)
     p.set_defaults(func=cmd_container)
 
     p = sub.add_parser("refs", help="regenerate the cross-check reference folders")
-    p.add_argument("--fmus", default=str(FMU_DIR))
-    p.add_argument("--out", default=str(ROOT / "crosscheck"))
+    p.add_argument("--fmus", default=str(FMU_DIR), help="folder of the built FMUs")
+    p.add_argument("--out", default=str(ROOT / "crosscheck"),
+                   help="the cross-check folder to (re)write (<out>/<model name>/)")
     p.set_defaults(func=cmd_refs)
 
     p = sub.add_parser("systems", help="regenerate the SSP system files of the paper's scenarios")
@@ -405,16 +489,19 @@ def main(argv=None):
     p.set_defaults(func=cmd_systems)
 
     p = sub.add_parser("docs", help="regenerate docs/interfaces.md from the interface tables")
-    p.add_argument("--out", default=str(ROOT / "docs" / "interfaces.md"))
+    p.add_argument("--out", default=str(ROOT / "docs" / "interfaces.md"),
+                   help="the interface document to (re)write")
     p.set_defaults(func=cmd_docs)
 
     p = sub.add_parser("check", help="compliance gates for every FMU in a folder (or one FMU), "
                                      "findings graded error / warning; exit status 1 on errors")
-    p.add_argument("dir", nargs="?", default=str(FMU_DIR))
+    p.add_argument("dir", nargs="?", default=str(FMU_DIR),
+                   help="a folder (searched recursively) or one .fmu (default: fmus/)")
     p.set_defaults(func=cmd_check)
 
     p = sub.add_parser("validate", help="fmpy validate every FMU in a folder (or one FMU)")
-    p.add_argument("dir", nargs="?", default=str(FMU_DIR))
+    p.add_argument("dir", nargs="?", default=str(FMU_DIR),
+                   help="a folder (searched recursively) or one .fmu (default: fmus/)")
     p.set_defaults(func=cmd_validate)
 
     args = parser.parse_args(argv)

@@ -427,6 +427,24 @@ def ssd_bytes(system, system_bindings=(), step=None):
     return _tostring(root)
 
 
+def write_files(files, force=False):
+    """Write {path: bytes} and return the paths.  A file that exists with other content
+    (a tracked file, an earlier result) is overwritten only with force: otherwise nothing is
+    written and SspError names every such file.  A file that exists with the same content
+    is left as it is."""
+    files = {Path(p): data for p, data in files.items()}
+    changed = [p for p, data in files.items() if p.is_file() and p.read_bytes() != data]
+    if changed and not force:
+        raise SspError("would overwrite " + ", ".join(str(p) for p in changed) + " (they exist "
+                       "with other content): pass --force to overwrite them, or choose "
+                       "another folder or prefix")
+    for p, data in files.items():
+        if not (p.is_file() and p.read_bytes() == data):
+            p.parent.mkdir(parents=True, exist_ok=True)
+            p.write_bytes(data)
+    return list(files)
+
+
 def write_ssp(path, ssd, resources, extra_files=None):
     """Pack an .ssp: SystemStructure.ssd (bytes) plus {archive name: source path}."""
     path = Path(path)

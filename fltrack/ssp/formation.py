@@ -16,7 +16,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from ..exosystem.interface import GEN_GROUPS, N_PORTS
-from .files import ComponentDef, Connection, SspError, SystemDef, ssd_bytes, ssv_bytes
+from .files import (ComponentDef, Connection, SspError, SystemDef, ssd_bytes, ssv_bytes,
+                    write_files)
 from .quadrotor import (CONTROLLER, EXOSYSTEM, PLANT, SECTION_IV, vector_values, connectors_of,
                       loop_connections, parameters_of, typed)
 
@@ -250,38 +251,31 @@ def formation_record(f):
 
 
 def write_formation(folder, f, fmu_dir="../../fmus", scenario_dir=None, prefix="formation",
-                    cases=("nominal", "disturbed", "mismatch")):
+                    cases=("nominal", "disturbed", "mismatch"), force=False):
     """Write SystemStructure.ssd and the cases' .ssv (nominal, disturbed, mismatch) into
     folder and, if scenario_dir is given, one scenario TOML per case there.  Returns the
-    paths."""
+    paths.  Existing files with other content (the committed scenarios) are overwritten only
+    with force (:func:`fltrack.ssp.files.write_files`)."""
     folder = Path(folder)
-    folder.mkdir(parents=True, exist_ok=True)
-    files = {"SystemStructure.ssd": ssd_bytes(formation_system(f, fmu_dir))}
+    files = {folder / "SystemStructure.ssd": ssd_bytes(formation_system(f, fmu_dir))}
     ifaces = interfaces_of(f)
     for label, values in formation_cases(f).items():
         if label in cases:
-            files[f"{label}.ssv"] = ssv_bytes(label, typed(ifaces, values))
-    paths = []
-    for name, data in files.items():
-        (folder / name).write_bytes(data)
-        paths.append(folder / name)
+            files[folder / f"{label}.ssv"] = ssv_bytes(label, typed(ifaces, values))
     if scenario_dir is not None:
         scenario_dir = Path(scenario_dir)
-        scenario_dir.mkdir(parents=True, exist_ok=True)
+        sysrel = Path(os.path.relpath(folder.resolve(), scenario_dir.resolve()))
+        rec = ",\n    ".join(f'"{r}"' for r in formation_record(f))
         for label in cases:
-            toml = scenario_dir / f"{prefix}_{label}.toml"
-            sysrel = Path(os.path.relpath(folder.resolve(), scenario_dir.resolve()))
-            rec = ",\n    ".join(f'"{r}"' for r in formation_record(f))
-            toml.write_text(
+            files[scenario_dir / f"{prefix}_{label}.toml"] = (
                 f'description = "{len(f.names)}-agent formation ({f.graph} graph, radius '
                 f'{f.radius:g} m), {label}: every agent as Section IV {_CASE_TEXT[label]}"\n'
                 f'system = "{sysrel.as_posix()}/SystemStructure.ssd"\n'
                 f'parameter_sets = ["{sysrel.as_posix()}/{label}.ssv"]\n\n'
                 "[experiment]\nstart = 0.0\nstop = 40.0\nstep = 0.01\noutput_interval = 0.05\n"
                 'algorithm = "gauss-seidel"\n\n'
-                f"[record]\nvariables = [\n    {rec},\n]\n")
-            paths.append(toml)
-    return paths
+                f"[record]\nvariables = [\n    {rec},\n]\n").encode()
+    return write_files(files, force)
 
 
 _CASE_TEXT = {"nominal": "(i)", "disturbed": "(ii)", "mismatch": "(iii)"}

@@ -58,19 +58,28 @@ def run_scenario(scenario: Scenario, out: str | Path, *, model_exchange: bool = 
             log(f"  {line}")
         result = sim.run(mex, csv_path, progress)
     else:
-        scheme = f"{ex.algorithm}, h = {ex.step:g} s"
+        scheme = step_scheme(ex)
         log(f"  system {scenario.system}, {scheme}, "
             f"t = {ex.start:g} .. {ex.stop:g} s, instances: {instances}")
         sim = CoSimulation(scenario.system, scenario.parameter_sets(), scenario.record,
                            instances=instances, **scenario.master_options())
+        if instances == "fmu":
+            log("  FMUs: " + ", ".join(f"{c.name} {c.path}" for c in sim.system.components))
         for line in header_lines(sim):
             log(f"  {line}")
         result = sim.run(ex, csv_path, progress)
         for line in (result.stats or {}).get("feedthrough", {}).get("measured", []):
             log(f"  feedthrough measured at initialization: {line}")
-    info = {"scenario": scenario.name,
+    info = {"scenario": scenario.name, "system": str(scenario.system),
+            "parameter_sets": [str(f) for f in scenario.parameter_files],
+            "overrides": dict(scenario.overrides), "start": ex.start, "stop": ex.stop,
             "algorithm": "model exchange" if model_exchange else ex.algorithm,
             "step": None if model_exchange else ex.step,
+            # fixed step: False; adaptive: its settings (and, below, what it did)
+            "adaptive": False if model_exchange or not ex.adaptive else {
+                "first_step": ex.step, "tolerance": ex.tolerance, "step_min": ex.step_min,
+                "step_max": ex.step_max if ex.step_max is not None else
+                ex.output_interval or ex.step},
             "real_time_factor": round((ex.stop - ex.start) / max(result.wall_time, 1e-9), 2),
             "instances": "fmu" if model_exchange else instances, "completed": result.completed,
             "steps": result.steps, "wall_time_s": round(result.wall_time, 4),
@@ -82,6 +91,8 @@ def run_scenario(scenario: Scenario, out: str | Path, *, model_exchange: bool = 
             if (result.stats or {}).get(key):
                 info[key] = result.stats[key]
         info["components"] = {n: k for n, k in sim.kinds.items()}
+        if instances == "fmu":
+            info["fmus"] = {c.name: str(c.path) for c in sim.system.components}
     report = RunReport(result, info)
     if result.rows >= 2:
         from .plots import agents_of, formation_metrics, plot_formation, plot_run
@@ -99,13 +110,13 @@ def run_scenario(scenario: Scenario, out: str | Path, *, model_exchange: bool = 
                 log(f"  wrote {p}")
             report.files += paths
     (out / "summary.json").write_text(json.dumps(info, indent=2) + "\n")
-    rows = f"{result.rows} rows" if result.rows else "the header only: no row was reached"
-    log(f"  wrote {csv_path} ({rows}) and {out / 'summary.json'}")
+    if result.error is None:   # a failed run's files are reported with its error (fltrack run)
+        log(f"  wrote {csv_path} ({result.rows} rows) and {out / 'summary.json'}")
     report.files += [csv_path, out / "summary.json"]
     if result.stats and "accepted" in result.stats and not model_exchange:
         st = result.stats
-        info["adaptive"] = {k: st[k] for k in ("accepted", "rejected", "failed", "h_min_used",
-                                                "h_max_used")}
+        info["adaptive"] = {**(info["adaptive"] or {}), **{
+            k: st[k] for k in ("accepted", "rejected", "failed", "h_min_used", "h_max_used")}}
         (out / "adaptive_steps.csv").write_text("time,step\n" + "".join(
             f"{t!r},{h!r}\n" for t, h in st["steps"]))
         (out / "summary.json").write_text(json.dumps(info, indent=2) + "\n")
@@ -114,6 +125,17 @@ def run_scenario(scenario: Scenario, out: str | Path, *, model_exchange: bool = 
         (out / "error.txt").write_text(str(result.error) + "\n")
         report.files.append(out / "error.txt")
     return report
+
+
+def step_scheme(ex) -> str:
+    """How a co-simulation experiment steps, as the header and the plots' titles say it:
+    'gauss-seidel, h = 0.01 s' or 'gauss-seidel, adaptive step (tolerance 0.01, first
+    0.01 s, 1e-05 .. 0.01 s)'."""
+    if not ex.adaptive:
+        return f"{ex.algorithm}, h = {ex.step:g} s"
+    top = ex.step_max if ex.step_max is not None else (ex.output_interval or ex.step)
+    return (f"{ex.algorithm}, adaptive step (tolerance {ex.tolerance:g}, first {ex.step:g} s, "
+            f"{ex.step_min:g} .. {top:g} s)")
 
 
 KIND_NAMES = {"cs2": "FMI 2.0 Co-Simulation", "cs3": "FMI 3.0 Co-Simulation",
