@@ -267,8 +267,9 @@ def cmd_formation(args):
 
 
 def cmd_docs(args):
-    from .build.docs import write_interface_docs
+    from .build.docs import write_interface_docs, write_wiring_docs
     print(f"wrote {write_interface_docs(Path(args.out))}")
+    print(f"wrote {write_wiring_docs(Path(args.wiring))}")
     return 0
 
 
@@ -488,9 +489,12 @@ def main(argv=None):
                    help="the scenarios folder (writes quadrotor/, quadrotor_c/ and the C-plant TOMLs)")
     p.set_defaults(func=cmd_systems)
 
-    p = sub.add_parser("docs", help="regenerate docs/interfaces.md from the interface tables")
+    p = sub.add_parser("docs", help="regenerate docs/interfaces.md (from the interface tables) "
+                                    "and docs/wiring.md (from the SSP files and scenarios)")
     p.add_argument("--out", default=str(ROOT / "docs" / "interfaces.md"),
                    help="the interface document to (re)write")
+    p.add_argument("--wiring", default=str(ROOT / "docs" / "wiring.md"),
+                   help="the wiring document to (re)write")
     p.set_defaults(func=cmd_docs)
 
     p = sub.add_parser("check", help="compliance gates for every FMU in a folder (or one FMU), "

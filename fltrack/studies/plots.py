@@ -13,6 +13,42 @@ def _mpl():
     return plt
 
 
+def log_limits(t, series, settle=0.05, decades=8.0):
+    """(bottom, top) of a log axis for error norms: the top above the largest value, the
+    bottom below the smallest value reached after the first `settle` fraction of the run
+    (so an exact initial match, ||y(0)|| ~ 1e-16, does not stretch the axis over fifteen
+    empty decades), and at most `decades` below the top."""
+    t = np.asarray(t)
+    late = t >= t[0] + settle * (t[-1] - t[0])
+    vals = [np.asarray(v) for v in series]
+    top = max(float(np.max(v)) for v in vals)
+    if not top > 0.0 or not np.isfinite(top):
+        return None
+    floor = min((float(np.min(v[late & (v > 0)])) for v in vals if (late & (v > 0)).any()),
+                default=top)
+    bottom = max(floor / 3.0, top * 10.0 ** -decades)
+    return bottom, top * 3.0
+
+
+def _semilog_errors(ax, t, series, labels=None, **kw):
+    """Error norms on a log axis limited by :func:`log_limits` (zeros drawn at the bottom)."""
+    lim = log_limits(t, series)
+    low = lim[0] if lim else 1e-16
+    for k, v in enumerate(series):
+        ax.semilogy(t, np.maximum(v, low * 1e-3), label=labels[k] if labels else None, **kw)
+    if lim:
+        ax.set_ylim(*lim)
+    ax.grid(True, which="both", alpha=0.3)
+
+
+def settle_time(t, x, fraction=0.1):
+    """The time after which |x| stays below fraction x its largest value (the end of the
+    initial transient), or t[0] if it never does before the end."""
+    a = np.max(np.abs(x), axis=1) if np.ndim(x) == 2 else np.abs(x)
+    over = np.nonzero(a > fraction * a.max())[0]
+    return float(t[min(over[-1] + 1, len(t) - 1)]) if len(over) else float(t[0])
+
+
 def plot_run(csv_path, out_dir, title=""):
     """Write path3d.png, errors.png and inputs.png; returns their paths."""
     plt = _mpl()
@@ -26,12 +62,22 @@ def plot_run(csv_path, out_dir, title=""):
     paths = []
 
     fig = plt.figure(figsize=(7, 6))
-    ax = fig.add_subplot(projection="3d")
-    ax.plot(*ref.T, "k--", lw=1.0, label="reference $o_r$")
-    ax.plot(*target.T, color="tab:orange", lw=1.2, label="exosystem target $o_V$")
-    ax.plot(*o.T, color="tab:blue", lw=1.5, label="vehicle $o_A$")
-    ax.scatter(*o[0], color="tab:blue", marker="o", s=30)
-    ax.scatter(*ref[0], color="k", marker="x", s=30)
+    # drawn in the order given (the reference last, on top: it often coincides with the target)
+    ax = fig.add_subplot(projection="3d", computed_zorder=False)
+    scale = max(float(np.ptp(np.vstack([o, target, ref]), axis=0).max()), 1e-12)
+    gap_t = float(np.linalg.norm(target - ref, axis=1).max())
+    gap_o = float(np.linalg.norm(o - target, axis=1).max())
+    ax.plot(*o.T, color="tab:blue", lw=2.2, alpha=0.75, label="vehicle $o_A$"
+            + (f" (on the target within {gap_o:.2g} m)" if gap_o < 2e-3 * scale else ""))
+    ax.plot(*target.T, color="tab:orange", lw=1.4, label="target $o_V + R_V b_V$"
+            + (f" (= $o_r$ within {gap_t:.2g} m)" if gap_t < 2e-3 * scale else ""))
+    ax.plot(*ref.T, color="k", ls=(0, (4, 3)), lw=0.9, label="reference $o_r$")
+    ax.scatter(*o[0], color="tab:blue", edgecolor="k", marker="o", s=40,
+               label=f"vehicle at t = {t[0]:g} s")
+    ax.scatter(*o[-1], color="tab:blue", edgecolor="k", marker="s", s=40,
+               label=f"vehicle at t = {t[-1]:g} s")
+    ax.scatter(*ref[0], color="tab:red", marker="X", edgecolor="k", s=70,
+               label=f"reference at t = {t[0]:g} s")
     ax.set_xlabel("x [m]")
     ax.set_ylabel("y [m]")
     ax.set_zlabel("z [m]")
@@ -43,12 +89,10 @@ def plot_run(csv_path, out_dir, title=""):
     plt.close(fig)
 
     fig, ax = plt.subplots(figsize=(8, 4.5))
-    tiny = 1e-16
-    ax.semilogy(t, np.maximum(np.linalg.norm(o - target, axis=1), tiny), label=r"$\|y\| = \|o_A - o_V\|$")
-    ax.semilogy(t, np.maximum(np.linalg.norm(o - ref, axis=1), tiny), label=r"$\|o_A - o_r\|$")
+    _semilog_errors(ax, t, [np.linalg.norm(o - target, axis=1), np.linalg.norm(o - ref, axis=1)],
+                    [r"$\|y\| = \|o_A - (o_V + R_V b_V)\|$", r"$\|o_A - o_r\|$"])
     ax.set_xlabel("time [s]")
     ax.set_ylabel("error [m]")
-    ax.grid(True, which="both", alpha=0.3)
     ax.legend()
     ax.set_title(title or "tracking errors")
     fig.tight_layout()
@@ -57,17 +101,39 @@ def plot_run(csv_path, out_dir, title=""):
     plt.close(fig)
 
     comp = find(r, "torque_body").split(".")[0]
-    fig, (a1, a2) = plt.subplots(2, 1, figsize=(8, 6), sharex=True)
+    tau = np.stack([r[f"{comp}.torque_body[{i}]"] for i in (1, 2, 3)], axis=1)
+    # a short transient far above the rest (case iii: 1211 N m in the first 0.3 s, ~10 N m
+    # after) gets its own panel at full scale; the whole-run panel keeps a linear axis
+    # scaled to what follows it
+    ts = settle_time(t, tau)
+    after = tau[t >= ts]
+    split = len(after) > 1 and ts < 0.5 * (t[-1] - t[0]) and np.abs(tau).max() > 4 * np.abs(after).max()
+    fig, axes = plt.subplots(3 if split else 2, 1, figsize=(8, 8.5 if split else 6))
+    a1, a2 = axes[0], axes[1]
     a1.plot(t, r[f"{comp}.thrust"], color="tab:red")
     a1.set_ylabel("thrust $f$ [N]")
     a1.grid(True, alpha=0.3)
     for i in (1, 2, 3):
-        a2.plot(t, r[f"{comp}.torque_body[{i}]"], label=fr"$\tau_{i}$")
+        a2.plot(t, tau[:, i - 1], label=fr"$\tau_{i}$")
     a2.set_ylabel("torque [N m]")
-    a2.set_xlabel("time [s]")
-    a2.set_yscale("symlog", linthresh=1.0)
     a2.grid(True, alpha=0.3)
-    a2.legend(ncol=3)
+    a2.legend(ncol=3, loc="upper right")
+    a2.set_xlabel("time [s]")
+    if split:
+        m = 1.15 * np.abs(after).max()
+        a2.set_ylim(-m, m)
+        k = np.unravel_index(np.argmax(np.abs(tau)), tau.shape)
+        a2.text(0.01, 0.04, f"off scale before t = {ts:.2g} s (peak {tau[k]:.4g} N m at "
+                f"t = {t[k[0]]:.2g} s): see below", transform=a2.transAxes, fontsize=8)
+        a3 = axes[2]
+        w = t <= t[0] + 2.0 * (ts - t[0])
+        for i in (1, 2, 3):
+            a3.plot(t[w], tau[w, i - 1], marker=".", ms=3, label=fr"$\tau_{i}$")
+        a3.set_ylabel("torque [N m]")
+        a3.set_xlabel("time [s] (initial transient, full scale)")
+        a3.grid(True, alpha=0.3)
+    a1.set_xlim(t[0], t[-1])
+    a2.set_xlim(t[0], t[-1])
     a1.set_title(title or "control inputs")
     fig.tight_layout()
     paths.append(out_dir / "inputs.png")
@@ -104,7 +170,9 @@ def plot_convergence(table, path, title="", fits=None, reference="mono"):
     ax.set_xlabel("communication step h [s]")
     ax.set_ylabel(r"max $\|o_A^{cosim} - o_A^{%s}\|$ [m]" % reference)
     ax.grid(True, which="both", alpha=0.3)
-    ax.legend()
+    # beside the axes, never on a curve
+    fig.set_size_inches(9.5, 4.5)
+    ax.legend(loc="upper left", bbox_to_anchor=(1.02, 1.0), fontsize=8, borderaxespad=0.0)
     ax.set_title(title or "co-simulation deviation")
     fig.tight_layout()
     fig.savefig(path, dpi=120)
@@ -190,14 +258,11 @@ def plot_formation(csv_path, out_dir, title="", gif=True, snapshots=(0.0, 2.0, 5
     plt.close(fig)
 
     fig, (a1, a2) = plt.subplots(2, 1, figsize=(8, 6.5), sharex=True)
-    a1.semilogy(t, np.maximum(m["shape"], 1e-16), color="k")
+    _semilog_errors(a1, t, [m["shape"]], color="k")
     a1.set_ylabel("shape error [m]")
-    a1.grid(True, which="both", alpha=0.3)
-    for a in m["agents"]:
-        a2.semilogy(t, np.maximum(m["y"][a], 1e-16), lw=0.9, label=a)
+    _semilog_errors(a2, t, [m["y"][a] for a in m["agents"]], list(m["agents"]), lw=0.9)
     a2.set_ylabel(r"$\|y_i\|$ [m]")
     a2.set_xlabel("time [s]")
-    a2.grid(True, which="both", alpha=0.3)
     a2.legend(ncol=4, fontsize=7)
     a1.set_title(title or "formation errors")
     fig.tight_layout()
