@@ -132,7 +132,7 @@ def cmd_run(args):
               f"{out / 'summary.json'}", file=sys.stderr)
         return 1
     for key in ("max_norm_y_last_10s", "peak_thrust", "peak_torque", "max_shape_error_last_10s",
-                "max_agent_norm_y_last_10s", "min_distance_after_5s"):
+                "max_agent_norm_y_last_10s", "min_distance", "min_distance_after_5s"):
         if info.get(key) is not None:
             print(f"  {key} = {info[key]:.6g}")
     return 0

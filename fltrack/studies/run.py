@@ -64,7 +64,10 @@ def run_scenario(scenario: Scenario, out: str | Path, *, model_exchange: bool = 
         sim = CoSimulation(scenario.system, scenario.parameter_sets(), scenario.record,
                            instances=instances, **scenario.master_options())
         if instances == "fmu":
-            log("  FMUs: " + ", ".join(f"{c.name} {c.path}" for c in sim.system.components))
+            by_path = {}
+            for c in sim.system.components:
+                by_path.setdefault(c.path, []).append(c.name)
+            log("  FMUs: " + "; ".join(f"{p} ({', '.join(n)})" for p, n in by_path.items()))
         for line in header_lines(sim):
             log(f"  {line}")
         result = sim.run(ex, csv_path, progress)
