@@ -14,6 +14,9 @@ Bounds, derived (docs/formation.md):
   mode), so even under mismatch (5.5 m per vehicle) the shape holds.
 * safety: the closest pair of vehicles stays above 5 m (half the 10 m spacing) after 5 s.
 """
+import re
+from pathlib import Path
+
 import numpy as np
 import pytest
 
@@ -21,6 +24,7 @@ from fltrack.ssp.formation import FormationError, make_formation, write_formatio
 from fltrack.studies.plots import formation_metrics
 
 SAFETY = 5.0
+ROOT = Path(__file__).resolve().parent.parent
 
 
 def metrics(run_case, scenario, **kw):
@@ -45,6 +49,14 @@ def test_formation_from_a_late_clock_converges_and_keeps_its_distance(run_case):
     # the centre agent tracks the circle: its own y sits on the O(h) floor
     lead = m["agents"][0]
     assert m["y"][lead][t >= 30.0].max() <= 1.2 * 0.105 * 0.01
+    # docs/formation.md's row says the same: min distance over the whole run and after 5 s,
+    # to its printed digits (0.01 m: half the last digit, plus this test recording every
+    # step where the table's run records every 5th)
+    row = next(line for line in (ROOT / "docs" / "formation.md").read_text().splitlines()
+               if line.startswith("| formation_late_nominal"))
+    whole, after5 = (float(x) for x in re.findall(r"([\d.]+) m / ([\d.]+) m \|$", row)[0])
+    assert abs(m["min_distance"].min() - whole) <= 0.01, (m["min_distance"].min(), whole)
+    assert abs(m["min_distance"][t >= 5.0].min() - after5) <= 0.01
 
 
 @pytest.mark.parametrize("case, y_max", [("nominal", 1.3e-3), ("disturbed", 0.08), ("mismatch", 6.0)])

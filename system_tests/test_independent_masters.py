@@ -343,3 +343,22 @@ def test_ecos_applies_one_named_parameter_set(packed, tmp_path):
     info = run_ecos(variant, 0.01, 1.0, ["controller.thrust"], tmp_path / "v.csv")
     assert len(info["changes"]) == 1 and "parameter sets" in info["changes"][0]
     assert Results(tmp_path / "v.csv")["controller.thrust"][0] == 3.0
+
+
+@pytest.mark.parametrize("tool", [pytest.param("ecos", marks=_needs("ecos"))])
+def test_ecos_command_line_as_documented(packed, tmp_path, tool):
+    """docs/toolchains.md's ecos command (python -m fltrack.toolchains.ecos_cli: the execute
+    bit the wheel drops, libpython preloaded), 1 s instead of 40: exit 0 and a CSV of
+    t = 0 .. 1 s at 10 ms, with the SSD's parameters applied (thrust(0) = f0 = 3 N)."""
+    import subprocess
+    import sys
+    cmd = [sys.executable, "-m", "fltrack.toolchains.ecos_cli", "simulate", "--path",
+           str(packed), "--stepSize", "0.01", "--stopTime", "1.005", "--parameterSet",
+           "quadrotor"]
+    proc = subprocess.run(cmd, cwd=tmp_path, capture_output=True, text=True)
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    lines = (tmp_path / "case_iii.csv").read_text().splitlines()
+    header = lines[0].split(", ")
+    assert len(lines) == 1 + 101, len(lines)
+    thrust = header.index("controller::thrust[REAL]")
+    assert float(lines[1].split(", ")[thrust]) == 3.0

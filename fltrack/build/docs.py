@@ -23,7 +23,11 @@ def interface_markdown():
            "Outputs marked *feedthrough* depend directly on inputs at the same instant.", ""]
     for block in blocks.BLOCKS:
         iface = block.interface
+        count = {c: sum(v.causality == c for v in iface.variables)
+                 for c in ("input", "output", "parameter")}
         out += [f"## {block.name} (`{iface.model_name}`)", "", iface.description, "",
+                f"{count['input']} inputs, {count['output']} outputs, {count['parameter']} "
+                f"parameters; {iface.n_states} continuous states.", "",
                 "| name | causality | type | unit | frame | start | description |",
                 "|---|---|---|---|---|---|---|"]
         for v in iface.variables:

@@ -231,3 +231,17 @@ def test_check_and_validate_name_what_is_missing(tmp_path, capsys):
     assert f"check: no .fmu files in {tmp_path / 'empty'}\n" in err
     assert f"validate: {tmp_path / 'none.fmu'} not found\n" in err
     assert "fltrack build" not in err
+
+
+def test_a_program_installed_without_the_execute_bit_is_made_executable(tmp_path):
+    """ecospy's wheel installs its ecos program with mode 0644; ecos_cli adds r -> x."""
+    import os
+    from fltrack.toolchains.ecos_cli import ensure_executable
+    exe = tmp_path / "ecos"
+    exe.write_text("#!/bin/sh\nexit 0\n")
+    os.chmod(exe, 0o644)
+    said = []
+    ensure_executable(exe, said.append)
+    assert exe.stat().st_mode & 0o777 == 0o755 and "made" in said[0]
+    ensure_executable(exe, said.append)          # already executable: nothing to say
+    assert len(said) == 1

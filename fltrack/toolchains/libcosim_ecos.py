@@ -12,13 +12,9 @@ Install (Debian; the libcosimpy wheel links ``libtbb.so.12``, the ecospy wheel d
 Both tools load the FMUs into *this* Python process, so the pythonfmu binary finds the
 embedded interpreter's symbols without ``LD_PRELOAD``.  The ``ecos`` command-line program
 (``ecospy/binaries/ecos``) is a plain C++ executable: it segfaults on the first call into a
-pythonfmu FMU unless libpython is preloaded.  For reference, the command line that runs the
-same experiment with it (after the parameter-set renaming described below) is::
-
-    LD_PRELOAD=/root/.pyenv/versions/3.11.7/lib/libpython3.11.so.1.0 \\
-      .venv/lib/python3.11/site-packages/ecospy/binaries/ecos simulate \\
-      --path case_iii_folder --stepSize 0.01 --stopTime 40.005 \\
-      --parameterSet component_bindings -l warn
+pythonfmu FMU unless libpython is preloaded, and the wheel installs it without the execute
+bit; ``python -m fltrack.toolchains.ecos_cli simulate --path case_iii.ssp --stepSize 0.01
+--stopTime 40.005 --parameterSet quadrotor`` runs it with both handled (ecos_cli.py).
 
 It writes ``<ssp stem>.csv`` in the working directory with ", " separators, columns
 ``instance::variable[REAL]`` (names may contain commas: split on ", "), values printed
