@@ -1,7 +1,5 @@
 """The command line's help and its refusal to overwrite: no FMU needed."""
 import argparse
-import contextlib
-import io
 
 import pytest
 
