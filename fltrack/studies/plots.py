@@ -130,7 +130,8 @@ def plot_run(csv_path, out_dir, title=""):
         for i in (1, 2, 3):
             a3.plot(t[w], tau[w, i - 1], marker=".", ms=3, label=fr"$\tau_{i}$")
         a3.set_ylabel("torque [N m]")
-        a3.set_xlabel("time [s] (initial transient, full scale)")
+        a3.set_xlabel(f"time [s] (the initial transient at full scale; recorded every "
+                      f"{float(np.median(np.diff(t))):.3g} s)")
         a3.grid(True, alpha=0.3)
     a1.set_xlim(t[0], t[-1])
     a2.set_xlim(t[0], t[-1])
@@ -152,7 +153,7 @@ def plot_convergence(table, path, title="", fits=None, reference="mono"):
     for k, (alg, rows) in enumerate(table.items()):
         hs = [r["h"] for r in rows if r["stable"]]
         dev = [r["max_dev_o"] for r in rows if r["stable"]]
-        line, = ax.loglog(hs, dev, "o-", label=alg)
+        line, = ax.loglog(hs, dev, "o-", lw=3.0, ms=6, alpha=0.45, label=alg)
         bad = [r["h"] for r in rows if not r["stable"]]
         if bad:
             ax.scatter(bad, [top * (1.25 ** k)] * len(bad), marker="x", color=line.get_color(),
@@ -162,11 +163,12 @@ def plot_convergence(table, path, title="", fits=None, reference="mono"):
             hf = np.array([h for h in hs if h <= f["fit_max_h"] + 1e-12])
             if len(hf) >= 2:
                 ax.loglog(hf, f["C_fit"] * hf ** f["order"], "--", color=line.get_color(),
-                          label=f"{alg} fit: {f['C_fit']:.3g} h^{f['order']:.2f}")
+                          lw=1.4, zorder=4, label=f"{alg} fit: {f['C_fit']:.3g} h^{f['order']:.2f}")
     stable = [r["max_dev_o"] for rows in table.values() for r in rows if r["stable"]]
     if stable:
         hs = np.array(sorted({r["h"] for rows in table.values() for r in rows}))
-        ax.loglog(hs, hs / hs[0] * min(stable), "k:", label="slope 1")
+        # a guide a factor 2 below the smallest deviation, apart from the data
+        ax.loglog(hs, hs / hs[0] * min(stable) / 2.0, "k:", label="slope 1 (guide)")
     ax.set_xlabel("communication step h [s]")
     ax.set_ylabel(r"max $\|o_A^{cosim} - o_A^{%s}\|$ [m]" % reference)
     ax.grid(True, which="both", alpha=0.3)
@@ -238,10 +240,12 @@ def plot_formation(csv_path, out_dir, title="", gif=True, snapshots=(0.0, 2.0, 5
     out_dir.mkdir(parents=True, exist_ok=True)
     paths = []
     fig = plt.figure(figsize=(8, 7))
-    ax = fig.add_subplot(projection="3d")
-    ax.plot(*m["reference"].T, "k--", lw=0.8, label="reference $o_r$")
+    ax = fig.add_subplot(projection="3d", computed_zorder=False)   # drawn in this order
     for k, a in enumerate(m["agents"]):
-        ax.plot(*P[:, k].T, lw=0.7, alpha=0.8)
+        ax.plot(*P[:, k].T, lw=0.7, alpha=0.8,
+                label="vehicle paths $o_{A,i}$ (a colour each)" if k == 0 else None)
+    ax.plot(*m["reference"].T, color="k", ls=(0, (4, 3)), lw=0.9,
+            label="reference $o_r$ (on top)")
     cmap = plt.get_cmap("viridis")
     shown = [s for s in snapshots if s <= t[-1] + 1e-9]
     for j, s in enumerate(shown):
