@@ -114,3 +114,27 @@ def test_formation_command_and_formation_plots(fmus, tmp_path):
         assert (out / f).stat().st_size > 1000, f
     info = json.loads((out / "summary.json").read_text())
     assert info["agents"] == ["a0", "a1", "a2"] and info["min_distance"] > 5.0
+
+
+def test_header_and_summary_say_how_the_run_ran(fmus, tmp_path, capsys):
+    """An adaptive run says so (tolerance, first step, bounds) in its header, its plots'
+    titles and summary.json, with the FMU files and parameter sets it used; a fixed-step
+    run says adaptive: false."""
+    out = tmp_path / "adaptive"
+    assert main(["run", "case_iii", "--adaptive", "--tolerance", "0.01", "--stop-time", "1",
+                 "--out", str(out), "--quiet", "--no-plots"]) == 0
+    text = capsys.readouterr().out
+    assert "gauss-seidel, adaptive step (tolerance 0.01, first 0.01 s, 1e-05 .. 0.05 s)" in text
+    assert f"FMUs: {fmus['plant']} (plant)" in text
+    info = json.loads((out / "summary.json").read_text())
+    a = info["adaptive"]
+    assert (a["tolerance"], a["first_step"], a["step_min"], a["step_max"]) == (0.01, 0.01, 1e-5, 0.05)
+    assert a["accepted"] == info["steps"] > 0
+    assert info["fmus"] == {b: str(p) for b, p in fmus.items()}
+    assert info["parameter_sets"][0].endswith("case_iii.ssv") and info["stop"] == 1.0
+    fixed = tmp_path / "fixed"
+    assert main(["run", "case_iii", "--stop-time", "0.1", "--out", str(fixed), "--quiet",
+                 "--no-plots", "--set", "plant.M=2.5"]) == 0
+    info = json.loads((fixed / "summary.json").read_text())
+    assert info["adaptive"] is False and info["step"] == 0.01
+    assert info["overrides"] == {"plant.M": 2.5}

@@ -87,6 +87,8 @@ def run_scenario(scenario: Scenario, out: str | Path, *, model_exchange: bool = 
             "instances": "fmu" if model_exchange else instances, "completed": result.completed,
             "steps": result.steps, "wall_time_s": round(result.wall_time, 4),
             "load_time_s": round(result.load_time, 4)}
+    info["fmus"] = {c.name: str(c.path) for c in sim.system.components} if (
+        model_exchange or instances == "fmu") else None
     if model_exchange:
         info["solver"] = result.stats
     else:
@@ -94,8 +96,6 @@ def run_scenario(scenario: Scenario, out: str | Path, *, model_exchange: bool = 
             if (result.stats or {}).get(key):
                 info[key] = result.stats[key]
         info["components"] = {n: k for n, k in sim.kinds.items()}
-        if instances == "fmu":
-            info["fmus"] = {c.name: str(c.path) for c in sim.system.components}
     report = RunReport(result, info)
     if result.rows >= 2:
         from .plots import agents_of, formation_metrics, plot_formation, plot_run
