@@ -260,9 +260,10 @@ def cmd_formation(args):
     f = make_formation(args.n, args.radius, args.graph, names, args.edges, args.kappa,
                        phase_error=args.phase_error)
     cases = [c.strip() for c in args.cases.split(",") if c.strip()]
+    same = []
     for p in write_formation(args.out, f, scenario_dir=args.scenarios, prefix=args.prefix,
-                             cases=cases, force=args.force):
-        print(f"wrote {p}")
+                             cases=cases, force=args.force, unchanged=same):
+        print(f"{'unchanged' if p in same else 'wrote'} {p}")
     return 0
 
 

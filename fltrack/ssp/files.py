@@ -427,11 +427,11 @@ def ssd_bytes(system, system_bindings=(), step=None):
     return _tostring(root)
 
 
-def write_files(files, force=False):
+def write_files(files, force=False, unchanged=None):
     """Write {path: bytes} and return the paths.  A file that exists with other content
     (a tracked file, an earlier result) is overwritten only with force: otherwise nothing is
     written and SspError names every such file.  A file that exists with the same content
-    is left as it is."""
+    is left as it is (and appended to the list unchanged, if given)."""
     files = {Path(p): data for p, data in files.items()}
     changed = [p for p, data in files.items() if p.is_file() and p.read_bytes() != data]
     if changed and not force:
@@ -439,9 +439,12 @@ def write_files(files, force=False):
                        "with other content): pass --force to overwrite them, or choose "
                        "another folder or prefix")
     for p, data in files.items():
-        if not (p.is_file() and p.read_bytes() == data):
-            p.parent.mkdir(parents=True, exist_ok=True)
-            p.write_bytes(data)
+        if p.is_file() and p.read_bytes() == data:
+            if unchanged is not None:
+                unchanged.append(p)
+            continue
+        p.parent.mkdir(parents=True, exist_ok=True)
+        p.write_bytes(data)
     return list(files)
 
 

@@ -251,7 +251,7 @@ def formation_record(f):
 
 
 def write_formation(folder, f, fmu_dir="../../fmus", scenario_dir=None, prefix="formation",
-                    cases=("nominal", "disturbed", "mismatch"), force=False):
+                    cases=("nominal", "disturbed", "mismatch"), force=False, unchanged=None):
     """Write SystemStructure.ssd and the cases' .ssv (nominal, disturbed, mismatch) into
     folder and, if scenario_dir is given, one scenario TOML per case there.  Returns the
     paths.  Existing files with other content (the committed scenarios) are overwritten only
@@ -275,7 +275,7 @@ def write_formation(folder, f, fmu_dir="../../fmus", scenario_dir=None, prefix="
                 "[experiment]\nstart = 0.0\nstop = 40.0\nstep = 0.01\noutput_interval = 0.05\n"
                 'algorithm = "gauss-seidel"\n\n'
                 f"[record]\nvariables = [\n    {rec},\n]\n").encode()
-    return write_files(files, force)
+    return write_files(files, force, unchanged)
 
 
 _CASE_TEXT = {"nominal": "(i)", "disturbed": "(ii)", "mismatch": "(iii)"}
