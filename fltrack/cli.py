@@ -2,12 +2,31 @@
 container | refs | check | systems | docs | validate``."""
 import argparse
 import json
+import os
+import signal
 import sys
+from contextlib import contextmanager, nullcontext
 from pathlib import Path
 
 from .blocks import FMU_DIR, ROOT, SCENARIO_DIR, built_by_fltrack, not_found
 from .master import ALGORITHMS, MasterError
 from .ssp import SspError
+
+
+def _say(*args):
+    """print, surviving a closed stdout (``fltrack run ... | head``): the rest of the output
+    then goes nowhere and the run goes on."""
+    try:
+        print(*args)
+        sys.stdout.flush()
+    except BrokenPipeError:
+        _stdout_gone()
+
+
+def _stdout_gone():
+    devnull = os.open(os.devnull, os.O_WRONLY)
+    os.dup2(devnull, sys.stdout.fileno())   # also silences the flush at exit
+    os.close(devnull)
 
 
 def _progress(t, stop, wall):
@@ -74,40 +93,46 @@ def cmd_run(args):
     elif (args.method, args.rtol, args.atol, args.max_step) != (None, None, None, None):
         raise MasterError("--method, --rtol, --atol and --max-step apply to --model-exchange only")
     out = Path(args.out or ROOT / "results" / (scenario.name + ("-me" if me else "")))
-    print(f"{scenario.name}: {scenario.description}")
+    _say(f"{scenario.name}: {scenario.description}")
     report = run_scenario(scenario, out, model_exchange=me,
                           me_options={"method": args.method, "rtol": args.rtol,
                                       "atol": args.atol, "max_step": args.max_step},
                           instances=args.instances, plots=not args.no_plots,
                           gif=not args.no_gif, progress=None if args.quiet else _progress,
-                          log=print)
+                          log=_say)
     result, info = report.result, report.summary
     if result.error is not None:
         print(f"error: {result.error}", file=sys.stderr)
         if result.rows:
-            print(f"  results up to t = {result.time:g} s are in {out / 'results.csv'}",
+            print(f"  results up to t = {result.time:g} s are in {out / 'results.csv'}"
+                  f" ({result.rows} rows), the summary in {out / 'summary.json'}",
                   file=sys.stderr)
         else:
             print("  no results: the run stopped before its first row", file=sys.stderr)
-        return 1
+        return getattr(result.error, "exit_code", 1)
     for key in ("max_norm_y_last_10s", "peak_thrust", "peak_torque", "max_shape_error_last_10s",
                 "max_agent_norm_y_last_10s", "min_distance_after_5s"):
         if info.get(key) is not None:
-            print(f"  {key} = {info[key]:.6g}")
+            _say(f"  {key} = {info[key]:.6g}")
     return 0
 
 
 def cmd_convergence(args):
-    from .studies.convergence import DEFAULT_STEPS, markdown, reference_label, study
-    from .studies.plots import plot_convergence
+    from .studies.convergence import DEFAULT_STEPS, study
     from .studies.scenario import load_scenario
     scenario = load_scenario(args.scenario)
     steps = tuple(args.steps) if args.steps else DEFAULT_STEPS
-    report = study(scenario, steps, instances=args.instances, bisect=not args.no_bisect,
-                   reference=args.reference, levels=args.richardson_levels,
-                   h0=args.richardson_h0)
     out = Path(args.out or ROOT / "results" / f"{scenario.name}-convergence")
-    out.mkdir(parents=True, exist_ok=True)
+    with _study_folder(out):
+        report = study(scenario, steps, instances=args.instances, bisect=not args.no_bisect,
+                       reference=args.reference, levels=args.richardson_levels,
+                       h0=args.richardson_h0, progress=_say)
+        return _convergence_files(scenario, report, out)
+
+
+def _convergence_files(scenario, report, out):
+    from .studies.convergence import markdown, reference_label
+    from .studies.plots import plot_convergence
     (out / "convergence.json").write_text(json.dumps(report, indent=2) + "\n")
     md = markdown(report)
     (out / "convergence.md").write_text(md)
@@ -117,23 +142,43 @@ def cmd_convergence(args):
                          f"{scenario.name}: deviation vs h", fits=report["fits"],
                          reference=reference_label(report))
         wrote.append("convergence.png")
-    print(md)
-    print(f"wrote {out / 'convergence.md'}, {', '.join(wrote)}")
+    _say(md)
+    _say(f"wrote {out / 'convergence.md'}, {', '.join(wrote)}")
     return 0 if report["reference"].get("status", "ok") == "ok" else 1
+
+
+@contextmanager
+def _study_folder(out):
+    """A study's output folder, locked; an interruption (or another error stopping the
+    study) leaves its message in error.txt there."""
+    from .studies.output import locked, write_text
+    with locked(out, _say):
+        (out / "error.txt").unlink(missing_ok=True)
+        try:
+            yield
+        except MasterError as exc:
+            write_text(out / "error.txt", f"{exc}\n", lambda line: print(line, file=sys.stderr))
+            raise
 
 
 def cmd_verify(args):
     """Co-simulation against coupled model exchange or, where some component has no ME, the
     Richardson extrapolation of the co-simulation (fltrack.studies.verify)."""
-    from .studies.plots import plot_convergence
     from .studies.scenario import load_scenario, with_options
-    from .studies.verify import VERIFY_STEPS, markdown, verify
+    from .studies.verify import VERIFY_STEPS, verify
     scenario = with_options(load_scenario(args.scenario), stop=args.stop_time)
     out = Path(args.out or ROOT / "results" / f"{scenario.name}-verify")
     steps = tuple(args.steps) if args.steps else VERIFY_STEPS
-    report = verify(scenario, steps, method=args.method, rtol=args.rtol, atol=args.atol,
-                    out_dir=out, reference=args.reference, levels=args.richardson_levels,
-                    h0=args.richardson_h0)
+    with _study_folder(out):
+        report = verify(scenario, steps, method=args.method, rtol=args.rtol, atol=args.atol,
+                        out_dir=out, reference=args.reference, levels=args.richardson_levels,
+                        h0=args.richardson_h0, progress=_say)
+        return _verify_files(scenario, report, out)
+
+
+def _verify_files(scenario, report, out):
+    from .studies.plots import plot_convergence
+    from .studies.verify import markdown
     (out / "verify.json").write_text(json.dumps(report, indent=2) + "\n")
     md = markdown(report)
     (out / "verify.md").write_text(md)
@@ -148,8 +193,8 @@ def cmd_verify(args):
         wrote.append("verify.png")
     if report["model_exchange"] is not None:
         wrote.append("model_exchange.csv")
-    print(md)
-    print(f"wrote {out / 'verify.md'}, {', '.join(wrote)}")
+    _say(md)
+    _say(f"wrote {out / 'verify.md'}, {', '.join(wrote)}")
     return 0 if report["ok"] else 1
 
 
@@ -418,11 +463,30 @@ def main(argv=None):
     p.set_defaults(func=cmd_validate)
 
     args = parser.parse_args(argv)
+    from .master.interrupts import Interrupted, deferred, pending
+    # the commands that run simulations defer SIGINT/SIGTERM to their next communication
+    # point (fltrack.master.interrupts); the others keep Python's default
+    scope = deferred() if args.command in ("run", "verify", "convergence") else nullcontext()
     try:
-        return args.func(args)
+        with scope:
+            rc = args.func(args)
+            if pending() is not None:   # arrived after the last simulation (plots, files)
+                print(f"interrupted ({signal.Signals(pending()).name})", file=sys.stderr)
+                return 128 + pending()
+            return rc
+    except Interrupted as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return exc.exit_code
     except (MasterError, SspError) as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
+    except BrokenPipeError:
+        _stdout_gone()
+        return 1
+    except OSError as exc:   # a file that cannot be written outside the run's own guards
+        name = f" {exc.filename}" if exc.filename else ""
+        print(f"error: cannot write{name}: {exc.strerror or exc}", file=sys.stderr)
+        return 1
 
 
 if __name__ == "__main__":

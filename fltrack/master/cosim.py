@@ -29,7 +29,6 @@ variable.  An FMU error while running, or an algebraic loop that does not conver
 the run: the error names the component, the FMI function or the variable, the time and the
 FMU's own log messages, and the results recorded so far are written.
 """
-import csv
 import dataclasses
 import math
 import time as _time
@@ -40,9 +39,12 @@ from .errors import MasterError, suggest
 from .exchange import ExchangePlan, LoopOptions, convert, gather, runs
 from .experiment import ALGORITHMS, Experiment, Progress, Result
 from .fmi_log import FmiLogger
+from .interrupts import check as check_interrupt
+from .interrupts import deferred
 from .instances import CoreInstance, Fmu3Instance, FmuInstance, core_for
 from .model_exchange import MeCsInstance, SolverOptions
 from .model_info import model_info_from_interface
+from .rows import Divergence, RowWriter
 from .system import model_infos, read_with_parameters, unpack
 from .wiring import check_coupling, default_record, feedthrough_order
 
@@ -183,9 +185,7 @@ class CoSimulation:
         self._rows, self._last_written, self._steps_done = 0, None, 0
         self._stats = None
         wall0 = _time.perf_counter()
-        with open(csv_path, "w", newline="") as fh:
-            writer = csv.writer(fh)
-            writer.writerow(columns)
+        with deferred(), RowWriter(csv_path, columns) as writer:
             try:
                 if not self._loaded:
                     self._load()
@@ -198,7 +198,6 @@ class CoSimulation:
                 rows = self._rows
                 last_written = self._last_written
             finally:
-                fh.flush()
                 self._close()
         wall = _time.perf_counter() - wall0
         stats = dict(self._stats or {})
@@ -279,11 +278,15 @@ class CoSimulation:
         plan, inst, outs, ins, sources = (st[k] for k in ("plan", "inst", "outs", "ins", "sources"))
         rec = st["rec"]
         ncomp = len(inst)
+        # every exchanged (fetched) output is checked for divergence at each row
+        diverged = Divergence([f"{n}.{v}" for n in cp.order for v in cp.fetch[n]],
+                              [y for o in outs for y in o])
 
         def write(t):
-            writer.writerow([t] + [outs[a][b] for a, b in rec])  # csv writes repr(float)
+            writer.row([t] + [outs[a][b] for a, b in rec])  # csv writes repr(float)
             self._rows += 1
             self._last_written = t
+            diverged.check([y for o in outs for y in o], t)
 
         write(t0)
         conversions = plan.conversions
@@ -337,9 +340,10 @@ class CoSimulation:
             self._steps_done = k
             if logger.errors != errors0:
                 self._check_log("stepping", t)
-            if k % every == 0:
+            if k % every == 0 or k == n_steps:  # the stop time always gets its row
                 write(t)
                 report(t)
+            check_interrupt(t)
         report.done(t)
         return t, self._rows, self._last_written
 
@@ -465,6 +469,7 @@ class CoSimulation:
                 for c, st in zip(inst, states):
                     c.free_state(st)
             report(t)
+            check_interrupt(t)
         report.done(t)
         return t, self._rows, self._last_written
 

@@ -107,7 +107,9 @@ class MeExperiment:
     max_step: float = math.inf
 
     def check(self) -> int:
-        """The number of output intervals, or MasterError naming what is wrong."""
+        """The number of output intervals (the last one ends at the stop time, shorter if
+        the stop time is not a multiple of the output interval), or MasterError naming what
+        is wrong."""
         for name in ("start", "stop", "output_interval", "rtol", "atol"):
             v = getattr(self, name)
             if not isinstance(v, (int, float)) or not math.isfinite(v):
@@ -119,9 +121,8 @@ class MeExperiment:
             raise MasterError(f"experiment: output interval must be > 0 s, got "
                               f"{self.output_interval!r}")
         n = (self.stop - self.start) / self.output_interval
-        if abs(n - round(n)) > 1e-6 * max(1.0, n):
-            raise MasterError(f"experiment: stop - start is not a multiple of the output "
-                              f"interval {self.output_interval!r} s")
+        # a stop time between two output times gets its own last row
+        n_out = int(round(n)) if abs(n - round(n)) <= 1e-6 * max(1.0, n) else math.ceil(n)
         if not (self.rtol > 0 and self.atol > 0):
             raise MasterError(f"experiment: tolerances must be > 0 (rtol {self.rtol!r}, "
                               f"atol {self.atol!r})")
@@ -130,7 +131,7 @@ class MeExperiment:
         if self.method not in METHODS:
             raise MasterError(f"experiment: unknown method {self.method!r}; choose one of "
                               + ", ".join(METHODS))
-        return int(round(n))
+        return n_out
 
 
 class Progress:

@@ -37,7 +37,6 @@ the exchange step's iteration (:class:`fltrack.master.exchange.LoopSolver`).  Ev
 error stops the run with the component, the function, the time and the FMU's log, and the
 results so far stay in the CSV.
 """
-import csv
 import ctypes
 import math
 import time as _time
@@ -51,7 +50,10 @@ from .errors import MasterError
 from .exchange import ExchangePlan, LoopOptions
 from .experiment import MeExperiment, Progress, Result
 from .fmi_log import FMI_ERROR, STATUS, FmiLogger
+from .interrupts import check as check_interrupt
+from .interrupts import deferred
 from .instances import fmi3_set
+from .rows import Divergence, RowWriter
 from .system import model_infos, read_with_parameters, unpack
 from .wiring import check_coupling, default_record
 
@@ -576,9 +578,7 @@ class ModelExchange(MeEngine):
         order = cp.order
         rows, error, t = 0, None, ex.start
         wall0 = _time.perf_counter()
-        with open(csv_path, "w", newline="") as fh:
-            writer = csv.writer(fh)
-            writer.writerow(columns)
+        with deferred(), RowWriter(csv_path, columns) as writer:
             try:
                 x, t_event = self._load(ex)
                 self._rec = []
@@ -593,8 +593,12 @@ class ModelExchange(MeEngine):
                                               "connected input", component=c, variable=v)
                         self._rec.append((i, dst.index(v), "u"))
                 out_times = [ex.start + k * ex.output_interval for k in range(n_out + 1)]
-                out_times[-1] = ex.stop
-                writer.writerow(self._row(ex.start, x))
+                out_times[-1] = ex.stop   # the stop time always gets its row
+                first = self._row(ex.start, x)
+                writer.row(first)
+                # the recorded signals and the states are checked for divergence at each row
+                diverged = Divergence(columns[1:] + [f"state x[{k}]" for k in range(len(x))],
+                                      first[1:] + list(x))
                 rows, k_out = 1, 1
                 wall0 = _time.perf_counter()
                 report = Progress(progress, ex.stop)
@@ -605,10 +609,14 @@ class ModelExchange(MeEngine):
                     nonlocal rows, k_out
                     while k_out <= n_out and out_times[k_out] <= t_new + 1e-12 * max(1.0, abs(t_new)):
                         tk = out_times[k_out]
-                        writer.writerow(self._row(tk, x_new if tk >= t_new else dense()(tk)))
+                        xk = x_new if tk >= t_new else dense()(tk)
+                        row = self._row(tk, xk)
+                        writer.row(row)
                         rows += 1
                         k_out += 1
+                        diverged.check(row[1:] + list(xk), tk)
                     report(t_new)
+                    check_interrupt(t_new)
 
                 t, x, t_event = self.advance(ex.start, x, t_event, ex.stop, ex, rows_in)
                 report.done(t)
@@ -625,7 +633,10 @@ class ModelExchange(MeEngine):
         if error is None and not completed:
             error = MasterError(f"an FMU requested termination at t = {t:.6g} s", time=t)
         if error is not None:
-            (csv_path.parent / "error.txt").write_text(str(error) + "\n")
+            try:
+                (csv_path.parent / "error.txt").write_text(str(error) + "\n")
+            except OSError:  # the error itself may be the full disk: the Result still has it
+                pass
         return Result(csv_path, columns, rows, t, completed, wall, self.load_time, self.steps,
                       error, {"nfev": self.nfev, "method": ex.method, "rtol": ex.rtol,
                               "atol": ex.atol, "events": dict(self.events)})

@@ -17,6 +17,7 @@ from ..contract import ModelError
 from .errors import MasterError
 from .exchange import ExchangePlan
 from .instances import CoreInstance, core_for
+from .interrupts import check as check_interrupt
 from .model_info import model_info_from_interface
 from .system import read_with_parameters
 from .wiring import check_coupling
@@ -103,6 +104,7 @@ def monolithic_solution(system, parameter_sets: Iterable[dict], record: Iterable
     cc = CoupledCores(system, parameter_sets, record)
 
     def fun(t, X):
+        check_interrupt(t, " in the monolithic reference")  # no FMU here: any call will do
         try:
             return cc.rhs(t, X)
         except ModelError as exc:

@@ -23,6 +23,7 @@ from .. import blocks
 from ..master import CoSimulation, MasterError
 from ..master.instances import core_for
 from ..master.model_info import model_info_from_fmu, model_info_from_interface
+from ..master.interrupts import raise_if_interrupted
 from ..master.monolithic import monolithic_solution
 from ..master.units import UnitError, conversion
 from ..ssp import read_system
@@ -95,9 +96,12 @@ def run_cosim(scenario, h, algorithm, instances="fmu", stop=None, output_interva
         csv_path = tmp.name
         tmp.close()
     result = sim.run(sc.experiment, csv_path)
-    res = Results(csv_path) if result.rows else None
-    if tmp is not None:
-        Path(csv_path).unlink(missing_ok=True)
+    try:
+        res = Results(csv_path) if result.rows else None
+    finally:
+        if tmp is not None:
+            Path(csv_path).unlink(missing_ok=True)
+    raise_if_interrupted(result.error)   # a signal stops the study, not just this run
     return result, res
 
 

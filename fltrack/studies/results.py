@@ -1,22 +1,54 @@
 """Reading results CSVs and computing the figures reported for a run."""
 import csv
 import math
+import warnings
 from pathlib import Path
 
 import numpy as np
 
 
+class IncompleteRowWarning(UserWarning):
+    """A results file ends in the middle of a row (a run killed, a disk full)."""
+
+
 class Results:
-    """A results CSV as columns: ``r["plant.o_world[1]"]`` is a numpy array."""
+    """A results CSV as columns: ``r["plant.o_world[1]"]`` is a numpy array.
+
+    A file that ends in the middle of a row (no line end after its last row, or a last row
+    with too few fields: what a writer killed mid-row or a full disk leaves) is read without
+    that row, with an :class:`IncompleteRowWarning`; a bad row anywhere else is a ValueError
+    naming its line."""
 
     def __init__(self, path):
         self.path = Path(path)
         with open(self.path, newline="") as fh:
-            reader = csv.reader(fh)
-            self.columns = next(reader)
-            rows = [[float(x) for x in row] for row in reader]
+            text = fh.read()
+        lines = text.splitlines()
+        if not lines:
+            raise ValueError(f"{self.path}: empty file (no header)")
+        self.columns = next(csv.reader(lines[:1]))
+        body = lines[1:]
+        if body and not text.endswith(("\n", "\r")):
+            self._torn(len(lines), "the file ends without a line end")
+            body = body[:-1]
+        rows = []
+        n = len(self.columns)
+        for k, row in enumerate(csv.reader(body)):
+            try:
+                if len(row) != n:
+                    raise ValueError(f"{len(row)} fields, the header has {n}")
+                rows.append([float(x) for x in row])
+            except ValueError as exc:
+                if k == len(body) - 1:
+                    self._torn(k + 2, str(exc))
+                    break
+                raise ValueError(f"{self.path}, line {k + 2}: {exc}") from None
         self.data = np.array(rows, float).reshape(len(rows), len(self.columns))
         self.time = self.data[:, 0]
+
+    def _torn(self, line, why):
+        warnings.warn(f"{self.path}: line {line} is an incomplete row ({why}): ignored",
+                      IncompleteRowWarning, stacklevel=3)
 
     def __getitem__(self, name):
         try:
@@ -49,20 +81,21 @@ def summary(results, last=10.0):
     thrust and torque, final errors."""
     t = results.time
     out = {"t_end": float(t[-1]), "rows": int(len(t))}
-    o = results.vector(find(results, "o_world"))
-    target = results.vector(find(results, "target_pos"))
-    ref = results.vector(find(results, "ref_pos"))
-    y = o - target
-    ny = np.linalg.norm(y, axis=1)
-    ne = np.linalg.norm(o - ref, axis=1)
     tail = t >= t[-1] - last - 1e-9
-    out.update({
-        f"max_norm_y_last_{last:g}s": float(ny[tail].max()),
-        "max_norm_y": float(ny.max()),
-        f"max_norm_oA_minus_or_last_{last:g}s": float(ne[tail].max()),
-        "final_norm_y": float(ny[-1]),
-        "final_norm_oA_minus_or": float(ne[-1]),
-    })
+
+    def vec(name):   # None where no component records it (a system without an exosystem)
+        comps = results.components_with(name)
+        return results.vector(f"{comps[0]}.{name}") if comps else None
+
+    o, target, ref = vec("o_world"), vec("target_pos"), vec("ref_pos")
+    if o is not None and target is not None:
+        ny = np.linalg.norm(o - target, axis=1)
+        out.update({f"max_norm_y_last_{last:g}s": float(ny[tail].max()),
+                    "max_norm_y": float(ny.max()), "final_norm_y": float(ny[-1])})
+    if o is not None and ref is not None:
+        ne = np.linalg.norm(o - ref, axis=1)
+        out.update({f"max_norm_oA_minus_or_last_{last:g}s": float(ne[tail].max()),
+                    "final_norm_oA_minus_or": float(ne[-1])})
     thrust = [c for c in results.columns if c.endswith(".thrust")]
     if thrust:
         f = results[thrust[0]]

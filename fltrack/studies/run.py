@@ -1,14 +1,23 @@
 """One scenario run, as ``fltrack run`` does it: the co-simulation (or, with
 model_exchange=True, the coupled model exchange) of a scenario into a folder with
-results.csv, summary.json (the run's settings and headline figures), the plots, for an
-adaptive step adaptive_steps.csv, and on an error error.txt (the rows so far are kept)."""
+results.csv, summary.json (the run's settings, its status and headline figures), the plots,
+for an adaptive step adaptive_steps.csv, and on an error error.txt (the rows so far are
+kept).  The folder is locked for the run (fltrack.studies.output: a second run on it is
+refused, naming the holder).
+
+summary.json's "status" is "completed", "error", "diverged" (states or exchanged signals
+exploded: fltrack.master.rows.Divergence) or "interrupted" (SIGINT/SIGTERM:
+fltrack.master.interrupts); "error" holds the message of anything but "completed"."""
 import json
 import math
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from ..master import CoSimulation, MeExperiment, ModelExchange, Result
+from ..master import CoSimulation, MasterError, MeExperiment, ModelExchange, Result
+from ..master.interrupts import Interrupted, pending
+from ..master.rows import Diverged
+from .output import locked, write_text
 from .results import Results, summary
 from .scenario import Scenario
 
@@ -33,10 +42,31 @@ def run_scenario(scenario: Scenario, out: str | Path, *, model_exchange: bool = 
     me_options: method, rtol, atol, max_step of the coupled model exchange (None or missing:
     :data:`ME_DEFAULTS`); instances: "fmu" or "core" (co-simulation only); log(line)
     receives the lines ``fltrack run`` prints."""
-    from .verify import me_variant
     out = Path(out)
-    out.mkdir(parents=True, exist_ok=True)
-    (out / "error.txt").unlink(missing_ok=True)
+    with locked(out, log):
+        if (out / "results.csv").exists():
+            log(f"  replacing the results of an earlier run in {out}")
+        (out / "error.txt").unlink(missing_ok=True)
+        return _run(scenario, out, model_exchange, me_options, instances, plots, gif, progress,
+                    log)
+
+
+def status_of(error) -> str:
+    """summary.json's status of a run's error (None: completed)."""
+    if error is None:
+        return "completed"
+    return ("interrupted" if isinstance(error, Interrupted)
+            else "diverged" if isinstance(error, Diverged) else "error")
+
+
+def _run(scenario, out, model_exchange, me_options, instances, plots, gif, progress, log):
+    from .verify import me_variant
+    ex = scenario.experiment
+    oi = ex.output_interval or ex.step
+    if not model_exchange and not ex.adaptive and oi > ex.stop - ex.start:
+        log(f"  note: the output interval {oi:g} s is longer than the run "
+            f"({ex.stop - ex.start:g} s): rows at the start and the stop time only "
+            "(--output-interval sets it)")
     ex = scenario.experiment
     csv_path = out / "results.csv"
     if model_exchange:
@@ -74,7 +104,9 @@ def run_scenario(scenario: Scenario, out: str | Path, *, model_exchange: bool = 
             "real_time_factor": round((ex.stop - ex.start) / max(result.wall_time, 1e-9), 2),
             "instances": "fmu" if model_exchange else instances, "completed": result.completed,
             "steps": result.steps, "wall_time_s": round(result.wall_time, 4),
-            "load_time_s": round(result.load_time, 4)}
+            "load_time_s": round(result.load_time, 4), "status": status_of(result.error)}
+    if result.error is not None:
+        info["error"] = str(result.error)
     if model_exchange:
         info["solver"] = result.stats
     else:
@@ -83,22 +115,22 @@ def run_scenario(scenario: Scenario, out: str | Path, *, model_exchange: bool = 
                 info[key] = result.stats[key]
         info["components"] = {n: k for n, k in sim.kinds.items()}
     report = RunReport(result, info)
+    warn = lambda line: log(f"  {line}")  # noqa: E731
     if result.rows >= 2:
         from .plots import agents_of, formation_metrics, plot_formation, plot_run
         res = Results(csv_path)
         formation = len(agents_of(res)) > 1
-        info.update(formation_summary(formation_metrics(res), res.time) if formation
-                    else summary(res))
-        if plots:
+        try:
+            info.update(formation_summary(formation_metrics(res), res.time) if formation
+                        else summary(res))
+        except (KeyError, ValueError) as exc:   # a system this summary does not know
+            info["summary_note"] = f"headline figures not computed: {exc}"
+            formation, plots = False, False
+        if plots and pending() is None:   # an interrupted run skips its plots
             title = f"{scenario.name} ({scheme})"
-            if formation:
-                paths = plot_formation(csv_path, out, title, gif=gif)
-            else:
-                paths = plot_run(csv_path, out, title)
-            for p in paths:
-                log(f"  wrote {p}")
-            report.files += paths
-    (out / "summary.json").write_text(json.dumps(info, indent=2) + "\n")
+            _plot(lambda: (plot_formation(csv_path, out, title, gif=gif) if formation
+                           else plot_run(csv_path, out, title)), report, log)
+    write_text(out / "summary.json", json.dumps(info, indent=2) + "\n", warn)
     rows = f"{result.rows} rows" if result.rows else "the header only: no row was reached"
     log(f"  wrote {csv_path} ({rows}) and {out / 'summary.json'}")
     report.files += [csv_path, out / "summary.json"]
@@ -106,14 +138,27 @@ def run_scenario(scenario: Scenario, out: str | Path, *, model_exchange: bool = 
         st = result.stats
         info["adaptive"] = {k: st[k] for k in ("accepted", "rejected", "failed", "h_min_used",
                                                 "h_max_used")}
-        (out / "adaptive_steps.csv").write_text("time,step\n" + "".join(
-            f"{t!r},{h!r}\n" for t, h in st["steps"]))
-        (out / "summary.json").write_text(json.dumps(info, indent=2) + "\n")
+        write_text(out / "adaptive_steps.csv", "time,step\n" + "".join(
+            f"{t!r},{h!r}\n" for t, h in st["steps"]), warn)
+        write_text(out / "summary.json", json.dumps(info, indent=2) + "\n", warn)
         report.files.append(out / "adaptive_steps.csv")
     if result.error is not None:
-        (out / "error.txt").write_text(str(result.error) + "\n")
-        report.files.append(out / "error.txt")
+        if write_text(out / "error.txt", str(result.error) + "\n", warn):
+            report.files.append(out / "error.txt")
     return report
+
+
+def _plot(make, report, log):
+    """Make the plots (make() returns their paths); a failure to write them (a full disk)
+    is a warning, not a lost run."""
+    try:
+        paths = make()
+    except (OSError, MasterError) as exc:
+        log(f"  warning: plots not written: {exc}")
+        return
+    for p in paths:
+        log(f"  wrote {p}")
+    report.files += paths
 
 
 KIND_NAMES = {"cs2": "FMI 2.0 Co-Simulation", "cs3": "FMI 3.0 Co-Simulation",

@@ -119,6 +119,46 @@ def find_scenario(ref):
                       f"{', '.join(names)})")
 
 
+#: the type of every scalar or list entry of a scenario file (key path: (check, what))
+def _number(v):
+    return isinstance(v, (int, float)) and not isinstance(v, bool)
+
+
+def _strings(v):
+    return isinstance(v, list) and all(isinstance(x, str) for x in v)
+
+
+TYPES = {"description": (lambda v: isinstance(v, str), "a string"),
+         "system": (lambda v: isinstance(v, str), "a string (the system file's path)"),
+         "parameter_sets": (_strings, "a list of strings (.ssv paths)"),
+         "experiment": (lambda v: isinstance(v, dict), "a table"),
+         "record": (lambda v: isinstance(v, dict), "a table"),
+         "parameters": (lambda v: isinstance(v, dict), "a table"),
+         "coupling": (lambda v: isinstance(v, dict), "a table"),
+         "experiment.algorithm": (lambda v: isinstance(v, str), "a string"),
+         "experiment.adaptive": (lambda v: isinstance(v, bool), "true or false"),
+         "record.variables": (_strings, "a list of strings"),
+         "coupling.no_feedthrough": (_strings, "a list of strings"),
+         "coupling.feedthrough": (lambda v: isinstance(v, str), "a string"),
+         "coupling.measure_feedthrough": (lambda v: isinstance(v, bool), "true or false"),
+         "coupling.loop_method": (lambda v: isinstance(v, str), "a string"),
+         "coupling.loop_tolerance": (_number, "a number"),
+         "coupling.loop_max_iterations": (lambda v: isinstance(v, int)
+                                          and not isinstance(v, bool), "a whole number")}
+for _k in ("start", "stop", "step", "output_interval", "tolerance", "step_min", "step_max"):
+    TYPES[f"experiment.{_k}"] = (_number, "a number (no quotes)")
+
+
+def _check_types(path, data):
+    """MasterError naming the first entry of the scenario whose type is wrong."""
+    for key, (ok, what) in TYPES.items():
+        table, _, name = key.rpartition(".")
+        where = data.get(table, {}) if table else data
+        if isinstance(where, dict) and name in where and not ok(where[name]):
+            raise MasterError(f"scenario {path.name}: '{key}' must be {what}, not "
+                              f"{where[name]!r}")
+
+
 def load_scenario(ref):
     path = find_scenario(ref)
     try:
@@ -134,6 +174,7 @@ def load_scenario(ref):
                           f"{sorted(allowed)})")
     if "system" not in data:
         raise MasterError(f"scenario {path.name}: no 'system' (the SSP system file)")
+    _check_types(path, data)
     system = (base / data["system"]).resolve()
     files = [(base / f).resolve() for f in data.get("parameter_sets", [])]
     for f in files:

@@ -32,6 +32,7 @@ from .convergence import (RICHARDSON_LEVELS, common_interval, contract_twin,  # 
                           position_columns, positions, reference_statement, richardson_lines,
                           richardson_reference, richardson_steps, study, vehicles)
 from ..master import MasterError, MeExperiment, ModelExchange
+from ..master.interrupts import Interrupted
 from ..master.model_info import model_info_from_fmu
 from ..ssp import read_system
 from .results import Results
@@ -162,6 +163,8 @@ def verify(scenario, steps=VERIFY_STEPS, algorithms=("gauss-seidel", "jacobi"), 
         try:      # the cross-check of a forced Richardson reference
             me_report, o_me, check = _me_and_check(scenario, grid_dt, out_dir, method, rtol,
                                                    atol, names, progress)
+        except Interrupted:
+            raise
         except MasterError as exc:
             check = {"status": "skipped", "reason": f"the coupled-ME run failed: "
                                                     f"{str(exc).splitlines()[0]}"}

@@ -1,0 +1,116 @@
+"""Output folders: one run at a time (:func:`locked`), and files written so that a failure
+to write becomes a named error (:func:`write_text`).
+
+The lock is a file ``.fltrack.lock`` in the folder, created with O_EXCL and holding the
+holder's pid, host, start time and command.  A second run on the folder is refused with a
+MasterError naming that holder; a lock left by a process that no longer exists (same host,
+pid gone: a run killed with SIGKILL, a power cut) is stale and taken over, with a note.  A
+lock from another host cannot be checked and is always respected (remove it by hand when
+that run is known to be gone).
+"""
+import json
+import os
+import socket
+import sys
+import time as _time
+from contextlib import contextmanager
+from pathlib import Path
+
+from ..master import MasterError
+from ..master.rows import write_error
+
+LOCK = ".fltrack.lock"
+
+
+def _alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:   # exists, another user's
+        return True
+    return True
+
+
+def _holder(text: str) -> dict:
+    try:
+        h = json.loads(text)
+        return h if isinstance(h, dict) else {}
+    except ValueError:
+        return {}
+
+
+@contextmanager
+def locked(folder, log=lambda line: None):
+    """Hold the folder's lock for the scope (creating the folder).  MasterError if another
+    live run holds it."""
+    folder = Path(folder)
+    try:
+        folder.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise write_error(folder, exc) from None
+    path = folder / LOCK
+    me = {"pid": os.getpid(), "host": socket.gethostname(),
+          "started": _time.strftime("%Y-%m-%dT%H:%M:%S%z"), "command": " ".join(sys.argv)}
+    for attempt in range(2):
+        try:
+            fd = os.open(path, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o644)
+        except FileExistsError:
+            try:
+                holder = _holder(path.read_text())
+            except FileNotFoundError:   # released meanwhile
+                continue
+            pid, host = holder.get("pid"), holder.get("host")
+            stale = (isinstance(pid, int) and host == me["host"] and not _alive(pid))
+            if stale and attempt == 0:
+                log(f"  note: removed the stale lock of pid {pid} (started "
+                    f"{holder.get('started', '?')}, no longer running) from {folder}")
+                path.unlink(missing_ok=True)
+                continue
+            raise MasterError(
+                f"output folder {folder} is in use by another run: pid {pid} on host {host}, "
+                f"started {holder.get('started', '?')} ({holder.get('command', '?')}); wait for "
+                f"it to end, or choose another --out (if that run is gone, remove {path})")
+        except OSError as exc:
+            raise write_error(folder, exc) from None
+        else:
+            break
+    else:
+        raise MasterError(f"output folder {folder}: could not take the lock {path}")
+    try:
+        try:
+            os.write(fd, (json.dumps(me) + "\n").encode())
+        except OSError as exc:
+            os.close(fd)
+            path.unlink(missing_ok=True)
+            raise write_error(path, exc) from None
+        os.close(fd)
+        yield path
+    finally:
+        try:
+            if _holder(path.read_text()).get("pid") == me["pid"]:
+                path.unlink()
+        except OSError:
+            pass
+
+
+def write_text(path, text: str, warn=None):
+    """Write a whole text file; an OSError becomes a MasterError naming the file (or, with
+    warn given, a line passed to warn and False returned)."""
+    path = Path(path)
+    try:
+        tmp = path.with_name(path.name + ".part")
+        tmp.write_text(text)
+        os.replace(tmp, path)
+        return True
+    except OSError as exc:
+        try:
+            tmp.unlink(missing_ok=True)
+        except OSError:
+            pass
+        err = write_error(path, exc)
+        if warn is None:
+            raise err from None
+        warn(f"warning: {err}")
+        return False
+
