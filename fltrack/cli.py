@@ -470,7 +470,7 @@ def main(argv=None):
     try:
         with scope:
             rc = args.func(args)
-            if pending() is not None:   # arrived after the last simulation (plots, files)
+            if pending() is not None and rc != 128 + pending():   # after the last simulation
                 print(f"interrupted ({signal.Signals(pending()).name})", file=sys.stderr)
                 return 128 + pending()
             return rc
@@ -479,7 +479,7 @@ def main(argv=None):
         return exc.exit_code
     except (MasterError, SspError) as exc:
         print(f"error: {exc}", file=sys.stderr)
-        return 2
+        return getattr(exc, "exit_code", 2)
     except BrokenPipeError:
         _stdout_gone()
         return 1

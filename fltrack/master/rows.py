@@ -31,6 +31,12 @@ class Diverged(MasterError):
     """A run whose states or exchanged signals exploded (see :class:`Divergence`)."""
 
 
+class WriteError(MasterError):
+    """A results file or output folder that cannot be written (disk full, read-only,
+    file-size limit): the command line's exit status is 1 even before the run starts."""
+    exit_code = 1
+
+
 def _why(exc: OSError) -> str:
     name = errno.errorcode.get(exc.errno, "")
     extra = {errno.ENOSPC: "the disk is full", errno.EROFS: "read-only file system",
@@ -40,14 +46,14 @@ def _why(exc: OSError) -> str:
     return f"{text} ({name})" if name else text
 
 
-def write_error(path, exc: OSError, t=None, rows=None) -> MasterError:
+def write_error(path, exc: OSError, t=None, rows=None) -> WriteError:
     """The MasterError of a failed write of path (t: the time of the row being written)."""
     at = f" at t = {t:.6g} s" if t is not None else ""
     kept = ""
     if rows is not None:
         kept = (f"; the {rows} whole row(s) written before are kept" if rows
                 else "; no row was written")
-    return MasterError(f"cannot write {path}{at}: {_why(exc)}{kept}", time=t)
+    return WriteError(f"cannot write {path}{at}: {_why(exc)}{kept}", time=t)
 
 
 class RowWriter:

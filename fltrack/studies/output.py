@@ -94,18 +94,44 @@ def locked(folder, log=lambda line: None):
             pass
 
 
-def write_text(path, text: str, warn=None):
-    """Write a whole text file; an OSError becomes a MasterError naming the file (or, with
-    warn given, a line passed to warn and False returned)."""
-    path = Path(path)
+def reserve(path, text: str, size: int):
+    """Write text padded with spaces to size bytes: the room that :func:`write_text` reuses
+    when the disk is full by the time the file's real content is known (a run's summary and
+    error message; JSON and text readers ignore the trailing blanks)."""
+    data = text.encode()
     try:
-        tmp = path.with_name(path.name + ".part")
-        tmp.write_text(text)
+        Path(path).write_bytes(data + b" " * max(0, size - len(data) - 1) + b"\n")
+    except OSError as exc:
+        try:
+            Path(path).unlink(missing_ok=True)
+        except OSError:
+            pass
+        raise write_error(path, exc) from None
+
+
+def write_text(path, text: str, warn=None):
+    """Write a whole text file (a new file renamed over the old one); when there is no room
+    for the new one, in place over the old one if that is large enough (see
+    :func:`reserve`).  An OSError becomes a MasterError naming the file (or, with warn
+    given, a line passed to warn and False returned)."""
+    path = Path(path)
+    data = text.encode()
+    tmp = path.with_name(path.name + ".part")
+    try:
+        tmp.write_bytes(data)
         os.replace(tmp, path)
         return True
     except OSError as exc:
         try:
             tmp.unlink(missing_ok=True)
+        except OSError:
+            pass
+        try:
+            if path.stat().st_size >= len(data):
+                with open(path, "r+b") as fh:   # the blocks are there already
+                    fh.write(data)
+                    fh.truncate()
+                return True
         except OSError:
             pass
         err = write_error(path, exc)

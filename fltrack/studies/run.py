@@ -17,7 +17,7 @@ from pathlib import Path
 from ..master import CoSimulation, MasterError, MeExperiment, ModelExchange, Result
 from ..master.interrupts import Interrupted, pending
 from ..master.rows import Diverged
-from .output import locked, write_text
+from .output import locked, reserve, write_text
 from .results import Results, summary
 from .scenario import Scenario
 
@@ -43,12 +43,28 @@ def run_scenario(scenario: Scenario, out: str | Path, *, model_exchange: bool = 
     :data:`ME_DEFAULTS`); instances: "fmu" or "core" (co-simulation only); log(line)
     receives the lines ``fltrack run`` prints."""
     out = Path(out)
-    with locked(out, log):
+    with locked(out, log) as lock:
         if (out / "results.csv").exists():
             log(f"  replacing the results of an earlier run in {out}")
-        (out / "error.txt").unlink(missing_ok=True)
-        return _run(scenario, out, model_exchange, me_options, instances, plots, gif, progress,
-                    log)
+        # summary.json and error.txt take their room now: a run that fills the disk can
+        # still say why it stopped; a run killed outright (SIGKILL) leaves these words
+        started = lock.read_text().strip()
+        reserve(out / "summary.json", json.dumps({"scenario": scenario.name,
+                                                  "status": "running", "run": started}),
+                SUMMARY_ROOM)
+        reserve(out / "error.txt", f"the run did not finish and could not say why (killed?): "
+                                   f"{started}\n", ERROR_ROOM)
+        report = _run(scenario, out, model_exchange, me_options, instances, plots, gif,
+                      progress, log)
+        if report.result.error is None:
+            (out / "error.txt").unlink(missing_ok=True)
+        return report
+
+
+#: the room reserved for summary.json and error.txt before a run [bytes]: a quadrotor
+#: run's summary is ~0.8 kB, a seven-agent formation's ~1.1 kB (measured); an error with
+#: its FMU log a few hundred bytes (a longer one is written if the disk has room)
+SUMMARY_ROOM, ERROR_ROOM = 8192, 4096
 
 
 def status_of(error) -> str:
@@ -130,9 +146,9 @@ def _run(scenario, out, model_exchange, me_options, instances, plots, gif, progr
             title = f"{scenario.name} ({scheme})"
             _plot(lambda: (plot_formation(csv_path, out, title, gif=gif) if formation
                            else plot_run(csv_path, out, title)), report, log)
-    write_text(out / "summary.json", json.dumps(info, indent=2) + "\n", warn)
+    wrote = write_text(out / "summary.json", json.dumps(info, indent=2) + "\n", warn)
     rows = f"{result.rows} rows" if result.rows else "the header only: no row was reached"
-    log(f"  wrote {csv_path} ({rows}) and {out / 'summary.json'}")
+    log(f"  wrote {csv_path} ({rows})" + (f" and {out / 'summary.json'}" if wrote else ""))
     report.files += [csv_path, out / "summary.json"]
     if result.stats and "accepted" in result.stats and not model_exchange:
         st = result.stats
