@@ -33,12 +33,14 @@ class Results:
             body = body[:-1]
         rows = []
         n = len(self.columns)
-        for k, row in enumerate(csv.reader(body)):
+        reader = csv.reader(body)
+        for k in range(len(body)):
             try:
+                row = next(reader)
                 if len(row) != n:
                     raise ValueError(f"{len(row)} fields, the header has {n}")
                 rows.append([float(x) for x in row])
-            except ValueError as exc:
+            except (ValueError, csv.Error) as exc:
                 if k == len(body) - 1:
                     self._torn(k + 2, str(exc))
                     break

@@ -134,9 +134,9 @@ def _run(scenario, out, model_exchange, me_options, instances, plots, gif, progr
     warn = lambda line: log(f"  {line}")  # noqa: E731
     if result.rows >= 2:
         from .plots import agents_of, formation_metrics, plot_formation, plot_run
-        res = Results(csv_path)
-        formation = len(agents_of(res)) > 1
         try:
+            res = Results(csv_path)
+            formation = len(agents_of(res)) > 1
             info.update(formation_summary(formation_metrics(res), res.time) if formation
                         else summary(res))
         except (KeyError, ValueError) as exc:   # a system this summary does not know
