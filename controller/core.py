@@ -24,7 +24,7 @@ Controller state x (5): f, f', int(y) dt (3).  The law divides by f: |f| < f_min
 """
 from .. import geometry
 from ..contract import ModelError, Params
-from ..geometry import guard, select
+from ..geometry import STAGE_HALVINGS, guard, select, stage_overshoot
 from ..integrators import substeps
 from .interface import INTERFACE
 
@@ -90,6 +90,10 @@ THRUST_BELOW = ("thrust |f| = %.6g N fell below f_min = %g N at t = %.6g s: "
                 "the feedback linearization is singular at f = 0")
 THRUST_CROSSED = ("thrust f crossed zero (from %.6g N to %.6g N) in the step from t = %.6g s: "
                   "the feedback linearization is singular at f = 0")
+THRUST_OVERSHOOT = ("an RK4 stage of the thrust crossed zero (f from %.6g N to %.6g N) in the "
+                    f"step from t = %.6g s, still after halving the substep {STAGE_HALVINGS} "
+                    "times: f is too close to 0 for this step (the feedback linearization is "
+                    "singular at f = 0); a smaller step or a slower pole")
 
 
 class ControllerCore:
@@ -205,29 +209,43 @@ class ControllerCore:
     def step(self, t, h, x, u):
         """Advance (f, f', int y) over [t, t+h] with the measured inputs u held: classical RK4
         in ceil(h/max_substep) substeps, written out because y (hence d int(y)/dt) is constant
-        while the inputs are held."""
+        while the inputs are held.  The law is singular at f = 0: a substep whose end has
+        the other sign passed through it (THRUST_CROSSED); one where only an intermediate
+        stage did (geometry.stage_overshoot) is retried in halves, at most STAGE_HALVINGS
+        times (THRUST_OVERSHOOT).  The compiled FMU's C layer does the same around the
+        traced :meth:`substep`."""
         n = substeps(h, self.max_substep)
         dt = h / n
         xk = x
-        sign = x[0] > 0.0
         for k in range(n):
-            xk, (f2, f3, f4) = self._rk4(t + k * dt, dt, xk, u)
-            # the law is singular at f = 0: a sign change in a step passed through it (the
-            # guard substep makes; step is not traced, the plain test comes first)
-            f = xk[0]
-            if (((f > 0.0) != sign or (f2 > 0.0) != sign or (f3 > 0.0) != sign
-                 or (f4 > 0.0) != sign)
-                    and guard("same_sign", (x[0], f, f2, f3, f4), THRUST_CROSSED)):
-                raise ModelError(THRUST_CROSSED % (x[0], f, t))
+            xk = self._substep_halving(t, x[0], t + k * dt, dt, xk, u, 0)
         return xk
+
+    def _substep_halving(self, t0, f0, s, dt, x, u, depth):
+        """One RK4 substep from s over dt, halved on a stage overshoot (see step; t0, f0:
+        the step's start and its thrust, which the messages name)."""
+        x1, (f2, f3, f4) = self._rk4(s, dt, x, u)
+        sign = x[0] > 0.0
+        f = x1[0]
+        if ((f > 0.0) != sign or (f2 > 0.0) != sign or (f3 > 0.0) != sign
+                or (f4 > 0.0) != sign):   # step is not traced: plain tests
+            if not stage_overshoot(x[0], f, f2, f3, f4):
+                raise ModelError(THRUST_CROSSED % (f0, f, t0))
+            if depth == STAGE_HALVINGS:
+                raise ModelError(THRUST_OVERSHOOT % (f0, f, t0))
+            half = 0.5 * dt
+            xm = self._substep_halving(t0, f0, s, half, x, u, depth + 1)
+            return self._substep_halving(t0, f0, s + half, half, xm, u, depth + 1)
+        return x1
 
     def substep(self, t, h, x, u):
         """One RK4 substep over [t, t+h] (step makes ceil(h/max_substep) of them; the
-        compiled FMU calls this one, traced, in a loop: its sign check names the step's
-        start, which the C layer keeps)."""
+        compiled FMU calls this one, traced, in a loop, halving it as step does on a stage
+        overshoot: its sign check names the step's start, which the C layer keeps)."""
         x1, stages = self._rk4(t, h, x, u)
-        if guard("same_sign", (x[0], x1[0], *stages), THRUST_CROSSED):
-            raise ModelError(THRUST_CROSSED % (x[0], x1[0], t))
+        if guard("same_sign", (x[0], x1[0], *stages), THRUST_CROSSED, THRUST_OVERSHOOT):
+            raise ModelError((THRUST_OVERSHOOT if stage_overshoot(x[0], x1[0], *stages)
+                              else THRUST_CROSSED) % (x[0], x1[0], t))
         return x1
 
     def _rk4(self, s, dt, x, u):

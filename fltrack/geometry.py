@@ -65,11 +65,27 @@ def _same_sign(ref, *values):
     return False
 
 
+def stage_overshoot(ref, end, *stages):
+    """True if a failed ``same_sign`` check of an integration substep is a stage overshoot:
+    the end kept ref's sign, only an intermediate stage lost it.  The substep is then
+    retried in two halves (at most :data:`STAGE_HALVINGS` times); a changed sign of the end
+    is a real crossing and fails at once."""
+    return (end > 0.0) == (ref > 0.0)
+
+
 #: the run-time checks a traced function may make (the compiled FMU makes the same ones in
 #: C, fltrack/build/c/fmi2_block.c): ``abs_floor`` (v, floor, t) fails if not |v| >= floor
-#: (a nan v fails); ``same_sign`` (ref, end, *others) fails if some value's sign (> 0 or
-#: not) differs from ref's
+#: (a nan v fails); ``same_sign`` (ref, end, *stages) fails if some value's sign (> 0 or
+#: not) differs from ref's: its first text is the message of a real crossing (the end's
+#: sign changed), its second that of a stage overshoot that survived STAGE_HALVINGS halvings
 GUARDS = {"abs_floor": _abs_floor, "same_sign": _same_sign}
+
+#: how often a substep whose ``same_sign`` check failed only at an intermediate stage
+#: (:func:`stage_overshoot`) is halved before the failure stands.  A stage's reach past the
+#: start scales with the step (f + dt/2 f', f + dt f'), so 10 halvings shrink it 1024-fold:
+#: an overshoot left after them means |f| < ~1e-3 dt |f'|, an approach to f = 0 in all but
+#: name.  Python (controller/core.py) and the compiled FMU's C layer use this number.
+STAGE_HALVINGS = 10
 
 
 #: the operations in use; fltrack.build.compiled replaces them while it traces a core

@@ -320,3 +320,27 @@ def test_the_build_is_reproducible(compiled_controller_fmu, tmp_path):
     from fltrack.build.compiled import build_compiled
     again = build_compiled("controller", tmp_path)
     assert again.read_bytes() == compiled_controller_fmu.read_bytes()
+
+
+def test_a_stage_overshoot_is_halved_in_c_as_in_the_core(fmus, compiled_controller_fmu):
+    """A start whose first substep overshoots f = 0 only at its RK4 stages
+    (controller/tests/test_core.py OVERSHOOT): the core's step halves the substep and goes
+    on; the C layer halves the traced substep the same way (geometry.STAGE_HALVINGS): both
+    FMUs step OK and agree with the core to the bit over 5 steps, the Python FMU too."""
+    p = dict(INTERFACE.start_values(), f0=1e-3, f0_rate=-0.3, f_min=1e-9)
+    core = ControllerCore(p)
+    u = [INTERFACE.var(n).start for n in INTERFACE.inputs]
+    x, h = core.initial_state(), 0.01
+    x1, stages = core._rk4(0.0, h, x, u)
+    assert x1[0] > 0.0 and min(stages) <= 0.0   # a stage overshoot at the full substep
+    want = []
+    for k in range(5):
+        x = core.step(k * h, h, x, u)
+        want.append(core.outputs((k + 1) * h, x, u))
+    for kind, fmu in (("compiled", compiled_controller_fmu), ("python", fmus["controller"])):
+        r = FmuRunner(fmu, f"overshoot_{kind}")
+        assert r.init(**{k: p[k] for k in ("f0", "f0_rate", "f_min")}) == [OK] * 6
+        for k in range(5):
+            assert r.step(h) == OK, r.messages("error")
+            assert r.get(*INTERFACE.outputs) == want[k], kind
+        r.free()

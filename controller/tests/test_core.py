@@ -157,3 +157,48 @@ def test_a_thrust_sign_change_within_a_step_is_the_singularity():
     u = random_inputs(np.random.default_rng(2))
     with pytest.raises(ModelError, match="crossed zero"):
         ctrl.step(0.0, 0.1, [0.05, -20.0, 0.0, 0.0, 0.0], u)
+
+
+#: a start where the first RK4 substep's stages overshoot f = 0 but its end does not
+#: (default inputs: hover at the origin, f'' ~ +M0 a3 g pulls f back up; found by a scan)
+OVERSHOOT = {"f0": 1e-3, "f0_rate": -0.3, "f_min": 1e-9}
+
+
+def test_a_stage_overshoot_is_halved_away_not_reported():
+    """Stages 2-4 of the full substep cross zero while its end keeps the sign: that is the
+    integrator's extrapolation, not the state.  The step halves the substep (at most
+    STAGE_HALVINGS times) and passes; the result is the two half substeps' RK4."""
+    from fltrack.controller import core as core_mod
+    ctrl = ControllerCore(params(**OVERSHOOT))
+    u = [INTERFACE.var(n).start for n in INTERFACE.inputs]
+    x0 = ctrl.initial_state()
+    x1, stages = ctrl._rk4(0.0, 0.01, x0, u)
+    assert x1[0] > 0.0 and min(stages) <= 0.0          # the situation the check misread
+    assert core_mod.stage_overshoot(x0[0], x1[0], *stages)
+    x = ctrl.step(0.0, 0.01, x0, u)
+    assert x[0] > 0.0
+    xs = x0   # the halvings, by hand: each half again checked
+    for k in range(2):
+        xs = ctrl._substep_halving(0.0, x0[0], 0.005 * k, 0.005, xs, u, 1)
+    assert x == xs
+
+
+def test_a_stage_overshoot_that_survives_the_halvings_says_so(monkeypatch):
+    """With no halving allowed the same start fails, and the message says it was a stage,
+    not the thrust, that crossed zero."""
+    from fltrack.controller import core as core_mod
+    monkeypatch.setattr(core_mod, "STAGE_HALVINGS", 0)
+    ctrl = ControllerCore(params(**OVERSHOOT))
+    u = [INTERFACE.var(n).start for n in INTERFACE.inputs]
+    with pytest.raises(ModelError, match="an RK4 stage of the thrust crossed zero") as e:
+        ctrl.step(0.0, 0.01, ctrl.initial_state(), u)
+    assert "crossed zero (from" not in str(e.value)
+
+
+def test_a_real_crossing_is_not_retried():
+    """The end of a substep changing sign is the thrust itself through zero: the crossing
+    message at once (the same start as above, pushed down harder)."""
+    ctrl = ControllerCore(params(**dict(OVERSHOOT, f0_rate=-1.5)))
+    u = [INTERFACE.var(n).start for n in INTERFACE.inputs]
+    with pytest.raises(ModelError, match=r"thrust f crossed zero \(from 0.001 N"):
+        ctrl.step(0.0, 0.01, ctrl.initial_state(), u)

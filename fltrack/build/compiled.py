@@ -273,7 +273,7 @@ def _c_str(s):
 def _c_double(v):
     return repr(float(v))
 
-GUARD_KINDS = {"abs_floor": 2, "same_sign": 1}  # kind: number of message texts
+GUARD_KINDS = {"abs_floor": 2, "same_sign": 2}  # kind: number of message texts
 
 
 def _guard_table(name, guards):
@@ -328,6 +328,9 @@ def block_header(block, checks, guards):
              "int offset; int n_names; const int *names; int when_par; int when_value; } Check;",
              "/* the run-time checks of the traced functions (geometry.guard), in call order */",
              "enum { GUARD_ABS_FLOOR, GUARD_SAME_SIGN };",
+             "/* a substep whose same_sign guard failed only at a stage is halved at most this "
+             "often (geometry.STAGE_HALVINGS) */",
+             f"#define STAGE_HALVINGS {geometry.STAGE_HALVINGS}",
              "typedef struct { int kind; int offset; int n; const char *text_a; const char *text_b; } Guard;"]
     for name in ("substep", "derivatives", "outputs"):
         lines += _guard_table(name, guards[name])

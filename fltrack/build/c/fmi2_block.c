@@ -110,7 +110,10 @@ static void call(int (*f)(const casadi_real **, casadi_real **, casadi_int *, ca
 
 /* The guards of a traced function (values g, in call order): 0 if all pass, else 1 and
  * the core's message.  ref0: for GUARD_SAME_SIGN, the reference value at the start of the
- * step (NULL: g's own), t0 the step's start time (the sign check's message names both). */
+ * step (NULL: g's own), t0 the step's start time (the sign check's message names both).
+ * A GUARD_SAME_SIGN failure whose end value (the second) kept its reference's sign is a
+ * stage overshoot (geometry.stage_overshoot): 2, with the message text_b, which stands if
+ * the caller cannot halve the substep again. */
 static int check_guards(const Guard *gs, int n, const double *g, const double *ref0, double t0,
                         char *msg, size_t len)
 {
@@ -128,8 +131,10 @@ static int check_guards(const Guard *gs, int n, const double *g, const double *r
             int sign = v[0] > 0.0;
             for (k = 1; k < q->n; k++)
                 if ((v[k] > 0.0) != sign) {
-                    snprintf(msg, len, q->text_a, ref0 ? ref0[i] : v[0], v[1], t0);
-                    return 1;
+                    int overshoot = (v[1] > 0.0) == sign;
+                    snprintf(msg, len, overshoot ? q->text_b : q->text_a,
+                             ref0 ? ref0[i] : v[0], v[1], t0);
+                    return overshoot ? 2 : 1;
                 }
         }
     }
@@ -769,17 +774,45 @@ fmi2Status fmi2GetRealOutputDerivatives(fmi2Component comp, const fmi2ValueRefer
     return fmi2Error;
 }
 
+/* One traced substep of x (in place) from tk over dt, halved where its guards report a
+ * stage overshoot, at most STAGE_HALVINGS times, as the core's step does in Python
+ * (controller/core.py): 0, or 1 and the core's message.  ref0 (set by the first call,
+ * *first then 0) and t0: the step's start, which the messages name. */
+static int substep_halving(const double *p, const double *u, double tk, double dt, double *x,
+                           int depth, double *ref0, int *first, double t0, char *msg, size_t len)
+{
+    double g[N_SUBSTEP_G], x1[N_X], xin[N_X];
+    const double *arg[5];
+    double *res[2];
+    int i, r;
+    memcpy(xin, x, sizeof xin);
+    arg[0] = p; arg[1] = xin; arg[2] = u; arg[3] = &tk; arg[4] = &dt;
+    res[0] = x1; res[1] = g;
+    call(blk_substep, arg, res);
+    if (*first) {
+        for (i = 0; i < N_SUBSTEP_GUARDS; i++) ref0[i] = g[SUBSTEP_GUARDS[i].offset];
+        *first = 0;
+    }
+    r = check_guards(SUBSTEP_GUARDS, N_SUBSTEP_GUARDS, g, ref0, t0, msg, len);
+    if (r == 2 && depth < STAGE_HALVINGS) {
+        double half = 0.5 * dt;
+        if (substep_halving(p, u, tk, half, x, depth + 1, ref0, first, t0, msg, len)) return 1;
+        return substep_halving(p, u, tk + half, half, x, depth + 1, ref0, first, t0, msg, len);
+    }
+    if (r) return 1;
+    memcpy(x, x1, sizeof x1);
+    return 0;
+}
+
 fmi2Status fmi2DoStep(fmi2Component comp, fmi2Real currentCommunicationPoint,
                       fmi2Real communicationStepSize, fmi2Boolean noSetFMUStatePriorToCurrentPoint)
 {
     Instance *c = (Instance *)comp;
     double t = currentCommunicationPoint, h = communicationStepSize;
-    double p[N_PAR], u[N_IN], x1[N_X], sum = 0.0, dt, tk;
-    double g[N_SUBSTEP_G], ref0[N_SUBSTEP_GUARDS + 1];
-    const double *arg[5];
-    double *res[2];
+    double p[N_PAR], u[N_IN], x1[N_X], sum = 0.0, dt;
+    double ref0[N_SUBSTEP_GUARDS + 1];
     char msg[MSG_LEN / 2];
-    int n, k, i;
+    int n, k, first = 1;
     (void)noSetFMUStatePriorToCurrentPoint;
     if (c->s.phase != PH_RUN || !c->s.params_ok) {
         LOG_ERROR(c, "%s: cannot step: %s", MODEL_NAME,
@@ -811,18 +844,9 @@ fmi2Status fmi2DoStep(fmi2Component comp, fmi2Real currentCommunicationPoint,
     if (n < 1) n = 1;
     dt = h / n;
     memcpy(x1, c->s.x, sizeof x1);
-    arg[0] = p; arg[1] = x1; arg[2] = u; arg[3] = &tk; arg[4] = &dt;
-    res[0] = x1; res[1] = g;
     for (k = 0; k < n; k++) {
-        double xin[N_X];
-        memcpy(xin, x1, sizeof xin);
-        arg[1] = xin;
-        tk = t + k * dt;
-        call(blk_substep, arg, res);
-        /* the core's run-time checks (geometry.guard) of this substep, in the core's order */
-        if (k == 0)
-            for (i = 0; i < N_SUBSTEP_GUARDS; i++) ref0[i] = g[SUBSTEP_GUARDS[i].offset];
-        if (check_guards(SUBSTEP_GUARDS, N_SUBSTEP_GUARDS, g, ref0, t, msg, sizeof msg)) {
+        /* the core's run-time checks (geometry.guard) of each substep, in the core's order */
+        if (substep_halving(p, u, t + k * dt, dt, x1, 0, ref0, &first, t, msg, sizeof msg)) {
             fail(c, FAIL_DISCARD, msg);  /* the state stays at t, as the Python FMU's */
             return fmi2Discard;
         }
