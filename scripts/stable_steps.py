@@ -23,8 +23,19 @@ def why(scenario, h, horizon=10.0):
     result, _ = run_cosim(scenario, h, "gauss-seidel", "core", stop=stop, output_interval=h)
     if result.error is None:
         return "completed"
-    text = str(result.error).splitlines()[0]
-    return text.split(": ", 1)[-1][:110] + f" (t = {result.time:g} s)"
+    text = str(result.error)
+    t = result.error.time if result.error.time is not None else result.time
+    if "diverged" in text:
+        how = f"diverged ({result.error.variable})"
+    elif "an RK4 stage" in text:
+        how = "stage overshoot after the halvings"
+    elif "crossed zero" in text:
+        how = "thrust crossed zero"
+    elif "fell below f_min" in text:
+        how = "thrust below f_min"
+    else:
+        how = text.splitlines()[0][:80]
+    return f"{how}, t = {t:.3g} s"
 
 
 def main():
