@@ -99,8 +99,8 @@ def test_a_signal_stops_a_run_at_a_communication_point(fmus, fmus3, tmp_path, wh
     assert info["status"] == "interrupted" and not info["completed"]
     r = whole_rows(out / "results.csv")
     assert len(r.time) == info["rows"] >= 20
-    t_int = float(text.split("t = ")[1].split(" s")[0])
-    assert r.time[-1] <= t_int < 2000.0
+    t_int = float(text.split("t = ")[1].split(" s")[0])   # printed with %.6g
+    assert r.time[-1] <= t_int * (1 + 1e-6) and t_int < 2000.0
 
 
 @pytest.mark.parametrize("what, sig", [("verify", signal.SIGTERM),
