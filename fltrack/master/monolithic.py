@@ -18,6 +18,7 @@ from .errors import MasterError
 from .exchange import ExchangePlan
 from .instances import CoreInstance, core_for
 from .jacobian import IMPLICIT, Partials, assemble, forward_step
+from .interrupts import check as check_interrupt
 from .model_info import model_info_from_interface
 from .system import read_with_parameters
 from .wiring import check_coupling
@@ -137,6 +138,7 @@ def monolithic_solution(system, parameter_sets: Iterable[dict], record: Iterable
     cc = CoupledCores(system, parameter_sets, record)
 
     def fun(t, X):
+        check_interrupt(t, " in the monolithic reference")  # no FMU here: any call will do
         try:
             return cc.rhs(t, X)
         except ModelError as exc:

@@ -1,15 +1,24 @@
 """One scenario run, as ``fltrack run`` does it: the co-simulation (or, with
 model_exchange=True, the coupled model exchange) of a scenario into a folder with
-results.csv, summary.json (the run's settings and headline figures), the plots, for an
-adaptive step adaptive_steps.csv, and on an error error.txt (the rows so far are kept)."""
+results.csv, summary.json (the run's settings, its status and headline figures), the plots,
+for an adaptive step adaptive_steps.csv, and on an error error.txt (the rows so far are
+kept).  The folder is locked for the run (fltrack.studies.output: a second run on it is
+refused, naming the holder).
+
+summary.json's "status" is "completed", "error", "diverged" (states or exchanged signals
+exploded: fltrack.master.rows.Divergence) or "interrupted" (SIGINT/SIGTERM:
+fltrack.master.interrupts); "error" holds the message of anything but "completed"."""
 import json
 import math
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from ..master import CoSimulation, MeExperiment, ModelExchange, Result
+from ..master import CoSimulation, MasterError, MeExperiment, ModelExchange, Result
+from ..master.interrupts import Interrupted, pending
 from ..master.jacobian import IMPLICIT, check_jacobian
+from ..master.rows import Diverged
+from .output import locked, reserve, write_text
 from .results import Results, summary
 from .scenario import Scenario
 
@@ -35,10 +44,47 @@ def run_scenario(scenario: Scenario, out: str | Path, *, model_exchange: bool = 
     me_options: method, rtol, atol, max_step, jacobian of the coupled model exchange (None or missing:
     :data:`ME_DEFAULTS`); instances: "fmu" or "core" (co-simulation only); log(line)
     receives the lines ``fltrack run`` prints."""
-    from .verify import me_variant
     out = Path(out)
-    out.mkdir(parents=True, exist_ok=True)
-    (out / "error.txt").unlink(missing_ok=True)
+    with locked(out, log) as lock:
+        if (out / "results.csv").exists():
+            log(f"  replacing the results of an earlier run in {out}")
+        # summary.json and error.txt take their room now: a run that fills the disk can
+        # still say why it stopped; a run killed outright (SIGKILL) leaves these words
+        started = lock.read_text().strip()
+        reserve(out / "summary.json", json.dumps({"scenario": scenario.name,
+                                                  "status": "running", "run": started}),
+                SUMMARY_ROOM)
+        reserve(out / "error.txt", f"the run did not finish and could not say why (killed?): "
+                                   f"{started}\n", ERROR_ROOM)
+        report = _run(scenario, out, model_exchange, me_options, instances, plots, gif,
+                      progress, log)
+        if report.result.error is None:
+            (out / "error.txt").unlink(missing_ok=True)
+        return report
+
+
+#: the room reserved for summary.json and error.txt before a run [bytes]: a quadrotor
+#: run's summary is ~0.8 kB, a seven-agent formation's ~1.1 kB (measured); an error with
+#: its FMU log a few hundred bytes (a longer one is written if the disk has room)
+SUMMARY_ROOM, ERROR_ROOM = 8192, 4096
+
+
+def status_of(error) -> str:
+    """summary.json's status of a run's error (None: completed)."""
+    if error is None:
+        return "completed"
+    return ("interrupted" if isinstance(error, Interrupted)
+            else "diverged" if isinstance(error, Diverged) else "error")
+
+
+def _run(scenario, out, model_exchange, me_options, instances, plots, gif, progress, log):
+    from .verify import me_variant
+    ex = scenario.experiment
+    oi = ex.output_interval or ex.step
+    if not model_exchange and not ex.adaptive and oi > ex.stop - ex.start:
+        log(f"  note: the output interval {oi:g} s is longer than the run "
+            f"({ex.stop - ex.start:g} s): rows at the start and the stop time only "
+            "(--output-interval sets it)")
     ex = scenario.experiment
     csv_path = out / "results.csv"
     if model_exchange:
@@ -94,9 +140,11 @@ def run_scenario(scenario: Scenario, out: str | Path, *, model_exchange: bool = 
             "real_time_factor": round((ex.stop - ex.start) / max(result.wall_time, 1e-9), 2),
             "instances": "fmu" if model_exchange else instances, "completed": result.completed,
             "steps": result.steps, "wall_time_s": round(result.wall_time, 4),
-            "load_time_s": round(result.load_time, 4)}
+            "load_time_s": round(result.load_time, 4), "status": status_of(result.error)}
     info["fmus"] = {c.name: str(c.path) for c in sim.system.components} if (
         model_exchange or instances == "fmu") else None
+    if result.error is not None:
+        info["error"] = str(result.error)
     if model_exchange:
         info["solver"] = result.stats
     else:
@@ -107,38 +155,44 @@ def run_scenario(scenario: Scenario, out: str | Path, *, model_exchange: bool = 
         if sim.isolated:
             info["isolated"] = sorted(sim.isolated)
     report = RunReport(result, info)
-    res = Results(csv_path) if result.rows >= 2 else None
+    warn = lambda line: log(f"  {line}")  # noqa: E731
+    res = None
+    if result.rows >= 2:
+        try:
+            res = Results(csv_path)
+        except (KeyError, ValueError) as exc:
+            info["summary_note"] = f"headline figures not computed: {exc}"
     # the headline figures and plots are a vehicle's (a system without one: rows only)
     if res is not None and all(res.components_with(v) for v in ("o_world", "target_pos",
                                                                    "ref_pos")):
         from .plots import agents_of, formation_metrics, plot_formation, plot_run
-        formation = len(agents_of(res)) > 1
-        info.update(formation_summary(formation_metrics(res), res.time) if formation
-                    else summary(res))
-        if plots:
+        try:
+            formation = len(agents_of(res)) > 1
+            info.update(formation_summary(formation_metrics(res), res.time) if formation
+                        else summary(res))
+        except (KeyError, ValueError) as exc:   # a system this summary does not know
+            info["summary_note"] = f"headline figures not computed: {exc}"
+            formation, plots = False, False
+        if plots and pending() is None:   # an interrupted run skips its plots
             title = f"{scenario.name} ({scheme})"
-            if formation:
-                paths = plot_formation(csv_path, out, title, gif=gif)
-            else:
-                paths = plot_run(csv_path, out, title)
-            for p in paths:
-                log(f"  wrote {p}")
-            report.files += paths
-    (out / "summary.json").write_text(json.dumps(info, indent=2) + "\n")
+            _plot(lambda: (plot_formation(csv_path, out, title, gif=gif) if formation
+                           else plot_run(csv_path, out, title)), report, log)
+    wrote = write_text(out / "summary.json", json.dumps(info, indent=2) + "\n", warn)
     if result.error is None:   # a failed run's files are reported with its error (fltrack run)
-        log(f"  wrote {csv_path} ({result.rows} rows) and {out / 'summary.json'}")
+        rows = f"{result.rows} rows" if result.rows else "the header only: no row was reached"
+        log(f"  wrote {csv_path} ({rows})" + (f" and {out / 'summary.json'}" if wrote else ""))
     report.files += [csv_path, out / "summary.json"]
     if result.stats and "accepted" in result.stats and not model_exchange:
         st = result.stats
         info["adaptive"] = {**(info["adaptive"] or {}), **{
             k: st[k] for k in ("accepted", "rejected", "failed", "h_min_used", "h_max_used")}}
-        (out / "adaptive_steps.csv").write_text("time,step\n" + "".join(
-            f"{t!r},{h!r}\n" for t, h in st["steps"]))
-        (out / "summary.json").write_text(json.dumps(info, indent=2) + "\n")
+        write_text(out / "adaptive_steps.csv", "time,step\n" + "".join(
+            f"{t!r},{h!r}\n" for t, h in st["steps"]), warn)
+        write_text(out / "summary.json", json.dumps(info, indent=2) + "\n", warn)
         report.files.append(out / "adaptive_steps.csv")
     if result.error is not None:
-        (out / "error.txt").write_text(str(result.error) + "\n")
-        report.files.append(out / "error.txt")
+        if write_text(out / "error.txt", str(result.error) + "\n", warn):
+            report.files.append(out / "error.txt")
     return report
 
 
@@ -151,6 +205,17 @@ def step_scheme(ex) -> str:
     top = ex.step_max if ex.step_max is not None else (ex.output_interval or ex.step)
     return (f"{ex.algorithm}, adaptive step (tolerance {ex.tolerance:g}, first {ex.step:g} s, "
             f"{ex.step_min:g} .. {top:g} s)")
+def _plot(make, report, log):
+    """Make the plots (make() returns their paths); a failure to write them (a full disk)
+    is a warning, not a lost run."""
+    try:
+        paths = make()
+    except (OSError, MasterError) as exc:
+        log(f"  warning: plots not written: {exc}")
+        return
+    for p in paths:
+        log(f"  wrote {p}")
+    report.files += paths
 
 
 KIND_NAMES = {"cs2": "FMI 2.0 Co-Simulation", "cs3": "FMI 3.0 Co-Simulation",
