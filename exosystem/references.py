@@ -23,7 +23,7 @@ Standard library only.
 import math
 
 from .. import geometry
-from ..geometry import branch, mul_exp, norm
+from ..geometry import branch, mul_exp
 
 CIRCLE, HOVER, FIGURE8, HELIX, EXTERNAL = 1, 2, 3, 4, 5
 KINDS = {CIRCLE: "circle", HOVER: "hover", FIGURE8: "figure8", HELIX: "helix",
@@ -126,31 +126,67 @@ class Sinusoids:
         return z
 
 
+#: the built-in kinds' oscillator terms (axis, amplitude, harmonic n, extra phase psi)
+#: for the radius r: one term per (axis, harmonic) at most
+TERMS = {
+    CIRCLE: lambda r: [(0, r, 1, -HALF_PI), (1, r, 1, 0.0), (2, r, 1, 0.25 * math.pi)],
+    HOVER: lambda r: [],
+    FIGURE8: lambda r: [(0, r, 1, -HALF_PI), (1, 0.5 * r, 2, -HALF_PI)],
+    HELIX: lambda r: [(0, r, 1, 0.0), (1, r, 1, -HALF_PI)],
+}
+
+
 def circle27(center, radius, rate, phase):
     """The paper's eq. (27): o_r = c + R [sin(th), cos(th), cos(th + pi/4)], th = w t + phi.
 
     The paper calls it circular; it is a planar ellipse with semi-axes r and sqrt(2) r
     in the plane x - y + sqrt(2) z = 0 (through c), see docs/math.md.
     """
-    return Sinusoids(center, (0.0, 0.0, 0.0),
-                     [(0, radius, 1, -HALF_PI), (1, radius, 1, 0.0), (2, radius, 1, 0.25 * math.pi)],
-                     rate, phase)
+    return Sinusoids(center, (0.0, 0.0, 0.0), TERMS[CIRCLE](radius), rate, phase)
 
 
 def hover(center):
-    return Sinusoids(center, (0.0, 0.0, 0.0), [], 0.0, 0.0)
+    return Sinusoids(center, (0.0, 0.0, 0.0), TERMS[HOVER](0.0), 0.0, 0.0)
 
 
 def figure8(center, radius, rate, phase):
     """Lemniscate of Gerono in the horizontal plane: c + r [sin th, sin(2 th)/2, 0]."""
-    return Sinusoids(center, (0.0, 0.0, 0.0),
-                     [(0, radius, 1, -HALF_PI), (1, 0.5 * radius, 2, -HALF_PI)], rate, phase)
+    return Sinusoids(center, (0.0, 0.0, 0.0), TERMS[FIGURE8](radius), rate, phase)
 
 
 def helix(center, radius, rate, phase, climb_rate):
     """c + [r cos th, r sin th, v_z t]."""
-    return Sinusoids(center, (0.0, 0.0, climb_rate),
-                     [(0, radius, 1, 0.0), (1, radius, 1, -HALF_PI)], rate, phase)
+    return Sinusoids(center, (0.0, 0.0, climb_rate), TERMS[HELIX](radius), rate, phase)
+
+
+def builtin(kind, center, radius, rate, phase, climb_rate):
+    """The built-in reference of kind (None for an external one).
+
+    A traced kind (fltrack.build.compiled: the Integer parameter is a symbol) gives one
+    Sinusoids for every kind: per (axis, harmonic) the amplitude and phase of the kind's
+    term, selected by kind (amplitude 0 where the kind has none), the helix's climb rate as
+    the velocity, hover's rate and phase 0: the same operations on the same numbers as the
+    kind's own Sinusoids (a missing term adds 0 * cos(...) = 0 to the 0 it starts from)."""
+    if isinstance(kind, (int, float)):
+        return {CIRCLE: lambda: circle27(center, radius, rate, phase),
+                HOVER: lambda: hover(center),
+                FIGURE8: lambda: figure8(center, radius, rate, phase),
+                HELIX: lambda: helix(center, radius, rate, phase, climb_rate),
+                EXTERNAL: lambda: None}[kind]()
+    select = geometry.select
+    slots = {}  # (axis, n) -> [(is this kind, amplitude, psi)]
+    for k, terms in TERMS.items():
+        for axis, amp, n, psi in terms(radius):
+            slots.setdefault((axis, n), []).append((kind == k, amp, psi))
+    terms = []
+    for (axis, n), options in slots.items():
+        amp, psi = 0.0, 0.0
+        for is_kind, a, ps in options:
+            amp, psi = select(is_kind, a, amp), select(is_kind, ps, psi)
+        terms.append((axis, amp, n, psi))
+    still = kind == HOVER
+    return Sinusoids(center, (0.0, 0.0, select(kind == HELIX, climb_rate, 0.0)), terms,
+                     select(still, 0.0, rate), select(still, 0.0, phase))
 
 
 def held_generator(p, v, a):
@@ -175,18 +211,20 @@ class AttitudeReference:
 
     def __init__(self, R0, rate, axis):
         self.R0 = tuple(R0)
-        n = norm(axis)
-        self.axis = tuple(a / n for a in axis) if n > 0.0 else (0.0, 0.0, 1.0)
+        n = geometry.OPS.sqrt(axis[0] * axis[0] + axis[1] * axis[1] + axis[2] * axis[2])
+        self.axis = branch(n > 0.0, lambda: tuple(a / n for a in axis), lambda: (0.0, 0.0, 1.0))
         self.omega = tuple(rate * a for a in self.axis)
         self.rate = rate
-
-    @property
-    def constant(self):
-        return self.rate == 0.0
+        #: R_r is constant (a condition on the parameters; traced by fltrack.build.compiled)
+        self.constant = rate == 0.0
 
     def __call__(self, t):
-        if self.rate == 0.0:
-            return self.R0
+        return branch(self.constant, self._constant, self._turning, t)
+
+    def _constant(self, t):
+        return self.R0
+
+    def _turning(self, t):
         return mul_exp(self.R0, tuple(t * w for w in self.omega))
 
 
@@ -233,12 +271,16 @@ class OffsetReference:
     def __init__(self, b0, b1, t0, duration):
         self.b0, self.b1 = tuple(b0), tuple(b1)
         self.t0, self.duration = t0, duration
-        self.moving = any(x != y for x, y in zip(self.b0, self.b1))
+        self.moving = geometry.OPS.any([x != y for x, y in zip(self.b0, self.b1)])
 
     def __call__(self, t):
-        if not self.moving:
-            zero = (0.0, 0.0, 0.0)
-            return self.b0, zero, zero, zero, zero
+        return branch(self.moving, self._moving, self._constant, t)
+
+    def _constant(self, t):
+        zero = (0.0, 0.0, 0.0)
+        return self.b0, zero, zero, zero, zero
+
+    def _moving(self, t):
         s = smoothstep9((t - self.t0) / self.duration)
         d = [y - x for x, y in zip(self.b0, self.b1)]
         out = [tuple(self.b0[i] + s[0] * d[i] for i in range(3))]

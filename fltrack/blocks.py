@@ -76,7 +76,8 @@ class Block:
 #: the blocks, in the order they are built and documented
 BLOCKS = (
     Block("plant", core="PlantCore", fmi2="PlantFmi2", fmi3="PlantFmi3", compiled=True),
-    Block("exosystem", core="ExosystemCore", fmi2="ExosystemFmi2", fmi3="ExosystemFmi3"),
+    Block("exosystem", core="ExosystemCore", fmi2="ExosystemFmi2", fmi3="ExosystemFmi3",
+          compiled=True),
     Block("controller", core="ControllerCore", fmi2="ControllerFmi2", fmi3="ControllerFmi3",
           compiled=True),
 )

@@ -286,6 +286,13 @@ class Params:
         if why:
             raise ParameterError(name, why)
 
+    def check(self, name, failed, text, show=False, after=""):
+        """A ParameterError naming name if failed (a condition on the parameters, computed
+        by the caller with comparisons and geometry.OPS.all/any so that it traces); its
+        message is text, followed by repr of name's value and after if show."""
+        if failed:
+            raise ParameterError(name, f"{text}{self.values[name]!r}{after}" if show else text)
+
     def choose(self, name, if_true, if_false):
         """if_true() if the Boolean parameter name is true, else if_false() (only the one
         taken runs; fltrack.build.compiled runs both and records their checks as made only

@@ -8,6 +8,7 @@ For the rotation matrix R_A of a vehicle the columns are the body axes written i
 world coordinates: ``R v_body = v_world``.
 """
 import math
+import operator
 
 IDENTITY = (1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0)
 
@@ -28,6 +29,8 @@ class FloatOps:
     max = staticmethod(max)
     abs = staticmethod(abs)
     all = staticmethod(all)
+    any = staticmethod(any)
+    not_ = staticmethod(operator.not_)
     #: x ** n (n a whole number: Python's float power, C's pow; not x*x*... as CasADi's)
     pow = staticmethod(pow)
 
@@ -85,6 +88,21 @@ def branch(cond, f, g, *args):
     """f(*args) if cond else g(*args), for floats (only the branch taken runs) and for
     traced symbols (both are traced, the result is chosen per component)."""
     return OPS.branch(cond, f, g, *args)
+
+
+def all_(conds):
+    """all(conds), for floats and for traced symbols (every condition is evaluated)."""
+    return OPS.all(conds)
+
+
+def any_(conds):
+    """any(conds), for floats and for traced symbols (every condition is evaluated)."""
+    return OPS.any(conds)
+
+
+def not_(cond):
+    """not cond, for floats and for traced symbols."""
+    return OPS.not_(cond)
 
 
 def fails(cond):

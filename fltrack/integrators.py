@@ -41,6 +41,15 @@ def _mul4(A, B):
 TRACED_SQUARINGS = 64
 
 
+def expm4_in_range(A, h):
+    """True if the traced expm4 (TRACED_SQUARINGS halvings) scales A h down to 1/4, as the
+    float loop does (a traced condition while fltrack.build.compiled traces; the compiled
+    FMU refuses an exact step beyond it)."""
+    ops = geometry.OPS
+    norm = ops.max(*(sum(ops.abs(A[4 * i + j]) for j in range(4)) for i in range(4))) * ops.abs(h)
+    return norm <= 0.25 * 2.0 ** TRACED_SQUARINGS
+
+
 def expm4(A, h):
     """exp(A h) for a 4 x 4 matrix (flat list): scaling to |A h| <= 1/4 and a 12-term Taylor
     series (truncation below 1e-18 relative), then squaring; written out for speed, since an

@@ -135,7 +135,7 @@ def test_traced_substep_is_the_cores(what):
     with tracing(ca):
         nbr = None if core.leader else core.neighbours(us)
         x1 = core._rkmk4(t, h, xs, us, t0, nbr)
-        xe = core._exact_step(t, h, xs, us) if core.exact else x1
+        xe = core.exact_step(t, h, xs, us) if core.exact else x1
     f = ca.Function("f", [x, u, t, h, t0], [ca.vertcat(*x1), ca.vertcat(*xe)])
     assert not f.has_free()
     rng = random.Random(what + " step")
@@ -147,7 +147,7 @@ def test_traced_substep_is_the_cores(what):
                              (40.0, 0.0)))
         nb = None if core.leader else core.neighbours(uv)
         want = core._rkmk4(tv + dt, hv, list(xv), list(uv), tv, nb)
-        want_e = core._exact_step(tv + dt, hv, list(xv), list(uv)) if core.exact else want
+        want_e = core.exact_step(tv + dt, hv, list(xv), list(uv)) if core.exact else want
         got, got_e = (m.full().ravel() for m in f(xv, uv, tv + dt, hv, tv))
         for g, w in ((got, want), (got_e, want_e)):
             differing += sum(a != b for a, b in zip(g, w))

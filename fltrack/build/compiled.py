@@ -31,6 +31,7 @@ CasADi is imported only here (host side); the generated C needs only libc and li
 """
 import functools
 import hashlib
+import inspect
 
 import json
 import os
@@ -103,20 +104,41 @@ class SxOps:
         return self.ca.power(x, self.ca.fmin(n, self.ca.fabs(x) + n))
 
     def all(self, conds):
+        conds = list(conds)
+        if not any(self._symbolic(c) for c in conds):
+            return all(conds)
         return functools.reduce(self.ca.logic_and, conds)
+
+    def any(self, conds):
+        conds = list(conds)
+        if not any(self._symbolic(c) for c in conds):
+            return any(conds)
+        return functools.reduce(self.ca.logic_or, conds)
+
+    def not_(self, cond):
+        return self.ca.logic_not(cond) if self._symbolic(cond) else not cond
+
+    def _merge(self, cond, a, b):
+        """if_else per component, through nested tuples and lists (jets, (r, r', ...))."""
+        if isinstance(a, (tuple, list)):
+            if len(a) != len(b):
+                raise CBuildError(f"a traced branch gives {len(a)} and {len(b)} values")
+            return type(a)(self._merge(cond, p, q) for p, q in zip(a, b))
+        if a is None or b is None:
+            if a is not b:
+                raise CBuildError("a traced branch gives None on one side only")
+            return None
+        return self.ca.if_else(cond, a, b)
 
     def select(self, cond, a, b):
         if not self._symbolic(cond):
             return a if cond else b
-        return self.ca.if_else(cond, a, b)
+        return self._merge(cond, a, b)
 
     def branch(self, cond, f, g, *args):
         if not self._symbolic(cond):
             return f(*args) if cond else g(*args)
-        a, b = f(*args), g(*args)
-        if isinstance(a, (tuple, list)):
-            return type(a)(self.ca.if_else(cond, p, q) for p, q in zip(a, b))
-        return self.ca.if_else(cond, a, b)
+        return self._merge(cond, f(*args), g(*args))
 
     def fails(self, cond):
         if not self._symbolic(cond):
@@ -160,10 +182,13 @@ class RecordingParams(Params):
             b = if_false()
         finally:
             self._when = None
-        cond = self.values[name] != 0
-        if isinstance(a, (tuple, list)):
-            return type(a)(geometry.select(cond, x, y) for x, y in zip(a, b))
-        return geometry.select(cond, a, b)
+        if a is None and b is None:  # checks only
+            return None
+        return geometry.select(self.values[name] != 0, a, b)
+
+    def check(self, name, failed, text, show=False, after=""):
+        self._record({"kind": "condition", "name": name, "values": [failed], "text": text,
+                      "show": bool(show), "after": after})
 
     def require_finite(self, names):
         self._record({"kind": "finite", "names": list(names)})
@@ -213,6 +238,7 @@ def trace(block):
     u = ca.SX.sym("u", len(iface.inputs))
     t = ca.SX.sym("t")
     h = ca.SX.sym("h")
+    t0 = ca.SX.sym("t0")  # the step's start (the substep at t is one of the step from t0)
     params = RecordingParams({n: p[k] for k, n in enumerate(iface.parameters)})
     xs = [x[k] for k in range(iface.n_states)]
     us = [u[k] for k in range(len(iface.inputs))]
@@ -223,16 +249,25 @@ def trace(block):
         x0 = core.initial_state()
         if ops.guards:
             raise CBuildError(f"{block}: a run-time guard in _setup/initial_state is not generated")
-        x1 = core.substep(t, h, xs, us)
+        takes_t0 = "t0" in inspect.signature(core.substep).parameters
+        x1 = core.substep(t, h, xs, us, t0) if takes_t0 else core.substep(t, h, xs, us)
         guards["substep"] = ops.guards
         ops.guards = []
+        exact = hasattr(core, "exact_step")
+        if exact:  # a step mode: one exact_step over the whole step (core.exact)
+            mode = core.exact
+            ec, ec_ok = core.exact_constants(h)
+            cs = ca.SX.sym("c", len(ec))
+            xe = core.exact_step(t, h, xs, us, [cs[k] for k in range(len(ec))])
+            if ops.guards:
+                raise CBuildError(f"{block}: a run-time guard in exact_step is not generated")
         dx = core.derivatives(t, xs, us)
         guards["derivatives"] = ops.guards
         ops.guards = []
         y = core.outputs(t, xs, us)
         guards["outputs"] = ops.guards
     checks = params.checks
-    cvals = [v for c in checks for v in c.get("values", ())]
+    cvals = [v if isinstance(v, ca.SX) else float(v) for c in checks for v in c.get("values", ())]
     offset = 0
     for c in checks:
         c["offset"] = offset
@@ -247,8 +282,8 @@ def trace(block):
     fns = {
         "blk_init": ca.Function("blk_init", [p], [vc(*x0)], ["p"], ["x0"]),
         "blk_checks": ca.Function("blk_checks", [p], [vc(*cvals)], ["p"], ["c"]),
-        "blk_substep": ca.Function("blk_substep", [p, x, u, t, h], [vc(*x1), gvec("substep")],
-                                   ["p", "x", "u", "t", "h"], ["x1", "g"]),
+        "blk_substep": ca.Function("blk_substep", [p, x, u, t, h, t0], [vc(*x1), gvec("substep")],
+                                   ["p", "x", "u", "t", "h", "t0"], ["x1", "g"]),
         "blk_derivatives": ca.Function("blk_derivatives", [p, x, u, t],
                                        [vc(*dx), gvec("derivatives")],
                                        ["p", "x", "u", "t"], ["dx", "g"]),
@@ -260,6 +295,12 @@ def trace(block):
             [ca.densify(ca.jacobian(vc(vc(*dx), vc(*y)), vc(x, u)))],
             ["p", "x", "u", "t"], ["J"]),
     }
+    if exact:
+        fns["blk_step_mode"] = ca.Function("blk_step_mode", [p], [vc(mode)], ["p"], ["exact"])
+        fns["blk_exact_prep"] = ca.Function("blk_exact_prep", [p, h], [vc(*ec), vc(ec_ok)],
+                                            ["p", "h"], ["c", "ok"])
+        fns["blk_exact_step"] = ca.Function("blk_exact_step", [p, x, u, t, h, cs], [vc(*xe)],
+                                            ["p", "x", "u", "t", "h", "c"], ["x1"])
     for name, f in fns.items():
         if f.has_free():
             raise CBuildError(f"{block}: the traced {name} has free symbols {f.get_free()}")
@@ -290,13 +331,43 @@ def _guard_table(name, guards):
             + (", ".join(rows) if rows else "{0, 0, 0, 0, 0}") + "};"]
 
 
-def block_header(block, checks, guards):
-    """block.h: the interface table and the check and guard tables for fmi2_block.c."""
+BLOCK_H_FORMAT = """/* block.h -- the tables of one block for the FMI layers of fltrack's compiled FMUs
+ * (fmi2_block.c; any other layer reads the same names).  Generated by fltrack.build.compiled.
+ *   MODEL_NAME, N_VARS (the interface table's rows = value references 0 .. N_VARS-1),
+ *   N_PAR, N_IN, N_OUT (parameters, inputs, outputs), N_X (continuous states);
+ *   VAR_NAMES, VAR_CAUSALITY (0 parameter, 1 input, 2 output), VAR_START (every value is
+ *   kept as a double), VAR_BOOLEAN / VAR_INTEGER (1: the variable is a Boolean / an Integer,
+ *   0: a Real; Booleans and Integers are parameters, stored as 0.0/1.0 and whole numbers);
+ *   PAR_VR, IN_VR, OUT_VR: the value references of the parameters, inputs, outputs in the
+ *   order of the generated functions' p, u, y;
+ *   SUBSTEP_PAR: the index in p of the substep parameter (max_substep);
+ *   NONFINITE_TEXT: printf format of (t, h), the message of a non-finite state after a step;
+ *   CHECKS[N_CHECKS]: the core's parameter checks in its order (Check: kind CHECK_*, par =
+ *   index in p, name, text, tol, offset of its values in blk_checks' output, the names of a
+ *   CHECK_FINITE, when_par/when_value: made only if p[when_par] != 0 is when_value, show:
+ *   a CHECK_CONDITION's message also gives the parameter's value (%d for an Integer, else
+ *   Python's repr) and then after);
+ *   <F>_GUARDS[N_<F>_GUARDS], N_<F>_G: the run-time checks of the traced function F
+ *   (SUBSTEP, DERIVATIVES, OUTPUTS) and the length of its guard output g;
+ *   HAS_EXACT_STEP: 1 if the block has an exact step mode (blk_step_mode(p) -> exact,
+ *   blk_exact_prep(p, h) -> (c[N_EXACT_C], ok), blk_exact_step(p, x, u, t, h, c) -> x1:
+ *   one call over the whole step when exact != 0, c depends on p and h only);
+ *   EXACT_RANGE_TEXT: printf format of (t, h), the message when ok is 0.
+ * The generated functions (blk_gen.h): blk_init(p) -> x0, blk_checks(p) -> c,
+ *   blk_substep(p, x, u, t, h, t0) -> (x1, g) (a substep over [t, t + h] of the step from
+ *   t0), blk_derivatives(p, x, u, t) -> (dx, g), blk_outputs(p, x, u, t) -> (y, g),
+ *   blk_jacobian(p, x, u, t) -> d(dx, y)/d(x, u) (dense, column-major). */"""
+
+
+def block_header(block, checks, guards, n_exact=0, exact_text=""):
+    """block.h: the interface table and the check and guard tables for the FMI layers
+    (format: BLOCK_H_FORMAT, its header comment)."""
     iface = blocks.block(block).core_class.interface
     vr = {v.name: i for i, v in enumerate(iface.variables)}
     pindex = {n: k for k, n in enumerate(iface.parameters)}
     caus = {"parameter": 0, "input": 1, "output": 2}
-    lines = [f"/* generated by fltrack.build.compiled from {block}/interface.py and {block}/core.py */",
+    lines = [BLOCK_H_FORMAT,
+             f"/* generated by fltrack.build.compiled from {block}/interface.py and {block}/core.py */",
              "#ifndef FLTRACK_BLOCK_H", "#define FLTRACK_BLOCK_H",
              f"#define MODEL_NAME {_c_str(iface.model_name)}",
              f"#define N_VARS {len(iface.variables)}",
@@ -316,16 +387,22 @@ def block_header(block, checks, guards):
                          for v in iface.variables) + "};",
              "static const int VAR_BOOLEAN[N_VARS] = {"
              + ", ".join("1" if v.type == "Boolean" else "0" for v in iface.variables) + "};",
+             "static const int VAR_INTEGER[N_VARS] = {"
+             + ", ".join("1" if v.type == "Integer" else "0" for v in iface.variables) + "};",
              "static const int PAR_VR[N_PAR] = {" + ", ".join(str(vr[n]) for n in iface.parameters) + "};",
              "static const int IN_VR[N_IN] = {" + ", ".join(str(vr[n]) for n in iface.inputs) + "};",
              "static const int OUT_VR[N_OUT] = {" + ", ".join(str(vr[n]) for n in iface.outputs) + "};",
              "/* the model error of a non-finite state after a step (the core's ModelError) */",
              "#define NONFINITE_TEXT " + _c_str(nonfinite_text(block)),
+             f"#define HAS_EXACT_STEP {1 if n_exact else 0}",
+             f"#define N_EXACT_C {max(1, n_exact)}",
+             "#define EXACT_RANGE_TEXT " + _c_str(exact_text),
              "enum { CHECK_FINITE, CHECK_POSITIVE, CHECK_INERTIA, CHECK_ROTATION, "
-             "CHECK_ABS_AT_LEAST, CHECK_HURWITZ };",
+             "CHECK_ABS_AT_LEAST, CHECK_HURWITZ, CHECK_CONDITION };",
              "/* a check is made only if when_par < 0 or (parameter when_par != 0) == when_value */",
              "typedef struct { int kind; int par; const char *name; const char *text; double tol; "
-             "int offset; int n_names; const int *names; int when_par; int when_value; } Check;",
+             "int offset; int n_names; const int *names; int when_par; int when_value; int show; "
+             "const char *after; } Check;",
              "/* the run-time checks of the traced functions (geometry.guard), in call order */",
              "enum { GUARD_ABS_FLOOR, GUARD_SAME_SIGN };",
              "typedef struct { int kind; int offset; int n; const char *text_a; const char *text_b; } Guard;"]
@@ -340,20 +417,24 @@ def block_header(block, checks, guards):
             idx = [pindex[n] for n in c["names"]]
             lines.append(f"static const int CHECK{k}_NAMES[{len(idx)}] = {{"
                          + ", ".join(map(str, idx)) + "};")
-            rows.append(f"{{{kind}, -1, 0, 0, 0.0, 0, {len(idx)}, CHECK{k}_NAMES, {when}}}")
+            rows.append(f"{{{kind}, -1, 0, 0, 0.0, 0, {len(idx)}, CHECK{k}_NAMES, {when}, 0, 0}}")
         else:
             rows.append(f"{{{kind}, {pindex.get(c['name'], -1)}, {_c_str(c['name'])}, "
                         f"{_c_str(c['text'])}, {_c_double(c.get('tol', 0.0))}, {c['offset']}, 0, 0, "
-                        f"{when}}}")
+                        f"{when}, {int(c.get('show', False))}, {_c_str(c.get('after', ''))}}}")
     lines.append("static const Check CHECKS[N_CHECKS] = {" + ", ".join(rows) + "};")
     lines.append("#endif")
     return ("\n".join(lines) + "\n").encode()
+
+#: the compiled exact step's refusal (the traced exp(A h) scales by at most 2^-TRACED_SQUARINGS)
+EXACT_RANGE_TEXT = ("cannot make the exact step from t = %.6g s with h = %g s: |A h| is beyond "
+                    "the range of the compiled exp(A h) (2^62)")
+
 
 def nonfinite_text(block):
     """The core's message for a state that became non-finite in a step, as a printf format
     of (t, h) (plant: 'the vehicle state became non-finite in the step from t = %.6g s with
     h = %g s')."""
-    import inspect
     src = inspect.getsource(blocks.block(block).core_class.step)
     m = re.search(r'ModelError\(f"(the [a-z ]+ state became non-finite in the step from t = )'
                   r'\{t:\.6g\} s "\s*f"(with h = )\{h:g\} s"\)', src)
@@ -366,13 +447,14 @@ def generated_sources(block):
     """{name: bytes}: blk_gen.c/.h (CasADi), block.h (tables), fmi2_block.c (the layer)."""
     ca = require_casadi()
     fns, checks, guards = trace(block)
+    n_exact = fns["blk_exact_prep"].size1_out(0) if "blk_exact_prep" in fns else 0
     with tempfile.TemporaryDirectory(prefix="fltrack_gen_") as tmp:
         cg = ca.CodeGenerator("blk_gen.c", {"with_header": True})
         for f in fns.values():
             cg.add(f)
         cg.generate(tmp + os.sep)
         out = {n: (Path(tmp) / n).read_bytes() for n in ("blk_gen.c", "blk_gen.h")}
-    out["block.h"] = block_header(block, checks, guards)
+    out["block.h"] = block_header(block, checks, guards, n_exact, EXACT_RANGE_TEXT)
     out["fmi2_block.c"] = C_LAYER.read_bytes()
     return out
 

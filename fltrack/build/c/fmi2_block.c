@@ -3,9 +3,11 @@
  *   block.h    the interface table (value reference = row of the table), the check table,
  *              the guard tables (the run-time checks of the traced functions)
  *   blk_gen.c  the block's core traced with CasADi: blk_init(p) -> x0, blk_checks(p) -> c,
- *              blk_substep(p, x, u, t, h) -> (x1, g), blk_derivatives(p, x, u, t) -> (dx, g),
+ *              blk_substep(p, x, u, t, h, t0) -> (x1, g), blk_derivatives(p, x, u, t) -> (dx, g),
  *              blk_outputs(p, x, u, t) -> (y, g), blk_jacobian(p, x, u, t) -> d(dx, y)/d(x, u)
- *              (g: the values the guards of the function test, in the order of the calls)
+ *              (g: the values the guards of the function test, in the order of the calls);
+ *              with HAS_EXACT_STEP also blk_step_mode, blk_exact_prep, blk_exact_step
+ *              (block.h's header comment gives the table format and the signatures)
  * Value references: 0 .. N_VARS-1 the interface table, then the N_X states, then their
  * N_X derivatives (Model Exchange).  Needs libc and libm only. */
 #include <math.h>
@@ -39,6 +41,11 @@ typedef struct {
     int params_ok;
     int outputs_stale;
     int failed;        /* a step failed: the instance cannot go on (FAIL_ERROR, FAIL_DISCARD) */
+    int exact_mode;    /* HAS_EXACT_STEP: the step is one blk_exact_step (blk_step_mode(p)) */
+    int exact_ready;   /* exact_c holds blk_exact_prep(p, exact_h) */
+    int exact_ok;
+    double exact_h;
+    double exact_c[N_EXACT_C];
     char param_error[MSG_LEN];
     char failure[MSG_LEN];
 } State;
@@ -103,8 +110,13 @@ static void call(int (*f)(const casadi_real **, casadi_real **, casadi_int *, ca
                  const double **arg, double **res)
 {
     /* the largest work sizes of the five functions (SX functions: no integer work) */
+#if HAS_EXACT_STEP
+#define EXACT_SZ_W (blk_step_mode_SZ_W + blk_exact_prep_SZ_W + blk_exact_step_SZ_W)
+#else
+#define EXACT_SZ_W 0
+#endif
     casadi_real w[blk_init_SZ_W + blk_checks_SZ_W + blk_substep_SZ_W + blk_derivatives_SZ_W
-                  + blk_outputs_SZ_W + blk_jacobian_SZ_W + 1];
+                  + blk_outputs_SZ_W + blk_jacobian_SZ_W + EXACT_SZ_W + 1];
     f(arg, res, NULL, w, 0);
 }
 
@@ -236,6 +248,16 @@ static int check_parameters(Instance *c, char *msg, size_t n)
                 snprintf(msg, n, "parameter '%s': %s", ch->name, text);
                 return 1;
             }
+        } else if (ch->kind == CHECK_CONDITION) {  /* (failed): a condition on p */
+            if (cv[ch->offset] != 0.0) {
+                double v = p[ch->par];
+                if (!ch->show) num[0] = 0;
+                else if (VAR_INTEGER[PAR_VR[ch->par]]) snprintf(num, sizeof num, "%d", (int)v);
+                else py_repr(v, num, sizeof num);
+                snprintf(msg, n, "parameter '%s': %s%s%s", ch->name, ch->text, num,
+                         ch->show ? ch->after : "");
+                return 1;
+            }
         } else if (ch->kind == CHECK_HURWITZ) {
             /* (count, Routh first column (6), a4 .. a0): Hurwitz if all 6 were formed, > 0 */
             const double *v = cv + ch->offset;
@@ -277,6 +299,15 @@ static int ensure_parameters(Instance *c)
             gather(c, PAR_VR, N_PAR, p);
             arg[0] = p; res[0] = c->s.x;
             call(blk_init, arg, res);
+#if HAS_EXACT_STEP
+            {
+                double mode = 0.0;
+                res[0] = &mode;
+                call(blk_step_mode, arg, res);
+                c->s.exact_mode = mode != 0.0;
+                c->s.exact_ready = 0;
+            }
+#endif
             c->s.params_ok = 1;
             c->s.param_error[0] = 0;
             c->s.time = c->s.start_time;
@@ -386,7 +417,7 @@ fmi2Status fmi2GetReal(fmi2Component comp, const fmi2ValueReference vr[], size_t
     double dx[N_X];
     int guard_failed = 0;
     for (i = 0; i < nvr; i++) {
-        if (vr[i] >= N_VR || (vr[i] < N_VARS && VAR_BOOLEAN[vr[i]])) {
+        if (vr[i] >= N_VR || (vr[i] < N_VARS && (VAR_BOOLEAN[vr[i]] || VAR_INTEGER[vr[i]]))) {
             bad_vr(c, "fmi2GetReal", vr[i]);
             return fmi2Error;
         }
@@ -428,8 +459,9 @@ fmi2Status fmi2SetReal(fmi2Component comp, const fmi2ValueReference vr[], size_t
             status = fmi2Error;
             continue;
         }
-        if (VAR_BOOLEAN[r]) {
-            LOG_ERROR(c, "%s: fmi2SetReal: '%s' is a Boolean", MODEL_NAME, VAR_NAMES[r]);
+        if (VAR_BOOLEAN[r] || VAR_INTEGER[r]) {
+            LOG_ERROR(c, "%s: fmi2SetReal: '%s' is %s", MODEL_NAME, VAR_NAMES[r],
+                      VAR_BOOLEAN[r] ? "a Boolean" : "an Integer");
             status = fmi2Error;
             continue;
         }
@@ -461,8 +493,12 @@ fmi2Status fmi2SetReal(fmi2Component comp, const fmi2ValueReference vr[], size_t
 fmi2Status fmi2GetInteger(fmi2Component comp, const fmi2ValueReference vr[], size_t nvr,
                           fmi2Integer value[])
 {
-    (void)value;
-    if (nvr) { bad_vr((Instance *)comp, "fmi2GetInteger", vr[0]); return fmi2Error; }
+    Instance *c = (Instance *)comp;
+    size_t i;
+    for (i = 0; i < nvr; i++) {
+        if (vr[i] >= N_VARS || !VAR_INTEGER[vr[i]]) { bad_vr(c, "fmi2GetInteger", vr[i]); return fmi2Error; }
+        value[i] = (fmi2Integer)c->s.v[vr[i]];
+    }
     return fmi2OK;
 }
 
@@ -486,37 +522,57 @@ fmi2Status fmi2GetString(fmi2Component comp, const fmi2ValueReference vr[], size
     return fmi2OK;
 }
 
+/* Booleans and Integers are parameters (stored as doubles, inputs of the traced code; fixed
+ * after initialization) */
+static fmi2Status set_discrete(Instance *c, const char *fname, const int *is_type,
+                               const fmi2ValueReference vr[], size_t nvr, const double *value)
+{
+    size_t i;
+    fmi2Status status = fmi2OK;
+    for (i = 0; i < nvr; i++) {
+        fmi2ValueReference r = vr[i];
+        if (r >= N_VARS || !is_type[r] || VAR_CAUSALITY[r] != CAUS_PARAMETER) {
+            bad_vr(c, fname, r);
+            status = fmi2Error;
+            continue;
+        }
+        if (c->s.phase != PH_INSTANTIATED && c->s.phase != PH_INIT) {
+            LOG_ERROR(c, "%s: %s: parameter '%s' is fixed and cannot be changed "
+                      "after initialization", MODEL_NAME, fname, VAR_NAMES[r]);
+            status = fmi2Error;
+            continue;
+        }
+        c->s.v[r] = value[i];
+        c->s.params_dirty = 1;
+        c->s.outputs_stale = 1;
+    }
+    return status;
+}
+
 fmi2Status fmi2SetInteger(fmi2Component comp, const fmi2ValueReference vr[], size_t nvr,
                           const fmi2Integer value[])
 {
-    (void)value;
-    if (nvr) { bad_vr((Instance *)comp, "fmi2SetInteger", vr[0]); return fmi2Error; }
-    return fmi2OK;
+    Instance *c = (Instance *)comp;
+    double v[N_VARS];
+    size_t i;
+    fmi2Status status = fmi2OK;
+    for (; nvr > 0; vr += i, value += i, nvr -= i) {  /* in chunks of N_VARS */
+        for (i = 0; i < nvr && i < N_VARS; i++) v[i] = (double)value[i];
+        if (set_discrete(c, "fmi2SetInteger", VAR_INTEGER, vr, i, v) != fmi2OK) status = fmi2Error;
+    }
+    return status;
 }
 
 fmi2Status fmi2SetBoolean(fmi2Component comp, const fmi2ValueReference vr[], size_t nvr,
                           const fmi2Boolean value[])
 {
-    /* the Boolean variables are parameters (stored as 0.0 / 1.0, inputs of the traced code) */
     Instance *c = (Instance *)comp;
+    double v[N_VARS];
     size_t i;
     fmi2Status status = fmi2OK;
-    for (i = 0; i < nvr; i++) {
-        fmi2ValueReference r = vr[i];
-        if (r >= N_VARS || !VAR_BOOLEAN[r] || VAR_CAUSALITY[r] != CAUS_PARAMETER) {
-            bad_vr(c, "fmi2SetBoolean", r);
-            status = fmi2Error;
-            continue;
-        }
-        if (c->s.phase != PH_INSTANTIATED && c->s.phase != PH_INIT) {
-            LOG_ERROR(c, "%s: fmi2SetBoolean: parameter '%s' is fixed and cannot be changed "
-                      "after initialization", MODEL_NAME, VAR_NAMES[r]);
-            status = fmi2Error;
-            continue;
-        }
-        c->s.v[r] = value[i] ? 1.0 : 0.0;
-        c->s.params_dirty = 1;
-        c->s.outputs_stale = 1;
+    for (; nvr > 0; vr += i, value += i, nvr -= i) {  /* in chunks of N_VARS */
+        for (i = 0; i < nvr && i < N_VARS; i++) v[i] = value[i] ? 1.0 : 0.0;
+        if (set_discrete(c, "fmi2SetBoolean", VAR_BOOLEAN, vr, i, v) != fmi2OK) status = fmi2Error;
     }
     return status;
 }
@@ -776,7 +832,7 @@ fmi2Status fmi2DoStep(fmi2Component comp, fmi2Real currentCommunicationPoint,
     double t = currentCommunicationPoint, h = communicationStepSize;
     double p[N_PAR], u[N_IN], x1[N_X], sum = 0.0, dt, tk;
     double g[N_SUBSTEP_G], ref0[N_SUBSTEP_GUARDS + 1];
-    const double *arg[5];
+    const double *arg[6];
     double *res[2];
     char msg[MSG_LEN / 2];
     int n, k, i;
@@ -806,12 +862,33 @@ fmi2Status fmi2DoStep(fmi2Component comp, fmi2Real currentCommunicationPoint,
     }
     gather(c, PAR_VR, N_PAR, p);
     gather(c, IN_VR, N_IN, u);
+#if HAS_EXACT_STEP
+    if (c->s.exact_mode) {  /* the core's exact step: one call over the whole step */
+        if (!c->s.exact_ready || c->s.exact_h != h) {  /* c(p, h), kept per step size */
+            double ok = 0.0;
+            arg[0] = p; arg[1] = &h;
+            res[0] = c->s.exact_c; res[1] = &ok;
+            call(blk_exact_prep, arg, res);
+            c->s.exact_h = h;
+            c->s.exact_ok = ok != 0.0;
+            c->s.exact_ready = 1;
+        }
+        if (!c->s.exact_ok) {
+            LOG_ERROR(c, "%s: " EXACT_RANGE_TEXT, MODEL_NAME, t, h);
+            return fmi2Error;
+        }
+        arg[0] = p; arg[1] = c->s.x; arg[2] = u; arg[3] = &t; arg[4] = &h; arg[5] = c->s.exact_c;
+        res[0] = x1; res[1] = NULL;
+        call(blk_exact_step, arg, res);
+        goto stepped;
+    }
+#endif
     /* the core's step: n = max(1, ceil(h/max_substep - 1e-9)) equal substeps */
     n = (int)ceil(h / p[SUBSTEP_PAR] - 1e-9);
     if (n < 1) n = 1;
     dt = h / n;
     memcpy(x1, c->s.x, sizeof x1);
-    arg[0] = p; arg[1] = x1; arg[2] = u; arg[3] = &tk; arg[4] = &dt;
+    arg[0] = p; arg[1] = x1; arg[2] = u; arg[3] = &tk; arg[4] = &dt; arg[5] = &t;
     res[0] = x1; res[1] = g;
     for (k = 0; k < n; k++) {
         double xin[N_X];
@@ -827,6 +904,9 @@ fmi2Status fmi2DoStep(fmi2Component comp, fmi2Real currentCommunicationPoint,
             return fmi2Discard;
         }
     }
+#if HAS_EXACT_STEP
+stepped:
+#endif
     for (k = 0; k < N_X; k++) sum += x1[k];
     if (sum - sum != 0.0) {
         char msg[MSG_LEN / 2];
