@@ -8,7 +8,8 @@ ROOT = Path(__file__).resolve().parent
 
 #: fixtures that build FMUs: a test that uses none of them (directly or through another
 #: fixture) and is not a system test is a unit test (``make unit``)
-FMU_FIXTURES = {"fmus", "fmus3", "c_plant_fmu", "compiled_plant_fmu", "compiled_controller_fmu"}
+FMU_FIXTURES = {"fmus", "fmus3", "c_plant_fmu", "compiled_plant_fmu", "compiled_controller_fmu",
+                "compiled_exosystem_fmu"}
 
 
 def pytest_collection_modifyitems(config, items):
@@ -60,3 +61,10 @@ def compiled_controller_fmu():
     """fmus/compiled/controller.fmu: the controller generated from its core (CasADi, gcc)."""
     from fltrack.build.compiled import build_compiled
     return build_compiled("controller", ROOT / "fmus" / "compiled")
+
+
+@pytest.fixture(scope="session")
+def compiled_exosystem_fmu():
+    """fmus/compiled/exosystem.fmu: the exosystem generated from its core (CasADi, gcc)."""
+    from fltrack.build.compiled import build_compiled
+    return build_compiled("exosystem", ROOT / "fmus" / "compiled")

@@ -13,9 +13,11 @@ interleaved repetitions, the median of the repetitions' microseconds per step:
 
 and the agreement of the two FMUs' outputs after all the steps (bit-identical expected).
 
-Then the closed loop of case (iii) through fltrack's master (Gauss-Seidel, h = 10 ms): the
-Python-FMU loop against the loop with the compiled plant and the compiled controller
-swapped in (fmus/compiled/controller.fmu; the exosystem stays the Python FMU), wall time
+Then the exosystem's fmi2DoStep, compiled and Python FMU (the leader's exact step, a
+follower's RKMK4 substep with its observer), and the closed loop of case (iii) through
+fltrack's master (Gauss-Seidel, h = 10 ms): the Python-FMU loop against the loop with the
+compiled plant and the compiled controller swapped in (the exosystem the Python FMU) and
+against the loop of all three compiled (fmus/compiled/exosystem.fmu too), wall time
 of CoSimulation.run per communication step (instantiation, initialization and the CSV
 recording included, the same in both), interleaved repetitions, median; and the largest
 difference of the recorded signals (0 expected).
@@ -55,7 +57,7 @@ int main(void) {
     double p[27] = {1, 1, 1, 2, 0, 0, 0, 1, 0, 0, 0, 1, 0, 0, 0, 1, 0, 0, 0, 1, 0, 0, 0, 0.1, -0.2, 0.3, 0.01};
     double x[18] = {1, 0, 0, 0, 1, 0, 0, 0, 1, 0, 0, 0, 0, 0, 0, 0.1, -0.2, 0.3}, x1[18];
     double u[10] = {12.0, 0.1, -0.2, 0.05, 0.3, -0.1, 0.2, 0.01, -0.02, 0.03}, t = 0, h = 0.01;
-    const double *arg[5] = {p, x, u, &t, &h};
+    const double *arg[6] = {p, x, u, &t, &h, &t};  /* t0: the step's start */
     double *res[2] = {x1, 0};  /* (x1, the guards' values: not asked for) */
     double w[blk_substep_SZ_W + 1];
     struct timespec a, b;
@@ -88,9 +90,59 @@ def substep_in_c(fmu):
                                         check=True).stdout) for _ in range(3))
 
 
+def exosystem_steps(steps, repeat):
+    """{configuration: {fmu kind: median us per fmi2DoStep}} of the exosystem at h = 10 ms:
+    the leader of case (iii) (the exact step) and a follower (one RKMK4 substep with its
+    observer, 4 neighbours), compiled and Python FMU through fmpy."""
+    from fltrack.build.compiled import build_compiled
+    from fltrack.build.fmi2 import build_fmu
+    from fltrack.exosystem.interface import INTERFACE
+    fmus = {"compiled": build_compiled("exosystem", ROOT / "fmus" / "compiled"),
+            "python": build_fmu("exosystem", ROOT / "fmus", reference=False)}
+    configs = {"leader, exact step": {},
+               "follower, RKMK4": {"leader": False, "kappa": 0.7, "nbr1_weight": 1.0,
+                                   "nbr3_weight": 0.5, "nbr4_weight": 2.0, "nbr6_weight": 0.25}}
+    out = {}
+    for what, extra in configs.items():
+        times = {k: [] for k in fmus}
+        for rep in range(repeat):
+            for kind, path in fmus.items():
+                s = slave_with(path, f"exo_{kind}{rep}", INTERFACE, extra)
+                t, h = 0.0, 0.01
+                t0 = time.perf_counter()
+                for _ in range(steps):
+                    s.doStep(t, h)
+                    t += h
+                times[kind].append((time.perf_counter() - t0) / steps * 1e6)
+                s.terminate()
+                s.freeInstance()
+        out[what] = {k: statistics.median(v) for k, v in times.items()}
+    return out
+
+
+def slave_with(path, name, iface, params):
+    """An initialized FMU2Slave with the given Real and Boolean parameters."""
+    from fmpy import extract, read_model_description
+    from fmpy.fmi2 import FMU2Slave
+    md = read_model_description(str(path))
+    s = FMU2Slave(guid=md.guid, unzipDirectory=extract(str(path)),
+                  modelIdentifier=md.coSimulation.modelIdentifier, instanceName=name)
+    s.instantiate()
+    s.setupExperiment(startTime=0.0)
+    s.enterInitializationMode()
+    for n, v in params.items():
+        if iface.var(n).type == "Boolean":
+            s.setBoolean([iface.index[n]], [bool(v)])
+        else:
+            s.setReal([iface.index[n]], [v])
+    s.exitInitializationMode()
+    return s
+
+
 def loop_benchmark(stop, repeat):
-    """(median us per step of the Python-FMU loop, of the compiled plant + controller loop,
-    max |difference| of the recorded signals) for case (iii) over stop seconds."""
+    """({kind: median us per step}, {kind: max |difference| of the recorded signals from the
+    Python-FMU loop}) for case (iii) over stop seconds: the Python FMUs, the compiled plant +
+    controller, all three compiled."""
     import tempfile
 
     import numpy as np
@@ -104,14 +156,17 @@ def loop_benchmark(stop, repeat):
     from test_compiled_loop import swap_second
     plant = build_compiled("plant", ROOT / "fmus" / "compiled")
     ctrl = build_compiled("controller", ROOT / "fmus" / "compiled")
+    exo = build_compiled("exosystem", ROOT / "fmus" / "compiled")
     h = 0.01
-    times = {"python": [], "compiled": []}
+    times = {"python": [], "compiled": [], "compiled3": []}
     with tempfile.TemporaryDirectory(prefix="bench_loop_") as tmp:
         tmp = Path(tmp)
         toml = swap_second(swapped_scenario(tmp / "swap", "plant", plant), "controller", ctrl)
+        toml3 = swap_second(swap_second(swapped_scenario(tmp / "swap3", "plant", plant),
+                                        "controller", ctrl), "exosystem", exo)
         res = {}
         for rep in range(repeat):
-            for kind, scenario in (("python", "case_iii"), ("compiled", toml)):
+            for kind, scenario in (("python", "case_iii"), ("compiled", toml), ("compiled3", toml3)):
                 sc = with_options(load_scenario(scenario), step=h, output_interval=h, stop=stop)
                 csv = tmp / f"{kind}{rep}.csv"
                 t0 = time.perf_counter()
@@ -120,9 +175,9 @@ def loop_benchmark(stop, repeat):
                 times[kind].append((time.perf_counter() - t0) / round(stop / h) * 1e6)
                 assert result.completed, result.error
                 res[kind] = Results(csv)
-        diff = max(float(np.max(np.abs(res["python"][n] - res["compiled"][n])))
-                   for n in res["python"].columns)
-    return statistics.median(times["python"]), statistics.median(times["compiled"]), diff
+        diff = {k: max(float(np.max(np.abs(res["python"][n] - res[k][n])))
+                       for n in res["python"].columns) for k in ("compiled", "compiled3")}
+    return {k: statistics.median(v) for k, v in times.items()}, diff
 
 
 def main():
@@ -143,6 +198,7 @@ def main():
     print(f"machine: {machine()}")
     print(f"traced instructions, plant: {instruction_counts('plant')}")
     print(f"traced instructions, controller: {instruction_counts('controller')}")
+    print(f"traced instructions, exosystem: {instruction_counts('exosystem')}")
     us = substep_in_c(c_fmu)
     print(f"generated blk_substep alone (C loop, best of 3): "
           f"{'n/a (no gcc)' if us is None else f'{us:.3f} us'}")
@@ -187,15 +243,22 @@ def main():
         print(f"  python/compiled doStep: {med['python doStep'] / med['compiled doStep']:.1f}x; "
               f"set+step+get: {med['python set+step+get'] / med['compiled set+step+get']:.1f}x")
         print(f"  max |compiled - python| of the outputs after {2 * args.steps} steps: {diff!r}")
+    print(f"\nexosystem, h = 10 ms, {args.steps} steps x {args.repeat} repetitions, median "
+          "us per fmi2DoStep (fmpy):")
+    for what, med in exosystem_steps(args.steps, args.repeat).items():
+        print(f"  {what:20s} compiled {med['compiled']:8.2f}  python {med['python']:8.2f}  "
+              f"({med['python'] / med['compiled']:.1f}x)")
     if args.loop_stop > 0:
-        py, cc, diff = loop_benchmark(args.loop_stop, min(args.repeat, 3))
+        med, diff = loop_benchmark(args.loop_stop, min(args.repeat, 3))
+        py, cc, c3 = med["python"], med["compiled"], med["compiled3"]
         print(f"\ncase (iii) loop through the master, h = 10 ms, {args.loop_stop:g} s "
               f"({round(args.loop_stop / 0.01)} steps) x {min(args.repeat, 3)} repetitions, "
               "median us/step (CoSimulation.run):")
-        print(f"  Python FMUs                         {py:9.1f}")
-        print(f"  compiled plant + compiled controller {cc:8.1f}")
-        print(f"  python/compiled: {py / cc:.2f}x; max |compiled - python| of the recorded "
-              f"signals: {diff!r}")
+        print(f"  Python FMUs                          {py:9.1f}")
+        print(f"  compiled plant + compiled controller {cc:9.1f}")
+        print(f"  all three compiled                   {c3:9.1f}")
+        print(f"  python/compiled: {py / cc:.2f}x (plant + controller), {py / c3:.2f}x (all "
+              f"three); max |compiled - python| of the recorded signals: {diff!r}")
 
 
 if __name__ == "__main__":

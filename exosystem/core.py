@@ -270,12 +270,21 @@ class ExosystemCore:
                 out.append((stamps[a], None, first))
                 continue
             acc = [0.0] * refs.N_GEN
+            shift = None if on is None else [0.0] * refs.N_GEN
             for b in range(a, len(ports)):
                 base = 9 + ports[b] * PORT_SIZE
                 wk = self.weights[ports[b]]
                 same = stamps[b] == stamps[a]
-                acc = [select(same, acc[j] + wk * v, acc[j])
-                       for j, v in enumerate(u[base + 1:base + PORT_SIZE])]
+                zb = u[base + 1:base + PORT_SIZE]
+                acc = [select(same, acc[j] + wk * v, acc[j]) for j, v in enumerate(zb)]
+                if shift is not None:
+                    d = stamps[a] - stamps[b]
+                    shift = [select(same, shift[j] + d * wk * v, shift[j]) for j, v in enumerate(zb)]
+            if shift is not None:
+                # traced: + S sum (t_a - t_b) w_b z_b, exactly 0 (t_b = t_a in a group), so
+                # that the traced derivatives with respect to the stamps are those of each
+                # port carried by its own stamp (the group's sum is carried by t_a alone)
+                acc = [x + y for x, y in zip(acc, refs.generator_rate(shift, self.rate))]
             out.append((stamps[a], acc, first))
         return out, sum(self.weights)
 

@@ -15,7 +15,15 @@ and this test would say so.)  The same holds for the compiled controller: its la
 *, / in the core's order and pow for the repeated pole's powers (OPS.pow: C's pow, which
 Python's float power calls; CasADi's own x**5 would be x*sq(sq(x)), not bit-identical),
 its substep count the same two operations; controller/tests/test_compiled.py measures
-steps, feedthrough outputs and ME evaluations bit-identical.  Bound for both: 0."""
+steps, feedthrough outputs and ME evaluations bit-identical.  Bound for both: 0.  And for
+all three blocks compiled (fmus/compiled/exosystem.fmu from ExosystemCore too): the
+exosystem's exact step (case (iii)'s leader: static attitude and offset) is the core's
+exact_step with exp(A h) from the traced expm4 (the float loop's halvings, as selects),
+its numerical step the core's RKMK4 substeps; exosystem/tests/test_compiled.py measures
+steps and ME evaluations bit-identical for every reference kind and the follower.  Bound: 0,
+for case (iii) over 40 s and for a formation of followers with their observers; and the C
+host, running the three compiled FMUs with no libpython in the process, writes the Python
+master's numbers."""
 import numpy as np
 
 from fltrack.master import CoSimulation
@@ -27,12 +35,14 @@ STOP = 40.0
 H = 0.01
 
 
-def _run(scenario, csv, model_identifier, controller="fltrack_controller"):
+def _run(scenario, csv, model_identifier, controller="fltrack_controller",
+         exosystem="fltrack_exosystem"):
     sc = with_options(load_scenario(scenario), step=H, output_interval=H, stop=STOP)
     sim = CoSimulation(sc.system, sc.parameter_sets(), sc.record)
-    # the plant (and controller) really are the FMUs meant (not the Python ones by accident)
+    # the blocks really are the FMUs meant (not the Python ones by accident)
     assert sim.infos["plant"].model_identifier == model_identifier
     assert sim.infos["controller"].model_identifier == controller
+    assert sim.infos["exosystem"].model_identifier == exosystem
     result = sim.run(sc.experiment, csv)
     assert result.completed, result.error
     return Results(csv)
@@ -117,3 +127,111 @@ def test_the_compiled_plant_runs_in_the_c_host_without_python(compiled_plant_fmu
         assert {k: got[f"{name}.{k}"] for k in want} == want
         x = core.step(t, H, x, u)
         t += H
+
+
+def test_case_iii_with_all_three_compiled_blocks_is_the_python_loop(
+        fmus, compiled_plant_fmu, compiled_controller_fmu, compiled_exosystem_fmu, tmp_path):
+    toml = swap_second(swap_second(swapped_scenario(tmp_path / "swap3", "plant", compiled_plant_fmu),
+                                   "controller", compiled_controller_fmu),
+                       "exosystem", compiled_exosystem_fmu)
+    py = _run("case_iii", tmp_path / "python.csv", "fltrack_plant")
+    cc = _run(toml, tmp_path / "compiled.csv", "fltrack_plant_compiled",
+              "fltrack_controller_compiled", "fltrack_exosystem_compiled")
+    assert py.columns == cc.columns and len(py.time) == len(cc.time) == round(STOP / H) + 1
+    assert "exosystem.target_pos[1]" in py.columns
+    worst = {n: float(np.max(np.abs(py[n] - cc[n]))) for n in py.columns}
+    print(f"max |compiled plant + exosystem + controller - python| over {STOP} s: "
+          f"{max(worst.values())!r} ({len(py.columns)} signals, {len(py.time)} rows)")
+    assert max(worst.values()) == 0.0, {n: d for n, d in worst.items() if d}
+
+
+FORMATION = "formation_late_nominal"
+FORMATION_STOP = 5.0
+
+
+def _formation_with(folder, exosystem_fmu):
+    """A copy of the formation scenario whose seven exosystems are exosystem_fmu (only
+    their sources in the system file change)."""
+    import re
+
+    from fltrack.blocks import FMU_DIR, SCENARIO_DIR
+    text = (SCENARIO_DIR / f"{FORMATION}.toml").read_text()
+    system = re.search(r'^system = "([^"]+)"', text, re.M).group(1)
+    sub = system.split("/")[0]
+    ssd = (SCENARIO_DIR / system).read_text()
+    old = 'source="../../fmus/exosystem.fmu"'
+    assert ssd.count(old) == 7
+    ssd = ssd.replace(old, f'source="{exosystem_fmu}"').replace('source="../../fmus/',
+                                                               f'source="{FMU_DIR}/')
+    folder.mkdir(parents=True, exist_ok=True)
+    (folder / "SystemStructure.ssd").write_text(ssd)
+    text = text.replace(f'"{system}"', f'"{folder / "SystemStructure.ssd"}"')
+    text = text.replace(f'"{sub}/', f'"{SCENARIO_DIR / sub}/')
+    toml = folder / f"{FORMATION}_compiled_exosystems.toml"
+    toml.write_text(text)
+    return toml
+
+
+def test_a_formation_with_compiled_exosystems_is_the_python_one(fmus, compiled_exosystem_fmu,
+                                                                tmp_path):
+    """The 7-agent formation (the leader a0 and six followers estimating its reference with
+    their distributed observers over the wheel graph) with the compiled exosystem in place
+    of the Python one, 5 s: every recorded signal (each agent's virtual structure attitude,
+    offset, target, reference estimate and vehicle position) equal at every step."""
+    extra = [f"a{k}_{c}.{v}[{i}]" for k in range(7) for i in (1, 2, 3)
+             for c, v in (("exosystem", "target_pos"), ("exosystem", "ref_pos"),
+                          ("exosystem", "coord_x1"), ("plant", "o_world"))]
+
+    def run(scenario, csv, identifier):
+        sc = with_options(load_scenario(scenario), step=H, output_interval=H, stop=FORMATION_STOP)
+        sim = CoSimulation(sc.system, sc.parameter_sets(), sc.record + extra)
+        assert {sim.infos[f"a{k}_exosystem"].model_identifier for k in range(7)} == {identifier}
+        result = sim.run(sc.experiment, csv)
+        assert result.completed, result.error
+        return Results(csv)
+
+    py = run(FORMATION, tmp_path / "python.csv", "fltrack_exosystem")
+    cc = run(_formation_with(tmp_path / "formation", compiled_exosystem_fmu),
+             tmp_path / "compiled.csv", "fltrack_exosystem_compiled")
+    assert py.columns == cc.columns and len(py.time) == round(FORMATION_STOP / H) + 1
+    worst = {n: float(np.max(np.abs(py[n] - cc[n]))) for n in py.columns}
+    print(f"formation, max |compiled exosystems - python| over {FORMATION_STOP} s: "
+          f"{max(worst.values())!r} ({len(py.columns)} signals, {len(py.time)} rows)")
+    assert max(worst.values()) == 0.0, {n: d for n, d in worst.items() if d}
+
+
+def test_the_three_compiled_blocks_run_in_the_c_host_without_python(
+        fmus, compiled_plant_fmu, compiled_controller_fmu, compiled_exosystem_fmu, tmp_path):
+    """c_host/fmi2_host.c runs case (iii) with the three compiled FMUs and no libpython in
+    the process (setup "none": no LD_PRELOAD, an empty environment; the host binary does not
+    need libpython, and no FMU does), 40 s: every recorded signal equals the Python-FMU loop
+    in fltrack's master (bit for bit)."""
+    import csv
+    import subprocess
+
+    from fltrack.toolchains.c_host import compile_host, run_host, write_plan
+    toml = swap_second(swap_second(swapped_scenario(tmp_path / "host3", "plant", compiled_plant_fmu),
+                                   "controller", compiled_controller_fmu),
+                       "exosystem", compiled_exosystem_fmu)
+    plan, _ = write_plan(toml, tmp_path / "three.plan", tmp_path / "unzipped", step=H, stop=STOP)
+    plan_text = plan.read_text()
+    for block in ("plant", "exosystem", "controller"):
+        assert f"fltrack_{block}_compiled" in plan_text
+    host = compile_host(tmp_path / "host")
+    dyn = subprocess.run(["readelf", "-d", str(host)], capture_output=True, text=True).stdout
+    assert "python" not in dyn.lower(), dyn
+    run = run_host(host, plan, tmp_path / "c_host.csv", setup="none", env={})
+    assert run.returncode == 0, run.stderr
+    assert run.env == {} and "python" not in run.stderr.lower()
+    py = _run("case_iii", tmp_path / "python.csv", "fltrack_plant")
+    with open(run.csv_path, newline="") as fh:
+        rows = list(csv.reader(fh))
+    cols = rows[0]
+    assert len(rows) == 1 + round(STOP / H) + 1
+    worst = 0.0
+    for j, name in enumerate(cols[1:], start=1):
+        got = np.array([float(r[j]) for r in rows[1:]])
+        worst = max(worst, float(np.max(np.abs(got - py[name]))))
+    print(f"C host, three compiled FMUs, no libpython: max |C host - python master| over "
+          f"{STOP} s: {worst!r} ({len(cols) - 1} signals)")
+    assert worst == 0.0

@@ -10,8 +10,10 @@ with it, a few components of the attitude law's second derivative (T_Vd'') may d
 expressions of the jets), within the 1e-12 bound of the compiled FMUs.  The traced steps:
 bit-identical in every case (measured).
 
-The parameter-dependent structure (reference kind, leader, the static attitude/offset
-shortcuts) is not traced yet: see docs/compiled.md."""
+Here the parameters are floats (the structure they decide is fixed); with the parameters
+symbolic too (the reference kind, leader, the static attitude/offset shortcuts as traced
+conditions) the core is traced by fltrack.build.compiled and tested as the compiled FMU,
+exosystem/tests/test_compiled.py."""
 import random
 
 import pytest

@@ -301,6 +301,11 @@ def trace(block):
                                             ["p", "h"], ["c", "ok"])
         fns["blk_exact_step"] = ca.Function("blk_exact_step", [p, x, u, t, h, cs], [vc(*xe)],
                                             ["p", "x", "u", "t", "h", "c"], ["x1"])
+    # common subexpressions computed once (the same operations on the same operands: the
+    # numbers do not change; about 25 % fewer instructions, a shorter gcc run)
+    fns = {name: ca.Function(name, f.sx_in(), f.call(f.sx_in()), f.name_in(), f.name_out(),
+                             {"cse": True})
+           for name, f in fns.items()}
     for name, f in fns.items():
         if f.has_free():
             raise CBuildError(f"{block}: the traced {name} has free symbols {f.get_free()}")
@@ -561,7 +566,9 @@ def build_notes(cc, mid):
             f"-o {mid}.so -lm\n\nblk_gen.c/.h: CasADi-generated from the block's Python core; "
             "block.h: the interface and check tables (fltrack.build.compiled).\n").encode()
 
-def fmu_files(block, cc="gcc"):
+def fmu_files(block, cc="gcc", reuse=None):
+    """The FMU's members; reuse: an FMU built before, whose binary is kept if it was built
+    from the same sources with the same compiler (_previous_binary)."""
     iface = blocks.block(block).core_class.interface
     mid = model_identifier(iface)
     src = generated_sources(block)
@@ -574,10 +581,34 @@ def fmu_files(block, cc="gcc"):
         digest.update(n.encode() + b"\0" + files[n] + b"\0")
     guid = "{" + str(uuid.UUID(hex=digest.hexdigest()[:32])) + "}"
     files["modelDescription.xml"] = compiled_model_description(block, guid)
+    binary = f"binaries/linux64/{mid}.so"
+    old = _previous_binary(reuse, files, binary)
+    if old is not None:
+        files[binary] = old
+        return files
     with tempfile.TemporaryDirectory(prefix="fltrack_so_") as tmp:
         so = compile_library(src, Path(tmp) / f"{mid}.so", cc)
-        files[f"binaries/linux64/{mid}.so"] = so.read_bytes()
+        files[binary] = so.read_bytes()
     return files
+
+
+def _previous_binary(fmu, files, binary):
+    """The binary of an FMU built before from the same sources (every other member the
+    same bytes: the sources, the build notes with the compiler's version and flags, the
+    model description whose GUID hashes them), else None: gcc is deterministic, so
+    compiling again would give the same bytes (test_the_build_is_reproducible)."""
+    import zipfile
+    if fmu is None or not Path(fmu).is_file():
+        return None
+    try:
+        with zipfile.ZipFile(fmu) as zf:
+            if sorted(zf.namelist()) != sorted([*files, binary]):
+                return None
+            if any(zf.read(n) != data for n, data in files.items()):
+                return None
+            return zf.read(binary)
+    except (OSError, zipfile.BadZipFile):
+        return None
 
 def build_compiled(block, out_dir=DEFAULT_OUT, cc="gcc"):
     """Write out_dir/<block>.fmu; returns its path (CBuildError without casadi or gcc)."""
@@ -587,7 +618,7 @@ def build_compiled(block, out_dir=DEFAULT_OUT, cc="gcc"):
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     path = out_dir / f"{block}.fmu"
-    data = zip_bytes(fmu_files(block, cc))
+    data = zip_bytes(fmu_files(block, cc, reuse=path))
     tmp = path.with_name(f"{path.name}.{os.getpid()}.tmp")
     tmp.write_bytes(data)
     tmp.replace(path)

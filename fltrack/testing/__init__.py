@@ -255,11 +255,14 @@ def model_exchange_instance(fmu, name, params):
     m.setupExperiment(startTime=0.0)
     reals = [n for n in params if variables[n].type == "Real"]
     bools = [n for n in params if variables[n].type == "Boolean"]
-    assert len(reals) + len(bools) == len(params), "only Real and Boolean parameters"
+    ints = [n for n in params if variables[n].type == "Integer"]
+    assert len(reals) + len(bools) + len(ints) == len(params), "Real, Integer, Boolean only"
     if reals:
         m.setReal([vr[n] for n in reals], [params[n] for n in reals])
     if bools:
         m.setBoolean([vr[n] for n in bools], [bool(params[n]) for n in bools])
+    if ints:
+        m.setInteger([vr[n] for n in ints], [int(params[n]) for n in ints])
     m.enterInitializationMode()
     m.exitInitializationMode()
     m.enterContinuousTimeMode()
