@@ -37,16 +37,7 @@ from bench_paper_run import machine  # noqa: E402
 
 
 def slave(path, name):
-    from fmpy import extract, read_model_description
-    from fmpy.fmi2 import FMU2Slave
-    md = read_model_description(str(path))
-    s = FMU2Slave(guid=md.guid, unzipDirectory=extract(str(path)),
-                  modelIdentifier=md.coSimulation.modelIdentifier, instanceName=name)
-    s.instantiate()
-    s.setupExperiment(startTime=0.0)
-    s.enterInitializationMode()
-    s.exitInitializationMode()
-    return s
+    return slave_with(path, name, None, {})
 
 
 C_TIMER = r"""#define _POSIX_C_SOURCE 199309L

@@ -35,17 +35,37 @@ STOP = 40.0
 H = 0.01
 
 
-def _run(scenario, csv, model_identifier, controller="fltrack_controller",
-         exosystem="fltrack_exosystem"):
-    sc = with_options(load_scenario(scenario), step=H, output_interval=H, stop=STOP)
-    sim = CoSimulation(sc.system, sc.parameter_sets(), sc.record)
-    # the blocks really are the FMUs meant (not the Python ones by accident)
-    assert sim.infos["plant"].model_identifier == model_identifier
-    assert sim.infos["controller"].model_identifier == controller
-    assert sim.infos["exosystem"].model_identifier == exosystem
+def assert_same_signals(py, cc, what, stop):
+    """Every recorded signal of the two runs equal at every row (the derived bound 0)."""
+    assert py.columns == cc.columns and len(py.time) == len(cc.time) == round(stop / H) + 1
+    worst = {n: float(np.max(np.abs(py[n] - cc[n]))) for n in py.columns}
+    print(f"{what}: max |compiled - python| over {stop} s: {max(worst.values())!r} "
+          f"({len(py.columns)} signals, {len(py.time)} rows)")
+    assert max(worst.values()) == 0.0, {n: d for n, d in worst.items() if d}
+
+
+def _simulate(scenario, csv, identifiers, stop=STOP, record=()):
+    """Results of fltrack's master on scenario (h = output = H); identifiers: {component:
+    model identifier}, checked (the blocks really are the FMUs meant, not the Python ones
+    by accident)."""
+    sc = with_options(load_scenario(scenario), step=H, output_interval=H, stop=stop)
+    sim = CoSimulation(sc.system, sc.parameter_sets(), sc.record + list(record))
+    assert {c: sim.infos[c].model_identifier for c in identifiers} == identifiers
     result = sim.run(sc.experiment, csv)
     assert result.completed, result.error
     return Results(csv)
+
+
+def _run(scenario, csv, model_identifier, controller="fltrack_controller",
+         exosystem="fltrack_exosystem"):
+    return _simulate(scenario, csv, {"plant": model_identifier, "controller": controller,
+                                     "exosystem": exosystem})
+
+
+def _all_three(folder, plant, controller, exosystem):
+    """case (iii) with the three compiled FMUs (their sources in the system file)."""
+    return swap_second(swap_second(swapped_scenario(folder, "plant", plant), "controller",
+                                   controller), "exosystem", exosystem)
 
 
 def test_case_iii_with_the_compiled_plant_is_the_python_loop(fmus, compiled_plant_fmu, tmp_path):
@@ -53,12 +73,8 @@ def test_case_iii_with_the_compiled_plant_is_the_python_loop(fmus, compiled_plan
     assert str(compiled_plant_fmu) in (tmp_path / "swap" / "SystemStructure.ssd").read_text()
     py = _run("case_iii", tmp_path / "python.csv", "fltrack_plant")
     cc = _run(toml, tmp_path / "compiled.csv", "fltrack_plant_compiled")
-    assert py.columns == cc.columns and len(py.time) == len(cc.time) == round(STOP / H) + 1
     assert "plant.o_world[1]" in py.columns
-    worst = {n: float(np.max(np.abs(py[n] - cc[n]))) for n in py.columns}
-    print(f"max |compiled - python| over {STOP} s: {max(worst.values())!r} "
-          f"({len(py.columns)} signals, {len(py.time)} rows)")
-    assert max(worst.values()) == 0.0, {n: d for n, d in worst.items() if d}
+    assert_same_signals(py, cc, "compiled plant", STOP)
 
 
 def swap_second(toml, block, fmu):
@@ -82,12 +98,8 @@ def test_case_iii_with_the_compiled_plant_and_controller_is_the_python_loop(
     py = _run("case_iii", tmp_path / "python.csv", "fltrack_plant")
     cc = _run(toml, tmp_path / "compiled.csv", "fltrack_plant_compiled",
               "fltrack_controller_compiled")
-    assert py.columns == cc.columns and len(py.time) == len(cc.time) == round(STOP / H) + 1
     assert "controller.torque_body[1]" in py.columns and "controller.thrust" in py.columns
-    worst = {n: float(np.max(np.abs(py[n] - cc[n]))) for n in py.columns}
-    print(f"max |compiled plant + controller - python| over {STOP} s: "
-          f"{max(worst.values())!r} ({len(py.columns)} signals, {len(py.time)} rows)")
-    assert max(worst.values()) == 0.0, {n: d for n, d in worst.items() if d}
+    assert_same_signals(py, cc, "compiled plant + controller", STOP)
 
 
 def test_the_compiled_plant_runs_in_the_c_host_without_python(compiled_plant_fmu, tmp_path):
@@ -131,18 +143,13 @@ def test_the_compiled_plant_runs_in_the_c_host_without_python(compiled_plant_fmu
 
 def test_case_iii_with_all_three_compiled_blocks_is_the_python_loop(
         fmus, compiled_plant_fmu, compiled_controller_fmu, compiled_exosystem_fmu, tmp_path):
-    toml = swap_second(swap_second(swapped_scenario(tmp_path / "swap3", "plant", compiled_plant_fmu),
-                                   "controller", compiled_controller_fmu),
-                       "exosystem", compiled_exosystem_fmu)
+    toml = _all_three(tmp_path / "swap3", compiled_plant_fmu, compiled_controller_fmu,
+                      compiled_exosystem_fmu)
     py = _run("case_iii", tmp_path / "python.csv", "fltrack_plant")
     cc = _run(toml, tmp_path / "compiled.csv", "fltrack_plant_compiled",
               "fltrack_controller_compiled", "fltrack_exosystem_compiled")
-    assert py.columns == cc.columns and len(py.time) == len(cc.time) == round(STOP / H) + 1
     assert "exosystem.target_pos[1]" in py.columns
-    worst = {n: float(np.max(np.abs(py[n] - cc[n]))) for n in py.columns}
-    print(f"max |compiled plant + exosystem + controller - python| over {STOP} s: "
-          f"{max(worst.values())!r} ({len(py.columns)} signals, {len(py.time)} rows)")
-    assert max(worst.values()) == 0.0, {n: d for n, d in worst.items() if d}
+    assert_same_signals(py, cc, "compiled plant + exosystem + controller", STOP)
 
 
 FORMATION = "formation_late_nominal"
@@ -182,22 +189,15 @@ def test_a_formation_with_compiled_exosystems_is_the_python_one(fmus, compiled_e
              for c, v in (("exosystem", "target_pos"), ("exosystem", "ref_pos"),
                           ("exosystem", "coord_x1"), ("plant", "o_world"))]
 
-    def run(scenario, csv, identifier):
-        sc = with_options(load_scenario(scenario), step=H, output_interval=H, stop=FORMATION_STOP)
-        sim = CoSimulation(sc.system, sc.parameter_sets(), sc.record + extra)
-        assert {sim.infos[f"a{k}_exosystem"].model_identifier for k in range(7)} == {identifier}
-        result = sim.run(sc.experiment, csv)
-        assert result.completed, result.error
-        return Results(csv)
+    def ids(identifier):
+        return {f"a{k}_exosystem": identifier for k in range(7)}
 
-    py = run(FORMATION, tmp_path / "python.csv", "fltrack_exosystem")
-    cc = run(_formation_with(tmp_path / "formation", compiled_exosystem_fmu),
-             tmp_path / "compiled.csv", "fltrack_exosystem_compiled")
-    assert py.columns == cc.columns and len(py.time) == round(FORMATION_STOP / H) + 1
-    worst = {n: float(np.max(np.abs(py[n] - cc[n]))) for n in py.columns}
-    print(f"formation, max |compiled exosystems - python| over {FORMATION_STOP} s: "
-          f"{max(worst.values())!r} ({len(py.columns)} signals, {len(py.time)} rows)")
-    assert max(worst.values()) == 0.0, {n: d for n, d in worst.items() if d}
+    py = _simulate(FORMATION, tmp_path / "python.csv", ids("fltrack_exosystem"),
+                   FORMATION_STOP, extra)
+    cc = _simulate(_formation_with(tmp_path / "formation", compiled_exosystem_fmu),
+                   tmp_path / "compiled.csv", ids("fltrack_exosystem_compiled"),
+                   FORMATION_STOP, extra)
+    assert_same_signals(py, cc, "formation with compiled exosystems", FORMATION_STOP)
 
 
 def test_the_three_compiled_blocks_run_in_the_c_host_without_python(
@@ -205,14 +205,15 @@ def test_the_three_compiled_blocks_run_in_the_c_host_without_python(
     """c_host/fmi2_host.c runs case (iii) with the three compiled FMUs and no libpython in
     the process (setup "none": no LD_PRELOAD, an empty environment; the host binary does not
     need libpython, and no FMU does), 40 s: every recorded signal equals the Python-FMU loop
-    in fltrack's master (bit for bit)."""
+    in fltrack's master (bit for bit); the first 0.5 s under valgrind's memcheck when it is
+    there (clean: no invalid access, no leak)."""
     import csv
+    import shutil
     import subprocess
 
     from fltrack.toolchains.c_host import compile_host, run_host, write_plan
-    toml = swap_second(swap_second(swapped_scenario(tmp_path / "host3", "plant", compiled_plant_fmu),
-                                   "controller", compiled_controller_fmu),
-                       "exosystem", compiled_exosystem_fmu)
+    toml = _all_three(tmp_path / "host3", compiled_plant_fmu, compiled_controller_fmu,
+                      compiled_exosystem_fmu)
     plan, _ = write_plan(toml, tmp_path / "three.plan", tmp_path / "unzipped", step=H, stop=STOP)
     plan_text = plan.read_text()
     for block in ("plant", "exosystem", "controller"):
@@ -223,6 +224,12 @@ def test_the_three_compiled_blocks_run_in_the_c_host_without_python(
     run = run_host(host, plan, tmp_path / "c_host.csv", setup="none", env={})
     assert run.returncode == 0, run.stderr
     assert run.env == {} and "python" not in run.stderr.lower()
+    if shutil.which("valgrind"):
+        short, _ = write_plan(toml, tmp_path / "short.plan", tmp_path / "unzipped", step=H,
+                              stop=0.5)
+        vg = run_host(host, short, tmp_path / "vg.csv", setup="none", env={},
+                      wrapper=["valgrind", "--error-exitcode=99", "--leak-check=full", "-q"])
+        assert vg.returncode == 0, vg.stderr
     py = _run("case_iii", tmp_path / "python.csv", "fltrack_plant")
     with open(run.csv_path, newline="") as fh:
         rows = list(csv.reader(fh))

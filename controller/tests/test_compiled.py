@@ -4,7 +4,6 @@ steps, direct-feedthrough outputs, ME derivatives, the parameter checks, the run
 checks of the law (the thrust floor f_min and the zero crossing, geometry.guard)."""
 import math
 import random
-import shutil
 import zlib
 
 import pytest
@@ -13,8 +12,10 @@ from fltrack.contract import ModelError, ParameterError
 from fltrack.controller.core import ControllerCore
 from fltrack.controller.interface import INTERFACE
 from fltrack.geometry import exp_so3
-from fltrack.testing import (FmuRunner, model_exchange_instance, serialized_state_replay,
-                             shared_library_imports)
+from fltrack.testing import (FmuRunner, assert_needs_only_libc_and_libm,
+                             directional_derivative_gap, model_exchange_evaluation,
+                             model_exchange_instance,
+                             serialized_state_replay)
 
 OK, DISCARD, ERROR = 0, 2, 3
 #: the agreement asked for; measured: 0 (bit-identical) on every case below
@@ -108,13 +109,8 @@ def test_model_exchange_derivatives_and_outputs_agree_with_the_core(compiled_con
         xs = [xi + rng.uniform(-0.5, 0.5) for xi in core.initial_state()]
         u = random_inputs(rng)
         t = rng.uniform(0, 10)
-        m.setTime(t)
-        m.setContinuousStates((fmi2Real * n)(*xs), n)
-        m.setReal([vr[k] for k in INTERFACE.inputs], u)
-        dx = (fmi2Real * n)()
-        m.getDerivatives(dx, n)
-        y = m.getReal([vr[k] for k in INTERFACE.outputs])
-        worst = max(worst, rel_diff(list(dx), core.derivatives(t, xs, u)),
+        dx, y = model_exchange_evaluation(m, vr, INTERFACE, t, xs, u)
+        worst = max(worst, rel_diff(dx, core.derivatives(t, xs, u)),
                     rel_diff(y, core.outputs(t, xs, u)))
     print(f"ME: max relative difference {worst:.3g}")
     assert worst <= REL_TOL
@@ -123,13 +119,7 @@ def test_model_exchange_derivatives_and_outputs_agree_with_the_core(compiled_con
 
 
 def test_the_binary_needs_only_libc_and_libm(compiled_controller_fmu, tmp_path):
-    if shutil.which("nm") is None:
-        pytest.fail("nm (binutils) is needed to check the binary's undefined symbols")
-    undefined, needed, out = shared_library_imports(
-        compiled_controller_fmu, "binaries/linux64/fltrack_controller_compiled.so", tmp_path)
-    assert undefined and all("@GLIBC_" in s for s in undefined), out
-    assert set(needed) <= {"libc.so.6", "libm.so.6"}, needed
-    assert "python" not in out.lower()
+    assert_needs_only_libc_and_libm(compiled_controller_fmu, "binaries/linux64/fltrack_controller_compiled.so", tmp_path)
 
 
 def test_validate_fmu_is_clean(compiled_controller_fmu):
@@ -295,18 +285,7 @@ def test_directional_derivatives_agree_with_finite_differences_of_the_core(
     def f(z):
         return core.derivatives(0.0, z[:n], z[n:]) + core.outputs(0.0, z[:n], z[n:])
 
-    z0 = xs + u
-    eps = 1e-6
-    worst = 0.0
-    for j in range(len(knowns)):
-        seed = [0.0] * len(knowns)
-        seed[j] = 1.0
-        got = list(m.getDirectionalDerivative(unknowns, knowns, seed))
-        zp, zm = list(z0), list(z0)
-        zp[j] += eps
-        zm[j] -= eps
-        fd = [(a - b) / (2 * eps) for a, b in zip(f(zp), f(zm))]
-        worst = max(worst, max(abs(a - b) / max(1.0, abs(b)) for a, b in zip(got, fd)))
+    worst = directional_derivative_gap(m, unknowns, knowns, f, xs + u, 1e-6, True)
     print(f"directional derivatives vs central differences: max relative difference {worst:.3g}")
     assert worst <= 1e-6
     d = m.getDirectionalDerivative([vr["torque_body[3]"]], [vr["Omega_body[3]"]], [1.0])

@@ -5,7 +5,6 @@ frame and a moving offset, the exact step mode (leader, static attitude and offs
 parameter checks, the Integer parameter, FMU states, directional derivatives."""
 import math
 import random
-import shutil
 import zlib
 from xml.etree import ElementTree as ET
 
@@ -16,8 +15,10 @@ from fltrack.exosystem import references as refs
 from fltrack.exosystem.core import N_STATES, ROT, ExosystemCore
 from fltrack.exosystem.interface import INTERFACE, N_PORTS, PORT_SIZE
 from fltrack.geometry import exp_so3
-from fltrack.testing import (FmuRunner, model_exchange_instance, serialized_state_replay,
-                             shared_library_imports)
+from fltrack.testing import (FmuRunner, assert_needs_only_libc_and_libm,
+                             directional_derivative_gap, model_exchange_evaluation,
+                             model_exchange_instance,
+                             serialized_state_replay)
 
 OK, DISCARD, ERROR = 0, 2, 3
 NAME = INTERFACE.model_name
@@ -111,13 +112,8 @@ def test_model_exchange_derivatives_and_outputs_agree_with_the_core(compiled_exo
         xs[ROT:ROT + 9] = exp_so3(tuple(rng.uniform(-2, 2) for _ in range(3)))
         t = rng.choice((0.0, 0.05, 0.3, 2.0))
         u = random_inputs(rng, t)
-        m.setTime(t)
-        m.setContinuousStates((fmi2Real * n)(*xs), n)
-        m.setReal([vr[k] for k in INTERFACE.inputs], u)
-        dx = (fmi2Real * n)()
-        m.getDerivatives(dx, n)
-        y = m.getReal([vr[k] for k in INTERFACE.outputs])
-        worst = max(worst, rel_diff(list(dx), core.derivatives(t, xs, u)),
+        dx, y = model_exchange_evaluation(m, vr, INTERFACE, t, xs, u)
+        worst = max(worst, rel_diff(dx, core.derivatives(t, xs, u)),
                     rel_diff(y, core.outputs(t, xs, u)))
     m.terminate()
     m.freeInstance()
@@ -148,13 +144,7 @@ def test_model_description_variables_are_the_python_fmus(fmus, compiled_exosyste
 
 
 def test_the_binary_needs_only_libc_and_libm(compiled_exosystem_fmu, tmp_path):
-    if shutil.which("nm") is None:
-        pytest.fail("nm (binutils) is needed to check the binary's undefined symbols")
-    undefined, needed, out = shared_library_imports(
-        compiled_exosystem_fmu, "binaries/linux64/fltrack_exosystem_compiled.so", tmp_path)
-    assert undefined and all("@GLIBC_" in s for s in undefined), out
-    assert set(needed) <= {"libc.so.6", "libm.so.6"}, needed
-    assert "python" not in out.lower()
+    assert_needs_only_libc_and_libm(compiled_exosystem_fmu, "binaries/linux64/fltrack_exosystem_compiled.so", tmp_path)
 
 
 def test_validate_fmu_is_clean(compiled_exosystem_fmu):
@@ -323,18 +313,7 @@ def test_directional_derivatives_agree_with_finite_differences_of_the_core(
     def f(z):
         return core.derivatives(t, z[:n], z[n:]) + core.outputs(t, z[:n], z[n:])
 
-    z0 = xs + u
-    eps = 1e-6
-    worst = 0.0
-    for j in range(len(knowns)):
-        seed = [0.0] * len(knowns)
-        seed[j] = 1.0
-        got = list(m.getDirectionalDerivative(unknowns, knowns, seed))
-        zp, zm = list(z0), list(z0)
-        zp[j] += eps
-        zm[j] -= eps
-        fd = [(a - b) / (2 * eps) for a, b in zip(f(zp), f(zm))]
-        worst = max(worst, max(abs(a - b) / max(1.0, abs(b)) for a, b in zip(got, fd)))
+    worst = directional_derivative_gap(m, unknowns, knowns, f, xs + u, 1e-6, True)
     print(f"directional derivatives ({len(unknowns)} x {len(knowns)}) vs central "
           f"differences: max relative difference {worst:.3g}")
     assert worst <= 1e-6

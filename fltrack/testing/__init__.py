@@ -241,6 +241,49 @@ def shared_library_imports(fmu, member, folder):
     return undefined, needed, out
 
 
+def assert_needs_only_libc_and_libm(fmu, member, folder):
+    """The FMU's shared library `member` imports symbols of glibc only and needs libc and
+    libm only (nm, readelf: binutils must be there), nothing of Python."""
+    import pytest
+    if shutil.which("nm") is None:
+        pytest.fail("nm (binutils) is needed to check the binary's undefined symbols")
+    undefined, needed, out = shared_library_imports(fmu, member, folder)
+    assert undefined and all("@GLIBC_" in s for s in undefined), out
+    assert set(needed) <= {"libc.so.6", "libm.so.6"}, needed
+    assert "python" not in out.lower()
+
+
+def model_exchange_evaluation(m, vr, iface, t, xs, u):
+    """(derivatives, outputs) of an ME instance m at time t, states xs and inputs u (set
+    by the interface's input names, vr: {name: value reference})."""
+    n = len(xs)
+    m.setTime(t)
+    m.setContinuousStates((fmi2Real * n)(*xs), n)
+    m.setReal([vr[k] for k in iface.inputs], u)
+    dx = (fmi2Real * n)()
+    m.getDerivatives(dx, n)
+    return list(dx), m.getReal([vr[k] for k in iface.outputs])
+
+
+def directional_derivative_gap(m, unknowns, knowns, f, z0, eps=1e-6, relative=False):
+    """The largest difference between fmi2GetDirectionalDerivative of an ME instance m
+    (unknowns by knowns, one unit seed per known) and central differences (step eps) of
+    f(z) = the core's (derivatives + outputs) at z0 = (states, inputs); relative: each
+    difference divided by max(1, |the difference quotient|)."""
+    worst = 0.0
+    for j in range(len(knowns)):
+        seed = [0.0] * len(knowns)
+        seed[j] = 1.0
+        got = list(m.getDirectionalDerivative(unknowns, knowns, seed))
+        zp, zm = list(z0), list(z0)
+        zp[j] += eps
+        zm[j] -= eps
+        fd = [(a - b) / (2 * eps) for a, b in zip(f(zp), f(zm))]
+        worst = max(worst, max(abs(a - b) / (max(1.0, abs(b)) if relative else 1.0)
+                               for a, b in zip(got, fd)))
+    return worst
+
+
 def model_exchange_instance(fmu, name, params):
     """An FMI 2.0 ME instance (fmpy's FMU2Model) of fmu with params ({name: value}, each set
     by its variable's type) in continuous-time mode after initialization at t = 0:

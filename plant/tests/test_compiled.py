@@ -2,7 +2,6 @@
 fltrack.build.compiled; docs/compiled.md) against the Python core it was generated from."""
 import math
 import random
-import shutil
 
 import pytest
 
@@ -10,8 +9,10 @@ from fltrack.contract import ParameterError
 from fltrack.geometry import exp_so3
 from fltrack.plant.core import PlantCore
 from fltrack.plant.interface import INTERFACE
-from fltrack.testing import (FmuRunner, model_exchange_instance, serialized_state_replay,
-                             shared_library_imports)
+from fltrack.testing import (FmuRunner, assert_needs_only_libc_and_libm,
+                             directional_derivative_gap, model_exchange_evaluation,
+                             model_exchange_instance,
+                             serialized_state_replay)
 
 OK, ERROR = 0, 3
 #: the agreement the brief asks for; measured: 0 (bit-identical) on every case below
@@ -85,16 +86,11 @@ def test_model_exchange_derivatives_and_outputs_agree_with_the_core(compiled_pla
         xs = [xi + rng.uniform(-0.5, 0.5) for xi in core.initial_state()]
         u = random_inputs(rng)
         t = rng.uniform(0, 10)
-        m.setTime(t)
-        m.setContinuousStates((fmi2Real * n)(*xs), n)
-        m.setReal([vr[k] for k in INTERFACE.inputs], u)
-        dx = (fmi2Real * n)()
-        m.getDerivatives(dx, n)
-        y = m.getReal([vr[k] for k in INTERFACE.outputs])
+        dx, y = model_exchange_evaluation(m, vr, INTERFACE, t, xs, u)
         # the derivative variables der(x.*) by value reference, too
         der = m.getReal([vr[f"der({v.name})"] for v in md.modelVariables if v.name.startswith("x.")])
-        assert der == list(dx)
-        worst = max(worst, rel_diff(list(dx), core.derivatives(t, xs, u)),
+        assert der == dx
+        worst = max(worst, rel_diff(dx, core.derivatives(t, xs, u)),
                     rel_diff(y, core.outputs(t, xs, u)))
     print(f"ME: max relative difference {worst:.3g}")
     assert worst <= REL_TOL
@@ -103,13 +99,7 @@ def test_model_exchange_derivatives_and_outputs_agree_with_the_core(compiled_pla
 
 
 def test_the_binary_needs_only_libc_and_libm(compiled_plant_fmu, tmp_path):
-    if shutil.which("nm") is None:
-        pytest.fail("nm (binutils) is needed to check the binary's undefined symbols")
-    undefined, needed, out = shared_library_imports(
-        compiled_plant_fmu, "binaries/linux64/fltrack_plant_compiled.so", tmp_path)
-    assert undefined and all("@GLIBC_" in s for s in undefined), out
-    assert set(needed) <= {"libc.so.6", "libm.so.6"}, needed
-    assert "python" not in out.lower()
+    assert_needs_only_libc_and_libm(compiled_plant_fmu, "binaries/linux64/fltrack_plant_compiled.so", tmp_path)
 
 
 def test_validate_fmu_is_clean(compiled_plant_fmu):
@@ -231,18 +221,7 @@ def test_directional_derivatives_agree_with_finite_differences_of_the_core(compi
     def f(z):
         return core.derivatives(0.0, z[:n], z[n:]) + core.outputs(0.0, z[:n], z[n:])
 
-    z0 = xs + u
-    eps = 1e-6
-    worst = 0.0
-    for j, kv in enumerate(knowns):
-        seed = [0.0] * len(knowns)
-        seed[j] = 1.0
-        got = list(m.getDirectionalDerivative(unknowns, knowns, seed))
-        zp, zm = list(z0), list(z0)
-        zp[j] += eps
-        zm[j] -= eps
-        fd = [(a - b) / (2 * eps) for a, b in zip(f(zp), f(zm))]
-        worst = max(worst, max(abs(a - b) for a, b in zip(got, fd)))
+    worst = directional_derivative_gap(m, unknowns, knowns, f, xs + u, 1e-6, False)
     print(f"directional derivatives vs central differences: max difference {worst:.3g}")
     assert worst <= 1e-7
     d = m.getDirectionalDerivative([vr["der(x.V_body[3])"]], [vr["thrust"]], [1.0])
