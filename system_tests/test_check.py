@@ -118,17 +118,18 @@ def kinds(found, severity=WARNING):
 
 # ---------------------------------------------------------------------- fltrack's FMUs
 def test_fltracks_fmus_have_no_finding_and_run(fmus, fmus3, c_plant_fmu, compiled_plant_fmu,
-                                               compiled_controller_fmu, capsys):
-    """All nine (FMI 2 CS, FMI 3 ME + CS, the C plant, the compiled plant and controller):
-    zero errors, zero warnings."""
+                                               compiled_controller_fmu, compiled_exosystem_fmu,
+                                               capsys):
+    """All ten (FMI 2 CS, FMI 3 ME + CS, the C plant, the compiled plant, controller and
+    exosystem): zero errors, zero warnings."""
     code, out = run_check(capsys, c_plant_fmu.parent)
     assert code == 0, out
     paths = (sorted(fmus.values()) + sorted(fmus3.values())
-             + [c_plant_fmu, compiled_plant_fmu, compiled_controller_fmu])
+             + [c_plant_fmu, compiled_plant_fmu, compiled_controller_fmu, compiled_exosystem_fmu])
     for path in paths:
         assert f"{path}: 0 errors, 0 warnings\n  {YES}\n" in out, out
     assert "warning:" not in out and "error:" not in out
-    assert out.count(YES) == len(paths) == 9
+    assert out.count(YES) == len(paths) == 10
 
 
 # ---------------------------------------------------------------------- other tools' FMUs
