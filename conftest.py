@@ -9,7 +9,7 @@ ROOT = Path(__file__).resolve().parent
 #: fixtures that build FMUs: a test that uses none of them (directly or through another
 #: fixture) and is not a system test is a unit test (``make unit``)
 FMU_FIXTURES = {"fmus", "fmus3", "c_plant_fmu", "compiled_plant_fmu", "compiled_controller_fmu",
-                "compiled3"}
+                "compiled3", "compiled_exosystem_fmu"}
 
 
 def pytest_collection_modifyitems(config, items):
@@ -69,3 +69,7 @@ def compiled3():
     registry's compiled blocks (CasADi, gcc)."""
     from fltrack.build.compiled import COMPILED_BLOCKS, build_compiled3
     return {b: build_compiled3(b, ROOT / "fmus" / "compiled" / "fmi3") for b in COMPILED_BLOCKS}
+def compiled_exosystem_fmu():
+    """fmus/compiled/exosystem.fmu: the exosystem generated from its core (CasADi, gcc)."""
+    from fltrack.build.compiled import build_compiled
+    return build_compiled("exosystem", ROOT / "fmus" / "compiled")

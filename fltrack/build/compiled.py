@@ -33,6 +33,7 @@ CasADi is imported only here (host side); the generated C needs only libc and li
 """
 import functools
 import hashlib
+import inspect
 
 import json
 import os
@@ -108,20 +109,41 @@ class SxOps:
         return self.ca.power(x, self.ca.fmin(n, self.ca.fabs(x) + n))
 
     def all(self, conds):
+        conds = list(conds)
+        if not any(self._symbolic(c) for c in conds):
+            return all(conds)
         return functools.reduce(self.ca.logic_and, conds)
+
+    def any(self, conds):
+        conds = list(conds)
+        if not any(self._symbolic(c) for c in conds):
+            return any(conds)
+        return functools.reduce(self.ca.logic_or, conds)
+
+    def not_(self, cond):
+        return self.ca.logic_not(cond) if self._symbolic(cond) else not cond
+
+    def _merge(self, cond, a, b):
+        """if_else per component, through nested tuples and lists (jets, (r, r', ...))."""
+        if isinstance(a, (tuple, list)):
+            if len(a) != len(b):
+                raise CBuildError(f"a traced branch gives {len(a)} and {len(b)} values")
+            return type(a)(self._merge(cond, p, q) for p, q in zip(a, b))
+        if a is None or b is None:
+            if a is not b:
+                raise CBuildError("a traced branch gives None on one side only")
+            return None
+        return self.ca.if_else(cond, a, b)
 
     def select(self, cond, a, b):
         if not self._symbolic(cond):
             return a if cond else b
-        return self.ca.if_else(cond, a, b)
+        return self._merge(cond, a, b)
 
     def branch(self, cond, f, g, *args):
         if not self._symbolic(cond):
             return f(*args) if cond else g(*args)
-        a, b = f(*args), g(*args)
-        if isinstance(a, (tuple, list)):
-            return type(a)(self.ca.if_else(cond, p, q) for p, q in zip(a, b))
-        return self.ca.if_else(cond, a, b)
+        return self._merge(cond, f(*args), g(*args))
 
     def fails(self, cond):
         if not self._symbolic(cond):
@@ -165,10 +187,13 @@ class RecordingParams(Params):
             b = if_false()
         finally:
             self._when = None
-        cond = self.values[name] != 0
-        if isinstance(a, (tuple, list)):
-            return type(a)(geometry.select(cond, x, y) for x, y in zip(a, b))
-        return geometry.select(cond, a, b)
+        if a is None and b is None:  # checks only
+            return None
+        return geometry.select(self.values[name] != 0, a, b)
+
+    def check(self, name, failed, text, show=False, after=""):
+        self._record({"kind": "condition", "name": name, "values": [failed], "text": text,
+                      "show": bool(show), "after": after})
 
     def require_finite(self, names):
         self._record({"kind": "finite", "names": list(names)})
@@ -218,6 +243,7 @@ def trace(block):
     u = ca.SX.sym("u", len(iface.inputs))
     t = ca.SX.sym("t")
     h = ca.SX.sym("h")
+    t0 = ca.SX.sym("t0")  # the step's start (the substep at t is one of the step from t0)
     params = RecordingParams({n: p[k] for k, n in enumerate(iface.parameters)})
     xs = [x[k] for k in range(iface.n_states)]
     us = [u[k] for k in range(len(iface.inputs))]
@@ -228,16 +254,25 @@ def trace(block):
         x0 = core.initial_state()
         if ops.guards:
             raise CBuildError(f"{block}: a run-time guard in _setup/initial_state is not generated")
-        x1 = core.substep(t, h, xs, us)
+        takes_t0 = "t0" in inspect.signature(core.substep).parameters
+        x1 = core.substep(t, h, xs, us, t0) if takes_t0 else core.substep(t, h, xs, us)
         guards["substep"] = ops.guards
         ops.guards = []
+        exact = hasattr(core, "exact_step")
+        if exact:  # a step mode: one exact_step over the whole step (core.exact)
+            mode = core.exact
+            ec, ec_ok = core.exact_constants(h)
+            cs = ca.SX.sym("c", len(ec))
+            xe = core.exact_step(t, h, xs, us, [cs[k] for k in range(len(ec))])
+            if ops.guards:
+                raise CBuildError(f"{block}: a run-time guard in exact_step is not generated")
         dx = core.derivatives(t, xs, us)
         guards["derivatives"] = ops.guards
         ops.guards = []
         y = core.outputs(t, xs, us)
         guards["outputs"] = ops.guards
     checks = params.checks
-    cvals = [v for c in checks for v in c.get("values", ())]
+    cvals = [v if isinstance(v, ca.SX) else float(v) for c in checks for v in c.get("values", ())]
     offset = 0
     for c in checks:
         c["offset"] = offset
@@ -252,8 +287,8 @@ def trace(block):
     fns = {
         "blk_init": ca.Function("blk_init", [p], [vc(*x0)], ["p"], ["x0"]),
         "blk_checks": ca.Function("blk_checks", [p], [vc(*cvals)], ["p"], ["c"]),
-        "blk_substep": ca.Function("blk_substep", [p, x, u, t, h], [vc(*x1), gvec("substep")],
-                                   ["p", "x", "u", "t", "h"], ["x1", "g"]),
+        "blk_substep": ca.Function("blk_substep", [p, x, u, t, h, t0], [vc(*x1), gvec("substep")],
+                                   ["p", "x", "u", "t", "h", "t0"], ["x1", "g"]),
         "blk_derivatives": ca.Function("blk_derivatives", [p, x, u, t],
                                        [vc(*dx), gvec("derivatives")],
                                        ["p", "x", "u", "t"], ["dx", "g"]),
@@ -265,6 +300,17 @@ def trace(block):
             [ca.densify(ca.jacobian(vc(vc(*dx), vc(*y)), vc(x, u)))],
             ["p", "x", "u", "t"], ["J"]),
     }
+    if exact:
+        fns["blk_step_mode"] = ca.Function("blk_step_mode", [p], [vc(mode)], ["p"], ["exact"])
+        fns["blk_exact_prep"] = ca.Function("blk_exact_prep", [p, h], [vc(*ec), vc(ec_ok)],
+                                            ["p", "h"], ["c", "ok"])
+        fns["blk_exact_step"] = ca.Function("blk_exact_step", [p, x, u, t, h, cs], [vc(*xe)],
+                                            ["p", "x", "u", "t", "h", "c"], ["x1"])
+    # common subexpressions computed once (the same operations on the same operands: the
+    # numbers do not change; about 25 % fewer instructions, a shorter gcc run)
+    fns = {name: ca.Function(name, f.sx_in(), f.call(f.sx_in()), f.name_in(), f.name_out(),
+                             {"cse": True})
+           for name, f in fns.items()}
     for name, f in fns.items():
         if f.has_free():
             raise CBuildError(f"{block}: the traced {name} has free symbols {f.get_free()}")
@@ -295,13 +341,43 @@ def _guard_table(name, guards):
             + (", ".join(rows) if rows else "{0, 0, 0, 0, 0}") + "};"]
 
 
-def block_header(block, checks, guards):
-    """block.h: the interface table and the check and guard tables for fmi2_block.c."""
+BLOCK_H_FORMAT = """/* block.h -- the tables of one block for the FMI layers of fltrack's compiled FMUs
+ * (fmi2_block.c; any other layer reads the same names).  Generated by fltrack.build.compiled.
+ *   MODEL_NAME, N_VARS (the interface table's rows = value references 0 .. N_VARS-1),
+ *   N_PAR, N_IN, N_OUT (parameters, inputs, outputs), N_X (continuous states);
+ *   VAR_NAMES, VAR_CAUSALITY (0 parameter, 1 input, 2 output), VAR_START (every value is
+ *   kept as a double), VAR_BOOLEAN / VAR_INTEGER (1: the variable is a Boolean / an Integer,
+ *   0: a Real; Booleans and Integers are parameters, stored as 0.0/1.0 and whole numbers);
+ *   PAR_VR, IN_VR, OUT_VR: the value references of the parameters, inputs, outputs in the
+ *   order of the generated functions' p, u, y;
+ *   SUBSTEP_PAR: the index in p of the substep parameter (max_substep);
+ *   NONFINITE_TEXT: printf format of (t, h), the message of a non-finite state after a step;
+ *   CHECKS[N_CHECKS]: the core's parameter checks in its order (Check: kind CHECK_*, par =
+ *   index in p, name, text, tol, offset of its values in blk_checks' output, the names of a
+ *   CHECK_FINITE, when_par/when_value: made only if p[when_par] != 0 is when_value, show:
+ *   a CHECK_CONDITION's message also gives the parameter's value (%d for an Integer, else
+ *   Python's repr) and then after);
+ *   <F>_GUARDS[N_<F>_GUARDS], N_<F>_G: the run-time checks of the traced function F
+ *   (SUBSTEP, DERIVATIVES, OUTPUTS) and the length of its guard output g;
+ *   HAS_EXACT_STEP: 1 if the block has an exact step mode (blk_step_mode(p) -> exact,
+ *   blk_exact_prep(p, h) -> (c[N_EXACT_C], ok), blk_exact_step(p, x, u, t, h, c) -> x1:
+ *   one call over the whole step when exact != 0, c depends on p and h only);
+ *   EXACT_RANGE_TEXT: printf format of (t, h), the message when ok is 0.
+ * The generated functions (blk_gen.h): blk_init(p) -> x0, blk_checks(p) -> c,
+ *   blk_substep(p, x, u, t, h, t0) -> (x1, g) (a substep over [t, t + h] of the step from
+ *   t0), blk_derivatives(p, x, u, t) -> (dx, g), blk_outputs(p, x, u, t) -> (y, g),
+ *   blk_jacobian(p, x, u, t) -> d(dx, y)/d(x, u) (dense, column-major). */"""
+
+
+def block_header(block, checks, guards, n_exact=0, exact_text=""):
+    """block.h: the interface table and the check and guard tables for the FMI layers
+    (format: BLOCK_H_FORMAT, its header comment)."""
     iface = blocks.block(block).core_class.interface
     vr = {v.name: i for i, v in enumerate(iface.variables)}
     pindex = {n: k for k, n in enumerate(iface.parameters)}
     caus = {"parameter": 0, "input": 1, "output": 2}
-    lines = [f"/* generated by fltrack.build.compiled from {block}/interface.py and {block}/core.py */",
+    lines = [BLOCK_H_FORMAT,
+             f"/* generated by fltrack.build.compiled from {block}/interface.py and {block}/core.py */",
              "#ifndef FLTRACK_BLOCK_H", "#define FLTRACK_BLOCK_H",
              f"#define MODEL_NAME {_c_str(iface.model_name)}",
              f"#define N_VARS {len(iface.variables)}",
@@ -330,11 +406,15 @@ def block_header(block, checks, guards):
              "static const int OUT_VR[N_OUT] = {" + ", ".join(str(vr[n]) for n in iface.outputs) + "};",
              "/* the model error of a non-finite state after a step (the core's ModelError) */",
              "#define NONFINITE_TEXT " + _c_str(nonfinite_text(block)),
+             f"#define HAS_EXACT_STEP {1 if n_exact else 0}",
+             f"#define N_EXACT_C {max(1, n_exact)}",
+             "#define EXACT_RANGE_TEXT " + _c_str(exact_text),
              "enum { CHECK_FINITE, CHECK_POSITIVE, CHECK_INERTIA, CHECK_ROTATION, "
-             "CHECK_ABS_AT_LEAST, CHECK_HURWITZ };",
+             "CHECK_ABS_AT_LEAST, CHECK_HURWITZ, CHECK_CONDITION };",
              "/* a check is made only if when_par < 0 or (parameter when_par != 0) == when_value */",
              "typedef struct { int kind; int par; const char *name; const char *text; double tol; "
-             "int offset; int n_names; const int *names; int when_par; int when_value; } Check;",
+             "int offset; int n_names; const int *names; int when_par; int when_value; int show; "
+             "const char *after; } Check;",
              "/* the run-time checks of the traced functions (geometry.guard), in call order */",
              "enum { GUARD_ABS_FLOOR, GUARD_SAME_SIGN };",
              "/* a substep whose same_sign guard failed only at a stage is halved at most this "
@@ -352,20 +432,24 @@ def block_header(block, checks, guards):
             idx = [pindex[n] for n in c["names"]]
             lines.append(f"static const int CHECK{k}_NAMES[{len(idx)}] = {{"
                          + ", ".join(map(str, idx)) + "};")
-            rows.append(f"{{{kind}, -1, 0, 0, 0.0, 0, {len(idx)}, CHECK{k}_NAMES, {when}}}")
+            rows.append(f"{{{kind}, -1, 0, 0, 0.0, 0, {len(idx)}, CHECK{k}_NAMES, {when}, 0, 0}}")
         else:
             rows.append(f"{{{kind}, {pindex.get(c['name'], -1)}, {_c_str(c['name'])}, "
                         f"{_c_str(c['text'])}, {_c_double(c.get('tol', 0.0))}, {c['offset']}, 0, 0, "
-                        f"{when}}}")
+                        f"{when}, {int(c.get('show', False))}, {_c_str(c.get('after', ''))}}}")
     lines.append("static const Check CHECKS[N_CHECKS] = {" + ", ".join(rows) + "};")
     lines.append("#endif")
     return ("\n".join(lines) + "\n").encode()
+
+#: the compiled exact step's refusal (the traced exp(A h) scales by at most 2^-TRACED_SQUARINGS)
+EXACT_RANGE_TEXT = ("cannot make the exact step from t = %.6g s with h = %g s: |A h| is beyond "
+                    "the range of the compiled exp(A h) (2^62)")
+
 
 def nonfinite_text(block):
     """The core's message for a state that became non-finite in a step, as a printf format
     of (t, h) (plant: 'the vehicle state became non-finite in the step from t = %.6g s with
     h = %g s')."""
-    import inspect
     src = inspect.getsource(blocks.block(block).core_class.step)
     m = re.search(r'ModelError\(f"(the [a-z ]+ state became non-finite in the step from t = )'
                   r'\{t:\.6g\} s "\s*f"(with h = )\{h:g\} s"\)', src)
@@ -375,16 +459,24 @@ def nonfinite_text(block):
     return f"{m.group(1)}%.6g s {m.group(2)}%g s"
 
 def generated_sources(block):
-    """{name: bytes}: blk_gen.c/.h (CasADi), block.h (tables), fmi2_block.c (the layer)."""
+    """{name: bytes}: blk_gen.c/.h (CasADi), block.h (tables), block_core.c/.h and
+    fmi2_block.c (the layer).  Traced once per block and process (the FMI 2 and the FMI 3
+    FMU share them): a fresh dict each call."""
+    return dict(_generated_sources(block))
+
+
+@functools.lru_cache(maxsize=None)
+def _generated_sources(block):
     ca = require_casadi()
     fns, checks, guards = trace(block)
+    n_exact = fns["blk_exact_prep"].size1_out(0) if "blk_exact_prep" in fns else 0
     with tempfile.TemporaryDirectory(prefix="fltrack_gen_") as tmp:
         cg = ca.CodeGenerator("blk_gen.c", {"with_header": True})
         for f in fns.values():
             cg.add(f)
         cg.generate(tmp + os.sep)
         out = {n: (Path(tmp) / n).read_bytes() for n in ("blk_gen.c", "blk_gen.h")}
-    out["block.h"] = block_header(block, checks, guards)
+    out["block.h"] = block_header(block, checks, guards, n_exact, EXACT_RANGE_TEXT)
     for f in C_CORE:
         out[f.name] = f.read_bytes()
     out["fmi2_block.c"] = C_LAYER.read_bytes()
@@ -482,13 +574,37 @@ def compile_library(sources, out_path, cc="gcc", layer="fmi2_block.c"):
     with tempfile.TemporaryDirectory(prefix="fltrack_cc_") as tmp:
         for n, data in sources.items():
             (Path(tmp) / n).write_bytes(data)
-        cmd = [cc, *CFLAGS, f"-I{headers}", f"-I{tmp}", str(Path(tmp) / layer),
-               str(Path(tmp) / "block_core.c"), str(Path(tmp) / "blk_gen.c"), "-o",
-               str(out_path), "-lm"]
-        proc = subprocess.run(cmd, capture_output=True, text=True)
+        obj = Path(tmp) / "blk_gen.o"
+        obj.write_bytes(_generated_object(cc, sources["blk_gen.c"], sources["blk_gen.h"]))
+        _run_cc([cc, *CFLAGS, f"-I{headers}", f"-I{tmp}", str(Path(tmp) / layer),
+                 str(Path(tmp) / "block_core.c"), str(obj), "-o", str(out_path), "-lm"])
+    return Path(out_path)
+
+
+def _run_cc(cmd):
+    proc = subprocess.run(cmd, capture_output=True, text=True)
     if proc.returncode != 0:
         raise CBuildError(f"compiling the generated sources failed:\n{' '.join(cmd)}\n{proc.stderr}")
-    return Path(out_path)
+
+
+def clear_caches():
+    """Forget the traced sources and compiled objects of this process (a test of the build's
+    reproducibility traces and compiles again)."""
+    _generated_sources.cache_clear()
+    _generated_object.cache_clear()
+
+
+@functools.lru_cache(maxsize=8)
+def _generated_object(cc, gen_c, gen_h):
+    """blk_gen.o (bytes) of the generated functions, compiled once per process for the FMI 2
+    and the FMI 3 layer (the exosystem's blk_gen.c takes gcc minutes at -O2)."""
+    with tempfile.TemporaryDirectory(prefix="fltrack_cc_") as tmp:
+        (Path(tmp) / "blk_gen.c").write_bytes(gen_c)
+        (Path(tmp) / "blk_gen.h").write_bytes(gen_h)
+        obj = Path(tmp) / "blk_gen.o"
+        _run_cc([cc, *(f for f in CFLAGS if f != "-shared"), "-c", f"-I{tmp}",
+                 str(Path(tmp) / "blk_gen.c"), "-o", str(obj)])
+        return obj.read_bytes()
 
 def build_notes(cc, mid, layer="fmi2_block.c", standard="2.0"):
     return (f"{mid}.so was built with {compiler_version(cc)}:\n\n"
@@ -496,7 +612,9 @@ def build_notes(cc, mid, layer="fmi2_block.c", standard="2.0"):
             f"-o {mid}.so -lm\n\nblk_gen.c/.h: CasADi-generated from the block's Python core; "
             "block.h: the interface and check tables (fltrack.build.compiled).\n").encode()
 
-def fmu_files(block, cc="gcc"):
+def fmu_files(block, cc="gcc", reuse=None):
+    """The FMU's members; reuse: an FMU built before, whose binary is kept if it was built
+    from the same sources with the same compiler (_previous_binary)."""
     iface = blocks.block(block).core_class.interface
     mid = model_identifier(iface)
     src = generated_sources(block)
@@ -509,10 +627,34 @@ def fmu_files(block, cc="gcc"):
         digest.update(n.encode() + b"\0" + files[n] + b"\0")
     guid = "{" + str(uuid.UUID(hex=digest.hexdigest()[:32])) + "}"
     files["modelDescription.xml"] = compiled_model_description(block, guid)
+    binary = f"binaries/linux64/{mid}.so"
+    old = _previous_binary(reuse, files, binary)
+    if old is not None:
+        files[binary] = old
+        return files
     with tempfile.TemporaryDirectory(prefix="fltrack_so_") as tmp:
         so = compile_library(src, Path(tmp) / f"{mid}.so", cc)
-        files[f"binaries/linux64/{mid}.so"] = so.read_bytes()
+        files[binary] = so.read_bytes()
     return files
+
+
+def _previous_binary(fmu, files, binary):
+    """The binary of an FMU built before from the same sources (every other member the
+    same bytes: the sources, the build notes with the compiler's version and flags, the
+    model description whose GUID hashes them), else None: gcc is deterministic, so
+    compiling again would give the same bytes (test_the_build_is_reproducible)."""
+    import zipfile
+    if fmu is None or not Path(fmu).is_file():
+        return None
+    try:
+        with zipfile.ZipFile(fmu) as zf:
+            if sorted(zf.namelist()) != sorted([*files, binary]):
+                return None
+            if any(zf.read(n) != data for n, data in files.items()):
+                return None
+            return zf.read(binary)
+    except (OSError, zipfile.BadZipFile):
+        return None
 
 def build_compiled(block, out_dir=DEFAULT_OUT, cc="gcc", files=None):
     """Write out_dir/<block>.fmu; returns its path (CBuildError without casadi or gcc).
@@ -523,7 +665,7 @@ def build_compiled(block, out_dir=DEFAULT_OUT, cc="gcc", files=None):
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     path = out_dir / f"{block}.fmu"
-    data = zip_bytes((files or fmu_files)(block, cc))
+    data = zip_bytes((files or fmu_files)(block, cc, reuse=path))
     tmp = path.with_name(f"{path.name}.{os.getpid()}.tmp")
     tmp.write_bytes(data)
     tmp.replace(path)
@@ -566,9 +708,9 @@ def compiled_model_description3(block, token):
 DOCUMENTATION3 = DOCUMENTATION.replace("FMI 2.0 Model Exchange", "FMI 3.0 Model Exchange")
 
 
-def fmu3_files(block, cc="gcc"):
+def fmu3_files(block, cc="gcc", reuse=None):
     """{archive path: bytes} of the compiled FMI 3 FMU: the FMI 2 FMU's generated sources
-    with fmi3_block.c for fmi2_block.c."""
+    with fmi3_block.c for fmi2_block.c; reuse as for fmu_files."""
     iface = blocks.block(block).core_class.interface
     mid = model_identifier3(iface)
     src = generated_sources(block)
@@ -578,14 +720,19 @@ def fmu3_files(block, cc="gcc"):
     files["sources/build.txt"] = build_notes(cc, mid, C_LAYER3.name, "3.0")
     files["documentation/index.html"] = DOCUMENTATION3.format(
         name=iface.model_name, description=iface.description).encode()
-    with tempfile.TemporaryDirectory(prefix="fltrack_so_") as tmp:
-        so = compile_library(src, Path(tmp) / f"{mid}.so", cc, layer=C_LAYER3.name)
-        files[f"binaries/x86_64-linux/{mid}.so"] = so.read_bytes()
     digest = hashlib.sha256()
     for n in sorted(files):
         digest.update(n.encode() + b"\0" + files[n] + b"\0")
     token = "{" + str(uuid.UUID(hex=digest.hexdigest()[:32])) + "}"
     files["modelDescription.xml"] = compiled_model_description3(block, token)
+    binary = f"binaries/x86_64-linux/{mid}.so"
+    old = _previous_binary(reuse, files, binary)
+    if old is not None:
+        files[binary] = old
+        return files
+    with tempfile.TemporaryDirectory(prefix="fltrack_so_") as tmp:
+        so = compile_library(src, Path(tmp) / f"{mid}.so", cc, layer=C_LAYER3.name)
+        files[binary] = so.read_bytes()
     return files
 
 

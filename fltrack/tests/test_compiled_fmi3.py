@@ -119,8 +119,14 @@ def test_the_description_is_the_python_fmi3_fmus(fmus3, compiled3, block):
 
 
 def test_the_build_is_reproducible(compiled3, block, tmp_path):
-    """A second build gives the same bytes (generated sources, gcc output, zip, token)."""
+    """A second build gives the same bytes (generated sources, gcc output, zip, token).  Not
+    the exosystem: its gcc run takes minutes (2.4 MB of generated C); the plant and the
+    controller go through the same generator, layer and compiler."""
+    if block == "exosystem":
+        pytest.skip("a second gcc run of the exosystem's generated C takes minutes")
+    from fltrack.build import compiled
     from fltrack.build.compiled import build_compiled3
+    compiled.clear_caches()  # trace and compile again, not the process's cached sources
     assert build_compiled3(block, tmp_path).read_bytes() == compiled3[block].read_bytes()
 
 

@@ -73,9 +73,14 @@ static void at_point(const Core *c, double *p, double *u, const double **arg)
 static void call(int (*f)(const casadi_real **, casadi_real **, casadi_int *, casadi_real *, int),
                  const double **arg, double **res)
 {
-    /* the largest work sizes of the five functions (SX functions: no integer work) */
+    /* the largest work sizes of the functions (SX functions: no integer work) */
+#if HAS_EXACT_STEP
+#define EXACT_SZ_W (blk_step_mode_SZ_W + blk_exact_prep_SZ_W + blk_exact_step_SZ_W)
+#else
+#define EXACT_SZ_W 0
+#endif
     casadi_real w[blk_init_SZ_W + blk_checks_SZ_W + blk_substep_SZ_W + blk_derivatives_SZ_W
-                  + blk_outputs_SZ_W + blk_jacobian_SZ_W + 1];
+                  + blk_outputs_SZ_W + blk_jacobian_SZ_W + EXACT_SZ_W + 1];
     f(arg, res, NULL, w, 0);
 }
 
@@ -210,6 +215,16 @@ static int check_parameters(Core *c, char *msg, size_t n)
                 snprintf(msg, n, "parameter '%s': %s", ch->name, text);
                 return 1;
             }
+        } else if (ch->kind == CHECK_CONDITION) {  /* (failed): a condition on p */
+            if (cv[ch->offset] != 0.0) {
+                double v = p[ch->par];
+                if (!ch->show) num[0] = 0;
+                else if (VAR_INTEGER[PAR_VR[ch->par]]) snprintf(num, sizeof num, "%d", (int)v);
+                else core_repr(v, num, sizeof num);
+                snprintf(msg, n, "parameter '%s': %s%s%s", ch->name, ch->text, num,
+                         ch->show ? ch->after : "");
+                return 1;
+            }
         } else if (ch->kind == CHECK_HURWITZ) {
             /* (count, Routh first column (6), a4 .. a0): Hurwitz if all 6 were formed, > 0 */
             const double *v = cv + ch->offset;
@@ -251,6 +266,15 @@ int core_ensure_parameters(Core *c)
             gather(c, PAR_VR, N_PAR, p);
             arg[0] = p; res[0] = c->s.x;
             call(blk_init, arg, res);
+#if HAS_EXACT_STEP
+            {
+                double mode = 0.0;
+                res[0] = &mode;
+                call(blk_step_mode, arg, res);
+                c->s.exact_mode = mode != 0.0;
+                c->s.exact_ready = 0;
+            }
+#endif
             c->s.params_ok = 1;
             c->s.param_error[0] = 0;
             c->s.time = c->s.start_time;
@@ -347,11 +371,11 @@ static int substep_halving(const double *p, const double *u, double tk, double d
                            int depth, double *ref0, int *first, double t0, char *msg, size_t len)
 {
     double g[N_SUBSTEP_G], x1[N_X], xin[N_X];
-    const double *arg[5];
+    const double *arg[6];
     double *res[2];
     int i, r;
     memcpy(xin, x, sizeof xin);
-    arg[0] = p; arg[1] = xin; arg[2] = u; arg[3] = &tk; arg[4] = &dt;
+    arg[0] = p; arg[1] = xin; arg[2] = u; arg[3] = &tk; arg[4] = &dt; arg[5] = &t0;
     res[0] = x1; res[1] = g;
     call(blk_substep, arg, res);
     if (*first) {
@@ -400,6 +424,29 @@ int core_do_step(Core *c, double t, double h)
     }
     gather(c, PAR_VR, N_PAR, p);
     gather(c, IN_VR, N_IN, u);
+#if HAS_EXACT_STEP
+    if (c->s.exact_mode) {  /* the core's exact step: one call over the whole step */
+        const double *arg[6];
+        double *res[2];
+        if (!c->s.exact_ready || c->s.exact_h != h) {  /* c(p, h), kept per step size */
+            double ok = 0.0;
+            arg[0] = p; arg[1] = &h;
+            res[0] = c->s.exact_c; res[1] = &ok;
+            call(blk_exact_prep, arg, res);
+            c->s.exact_h = h;
+            c->s.exact_ok = ok != 0.0;
+            c->s.exact_ready = 1;
+        }
+        if (!c->s.exact_ok) {
+            CORE_ERR(c, "%s: " EXACT_RANGE_TEXT, MODEL_NAME, t, h);
+            return CORE_ERROR;
+        }
+        arg[0] = p; arg[1] = c->s.x; arg[2] = u; arg[3] = &t; arg[4] = &h; arg[5] = c->s.exact_c;
+        res[0] = x1; res[1] = NULL;
+        call(blk_exact_step, arg, res);
+        goto stepped;
+    }
+#endif
     /* the core's step: n = max(1, ceil(h/max_substep - 1e-9)) equal substeps */
     n = (int)ceil(h / p[SUBSTEP_PAR] - 1e-9);
     if (n < 1) n = 1;
@@ -412,6 +459,9 @@ int core_do_step(Core *c, double t, double h)
             return CORE_DISCARD;
         }
     }
+#if HAS_EXACT_STEP
+stepped:
+#endif
     for (k = 0; k < N_X; k++) sum += x1[k];
     if (sum - sum != 0.0) {
         snprintf(msg, sizeof msg, NONFINITE_TEXT, t, h);

@@ -32,6 +32,11 @@ typedef struct {
     int params_ok;
     int outputs_stale;
     int failed;        /* a step failed: the instance cannot go on (FAIL_ERROR, FAIL_DISCARD) */
+    int exact_mode;    /* HAS_EXACT_STEP: the step is one blk_exact_step (blk_step_mode(p)) */
+    int exact_ready;   /* exact_c holds blk_exact_prep(p, exact_h) */
+    int exact_ok;
+    double exact_h;
+    double exact_c[N_EXACT_C];
     char param_error[MSG_LEN];
     char failure[MSG_LEN];
 } State;

@@ -3,7 +3,7 @@
  *   block.h    the interface table (value reference = row of the table), the check table,
  *              the guard tables (the run-time checks of the traced functions)
  *   blk_gen.c  the block's core traced with CasADi: blk_init(p) -> x0, blk_checks(p) -> c,
- *              blk_substep(p, x, u, t, h) -> (x1, g), blk_derivatives(p, x, u, t) -> (dx, g),
+ *              blk_substep(p, x, u, t, h, t0) -> (x1, g), blk_derivatives(p, x, u, t) -> (dx, g),
  *              blk_outputs(p, x, u, t) -> (y, g), blk_jacobian(p, x, u, t) -> d(dx, y)/d(x, u)
  *              (g: the values the guards of the function test, in the order of the calls)
  * What does not depend on the FMI version (the calls of the generated functions, the checks,
@@ -168,8 +168,12 @@ fmi2Status fmi2SetReal(fmi2Component comp, const fmi2ValueReference vr[], size_t
 fmi2Status fmi2GetInteger(fmi2Component comp, const fmi2ValueReference vr[], size_t nvr,
                           fmi2Integer value[])
 {
-    (void)value;
-    if (nvr) { bad_vr((Instance *)comp, "fmi2GetInteger", vr[0]); return fmi2Error; }
+    Instance *c = (Instance *)comp;
+    size_t i;
+    for (i = 0; i < nvr; i++) {
+        if (vr[i] >= N_VARS || !VAR_INTEGER[vr[i]]) { bad_vr(c, "fmi2GetInteger", vr[i]); return fmi2Error; }
+        value[i] = (fmi2Integer)c->core.s.v[vr[i]];
+    }
     return fmi2OK;
 }
 
@@ -193,31 +197,37 @@ fmi2Status fmi2GetString(fmi2Component comp, const fmi2ValueReference vr[], size
     return fmi2OK;
 }
 
+/* the Integer and Boolean variables are parameters (stored as doubles, inputs of the traced
+ * code): one of them, checked against its type (is_type: VAR_INTEGER or VAR_BOOLEAN) */
+static fmi2Status set_discrete(Instance *c, const char *fname, const int *is_type,
+                               fmi2ValueReference r, double value)
+{
+    if (r >= N_VARS || !is_type[r] || VAR_CAUSALITY[r] != CAUS_PARAMETER) {
+        bad_vr(c, fname, r);
+        return fmi2Error;
+    }
+    return core_set_discrete(&c->core, fname, r, value) == CORE_OK ? fmi2OK : fmi2Error;
+}
+
 fmi2Status fmi2SetInteger(fmi2Component comp, const fmi2ValueReference vr[], size_t nvr,
                           const fmi2Integer value[])
 {
-    (void)value;
-    if (nvr) { bad_vr((Instance *)comp, "fmi2SetInteger", vr[0]); return fmi2Error; }
-    return fmi2OK;
+    size_t i;
+    fmi2Status status = fmi2OK;
+    for (i = 0; i < nvr; i++)
+        if (set_discrete((Instance *)comp, "fmi2SetInteger", VAR_INTEGER, vr[i],
+                         (double)value[i]) != fmi2OK) status = fmi2Error;
+    return status;
 }
 
 fmi2Status fmi2SetBoolean(fmi2Component comp, const fmi2ValueReference vr[], size_t nvr,
                           const fmi2Boolean value[])
 {
-    /* the Boolean variables are parameters (stored as 0.0 / 1.0, inputs of the traced code) */
-    Instance *c = (Instance *)comp;
     size_t i;
     fmi2Status status = fmi2OK;
-    for (i = 0; i < nvr; i++) {
-        fmi2ValueReference r = vr[i];
-        if (r >= N_VARS || !VAR_BOOLEAN[r] || VAR_CAUSALITY[r] != CAUS_PARAMETER) {
-            bad_vr(c, "fmi2SetBoolean", r);
-            status = fmi2Error;
-            continue;
-        }
-        if (core_set_discrete(&c->core, "fmi2SetBoolean", r, value[i] ? 1.0 : 0.0) != CORE_OK)
-            status = fmi2Error;
-    }
+    for (i = 0; i < nvr; i++)
+        if (set_discrete((Instance *)comp, "fmi2SetBoolean", VAR_BOOLEAN, vr[i],
+                         value[i] ? 1.0 : 0.0) != fmi2OK) status = fmi2Error;
     return status;
 }
 
