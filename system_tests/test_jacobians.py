@@ -160,9 +160,9 @@ def test_me_component_in_the_cosimulation_uses_its_fmus_jacobian(compiled_iii, t
     calls = []
     original = MeCsInstance.jacobian
 
-    def counted(self, t, X, mode="fmu"):
+    def counted(self, t, X, mode="fmu", central=True):
         calls.append(mode)
-        return original(self, t, X, mode)
+        return original(self, t, X, mode, central)
 
     monkeypatch.setattr(MeCsInstance, "jacobian", counted)
     sc = with_options(load_scenario(compiled_iii), stop=1.0)
