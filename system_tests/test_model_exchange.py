@@ -188,8 +188,14 @@ def test_an_error_while_integrating_names_its_cause(ready, tmp_path):
 def test_bad_experiment(ready, tmp_path):
     with pytest.raises(MasterError, match="unknown method 'RK4'"):
         me_run("case_iii", tmp_path, stop=1.0, method="RK4")
-    with pytest.raises(MasterError, match="not a multiple of the output interval"):
-        me_run("case_iii", tmp_path, stop=1.0, output_interval=0.3)
+
+
+def test_a_stop_time_between_output_times_gets_its_row(ready, tmp_path):
+    """(Refused before issue 12.)  The last interval is shorter: rows 0, 0.3, 0.6, 0.9, 1."""
+    _, result = me_run("case_iii", tmp_path, stop=1.0, output_interval=0.3)
+    assert result.completed, result.error
+    assert list(Results(result.csv_path).time) == pytest.approx([0.0, 0.3, 0.6, 0.9, 1.0],
+                                                                rel=1e-12)
 
 
 def test_verify_reports_first_order_against_me(ready, tmp_path):
