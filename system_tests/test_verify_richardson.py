@@ -178,6 +178,7 @@ def test_convergence_of_a_cs_only_fmu_fltrack_did_not_build(foreign_controller, 
     assert rc == 0, text
     assert "Reference: **the monolithic solution of the model cores" in text
     assert "its contract is fltrack_controller's" in text
+    out = tmp_path / "c-richardson"      # (a folder of its own: an earlier study's is refused)
     rc, text = cli("convergence", toml, "--steps", 0.005, 0.01, "--no-bisect", "--reference",
                    "richardson", "--out", out)
     assert rc == 0, text
