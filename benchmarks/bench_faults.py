@@ -14,6 +14,7 @@
    its ModelInfo (``model_info_from_fmu``), and how it ends.
 
 Usage: python benchmarks/bench_faults.py [--repeat N] [--part isolation|ssd|limits]
+       [--sizes N ...] [--no-cosim]
 Run it with PYTHONPATH pointing at another checkout to measure that code (parts 2 and 3).
 """
 import argparse
@@ -104,7 +105,7 @@ def chain_ssd(folder, n, gain):
     return path
 
 
-def ssd(sizes=(2000, 32000)):
+def ssd(sizes=(2000, 32000), cosim=True):
     from fltrack.master import CoSimulation
     from fltrack.ssp import read_system
     from fltrack.testing import build_fixture
@@ -118,21 +119,25 @@ def ssd(sizes=(2000, 32000)):
         t0 = time.perf_counter()
         read_system(path)
         t_read = time.perf_counter() - t0
-        t0 = time.perf_counter()
-        CoSimulation(path)
-        t_sim = time.perf_counter() - t0
-        print(f"| {n} | {path.stat().st_size / 2 ** 20:.1f} MB | {t_read:.2f} s | {t_sim:.2f} s |")
+        t_sim = "not run"
+        if cosim:
+            t0 = time.perf_counter()
+            CoSimulation(path)
+            t_sim = f"{time.perf_counter() - t0:.2f} s"
+        print(f"| {n} | {path.stat().st_size / 2 ** 20:.1f} MB | {t_read:.2f} s | {t_sim} |")
 
 
+# peak RSS from VmHWM: getrusage's ru_maxrss survives execve (it would report the parent's)
 PROBE = """
-import resource, sys
+import sys
 from fltrack.master.model_info import model_info_from_fmu
 try:
     info = model_info_from_fmu(sys.argv[1])
     outcome = f"read: {len(info.variables)} variables"
 except Exception as exc:
     outcome = f"{type(exc).__name__}: {exc}"
-print(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss, outcome)
+hwm = [l for l in open("/proc/self/status") if l.startswith("VmHWM")][0].split()[1]
+print(hwm, outcome)
 """
 
 
@@ -165,12 +170,15 @@ def main():
     ap = argparse.ArgumentParser()
     ap.add_argument("--repeat", type=int, default=3)
     ap.add_argument("--part", choices=("isolation", "ssd", "limits"))
+    ap.add_argument("--sizes", type=int, nargs="+", default=[2000, 32000],
+                    help="part ssd: numbers of components")
+    ap.add_argument("--no-cosim", action="store_true", help="part ssd: read_system only")
     args = ap.parse_args()
     print(machine())
     if args.part in (None, "isolation"):
         isolation(args.repeat)
     if args.part in (None, "ssd"):
-        ssd()
+        ssd(args.sizes, not args.no_cosim)
     if args.part in (None, "limits"):
         limits()
 

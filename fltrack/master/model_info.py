@@ -114,7 +114,7 @@ def check_model_description_size(path: Path):
                           f"than the limit of {max_mb} MB (FLTRACK_MAX_MODEL_DESCRIPTION_MB "
                           "raises it)")
     version = "3" if re.search(rb'fmiVersion\s*=\s*["\']3', data[:65536]) else "2"
-    n = len(_VARIABLE_TAGS[version].findall(data))
+    n = sum(1 for _ in _VARIABLE_TAGS[version].finditer(data))   # no list of 10^6 matches
     if n > max_vars:
         raise MasterError(f"FMU {path}: modelDescription.xml declares {n} variables, more than "
                           f"the limit of {max_vars} (FLTRACK_MAX_VARIABLES raises it)")
