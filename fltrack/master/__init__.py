@@ -9,6 +9,7 @@ One module a concern:
 * ``exchange``        the exchange step: outputs to inputs in feedthrough order (every master)
 * ``fmi_log``         the FMI log callbacks and status codes
 * ``instances``       the co-simulation instances (an FMI 2 CS FMU, an in-process core)
+* ``isolation``       an FMU in a worker process of its own (``worker`` is that process)
 * ``system``          loading a system file with its parameter sets
 * ``experiment``      experiments, results, progress
 * ``cosim``           the co-simulation master (Gauss-Seidel / Jacobi, fixed or adaptive step)
