@@ -104,6 +104,7 @@ class WorkerInstance:
         self._sent = {}          # sequence number -> (method, t) of calls not yet answered
         self._n_out = None
         self._proc = None
+        self._reported = False   # a crash or hang was reported (with the worker's stderr)
         ours, theirs = socket.socketpair()
         self._mark_file = tempfile.TemporaryFile()
         self._mark_file.write(b"\0" * mmap.PAGESIZE)
@@ -176,6 +177,7 @@ class WorkerInstance:
             self._proc.kill()
             rc = self._proc.wait()
         how = signal_text(rc)
+        self._reported = True
         what = ("the FMU crashed" if rc < 0 else
                 "the FMU ended its process (an FMU must return a status, not exit)")
         raise MasterError(f"component '{self.name}' ({Path(self.path).name}): {what} "
@@ -186,6 +188,7 @@ class WorkerInstance:
         method, t = self._in_call(method, t)
         pid = self._proc.pid
         self._kill()
+        self._reported = True
         raise MasterError(f"component '{self.name}' ({Path(self.path).name}): no answer "
                           f"{self._where(method, t)} within the call timeout of {timeout:g} s: "
                           f"the FMU hangs; its worker process (pid {pid}) was killed",
@@ -254,7 +257,7 @@ class WorkerInstance:
     def close(self):
         """Terminate and free the instance in the worker, then end the worker (killed if it
         does not answer within min(timeout, 10 s)).  What the worker wrote to its standard
-        error goes to ours."""
+        error goes to ours (unless a crash or hang report carried it already)."""
         if self._proc is None:
             return
         try:
@@ -276,7 +279,7 @@ class WorkerInstance:
             try:
                 self._stderr.seek(0)
                 text = self._stderr.read().decode(errors="replace")
-                if text:
+                if text and not self._reported:
                     sys.stderr.write(text)
             except (OSError, ValueError):
                 pass
