@@ -171,8 +171,12 @@ def test_no_unpacked_fmu_is_left_after_runs(gain, tmp_path, monkeypatch):
     with zipfile.ZipFile(folder / "gain.fmu", "w") as zf:
         zf.writestr("modelDescription.xml", md)
         zf.writestr("binaries/linux64/gain.so", b"not a library")
+    cwd = os.getcwd()
     result = CoSimulation(ssd, record=["g.y"]).run(Experiment(0.0, 0.2, 0.1), tmp_path / "r.csv")
     assert not result.completed and "cannot load" in str(result.error)
+    # fmpy changes into the FMU's binaries folder and, when loading fails, not back: the
+    # master restores the working directory (else it would be a removed folder)
+    assert os.getcwd() == cwd
     assert left(tmp) == []
 
 

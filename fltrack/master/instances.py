@@ -7,6 +7,7 @@ protocol: instantiate, setup, set_parameters, configure(inputs, outputs), enter_
 exit_init, set_inputs, get_outputs, do_step, save_state / restore_state / free_state, close."""
 import ctypes
 import math
+import os
 from operator import itemgetter
 from pathlib import Path
 
@@ -33,6 +34,18 @@ def core_for(ref):
     return block.core_class
 
 
+def load_fmu(cls, **kwargs):
+    """An fmpy FMU object (FMU2Slave, FMU3Slave, FMU2Model, ...) of an unpacked FMU, the
+    working directory kept: fmpy changes into the FMU's binaries folder to load the library
+    and changes back only if loading succeeds -- after a failure the process would stay in
+    a folder that is removed with the unpacked FMU (os.getcwd() then fails everywhere)."""
+    cwd = os.getcwd()
+    try:
+        return cls(**kwargs)
+    finally:
+        os.chdir(cwd)
+
+
 class FmuInstance:
     """One FMI 2.0 CS instance, with batched get/set on preallocated arrays."""
 
@@ -43,8 +56,8 @@ class FmuInstance:
         self.info = info
         self._logger = logger
         try:
-            self.fmu = FMU2Slave(guid=info.guid, unzipDirectory=unzipdir,
-                                 modelIdentifier=info.model_identifier, instanceName=name)
+            self.fmu = load_fmu(FMU2Slave, guid=info.guid, unzipDirectory=unzipdir,
+                                modelIdentifier=info.model_identifier, instanceName=name)
         except Exception as exc:
             raise MasterError(f"component '{name}': cannot load {path}: {exc}", component=name) from None
         self._raw = self.fmu._functions
@@ -196,8 +209,8 @@ class Fmu3Instance:
         from fmpy.fmi3 import FMU3Slave
         self.name, self.path, self.info, self._logger = name, path, info, logger
         try:
-            self.fmu = FMU3Slave(guid=info.guid, unzipDirectory=unzipdir,
-                                 modelIdentifier=info.model_identifier, instanceName=name)
+            self.fmu = load_fmu(FMU3Slave, guid=info.guid, unzipDirectory=unzipdir,
+                                modelIdentifier=info.model_identifier, instanceName=name)
         except Exception as exc:
             raise MasterError(f"component '{name}': cannot load {path}: {exc}", component=name) from None
         self._raw = self.fmu._functions

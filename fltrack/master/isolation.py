@@ -42,6 +42,9 @@ from .errors import MasterError
 
 #: seconds a call may take before the FMU is declared hung (per wait for an answer)
 DEFAULT_CALL_TIMEOUT = 60.0
+#: seconds a worker may take to start and load its FMU (a Python start, imports, dlopen),
+#: at least: the call timeout is for the FMU's calls, not for the start of an interpreter
+START_TIMEOUT = 120.0
 
 #: what each protocol method calls in the FMU, by component kind (for the messages)
 _FMI_NAMES = {
@@ -105,6 +108,7 @@ class WorkerInstance:
         self._n_out = None
         self._proc = None
         self._reported = False   # a crash or hang was reported (with the worker's stderr)
+        self._loading = False
         ours, theirs = socket.socketpair()
         self._mark_file = tempfile.TemporaryFile()
         self._mark_file.write(b"\0" * mmap.PAGESIZE)
@@ -123,29 +127,39 @@ class WorkerInstance:
         finally:
             theirs.close()
         self._conn = Connection(ours.detach())
-        self._post("load", (kind, name, str(path), info, str(unzipdir), solver_options))
+        # answered, but awaited only by the first call (the workers start in parallel)
+        self._send("load", (kind, name, str(path), info, str(unzipdir), solver_options), None,
+                   True)
+        self._loading = True
 
     # ------------------------------------------------------------------ the pipe
-    def _post(self, method, args, t=None):
-        """Send a call without waiting for its answer."""
+    def _send(self, method, args, t, answer):
         self._seq += 1
         self._sent[self._seq] = (method, t)
         try:
-            self._conn.send((self._seq, method, args, False))
+            self._conn.send((self._seq, method, args, answer))
         except OSError:
             self._died(method, t)
+
+    def _post(self, method, args, t=None):
+        """Send a call without waiting for its answer."""
+        self._send(method, args, t, False)
 
     def _call(self, method, args=(), t=None, timeout=None):
         """Send a call and wait for its answer (and the errors of the calls before it)."""
-        self._seq += 1
-        self._sent[self._seq] = (method, t)
+        if self._loading:   # the worker's start and the FMU's loading first
+            self._loading = False
+            self._answer("load", None, max(self.timeout, START_TIMEOUT))
+        self._send(method, args, t, True)
+        return self._answer(method, t, self.timeout if timeout is None else timeout)
+
+    def _answer(self, method, t, timeout):
         try:
-            self._conn.send((self._seq, method, args, True))
-            ready = self._conn.poll(self.timeout if timeout is None else timeout)
+            ready = self._conn.poll(timeout)
         except OSError:
             self._died(method, t)
         if not ready:
-            self._hung(method, t, self.timeout if timeout is None else timeout)
+            self._hung(method, t, timeout)
         try:
             result, error, log = self._conn.recv()
         except (EOFError, OSError):

@@ -51,7 +51,7 @@ from .errors import MasterError
 from .exchange import ExchangePlan, LoopOptions
 from .experiment import MeExperiment, Progress, Result
 from .fmi_log import FMI_ERROR, STATUS, FmiLogger
-from .instances import fmi3_set
+from .instances import fmi3_set, load_fmu
 from .system import model_infos, read_with_parameters, remove_unpacked, unpack
 from .wiring import check_coupling, default_record
 
@@ -66,10 +66,10 @@ class MeInstance:
                   instanceName=name)
         if self.v3:
             from fmpy.fmi3 import FMU3Model
-            self.fmu = FMU3Model(**kw)
+            self.fmu = load_fmu(FMU3Model, **kw)
         else:
             from fmpy.fmi2 import FMU2Model
-            self.fmu = FMU2Model(**kw)
+            self.fmu = load_fmu(FMU2Model, **kw)
         self.f = self.fmu._functions
         self.c = None
         self.t = None
