@@ -52,7 +52,7 @@ from .experiment import MeExperiment, Progress, Result
 from .fmi_log import FMI_ERROR, STATUS, FmiLogger
 from .interrupts import check as check_interrupt
 from .interrupts import deferred
-from .instances import fmi3_set
+from .instances import fmi3_set, load_fmu
 from .jacobian import (JacobianStats, Partials, assemble, central_step, check_jacobian,
                        forward_step)
 from .rows import Divergence, RowWriter
@@ -70,10 +70,10 @@ class MeInstance:
                   instanceName=name)
         if self.v3:
             from fmpy.fmi3 import FMU3Model
-            self.fmu = FMU3Model(**kw)
+            self.fmu = load_fmu(FMU3Model, **kw)
         else:
             from fmpy.fmi2 import FMU2Model
-            self.fmu = FMU2Model(**kw)
+            self.fmu = load_fmu(FMU2Model, **kw)
         self.f = self.fmu._functions
         self.c = None
         self.t = None
