@@ -234,7 +234,9 @@ def test_a_second_run_on_a_folder_in_use_is_refused(fmus, tmp_path):
     dead = int(Path("/proc/sys/kernel/pid_max").read_text()) + 1   # no process has it
     (out / LOCK).write_text(json.dumps({"pid": dead, "host": os.uname().nodename,
                                         "started": "then", "command": "fltrack run"}))
-    r = fltrack("run", "case_i", "--stop-time", "1", "--out", out, "--no-plots", "--quiet")
+    # the earlier run's outputs are there: --force replaces them (fltrack.cli._fresh_folder)
+    r = fltrack("run", "case_i", "--stop-time", "1", "--out", out, "--no-plots", "--quiet",
+                "--force")
     assert r.returncode == 0, r.stderr
     assert f"removed the stale lock of pid {dead}" in r.stdout
     assert not (out / LOCK).exists()

@@ -40,6 +40,31 @@ def _holder(text: str) -> dict:
         return {}
 
 
+def _in_use(folder, holder) -> MasterError:
+    return MasterError(
+        f"output folder {folder} is in use by another run: pid {holder.get('pid')} on host "
+        f"{holder.get('host')}, started {holder.get('started', '?')} "
+        f"({holder.get('command', '?')}); wait for it to end, or choose another --out (if that "
+        f"run is gone, remove {Path(folder) / LOCK})")
+
+
+def _stale(holder) -> bool:
+    """A lock of a process of this host that no longer runs."""
+    pid = holder.get("pid")
+    return isinstance(pid, int) and holder.get("host") == socket.gethostname() and not _alive(pid)
+
+
+def refuse_if_in_use(folder):
+    """MasterError naming the holder if a live run holds the folder's lock (checked before
+    a command looks at or replaces the folder's earlier outputs)."""
+    try:
+        holder = _holder((Path(folder) / LOCK).read_text())
+    except OSError:
+        return
+    if not _stale(holder):
+        raise _in_use(folder, holder)
+
+
 @contextmanager
 def locked(folder, log=lambda line: None):
     """Hold the folder's lock for the scope (creating the folder).  MasterError if another
@@ -60,17 +85,12 @@ def locked(folder, log=lambda line: None):
                 holder = _holder(path.read_text())
             except FileNotFoundError:   # released meanwhile
                 continue
-            pid, host = holder.get("pid"), holder.get("host")
-            stale = (isinstance(pid, int) and host == me["host"] and not _alive(pid))
-            if stale and attempt == 0:
-                log(f"  note: removed the stale lock of pid {pid} (started "
+            if _stale(holder) and attempt == 0:
+                log(f"  note: removed the stale lock of pid {holder['pid']} (started "
                     f"{holder.get('started', '?')}, no longer running) from {folder}")
                 path.unlink(missing_ok=True)
                 continue
-            raise MasterError(
-                f"output folder {folder} is in use by another run: pid {pid} on host {host}, "
-                f"started {holder.get('started', '?')} ({holder.get('command', '?')}); wait for "
-                f"it to end, or choose another --out (if that run is gone, remove {path})")
+            raise _in_use(folder, holder)
         except OSError as exc:
             raise write_error(folder, exc) from None
         else:

@@ -45,6 +45,11 @@ def run_scenario(scenario: Scenario, out: str | Path, *, model_exchange: bool = 
     :data:`ME_DEFAULTS`); instances: "fmu" or "core" (co-simulation only); log(line)
     receives the lines ``fltrack run`` prints."""
     out = Path(out)
+    # bad experiment settings are refused before anything is written (MasterError)
+    if model_exchange:
+        me_experiment(scenario.experiment, me_options).check()
+    else:
+        scenario.experiment.check()
     with locked(out, log) as lock:
         if (out / "results.csv").exists():
             log(f"  replacing the results of an earlier run in {out}")
@@ -77,6 +82,14 @@ def status_of(error) -> str:
             else "diverged" if isinstance(error, Diverged) else "error")
 
 
+def me_experiment(ex, me_options) -> MeExperiment:
+    """The coupled model exchange's experiment of the co-simulation experiment ex with the
+    solver options me_options (None or missing: ME_DEFAULTS; 0 stays 0: an error)."""
+    given = me_options or {}
+    chosen = {k: d if given.get(k) is None else given[k] for k, d in ME_DEFAULTS.items()}
+    return MeExperiment(ex.start, ex.stop, ex.output_interval or ex.step, **chosen)
+
+
 def _run(scenario, out, model_exchange, me_options, instances, plots, gif, progress, log):
     from .verify import me_variant
     ex = scenario.experiment
@@ -88,10 +101,7 @@ def _run(scenario, out, model_exchange, me_options, instances, plots, gif, progr
     ex = scenario.experiment
     csv_path = out / "results.csv"
     if model_exchange:
-        given = me_options or {}
-        chosen = {k: d if given.get(k) is None else given[k]   # 0 stays 0: an error
-                  for k, d in ME_DEFAULTS.items()}
-        mex = MeExperiment(ex.start, ex.stop, ex.output_interval or ex.step, **chosen)
+        mex = me_experiment(ex, me_options)
         notes = []
         sim = ModelExchange(me_variant(scenario.system_def(), notes), scenario.parameter_sets(),
                             scenario.record, **scenario.master_options(model_exchange=True))
@@ -162,18 +172,18 @@ def _run(scenario, out, model_exchange, me_options, instances, plots, gif, progr
             res = Results(csv_path)
         except (KeyError, ValueError) as exc:
             info["summary_note"] = f"headline figures not computed: {exc}"
-    # the headline figures and plots are a vehicle's (a system without one: rows only)
-    if res is not None and all(res.components_with(v) for v in ("o_world", "target_pos",
-                                                                   "ref_pos")):
+    if res is not None:
         from .plots import agents_of, formation_metrics, plot_formation, plot_run
-        try:
+        try:   # the headline figures the recorded columns allow
             formation = len(agents_of(res)) > 1
             info.update(formation_summary(formation_metrics(res), res.time) if formation
                         else summary(res))
         except (KeyError, ValueError) as exc:   # a system this summary does not know
             info["summary_note"] = f"headline figures not computed: {exc}"
             formation, plots = False, False
-        if plots and pending() is None:   # an interrupted run skips its plots
+        # the plots are a vehicle's (a system without one: rows and figures only)
+        vehicle = all(res.components_with(v) for v in ("o_world", "target_pos", "ref_pos"))
+        if plots and vehicle and pending() is None:   # an interrupted run skips its plots
             title = f"{scenario.name} ({scheme})"
             _plot(lambda: (plot_formation(csv_path, out, title, gif=gif) if formation
                            else plot_run(csv_path, out, title)), report, log)
