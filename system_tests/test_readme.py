@@ -78,7 +78,7 @@ def exercised(argv, tmp, k, short_scenario):
         return argv + ["--out", out]
     if cmd == "check":
         return argv + ["fmus/plant.fmu"]
-    if cmd in ("validate", "formation"):
+    if cmd in ("validate", "formation", "linearize"):
         return argv
     raise AssertionError(f"README command 'fltrack {' '.join(argv)}': this test does not know "
                          "how to exercise it (add it to system_tests/test_readme.py)")
