@@ -8,7 +8,8 @@ ROOT = Path(__file__).resolve().parent
 
 #: fixtures that build FMUs: a test that uses none of them (directly or through another
 #: fixture) and is not a system test is a unit test (``make unit``)
-FMU_FIXTURES = {"fmus", "fmus3", "c_plant_fmu", "compiled_plant_fmu", "compiled_controller_fmu"}
+FMU_FIXTURES = {"fmus", "fmus3", "c_plant_fmu", "compiled_plant_fmu", "compiled_controller_fmu",
+                "compiled_fmus"}
 
 
 def pytest_collection_modifyitems(config, items):
@@ -48,15 +49,23 @@ def c_plant_fmu():
 
 
 @pytest.fixture(scope="session")
-def compiled_plant_fmu():
+def compiled_plant_fmu(compiled_fmus):
     """fmus/compiled/plant.fmu: the plant generated from its core (needs CasADi and gcc,
     like the C plant: without them the tests fail with the build's message)."""
-    from fltrack.build.compiled import build_compiled
-    return build_compiled("plant", ROOT / "fmus" / "compiled")
+    return compiled_fmus["plant"]
 
 
 @pytest.fixture(scope="session")
-def compiled_controller_fmu():
+def compiled_controller_fmu(compiled_fmus):
     """fmus/compiled/controller.fmu: the controller generated from its core (CasADi, gcc)."""
+    return compiled_fmus["controller"]
+
+
+@pytest.fixture(scope="session")
+def compiled_fmus():
+    """{block: path} of the compiled FMUs in fmus/compiled/, one for every block the
+    registry marks compiled (fltrack/blocks.py; CasADi and gcc needed)."""
+    from fltrack.blocks import BLOCKS
     from fltrack.build.compiled import build_compiled
-    return build_compiled("controller", ROOT / "fmus" / "compiled")
+    return {b.name: build_compiled(b.name, ROOT / "fmus" / "compiled") for b in BLOCKS
+            if b.compiled}

@@ -200,10 +200,10 @@ def cmd_refs(args):
 
 
 def cmd_systems(args):
-    from .ssp.quadrotor import write_quadrotor, write_quadrotor_c
+    from .ssp.quadrotor import write_quadrotor, write_quadrotor_c, write_quadrotor_scenarios
     out = Path(args.out)
-    for p in write_quadrotor(out / "quadrotor") + write_quadrotor_c(out / "quadrotor_c",
-                                                                   scenario_dir=out):
+    for p in (write_quadrotor(out / "quadrotor") + write_quadrotor_scenarios(out)
+              + write_quadrotor_c(out / "quadrotor_c", scenario_dir=out)):
         print(f"wrote {p}")
     return 0
 
@@ -401,7 +401,8 @@ def main(argv=None):
 
     p = sub.add_parser("systems", help="regenerate the SSP system files of the paper's scenarios")
     p.add_argument("--out", default=str(SCENARIO_DIR),
-                   help="the scenarios folder (writes quadrotor/, quadrotor_c/ and the C-plant TOMLs)")
+                   help="the scenarios folder (writes quadrotor/, its FMU sets' folders "
+                        "(quadrotor_compiled/), quadrotor_c/, the sets' and the C-plant TOMLs)")
     p.set_defaults(func=cmd_systems)
 
     p = sub.add_parser("docs", help="regenerate docs/interfaces.md from the interface tables")

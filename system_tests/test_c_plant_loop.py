@@ -58,13 +58,14 @@ SWAPPED = {case: name for name, (case, _) in C_PLANT_CASES.items()}
 
 
 @pytest.fixture(scope="module")
-def run_c(run_case, c_plant_fmu):
-    """run_case with the C plant: the same signature, "case_x" runs "case_x_cplant"."""
+def run_c(run_scenario, c_plant_fmu):
+    """run_case with the C plant: the same signature, "case_x" runs "case_x_cplant" (once:
+    the C plant's loop has no FMU sets)."""
     def run(case, *args, **kwargs):
         if case not in SWAPPED:
             pytest.fail(f"no C-plant scenario for {case!r}: add it to "
                         "fltrack.ssp.quadrotor.C_PLANT_CASES")
-        return run_case(SWAPPED[case], *args, **kwargs)
+        return run_scenario(SWAPPED[case], *args, **kwargs)
     return run
 
 
@@ -143,12 +144,12 @@ def _signal(r, name):
 
 
 @pytest.mark.parametrize("case, o_bound", [("case_iii", 1e-4), ("case_i", 1e-4)])
-def test_agrees_with_the_python_plant_loop(run_case, c_plant_fmu, case, o_bound):
+def test_agrees_with_the_python_plant_loop(run_scenario, c_plant_fmu, case, o_bound):
     runs, walls = {}, {}
     for plant, name in (("C", SWAPPED[case]), ("Py", case)):
         for ms in (0.01, 0.005):
             t0 = time.perf_counter()
-            _, runs[plant, ms] = run_case(name, h=0.01, overrides={"plant.max_substep": ms})
+            _, runs[plant, ms] = run_scenario(name, h=0.01, overrides={"plant.max_substep": ms})
             walls[plant, ms] = time.perf_counter() - t0
     report = {}
     for s in SIGNALS:

@@ -117,3 +117,47 @@ def test_the_compiled_plant_runs_in_the_c_host_without_python(compiled_plant_fmu
         assert {k: got[f"{name}.{k}"] for k in want} == want
         x = core.step(t, H, x, u)
         t += H
+
+
+def test_the_compiled_set_is_its_system_file(root):
+    """scenarios/quadrotor_compiled/SystemStructure.ssd is quadrotor's with exactly the
+    sources of the registry's compiled blocks moved to fmus/compiled/; case_iii_compiled
+    is case_iii on it (same parameter sets, same experiment)."""
+    from fltrack.blocks import BLOCKS
+    py = (root / "scenarios" / "quadrotor" / "SystemStructure.ssd").read_text()
+    cc = (root / "scenarios" / "quadrotor_compiled" / "SystemStructure.ssd").read_text()
+    for b in BLOCKS:
+        old, new = f'source="../../fmus/{b.fmu_file}"', f'source="../../fmus/compiled/{b.fmu_file}"'
+        assert py.count(old) == 1 and cc.count(new if b.compiled else old) == 1, b.name
+        py = py.replace(old, new) if b.compiled else py
+    assert cc == py
+    sc, ref = load_scenario("case_iii_compiled"), load_scenario("case_iii")
+    assert sc.system == root / "scenarios" / "quadrotor_compiled" / "SystemStructure.ssd"
+    assert (sc.parameter_files, sc.experiment, sc.record) == (ref.parameter_files,
+                                                              ref.experiment, ref.record)
+
+
+def test_fltrack_run_case_iii_compiled_gives_case_iii(fmus, compiled_fmus, tmp_path):
+    """`fltrack run case_iii_compiled` (the README's command with the compiled set): the
+    same results.csv as `fltrack run case_iii`, byte for byte, over the paper's 40 s
+    (801 rows at 50 ms; measured: identical, max ||y|| over the last 10 s 5.55162 m, peak
+    thrust 164.065 N, peak torque 1210.74 N m in both).  Bound 0, as above."""
+    import json
+    from fltrack.testing import cli
+    out = {}
+    for name in ("case_iii", "case_iii_compiled"):
+        code, text = cli("run", name, "--out", tmp_path / name, "--no-plots", "--quiet")
+        assert code == 0, text
+        system = "quadrotor_compiled" if name.endswith("compiled") else "quadrotor"
+        assert f"scenarios/{system}/SystemStructure.ssd" in text, text
+        out[name] = tmp_path / name
+    a, b = (out[n] / "results.csv" for n in ("case_iii", "case_iii_compiled"))
+    rows = a.read_text().splitlines()
+    assert len(rows) == 1 + 801 and rows[-1].startswith("40.0,")
+    assert a.read_bytes() == b.read_bytes()
+    summary = {n: json.loads((out[n] / "summary.json").read_text()) for n in out}
+    metrics = {k: v for k, v in summary["case_iii"].items()
+               if k.startswith(("max_", "min_", "peak_", "final_"))}
+    assert len(metrics) == 9 and all(summary["case_iii_compiled"][k] == v
+                                     for k, v in metrics.items())
+    assert abs(metrics["max_norm_y_last_10s"] - 5.55162) < 1e-5, metrics

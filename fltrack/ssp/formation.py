@@ -17,6 +17,7 @@ from pathlib import Path
 
 from ..exosystem.interface import GEN_GROUPS, N_PORTS
 from .files import ComponentDef, Connection, SspError, SystemDef, ssd_bytes, ssv_bytes
+from .sets import FMU_SETS, PYTHON, fmu_source, set_folder, write_set_scenarios
 from .quadrotor import (CONTROLLER, EXOSYSTEM, PLANT, SECTION_IV, vector_values, connectors_of,
                       loop_connections, parameters_of, typed)
 
@@ -171,9 +172,10 @@ def _initial_estimate(exo, phase_error):
     return out
 
 
-def formation_system(f, fmu_dir="../../fmus"):
+def formation_system(f, fmu_dir="../../fmus", fmu_set=PYTHON):
     """The SystemDef: 3 components per agent, the loop wiring, the consensus wiring.
-    Components declare connectors only for the variables that are connected or bound."""
+    Components declare connectors only for the variables that are connected or bound; their
+    sources are the FMUs of fmu_set (sets.py)."""
     comps, cons = [], []
     for a, b in zip(f.names, f.offsets):
         plant, exo, ctrl = f.components(a)
@@ -187,11 +189,11 @@ def formation_system(f, fmu_dir="../../fmus"):
             exo_values.update(_initial_estimate(exo_values, f.phase_error))
         plant_values = {**SECTION_IV["plant"], **vector_values("o0_world", start)}
         comps += [
-            ComponentDef(plant, f"{fmu_dir}/plant.fmu", Path(), connectors_of(PLANT),
+            ComponentDef(plant, fmu_source(fmu_dir, "plant", fmu_set), Path(), connectors_of(PLANT),
                          parameters_of(PLANT, plant_values)),
-            ComponentDef(exo, f"{fmu_dir}/exosystem.fmu", Path(), connectors_of(EXOSYSTEM),
+            ComponentDef(exo, fmu_source(fmu_dir, "exosystem", fmu_set), Path(), connectors_of(EXOSYSTEM),
                          parameters_of(EXOSYSTEM, exo_values)),
-            ComponentDef(ctrl, f"{fmu_dir}/controller.fmu", Path(), connectors_of(CONTROLLER),
+            ComponentDef(ctrl, fmu_source(fmu_dir, "controller", fmu_set), Path(), connectors_of(CONTROLLER),
                          parameters_of(CONTROLLER, SECTION_IV["controller"])),
         ]
         cons += loop_connections(plant, exo, ctrl)
@@ -250,12 +252,18 @@ def formation_record(f):
 
 
 def write_formation(folder, f, fmu_dir="../../fmus", scenario_dir=None, prefix="formation",
-                    cases=("nominal", "disturbed", "mismatch")):
+                    cases=("nominal", "disturbed", "mismatch"), fmu_sets=FMU_SETS):
     """Write SystemStructure.ssd and the cases' .ssv (nominal, disturbed, mismatch) into
-    folder and, if scenario_dir is given, one scenario TOML per case there.  Returns the
-    paths."""
+    folder and, if scenario_dir is given, one scenario TOML per case there; for every other
+    set of fmu_sets, its system in its own folder beside folder (formation_compiled/) and
+    its scenarios (<prefix>_<case>_compiled.toml, sets.py).  Returns the paths."""
     folder = Path(folder)
     folder.mkdir(parents=True, exist_ok=True)
+    others = [s for s in fmu_sets if s != PYTHON]
+    for fmu_set in others:
+        ssd = set_folder(folder, fmu_set) / "SystemStructure.ssd"
+        ssd.parent.mkdir(parents=True, exist_ok=True)
+        ssd.write_bytes(ssd_bytes(formation_system(f, fmu_dir, fmu_set)))
     files = {"SystemStructure.ssd": ssd_bytes(formation_system(f, fmu_dir))}
     ifaces = interfaces_of(f)
     for label, values in formation_cases(f).items():
@@ -281,6 +289,11 @@ def write_formation(folder, f, fmu_dir="../../fmus", scenario_dir=None, prefix="
                 'algorithm = "gauss-seidel"\n\n'
                 f"[record]\nvariables = [\n    {rec},\n]\n")
             paths.append(toml)
+    paths += [set_folder(folder, s) / "SystemStructure.ssd" for s in others]
+    if scenario_dir is not None:
+        sysrel = Path(os.path.relpath(folder.resolve(), scenario_dir.resolve())).as_posix()
+        paths += write_set_scenarios([p for p in paths if p.suffix == ".toml"], sysrel,
+                                     fmu_sets=others)
     return paths
 
 

@@ -12,6 +12,7 @@ from pathlib import Path
 from .. import blocks
 from ..contract import Interface
 from .files import ComponentDef, Connection, Connector, Parameter, SystemDef, ssd_bytes, ssv_bytes
+from .sets import FMU_SETS, PYTHON, fmu_source, set_folder
 
 PLANT = blocks.block("plant").interface
 EXOSYSTEM = blocks.block("exosystem").interface
@@ -150,11 +151,12 @@ def loop_connections(plant="plant", exo="exosystem", ctrl="controller"):
             + wire(ctrl, CONTROLLER, plant, PLANT, COMMANDS))
 
 
-def quadrotor_system(fmu_dir="../../fmus"):
+def quadrotor_system(fmu_dir="../../fmus", fmu_set=PYTHON):
+    """The Section IV loop; its components' sources are the FMUs of fmu_set (sets.py)."""
     comps = []
     for name, iface in (("plant", PLANT), ("exosystem", EXOSYSTEM), ("controller", CONTROLLER)):
-        comps.append(ComponentDef(name, f"{fmu_dir}/{name}.fmu", Path(), connectors_of(iface),
-                                  parameters_of(iface, SECTION_IV[name])))
+        comps.append(ComponentDef(name, fmu_source(fmu_dir, name, fmu_set), Path(),
+                                  connectors_of(iface), parameters_of(iface, SECTION_IV[name])))
     return SystemDef("quadrotor", comps, loop_connections(), {}, 0.0, 40.0,
                      description="Maithripala & Berg Section IV: one quadrotor tracking (27)")
 
@@ -162,16 +164,31 @@ def quadrotor_system(fmu_dir="../../fmus"):
 INTERFACES = {"plant": PLANT, "exosystem": EXOSYSTEM, "controller": CONTROLLER}
 
 
-def write_quadrotor(folder, fmu_dir="../../fmus"):
-    """Write SystemStructure.ssd and case_*.ssv into folder; returns the paths."""
+def write_quadrotor(folder, fmu_dir="../../fmus", fmu_sets=FMU_SETS):
+    """Write SystemStructure.ssd and case_*.ssv into folder, and the system of every other
+    set of fmu_sets into its own folder beside it (quadrotor_compiled/SystemStructure.ssd:
+    only the sources differ; the .ssv sets are shared); returns the paths."""
     folder = Path(folder)
-    folder.mkdir(parents=True, exist_ok=True)
-    files = {"SystemStructure.ssd": ssd_bytes(quadrotor_system(fmu_dir))}
+    files = {folder / "SystemStructure.ssd": ssd_bytes(quadrotor_system(fmu_dir))}
     for case, values in {**paper_cases(), "general": general_case()}.items():
-        files[f"{case}.ssv"] = ssv_bytes(case, typed(INTERFACES, values))
-    for name, data in files.items():
-        (folder / name).write_bytes(data)
-    return [folder / n for n in files]
+        files[folder / f"{case}.ssv"] = ssv_bytes(case, typed(INTERFACES, values))
+    for fmu_set in fmu_sets:
+        if fmu_set != PYTHON:
+            files[set_folder(folder, fmu_set) / "SystemStructure.ssd"] = ssd_bytes(
+                quadrotor_system(fmu_dir, fmu_set))
+    for path, data in files.items():
+        path.parent.mkdir(parents=True, exist_ok=True)
+        path.write_bytes(data)
+    return list(files)
+
+
+def write_quadrotor_scenarios(scenario_dir, source_dir=blocks.SCENARIO_DIR, fmu_sets=FMU_SETS):
+    """The set variants (case_iii_compiled.toml, ...) of source_dir's scenarios on
+    quadrotor/SystemStructure.ssd (case_i, case_ii, case_iii, general: written by hand),
+    written into scenario_dir, which holds quadrotor/ and its set folders; returns the paths."""
+    from .sets import scenarios_on, write_set_scenarios
+    return write_set_scenarios(scenarios_on(source_dir, "quadrotor"), "quadrotor",
+                               out_dir=scenario_dir, fmu_sets=[s for s in fmu_sets if s != PYTHON])
 
 
 # ------------------------------------------------------------------ the independent C plant

@@ -264,3 +264,23 @@ def model_exchange_instance(fmu, name, params):
     m.exitInitializationMode()
     m.enterContinuousTimeMode()
     return md, m, vr
+
+
+def assert_fmu_set(sim, fmu_set):
+    """Fail unless every component of a loaded CoSimulation ``sim`` that is one of fltrack's
+    blocks runs the FMU of ``fmu_set`` (fltrack/ssp/sets.py): the compiled FMU
+    (modelIdentifier ``<model name>_compiled``) for a block the registry marks compiled in the
+    compiled set, the Python FMU otherwise -- so that a test of the compiled set cannot pass
+    on the Python FMUs by accident."""
+    from ..blocks import by_model_name
+    from ..ssp.sets import COMPILED
+    seen = 0
+    for name, info in sim.infos.items():
+        block = by_model_name(info.model_name)
+        if block is None:
+            continue
+        want = block.model_name + ("_compiled" if fmu_set == COMPILED and block.compiled else "")
+        assert info.model_identifier == want, (
+            f"component '{name}' runs {info.model_identifier}, not {want} ({fmu_set} set)")
+        seen += 1
+    assert seen, f"no component of fltrack's blocks in the system ({fmu_set} set)"
