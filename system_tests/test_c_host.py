@@ -5,14 +5,23 @@ runs below use an otherwise empty environment (no PATH, PYTHONHOME or PYTHONPATH
 model code runs in the C host and in the Python master, with the same FMI calls in the same
 order, so the CSVs agree bit for bit - and byte for byte, since the host writes floats as
 Python's repr() does.
+
+The closed loop and each FMU alone also run in the compiled set (fixture fmu_set): the host
+decides from the FMU binaries whether libpython is needed (run_host's setup "auto"), so a
+plan whose FMUs are all compiled runs with nothing added to an empty environment, and one
+with a Python FMU among them gets LD_PRELOAD.  The compiled set's CSV is the Python set's,
+byte for byte (the compiled FMUs are bit-identical to the Python ones:
+system_tests/test_compiled_loop.py).
 """
 import csv
 import math
 
 import pytest
 
-from fltrack.toolchains.c_host import (compile_host, libpython_path, run_host, write_plan,
-                                       write_single_plan)
+from fltrack.blocks import BLOCKS
+from fltrack.ssp.sets import COMPILED, scenario_in_set
+from fltrack.toolchains.c_host import (compile_host, libpython_path, needs_libpython, run_host,
+                                       write_plan, write_single_plan)
 from fltrack.studies.scenario import load_scenario, with_options
 
 H = 0.01
@@ -27,27 +36,29 @@ def host(tmp_path_factory):
 
 @pytest.fixture(scope="session")
 def plans(fmus, tmp_path_factory):
-    """plans(stop) -> plan file for case_iii, output at every step (FMUs unzipped once)."""
+    """plans(stop, case="case_iii") -> plan file for the scenario, output at every step (FMUs
+    unzipped once)."""
     folder = tmp_path_factory.mktemp("plans")
     made = {}
 
-    def plan(stop):
-        if stop not in made:
-            made[stop], _ = write_plan("case_iii", folder / f"case_iii-{stop}.plan",
-                                       folder / "unzipped", step=H, stop=stop)
-        return made[stop]
+    def plan(stop, case="case_iii"):
+        if (stop, case) not in made:
+            made[stop, case], _ = write_plan(case, folder / f"{case}-{stop}.plan",
+                                             folder / "unzipped", step=H, stop=stop)
+        return made[stop, case]
 
     return plan
 
 
 @pytest.fixture(scope="session")
-def master_csv(run_case):
-    """master_csv(stop) -> CSV of the Python master for case_iii (Gauss-Seidel, output = step)."""
+def master_csv(run_scenario):
+    """master_csv(stop) -> CSV of the Python master for case_iii on the Python FMUs
+    (Gauss-Seidel, output = step)."""
     made = {}
 
     def get(stop):
         if stop not in made:
-            result, _ = run_case("case_iii", h=H, stop=stop)
+            result, _ = run_scenario("case_iii", h=H, stop=stop)
             made[stop] = result.csv_path
         return made[stop]
 
@@ -85,10 +96,14 @@ def assert_identical(c_csv, py_csv):
     assert c_csv.read_bytes() == py_csv.read_bytes()
 
 
-def test_closed_loop_matches_python_master(host, plans, master_csv, tmp_path):
-    run = run_host(host, plans(STOP), tmp_path / "c_host.csv", setup="ld_preload", env={})
+def test_closed_loop_matches_python_master(fmu_set, host, plans, master_csv, tmp_path):
+    """In either set, the default setup: LD_PRELOAD only while a Python FMU is in the loop."""
+    run = run_host(host, plans(STOP, scenario_in_set("case_iii", fmu_set)),
+                   tmp_path / "c_host.csv", env={})
     assert_clean(run)
-    assert run.env == {"LD_PRELOAD": str(libpython_path())}
+    python_left = fmu_set != COMPILED or not all(b.compiled for b in BLOCKS)
+    assert run.env == ({"LD_PRELOAD": str(libpython_path())} if python_left else {})
+    assert run.setup == ("ld_preload" if python_left else "none")
     assert_identical(run.csv_path, master_csv(STOP))
     _, rows = read_csv(run.csv_path)
     assert len(rows) == round(STOP / H) + 1 and rows[-1][0] == STOP
@@ -113,14 +128,23 @@ def test_without_libpython_the_host_says_why(host, plans, tmp_path):
     assert "undefined symbol" in run.stderr and "LD_PRELOAD" in run.stderr
 
 
-@pytest.mark.parametrize("block", ["plant", "exosystem", "controller"])
-def test_each_fmu_alone(block, host, fmus, tmp_path):
+@pytest.mark.parametrize("block", [b.name for b in BLOCKS]
+                         + [f"{COMPILED}/{b.name}" for b in BLOCKS if b.compiled])
+def test_each_fmu_alone(block, host, fmus, compiled_fmus, tmp_path):
     """Instantiate, initialize, step 10 times, terminate and free one FMU alone (default
-    parameters, inputs at their start values)."""
-    plan = write_single_plan(fmus[block], tmp_path / f"{block}.plan", tmp_path / "unzipped",
+    parameters, inputs at their start values); a compiled one ('compiled/plant') in an empty
+    environment with nothing preloaded, since its binary needs no Python symbol."""
+    kind, _, name = block.rpartition("/")
+    path = compiled_fmus[name] if kind == COMPILED else fmus[name]
+    block = name
+    plan = write_single_plan(path, tmp_path / f"{block}.plan", tmp_path / "unzipped",
                              stop=0.1, step=H)
     run = run_host(host, plan, tmp_path / f"{block}.csv", env={})
     assert_clean(run)
+    assert run.env == ({} if kind == COMPILED else {"LD_PRELOAD": str(libpython_path())})
+    folder = next((tmp_path / "unzipped").iterdir())
+    binary = next((folder / "binaries" / "linux64").glob("*.so"))
+    assert needs_libpython(binary) == (kind != COMPILED)
     cols, rows = read_csv(run.csv_path)
     assert cols[0] == "time" and len(cols) > 1
     assert all(c.startswith(f"{block}.") for c in cols[1:])

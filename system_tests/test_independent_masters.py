@@ -37,6 +37,14 @@ not by rounding.  Three things pin that down:
 3. ``test_difference_is_first_order``: halving h halves the position difference (measured
    ratio 1.97 against our Gauss-Seidel, 1.86 against our Jacobi, 10 ms -> 5 ms).
 
+The same tests run on the packed compiled set (fixture fmu_set, case_iii_compiled): the
+tools' results are then compared with the emulation and with our master on the *Python*
+FMUs, under the same bounds (measured: the compiled set's CSVs equal the Python set's, max
+|difference| 0.0, as the compiled FMUs are bit-identical to the Python ones).  The ecos
+command line (``ecos simulate``, run_ecos_cli) runs both sets too, with libpython preloaded
+only while a Python FMU is in the SSP, and a packed system of compiled FMUs alone with
+nothing preloaded.
+
 The parameters of the SSD took effect in both tools: thrust(0) = f0 = 3.0 N (the FMU's
 default is 1.5), o_world(0) = (-50, -50, -50) m, and the thrust history agrees with ours
 to < 1 N where plant.M = 1 instead of 2 changes it by 86 N; the runners also read every
@@ -49,7 +57,9 @@ import zipfile
 import numpy as np
 import pytest
 
+from fltrack.blocks import BLOCKS
 from fltrack.master import CoSimulation
+from fltrack.ssp.sets import COMPILED, scenario_in_set
 from fltrack.studies.results import Results
 from fltrack.studies.scenario import load_scenario, with_options
 
@@ -89,12 +99,23 @@ def _needs(tool):
 TOOLS = [pytest.param(t, marks=_needs(t)) for t in ("libcosim", "ecos")]
 
 
-@pytest.fixture(scope="module")
-def packed(fmus, tmp_path_factory):
+def _pack(case, folder):
     from fltrack.cli import main
-    path = tmp_path_factory.mktemp("ssp") / "case_iii.ssp"
-    main(["pack", "case_iii", "--out", str(path)])
+    path = folder / f"{case}.ssp"
+    assert main(["pack", case, "--out", str(path)]) == 0
     return path
+
+
+@pytest.fixture(scope="module")
+def packed(fmus, fmu_set, tmp_path_factory):
+    """The packed case_iii of the test's FMU set (case_iii_compiled for the compiled set)."""
+    return _pack(scenario_in_set("case_iii", fmu_set), tmp_path_factory.mktemp("ssp"))
+
+
+@pytest.fixture(scope="module")
+def python_packed(fmus, tmp_path_factory):
+    """The packed case_iii of the Python FMUs (for the tests of the tools' SSD reading)."""
+    return _pack("case_iii", tmp_path_factory.mktemp("ssp-python"))
 
 
 @pytest.fixture(scope="module")
@@ -276,7 +297,7 @@ def _variant(packed, tmp_path, edit):
 
 
 @_needs("libcosim")
-def test_libcosim_rejects_a_namespace_declaration_on_osp_algorithm(packed, tmp_path):
+def test_libcosim_rejects_a_namespace_declaration_on_osp_algorithm(python_packed, tmp_path):
     """Why ssd_bytes declares xmlns:osp on the root element: libcosim refuses any attribute
     on <osp:Algorithm>, even the namespace declaration, with 'Unknown algorithm: <xmlattr>'
     (the same XML information, written the other way lxml would by default).  run_libcosim
@@ -290,9 +311,9 @@ def test_libcosim_rejects_a_namespace_declaration_on_osp_algorithm(packed, tmp_p
     def declare_on_algorithm(text):
         return text.replace(" " + osp, "", 1).replace("<osp:Algorithm>", f"<osp:Algorithm {osp}>")
 
-    variant = _variant(packed, tmp_path, declare_on_algorithm)
+    variant = _variant(python_packed, tmp_path, declare_on_algorithm)
     log_output_level(CosimLogLevel.WARNING)
-    with zipfile.ZipFile(packed) as zf:
+    with zipfile.ZipFile(python_packed) as zf:
         assert _ssd_for_libcosim(zf.read("SystemStructure.ssd").decode())[0] is None
     with pytest.raises(AssertionError):
         CosimExecution.from_ssp_file(str(variant), step_size=10_000_000)
@@ -303,7 +324,7 @@ def test_libcosim_rejects_a_namespace_declaration_on_osp_algorithm(packed, tmp_p
 
 
 @_needs("ecos")
-def test_ecos_applies_one_named_parameter_set(packed, tmp_path):
+def test_ecos_applies_one_named_parameter_set(python_packed, tmp_path):
     """Why every component's parameter set carries the system's name: ecos applies exactly
     one named set (none by default), grouped by name across components.  With per-component
     names, as fltrack wrote them before, the SSD's values silently do not reach the FMUs;
@@ -311,11 +332,11 @@ def test_ecos_applies_one_named_parameter_set(packed, tmp_path):
     import re
     from ecospy import EcosLib, EcosSimulation
     from fltrack.toolchains.libcosim_ecos import _bindings, _read_ssd, run_ecos
-    bindings, _ = _bindings(*_read_ssd(packed, "ecos"), "ecos")
+    bindings, _ = _bindings(*_read_ssd(python_packed, "ecos"), "ecos")
     names = sorted({name for name, _, _ in bindings.values()})
     assert len(names) == 1, names
     EcosLib.set_log_level("warn")
-    with EcosSimulation(step_size=0.01, ssp_path=str(packed)) as sim:
+    with EcosSimulation(step_size=0.01, ssp_path=str(python_packed)) as sim:
         assert sim.init(0.0, names[0])
         assert (sim.get_real("plant::M"), sim.get_real("controller::f0")) == (2.0, 3.0)
         sim.terminate()
@@ -329,7 +350,7 @@ def test_ecos_applies_one_named_parameter_set(packed, tmp_path):
                                      rf'\1"{comp}"', parts[k + 2])
         return out
 
-    variant = _variant(packed, tmp_path, per_component)
+    variant = _variant(python_packed, tmp_path, per_component)
     with EcosSimulation(step_size=0.01, ssp_path=str(variant)) as sim:
         assert sim.init(0.0, None)
         assert sim.get_real("plant::M") == 1.0        # the FMU's default, not the SSD's 2.0
@@ -343,3 +364,56 @@ def test_ecos_applies_one_named_parameter_set(packed, tmp_path):
     info = run_ecos(variant, 0.01, 1.0, ["controller.thrust"], tmp_path / "v.csv")
     assert len(info["changes"]) == 1 and "parameter sets" in info["changes"][0]
     assert Results(tmp_path / "v.csv")["controller.thrust"][0] == 3.0
+
+
+# ------------------------------------------------------------------ the ecos command line
+def _python_left(fmu_set):
+    return fmu_set != COMPILED or not all(b.compiled for b in BLOCKS)
+
+
+@_needs("ecos")
+def test_ecos_command_line_runs_the_packed_ssp(fmu_set, packed, tool_run, tmp_path):
+    """`ecos simulate` on the packed SSP gives ecospy's numbers to its CSV's 6 decimals
+    (|difference| <= 5e-7, measured 5.0e-7), with libpython preloaded only while a Python
+    FMU is in the SSP."""
+    from fltrack.toolchains.libcosim_ecos import run_ecos_cli
+    info = run_ecos_cli(packed, 0.01, STOP, VARIABLES, tmp_path / "cli.csv")
+    assert (info["preloaded"] is not None) == _python_left(fmu_set), info
+    cli, (api, _) = Results(tmp_path / "cli.csv"), tool_run("ecos")
+    assert len(cli.time) == 4001 and np.abs(cli.time - api.time).max() < 1e-9
+    for v in VARIABLES:
+        assert np.abs(cli[v] - api[v]).max() <= 5e-7 * (1 + 1e-9), v
+
+
+def _compiled_only_ssp(compiled_fmus, folder):
+    """A packed SSP of the registry's compiled FMUs alone: case (iii)'s loop without the
+    components that have no compiled FMU (their outputs stay at the inputs' start values)."""
+    from dataclasses import replace
+    from fltrack.ssp.files import packed as pack, ssd_bytes, write_ssp
+    from fltrack.ssp.quadrotor import quadrotor_system, paper_cases, typed, INTERFACES
+    system = quadrotor_system(str(next(iter(compiled_fmus.values())).parent.parent), COMPILED)
+    keep = set(compiled_fmus)
+    system = replace(system, components=[c for c in system.components if c.name in keep],
+                     connections=[c for c in system.connections
+                                  if c.start_element in keep and c.end_element in keep])
+    for c in system.components:
+        c.path = compiled_fmus[c.name]
+    out, resources = pack(system, [typed(INTERFACES, paper_cases()["case_iii"])], 0.0, 2.0)
+    return write_ssp(folder / "compiled_only.ssp", ssd_bytes(out, step=0.01), resources)
+
+
+@_needs("ecos")
+def test_ecos_command_line_runs_compiled_fmus_without_python(compiled_fmus, tmp_path):
+    """With no Python FMU in the SSP nothing is preloaded, and `ecos simulate` (a C++
+    program with no Python in it) agrees with ecospy's API to the CSV's 6 decimals."""
+    from fltrack.toolchains.libcosim_ecos import run_ecos, run_ecos_cli, ssp_needs_libpython
+    ssp = _compiled_only_ssp(compiled_fmus, tmp_path)
+    assert not ssp_needs_libpython(ssp)
+    variables = [v for v in VARIABLES if v.split(".")[0] in compiled_fmus]
+    info = run_ecos_cli(ssp, 0.01, 2.0, variables, tmp_path / "cli.csv")
+    assert info["preloaded"] is None, info
+    run_ecos(ssp, 0.01, 2.0, variables, tmp_path / "api.csv")
+    cli, api = Results(tmp_path / "cli.csv"), Results(tmp_path / "api.csv")
+    assert len(cli.time) == 201 and cli["controller.thrust"][0] == 3.0
+    for v in variables:
+        assert np.abs(cli[v] - api[v]).max() <= 5e-7 * (1 + 1e-9), v

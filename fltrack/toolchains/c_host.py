@@ -8,11 +8,14 @@ Gauss-Seidel algorithm, so both masters give the same results for the same scena
 What a non-Python host needs for these FMUs.  pythonfmu's FMI binary embeds the host
 process's Python but does not link libpython (it leaves ~45 ``Py*`` symbols undefined), so
 libpython must be in the process's global symbol scope before the FMU binary is loaded:
-``LD_PRELOAD=<libpython3.X.so.1.0>`` (:func:`run_host` ``setup="ld_preload"``, the default),
-or the host dlopens it with ``RTLD_NOW | RTLD_GLOBAL`` itself (``setup="dlopen"``: option
+``LD_PRELOAD=<libpython3.X.so.1.0>`` (:func:`run_host` ``setup="ld_preload"``, what the
+default ``"auto"`` chooses for them), or the host dlopens it with ``RTLD_NOW | RTLD_GLOBAL`` itself (``setup="dlopen"``: option
 ``-p`` of the host).  A shared libpython finds its standard library from its compiled-in
 prefix, so no PYTHONHOME or PYTHONPATH is needed; the FMUs need nothing but the standard
-library.
+library.  The compiled FMUs (fmus/compiled/, docs/compiled.md) need only libc and libm:
+:func:`run_host`'s default ``setup="auto"`` reads the plan's FMU binaries and preloads
+libpython only when one of them leaves Python symbols undefined (:func:`needs_libpython`),
+so a plan of compiled FMUs alone runs with nothing added to the environment.
 
 Standard library only, except fmpy (to unzip FMUs and find the FMI 2 headers).
 """
@@ -27,7 +30,7 @@ from pathlib import Path
 from ..blocks import ROOT
 
 HOST_SOURCE = ROOT / "c_host" / "fmi2_host.c"
-SETUPS = ("ld_preload", "dlopen", "none")
+SETUPS = ("auto", "ld_preload", "dlopen", "none")
 
 
 class CHostError(RuntimeError):
@@ -220,6 +223,41 @@ def write_single_plan(fmu_path, plan_path, work_dir=None, start=0.0, stop=0.1, s
 
 
 # ------------------------------------------------------------------ running
+def needs_libpython(binary):
+    """True if the shared library `binary` leaves Python C-API symbols (Py*, _Py*) undefined,
+    as pythonfmu's FMI binary does: it runs only with libpython in the process's global
+    symbol scope.  Read with ``nm -D --undefined-only`` (binutils, which come with gcc)."""
+    if shutil.which("nm") is None:
+        raise CHostError("'nm' (binutils) not found: cannot tell whether the FMU binaries need "
+                         "libpython; install binutils or choose the setup (ld_preload, none)")
+    proc = subprocess.run(["nm", "-D", "--undefined-only", str(binary)], capture_output=True,
+                          text=True)
+    if proc.returncode != 0:
+        raise CHostError(f"nm -D {binary} failed: {proc.stderr.strip()}")
+    return any(line.split()[-1].startswith(("Py", "_Py"))
+               for line in proc.stdout.splitlines() if line.strip())
+
+
+def plan_binaries(plan):
+    """{component: its FMU binary} of the fmu lines of a plan file."""
+    out = {}
+    for line in Path(plan).read_text().splitlines():
+        fields = line.split(None, 5)
+        if len(fields) == 6 and fields[0] == "fmu":
+            _, name, identifier, _, _, folder = fields
+            out[name] = Path(folder) / "binaries" / "linux64" / f"{identifier}.so"
+    return out
+
+
+def auto_setup(plan):
+    """The setup a plan's FMUs need: "ld_preload" if any binary needs libpython, else
+    "none" (the host decides from the FMUs: nobody has to know which set they are)."""
+    missing = [f"'{n}' ({b})" for n, b in plan_binaries(plan).items() if not b.is_file()]
+    if missing:
+        raise CHostError(f"plan {plan}: no FMU binary for component {', '.join(missing)}")
+    return "ld_preload" if any(map(needs_libpython, plan_binaries(plan).values())) else "none"
+
+
 @dataclass
 class HostRun:
     returncode: int
@@ -227,26 +265,31 @@ class HostRun:
     csv_path: Path
     command: list
     env: dict  # the variables added to the environment
+    setup: str = ""  # the setup used ("auto" resolved)
 
 
 def host_environment(setup="ld_preload", libpython=None):
     """The environment variables the setup adds (LD_PRELOAD for "ld_preload", none else)."""
-    if setup not in SETUPS:
+    if setup not in SETUPS or setup == "auto":
         raise CHostError(f"setup {setup!r}: choose one of {', '.join(SETUPS)}")
     if setup == "ld_preload":
         return {"LD_PRELOAD": str(libpython or libpython_path())}
     return {}
 
 
-def run_host(host, plan, csv_path, setup="ld_preload", libpython=None, env=None, timeout=600,
+def run_host(host, plan, csv_path, setup="auto", libpython=None, env=None, timeout=600,
              wrapper=()):
     """Run the host on a plan; returns a HostRun (never raises for a failed run).
 
-    setup: how the FMUs get libpython - "ld_preload" (LD_PRELOAD=libpython), "dlopen" (the
-    host loads it with RTLD_GLOBAL: option -p), or "none" (the host was linked with it, or
-    the FMU binaries were made to need it).  env: the base environment (default os.environ).
+    setup: how the FMUs get libpython - "auto" (the default: "ld_preload" if an FMU binary
+    of the plan needs it, else "none", :func:`auto_setup`), "ld_preload"
+    (LD_PRELOAD=libpython), "dlopen" (the host loads it with RTLD_GLOBAL: option -p), or
+    "none" (no FMU needs it, the host was linked with it, or the FMU binaries were made to
+    need it).  env: the base environment (default os.environ).
     wrapper: a command prefix, e.g. ["valgrind", "--error-exitcode=99"].
     """
+    if setup == "auto":
+        setup = auto_setup(plan)
     added = host_environment(setup, libpython)
     cmd = [*wrapper, str(host)]
     if setup == "dlopen":
@@ -255,7 +298,7 @@ def run_host(host, plan, csv_path, setup="ld_preload", libpython=None, env=None,
     full_env = dict(os.environ if env is None else env)
     full_env.update(added)
     proc = subprocess.run(cmd, capture_output=True, text=True, env=full_env, timeout=timeout)
-    return HostRun(proc.returncode, proc.stderr, Path(csv_path), cmd, added)
+    return HostRun(proc.returncode, proc.stderr, Path(csv_path), cmd, added, setup)
 
 
 def run_plan(host, plan, csv_path, **kwargs):
@@ -267,7 +310,7 @@ def run_plan(host, plan, csv_path, **kwargs):
     return run.csv_path
 
 
-def run_scenario(scenario, out_dir, step=None, stop=None, setup="ld_preload"):
+def run_scenario(scenario, out_dir, step=None, stop=None, setup="auto"):
     """Compile the host, write the plan and run a scenario; returns the CSV path."""
     out_dir = Path(out_dir)
     host = compile_host(out_dir)

@@ -12,7 +12,9 @@ Install (Debian; the libcosimpy wheel links ``libtbb.so.12``, the ecospy wheel d
 Both tools load the FMUs into *this* Python process, so the pythonfmu binary finds the
 embedded interpreter's symbols without ``LD_PRELOAD``.  The ``ecos`` command-line program
 (``ecospy/binaries/ecos``) is a plain C++ executable: it segfaults on the first call into a
-pythonfmu FMU unless libpython is preloaded.  For reference, the command line that runs the
+pythonfmu FMU unless libpython is preloaded.  :func:`run_ecos_cli` runs it, preloading
+libpython only when an FMU of the SSP needs it (the compiled set, fmus/compiled/, needs
+nothing once every block is compiled).  For reference, the command line that runs the
 same experiment with it (after the parameter-set renaming described below) is::
 
     LD_PRELOAD=/root/.pyenv/versions/3.11.7/lib/libpython3.11.so.1.0 \\
@@ -481,3 +483,107 @@ def run_ecos(ssp_path, step, stop, variables, out_csv, log_level="warn"):
     return {"tool": tool, "loaded": _loaded(ssp_path, change),
             "changes": [change] if change else [], "parameter_set": set_name,
             "rows": len(times), "load_time": load_time, "run_time": run_time}
+
+
+# ------------------------------------------------------------------ the ecos command line
+def ecos_executable(folder):
+    """A runnable copy of ecospy's ``ecos`` program in folder (the wheel installs it without
+    the executable bit; it links only libtbb and the C/C++ runtime)."""
+    try:
+        import ecospy
+    except Exception as exc:
+        raise RuntimeError(f"ecos: cannot import ecospy ({exc}); pip install ecospy") from None
+    src = Path(ecospy.__file__).parent / "binaries" / "ecos"
+    if not src.is_file():
+        raise RuntimeError(f"ecos: the command-line program is not in the wheel ({src})")
+    exe = Path(folder) / "ecos"
+    shutil.copyfile(src, exe)
+    exe.chmod(0o755)
+    return exe
+
+
+def ssp_needs_libpython(path):
+    """True if an FMU of the SSP (archive or folder) has a Linux binary that needs libpython
+    (fltrack.toolchains.c_host.needs_libpython: Python symbols left undefined)."""
+    from .c_host import needs_libpython
+    with tempfile.TemporaryDirectory(prefix="fltrack-ssp-bin-") as tmp:
+        fmus = (sorted(Path(path).rglob("*.fmu")) if Path(path).is_dir() else [])
+        if not fmus:
+            with zipfile.ZipFile(path) as zf:
+                for name in zf.namelist():
+                    if name.endswith(".fmu"):
+                        out = Path(tmp) / f"{len(fmus)}.fmu"
+                        out.write_bytes(zf.read(name))
+                        fmus.append(out)
+        for k, fmu in enumerate(fmus):
+            with zipfile.ZipFile(fmu) as zf:
+                for name in zf.namelist():
+                    if name.startswith("binaries/linux64/") and name.endswith(".so"):
+                        so = Path(tmp) / f"{k}.so"
+                        so.write_bytes(zf.read(name))
+                        if needs_libpython(so):
+                            return True
+    return False
+
+
+def run_ecos_cli(ssp_path, step, stop, variables, out_csv, preload="auto", timeout=600):
+    """Run an .ssp archive (or SSP folder) with the ``ecos simulate`` command line and write
+    fltrack's CSV of the variables.  preload: "auto" (LD_PRELOAD of this interpreter's
+    libpython only if an FMU needs it: :func:`ssp_needs_libpython`), True or False.
+
+    Its CSV prints values with std::to_string (6 decimals: the values here differ from
+    :func:`run_ecos`'s by up to 5e-7 in absolute terms) and it stops when t + h > stopTime
+    on an accumulated time, so it is asked for stop + step / 2.  Returns the info dict of
+    :func:`run_ecos` plus "preloaded" (the LD_PRELOAD given, or None)."""
+    import os
+    import subprocess
+    from .c_host import libpython_path
+    tool = "ecos"
+    names = _split(variables, tool)
+    ssd_text, ssv_files = _read_ssd(ssp_path, tool)
+    bindings, start = _bindings(ssd_text, ssv_files, tool)
+    n = _steps(start, step, stop, tool)
+    text, files, set_name, change = _sets_for_ecos(ssd_text, ssv_files, bindings)
+    if preload == "auto":
+        preload = ssp_needs_libpython(ssp_path)
+    env = {k: v for k, v in os.environ.items() if k != "LD_PRELOAD"}
+    if preload:
+        env["LD_PRELOAD"] = str(libpython_path())
+    with tempfile.TemporaryDirectory(prefix="fltrack-ecos-cli-") as tmp, \
+            _working_copy(ssp_path, text, files) as path:
+        exe = ecos_executable(tmp)
+        cmd = [str(exe), "simulate", "--path", str(path), "--stepSize", repr(float(step)),
+               "--startTime", repr(float(start)), "--stopTime", repr(float(stop) + 0.5 * step),
+               "-l", "warn"] + (["--parameterSet", set_name] if set_name else [])
+        t_run = _time.perf_counter()
+        proc = subprocess.run(cmd, cwd=tmp, env=env, capture_output=True, text=True,
+                              timeout=timeout)
+        run_time = _time.perf_counter() - t_run
+        how = "with LD_PRELOAD of libpython" if preload else "without libpython preloaded"
+        if proc.returncode != 0:
+            raise RuntimeError(f"{tool}: the command line exited with status {proc.returncode} "
+                               f"({how}):\n{proc.stderr[-2000:]}")
+        csvs = sorted(Path(tmp).glob("*.csv"))
+        if len(csvs) != 1:
+            raise RuntimeError(f"{tool}: expected one CSV from the command line, found "
+                               f"{[c.name for c in csvs]}\n{proc.stderr[-2000:]}")
+        lines = csvs[0].read_text().splitlines()
+    header = lines[0].split(", ")
+    index = {}
+    for j, col in enumerate(header):
+        if col.endswith("]") and "::" in col:
+            index[col[:col.rindex("[")]] = j
+    missing = [f"{c}.{v}" for c, v in names if f"{c}::{v}" not in index]
+    if missing:
+        raise RuntimeError(f"{tool}: the command line's CSV has no column for {missing}")
+    rows = [line.split(", ") for line in lines[1:] if line.strip()]
+    times = [float(r[header.index("time")]) for r in rows]
+    if len(rows) != n + 1 or abs(times[-1] - stop) > 1e-6 * step:
+        raise RuntimeError(f"{tool}: the command line wrote {len(rows)} rows to t = "
+                           f"{times[-1] if times else None!r} s, not {n + 1} to {stop} s")
+    columns = [[float(r[index[f"{c}::{v}"]]) for r in rows] for c, v in names]
+    _write_csv(out_csv, [f"{c}.{v}" for c, v in names], times, columns, tool)
+    return {"tool": "ecos (command line)", "loaded": _loaded(ssp_path, change),
+            "changes": [change] if change else [], "parameter_set": set_name,
+            "rows": len(times), "run_time": run_time,
+            "preloaded": env.get("LD_PRELOAD")}
