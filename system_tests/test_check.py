@@ -117,18 +117,29 @@ def kinds(found, severity=WARNING):
 
 
 # ---------------------------------------------------------------------- fltrack's FMUs
-def test_fltracks_fmus_have_no_finding_and_run(fmus, fmus3, c_plant_fmu, compiled_plant_fmu,
-                                               compiled_controller_fmu, capsys):
-    """All nine (FMI 2 CS, FMI 3 ME + CS, the C plant, the compiled plant and controller):
-    zero errors, zero warnings."""
+def test_fltracks_fmus_have_no_finding_and_run(fmus, fmus3, c_plant_fmu, compiled_fmus, capsys):
+    """All of them (FMI 2 CS, FMI 3 ME + CS, the C plant, the compiled FMU of every block
+    the registry marks compiled): zero errors, zero warnings -- fmpy validate and fmutool
+    -check among the gates (fmutool not installed would be a warning)."""
     code, out = run_check(capsys, c_plant_fmu.parent)
     assert code == 0, out
-    paths = (sorted(fmus.values()) + sorted(fmus3.values())
-             + [c_plant_fmu, compiled_plant_fmu, compiled_controller_fmu])
+    paths = (sorted(fmus.values()) + sorted(fmus3.values()) + [c_plant_fmu]
+             + sorted(compiled_fmus.values()))
     for path in paths:
         assert f"{path}: 0 errors, 0 warnings\n  {YES}\n" in out, out
     assert "warning:" not in out and "error:" not in out
-    assert out.count(YES) == len(paths) == 9
+    assert out.count(YES) == len(paths) == 7 + len(compiled_fmus) >= 9
+
+
+def test_the_compiled_set_passes_the_gates_on_its_own(compiled_fmus, capsys):
+    """`fltrack check fmus/compiled` (the folder alone, as a toolchain would receive it):
+    fmpy validate, fmutool -check, the audit and the probe find nothing."""
+    from fltrack.toolchains.compliance import fmpy_findings, fmutool_findings
+    folder = next(iter(compiled_fmus.values())).parent
+    code, out = run_check(capsys, folder)
+    assert code == 0 and out.count(YES) == len(compiled_fmus), out
+    for path in compiled_fmus.values():
+        assert fmpy_findings(path) == [] and fmutool_findings(path) == [], path
 
 
 # ---------------------------------------------------------------------- other tools' FMUs

@@ -5,8 +5,9 @@ Bounds:
   tolerances (1e-10): the same equations, once through the FMI layer and once by direct
   calls, so the solvers take the same steps and the difference is rounding.  Bound 1e-6 m
   (the issue's); measured 0.0 m over 40 s with the FMI 3.0 FMUs (the arithmetic is the same,
-  bit for bit) and 2.7e-13 m with the independent C plant (another implementation of the
-  same equations).
+  bit for bit), 0.0 m with the compiled set (FMI 2.0 ME of the compiled plant and controller,
+  the same arithmetic again) and 2.7e-13 m with the independent C plant (another
+  implementation of the same equations).
 * co-simulation against the coupled-ME reference: first order in h (zero-order hold of the
   exchanged signals, docs/convergence.md), so the fitted order over h <= 5 ms must lie in
   [0.8, 1.2] for Gauss-Seidel.
@@ -39,12 +40,14 @@ def me_run(case, tmp_path, stop=STOP, overrides=None, record=(), system=None, **
 
 
 @pytest.fixture(scope="module")
-def ready(fmus, fmus3, c_plant_fmu):
+def ready(fmus, fmus3, c_plant_fmu, compiled_fmus):
     return True
 
 
-@pytest.mark.parametrize("case", ["case_iii", "case_iii_cplant"])
+@pytest.mark.parametrize("case", ["case_iii", "case_iii_cplant", "case_iii_compiled"])
 def test_coupled_me_matches_the_monolithic_reference(ready, tmp_path, case):
+    """Also with the compiled set: its FMI 2.0 Model Exchange interfaces (fmus/compiled/)
+    and the FMI 3.0 ME twin of each block without a compiled FMU."""
     me, result = me_run(case, tmp_path)
     assert result.completed, result.error
     res = Results(result.csv_path)
@@ -54,6 +57,7 @@ def test_coupled_me_matches_the_monolithic_reference(ready, tmp_path, case):
                     rtol=1e-10, atol=1e-10)
     o_ref = np.stack([ref.column(c) for c in POSITION], axis=1)
     diff = np.linalg.norm(res.vector("plant.o_world") - o_ref, axis=1).max()
+    print(f"\n{case}: max |coupled ME - monolithic| over {STOP} s = {diff!r} m")
     assert diff <= 1e-6, diff
     # the run really moved: the vehicle starts upside down at (-50, -50, -50)
     assert np.linalg.norm(res.vector("plant.o_world")[-1] - [-50, -50, -50]) > 10.0
