@@ -159,3 +159,22 @@ def test_fmu_error_names_component_and_function(host, fmus, tmp_path):
     assert run.returncode == 1, run.stderr
     assert "mass must be > 0 kg" in run.stderr            # the FMU's own log message
     assert "fmi2_host: component 'plant': fmi2" in run.stderr
+
+
+def test_the_compiled_loop_runs_without_python_clean_under_valgrind(compiled_fmus, host, plans,
+                                                                    master_csv, tmp_path):
+    """Case (iii) of the compiled set in the C host, an empty environment, nothing preloaded
+    (the default setup decides so from the binaries), under valgrind's memcheck when it is
+    there (leaks included): no Python anywhere in the process, the Python master's CSV byte
+    for byte over SHORT_STOP."""
+    import shutil
+    if not all(b.compiled for b in BLOCKS):
+        pytest.skip("a block without a compiled FMU keeps Python in the compiled set")
+    wrapper = (["valgrind", "--error-exitcode=99", "--leak-check=full", "-q"]
+               if shutil.which("valgrind") else [])
+    run = run_host(host, plans(SHORT_STOP, "case_iii_compiled"), tmp_path / "c_host.csv",
+                   env={}, wrapper=wrapper)
+    assert_clean(run)
+    assert run.setup == "none" and run.env == {}
+    assert "python" not in run.stderr.lower()
+    assert_identical(run.csv_path, master_csv(SHORT_STOP))
