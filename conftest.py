@@ -9,7 +9,7 @@ ROOT = Path(__file__).resolve().parent
 #: fixtures that build FMUs: a test that uses none of them (directly or through another
 #: fixture) and is not a system test is a unit test (``make unit``)
 FMU_FIXTURES = {"fmus", "fmus3", "c_plant_fmu", "compiled_plant_fmu", "compiled_controller_fmu",
-                "compiled_fmus"}
+                "compiled_exosystem_fmu", "compiled_fmus"}
 
 
 def pytest_collection_modifyitems(config, items):
@@ -69,3 +69,9 @@ def compiled_fmus():
     from fltrack.build.compiled import build_compiled
     return {b.name: build_compiled(b.name, ROOT / "fmus" / "compiled") for b in BLOCKS
             if b.compiled}
+
+
+@pytest.fixture(scope="session")
+def compiled_exosystem_fmu(compiled_fmus):
+    """fmus/compiled/exosystem.fmu: the exosystem generated from its core (CasADi, gcc)."""
+    return compiled_fmus["exosystem"]
