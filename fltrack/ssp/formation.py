@@ -18,6 +18,7 @@ from pathlib import Path
 from ..exosystem.interface import GEN_GROUPS, N_PORTS
 from .files import (ComponentDef, Connection, SspError, SystemDef, ssd_bytes, ssv_bytes,
                     write_files)
+from .sets import FMU_SETS, PYTHON, fmu_source, set_folder, set_scenario_files
 from .quadrotor import (CONTROLLER, EXOSYSTEM, PLANT, SECTION_IV, vector_values, connectors_of,
                       loop_connections, parameters_of, typed)
 
@@ -172,9 +173,10 @@ def _initial_estimate(exo, phase_error):
     return out
 
 
-def formation_system(f, fmu_dir="../../fmus"):
+def formation_system(f, fmu_dir="../../fmus", fmu_set=PYTHON):
     """The SystemDef: 3 components per agent, the loop wiring, the consensus wiring.
-    Components declare connectors only for the variables that are connected or bound."""
+    Components declare connectors only for the variables that are connected or bound; their
+    sources are the FMUs of fmu_set (sets.py)."""
     comps, cons = [], []
     for a, b in zip(f.names, f.offsets):
         plant, exo, ctrl = f.components(a)
@@ -188,11 +190,11 @@ def formation_system(f, fmu_dir="../../fmus"):
             exo_values.update(_initial_estimate(exo_values, f.phase_error))
         plant_values = {**SECTION_IV["plant"], **vector_values("o0_world", start)}
         comps += [
-            ComponentDef(plant, f"{fmu_dir}/plant.fmu", Path(), connectors_of(PLANT),
+            ComponentDef(plant, fmu_source(fmu_dir, "plant", fmu_set), Path(), connectors_of(PLANT),
                          parameters_of(PLANT, plant_values)),
-            ComponentDef(exo, f"{fmu_dir}/exosystem.fmu", Path(), connectors_of(EXOSYSTEM),
+            ComponentDef(exo, fmu_source(fmu_dir, "exosystem", fmu_set), Path(), connectors_of(EXOSYSTEM),
                          parameters_of(EXOSYSTEM, exo_values)),
-            ComponentDef(ctrl, f"{fmu_dir}/controller.fmu", Path(), connectors_of(CONTROLLER),
+            ComponentDef(ctrl, fmu_source(fmu_dir, "controller", fmu_set), Path(), connectors_of(CONTROLLER),
                          parameters_of(CONTROLLER, SECTION_IV["controller"])),
         ]
         cons += loop_connections(plant, exo, ctrl)
@@ -251,13 +253,20 @@ def formation_record(f):
 
 
 def write_formation(folder, f, fmu_dir="../../fmus", scenario_dir=None, prefix="formation",
-                    cases=("nominal", "disturbed", "mismatch"), force=False, unchanged=None):
+                    cases=("nominal", "disturbed", "mismatch"), force=False, unchanged=None,
+                    fmu_sets=FMU_SETS):
     """Write SystemStructure.ssd and the cases' .ssv (nominal, disturbed, mismatch) into
-    folder and, if scenario_dir is given, one scenario TOML per case there.  Returns the
-    paths.  Existing files with other content (the committed scenarios) are overwritten only
-    with force (:func:`fltrack.ssp.files.write_files`)."""
+    folder and, if scenario_dir is given, one scenario TOML per case there; for every other
+    set of fmu_sets, its system in its own folder beside folder (formation_compiled/) and
+    its scenarios (<prefix>_<case>_compiled.toml, sets.py).  Returns the paths.  Existing
+    files with other content (the committed scenarios) are overwritten only with force
+    (:func:`fltrack.ssp.files.write_files`)."""
     folder = Path(folder)
+    others = [s for s in fmu_sets if s != PYTHON]
     files = {folder / "SystemStructure.ssd": ssd_bytes(formation_system(f, fmu_dir))}
+    for fmu_set in others:
+        files[set_folder(folder, fmu_set) / "SystemStructure.ssd"] = ssd_bytes(
+            formation_system(f, fmu_dir, fmu_set))
     ifaces = interfaces_of(f)
     for label, values in formation_cases(f).items():
         if label in cases:
@@ -275,6 +284,8 @@ def write_formation(folder, f, fmu_dir="../../fmus", scenario_dir=None, prefix="
                 "[experiment]\nstart = 0.0\nstop = 40.0\nstep = 0.01\noutput_interval = 0.05\n"
                 'algorithm = "gauss-seidel"\n\n'
                 f"[record]\nvariables = [\n    {rec},\n]\n").encode()
+        tomls = {p: data.decode() for p, data in files.items() if p.suffix == ".toml"}
+        files.update(set_scenario_files(tomls, sysrel.as_posix(), fmu_sets=others))
     return write_files(files, force, unchanged)
 
 

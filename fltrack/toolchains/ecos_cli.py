@@ -59,9 +59,16 @@ def ecos_program(name="ecos", log=lambda line: None):
 
 
 def command(args, log=lambda line: None):
-    """(argv, env) that run ``ecos args`` with libpython preloaded."""
+    """(argv, env) that run ``ecos args`` with libpython preloaded, unless the SSP of
+    ``--path`` has no FMU that needs it (libcosim_ecos.ssp_needs_libpython: the compiled set)."""
     exe = ecos_program("ecos", log)
     ecos_program("proxyfmu", log)
+    args = list(args)
+    if "--path" in args[:-1]:
+        from .libcosim_ecos import ssp_needs_libpython
+        path = Path(args[args.index("--path") + 1])
+        if path.exists() and not ssp_needs_libpython(path):
+            return [str(exe), *args], {k: v for k, v in os.environ.items() if k != "LD_PRELOAD"}
     try:
         lib = libpython_path()
     except CHostError as exc:
