@@ -7,6 +7,7 @@ protocol: instantiate, setup, set_parameters, configure(inputs, outputs), enter_
 exit_init, set_inputs, get_outputs, do_step, save_state / restore_state / free_state, close."""
 import ctypes
 import math
+from functools import partial
 from operator import itemgetter
 from pathlib import Path
 
@@ -31,6 +32,19 @@ def core_for(ref):
         raise MasterError(f"no in-process model core for '{ref}': the core loop runs only "
                           f"fltrack's own models ({', '.join(b.model_name for b in blocks.BLOCKS)})")
     return block.core_class
+
+
+#: a C function returning int, called with ctypes objects only (see FmuInstance.configure)
+_INT_FUNCTION = ctypes.CFUNCTYPE(ctypes.c_int)
+_double = ctypes.c_double
+_TRUE = ctypes.c_int(1)
+
+
+def _raw_call(function):
+    """The C function behind one of fmpy's ctypes functions, without argument conversion:
+    every argument must be passed as the ctypes object of its C type (arrays for pointers).
+    The function's library stays loaded as long as the fmpy object that loaded it."""
+    return _INT_FUNCTION(ctypes.cast(function, ctypes.c_void_p).value)
 
 
 class FmuInstance:
@@ -108,28 +122,37 @@ class FmuInstance:
         self._in_val = (fmi2Real * len(inputs))()
         self._out_vr = (fmi2ValueReference * len(outputs))(*[v[n].vr for n in outputs])
         self._out_val = (fmi2Real * len(outputs))()
-        self._set = self._raw["fmi2SetReal"]
-        self._get = self._raw["fmi2GetReal"]
-        self._step = self._raw["fmi2DoStep"]
         self._inputs = inputs
+        # The stepping hot path calls the three functions through prototypes without
+        # argtypes, every argument a ctypes object built here once and bound with
+        # functools.partial: fmpy's prototypes check and convert each argument on every call
+        # (POINTER(fmi2ValueReference), size_t, ...), about 0.5 us of a 0.8 us fmi2GetReal
+        # (benchmarks/bench_compiled_loop.py).  The same C functions get the same values.
+        comp = ctypes.c_void_p(self.component)
+        self._set = partial(_raw_call(self._raw["fmi2SetReal"]), comp, self._in_vr,
+                            ctypes.c_size_t(self._n_in), self._in_val)
+        self._get = partial(_raw_call(self._raw["fmi2GetReal"]), comp, self._out_vr,
+                            ctypes.c_size_t(self._n_out), self._out_val)
+        self._step = partial(_raw_call(self._raw["fmi2DoStep"]), comp)
 
     def set_inputs(self, values, t):
         if self._n_in:
             self._in_val[:] = values
-            st = self._set(self.component, self._in_vr, self._n_in, self._in_val)
+            st = self._set()
             if st > FMI_WARNING:
                 self._check(st, "fmi2SetReal", t)
 
     def get_outputs(self, t):
         if not self._n_out:
             return []
-        st = self._get(self.component, self._out_vr, self._n_out, self._out_val)
+        st = self._get()
         if st > FMI_WARNING:
             self._check(st, "fmi2GetReal", t)
         return self._out_val  # reused buffer: read before the next get of this instance
 
     def do_step(self, t, h):
-        st = self._step(self.component, t, h, 1)
+        # noSetFMUStatePriorToCurrentCommunicationPoint = fmi2True
+        st = self._step(_double(t), _double(h), _TRUE)
         if st > FMI_WARNING:
             self._check(st, "fmi2DoStep", t)
 
@@ -254,38 +277,45 @@ class Fmu3Instance:
         self._in_val = (ctypes.c_double * max(1, len(inputs)))()
         self._out_vr = (ctypes.c_uint32 * max(1, len(outputs)))(*[v[n].vr for n in outputs])
         self._out_val = (ctypes.c_double * max(1, len(outputs)))()
-        self._set = self._raw["fmi3SetFloat64"]
-        self._get = self._raw["fmi3GetFloat64"]
-        self._step = self._raw["fmi3DoStep"]
         self._flags = [ctypes.c_bool() for _ in range(3)]
         self._last = ctypes.c_double()
+        # prebuilt ctypes arguments, as FmuInstance.configure explains
+        comp, n_in, n_out = ctypes.c_void_p(self.component), ctypes.c_size_t(self._n_in), \
+            ctypes.c_size_t(self._n_out)
+        self._set = partial(_raw_call(self._raw["fmi3SetFloat64"]), comp, self._in_vr, n_in,
+                            self._in_val, n_in)
+        self._get = partial(_raw_call(self._raw["fmi3GetFloat64"]), comp, self._out_vr, n_out,
+                            self._out_val, n_out)
         self._flag_refs = [ctypes.byref(b) for b in self._flags] + [ctypes.byref(self._last)]
+        # noSetFMUStatePriorToCurrentPoint = false, then the four flags it returns
+        self._step = partial(_raw_call(self._raw["fmi3DoStep"]), comp)
+        self._step_flags = (ctypes.c_bool(False), *self._flag_refs)
 
     def set_inputs(self, values, t):
         if self._n_in:
             self._in_val[:self._n_in] = values
-            st = self._set(self.component, self._in_vr, self._n_in, self._in_val, self._n_in)
+            st = self._set()
             if st > FMI_WARNING:
                 self._check(st, "fmi3SetFloat64", t)
 
     def get_outputs(self, t):
         if not self._n_out:
             return []
-        st = self._get(self.component, self._out_vr, self._n_out, self._out_val, self._n_out)
+        st = self._get()
         if st > FMI_WARNING:
             self._check(st, "fmi3GetFloat64", t)
         return self._out_val  # reused buffer: read before the next get of this instance
 
     def do_step(self, t, h):
-        st = self._step(self.component, t, h, False, *self._flag_refs)
+        st = self._step(_double(t), _double(h), *self._step_flags)
         if st > FMI_WARNING:
             self._check(st, "fmi3DoStep", t)
-        event, terminate, early = (b.value for b in self._flags)
-        if terminate:
+        _, terminate, early = self._flags
+        if terminate.value:
             raise MasterError(f"component '{self.name}' ({Path(self.path).name}): fmi3DoStep "
                               f"asked to terminate the simulation at t = {t + h:.6g} s",
                               component=self.name, time=t + h, log=self._logger.messages(self.name))
-        if early:
+        if early.value:
             raise MasterError(f"component '{self.name}': fmi3DoStep returned early at t = "
                               f"{self._last.value:.6g} s although early return was not allowed",
                               component=self.name, time=t)
