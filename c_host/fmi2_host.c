@@ -460,23 +460,62 @@ static void exchange(double t, int timed)
 }
 
 /* ------------------------------------------------------------------ CSV */
+/* x correctly rounded to p <= 17 significant digits, written as "%.{p-1}e" writes it (the
+ * digits, then "e" and the exponent), made from d17[0..16], x's 17 digits as "%.16e" wrote
+ * them, exponent e17.  Rounding d17 rounds x the same way unless the dropped digits of d17
+ * are exactly 5000...: x and d17 lie on the same side of every p-digit midpoint (the
+ * midpoint has at most 17 digits, so rounding to 17 cannot cross it), and only at the
+ * midpoint itself can they differ; there printf rounds x itself (ties of x to even). */
+static void rounded(double x, const char *d17, int e17, int p, char *out, size_t size)
+{
+    char d[18];
+    int k, e = e17, tie;
+    memcpy(d, d17, 17);
+    if (p < 17) {
+        tie = d17[p] == '5';
+        for (k = p + 1; tie && k < 17; k++) tie = d17[k] == '0';
+        if (tie) {
+            snprintf(out, size, "%.*e", p - 1, x);
+            return;
+        }
+        if (d17[p] >= '5') {                  /* above the midpoint: up, carrying */
+            for (k = p - 1; k >= 0 && d[k] == '9'; k--) d[k] = '0';
+            if (k >= 0) d[k]++;
+            else { d[0] = '1'; e++; }        /* 99...9 -> 10...0 */
+        }
+    }
+    d[p] = '\0';
+    snprintf(out, size, "%c%s%se%+03d", d[0], p > 1 ? "." : "", d + 1, e);
+}
+
 /* The shortest decimal digits of |x| (x finite) that read back as x: digits[0..*nd-1]
- * (no trailing zeros) and decimal exponent *e, |x| = d0.d1d2... * 10^e. */
+ * (no trailing zeros) and decimal exponent *e, |x| = d0.d1d2... * 10^e.  One printf of 17
+ * digits; the shorter roundings are made from them (rounded) and read back with strtod. */
 static void shortest_digits(double x, char *digits, int *nd, int *e)
 {
-    char tmp[40];
+    char tmp[40], d17[18];
     const char *s;
-    int lo = 1, hi = 17, p, n = 0;
+    int lo = 1, hi = 17, p, n = 0, e17;
     uint64_t bits;
     if (x < 0) x = -x;
-    /* correctly rounded p digits read back for every p >= the shortest: binary search */
+    snprintf(tmp, sizeof tmp, "%.16e", x);
+    for (s = tmp; *s != 'e'; s++)
+        if (isdigit((unsigned char)*s)) d17[n++] = *s;
+    e17 = atoi(s + 1);
+    n = 0;
+#define READS_BACK(q) (rounded(x, d17, e17, (q), tmp, sizeof tmp), strtod(tmp, NULL) == x)
+    /* correctly rounded p digits read back for every p >= the shortest.  A computed value
+     * mostly needs 16 or 17 digits: try 16 and 15 first, then bisect the rest */
+    if (!READS_BACK(16)) lo = 17;
+    else if (!READS_BACK(15)) lo = hi = 16;
+    else hi = 15;
     while (lo < hi) {
         p = (lo + hi) / 2;
-        snprintf(tmp, sizeof tmp, "%.*e", p - 1, x);
-        if (strtod(tmp, NULL) == x) hi = p;
+        if (READS_BACK(p)) hi = p;
         else lo = p + 1;
     }
-    snprintf(tmp, sizeof tmp, "%.*e", lo - 1, x);
+#undef READS_BACK
+    rounded(x, d17, e17, lo, tmp, sizeof tmp);
     memcpy(&bits, &x, sizeof bits);
     if (lo > 1 && (bits & 0xFFFFFFFFFFFFFull) == 0) {
         /* a power of two: the interval of values reading back as x is asymmetric, and a
