@@ -40,7 +40,7 @@ from .errors import MasterError, suggest
 from .exchange import ExchangePlan, LoopOptions, convert, gather, runs
 from .experiment import ALGORITHMS, Experiment, Progress, Result
 from .fmi_log import FmiLogger
-from .instances import CoreInstance, Fmu3Instance, FmuInstance, core_for
+from .instances import CoreInstance, Fmu3Instance, FmuInstance, core_for, direct_inputs
 from .model_exchange import MeCsInstance, SolverOptions
 from .model_info import model_info_from_interface
 from .system import model_infos, read_with_parameters, unpack
@@ -289,10 +289,16 @@ class CoSimulation:
         conversions = plan.conversions
         blocks = plan.blocks
 
+        # inputs copied buffer to buffer where every source is an FMU (instances.direct_inputs)
+        direct = [None if plan.loops or conversions[i] or src is None
+                  else direct_inputs(inst[i], src, inst) for i, src in enumerate(sources)]
+
         def step_one(i, t, h):
             c = inst[i]
             src = sources[i]
-            if src is not None:
+            if direct[i] is not None:
+                direct[i](t)
+            elif src is not None:
                 if len(src) == 1:
                     a, b, e = src[0]
                     values = outs[a][b:e]

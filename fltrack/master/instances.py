@@ -138,9 +138,13 @@ class FmuInstance:
     def set_inputs(self, values, t):
         if self._n_in:
             self._in_val[:] = values
-            st = self._set()
-            if st > FMI_WARNING:
-                self._check(st, "fmi2SetReal", t)
+            self.set_buffered_inputs(t)
+
+    def set_buffered_inputs(self, t):
+        """fmi2SetReal of the input buffer as it is (see :func:`direct_inputs`)."""
+        st = self._set()
+        if st > FMI_WARNING:
+            self._check(st, "fmi2SetReal", t)
 
     def get_outputs(self, t):
         if not self._n_out:
@@ -294,9 +298,13 @@ class Fmu3Instance:
     def set_inputs(self, values, t):
         if self._n_in:
             self._in_val[:self._n_in] = values
-            st = self._set()
-            if st > FMI_WARNING:
-                self._check(st, "fmi3SetFloat64", t)
+            self.set_buffered_inputs(t)
+
+    def set_buffered_inputs(self, t):
+        """fmi3SetFloat64 of the input buffer as it is (see :func:`direct_inputs`)."""
+        st = self._set()
+        if st > FMI_WARNING:
+            self._check(st, "fmi3SetFloat64", t)
 
     def get_outputs(self, t):
         if not self._n_out:
@@ -347,6 +355,39 @@ class Fmu3Instance:
             self.fmu.freeLibrary()
         except Exception:
             pass
+
+
+_memmove = ctypes.CFUNCTYPE(ctypes.c_void_p)(ctypes.cast(ctypes.memmove, ctypes.c_void_p).value)
+
+
+def direct_inputs(dst, source_runs, instances):
+    """For an FMU instance dst whose inputs all come from FMU instances (FMI 2 or 3, with
+    no unit conversion): a callable(t) that copies the sources' output buffers (what their
+    last get_outputs returned) straight into dst's input buffer, one memmove per run of
+    :func:`fltrack.master.exchange.runs` (source, first, stop), and sets them with one
+    fmi2SetReal / fmi3SetFloat64 -- what set_inputs(gather(outs, runs), t) does, without
+    making a Python float of each value.  None when this does not apply."""
+    kinds = (FmuInstance, Fmu3Instance)
+    if not (isinstance(dst, kinds) and source_runs
+            and all(isinstance(instances[a], kinds) for a, _, _ in source_runs)):
+        return None
+    size = ctypes.sizeof(ctypes.c_double)
+    at = ctypes.addressof(dst._in_val)
+    copies = []
+    for a, b, e in source_runs:
+        src = ctypes.addressof(instances[a]._out_val) + b * size
+        copies.append(partial(_memmove, ctypes.c_void_p(at), ctypes.c_void_p(src),
+                              ctypes.c_size_t((e - b) * size)))
+        at += (e - b) * size
+    if at != ctypes.addressof(dst._in_val) + dst._n_in * size:
+        raise MasterError(f"internal error: the links into '{dst.name}' do not fill its inputs")
+    send = dst.set_buffered_inputs
+
+    def copy_and_set(t):
+        for copy in copies:
+            copy()
+        send(t)
+    return copy_and_set
 
 
 class CoreInstance:
