@@ -43,6 +43,8 @@ bench: build
 	$(BIN)/python benchmarks/bench_adaptive.py
 	$(BIN)/python benchmarks/bench_verify.py
 	$(BIN)/python benchmarks/bench_swaps.py
+	$(BIN)/python benchmarks/bench_compiled.py
+	$(BIN)/python benchmarks/bench_compiled_loop.py
 
 verify: build
 	$(BIN)/fltrack verify case_iii --out results/case_iii-verify

@@ -69,3 +69,24 @@ def test_every_status_is_checked_and_named(compiled_plant_fmu):
         assert exc.value.component == "plant"
     finally:
         inst.close()
+
+
+def test_direct_inputs_copy_what_gather_would_set(compiled_plant_fmu):
+    from fltrack.master.exchange import gather
+    from fltrack.master.instances import CoreInstance, core_for, direct_inputs
+    a, _, _, _ = _instance(compiled_plant_fmu)
+    b, _, ins, _ = _instance(compiled_plant_fmu)
+    try:
+        a.set_inputs(U, 0.0)
+        a.do_step(0.0, 0.01)
+        outs = [a.get_outputs(0.01), b.get_outputs(0.0)]
+        runs = [(0, 3, 7), (0, 0, 3), (0, 12, 15)]       # 4 + 3 + 3 = the 10 inputs of b
+        copy = direct_inputs(b, runs, [a, b])
+        copy(0.01)
+        assert list(b._in_val) == gather(outs, runs) and any(b._in_val)
+        core = CoreInstance("core", core_for("plant"), a.info)
+        assert direct_inputs(b, runs, [core, b]) is None     # a source that is no FMU
+        assert direct_inputs(b, [], [a, b]) is None
+    finally:
+        a.close()
+        b.close()
