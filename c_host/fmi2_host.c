@@ -57,6 +57,7 @@
 #include <ctype.h>
 #include <dlfcn.h>
 #include <errno.h>
+#include <float.h>
 #include <math.h>
 #include <stdarg.h>
 #include <stdint.h>
@@ -488,9 +489,32 @@ static void rounded(double x, const char *d17, int e17, int p, char *out, size_t
     snprintf(out, size, "%c%s%se%+03d", d[0], p > 1 ? "." : "", d + 1, e);
 }
 
+/* strtod(s) for s as rounded() writes it (digits, "e", exponent): the digits as an integer
+ * m and s = m * 10^k; when m <= 2^53 and |k| <= 22 both m and 10^|k| are doubles exactly, and
+ * one IEEE multiplication or division rounds their exact product or quotient correctly,
+ * as strtod does (Clinger's fast path; needs double arithmetic in double precision,
+ * FLT_EVAL_METHOD 0, as on x86-64).  Otherwise strtod. */
+static double read_back(const char *s)
+{
+#if defined(FLT_EVAL_METHOD) && FLT_EVAL_METHOD == 0
+    static const double pow10[] = {1e0, 1e1, 1e2, 1e3, 1e4, 1e5, 1e6, 1e7, 1e8, 1e9, 1e10,
+                                   1e11, 1e12, 1e13, 1e14, 1e15, 1e16, 1e17, 1e18, 1e19,
+                                   1e20, 1e21, 1e22};
+    uint64_t m = 0;
+    int nd = 0, k;
+    const char *c;
+    for (c = s; *c != 'e'; c++)
+        if (isdigit((unsigned char)*c)) { m = 10 * m + (uint64_t)(*c - '0'); nd++; }
+    k = atoi(c + 1) - (nd - 1);
+    if (m <= (UINT64_C(1) << 53) && k >= -22 && k <= 22)
+        return k >= 0 ? (double)m * pow10[k] : (double)m / pow10[-k];
+#endif
+    return strtod(s, NULL);
+}
+
 /* The shortest decimal digits of |x| (x finite) that read back as x: digits[0..*nd-1]
  * (no trailing zeros) and decimal exponent *e, |x| = d0.d1d2... * 10^e.  One printf of 17
- * digits; the shorter roundings are made from them (rounded) and read back with strtod. */
+ * digits; the shorter roundings are made from them (rounded) and read back (read_back). */
 static void shortest_digits(double x, char *digits, int *nd, int *e)
 {
     char tmp[40], d17[18];
@@ -503,7 +527,7 @@ static void shortest_digits(double x, char *digits, int *nd, int *e)
         if (isdigit((unsigned char)*s)) d17[n++] = *s;
     e17 = atoi(s + 1);
     n = 0;
-#define READS_BACK(q) (rounded(x, d17, e17, (q), tmp, sizeof tmp), strtod(tmp, NULL) == x)
+#define READS_BACK(q) (rounded(x, d17, e17, (q), tmp, sizeof tmp), read_back(tmp) == x)
     /* correctly rounded p digits read back for every p >= the shortest.  A computed value
      * mostly needs 16 or 17 digits: try 16 and 15 first, then bisect the rest */
     if (!READS_BACK(16)) lo = 17;
