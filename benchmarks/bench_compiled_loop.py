@@ -31,6 +31,7 @@ import argparse
 import ctypes
 import csv
 import io
+import os
 import re
 import statistics
 import subprocess
@@ -85,11 +86,11 @@ def compiled_scenario(name, folder, blocks):
     return toml
 
 
-def master_run(scenario, csv_path):
-    """(Result.wall_time, load seconds, the CoSimulation's infos) of one run."""
+def master_run(scenario, csv_path, output_interval=None):
+    """(Result.wall_time, load seconds, the CoSimulation) of one run."""
     from fltrack.master import CoSimulation
     from fltrack.studies.scenario import load_scenario, with_options
-    sc = with_options(load_scenario(scenario), stop=STOP)
+    sc = with_options(load_scenario(scenario), stop=STOP, output_interval=output_interval)
     t0 = time.perf_counter()
     sim = CoSimulation(sc.system, sc.parameter_sets(), sc.record)
     sim._load()
@@ -213,6 +214,7 @@ def main():
     fmus = {b: build_compiled(b) for b in blocks}
     all_compiled = len(blocks) == 3
     print(f"machine: {lscpu()}")
+    print("load average (1, 5, 15 min) at the start: %.1f %.1f %.1f" % os.getloadavg())
     print(f"compiled blocks: {', '.join(blocks)}"
           + ("" if all_compiled else f"; Python FMU: "
              f"{', '.join(b for b in ('plant', 'exosystem', 'controller') if b not in blocks)}"))
@@ -282,22 +284,30 @@ def main():
               f"{(med(per) - med(per_loop)) * STEPS / (rows - rows2):.1f} us in the host")
         # (c) the formation
         if args.skip_formation:
+            print("load average (1, 5, 15 min) at the end: %.1f %.1f %.1f" % os.getloadavg())
             return
         ftoml = compiled_scenario("formation_nominal", tmp / "formation", blocks)
-        fw = {"python": [], "compiled": []}
+        fw = {"python": [], "compiled": [], "compiled, rows at 0 and 40 s only": []}
         for rep in range(max(1, args.repeat // 2)):
             for kind, sc in (("python", "formation_nominal"), ("compiled", ftoml)):
                 fw[kind].append(master_run(sc, tmp / f"f_{kind}.csv")[0])
-        fp, fc = med(fw["python"]), med(fw["compiled"])
+            fw["compiled, rows at 0 and 40 s only"].append(
+                master_run(ftoml, tmp / "f_norows.csv", output_interval=STOP)[0])
         fpy, fcc = Results(tmp / "f_python.csv"), Results(tmp / "f_compiled.csv")
         fdiff = max(float(np.max(np.abs(fpy[n] - fcc[n]))) for n in fpy.columns)
         print(f"\n(c) formation of 7 (21 FMUs), {STOP:g} s at h = {H * 1e3:g} ms, output every "
-              f"50 ms, CoSimulation.run, median of {len(fw['python'])}:")
-        print(f"  Python FMUs   {fp:6.2f} s  real-time factor {STOP / fp:6.1f}x  "
-              f"{fp / STEPS * 1e6:7.1f} us/step")
-        print(f"  compiled set  {fc:6.2f} s  real-time factor {STOP / fc:6.1f}x  "
-              f"{fc / STEPS * 1e6:7.1f} us/step   (target >= 50x)")
+              f"50 ms ({len(fpy.columns)} columns), CoSimulation.run, median of "
+              f"{len(fw['python'])}:")
+        for kind, v in fw.items():
+            m = med(v)
+            print(f"  {kind:34s} {m:6.2f} s  real-time factor {STOP / m:6.1f}x  "
+                  f"{m / STEPS * 1e6:7.1f} us/step" + ("   (target >= 50x)"
+                                                       if kind == "compiled" else ""))
+        frow = med([csv_rows(len(fpy.columns), 800) for _ in range(3)])
+        print(f"  CSV row of {len(fpy.columns)} floats (csv.writer) {frow:.1f} us: "
+              f"{frow / 5:.1f} us per step")
         print(f"  max |difference| of the {len(fpy.columns)} recorded signals: {fdiff!r}")
+    print("load average (1, 5, 15 min) at the end: %.1f %.1f %.1f" % os.getloadavg())
 
 
 if __name__ == "__main__":
