@@ -25,6 +25,9 @@ interleaved repetitions, medians:
     factor of CoSimulation.run with the compiled set (target >= 50x) and with the Python
     FMUs.
 
+The FMUs are those of fmus/ and fmus/compiled/ (`make bench` runs `fltrack build` first; a
+missing compiled FMU is built).
+
 Usage: python benchmarks/bench_compiled_loop.py [--repeat N] [--skip-formation]
 """
 import argparse
@@ -87,7 +90,8 @@ def compiled_scenario(name, folder, blocks):
 
 
 def master_run(scenario, csv_path, output_interval=None):
-    """(Result.wall_time, load seconds, the CoSimulation) of one run."""
+    """(Result.wall_time, CPU seconds of run(), load seconds, the CoSimulation) of one run
+    (the CPU time of this process: the machine is shared, waiting for a core is not in it)."""
     from fltrack.master import CoSimulation
     from fltrack.studies.scenario import load_scenario, with_options
     sc = with_options(load_scenario(scenario), stop=STOP, output_interval=output_interval)
@@ -95,9 +99,11 @@ def master_run(scenario, csv_path, output_interval=None):
     sim = CoSimulation(sc.system, sc.parameter_sets(), sc.record)
     sim._load()
     load = time.perf_counter() - t0
+    cpu = time.process_time()
     res = sim.run(sc.experiment, csv_path)
+    cpu = time.process_time() - cpu
     assert res.completed, res.error
-    return res.wall_time, load, sim
+    return res.wall_time, cpu, load, sim
 
 
 def instance_calls(fmu, ins, outs, steps=4000):
@@ -180,18 +186,24 @@ def csv_rows(n_cols, rows):
     return (time.perf_counter() - t0) / rows * 1e6
 
 
-def c_host_steps(host, scenario, tmp, output_interval, python_free):
-    """us per step of the C host's stepping (its own clock), (returncode, stderr)."""
+def c_host_steps(host, scenario, tmp, output_interval, python_free, stop=STOP):
+    """(us per step of the C host's stepping by its own wall clock, rows, CPU seconds of the
+    whole host process: start-up, loading, stepping, rows)."""
+    import resource
+
     from fltrack.studies.scenario import load_scenario, with_options
     from fltrack.toolchains import c_host
-    sc = with_options(load_scenario(scenario), stop=STOP, output_interval=output_interval)
+    sc = with_options(load_scenario(scenario), stop=stop, output_interval=output_interval)
     plan, _ = c_host.write_plan(sc, tmp / "plan.txt", tmp / "unzipped")
+    r0 = resource.getrusage(resource.RUSAGE_CHILDREN)
     run = c_host.run_host(host, plan, tmp / "c_host.csv",
                           setup="none" if python_free else "ld_preload")
+    r1 = resource.getrusage(resource.RUSAGE_CHILDREN)
+    cpu = (r1.ru_utime - r0.ru_utime) + (r1.ru_stime - r0.ru_stime)
     m = re.search(r"(\d+) steps of \S+ s, (\d+) rows, ([\d.]+) s stepping", run.stderr)
     if run.returncode != 0 or m is None:
         raise RuntimeError(f"C host failed ({run.returncode}):\n{run.stderr[-2000:]}")
-    return float(m.group(3)) / int(m.group(1)) * 1e6, int(m.group(2))
+    return float(m.group(3)) / int(m.group(1)) * 1e6, int(m.group(2)), cpu
 
 
 def med(v):
@@ -211,7 +223,9 @@ def main():
     from fltrack.toolchains import c_host
     build_all()
     blocks = [b for b in ("plant", "exosystem", "controller") if b in COMPILED_BLOCKS]
-    fmus = {b: build_compiled(b) for b in blocks}
+    # `make bench` builds first (fltrack build); the exosystem's gcc -O2 alone takes minutes
+    fmus = {b: (ROOT / "fmus" / "compiled" / f"{b}.fmu") for b in blocks}
+    fmus = {b: f if f.is_file() else build_compiled(b) for b, f in fmus.items()}
     all_compiled = len(blocks) == 3
     print(f"machine: {lscpu()}")
     print("load average (1, 5, 15 min) at the start: %.1f %.1f %.1f" % os.getloadavg())
@@ -223,11 +237,13 @@ def main():
         toml = compiled_scenario("case_iii", tmp / "case_iii", blocks)
         # (a) the master
         walls = {"python": [], "compiled": []}
+        cpus = {"python": [], "compiled": []}
         loads = {"python": [], "compiled": []}
         for rep in range(args.repeat):
             for kind, sc in (("python", "case_iii"), ("compiled", toml)):
-                wall, load, sim = master_run(sc, tmp / f"{kind}.csv")
+                wall, cpu, load, sim = master_run(sc, tmp / f"{kind}.csv")
                 walls[kind].append(wall / STEPS * 1e6)
+                cpus[kind].append(cpu / STEPS * 1e6)
                 loads[kind].append(load)
                 if kind == "compiled":
                     coupling = sim.coupling
@@ -241,8 +257,11 @@ def main():
               f"{med(loads['python']) * 1e3:.0f} ms")
         print(f"  compiled set     {c:8.1f}  ({min(walls['compiled']):.1f})   load "
               f"{med(loads['compiled']) * 1e3:.0f} ms")
+        pc, ccpu = med(cpus["python"]), med(cpus["compiled"])
         print(f"  compiled / Python: {c / p:.3f} (target <= 0.25); max |difference| of the "
               f"{len(py.columns)} recorded signals: {diff!r}")
+        print(f"  CPU time of run() per step: Python FMUs {pc:.1f}, compiled set {ccpu:.1f}, "
+              f"ratio {ccpu / pc:.3f}")
         # where the compiled loop's time goes
         calls = {}
         for name in coupling.order:
@@ -267,42 +286,52 @@ def main():
               f"call); FMU2Slave.doStep of compiled {blocks[-1]} {do_step:.2f} us")
         # (b) the C host
         host = c_host.compile_host(tmp / "host")
-        per, per_loop = [], []
+        per, per_loop, cpu_rows, cpu_loop = [], [], [], []
+        short = 4.0     # CPU per step = (CPU of 40 s - CPU of 4 s) / 3600 steps: no start-up
+        n_diff = STEPS - round(short / H)
         for rep in range(args.repeat):
-            us, rows = c_host_steps(host, toml, tmp / "ch", 0.05, all_compiled)
+            us, rows, cpu = c_host_steps(host, toml, tmp / "ch", 0.05, all_compiled)
+            cpu_s = c_host_steps(host, toml, tmp / "ch", 0.05, all_compiled, short)[2]
             per.append(us)
-            us2, rows2 = c_host_steps(host, toml, tmp / "ch2", 4.0, all_compiled)
+            cpu_rows.append((cpu - cpu_s) / n_diff * 1e6)
+            us2, rows2, cpu = c_host_steps(host, toml, tmp / "ch2", 4.0, all_compiled)
+            cpu_s = c_host_steps(host, toml, tmp / "ch2", 4.0, all_compiled, short)[2]
             per_loop.append(us2)
+            cpu_loop.append((cpu - cpu_s) / n_diff * 1e6)
         print(f"\n(b) the same loop in the plain C host (c_host/fmi2_host.c), "
               f"{'no libpython in the process' if all_compiled else 'LD_PRELOAD=libpython (a Python FMU is left)'}; "
-              f"us per step from the host's clock, median of {args.repeat} (min):")
-        print(f"  rows every 50 ms ({rows} rows)   {med(per):7.2f}  ({min(per):.2f})   "
-              "(target <= 10)")
-        print(f"  rows every 4 s ({rows2} rows)      {med(per_loop):7.2f}  ({min(per_loop):.2f})"
-              "   (the loop alone)")
+              f"us per step, median of {args.repeat} (min): the host's wall clock of its "
+              "stepping; the host's CPU time (40 s run minus 4 s run, / 3600 steps)")
+        print(f"  rows every 50 ms ({rows} rows)   wall {med(per):7.2f} ({min(per):.2f})   "
+              f"CPU {med(cpu_rows):7.2f} ({min(cpu_rows):.2f})   (target <= 10)")
+        print(f"  rows every 4 s ({rows2} rows)      wall {med(per_loop):7.2f} "
+              f"({min(per_loop):.2f})   CPU {med(cpu_loop):7.2f} ({min(cpu_loop):.2f})   "
+              "(the loop alone)")
         print(f"  so one CSV row of {len(py.columns)} floats costs ~"
-              f"{(med(per) - med(per_loop)) * STEPS / (rows - rows2):.1f} us in the host")
+              f"{(med(cpu_rows) - med(cpu_loop)) * 5:.1f} us of CPU in the host")
         # (c) the formation
         if args.skip_formation:
             print("load average (1, 5, 15 min) at the end: %.1f %.1f %.1f" % os.getloadavg())
             return
         ftoml = compiled_scenario("formation_nominal", tmp / "formation", blocks)
         fw = {"python": [], "compiled": [], "compiled, rows at 0 and 40 s only": []}
+        fcpu = {k: [] for k in fw}
         for rep in range(max(1, args.repeat // 2)):
-            for kind, sc in (("python", "formation_nominal"), ("compiled", ftoml)):
-                fw[kind].append(master_run(sc, tmp / f"f_{kind}.csv")[0])
-            fw["compiled, rows at 0 and 40 s only"].append(
-                master_run(ftoml, tmp / "f_norows.csv", output_interval=STOP)[0])
-        fpy, fcc = Results(tmp / "f_python.csv"), Results(tmp / "f_compiled.csv")
+            for kind, sc, oi in (("python", "formation_nominal", None), ("compiled", ftoml, None),
+                                 ("compiled, rows at 0 and 40 s only", ftoml, STOP)):
+                wall, cpu, _, _ = master_run(sc, tmp / f"f_{kind[:8]}{oi}.csv", oi)
+                fw[kind].append(wall)
+                fcpu[kind].append(cpu)
+        fpy, fcc = Results(tmp / "f_pythonNone.csv"), Results(tmp / "f_compiledNone.csv")
         fdiff = max(float(np.max(np.abs(fpy[n] - fcc[n]))) for n in fpy.columns)
         print(f"\n(c) formation of 7 (21 FMUs), {STOP:g} s at h = {H * 1e3:g} ms, output every "
               f"50 ms ({len(fpy.columns)} columns), CoSimulation.run, median of "
               f"{len(fw['python'])}:")
         for kind, v in fw.items():
-            m = med(v)
-            print(f"  {kind:34s} {m:6.2f} s  real-time factor {STOP / m:6.1f}x  "
-                  f"{m / STEPS * 1e6:7.1f} us/step" + ("   (target >= 50x)"
-                                                       if kind == "compiled" else ""))
+            m, mc = med(v), med(fcpu[kind])
+            print(f"  {kind:34s} wall {m:6.2f} s  real-time factor {STOP / m:6.1f}x  "
+                  f"{m / STEPS * 1e6:7.1f} us/step;  CPU {mc:6.2f} s  {STOP / mc:6.1f}x"
+                  + ("   (target >= 50x)" if kind == "compiled" else ""))
         frow = med([csv_rows(len(fpy.columns), 800) for _ in range(3)])
         print(f"  CSV row of {len(fpy.columns)} floats (csv.writer) {frow:.1f} us: "
               f"{frow / 5:.1f} us per step")
