@@ -107,7 +107,7 @@ def master_run(scenario, csv_path, output_interval=None):
 
 
 def instance_calls(fmu, ins, outs, steps=4000):
-    """us per (set_inputs, do_step, get_outputs) of one FMU through the master's
+    """CPU us per (set_inputs, do_step, get_outputs) of one FMU through the master's
     FmuInstance, default inputs (the call path of the loop, not its numbers)."""
     from fmpy import extract
 
@@ -123,19 +123,19 @@ def instance_calls(fmu, ins, outs, steps=4000):
     inst.exit_init()
     u = [float(info.variables[n].start or 0.0) for n in ins]
     t = 0.0
-    t0 = time.perf_counter()
+    t0 = time.process_time()
     for k in range(1, steps + 1):
         inst.set_inputs(u, t)
         inst.do_step(t, H)
         t = k * H
         inst.get_outputs(t)
-    us = (time.perf_counter() - t0) / steps * 1e6
+    us = (time.process_time() - t0) / steps * 1e6
     inst.close()
     return us
 
 
 def call_floor(fmu, n=20000):
-    """us per call: fmi2GetReal of no variable through fmpy's prototype, through the
+    """CPU us per call: fmi2GetReal of no variable through fmpy's prototype, through the
     master's prebuilt call; FMU2Slave.doStep (fmpy) of this FMU."""
     from functools import partial
 
@@ -153,37 +153,37 @@ def call_floor(fmu, n=20000):
     get = s._functions["fmi2GetReal"]
     vr, val = (ctypes.c_uint * 1)(), (ctypes.c_double * 1)()
     c = s.component
-    t0 = time.perf_counter()
+    t0 = time.process_time()
     for _ in range(n):
         get(c, vr, 0, val)
-    fmpy_get = (time.perf_counter() - t0) / n * 1e6
+    fmpy_get = (time.process_time() - t0) / n * 1e6
     raw = partial(_raw_call(get), ctypes.c_void_p(c), vr, ctypes.c_size_t(0), val)
-    t0 = time.perf_counter()
+    t0 = time.process_time()
     for _ in range(n):
         raw()
-    raw_get = (time.perf_counter() - t0) / n * 1e6
+    raw_get = (time.process_time() - t0) / n * 1e6
     t = 0.0
-    t0 = time.perf_counter()
+    t0 = time.process_time()
     for k in range(1, n + 1):
         s.doStep(t, H)
         t = k * H
-    do_step = (time.perf_counter() - t0) / n * 1e6
+    do_step = (time.process_time() - t0) / n * 1e6
     s.terminate()
     s.freeInstance()
     return fmpy_get, raw_get, do_step
 
 
 def csv_rows(n_cols, rows):
-    """us per csv.writer row of n_cols floats (as the master writes them)."""
+    """CPU us per csv.writer row of n_cols floats (as the master writes them)."""
     import random
     rng = random.Random(1)
     data = [[rng.uniform(-10, 10) for _ in range(n_cols)] for _ in range(64)]
     buf = io.StringIO()
     w = csv.writer(buf)
-    t0 = time.perf_counter()
+    t0 = time.process_time()
     for k in range(rows):
         w.writerow(data[k % 64])
-    return (time.perf_counter() - t0) / rows * 1e6
+    return (time.process_time() - t0) / rows * 1e6
 
 
 def c_host_steps(host, scenario, tmp, output_interval, python_free, stop=STOP):
@@ -273,14 +273,15 @@ def main():
         rows_per_step = 1 / 5
         row = med([csv_rows(len(py.columns), 4000) for _ in range(3)])
         fmpy_get, raw_get, do_step = call_floor(fmus[blocks[-1]])
-        print("  where the compiled loop's step goes (each part timed alone, median of 3):")
+        print(f"  where the compiled loop's {ccpu:.1f} us of CPU per step go (each part timed "
+              "alone on CPU time, median of 3):")
         for name, us in calls.items():
             print(f"    {name:11s} set inputs + step + get outputs (master's instance) "
                   f"{us:6.2f}")
-        rest = c - sum(calls.values()) - row * rows_per_step
+        rest = ccpu - sum(calls.values()) - row * rows_per_step
         print(f"    CSV row of {len(py.columns)} floats, {row:.2f} us, every 5th step "
               f"{row * rows_per_step:6.2f}")
-        print(f"    the rest (master bookkeeping, Python FMUs if any)            {rest:6.2f}")
+        print(f"    the rest (master bookkeeping, set-up, Python FMUs if any)    {rest:6.2f}")
         print(f"  floor of one FMI call from Python: fmi2GetReal of 0 variables "
               f"{fmpy_get:.2f} us (fmpy's prototype), {raw_get:.2f} us (master's prebuilt "
               f"call); FMU2Slave.doStep of compiled {blocks[-1]} {do_step:.2f} us")
@@ -333,7 +334,7 @@ def main():
                   f"{m / STEPS * 1e6:7.1f} us/step;  CPU {mc:6.2f} s  {STOP / mc:6.1f}x"
                   + ("   (target >= 50x)" if kind == "compiled" else ""))
         frow = med([csv_rows(len(fpy.columns), 800) for _ in range(3)])
-        print(f"  CSV row of {len(fpy.columns)} floats (csv.writer) {frow:.1f} us: "
+        print(f"  CSV row of {len(fpy.columns)} floats (csv.writer) {frow:.1f} us of CPU: "
               f"{frow / 5:.1f} us per step")
         print(f"  max |difference| of the {len(fpy.columns)} recorded signals: {fdiff!r}")
     print("load average (1, 5, 15 min) at the end: %.1f %.1f %.1f" % os.getloadavg())

@@ -20,7 +20,9 @@ Either way the exchange at a communication point (:mod:`fltrack.master.exchange`
 direct feedthrough in that order, algebraic loops by iteration, so every input seen at t is
 consistent with the outputs at t.  Per step each FMI 2 component gets exactly one batched
 fmi2SetReal, one fmi2DoStep and one fmi2GetReal, with value references resolved once into
-preallocated ctypes arrays (units of another factor converted on the way).
+preallocated ctypes arrays and every call's arguments prebuilt (units of another factor
+converted on the way); an FMU fed only by FMUs gets its inputs copied buffer to buffer
+(:func:`fltrack.master.instances.direct_inputs`).
 
 Errors: every problem found before stepping (unknown component or variable, wrong causality
 or type, incompatible units, input driven twice, bad parameter name or type, bad component
