@@ -174,7 +174,8 @@ def call_floor(fmu, n=20000):
 
 
 def csv_rows(n_cols, rows):
-    """CPU us per csv.writer row of n_cols floats (as the master writes them)."""
+    """CPU us per csv.writer row of n_cols random floats (17 digits mostly: an upper bound
+    of a row of the run, whose values are often shorter)."""
     import random
     rng = random.Random(1)
     data = [[rng.uniform(-10, 10) for _ in range(n_cols)] for _ in range(64)]
@@ -279,7 +280,7 @@ def main():
             print(f"    {name:11s} set inputs + step + get outputs (master's instance) "
                   f"{us:6.2f}")
         rest = ccpu - sum(calls.values()) - row * rows_per_step
-        print(f"    CSV row of {len(py.columns)} floats, {row:.2f} us, every 5th step "
+        print(f"    CSV row of {len(py.columns)} random floats, {row:.2f} us, every 5th step "
               f"{row * rows_per_step:6.2f}")
         print(f"    the rest (master bookkeeping, set-up, Python FMUs if any)    {rest:6.2f}")
         print(f"  floor of one FMI call from Python: fmi2GetReal of 0 variables "
@@ -333,9 +334,9 @@ def main():
             print(f"  {kind:34s} wall {m:6.2f} s  real-time factor {STOP / m:6.1f}x  "
                   f"{m / STEPS * 1e6:7.1f} us/step;  CPU {mc:6.2f} s  {STOP / mc:6.1f}x"
                   + ("   (target >= 50x)" if kind == "compiled" else ""))
-        frow = med([csv_rows(len(fpy.columns), 800) for _ in range(3)])
-        print(f"  CSV row of {len(fpy.columns)} floats (csv.writer) {frow:.1f} us of CPU: "
-              f"{frow / 5:.1f} us per step")
+        rows_cpu = med(fcpu["compiled"]) - med(fcpu["compiled, rows at 0 and 40 s only"])
+        print(f"  the 801 rows of {len(fpy.columns)} floats: {rows_cpu:.2f} s of CPU "
+              f"({rows_cpu / STEPS * 1e6:.1f} us per step)")
         print(f"  max |difference| of the {len(fpy.columns)} recorded signals: {fdiff!r}")
     print("load average (1, 5, 15 min) at the end: %.1f %.1f %.1f" % os.getloadavg())
 
