@@ -20,7 +20,9 @@ Either way the exchange at a communication point (:mod:`fltrack.master.exchange`
 direct feedthrough in that order, algebraic loops by iteration, so every input seen at t is
 consistent with the outputs at t.  Per step each FMI 2 component gets exactly one batched
 fmi2SetReal, one fmi2DoStep and one fmi2GetReal, with value references resolved once into
-preallocated ctypes arrays (units of another factor converted on the way).
+preallocated ctypes arrays and every call's arguments prebuilt (units of another factor
+converted on the way); an FMU fed only by FMUs gets its inputs copied buffer to buffer
+(:func:`fltrack.master.instances.direct_inputs`).
 
 Errors: every problem found before stepping (unknown component or variable, wrong causality
 or type, incompatible units, input driven twice, bad parameter name or type, bad component
@@ -41,7 +43,7 @@ from .experiment import ALGORITHMS, Experiment, Progress, Result
 from .fmi_log import FmiLogger
 from .interrupts import check as check_interrupt
 from .interrupts import deferred
-from .instances import CoreInstance, Fmu3Instance, FmuInstance, core_for
+from .instances import CoreInstance, Fmu3Instance, FmuInstance, core_for, direct_inputs
 from .isolation import WorkerInstance
 from .model_exchange import MeCsInstance, SolverOptions
 from .model_info import model_info_from_interface
@@ -321,10 +323,16 @@ class CoSimulation:
         conversions = plan.conversions
         blocks = plan.blocks
 
+        # inputs copied buffer to buffer where every source is an FMU (instances.direct_inputs)
+        direct = [None if plan.loops or conversions[i] or src is None
+                  else direct_inputs(inst[i], src, inst) for i, src in enumerate(sources)]
+
         def step_one(i, t, h):
             c = inst[i]
             src = sources[i]
-            if src is not None:
+            if direct[i] is not None:
+                direct[i](t)
+            elif src is not None:
                 if len(src) == 1:
                     a, b, e = src[0]
                     values = outs[a][b:e]
