@@ -616,22 +616,35 @@ def fmu_files(block, cc="gcc", reuse=None):
     """The FMU's members; reuse: an FMU built before, whose binary is kept if it was built
     from the same sources with the same compiler (_previous_binary)."""
     iface = blocks.block(block).core_class.interface
-    mid = model_identifier(iface)
-    src = generated_sources(block)
+    return _fmu_files(block, cc, reuse, model_identifier(iface), generated_sources(block),
+                      C_LAYER.name, "2.0", DOCUMENTATION, compiled_model_description, "linux64")
+
+
+def _fmu_files(block, cc, reuse, mid, src, layer, standard, documentation, description,
+               platform):
+    """{archive path: bytes} of a compiled FMU of either standard: the generated sources src
+    with the FMI layer `layer`, the build notes, the documentation, the model description
+    (description(block, guid or token), the GUID hashing every other member but the
+    binary), and binaries/<platform>/<mid>.so (compiled, or the one of reuse: fmu_files)."""
+    iface = blocks.block(block).core_class.interface
     files = {f"sources/{n}": data for n, data in src.items()}
-    files["sources/build.txt"] = build_notes(cc, mid)
-    files["documentation/index.html"] = DOCUMENTATION.format(
+    files["sources/build.txt"] = build_notes(cc, mid, layer, standard)
+    files["documentation/index.html"] = documentation.format(
         name=iface.model_name, description=iface.description).encode()
     digest = hashlib.sha256()
     for n in sorted(files):
         digest.update(n.encode() + b"\0" + files[n] + b"\0")
     guid = "{" + str(uuid.UUID(hex=digest.hexdigest()[:32])) + "}"
-    files["modelDescription.xml"] = compiled_model_description(block, guid)
-    binary = f"binaries/linux64/{mid}.so"
+    files["modelDescription.xml"] = description(block, guid)
+    binary = f"binaries/{platform}/{mid}.so"
     old = _previous_binary(reuse, files, binary)
     if old is not None:
         files[binary] = old
         return files
+    with tempfile.TemporaryDirectory(prefix="fltrack_so_") as tmp:
+        so = compile_library(src, Path(tmp) / f"{mid}.so", cc, layer=layer)
+        files[binary] = so.read_bytes()
+    return files
     with tempfile.TemporaryDirectory(prefix="fltrack_so_") as tmp:
         so = compile_library(src, Path(tmp) / f"{mid}.so", cc)
         files[binary] = so.read_bytes()
@@ -712,28 +725,11 @@ def fmu3_files(block, cc="gcc", reuse=None):
     """{archive path: bytes} of the compiled FMI 3 FMU: the FMI 2 FMU's generated sources
     with fmi3_block.c for fmi2_block.c; reuse as for fmu_files."""
     iface = blocks.block(block).core_class.interface
-    mid = model_identifier3(iface)
     src = generated_sources(block)
     del src[C_LAYER.name]
     src[C_LAYER3.name] = C_LAYER3.read_bytes()
-    files = {f"sources/{n}": data for n, data in src.items()}
-    files["sources/build.txt"] = build_notes(cc, mid, C_LAYER3.name, "3.0")
-    files["documentation/index.html"] = DOCUMENTATION3.format(
-        name=iface.model_name, description=iface.description).encode()
-    digest = hashlib.sha256()
-    for n in sorted(files):
-        digest.update(n.encode() + b"\0" + files[n] + b"\0")
-    token = "{" + str(uuid.UUID(hex=digest.hexdigest()[:32])) + "}"
-    files["modelDescription.xml"] = compiled_model_description3(block, token)
-    binary = f"binaries/x86_64-linux/{mid}.so"
-    old = _previous_binary(reuse, files, binary)
-    if old is not None:
-        files[binary] = old
-        return files
-    with tempfile.TemporaryDirectory(prefix="fltrack_so_") as tmp:
-        so = compile_library(src, Path(tmp) / f"{mid}.so", cc, layer=C_LAYER3.name)
-        files[binary] = so.read_bytes()
-    return files
+    return _fmu_files(block, cc, reuse, model_identifier3(iface), src, C_LAYER3.name, "3.0",
+                      DOCUMENTATION3, compiled_model_description3, "x86_64-linux")
 
 
 def build_compiled3(block, out_dir=DEFAULT_OUT3, cc="gcc"):
