@@ -378,7 +378,9 @@ def test_ecos_command_line_as_documented(packed, tmp_path, tool):
            "quadrotor"]
     proc = subprocess.run(cmd, cwd=tmp_path, capture_output=True, text=True)
     assert proc.returncode == 0, proc.stderr[-2000:]
-    lines = (tmp_path / "case_iii.csv").read_text().splitlines()
+    csvs = sorted(tmp_path.glob("*.csv"))   # one, named by ecos (case_iii, ... of the set)
+    assert len(csvs) == 1, csvs
+    lines = csvs[0].read_text().splitlines()
     header = lines[0].split(", ")
     assert len(lines) == 1 + 101, len(lines)
     thrust = header.index("controller::thrust[REAL]")
