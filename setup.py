@@ -16,5 +16,19 @@ package_dir = {"fltrack": "fltrack"}
 for name in _blocks.NAMES:
     packages.append(f"fltrack.{name}")
     package_dir[f"fltrack.{name}"] = name
+# the shipped data (blocks.DATA: scenarios, the C host's and the C plant's sources) as
+# fltrack/<name>/ of the installed tree, where blocks.data_dir finds them; data folders
+# (no __init__.py): setuptools installs each as package data of its own entry
+PACKAGE_DATA = {
+    "scenarios": ["*.toml", "*/*.ssd", "*/*.ssv"],
+    "c_host": ["*.c"],
+    "c_plant": ["modelDescription.xml", "src/*.c"],
+}
+assert set(PACKAGE_DATA) == set(_blocks.DATA), "blocks.DATA and setup.py's PACKAGE_DATA differ"
+package_data = {}
+for name, patterns in PACKAGE_DATA.items():
+    packages.append(f"fltrack.{name}")
+    package_dir[f"fltrack.{name}"] = name
+    package_data[f"fltrack.{name}"] = patterns
 
-setup(packages=packages, package_dir=package_dir)
+setup(packages=packages, package_dir=package_dir, package_data=package_data)

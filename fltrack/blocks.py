@@ -16,15 +16,63 @@ in-process cores of the masters, the reference results, the interface docs, the 
 Standard library only, and importable on its own (``setup.py`` loads this file by path).
 """
 import importlib
+import os
 from dataclasses import dataclass
 from pathlib import Path
 
-#: the project folder: the block folders, scenarios/, fmus/, docs/ sit here
-ROOT = Path(__file__).resolve().parent.parent
-#: where ``fltrack build`` writes the FMUs (FMI 3 variants in fmus/fmi3/)
-FMU_DIR = ROOT / "fmus"
+#: the installed package's folder (fltrack/)
+PACKAGE_DIR = Path(__file__).resolve().parent
+#: True in a checkout (a clone, or an editable install of one): the package folder sits
+#: beside setup.py and the block folders; False in an installed wheel or sdist
+IN_CHECKOUT = ((PACKAGE_DIR.parent / "setup.py").is_file()
+               and (PACKAGE_DIR.parent / "plant" / "interface.py").is_file())
+#: the project folder: in a checkout the clone (the block folders, scenarios/, fmus/, docs/
+#: sit here); in an installed tree the package folder, which holds the shipped data
+ROOT = PACKAGE_DIR.parent if IN_CHECKOUT else PACKAGE_DIR
+
+#: the data folders shipped in the wheel and sdist (setup.py installs each as
+#: fltrack/<name>/): the scenarios, the C host's source, the C plant's sources
+DATA = ("scenarios", "c_host", "c_plant")
+
+
+def data_dir(name: str) -> Path:
+    """The folder of shipped data `name` (one of :data:`DATA`): <clone>/<name> in a
+    checkout, <site-packages>/fltrack/<name> in an installed tree.  The one place that
+    decides where fltrack's own files are read from."""
+    if name not in DATA:
+        raise KeyError(f"{name!r} is not shipped data; the data folders are {', '.join(DATA)}")
+    return ROOT / name
+
+
+def user_home() -> Path:
+    """An installed fltrack's user folder (where ``fltrack build`` writes the FMUs):
+    $FLTRACK_HOME, else $XDG_DATA_HOME/fltrack, else ~/.local/share/fltrack."""
+    if os.environ.get("FLTRACK_HOME"):
+        return Path(os.environ["FLTRACK_HOME"]).expanduser().resolve()
+    xdg = os.environ.get("XDG_DATA_HOME")
+    base = Path(xdg).expanduser() if xdg and Path(xdg).is_absolute() else Path.home() / ".local" / "share"
+    return (base / "fltrack").resolve()
+
+
+#: where ``fltrack build`` writes the FMUs (FMI 3 variants in fmus/fmi3/) and the shipped
+#: scenarios find them: <clone>/fmus in a checkout, user_home()/fmus when installed
+FMU_DIR = ROOT / "fmus" if IN_CHECKOUT else user_home() / "fmus"
 #: where scenarios are looked up by name
-SCENARIO_DIR = ROOT / "scenarios"
+SCENARIO_DIR = data_dir("scenarios")
+#: the default parent of a run's or a study's output folder: <clone>/results in a checkout,
+#: ./results (the current folder's) when installed
+RESULTS_DIR = ROOT / "results" if IN_CHECKOUT else Path("results")
+
+
+def shipped_fmu(path: Path) -> Path:
+    """A component source of a shipped scenario, resolved: the shipped scenarios name their
+    FMUs ``../../fmus/<file>`` relative to their system file, i.e. <ROOT>/fmus/<file>; in an
+    installed tree that folder is the user's :data:`FMU_DIR`, so such a path is rebased
+    there.  Any other path (and every path in a checkout) is returned as it is."""
+    path = Path(path)
+    if IN_CHECKOUT or not path.is_relative_to(ROOT / "fmus"):
+        return path
+    return FMU_DIR / path.relative_to(ROOT / "fmus")
 
 
 @dataclass(frozen=True)

@@ -1,4 +1,4 @@
-"""Command line: ``fltrack build | run | convergence | verify | linearize | formation | pack |
+"""Command line: ``fltrack init | build | run | convergence | verify | linearize | formation | pack |
 container | refs | check | systems | docs | validate``."""
 import argparse
 import json
@@ -8,7 +8,7 @@ import sys
 from contextlib import contextmanager, nullcontext
 from pathlib import Path
 
-from .blocks import FMU_DIR, ROOT, SCENARIO_DIR, built_by_fltrack, not_found
+from .blocks import FMU_DIR, RESULTS_DIR, ROOT, SCENARIO_DIR, built_by_fltrack, not_found
 from .master import ALGORITHMS, MasterError
 from .ssp import SspError
 
@@ -73,6 +73,31 @@ def _progress(t, stop, wall):
     sys.stderr.flush()
 
 
+def cmd_init(args):
+    """Copy the scenarios (scenarios/: the TOMLs, their system files and parameter sets) to
+    a folder to edit; their FMUs stay fltrack's (the system files' sources point at FMU_DIR
+    by absolute path: the copies are run from anywhere, and the trust rule of
+    fltrack.master.system admits that folder)."""
+    dest = Path(args.dir)
+    files = sorted(p for p in SCENARIO_DIR.rglob("*") if p.is_file() and p.suffix in
+                   (".toml", ".ssd", ".ssv"))
+    targets = [dest / p.relative_to(SCENARIO_DIR) for p in files]
+    existing = [t for t in targets if t.exists()]
+    if existing and not args.force:
+        raise MasterError(f"{dest} already holds scenario files ({len(existing)}, e.g. "
+                          f"{existing[0]}): pass --force to replace them, or init another folder")
+    from .studies.output import write_text
+    for src, target in zip(files, targets):
+        target.parent.mkdir(parents=True, exist_ok=True)
+        text = src.read_text()
+        if src.suffix == ".ssd":    # ../../fmus/ is fltrack's FMU folder from scenarios/<system>/
+            text = text.replace('source="../../fmus/', f'source="{FMU_DIR.as_posix()}/')
+        write_text(target, text)
+    _say(f"wrote {len(targets)} scenario files to {dest} (FMUs from {FMU_DIR}); run one with "
+         f"fltrack run {dest / 'case_iii.toml'}")
+    return 0
+
+
 def cmd_build(args):
     """The FMI 2.0 CS FMUs (fmus/), their FMI 3.0 ME + CS variants (fmus/fmi3/), the
     independent C plant (fmus/c_plant.fmu, needs gcc) and the blocks compiled from their
@@ -93,7 +118,7 @@ def cmd_build(args):
             print(f"skipped {out / 'c_plant.fmu'}: {exc}", file=sys.stderr)
         # the blocks compiled from their cores (needs casadi and gcc; docs/compiled.md)
         from .build.compiled import COMPILED_BLOCKS, build_compiled, build_compiled3
-        for b in COMPILED_BLOCKS:
+        for b in () if args.no_compiled else COMPILED_BLOCKS:
             for build, folder in ((build_compiled, out / "compiled"),
                                   (build_compiled3, out / "compiled" / "fmi3")):
                 try:
@@ -137,7 +162,7 @@ def cmd_run(args):
         raise MasterError("--method, --rtol, --atol, --max-step and --jacobian apply to "
                           "--model-exchange only")
     suffix = "-me" if me else "-adaptive" if scenario.experiment.adaptive else ""
-    out = Path(args.out or ROOT / "results" / (scenario.name + suffix))
+    out = Path(args.out or RESULTS_DIR / (scenario.name + suffix))
     _fresh_folder(out, RUN_OUTPUTS, args.force)
     _say(f"{scenario.name}: {scenario.description}")
     report = run_scenario(scenario, out, model_exchange=me,
@@ -176,7 +201,7 @@ def cmd_convergence(args):
     from .studies.scenario import load_scenario
     scenario = load_scenario(args.scenario)
     steps = tuple(args.steps) if args.steps else DEFAULT_STEPS
-    out = Path(args.out or ROOT / "results" / f"{scenario.name}-convergence")
+    out = Path(args.out or RESULTS_DIR / f"{scenario.name}-convergence")
     _fresh_folder(out, ("convergence.json", "convergence.md", "convergence.png"), args.force)
     with _study_folder(out):
         report = study(scenario, steps, instances=args.instances, bisect=not args.no_bisect,
@@ -223,7 +248,7 @@ def cmd_verify(args):
     from .studies.verify import VERIFY_STEPS, verify
     scenario = with_options(load_scenario(args.scenario), stop=args.stop_time,
                             coupling=_isolation_options(args), allow_external=args.allow_external)
-    out = Path(args.out or ROOT / "results" / f"{scenario.name}-verify")
+    out = Path(args.out or RESULTS_DIR / f"{scenario.name}-verify")
     steps = tuple(args.steps) if args.steps else VERIFY_STEPS
     _fresh_folder(out, ("verify.json", "verify.md", "verify.png", "model_exchange.csv"),
                   args.force)
@@ -291,7 +316,7 @@ def cmd_pack(args):
             raise MasterError(f"{where}component '{comp.name}': "
                               + not_found(comp.path, "component source"))
     system, resources = packed(sysdef, scenario.parameter_sets(), ex.start, ex.stop)
-    out = Path(args.out or ROOT / "results" / f"{scenario.name}.ssp")
+    out = Path(args.out or RESULTS_DIR / f"{scenario.name}.ssp")
     _fresh_file(out, args.force)
     write_ssp(out, ssd_bytes(system, step=ex.step), resources)
     print(f"wrote {out}")
@@ -304,7 +329,7 @@ def cmd_container(args):
     from .toolchains.container import build_container
     scenario = with_options(load_scenario(args.scenario), step=args.step)
     ex = scenario.experiment
-    out = Path(args.out or ROOT / "results" / f"{scenario.name}_container.fmu")
+    out = Path(args.out or RESULTS_DIR / f"{scenario.name}_container.fmu")
     _fresh_file(out, args.force)
     build_container(scenario.system_def(), scenario.parameter_sets(), ex.step, out,
                     record=scenario.record, start=ex.start, stop=ex.stop)
@@ -459,14 +484,28 @@ def main(argv=None):
                             description=kw.get("description", kw.get("help")), **kw)
     sub.add_parser = add_parser
 
-    p = sub.add_parser("build", help="build the FMUs into fmus/")
+    p = sub.add_parser("build", help="build the FMUs into fltrack's FMU folder (fmus/ of a "
+                                     "clone; $FLTRACK_HOME/fmus, default "
+                                     "~/.local/share/fltrack/fmus, when installed)")
     p.add_argument("--out", default=str(FMU_DIR),
                    help="folder for the FMUs (FMI 3.0 variants in <out>/fmi3/, compiled "
-                        "blocks in <out>/compiled/); the scenarios look in fmus/")
+                        "blocks in <out>/compiled/); the scenarios look in the default one")
     p.add_argument("--fmi2-only", action="store_true",
                    help="only the FMI 2.0 FMUs (no FMI 3.0 variants, no C plant, no compiled "
                         "blocks): all that fltrack run needs for the paper's cases")
+    p.add_argument("--no-compiled", action="store_true",
+                   help="no compiled blocks (fmus/compiled/, minutes of gcc for the "
+                        "exosystem): the FMI 2.0 and 3.0 FMUs and the C plant, all that "
+                        "fltrack verify needs")
     p.set_defaults(func=cmd_build)
+
+    p = sub.add_parser("init", help="copy the scenarios into a folder to edit (run them "
+                                    "with fltrack run DIR/case_iii.toml)")
+    p.add_argument("dir", help="the folder to write the scenarios into (created if missing)")
+    p.add_argument("--force", action="store_true",
+                   help="replace scenario files already in the folder (without it they are "
+                        "an error)")
+    p.set_defaults(func=cmd_init)
 
     p = sub.add_parser("run", help="run a scenario through the FMUs; writes results.csv and plots")
     p.add_argument("scenario", help="scenario name under scenarios/ (case_iii) or a .toml path")

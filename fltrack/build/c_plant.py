@@ -23,7 +23,7 @@ from pathlib import Path
 
 from .. import blocks
 
-C_PLANT = blocks.ROOT / "c_plant"
+C_PLANT = blocks.data_dir("c_plant")
 MODEL_IDENTIFIER = "c_plant"
 CFLAGS = ("-std=c99", "-O2", "-fPIC", "-shared", "-Wall", "-Wextra", "-Werror")
 _ZIP_DATE = (1980, 1, 1, 0, 0, 0)

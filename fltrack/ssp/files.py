@@ -22,7 +22,7 @@ from urllib.parse import unquote, urlparse
 from lxml import etree
 
 from .. import __version__
-from ..blocks import FMU_DIR
+from ..blocks import FMU_DIR, shipped_fmu
 from ..contract import UNITS
 
 SSD = "http://ssp-standard.org/SSP1/SystemStructureDescription"
@@ -293,7 +293,8 @@ def _local_source(path, el, what, source, base, roots, where):
                        "URL; fltrack reads local files only (fetch it yourself and name the file)")
     else:
         target = base / source
-    target = target.resolve()
+    # the shipped scenarios' ../../fmus/ is the user's FMU folder in an installed tree
+    target = shipped_fmu(target.resolve())
     if roots is not None and not any(target.is_relative_to(r) for r in roots):
         raise SspError(f"{_origin(path, el)}: {what} has source {source!r}, which resolves to "
                        f"{target}, outside {where}; sources from elsewhere load only when "

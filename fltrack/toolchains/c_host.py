@@ -27,9 +27,9 @@ import sysconfig
 from dataclasses import dataclass
 from pathlib import Path
 
-from ..blocks import ROOT
+from ..blocks import data_dir
 
-HOST_SOURCE = ROOT / "c_host" / "fmi2_host.c"
+HOST_SOURCE = data_dir("c_host") / "fmi2_host.c"
 SETUPS = ("auto", "ld_preload", "dlopen", "none")
 
 

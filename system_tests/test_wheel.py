@@ -1,0 +1,119 @@
+"""fltrack as a user gets it from pip: the sdist and the wheel built from it (python -m
+build), the wheel installed into a fresh virtual environment, and the commands of the README
+run from a folder outside the repository -- the FMUs built into the user folder
+($FLTRACK_HOME/fmus), the shipped scenarios, the C plant's, the compiled FMUs' and the C
+host's sources read from the installed package.
+
+Offline: the wheel is built without build isolation (the [test] extras carry build,
+setuptools and wheel) and installed with --no-deps --no-index; the new environment finds the
+run-time dependencies (numpy, fmpy, ...) in the running environment's site-packages through
+a .pth line (a plain path: that environment's own .pth files, among them the editable
+install of this clone, are not processed, so `import fltrack` is the installed wheel's).
+"""
+import csv
+import importlib.util
+import json
+import os
+import shutil
+import subprocess
+import sys
+import sysconfig
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parent.parent
+
+
+def _run(cmd, cwd, env, timeout=300):
+    r = subprocess.run([str(c) for c in cmd], cwd=cwd, env=env, capture_output=True, text=True,
+                       timeout=timeout)
+    assert r.returncode == 0, (f"{' '.join(map(str, cmd))} exited {r.returncode}\n"
+                               f"{r.stdout[-3000:]}\n{r.stderr[-3000:]}")
+    return r.stdout
+
+
+@pytest.fixture(scope="module")
+def installed(tmp_path_factory):
+    """(the venv's python, the venv's fltrack script, a work folder outside the repository,
+    the environment of the commands)."""
+    assert importlib.util.find_spec("build") is not None, (
+        "the 'build' package is missing: pip install -e '.[test]' (pyproject.toml's test extras)")
+    assert shutil.which("gcc"), "gcc is required (the C plant, the compiled FMUs, the C host)"
+    base = tmp_path_factory.mktemp("wheel")
+    dist = base / "dist"
+    # the sdist, then the wheel from the unpacked sdist: both must carry the data
+    _run([sys.executable, "-m", "build", "--no-isolation", "--outdir", dist, ROOT], cwd=base,
+         env=os.environ.copy())
+    wheels = list(dist.glob("fltrack-*.whl"))
+    assert len(wheels) == 1 and list(dist.glob("fltrack-*.tar.gz")), sorted(dist.iterdir())
+    venv = base / "venv"
+    _run([sys.executable, "-m", "venv", "--without-pip", venv], cwd=base, env=os.environ.copy())
+    python = venv / "bin" / "python"
+    purelib = Path(_run([python, "-c", "import sysconfig; print(sysconfig.get_paths()['purelib'])"],
+                        cwd=base, env=os.environ.copy()).strip())
+    deps = {sysconfig.get_paths()["purelib"], sysconfig.get_paths()["platlib"]}
+    (purelib / "fltrack-test-deps.pth").write_text("".join(f"{d}\n" for d in sorted(deps)))
+    _run([sys.executable, "-m", "pip", "--python", python, "install", "--quiet", "--no-deps",
+          "--no-index", "--disable-pip-version-check", wheels[0]], cwd=base, env=os.environ.copy())
+    work = base / "work"
+    work.mkdir()
+    env = {k: v for k, v in os.environ.items() if k not in ("PYTHONPATH", "VIRTUAL_ENV")}
+    env["FLTRACK_HOME"] = str(base / "home")
+    env["PATH"] = f"{venv / 'bin'}{os.pathsep}{env.get('PATH', '')}"
+    where = _run([python, "-c", "import fltrack, fltrack.blocks as b; "
+                  "print(fltrack.__file__); print(b.IN_CHECKOUT); print(b.FMU_DIR)"],
+                 cwd=work, env=env).split()
+    assert Path(where[0]).is_relative_to(purelib), f"fltrack imported from {where[0]}, not the wheel"
+    assert where[1:] == ["False", str(base / "home" / "fmus")], where
+    return python, venv / "bin" / "fltrack", work, env, purelib
+
+
+def test_installed_commands(installed):
+    """build (FMI 2, FMI 3, the C plant), run, check, verify, init and a run of the copy,
+    each from a folder outside the repository, exit 0 and write their files there or in
+    $FLTRACK_HOME; nothing is written into site-packages."""
+    python, fltrack, work, env, purelib = installed
+    home = Path(env["FLTRACK_HOME"]) / "fmus"
+    _run([fltrack, "build", "--fmi2-only"], cwd=work, env=env)
+    assert sorted(p.name for p in home.glob("*.fmu")) == ["controller.fmu", "exosystem.fmu",
+                                                           "plant.fmu"]
+    _run([fltrack, "run", "case_iii", "--stop-time", "1"], cwd=work, env=env)
+    with open(work / "results" / "case_iii" / "results.csv") as f:
+        rows = list(csv.DictReader(f))
+    assert abs(float(rows[-1]["time"]) - 1.0) < 1e-9 and len(rows) == 21, (len(rows), rows[-1])
+    assert json.loads((work / "results" / "case_iii" / "summary.json").read_text())
+    out = _run([fltrack, "check", home / "plant.fmu"], cwd=work, env=env)
+    assert "plant.fmu" in out, out
+    # FMI 3 (Model Exchange, for verify) and the C plant: its sources are package data
+    _run([fltrack, "build", "--no-compiled"], cwd=work, env=env)
+    assert (home / "fmi3" / "plant.fmu").is_file() and (home / "c_plant.fmu").is_file()
+    _run([fltrack, "verify", "case_iii", "--stop-time", "1", "--steps", "0.01", "0.02"],
+         cwd=work, env=env)
+    report = json.loads((work / "results" / "case_iii-verify" / "verify.json").read_text())
+    assert report, report
+    # the scenarios to edit: refused over an earlier copy without --force, then run
+    _run([fltrack, "init", "mine"], cwd=work, env=env)
+    again = subprocess.run([str(fltrack), "init", "mine"], cwd=work, env=env,
+                           capture_output=True, text=True)
+    assert again.returncode != 0 and "--force" in again.stderr, again
+    _run([fltrack, "init", "mine", "--force"], cwd=work, env=env)
+    assert (work / "mine" / "quadrotor" / "SystemStructure.ssd").is_file()
+    _run([fltrack, "run", "mine/case_iii.toml", "--stop-time", "0.5", "--out", "mine_run"],
+         cwd=work, env=env)
+    assert (work / "mine_run" / "results.csv").is_file()
+    assert not (purelib / "fltrack" / "fmus").exists() and not (purelib / "fltrack" / "results").exists()
+
+
+def test_installed_c_sources(installed):
+    """The compiled FMUs' C layer (fltrack/build/c) and the C host's source (c_host/) are
+    read from the installed package: a compiled plant and the host are built from them."""
+    python, _, work, env, purelib = installed
+    out = _run([python, "-c", "import sys\n"
+                "from fltrack.build.compiled import build_compiled\n"
+                "from fltrack.toolchains.c_host import compile_host, HOST_SOURCE\n"
+                "print(build_compiled('plant', sys.argv[1]))\n"
+                "print(compile_host(sys.argv[1]))\nprint(HOST_SOURCE)", work / "c"],
+               cwd=work, env=env).split()
+    assert Path(out[0]).is_file() and os.access(out[1], os.X_OK), out
+    assert Path(out[2]) == purelib / "fltrack" / "c_host" / "fmi2_host.c", out
