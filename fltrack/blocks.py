@@ -59,6 +59,11 @@ def user_home() -> Path:
 FMU_DIR = ROOT / "fmus" if IN_CHECKOUT else user_home() / "fmus"
 #: where scenarios are looked up by name
 SCENARIO_DIR = data_dir("scenarios")
+#: where the scenarios a command generates go by default (fltrack formation): the clone's
+#: scenarios/ in a checkout (the committed files), the current folder when installed
+SCENARIO_OUT = SCENARIO_DIR if IN_CHECKOUT else Path(".")
+#: how a system file written into SCENARIO_OUT/<system>/ names fltrack's FMU folder
+FMU_SOURCE_DIR = "../../fmus" if IN_CHECKOUT else FMU_DIR.as_posix()
 #: the default parent of a run's or a study's output folder: <clone>/results in a checkout,
 #: ./results (the current folder's) when installed
 RESULTS_DIR = ROOT / "results" if IN_CHECKOUT else Path("results")

@@ -8,7 +8,8 @@ import sys
 from contextlib import contextmanager, nullcontext
 from pathlib import Path
 
-from .blocks import FMU_DIR, RESULTS_DIR, ROOT, SCENARIO_DIR, built_by_fltrack, not_found
+from .blocks import (FMU_DIR, FMU_SOURCE_DIR, RESULTS_DIR, ROOT, SCENARIO_DIR, SCENARIO_OUT,
+                     built_by_fltrack, not_found)
 from .master import ALGORITHMS, MasterError
 from .ssp import SspError
 
@@ -367,8 +368,8 @@ def cmd_formation(args):
                        phase_error=args.phase_error)
     cases = [c.strip() for c in args.cases.split(",") if c.strip()]
     same = []
-    for p in write_formation(args.out, f, scenario_dir=args.scenarios, prefix=args.prefix,
-                             cases=cases, force=args.force, unchanged=same):
+    for p in write_formation(args.out, f, fmu_dir=FMU_SOURCE_DIR, scenario_dir=args.scenarios,
+                             prefix=args.prefix, cases=cases, force=args.force, unchanged=same):
         print(f"{'unchanged' if p in same else 'wrote'} {p}")
     return 0
 
@@ -568,9 +569,9 @@ def main(argv=None):
     p.add_argument("--kappa", type=float, default=5.0, help="consensus gain [1/s]")
     p.add_argument("--phase-error", type=float, default=0.0,
                    help="followers' first estimate of the reference: the plan, this many rad late")
-    p.add_argument("--out", default=str(SCENARIO_DIR / "formation"),
+    p.add_argument("--out", default=str(SCENARIO_OUT / "formation"),
                    help="folder for the system file (SystemStructure.ssd) and the cases' .ssv")
-    p.add_argument("--scenarios", default=str(SCENARIO_DIR),
+    p.add_argument("--scenarios", default=str(SCENARIO_OUT),
                    help="where to write the nominal/disturbed/mismatch scenario files")
     p.add_argument("--prefix", default="formation", help="scenario file name prefix")
     p.add_argument("--cases", default="nominal,disturbed,mismatch",

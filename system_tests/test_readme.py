@@ -13,6 +13,8 @@ needs a way to be exercised below.  What is changed, and why (all else is as wri
   and two steps; the C host runs 2 s;
 * ``fltrack check`` runs on one FMU (the whole folder takes ~45 s and is
   system_tests/test_check.py::test_fltracks_fmus_have_no_finding_and_run);
+* ``python3 -m pip install`` is system_tests/test_wheel.py's (a wheel into a fresh venv);
+  ``fltrack init DIR`` writes into the temporary folder, where ``run DIR/...`` reads it;
 * ``fltrack build`` is not run again: ``make test`` runs exactly that command (the Makefile's
   build target) before pytest, and the session's fixtures rebuild fmus/ with the same code.
   ``make demo`` is run as the commands ``make -n demo`` prints, transformed as above;
@@ -62,7 +64,11 @@ def exercised(argv, tmp, k, short_scenario):
     out = str(tmp / f"out{k}")
     if cmd == "build":
         return None
+    if cmd == "init":   # into the temporary folder; a later `run DIR/x.toml` reads it there
+        return [cmd, str(tmp / argv[1])] + argv[2:]
     if cmd == "run":
+        if (tmp / argv[1]).is_file():
+            argv = [cmd, str(tmp / argv[1])] + argv[2:]
         argv = _with(argv, "--out", out) + ["--quiet"]
         if argv[:len(THIRD_EXAMPLE)] != THIRD_EXAMPLE and "--stop-time" not in argv:
             argv += ["--stop-time", "2"]
@@ -104,7 +110,9 @@ def test_readme_commands_run(fmus, fmus3, c_plant_fmu, root, tmp_path, monkeypat
     monkeypatch.chdir(root)             # the README's relative paths (fmus/...) as from the clone
     ran = []
     for k, argv in enumerate([c for c in commands if c[:1] != ["make"]] + demo):
-        if argv[0] == FLTRACK:
+        if argv[:4] == ["python3", "-m", "pip", "install"]:
+            continue    # installing: system_tests/test_wheel.py builds, installs and runs it
+        if argv[0] in (FLTRACK, "fltrack"):   # the clone's, or the installed one (the same code)
             run = exercised(argv[1:], tmp_path, k, short_scenario)
             if run is None:
                 continue

@@ -75,6 +75,10 @@ def test_installed_commands(installed):
     $FLTRACK_HOME; nothing is written into site-packages."""
     python, fltrack, work, env, purelib = installed
     home = Path(env["FLTRACK_HOME"]) / "fmus"
+    before = subprocess.run([str(fltrack), "run", "case_iii", "--out", "unbuilt"], cwd=work,
+                            env=env, capture_output=True, text=True)
+    assert before.returncode != 0 and f"{home}/plant.fmu not found: run 'fltrack build' first" \
+        in before.stderr, before
     _run([fltrack, "build", "--fmi2-only"], cwd=work, env=env)
     assert sorted(p.name for p in home.glob("*.fmu")) == ["controller.fmu", "exosystem.fmu",
                                                            "plant.fmu"]
@@ -102,6 +106,10 @@ def test_installed_commands(installed):
     _run([fltrack, "run", "mine/case_iii.toml", "--stop-time", "0.5", "--out", "mine_run"],
          cwd=work, env=env)
     assert (work / "mine_run" / "results.csv").is_file()
+    # a generated formation goes into the current folder, naming the user folder's FMUs
+    _run([fltrack, "formation", "--n", "3", "--graph", "line"], cwd=work, env=env)
+    ssd = (work / "formation" / "SystemStructure.ssd").read_text()
+    assert f'source="{home.as_posix()}/plant.fmu"' in ssd and (work / "formation_nominal.toml").is_file()
     assert not (purelib / "fltrack" / "fmus").exists() and not (purelib / "fltrack" / "results").exists()
 
 
