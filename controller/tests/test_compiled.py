@@ -8,11 +8,11 @@ import zlib
 
 import pytest
 
-from fltrack.contract import ModelError, ParameterError
+from fltrack.contract import ModelError
 from fltrack.controller.core import ControllerCore
 from fltrack.controller.interface import INTERFACE
 from fltrack.geometry import exp_so3
-from fltrack.testing import (FmuRunner, assert_needs_only_libc_and_libm,
+from fltrack.testing import (FmuRunner, core_parameter_message, assert_needs_only_libc_and_libm,
                              directional_derivative_gap, model_exchange_evaluation,
                              model_exchange_instance,
                              serialized_state_replay)
@@ -127,14 +127,6 @@ def test_validate_fmu_is_clean(compiled_controller_fmu):
     assert validate_fmu(str(compiled_controller_fmu)) == []
 
 
-def _core_message(params):
-    try:
-        ControllerCore(params)
-    except ParameterError as exc:
-        return f"{INTERFACE.model_name}: {exc}"
-    raise AssertionError(f"the core accepted {params}")
-
-
 BAD = [{"M0": -1.0}, {"M0": -1.5e-7}, {"g": math.nan}, {"I0[1,2]": 5.0}, {"I0[1,1]": -1.0},
        {"pole": 0.0}, {"pole": -2.5}, {"k_Omega": -0.0}, {"f_min": 0.0}, {"f0": 1e-4},
        {"f0": -0.000999, "f0_rate": 3.0}, {"f0": 0.0}, {"max_substep": -123456.789},
@@ -145,7 +137,7 @@ BAD = [{"M0": -1.0}, {"M0": -1.5e-7}, {"g": math.nan}, {"I0[1,2]": 5.0}, {"I0[1,
 @pytest.mark.parametrize("bad", BAD, ids=[str(b) for b in BAD])
 def test_bad_parameters_give_the_cores_message_with_fmi2error(compiled_controller_fmu, bad):
     p = dict(INTERFACE.start_values(), **bad)
-    want = _core_message(p)
+    want = core_parameter_message(ControllerCore, p)
     r = FmuRunner(compiled_controller_fmu, "bad")
     st = r.init(**bad)
     assert st[-1] == ERROR  # fmi2ExitInitializationMode

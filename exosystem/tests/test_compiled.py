@@ -10,12 +10,11 @@ from xml.etree import ElementTree as ET
 
 import pytest
 
-from fltrack.contract import ParameterError
 from fltrack.exosystem import references as refs
 from fltrack.exosystem.core import N_STATES, ROT, ExosystemCore
 from fltrack.exosystem.interface import INTERFACE, N_PORTS, PORT_SIZE
 from fltrack.geometry import exp_so3
-from fltrack.testing import (FmuRunner, assert_needs_only_libc_and_libm,
+from fltrack.testing import (FmuRunner, core_parameter_message, assert_needs_only_libc_and_libm,
                              directional_derivative_gap, model_exchange_evaluation,
                              model_exchange_instance,
                              serialized_state_replay)
@@ -169,14 +168,6 @@ BAD = [{"k1": -1.0}, {"kp": 0.0}, {"kR": -0.0}, {"kW": -2e-9}, {"k2": math.inf},
        {"max_substep": 0.0}, {"max_substep": -123456.789}]
 
 
-def _core_message(p):
-    try:
-        ExosystemCore(p)
-    except ParameterError as exc:
-        return f"{NAME}: {exc}"
-    raise AssertionError(f"the core accepted {p}")
-
-
 @pytest.mark.parametrize("bad", BAD, ids=[str(b) for b in BAD])
 def test_bad_parameters_give_the_cores_and_the_python_fmus_messages(fmus, compiled_exosystem_fmu,
                                                                     bad):
@@ -186,7 +177,7 @@ def test_bad_parameters_give_the_cores_and_the_python_fmus_messages(fmus, compil
     its own message; the compiled FMU gives the core's, as the compiled plant does).  The returns differ as documented (docs/compiled.md): the compiled FMU's
     fmi2ExitInitializationMode and doStep return fmi2Error, the Python FMU (pythonfmu's
     binary) fmi2OK and fmi2Discard."""
-    want = _core_message(dict(INTERFACE.start_values(), **bad))
+    want = core_parameter_message(ExosystemCore, dict(INTERFACE.start_values(), **bad))
     seen = {}
     for kind, fmu, statuses in (("compiled", compiled_exosystem_fmu, (ERROR, ERROR)),
                                 ("python", fmus["exosystem"], (OK, DISCARD))):

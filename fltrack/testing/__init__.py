@@ -496,6 +496,17 @@ def staircase(inp):
     out[1::2] = inp[:-1]
     out["time"][1::2] = inp["time"][1:]
     return out
+def core_parameter_message(core_class, params):
+    """The message a block's FMU logs for bad parameters: '<model name>: ' and the
+    ParameterError the core raises for them (AssertionError if it accepts them)."""
+    from ..contract import ParameterError
+    try:
+        core_class(params)
+    except ParameterError as exc:
+        return f"{core_class.interface.model_name}: {exc}"
+    raise AssertionError(f"the core accepted {params}")
+
+
 def assert_fmu_set(sim, fmu_set):
     """Fail unless every component of a loaded CoSimulation ``sim`` that is one of fltrack's
     blocks runs the FMU of ``fmu_set`` (fltrack/ssp/sets.py): the compiled FMU

@@ -5,11 +5,10 @@ import random
 
 import pytest
 
-from fltrack.contract import ParameterError
 from fltrack.geometry import exp_so3
 from fltrack.plant.core import PlantCore
 from fltrack.plant.interface import INTERFACE
-from fltrack.testing import (FmuRunner, assert_needs_only_libc_and_libm,
+from fltrack.testing import (FmuRunner, core_parameter_message, assert_needs_only_libc_and_libm,
                              directional_derivative_gap, model_exchange_evaluation,
                              model_exchange_instance,
                              serialized_state_replay)
@@ -107,14 +106,6 @@ def test_validate_fmu_is_clean(compiled_plant_fmu):
     assert validate_fmu(str(compiled_plant_fmu)) == []
 
 
-def _core_message(params):
-    try:
-        PlantCore(params)
-    except ParameterError as exc:
-        return f"{INTERFACE.model_name}: {exc}"
-    raise AssertionError(f"the core accepted {params}")
-
-
 BAD = [{"M": -1.0}, {"M": 0.0}, {"M": -0.0}, {"M": -1.5e-7}, {"M": math.nan}, {"g": math.inf},
        {"I[1,2]": 5.0}, {"I[1,1]": -1.0}, {"R0[1,1]": 0.5}, {"R0[3,3]": -1.0},
        {"R0[1,1]": -1.0, "R0[2,2]": -1.0, "R0[3,3]": -1.0}, {"max_substep": 0.0},
@@ -124,7 +115,7 @@ BAD = [{"M": -1.0}, {"M": 0.0}, {"M": -0.0}, {"M": -1.5e-7}, {"M": math.nan}, {"
 @pytest.mark.parametrize("bad", BAD, ids=[str(b) for b in BAD])
 def test_bad_parameters_give_the_cores_message_with_fmi2error(compiled_plant_fmu, bad):
     p = dict(INTERFACE.start_values(), **bad)
-    want = _core_message(p)
+    want = core_parameter_message(PlantCore, p)
     r = FmuRunner(compiled_plant_fmu, "bad")
     st = r.init(**bad)
     assert st[-1] == ERROR  # fmi2ExitInitializationMode
