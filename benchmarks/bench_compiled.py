@@ -84,8 +84,9 @@ def substep_in_c(fmu):
 
 
 def _time_loops(scenarios, stop, repeat, tmp):
-    """{kind: median us per step} of case (iii) loops ({kind: scenario}) run interleaved
-    through fltrack's master, and the largest |difference| of their recorded signals."""
+    """({kind: median us per step}, {kind: largest |difference| of its recorded signals from
+    the first kind's}) of case (iii) loops ({kind: scenario}) run interleaved through
+    fltrack's master."""
     import numpy as np
 
     from fltrack.master import CoSimulation
@@ -104,10 +105,9 @@ def _time_loops(scenarios, stop, repeat, tmp):
             times[kind].append((time.perf_counter() - t0) / round(stop / h) * 1e6)
             assert result.completed, result.error
             res[kind] = Results(csv)
-    first, *others = res.values()
-    diff = max(float(np.max(np.abs(first[n] - r[n]))) for r in others for n in first.columns)
-    _time_loops.diffs = {(a, b): max(float(np.max(np.abs(res[a][n] - res[b][n])))
-                                     for n in res[a].columns) for a in res for b in res}
+    first, *others = list(res)
+    diff = {k: max(float(np.max(np.abs(res[first][n] - res[k][n]))) for n in res[first].columns)
+            for k in others}
     return {k: statistics.median(v) for k, v in times.items()}, diff
 def exosystem_steps(steps, repeat):
     """{configuration: {fmu kind: median us per fmi2DoStep}} of the exosystem at h = 10 ms:
@@ -174,9 +174,8 @@ def loop_benchmark(stop, repeat):
         toml = swap_second(swapped_scenario(tmp / "swap", "plant", plant), "controller", ctrl)
         toml3 = swap_second(swap_second(swapped_scenario(tmp / "swap3", "plant", plant),
                                         "controller", ctrl), "exosystem", exo)
-        med, _ = _time_loops({"python": "case_iii", "compiled": toml, "compiled3": toml3},
-                             stop, repeat, tmp)
-        diff = {k: _time_loops.diffs["python", k] for k in ("compiled", "compiled3")}
+        med, diff = _time_loops({"python": "case_iii", "compiled": toml, "compiled3": toml3},
+                                stop, repeat, tmp)
     return med, diff
 
 
@@ -196,7 +195,7 @@ def loop_benchmark3(stop, repeat):
         med, diff = _time_loops({"python": scenario_with_fmus(tmp / "py3", py3),
                                  "compiled": scenario_with_fmus(tmp / "cc3", cc3)},
                                 stop, repeat, tmp)
-    return med["python"], med["compiled"], diff
+    return med["python"], med["compiled"], diff["compiled"]
 
 
 def main():
