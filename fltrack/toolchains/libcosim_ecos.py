@@ -483,10 +483,9 @@ def run_ecos(ssp_path, step, stop, variables, out_csv, log_level="warn"):
 
 
 # ------------------------------------------------------------------ the ecos command line
-def ecos_executable(folder):
+def _ecos_program():
     """ecospy's ``ecos`` program, made executable where the wheel installed it without the
-    execute bit (fltrack.toolchains.ecos_cli.ecos_program; it links only libtbb and the C/C++
-    runtime).  folder: unused (kept for the callers)."""
+    execute bit (fltrack.toolchains.ecos_cli, which the documented command line uses too)."""
     from .ecos_cli import EcosCliError, ecos_program
     try:
         return ecos_program("ecos")
@@ -543,7 +542,7 @@ def run_ecos_cli(ssp_path, step, stop, variables, out_csv, preload="auto", timeo
         env["LD_PRELOAD"] = str(libpython_path())
     with tempfile.TemporaryDirectory(prefix="fltrack-ecos-cli-") as tmp, \
             _working_copy(ssp_path, text, files) as path:
-        exe = ecos_executable(tmp)
+        exe = _ecos_program()
         cmd = [str(exe), "simulate", "--path", str(path), "--stepSize", repr(float(step)),
                "--startTime", repr(float(start)), "--stopTime", repr(float(stop) + 0.5 * step),
                "-l", "warn"] + (["--parameterSet", set_name] if set_name else [])
