@@ -98,7 +98,6 @@ def _run(scenario, out, model_exchange, me_options, instances, plots, gif, progr
         log(f"  note: the output interval {oi:g} s is longer than the run "
             f"({ex.stop - ex.start:g} s): rows at the start and the stop time only "
             "(--output-interval sets it)")
-    ex = scenario.experiment
     csv_path = out / "results.csv"
     if model_exchange:
         mex = me_experiment(ex, me_options)
@@ -166,24 +165,20 @@ def _run(scenario, out, model_exchange, me_options, instances, plots, gif, progr
             info["isolated"] = sorted(sim.isolated)
     report = RunReport(result, info)
     warn = lambda line: log(f"  {line}")  # noqa: E731
-    res = None
     if result.rows >= 2:
-        try:
-            res = Results(csv_path)
-        except (KeyError, ValueError) as exc:
-            info["summary_note"] = f"headline figures not computed: {exc}"
-    if res is not None:
         from .plots import agents_of, formation_metrics, plot_formation, plot_run
         try:   # the headline figures the recorded columns allow
+            res = Results(csv_path)
             formation = len(agents_of(res)) > 1
             info.update(formation_summary(formation_metrics(res), res.time) if formation
                         else summary(res))
         except (KeyError, ValueError) as exc:   # a system this summary does not know
             info["summary_note"] = f"headline figures not computed: {exc}"
             formation, plots = False, False
-        # the plots are a vehicle's (a system without one: rows and figures only)
-        vehicle = all(res.components_with(v) for v in ("o_world", "target_pos", "ref_pos"))
-        if plots and vehicle and pending() is None:   # an interrupted run skips its plots
+        # the plots are a vehicle's (a system without one: rows and figures only); an
+        # interrupted run skips them
+        if plots and pending() is None and all(
+                res.components_with(v) for v in ("o_world", "target_pos", "ref_pos")):
             title = f"{scenario.name} ({scheme})"
             _plot(lambda: (plot_formation(csv_path, out, title, gif=gif) if formation
                            else plot_run(csv_path, out, title)), report, log)
