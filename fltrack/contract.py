@@ -92,12 +92,17 @@ class Var:
         return f"Var({self.name!r}, {self.causality!r}, unit={self.unit!r})"
 
 
-def vector(name, causality, unit, description, start=(0.0, 0.0, 0.0), frame="", feedthrough=()):
-    """Three Vars name[1], name[2], name[3] for one 3-vector."""
+def vector(name, causality, unit, description, start=(0.0, 0.0, 0.0), frame="", feedthrough=(),
+           size=None):
+    """Vars name[1] .. name[n] for one n-vector: n = size, else len(start), else 3 (a planar
+    vehicle's vectors have 2 components)."""
+    n = size if size is not None else (3 if start is None else len(start))
+    if start is not None and len(start) != n:
+        raise ContractError(f"{name}: {len(start)} start values for a {n}-vector")
     return [Var(f"{name}[{i + 1}]", causality, unit, f"{description}, component {i + 1}",
                 start=None if start is None else float(start[i]), frame=frame,
                 feedthrough=feedthrough, group=name)
-            for i in range(3)]
+            for i in range(n)]
 
 
 def matrix3(name, causality, unit, description, start=None, frame="", feedthrough=()):
@@ -121,8 +126,8 @@ def symmetric3(name, causality, unit, description, start):
 
 
 class State(NamedTuple):
-    """A group of continuous states of a core, in state-vector order: size 1, 3 (a vector)
-    or 9 (a row-major 3x3 matrix), a unit of :data:`UNITS` and a description."""
+    """A group of continuous states of a core, in state-vector order: size 1 (a scalar), 9
+    (a row-major 3x3 matrix) or n (an n-vector), a unit of :data:`UNITS` and a description."""
     name: str
     size: int
     unit: str
@@ -164,8 +169,8 @@ class Interface:
             where = f"{model_name}: state {st.name!r}"
             if st.name in self.state_offsets:
                 raise ContractError(f"{where} declared twice")
-            if st.size not in (1, 3, 9):
-                raise ContractError(f"{where}: size {st.size!r}, not 1, 3 or 9")
+            if not isinstance(st.size, int) or st.size < 1:
+                raise ContractError(f"{where}: size {st.size!r}, not a whole number >= 1")
             if st.unit not in UNITS:
                 raise ContractError(f"{where}: unit {st.unit!r} is not in contract.UNITS")
             if not st.description:

@@ -54,7 +54,7 @@ FMI3_TYPES = {"Real": "Float64", "Integer": "Int32", "Boolean": "Boolean"}
 
 def expand_states(spec):
     """[(name, unit, description)] of the continuous states from an interface's ``states``
-    table of (group, size, unit, description) rows, size 1, 3 or 9 (a row-major 3x3 matrix),
+    table of (group, size, unit, description) rows, size 1, 9 (a row-major 3x3 matrix) or n (a vector),
     in the order of the core's state vector."""
     out = []
     for group, size, unit, desc in spec:

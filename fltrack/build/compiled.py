@@ -645,10 +645,6 @@ def _fmu_files(block, cc, reuse, mid, src, layer, standard, documentation, descr
         so = compile_library(src, Path(tmp) / f"{mid}.so", cc, layer=layer)
         files[binary] = so.read_bytes()
     return files
-    with tempfile.TemporaryDirectory(prefix="fltrack_so_") as tmp:
-        so = compile_library(src, Path(tmp) / f"{mid}.so", cc)
-        files[binary] = so.read_bytes()
-    return files
 
 
 def _previous_binary(fmu, files, binary):
