@@ -7,6 +7,8 @@ installed as the package ``fltrack.<name>``, with the same file set:
 * ``interface.py``  ``INTERFACE``, the block's interface contract (variables and states)
 * ``fmi2.py``       the FMI 2.0 adapter class (a ``fltrack.fmi2_runtime.BlockSlave``)
 * ``fmi3.py``       the FMI 3.0 adapter class (a ``fltrack.fmi3_runtime.BlockSlave3``)
+* ``experiment.py`` host side: its reference experiment (EXPERIMENT) and the probes of the
+  tests over every block (PROBE); not bundled into the FMUs
 * ``tests/``        unit tests of the core, FMU-level tests
 
 Everything that needs the list of blocks reads :data:`BLOCKS`: the FMU builds, the
@@ -124,6 +126,28 @@ class Block:
     def adapter_class(self, fmi: str):
         """The FMI 2 ('fmi2') or FMI 3 ('fmi3') adapter class."""
         return getattr(self.module(fmi), getattr(self, fmi))
+
+    @property
+    def experiment(self):
+        """The block's ``experiment.py`` as a dict (EXPERIMENT: its reference experiment;
+        PROBE: what the tests over every block read), or None if it has none.  Host side
+        only: no FMU adapter imports it."""
+        try:
+            mod = self.module("experiment")
+        except ModuleNotFoundError as exc:
+            if exc.name != f"{self.package}.experiment":
+                raise
+            return None
+        return {k: getattr(mod, k) for k in ("EXPERIMENT", "PROBE") if hasattr(mod, k)}
+
+    @property
+    def probe(self):
+        """PROBE of the block's experiment.py (KeyError naming the file if it has none)."""
+        ex = self.experiment or {}
+        if "PROBE" not in ex:
+            raise KeyError(f"{self.name}/experiment.py defines no PROBE (the tests over every "
+                           "block read it: CONTRIBUTING.md, adding a block)")
+        return ex["PROBE"]
 
 
 #: the blocks, in the order they are built and documented

@@ -14,7 +14,6 @@ result is shipped in two forms:
 """
 import contextlib
 import io
-import math
 from pathlib import Path
 
 import numpy as np
@@ -26,74 +25,36 @@ LS_REF = "extra/org.fmi-standard.fmi-ls-ref"
 REL_TOL = 1e-6
 
 
-def _upside_down():
-    return {"R0[2,2]": -1.0, "R0[3,3]": -1.0}
-
-
-def _plant_inputs(t):
-    return {"thrust": 3.0 + math.sin(t), "torque_body[1]": 0.2 * math.sin(2.0 * t),
-            "torque_body[2]": 0.1 * math.cos(3.0 * t), "torque_body[3]": 0.05 * math.sin(t),
-            "dist_accel_world[1]": 0.5, "dist_angaccel_body[3]": 0.1}
-
-
-def _exosystem_inputs(t):
-    w = 0.5
-    return {"ref_pos_in[1]": 10.0 * math.sin(w * t), "ref_pos_in[2]": 10.0 * math.cos(w * t),
-            "ref_pos_in[3]": t,
-            "ref_vel_in[1]": 10.0 * w * math.cos(w * t), "ref_vel_in[2]": -10.0 * w * math.sin(w * t),
-            "ref_vel_in[3]": 1.0,
-            "ref_acc_in[1]": -10.0 * w * w * math.sin(w * t),
-            "ref_acc_in[2]": -10.0 * w * w * math.cos(w * t), "ref_acc_in[3]": 0.0}
-
-
-def _controller_inputs():
-    """The measured plant and exosystem outputs of the paper's case (iii), first 5 s (the
-    flip and the climb), recorded from the in-process cores at every 10 ms step."""
+def recorded_inputs(scenario="case_iii", controller="controller", stop=5.0):
+    """(times, {input: values}) of a controller's reference experiment: the plant and
+    exosystem outputs its inputs are wired to in `scenario`, first `stop` s (for the paper's
+    case (iii): the flip and the climb), recorded from the in-process cores at every 10 ms
+    step; keyed by the controller's input names."""
     import tempfile
     from ..master import CoSimulation
-    from ..ssp.quadrotor import MEASUREMENTS, TARGET
     from ..studies.results import Results
     from ..studies.scenario import load_scenario, with_options
-    sc = with_options(load_scenario("case_iii"), stop=5.0, output_interval=0.01)
-    names = ([f"plant.{n}" for g in MEASUREMENTS for n in _group("plant", g)]
-             + [f"exosystem.{n}" for g in TARGET for n in _group("exosystem", g)])
+    sc = with_options(load_scenario(scenario), stop=stop, output_interval=0.01)
+    system = sc.system_def()
+    # in the system's connection order: for the paper's loop the measured plant outputs, then
+    # the exosystem's target and its derivatives
+    wired = {c.end_connector: f"{c.start_element}.{c.start_connector}"
+             for c in system.connections if c.end_element == controller
+             and c.start_element != controller}
     with tempfile.TemporaryDirectory() as d:
-        CoSimulation(sc.system, sc.parameter_sets(), names, instances="core",
+        CoSimulation(sc.system, sc.parameter_sets(), list(wired.values()), instances="core",
                      record_defaults=False).run(sc.experiment, Path(d) / "r.csv")
         r = Results(Path(d) / "r.csv")
-    return r.time, {n.split(".", 1)[1]: r[n] for n in names}
+    return r.time, {n: r[src] for n, src in wired.items()}
 
 
-def _group(block, group):
-    return [v.name for v in blocks.block(block).interface.variables if v.group == group]
-
-
-#: the reference experiment of each block: start, stop, step, parameters (different from the
-#: start values), the input signals (``signals(t) -> {input: value}``, or a recorded
-#: ``table() -> (times, {input: values})``) and a description.  A block without an entry
-#: gets :func:`experiment`'s default: its start values over its default experiment.
-EXPERIMENTS = {
-    "plant": {"start": 0.0, "stop": 10.0, "step": 0.01,
-              "parameters": {"M": 2.0, "I[1,1]": 2.0, "I[2,2]": 2.0, "I[3,3]": 4.0,
-                             "o0_world[1]": -50.0, "o0_world[2]": -50.0, "o0_world[3]": -50.0,
-                             **_upside_down()},
-              "signals": _plant_inputs,
-              "description": "the vehicle alone, upside down at (-50, -50, -50) m, driven by "
-                             "thrust 3 + sin t N, small sinusoidal torques and constant "
-                             "disturbances"},
-    "exosystem": {"start": 0.0, "stop": 10.0, "step": 0.01,
-                  "parameters": {"reference": 5, "oV0_world[2]": 10.0},
-                  "signals": _exosystem_inputs,
-                  "description": "the virtual structure following an external reference (a "
-                                 "helix of radius 10 m at 0.5 rad/s, given as position, "
-                                 "velocity and acceleration inputs)"},
-    "controller": {"start": 0.0, "stop": 5.0, "step": 0.01,
-                   "parameters": {"M0": 1.0, "f0": 3.0, "k_Omega": 10.0},
-                   "table": _controller_inputs,
-                   "description": "the control law alone, open loop, fed with the measured "
-                                  "vehicle and target signals of the paper's case (iii) "
-                                  "(first 5 s)"},
-}
+#: the reference experiment of each block, from the block's own folder (<block>/experiment.py,
+#: EXPERIMENT): start, stop, step, parameters (different from the start values), the input
+#: signals (``signals(t) -> {input: value}``, or a recorded ``table() -> (times, {input:
+#: values})``) and a description.  A block without one gets :func:`experiment`'s default: its
+#: start values over its default experiment.
+EXPERIMENTS = {b.name: b.experiment["EXPERIMENT"] for b in blocks.BLOCKS
+               if b.experiment and "EXPERIMENT" in b.experiment}
 
 
 def experiment(block):

@@ -17,6 +17,7 @@ from fmpy.validation import validate_fmu
 from scipy.integrate import solve_ivp
 
 from fltrack.blocks import NAMES
+from fltrack.blocks import block as block_of
 from fltrack.build.bundle import bundle_sources
 from fltrack.build.fmi3 import (build_fmu3, fmu3_files, instance_class, model_identifier,
                                 pythonfmu3_binaries)
@@ -25,7 +26,7 @@ from fltrack.master.instances import core_for
 from fltrack.build.elf_patch import (ElfPatchError, _symbol_offset, is_patched3,
                                      patch_pythonfmu3_binary)
 from fltrack.fmi3_runtime import expand_states
-from fltrack.build.ref_results import EXPERIMENTS, input_table, simulate
+from fltrack.build.ref_results import experiment, input_table, simulate
 from fltrack.testing import VALGRIND_MISSING, exit_errors_under_valgrind
 from fltrack.testing import staircase as _staircase
 
@@ -118,7 +119,7 @@ def _core(block, params):
 def _zoh(block):
     """(names, table, u_at): the experiment's inputs held over each step, as fmpy's
     Co-Simulation (and the staircase table below) applies them."""
-    ex = EXPERIMENTS[block]
+    ex = experiment(block)
     names, inp = input_table(block)
     iface = core_for(block).interface
     u0 = [iface.var(n).start for n in iface.inputs]
@@ -277,7 +278,7 @@ def _scipy_zoh(block):
     """The core's derivatives integrated by scipy (DOP853, 1e-12) with the experiment's inputs
     held over each step (one solve per step: no discontinuity inside a solve); the outputs at
     every step, with the inputs of that instant."""
-    ex = EXPERIMENTS[block]
+    ex = experiment(block)
     core, iface = _core(block, ex["parameters"])
     _, inp, u_at = _zoh(block)
     t = [float(v) for v in inp["time"]]
@@ -293,15 +294,11 @@ def _scipy_zoh(block):
     return iface.outputs, np.array(ys)
 
 
-# largest |ME - scipy| / (1 + |scipy|) over all outputs and times, CVode at rtol 1e-8, measured
-# 5.9e-5 (plant), 5.7e-5 (exosystem), 4.9e-6 (controller); 1e-6: 4.0e-3, 1.2e-3, 3.2e-4;
-# 1e-10: 8.2e-7, 5.1e-7, 9.7e-8 (it converges: the difference is CVode's error)
-ME_TOL = {"plant": 5e-4, "exosystem": 5e-4, "controller": 5e-5}
 
 
 @pytest.mark.parametrize("block", NAMES)
 def test_model_exchange_agrees_with_scipy_on_the_reference_experiment(fmus3, block):
-    ex = EXPERIMENTS[block]
+    ex = experiment(block)
     names, inp, _ = _zoh(block)
     res = _quiet(simulate_fmu, str(fmus3[block]), fmi_type="ModelExchange", start_time=ex["start"],
                  stop_time=ex["stop"], output_interval=ex["step"], relative_tolerance=1e-8,
@@ -311,13 +308,14 @@ def test_model_exchange_agrees_with_scipy_on_the_reference_experiment(fmus3, blo
     assert np.array_equal(res["time"], inp["time"])
     err = max(float(np.max(np.abs(res[n] - ref[:, k]) / (1.0 + np.abs(ref[:, k]))))
               for k, n in enumerate(outputs))
-    assert err < ME_TOL[block], err
+    # the bound: the block's PROBE (<block>/experiment.py: CVode at rtol 1e-8, measured there)
+    assert err < block_of(block).probe["me_tol"], err
 
 
 @pytest.mark.parametrize("block", NAMES)
 def test_simulate_fmu_runs_both_interfaces_on_the_reference_experiment(fmus3, block):
     """fmpy's own drivers with the plain input table (CVode at its default tolerance)."""
-    ex = EXPERIMENTS[block]
+    ex = experiment(block)
     names, inp = input_table(block)
     for fmi_type in ("ModelExchange", "CoSimulation"):
         res = _quiet(simulate_fmu, str(fmus3[block]), fmi_type=fmi_type, start_time=ex["start"],
@@ -333,7 +331,7 @@ def test_model_exchange_rhs_is_the_core(fmus3, block):
     """What a coupled ME master does at every right-hand-side evaluation -- set time, states
     and inputs, read derivatives and outputs -- gives the core's numbers bit for bit, so an
     integrator driven through the FMU retraces its run on the core exactly."""
-    ex = EXPERIMENTS[block]
+    ex = experiment(block)
     core, iface = _core(block, ex["parameters"])
     _, _, u_at = _zoh(block)
     inst = Inst3(fmus3[block], f"{block}_rhs", me=True)
@@ -483,13 +481,11 @@ def test_an_invalid_serialized_state_is_refused_with_a_message(fmus3):
 
 
 # ---------------------------------------------------------------------- instances and state
-OUT = {"plant": "o_world[3]", "exosystem": "target_pos[1]", "controller": "thrust"}
-PARAM = {"plant": ("M", 1.0, 3.0), "exosystem": ("kp", 0.5, 2.0), "controller": ("pole", 5.0, 3.0)}
 
 
 @pytest.mark.parametrize("block", NAMES)
 def test_instances_are_independent(fmus3, block):
-    name, a, b = PARAM[block]
+    name, a, b = block_of(block).probe["parameter"]
 
     def run_cs(values, interleave=True):
         insts = {k: Inst3(fmus3[block], f"{block}_cs_{k}") for k in values}
@@ -499,7 +495,7 @@ def test_instances_are_independent(fmus3, block):
         for _ in range(30):
             for k, inst in insts.items():
                 inst.step(0.02)
-                res[k].append(inst.get(OUT[block])[0])
+                res[k].append(inst.get(block_of(block).probe["output"])[0])
         for inst in insts.values():
             inst.free()
         return res
@@ -511,20 +507,18 @@ def test_instances_are_independent(fmus3, block):
     m1, m2 = Inst3(fmus3[block], f"{block}_me_1", me=True), Inst3(fmus3[block], f"{block}_me_2", me=True)
     m1.init({name: a})
     m2.init({name: b})
-    d1, y1 = m1.dx(), m1.get(OUT[block])
+    d1, y1 = m1.dx(), m1.get(block_of(block).probe["output"])
     m2.fmu.setTime(0.3)
     m2.set_x([v + 0.01 for v in m2.x()])
     m2.dx()
-    assert m1.dx() == d1 and m1.get(OUT[block]) == y1
+    assert m1.dx() == d1 and m1.get(block_of(block).probe["output"]) == y1
     m1.free()
     m2.free()
 
 
 @pytest.mark.parametrize("block", NAMES)
 def test_fmu_state_replay_is_bit_identical(fmus3, block):
-    start = {"plant": {"R0[2,2]": -1.0, "R0[3,3]": -1.0, "thrust": 2.0, "torque_body[1]": 0.3},
-             "exosystem": {"oV0_world[1]": -50.0},
-             "controller": {"Omega_body[1]": 0.5, "target_pos[1]": 1.0}}[block]
+    start = block_of(block).probe["state_start"]
     inst = Inst3(fmus3[block], f"{block}_state")
     inst.init(start)
     outs = [v.name for v in inst.md.modelVariables if v.causality == "output"]

@@ -9,6 +9,7 @@ from fmpy import read_model_description, simulate_fmu
 from fmpy.validation import validate_fmu
 
 from fltrack.blocks import NAMES
+from fltrack.blocks import block as block_of
 from fltrack.build.bundle import bundle_sources
 from fltrack.build.fmi2 import fmu_files
 from fltrack.master.instances import core_for
@@ -78,10 +79,8 @@ def test_many_instantiations_in_one_process(fmus, block):
 
 @pytest.mark.parametrize("block", NAMES)
 def test_two_instances_in_one_process_are_independent(fmus, block):
-    param = {"plant": ("M", 1.0, 3.0), "exosystem": ("kp", 0.5, 2.0),
-             "controller": ("pole", 5.0, 3.0)}[block]
-    name, a, b = param
-    out = "o_world[3]" if block == "plant" else ("target_pos[1]" if block == "exosystem" else "thrust")
+    name, a, b = block_of(block).probe["parameter"]
+    out = block_of(block).probe["output"]
 
     def run(values_by_instance, interleave):
         runners = {k: FmuRunner(fmus[block], f"{block}_{k}") for k in values_by_instance}
@@ -157,9 +156,7 @@ def test_bundle_needs_only_the_standard_library(block):
 
 @pytest.mark.parametrize("block", NAMES)
 def test_fmu_state_replay_is_bit_identical(fmus, block):
-    start = {"plant": {"R0[2,2]": -1.0, "R0[3,3]": -1.0, "thrust": 2.0, "torque_body[1]": 0.3},
-             "exosystem": {"oV0_world[1]": -50.0},
-             "controller": {"Omega_body[1]": 0.5, "target_pos[1]": 1.0}}[block]
+    start = block_of(block).probe["state_start"]
     r = FmuRunner(fmus[block], f"{block}_state")
     assert r.init(**start) == [0] * (3 + len(start))
     outs = [v.name for v in r.md.modelVariables if v.causality == "output"]

@@ -89,8 +89,15 @@ def test_no_module_imports_a_private_name_of_another():
 def test_every_block_folder_is_registered_with_the_block_file_set(folder):
     assert folder in blocks.NAMES, f"{folder}/ looks like a block: add it to fltrack/blocks.py"
     b = blocks.block(folder)
-    for f in ("__init__.py", "core.py", "interface.py", "fmi2.py", "fmi3.py"):
+    for f in ("__init__.py", "core.py", "interface.py", "fmi2.py", "fmi3.py", "experiment.py"):
         assert (b.folder / f).is_file(), f"{folder}/{f} missing"
+    probe = b.probe
+    assert set(probe) == {"output", "parameter", "state_start", "me_tol"}, f"{folder}: PROBE"
+    iface = b.interface
+    assert iface.var(probe["output"]).causality == "output"
+    assert iface.var(probe["parameter"][0]).causality == "parameter"
+    assert probe["parameter"][1] != probe["parameter"][2]
+    assert all(n in iface.index for n in probe["state_start"]), f"{folder}: PROBE state_start"
     assert b.interface.model_name == b.model_name
     assert b.core_class.interface is b.interface
     assert b.core_class.n_states == b.interface.n_states
