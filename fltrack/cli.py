@@ -353,10 +353,10 @@ def cmd_refs(args):
 
 
 def cmd_systems(args):
-    from .ssp.quadrotor import write_quadrotor, write_quadrotor_c, write_quadrotor_scenarios
+    from .ssp.quadrotor import write_quadrotor_c
+    from .ssp.vehicles import write_vehicles
     out = Path(args.out)
-    for p in (write_quadrotor(out / "quadrotor") + write_quadrotor_scenarios(out)
-              + write_quadrotor_c(out / "quadrotor_c", scenario_dir=out)):
+    for p in write_vehicles(out) + write_quadrotor_c(out / "quadrotor_c", scenario_dir=out):
         print(f"wrote {p}")
     return 0
 
@@ -660,9 +660,9 @@ def main(argv=None):
                    help="the cross-check folder to (re)write (<out>/<model name>/)")
     p.set_defaults(func=cmd_refs)
 
-    p = sub.add_parser("systems", help="regenerate the SSP system files of the paper's scenarios")
+    p = sub.add_parser("systems", help="regenerate the SSP system files of every vehicle (fltrack/ssp/vehicles.py)")
     p.add_argument("--out", default=str(SCENARIO_DIR),
-                   help="the scenarios folder (writes quadrotor/, its FMU sets' folders "
+                   help="the scenarios folder (writes <vehicle>/ for every vehicle, its FMU sets' folders "
                         "(quadrotor_compiled/), quadrotor_c/, the sets' and the C-plant TOMLs)")
     p.set_defaults(func=cmd_systems)
 

@@ -1,5 +1,6 @@
 """Generate SSP systems from the block interfaces (nobody writes them by hand).
 
+The quadrotor is VEHICLES["quadrotor"] (vehicles.py: the generic wiring).
 ``quadrotor_system()`` is the paper's Section IV loop: plant, exosystem and controller with
 every measured output wired to the controller and the controller's thrust and torques to the
 plant; its bindings hold the values common to cases (i)-(iii).  ``paper_cases()`` are the
@@ -10,9 +11,11 @@ generator by a test.
 from pathlib import Path
 
 from .. import blocks
-from ..contract import Interface
-from .files import ComponentDef, Connection, Connector, Parameter, SystemDef, ssd_bytes, ssv_bytes
-from .sets import FMU_SETS, PYTHON, fmu_source, set_folder
+from . import vehicles
+from .files import ssd_bytes
+from .sets import FMU_SETS, PYTHON
+# the generic helpers, imported from here by older code (formation.py, tests)
+from .vehicles import connectors_of, parameters_of, typed, vector_values, wire  # noqa: F401
 
 PLANT = blocks.block("plant").interface
 EXOSYSTEM = blocks.block("exosystem").interface
@@ -24,10 +27,6 @@ TARGET = ("target_pos", "target_vel", "target_acc", "target_jerk", "target_snap"
 COMMANDS = ("thrust", "torque_body")
 
 UPSIDE_DOWN = (1.0, 0.0, 0.0, 0.0, -1.0, 0.0, 0.0, 0.0, -1.0)
-
-
-def vector_values(name, v):
-    return {f"{name}[{i + 1}]": float(v[i]) for i in range(3)}
 
 
 def _mat(name, m):
@@ -101,64 +100,19 @@ def paper_cases():
     return {"case_i": _case(1.0, False), "case_ii": _case(1.0, True), "case_iii": _case(2.0, True)}
 
 
-def parameters_of(iface, values):
-    """{name: Parameter} for all of iface's parameters and the inputs named in values, in
-    table order, values overriding the contract defaults."""
-    unknown = set(values) - set(iface.index)
-    if unknown:
-        raise KeyError(f"{iface.model_name}: no variables {sorted(unknown)}")
-    out = {}
-    for v in iface.variables:
-        if v.causality == "parameter" or v.name in values:
-            out[v.name] = Parameter(v.type, values.get(v.name, v.start), v.unit if v.type == "Real" else "")
-    return out
-
-
-def typed(iface_by_component, values):
-    """{"component.variable": Parameter} from plain values, typed by the interfaces."""
-    out = {}
-    for full, val in values.items():
-        comp, _, var = full.partition(".")
-        v = iface_by_component[comp].var(var)
-        out[full] = Parameter(v.type, val, v.unit if v.type == "Real" else "")
-    return out
-
-
-def connectors_of(iface: Interface):
-    return [Connector(v.name, v.causality, v.type, v.unit if v.type == "Real" else "")
-            for v in iface.variables]
-
-
-def _names(iface, group):
-    names = [v.name for v in iface.variables if v.group == group]
-    if not names:
-        raise KeyError(f"{iface.model_name}: no variable group {group!r}")
-    return names
-
-
-def wire(src, src_iface, dst, dst_iface, groups):
-    """Connections src.g -> dst.g for each named (vector) group, element by element."""
-    out = []
-    for g in groups:
-        for a, b in zip(_names(src_iface, g), _names(dst_iface, g), strict=True):
-            out.append(Connection(src, a, dst, b))
-    return out
-
-
 def loop_connections(plant="plant", exo="exosystem", ctrl="controller"):
-    return (wire(plant, PLANT, ctrl, CONTROLLER, MEASUREMENTS)
-            + wire(exo, EXOSYSTEM, ctrl, CONTROLLER, TARGET)
-            + wire(ctrl, CONTROLLER, plant, PLANT, COMMANDS))
+    return vehicles.loop_connections(vehicles.vehicle("quadrotor"), plant, exo, ctrl)
 
 
 def quadrotor_system(fmu_dir="../../fmus", fmu_set=PYTHON):
-    """The Section IV loop; its components' sources are the FMUs of fmu_set (sets.py)."""
-    comps = []
-    for name, iface in (("plant", PLANT), ("exosystem", EXOSYSTEM), ("controller", CONTROLLER)):
-        comps.append(ComponentDef(name, fmu_source(fmu_dir, name, fmu_set), Path(),
-                                  connectors_of(iface), parameters_of(iface, SECTION_IV[name])))
-    return SystemDef("quadrotor", comps, loop_connections(), {}, 0.0, 40.0,
-                     description="Maithripala & Berg Section IV: one quadrotor tracking (27)")
+    """The Section IV loop (VEHICLES["quadrotor"]); its components' sources are the FMUs of
+    fmu_set (sets.py)."""
+    return vehicles.vehicle_system(vehicles.vehicle("quadrotor"), fmu_dir, fmu_set)
+
+
+def cases():
+    """The parameter sets of scenarios/quadrotor: Section IV (i)-(iii) and the general case."""
+    return {**paper_cases(), "general": general_case()}
 
 
 INTERFACES = {"plant": PLANT, "exosystem": EXOSYSTEM, "controller": CONTROLLER}
@@ -168,18 +122,7 @@ def write_quadrotor(folder, fmu_dir="../../fmus", fmu_sets=FMU_SETS):
     """Write SystemStructure.ssd and case_*.ssv into folder, and the system of every other
     set of fmu_sets into its own folder beside it (quadrotor_compiled/SystemStructure.ssd:
     only the sources differ; the .ssv sets are shared); returns the paths."""
-    folder = Path(folder)
-    files = {folder / "SystemStructure.ssd": ssd_bytes(quadrotor_system(fmu_dir))}
-    for case, values in {**paper_cases(), "general": general_case()}.items():
-        files[folder / f"{case}.ssv"] = ssv_bytes(case, typed(INTERFACES, values))
-    for fmu_set in fmu_sets:
-        if fmu_set != PYTHON:
-            files[set_folder(folder, fmu_set) / "SystemStructure.ssd"] = ssd_bytes(
-                quadrotor_system(fmu_dir, fmu_set))
-    for path, data in files.items():
-        path.parent.mkdir(parents=True, exist_ok=True)
-        path.write_bytes(data)
-    return list(files)
+    return vehicles.write_vehicle(folder, vehicles.vehicle("quadrotor"), cases(), fmu_dir, fmu_sets)
 
 
 def write_quadrotor_scenarios(scenario_dir, source_dir=blocks.SCENARIO_DIR, fmu_sets=FMU_SETS):

@@ -1,0 +1,270 @@
+"""The vehicle table: which plant and controller blocks make one vehicle class's loop, and
+how they are wired to each other and to the exosystem.
+
+Every vehicle loop has the same three components -- ``plant``, ``exosystem``,
+``controller`` -- and the same three kinds of connections (Maithripala & Berg, Fig. 1):
+
+* the plant's measured outputs to the controller inputs of the same group names
+  (:attr:`Vehicle.measurements`),
+* the exosystem's target groups to the controller (:attr:`Vehicle.target`): the exosystem's
+  are 3-vectors; a planar controller's inputs of the same group have 2 elements and read
+  the first two (:func:`wire` connects by element index),
+* the controller's commands to the plant inputs of the same names (:attr:`Vehicle.commands`).
+
+A new vehicle class is two blocks (fltrack/blocks.py) and one :class:`Vehicle` entry at the
+end of :data:`VEHICLES`, with its own module ``fltrack/ssp/<vehicle>.py`` for its values
+and cases; ``fltrack systems`` writes ``scenarios/<vehicle>/`` for every entry
+(:func:`write_vehicle`).  docs/vehicles.md describes the classes.
+"""
+import re
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from .. import blocks
+from ..contract import Interface
+from .files import ComponentDef, Connection, Connector, Parameter, SystemDef, ssd_bytes, ssv_bytes
+from .sets import COMPILED, FMU_SETS, PYTHON, fmu_source, set_folder
+
+#: the component names of every vehicle loop, in SSD order
+COMPONENTS = ("plant", "exosystem", "controller")
+#: the exosystem's target groups, in derivative order (3-vectors)
+TARGET = ("target_pos", "target_vel", "target_acc", "target_jerk", "target_snap")
+
+
+@dataclass(frozen=True)
+class Vehicle:
+    """One vehicle class's loop: blocks, wiring, and the values common to its cases."""
+    name: str                  #: "quadrotor", "pvtol", "unicycle", "rigidbody"
+    plant: str                 #: plant block name (fltrack/blocks.py)
+    controller: str            #: controller block name
+    dimension: int             #: 3 or 2: the exosystem's ``dimension`` parameter
+    measurements: tuple        #: plant output groups wired to the controller inputs of the same name
+    commands: tuple            #: controller output groups wired to the plant inputs of the same name
+    target: tuple              #: exosystem output groups the controller reads
+    force: str                 #: the controller output group of the force command(s)
+    torque: str                #: ... of the torque command(s)
+    #: {"plant": {...}, "exosystem": {...}, "controller": {...}}: values common to the cases
+    defaults: dict = field(default_factory=dict)
+    description: str = ""
+    #: the scenario (a name under scenarios/) of the nominal loop: the benchmark runs it
+    nominal: str = ""
+    #: the plant parameter of the initial position (a formation places each agent by it)
+    start_position: str = "o0_world"
+
+    @property
+    def blocks(self):
+        """{component: block name} of the loop."""
+        return {"plant": self.plant, "exosystem": "exosystem", "controller": self.controller}
+
+    @property
+    def interfaces(self):
+        """{component: Interface} of the loop."""
+        return {comp: blocks.block(b).interface for comp, b in self.blocks.items()}
+
+    @property
+    def compiled(self):
+        """True if the vehicle has a compiled variant: its plant or controller is compiled
+        (the exosystem alone compiled does not make a vehicle's compiled set)."""
+        return any(blocks.block(b).compiled for b in (self.plant, self.controller))
+
+    def fmu_sets(self, fmu_sets=FMU_SETS):
+        """The sets of fmu_sets this vehicle's systems exist in."""
+        return tuple(s for s in fmu_sets if s == PYTHON or (s == COMPILED and self.compiled))
+
+
+# ------------------------------------------------------------------ values and wiring
+def vector_values(name, v):
+    """{'name[1]': v[0], ...} for a vector of any length."""
+    return {f"{name}[{i + 1}]": float(x) for i, x in enumerate(v)}
+
+
+def parameters_of(iface, values):
+    """{name: Parameter} for all of iface's parameters and the inputs named in values, in
+    table order, values overriding the contract defaults."""
+    unknown = set(values) - set(iface.index)
+    if unknown:
+        raise KeyError(f"{iface.model_name}: no variables {sorted(unknown)}")
+    out = {}
+    for v in iface.variables:
+        if v.causality == "parameter" or v.name in values:
+            out[v.name] = Parameter(v.type, values.get(v.name, v.start), v.unit if v.type == "Real" else "")
+    return out
+
+
+def typed(iface_by_component, values):
+    """{"component.variable": Parameter} from plain values, typed by the interfaces."""
+    out = {}
+    for full, val in values.items():
+        comp, _, var = full.partition(".")
+        v = iface_by_component[comp].var(var)
+        out[full] = Parameter(v.type, val, v.unit if v.type == "Real" else "")
+    return out
+
+
+def connectors_of(iface: Interface):
+    return [Connector(v.name, v.causality, v.type, v.unit if v.type == "Real" else "")
+            for v in iface.variables]
+
+
+def _names(iface, group):
+    names = [v.name for v in iface.variables if v.group == group]
+    if not names:
+        raise KeyError(f"{iface.model_name}: no variable group {group!r}")
+    return names
+
+
+_SUBSCRIPT = re.compile(r"\[([0-9, ]+)\]$")
+
+
+def _subscript(name):
+    m = _SUBSCRIPT.search(name)
+    return tuple(int(s) for s in m.group(1).split(",")) if m else ()
+
+
+def wire(src, src_iface, dst, dst_iface, groups):
+    """Connections src.g -> dst.g for each named group, element by element: each element of
+    dst's group from the element of src's with the same subscript (x[2] from x[2], R[1,2]
+    from R[1,2]).  dst's group may be the smaller (a 2D controller's target_pos[1..2] reads
+    the first two elements of the exosystem's 3-vector); an element of dst that src lacks is
+    an error naming both."""
+    out = []
+    for g in groups:
+        by_sub = {_subscript(n): n for n in _names(src_iface, g)}
+        for b in _names(dst_iface, g):
+            a = by_sub.get(_subscript(b))
+            if a is None:
+                raise KeyError(f"{dst_iface.model_name}.{b}: {src_iface.model_name} has no element "
+                               f"{_subscript(b) or '(scalar)'} in group {g!r}")
+            out.append(Connection(src, a, dst, b))
+    return out
+
+
+def loop_connections(vehicle, plant="plant", exo="exosystem", ctrl="controller"):
+    """The loop's connections for components named plant, exo, ctrl (a formation's agents
+    prefix them)."""
+    ifaces = vehicle.interfaces
+    P, E, C = ifaces["plant"], ifaces["exosystem"], ifaces["controller"]
+    return (wire(plant, P, ctrl, C, vehicle.measurements)
+            + wire(exo, E, ctrl, C, vehicle.target)
+            + wire(ctrl, C, plant, P, vehicle.commands))
+
+
+def component_values(vehicle, comp):
+    """The bound values of one component: the vehicle's defaults, and the exosystem's
+    ``dimension`` when the vehicle is planar."""
+    values = dict(vehicle.defaults.get(comp, {}))
+    if comp == "exosystem" and vehicle.dimension != 3:
+        values.setdefault("dimension", vehicle.dimension)
+    return values
+
+
+def vehicle_system(vehicle, fmu_dir="../../fmus", fmu_set=PYTHON, stop=40.0):
+    """The vehicle's loop as a SystemDef; its components' sources are the FMUs of fmu_set
+    (sets.py: the compiled FMU of each compiled block, the Python FMU of the others)."""
+    comps = []
+    for comp, iface in vehicle.interfaces.items():
+        comps.append(ComponentDef(comp, fmu_source(fmu_dir, vehicle.blocks[comp], fmu_set), Path(),
+                                  connectors_of(iface),
+                                  parameters_of(iface, component_values(vehicle, comp))))
+    return SystemDef(vehicle.name, comps, loop_connections(vehicle), {}, 0.0, stop,
+                     description=vehicle.description)
+
+
+def vehicle_files(folder, vehicle, cases, fmu_dir="../../fmus", fmu_sets=FMU_SETS):
+    """{path: bytes}: folder/SystemStructure.ssd, one <case>.ssv per case ({case:
+    {"component.variable": value}}), and for every other set the vehicle exists in its
+    SystemStructure.ssd in the folder beside (quadrotor_compiled/); the .ssv are shared."""
+    folder = Path(folder)
+    files = {folder / "SystemStructure.ssd": ssd_bytes(vehicle_system(vehicle, fmu_dir))}
+    for case, values in cases.items():
+        files[folder / f"{case}.ssv"] = ssv_bytes(case, typed(vehicle.interfaces, values))
+    for fmu_set in vehicle.fmu_sets(fmu_sets):
+        if fmu_set != PYTHON:
+            files[set_folder(folder, fmu_set) / "SystemStructure.ssd"] = ssd_bytes(
+                vehicle_system(vehicle, fmu_dir, fmu_set))
+    return files
+
+
+def write_vehicle(folder, vehicle, cases, fmu_dir="../../fmus", fmu_sets=FMU_SETS):
+    """Write :func:`vehicle_files`; returns the paths."""
+    files = vehicle_files(folder, vehicle, cases, fmu_dir, fmu_sets)
+    for path, data in files.items():
+        path.parent.mkdir(parents=True, exist_ok=True)
+        path.write_bytes(data)
+    return list(files)
+
+
+def write_vehicle_scenarios(scenario_dir, vehicle, source_dir=blocks.SCENARIO_DIR, fmu_sets=FMU_SETS):
+    """The set twins (<case>_compiled.toml) of source_dir's hand-written scenario TOMLs on
+    <vehicle>/SystemStructure.ssd, into scenario_dir, for the sets the vehicle exists in;
+    returns the paths."""
+    from .sets import scenarios_on, write_set_scenarios
+    others = [s for s in vehicle.fmu_sets(fmu_sets) if s != PYTHON]
+    if not others:
+        return []
+    return write_set_scenarios(scenarios_on(source_dir, vehicle.name), vehicle.name,
+                               out_dir=scenario_dir, fmu_sets=others)
+
+
+# ------------------------------------------------------------------ the table
+def _table():
+    """The vehicles, in the order they are generated and documented.  A vehicle class adds
+    its entry at the end, its values (``defaults``) and cases in its own module
+    fltrack/ssp/<name>.py, which defines ``cases()`` ({case: {"component.variable":
+    value}}, the .ssv files ``fltrack systems`` writes).  Built on first use of VEHICLES
+    (the modules import this one's helpers), so a vehicle module must not read VEHICLES
+    when it is imported."""
+    from . import quadrotor
+    table = (
+        Vehicle("quadrotor", plant="plant", controller="controller", dimension=3,
+                measurements=quadrotor.MEASUREMENTS, commands=quadrotor.COMMANDS, target=TARGET,
+                force="thrust", torque="torque_body", defaults=quadrotor.SECTION_IV,
+                description="Maithripala & Berg Section IV: one quadrotor tracking (27)",
+                nominal="case_i"),
+    )
+    return {v.name: v for v in table}
+
+
+_VEHICLES = None
+
+
+def __getattr__(name):
+    # VEHICLES is built on first use (PEP 562): see _table
+    global _VEHICLES
+    if name == "VEHICLES":
+        if _VEHICLES is None:
+            _VEHICLES = _table()
+        return _VEHICLES
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+
+
+def vehicle(name):
+    """The vehicle called name, or a KeyError naming the known ones."""
+    table = __getattr__("VEHICLES")
+    try:
+        return table[name]
+    except KeyError:
+        raise KeyError(f"unknown vehicle {name!r}; the vehicles are {', '.join(table)}") from None
+
+
+def vehicle_cases(v):
+    """The cases of vehicle v: its module's ``cases()`` (or ``CASES``)."""
+    import importlib
+    mod = importlib.import_module(f"{__package__}.{v.name}")
+    if callable(getattr(mod, "cases", None)):
+        return mod.cases()
+    if isinstance(getattr(mod, "CASES", None), dict):
+        return mod.CASES
+    raise AttributeError(f"vehicle {v.name!r}: its module {mod.__name__} defines no cases() "
+                         "(its parameter sets)")
+
+
+def write_vehicles(out, fmu_dir="../../fmus", fmu_sets=FMU_SETS, source_dir=None):
+    """``fltrack systems``: every vehicle's folder out/<vehicle>/ (its module's cases) and
+    the set twins of the scenarios on it; returns the paths."""
+    out = Path(out)
+    paths = []
+    for v in __getattr__("VEHICLES").values():
+        paths += write_vehicle(out / v.name, v, vehicle_cases(v), fmu_dir, fmu_sets)
+        paths += write_vehicle_scenarios(out, v, source_dir or blocks.SCENARIO_DIR, fmu_sets)
+    return paths
