@@ -37,7 +37,7 @@ from ..contract import Params
 from ..geometry import all_, any_, branch, dexpinv, inverse3, mul_exp, not_, select
 from ..integrators import expm4, expm4_in_range, substeps
 from . import references as refs
-from .interface import GEN_GROUPS, INTERFACE, N_PORTS, PORT_SIZE
+from .interface import DIMENSIONS, GEN_GROUPS, INTERFACE, N_PORTS, PLANAR, PORT_SIZE
 
 N_STATES = INTERFACE.n_states
 #: tolerance of the attitude parameters Rr0 and RV0 (geometry.rotation_problem's default)
@@ -56,7 +56,7 @@ class ExosystemCore:
         # the checks, all through Params (fltrack.build.compiled records them for the C FMU),
         # in this order; then the constants (_setup)
         p = params if isinstance(params, Params) else Params(params)
-        p.require_finite([n for n in INTERFACE.parameters if n not in ("reference", "leader")])
+        p.require_finite([n for n in INTERFACE.parameters if n not in ("reference", "leader", "dimension")])
         for n in ("k1", "k2", "kv", "kp"):
             p.positive(n, f"gain {n}", "", " for stable error dynamics")
         p.positive("kR", "attitude gain kR")
@@ -96,6 +96,7 @@ class ExosystemCore:
         p.choose("leader", leader_checks, follower_checks)
         p.rotation("RV0", "initial attitude", ROTATION_TOLERANCE)
         p.positive("max_substep", "the substep", "s")
+        planar_checks(p)
         self._setup(p)
 
     def _setup(self, p):
@@ -156,6 +157,7 @@ class ExosystemCore:
                     R[6] * b[0] + R[7] * b[1] + R[8] * b[2]]
         self._tail = R + b
         self.max_substep = p["max_substep"]
+        self.planar = p["dimension"] == PLANAR
         # translational error dynamics z' = A z, z = (e, e', xi, xi') for the exact step
         self.A = [0.0, 1.0, 0.0, 0.0,
                   -self.kp, -self.kv, 1.0, 0.0,
@@ -173,7 +175,16 @@ class ExosystemCore:
         return branch(self.leader, self._leader_generator, _observer_state, t, x, u)
 
     def _leader_generator(self, t, x, u):
-        return branch(self.external, _held_generator, self._builtin_generator, t, x, u)
+        return branch(self.external, self._held_generator, self._builtin_generator, t, x, u)
+
+    def _reference_inputs(self, u):
+        """The external reference's inputs (position, velocity, acceleration): in 2D their z
+        components are not read (0), as a planar block reads the first two elements."""
+        return [select(self.planar, 0.0, v) if i % 3 == 2 else v for i, v in enumerate(u[0:9])]
+
+    def _held_generator(self, t, x, u):
+        r = self._reference_inputs(u)
+        return refs.held_generator(r[0:3], r[3:6], r[6:9])
 
     def _builtin_generator(self, t, x, u):
         return self.reference.generator(t)
@@ -425,8 +436,13 @@ class ExosystemCore:
             out[9 + i] = rb[3][i] + eddd2
         return out
 
+    def _extrapolated(self, u, s):
+        """The external reference's inputs s seconds after the step's start (quadratic)."""
+        za = refs.advance_polynomial(self._held_generator(0.0, None, u), s)
+        return list(za[0:3]) + list(za[3:6]) + list(za[6:9]) + list(u[9:])
+
     def _external_ends(self, t, h, u):
-        za = refs.held_generator(u[0:3], u[3:6], u[6:9])
+        za = self._held_generator(t, None, u)
         zb = refs.advance_polynomial(za, h)
         return refs.derivatives(za, self.rate), refs.derivatives(zb, self.rate)
 
@@ -449,7 +465,7 @@ class ExosystemCore:
         return self._rkmk4(t, h, x, u, t0, None if self.leader is True else self.neighbours(u))
 
     def _rhs(self, s, x, u, t0, nbr):
-        u = branch(self.external, _extrapolated, _held_inputs, u, s - t0)
+        u = branch(self.external, self._extrapolated, _held_inputs, u, s - t0)
         return self.derivatives(s, x, u, nbr)
 
     def _rkmk4(self, t, h, x, u, t0, nbr):
@@ -495,6 +511,60 @@ class ExosystemCore:
         return y
 
 
+#: the parameters whose z components (third entries) a planar exosystem needs 0 -- every
+#: vector of the virtual structure's state, offset and reference (Rr_axis is the axis
+#: of a turn: about e3 only, checked on its own)
+PLANAR_VECTORS = ("ref_center", "br0", "br1", "oV0_world", "VV0_world", "chiV0_world",
+                  "chiV0_rate_world", "bV0", "bV0_rate", "alphaV0", "alphaV0_rate",
+                  *(f"gen0_{g}" for g in GEN_GROUPS))
+#: the body-frame rotation vectors a planar exosystem needs along e3 (x, y components 0)
+PLANAR_AXIAL = ("OmegaV0_body", "TV0_body", "TV0_rate_body")
+
+
+def planar_checks(p):
+    """The checks of dimension (a contract.Params p): 2 or 3, and in 2D every parameter of
+    the motion planar -- z components 0, rotations about e3 -- so that it stays exactly
+    planar (docs/math.md, "The planar exosystem").  The first offending parameter is named."""
+    dim = p["dimension"]
+    p.check("dimension", not_(any_([dim == d for d in DIMENSIONS])), "unknown dimension ", True,
+            "; choose " + " or ".join(f"{d} ({v})" for d, v in DIMENSIONS.items()))
+    planar = dim == PLANAR
+    kind = p["reference"]
+    p.check("reference", all_([planar, kind == refs.CIRCLE]),
+            "the circle (27) is not planar (its z component is r cos(w t + phi + pi/4)); in 2D "
+            "choose figure8, hover, helix with ref_climb_rate = 0 (a circle in the x-y plane) "
+            "or external")
+    p.check("ref_climb_rate", all_([planar, kind == refs.HELIX, p["ref_climb_rate"] != 0.0]),
+            "a planar helix must not climb: set 0 (a circle in the x-y plane), got ", True)
+    for name in PLANAR_VECTORS:
+        p.check(f"{name}[3]", all_([planar, p.vec(name)[2] != 0.0]),
+                "a planar exosystem (dimension = 2) needs z components 0, got ", True)
+    for name in PLANAR_AXIAL:
+        v = p.vec(name)
+        for i in (0, 1):
+            p.check(f"{name}[{i + 1}]", all_([planar, v[i] != 0.0]),
+                    "a planar exosystem turns about e3 only: x and y components must be 0, got ",
+                    True)
+    axis = p.vec("Rr_axis")
+    for i in (0, 1):
+        p.check(f"Rr_axis[{i + 1}]", all_([planar, p["Rr_rate"] != 0.0, axis[i] != 0.0]),
+                "a planar reference attitude turns about e3 only: x and y components must be 0, "
+                "got ", True)
+    for name, what in (("Rr0", "reference attitude"), ("RV0", "initial attitude")):
+        R = p.mat(name)
+        for i, j in ((1, 3), (2, 3), (3, 1), (3, 2)):
+            p.check(f"{name}[{i},{j}]", all_([planar, R[3 * (i - 1) + j - 1] != 0.0]),
+                    f"a planar {what} is a rotation about e3: entries (1,3), (2,3), (3,1), (3,2) "
+                    "must be 0, got ", True)
+        p.check(f"{name}[3,3]", all_([planar, not_(R[8] > 0.0)]),
+                f"a planar {what} is a rotation about e3 (entry (3,3) = 1), got ", True)
+    IV = p.sym("IV")
+    for i, j in ((1, 3), (2, 3)):
+        p.check(f"IV[{i},{j}]", all_([planar, IV[3 * (i - 1) + j - 1] != 0.0]),
+                "a planar virtual body needs e3 as a principal axis of I_V (a turn about e3 "
+                "stays about e3): entries (1,3) and (2,3) must be 0, got ", True)
+
+
 def _unchanged(pulled, zsum, s):
     return pulled
 
@@ -505,10 +575,6 @@ _ZERO3 = (0.0, 0.0, 0.0)
 
 def _observer_state(t, x, u):
     return x[GEN:GEN + refs.N_GEN]
-
-
-def _held_generator(t, x, u):
-    return refs.held_generator(u[0:3], u[3:6], u[6:9])
 
 
 def _no_consensus(t, z, u, nbr):
@@ -529,12 +595,6 @@ def _static_rotation_jet(t, x):
 
 def _static_offset_jet(t, x):
     return (tuple(x[OFF:OFF + 3]),) + (_ZERO3,) * 4
-
-
-def _extrapolated(u, s):
-    """The external reference's inputs s seconds after the step's start (quadratic)."""
-    za = refs.advance_polynomial(refs.held_generator(u[0:3], u[3:6], u[6:9]), s)
-    return list(za[0:3]) + list(za[3:6]) + list(za[6:9]) + list(u[9:])
 
 
 def _held_inputs(u, s):

@@ -4,6 +4,9 @@ from ..geometry import IDENTITY
 from .references import KINDS
 
 N_PORTS = 6
+#: the values of the dimension parameter
+PLANAR, SPATIAL = 2, 3
+DIMENSIONS = {SPATIAL: "spatial (SE(3) x R^3)", PLANAR: "planar (SE(2) x R^2)"}
 GEN_GROUPS = ("c", "v", "a", "x1", "y1", "x2", "y2")
 GEN_DESC = {"c": "polynomial part (position)", "v": "polynomial part (velocity)",
             "a": "polynomial part (acceleration)", "x1": "oscillator at w, cosine part",
@@ -45,7 +48,8 @@ INTERFACE = Interface(
                  "with (13)-(15) through the smoothing filter (26) and an almost-global attitude "
                  "tracking law for (14); outputs the target point o_V + R_V b_V and its derivatives "
                  "1-4.  With a zero offset it is the particle case (11)-(12), (16).  A formation "
-                 "follower estimates the leader's reference by consensus with its neighbours."),
+                 "follower estimates the leader's reference by consensus with its neighbours.  "
+                 "With dimension = 2 it is planar, on SE(2) x R^2."),
     variables=[
         # --- gains
         Var("k1", "parameter", "1/s", "smoothing filter (26) gain k1 on the rate error", start=10.0),
@@ -116,6 +120,11 @@ INTERFACE = Interface(
         Var("max_substep", "parameter", "s",
             "largest internal step of the numerical integrator (used unless the step is exact)",
             start=0.01),
+        Var("dimension", "parameter", "",
+            "3: the virtual structure on SE(3) x R^3; 2: planar, on SE(2) x R^2 (the x-y plane: "
+            "every z component 0, every rotation about e3; the vectors stay 3-vectors, z = 0, "
+            "and an external reference's z inputs are not read)", start=3, type="Integer",
+            items=DIMENSIONS),
         # --- inputs
         vector("ref_pos_in", "input", "m", "external reference position o_r", frame="world"),
         vector("ref_vel_in", "input", "m/s", "external reference velocity do_r/dt",
