@@ -28,7 +28,7 @@ class _HelpFormatter(argparse.ArgumentDefaultsHelpFormatter):
 
 #: the files a run writes into its folder (fltrack.studies.run, .plots): what --force replaces
 RUN_OUTPUTS = ("results.csv", "summary.json", "error.txt", "adaptive_steps.csv", "path3d.png",
-               "errors.png", "inputs.png", "formation_paths.png", "formation_errors.png",
+               "path2d.png", "errors.png", "inputs.png", "formation_paths.png", "formation_errors.png",
                "formation_min_distance.png", "formation.gif")
 
 

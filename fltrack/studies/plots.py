@@ -1,9 +1,11 @@
-"""PNG plots of a quadrotor run, in the spirit of the paper's Figs. 1-4."""
+"""PNG plots of a vehicle's run, in the spirit of the paper's Figs. 1-4: the path (3D, or
+planar for a planar vehicle), the tracking errors, the force and torque commands of the
+vehicle (fltrack/ssp/vehicles.py)."""
 from pathlib import Path
 
 import numpy as np
 
-from .results import Results, find
+from .results import Results, commands, find, planar
 
 
 def _mpl():
@@ -50,20 +52,26 @@ def settle_time(t, x, fraction=0.1):
 
 
 def plot_run(csv_path, out_dir, title=""):
-    """Write path3d.png, errors.png and inputs.png; returns their paths."""
+    """Write path3d.png (a planar vehicle: path2d.png), errors.png and inputs.png; returns
+    their paths."""
     plt = _mpl()
     r = Results(csv_path)
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     t = r.time
-    o = r.vector(find(r, "o_world"))
-    target = r.vector(find(r, "target_pos"))
-    ref = r.vector(find(r, "ref_pos"))
+    o, target, ref = planar(r.vector(find(r, "o_world")), r.vector(find(r, "target_pos")),
+                            r.vector(find(r, "ref_pos")))
+    spatial = o.shape[1] == 3
     paths = []
 
     fig = plt.figure(figsize=(7, 6))
     # drawn in the order given (the reference last, on top: it often coincides with the target)
-    ax = fig.add_subplot(projection="3d", computed_zorder=False)
+    if spatial:
+        ax = fig.add_subplot(projection="3d", computed_zorder=False)
+    else:
+        ax = fig.add_subplot()
+        ax.set_aspect("equal", adjustable="datalim")
+        ax.grid(True, alpha=0.3)
     scale = max(float(np.ptp(np.vstack([o, target, ref]), axis=0).max()), 1e-12)
     gap_t = float(np.linalg.norm(target - ref, axis=1).max())
     gap_o = float(np.linalg.norm(o - target, axis=1).max())
@@ -80,11 +88,12 @@ def plot_run(csv_path, out_dir, title=""):
                label=f"reference at t = {t[0]:g} s")
     ax.set_xlabel("x [m]")
     ax.set_ylabel("y [m]")
-    ax.set_zlabel("z [m]")
-    ax.set_title(title or "3D path")
+    if spatial:
+        ax.set_zlabel("z [m]")
+    ax.set_title(title or ("3D path" if spatial else "planar path"))
     ax.legend(loc="upper left", fontsize=8)
     fig.tight_layout()
-    paths.append(out_dir / "path3d.png")
+    paths.append(out_dir / ("path3d.png" if spatial else "path2d.png"))
     fig.savefig(paths[-1], dpi=120)
     plt.close(fig)
 
@@ -100,8 +109,16 @@ def plot_run(csv_path, out_dir, title=""):
     fig.savefig(paths[-1], dpi=120)
     plt.close(fig)
 
-    comp = find(r, "torque_body").split(".")[0]
-    tau = np.stack([r[f"{comp}.torque_body[{i}]"] for i in (1, 2, 3)], axis=1)
+    found = commands(r)
+    if found is None:
+        raise KeyError(f"{r.path.name}: no vehicle's force and torque commands are recorded")
+    vehicle, comp, force, torque = found
+    units = vehicle.interfaces["controller"]
+    unit = lambda cols: units.var(cols[0].split(".", 1)[1]).unit.replace(".", " ")  # noqa: E731
+    f = np.stack([r[c] for c in force], axis=1) if force else None
+    tau = np.stack([r[c] for c in torque], axis=1) if torque else np.zeros((len(t), 1))
+    # one label per element of a vector group (tau_1, ...), none for a scalar
+    sub = lambda cols, sym: [fr"${sym}_{k + 1}$" for k in range(len(cols))] if len(cols) > 1 else [None]  # noqa: E731
     # a short transient far above the rest (case iii: 1211 N m in the first 0.3 s, ~10 N m
     # after) gets its own panel at full scale; the whole-run panel keeps a linear axis
     # scaled to what follows it
@@ -110,14 +127,20 @@ def plot_run(csv_path, out_dir, title=""):
     split = len(after) > 1 and ts < 0.5 * (t[-1] - t[0]) and np.abs(tau).max() > 4 * np.abs(after).max()
     fig, axes = plt.subplots(3 if split else 2, 1, figsize=(8, 8.5 if split else 6))
     a1, a2 = axes[0], axes[1]
-    a1.plot(t, r[f"{comp}.thrust"], color="tab:red")
-    a1.set_ylabel("thrust $f$ [N]")
+    if f is not None:
+        thrust = force == [f"{comp}.thrust"]
+        for k, label in enumerate(sub(force, "f")):
+            a1.plot(t, f[:, k], color="tab:red" if len(force) == 1 else None, label=label)
+        a1.set_ylabel("thrust $f$ [N]" if thrust else f"{vehicle.force} [{unit(force)}]")
+        if len(force) > 1:
+            a1.legend(ncol=len(force), loc="upper right")
     a1.grid(True, alpha=0.3)
-    for i in (1, 2, 3):
-        a2.plot(t, tau[:, i - 1], label=fr"$\tau_{i}$")
-    a2.set_ylabel("torque [N m]")
+    for k, label in enumerate(sub(torque, r"\tau") if torque else []):
+        a2.plot(t, tau[:, k], label=label)
+    a2.set_ylabel(f"torque [{unit(torque)}]" if torque else "torque")
     a2.grid(True, alpha=0.3)
-    a2.legend(ncol=3, loc="upper right")
+    if len(torque) > 1:
+        a2.legend(ncol=len(torque), loc="upper right")
     a2.set_xlabel("time [s]")
     if split:
         m = 1.15 * np.abs(after).max()
@@ -127,9 +150,9 @@ def plot_run(csv_path, out_dir, title=""):
                 f"t = {t[k[0]]:.2g} s): see below", transform=a2.transAxes, fontsize=8)
         a3 = axes[2]
         w = t <= t[0] + 2.0 * (ts - t[0])
-        for i in (1, 2, 3):
-            a3.plot(t[w], tau[w, i - 1], marker=".", ms=3, label=fr"$\tau_{i}$")
-        a3.set_ylabel("torque [N m]")
+        for k, label in enumerate(sub(torque, r"\tau")):
+            a3.plot(t[w], tau[w, k], marker=".", ms=3, label=label)
+        a3.set_ylabel(f"torque [{unit(torque)}]")
         a3.set_xlabel(f"time [s] (the initial transient at full scale; recorded every "
                       f"{float(np.median(np.diff(t))):.3g} s)")
         a3.grid(True, alpha=0.3)

@@ -62,8 +62,20 @@ class Results:
         return name in self.columns
 
     def vector(self, name):
-        """(n, 3) array of name[1..3]."""
-        return np.stack([self[f"{name}[{i}]"] for i in (1, 2, 3)], axis=1)
+        """(n, k) array of name[1..k], k the recorded elements (3 for the quadrotor's
+        vectors, 2 for a planar vehicle's)."""
+        k = 1
+        while f"{name}[{k + 1}]" in self.columns:
+            k += 1
+        return np.stack([self[f"{name}[{i}]"] for i in range(1, k + 1)], axis=1)
+
+    def group(self, component, group):
+        """The columns of one of a component's variable groups: [component.group] for a
+        scalar, else component.group[1], [2], ... (vectors) or [i,j] (matrices) in the
+        recorded order; [] if not recorded."""
+        if f"{component}.{group}" in self.columns:
+            return [f"{component}.{group}"]
+        return [c for c in self.columns if c.startswith(f"{component}.{group}[")]
 
     def components_with(self, variable):
         return sorted({c.split(".", 1)[0] for c in self.columns
@@ -78,9 +90,35 @@ def find(results, variable):
     return f"{comps[0]}.{variable}"
 
 
+def planar(o, *others):
+    """o and the others cut to o's number of elements: a planar vehicle's 2-vector
+    positions against the exosystem's 3-vectors (z = 0 in 2D) compare their first two
+    elements (None stays None)."""
+    d = o.shape[1] if o is not None else None
+    return (o, *(None if x is None or d is None else x[:, :d] for x in others))
+
+
+def commands(results):
+    """(vehicle, component, force columns, torque columns) of the commands recorded: for the
+    first vehicle of the table (fltrack/ssp/vehicles.py) and the first component recording
+    its force and torque groups (either, if no component records both); None if no
+    vehicle's commands are recorded."""
+    from ..ssp.vehicles import VEHICLES
+    either = None
+    comps = sorted({c.split(".", 1)[0] for c in results.columns if "." in c})
+    for v in VEHICLES.values():
+        for comp in comps:
+            force, torque = results.group(comp, v.force), results.group(comp, v.torque)
+            if force and torque:
+                return v, comp, force, torque
+            if (force or torque) and either is None:
+                either = (v, comp, force, torque)
+    return either
+
+
 def summary(results, last=10.0):
-    """Headline figures of a quadrotor run: max ||y|| over the last `last` seconds, peak
-    thrust and torque, final errors."""
+    """Headline figures of a vehicle's run: max ||y|| over the last `last` seconds, peak
+    force (a thrust: peak and minimum) and torque, final errors."""
     t = results.time
     out = {"t_end": float(t[-1]), "rows": int(len(t))}
     tail = t >= t[-1] - last - 1e-9
@@ -89,7 +127,7 @@ def summary(results, last=10.0):
         comps = results.components_with(name)
         return results.vector(f"{comps[0]}.{name}") if comps else None
 
-    o, target, ref = vec("o_world"), vec("target_pos"), vec("ref_pos")
+    o, target, ref = planar(vec("o_world"), vec("target_pos"), vec("ref_pos"))
     if o is not None and target is not None:
         ny = np.linalg.norm(o - target, axis=1)
         out.update({f"max_norm_y_last_{last:g}s": float(ny[tail].max()),
@@ -98,16 +136,20 @@ def summary(results, last=10.0):
         ne = np.linalg.norm(o - ref, axis=1)
         out.update({f"max_norm_oA_minus_or_last_{last:g}s": float(ne[tail].max()),
                     "final_norm_oA_minus_or": float(ne[-1])})
-    thrust = [c for c in results.columns if c.endswith(".thrust")]
-    if thrust:
-        f = results[thrust[0]]
-        out["peak_thrust"] = float(np.abs(f).max())
-        out["min_thrust"] = float(f.min())
-    torque = [c for c in results.columns if ".torque_body[" in c and c.split(".")[0] ==
-              (thrust[0].split(".")[0] if thrust else c.split(".")[0])]
-    if torque:
-        tau = np.stack([results[c] for c in torque], axis=1)
-        out["peak_torque"] = float(np.abs(tau).max())
-        out["peak_torque_norm"] = float(np.linalg.norm(tau, axis=1).max())
+    found = commands(results)
+    if found:
+        _, _, force, torque = found
+        if force:
+            f = np.stack([results[c] for c in force], axis=1)
+            if len(force) == 1 and force[0].endswith(".thrust"):   # a thrust: its sign matters
+                out["peak_thrust"] = float(np.abs(f).max())
+                out["min_thrust"] = float(f.min())
+            else:
+                out["peak_force"] = float(np.abs(f).max())
+                out["peak_force_norm"] = float(np.linalg.norm(f, axis=1).max())
+        if torque:
+            tau = np.stack([results[c] for c in torque], axis=1)
+            out["peak_torque"] = float(np.abs(tau).max())
+            out["peak_torque_norm"] = float(np.linalg.norm(tau, axis=1).max())
     return {k: (round(v, 12) if isinstance(v, float) and math.isfinite(v) else v)
             for k, v in out.items()}

@@ -1,0 +1,46 @@
+"""Plots and headline figures of a planar vehicle's run (2-vector positions)."""
+import numpy as np
+
+from fltrack.studies.plots import plot_run
+from fltrack.studies.results import Results, commands, summary
+
+
+def _planar_csv(path, n=201):
+    """A planar run: the vehicle's 2-vector o_world on a circle 0.1 m off the target,
+    the exosystem's 3-vectors (a non-zero third element, which a planar comparison must
+    not read), the quadrotor's command groups."""
+    t = np.linspace(0.0, 20.0, n)
+    cols = {"time": t}
+    cols["plant.o_world[1]"], cols["plant.o_world[2]"] = 10 * np.cos(t) + 0.1, 10 * np.sin(t)
+    for g in ("target_pos", "ref_pos"):
+        cols[f"exosystem.{g}[1]"], cols[f"exosystem.{g}[2]"] = 10 * np.cos(t), 10 * np.sin(t)
+        cols[f"exosystem.{g}[3]"] = np.full(n, 5.0)
+    cols["controller.thrust"] = 1.0 + 0.5 * np.sin(t)
+    for i in (1, 2, 3):
+        cols[f"controller.torque_body[{i}]"] = i * np.cos(t)
+    with open(path, "w") as fh:
+        fh.write(",".join(cols) + "\n")
+        for k in range(n):
+            fh.write(",".join(repr(float(v[k])) for v in cols.values()) + "\n")
+    return path
+
+
+def test_planar_positions_are_2_vectors_and_compare_with_the_first_two(tmp_path):
+    r = Results(_planar_csv(tmp_path / "results.csv"))
+    assert r.vector("plant.o_world").shape == (201, 2)
+    assert r.vector("exosystem.target_pos").shape == (201, 3)
+    s = summary(r)
+    assert abs(s["max_norm_y"] - 0.1) < 1e-9 and abs(s["final_norm_y"] - 0.1) < 1e-9
+    assert abs(s["peak_thrust"] - 1.5) < 1e-3 and abs(s["peak_torque"] - 3.0) < 1e-9
+
+
+def test_a_planar_run_gets_a_planar_path_plot(tmp_path):
+    paths = plot_run(_planar_csv(tmp_path / "results.csv"), tmp_path / "out", "planar")
+    assert [p.name for p in paths] == ["path2d.png", "errors.png", "inputs.png"]
+    assert all(p.stat().st_size > 10_000 for p in paths)
+
+
+def test_the_commands_are_the_vehicle_tables(tmp_path):
+    v, comp, force, torque = commands(Results(_planar_csv(tmp_path / "results.csv")))
+    assert (v.name, comp, force) == ("quadrotor", "controller", ["controller.thrust"])
+    assert torque == [f"controller.torque_body[{i}]" for i in (1, 2, 3)]
