@@ -365,7 +365,7 @@ def cmd_formation(args):
     from .ssp.formation import make_formation, write_formation
     names = [n.strip() for n in args.names.split(",")] if args.names else None
     f = make_formation(args.n, args.radius, args.graph, names, args.edges, args.kappa,
-                       phase_error=args.phase_error)
+                       phase_error=args.phase_error, vehicle=args.vehicle)
     cases = [c.strip() for c in args.cases.split(",") if c.strip()]
     same = []
     for p in write_formation(args.out, f, fmu_dir=FMU_SOURCE_DIR, scenario_dir=args.scenarios,
@@ -567,6 +567,8 @@ def main(argv=None):
     p.add_argument("--edges", help="explicit graph: 'a0>a1,a1-a2' (> one way, - both ways)")
     p.add_argument("--names", help="comma-separated agent names (default a0..a<n-1>)")
     p.add_argument("--kappa", type=float, default=5.0, help="consensus gain [1/s]")
+    p.add_argument("--vehicle", default="quadrotor",
+                   help="the agents' vehicle class (fltrack/ssp/vehicles.py: quadrotor, ...)")
     p.add_argument("--phase-error", type=float, default=0.0,
                    help="followers' first estimate of the reference: the plan, this many rad late")
     p.add_argument("--out", default=str(SCENARIO_OUT / "formation"),

@@ -9,6 +9,11 @@ consensus on one motion, and agent i's target is o_V + R_V b_i: its slot in the 
 formation.  ``write_formation`` generates the system for any N, radius and graph, so nobody
 writes a 21-component file by hand; the graph is checked first (unique names, a path from
 the leader to every agent, at most 6 neighbours per agent).
+
+The agents are of one vehicle class of the vehicle table (fltrack/ssp/vehicles.py,
+``Formation.vehicle``; the quadrotor by default): its plant and controller blocks, its
+values, its cases; a planar vehicle's formation lies in the x-y plane (every exosystem
+planar, dimension = 2).
 """
 import math
 import os
@@ -19,8 +24,8 @@ from ..exosystem.interface import GEN_GROUPS, N_PORTS
 from .files import (ComponentDef, Connection, SspError, SystemDef, ssd_bytes, ssv_bytes,
                     write_files)
 from .sets import FMU_SETS, PYTHON, fmu_source, set_folder, set_scenario_files
-from .quadrotor import (CONTROLLER, EXOSYSTEM, PLANT, SECTION_IV, vector_values, connectors_of,
-                      loop_connections, parameters_of, typed)
+from .vehicles import (component_values, connectors_of, loop_connections, parameters_of, typed,
+                       vector_values, vehicle_cases)
 
 GRAPHS = ("wheel", "ring", "line", "star", "complete")
 START = (-50.0, -50.0, -50.0)
@@ -41,6 +46,8 @@ class Formation:
     kappa: float = 5.0
     phase_error: float = 0.0
     extra: dict = field(default_factory=dict)
+    #: the agents' vehicle class: a name in the vehicle table (fltrack/ssp/vehicles.py)
+    vehicle: str = "quadrotor"
 
     @property
     def leader(self):
@@ -115,7 +122,12 @@ def parse_edges(text, names):
 
 
 def make_formation(n=7, radius=10.0, graph="wheel", names=None, edges=None, kappa=5.0,
-                   start=START, phase_error=0.0):
+                   start=None, phase_error=0.0, vehicle="quadrotor"):
+    """The formation of n agents of a vehicle class; start: the virtual structure's
+    initial position (default START, in the x-y plane for a planar vehicle)."""
+    v = _vehicle(vehicle)
+    if start is None:
+        start = START if v.dimension == 3 else (START[0], START[1], 0.0)
     if names is None:
         names = [f"a{i}" for i in range(n)]
     names = list(names)
@@ -123,7 +135,7 @@ def make_formation(n=7, radius=10.0, graph="wheel", names=None, edges=None, kapp
         raise FormationError(f"{len(names)} names given for {n} agents")
     listens = parse_edges(edges, names) if edges else graph_edges(graph, names)
     f = Formation(names, polygon_offsets(n, radius), listens, radius,
-                  "custom" if edges else graph, tuple(start), kappa, phase_error)
+                  "custom" if edges else graph, tuple(start), kappa, phase_error, vehicle=v.name)
     check_formation(f)
     return f
 
@@ -165,8 +177,11 @@ def _initial_estimate(exo, phase_error):
     the origin) asks the upside-down vehicles to climb at once, so the thrust must pass
     through zero, where the law is singular (measured; docs/formation.md)."""
     from ..exosystem import references as refs
-    c = tuple(exo[f"ref_center[{i}]"] for i in (1, 2, 3))
-    z = refs.circle27(c, exo["ref_radius"], exo["ref_rate"], exo["ref_phase"] + phase_error).generator(0.0)
+    from ..exosystem.interface import INTERFACE
+    get = lambda n: exo.get(n, INTERFACE.var(n).start)  # noqa: E731
+    c = tuple(get(f"ref_center[{i}]") for i in (1, 2, 3))
+    z = refs.builtin(get("reference"), c, get("ref_radius"), get("ref_rate"),
+                     get("ref_phase") + phase_error, get("ref_climb_rate")).generator(0.0)
     out = {}
     for k, g in enumerate(GEN_GROUPS):
         out.update(vector_values(f"gen0_{g}", z[3 * k:3 * k + 3]))
@@ -177,27 +192,28 @@ def formation_system(f, fmu_dir="../../fmus", fmu_set=PYTHON):
     """The SystemDef: 3 components per agent, the loop wiring, the consensus wiring.
     Components declare connectors only for the variables that are connected or bound; their
     sources are the FMUs of fmu_set (sets.py)."""
+    v = _vehicle(f.vehicle)
+    ifaces, blocks = v.interfaces, v.blocks
+    dim = sum(1 for x in ifaces["plant"].variables if x.group == v.start_position)
     comps, cons = [], []
     for a, b in zip(f.names, f.offsets):
         plant, exo, ctrl = f.components(a)
-        start = tuple(s + bi for s, bi in zip(f.start, b))  # R_V(0) = R_r(0) = I
+        # R_V(0) = R_r(0) = I; a planar plant's position has the first two elements
+        start = tuple(s + bi for s, bi in zip(f.start, b))[:dim]
         leader = a == f.leader
         ports = {f"nbr{k + 1}_weight": 1.0 for k in range(len(f.listens[a]))}
-        exo_values = {**SECTION_IV["exosystem"], **vector_values("oV0_world", f.start), **vector_values("br0", b),
-                      **vector_values("br1", b), **vector_values("bV0", b), "leader": leader, "kappa": f.kappa,
-                      **ports}
+        exo_values = {**component_values(v, "exosystem"), **vector_values("oV0_world", f.start),
+                      **vector_values("br0", b), **vector_values("br1", b), **vector_values("bV0", b),
+                      "leader": leader, "kappa": f.kappa, **ports}
         if not leader:
             exo_values.update(_initial_estimate(exo_values, f.phase_error))
-        plant_values = {**SECTION_IV["plant"], **vector_values("o0_world", start)}
-        comps += [
-            ComponentDef(plant, fmu_source(fmu_dir, "plant", fmu_set), Path(), connectors_of(PLANT),
-                         parameters_of(PLANT, plant_values)),
-            ComponentDef(exo, fmu_source(fmu_dir, "exosystem", fmu_set), Path(), connectors_of(EXOSYSTEM),
-                         parameters_of(EXOSYSTEM, exo_values)),
-            ComponentDef(ctrl, fmu_source(fmu_dir, "controller", fmu_set), Path(), connectors_of(CONTROLLER),
-                         parameters_of(CONTROLLER, SECTION_IV["controller"])),
-        ]
-        cons += loop_connections(plant, exo, ctrl)
+        values = {"plant": {**component_values(v, "plant"), **vector_values(v.start_position, start)},
+                  "exosystem": exo_values, "controller": component_values(v, "controller")}
+        for comp, name in zip(("plant", "exosystem", "controller"), (plant, exo, ctrl)):
+            comps.append(ComponentDef(name, fmu_source(fmu_dir, blocks[comp], fmu_set), Path(),
+                                      connectors_of(ifaces[comp]),
+                                      parameters_of(ifaces[comp], values[comp])))
+        cons += loop_connections(v, plant, exo, ctrl)
     for a in f.names:
         for k, src in enumerate(f.listens[a], start=1):
             cons.append(Connection(f"{src}_exosystem", "coord_t", f"{a}_exosystem", f"nbr{k}_t"))
@@ -209,36 +225,55 @@ def formation_system(f, fmu_dir="../../fmus", fmu_set=PYTHON):
     for c in cons:
         used.setdefault(c.start_element, set()).add(c.start_connector)
         used.setdefault(c.end_element, set()).add(c.end_connector)
-    for comp, iface in zip(comps, [PLANT, EXOSYSTEM, CONTROLLER] * len(f.names)):
+    for comp, iface in zip(comps, [ifaces[c] for c in ("plant", "exosystem", "controller")] * len(f.names)):
         # bind only what differs from the FMU's own start values, declare only what is used
         comp.parameters = {n: p for n, p in comp.parameters.items() if p.value != iface.var(n).start}
         keep = used.get(comp.name, set()) | set(comp.parameters)
         comp.connectors = [con for con in comp.connectors if con.name in keep]
-    desc = (f"{len(f.names)}-agent formation, radius {f.radius:g} m, graph {f.graph}, leader "
+    agents = "" if v.name == "quadrotor" else f" of {v.name}s"
+    desc = (f"{len(f.names)}-agent formation{agents}, radius {f.radius:g} m, graph {f.graph}, leader "
             f"{f.leader}: decentralized virtual structure (Maithripala & Berg Fig. 5)")
     return SystemDef("formation", comps, cons, {}, 0.0, 40.0, description=desc)
 
 
+def _vehicle(name):
+    from .vehicles import vehicle
+    try:
+        return vehicle(name)
+    except KeyError as exc:
+        raise FormationError(str(exc.args[0])) from None
+
+
+#: a formation's cases and the vehicle's case each is made of (the first it has): the
+#: quadrotor's Section IV (i)-(iii), or a vehicle's own nominal/disturbed/mismatch
+FORMATION_CASES = {"nominal": ("case_i", "nominal"), "disturbed": ("case_ii", "disturbed"),
+                   "mismatch": ("case_iii", "mismatch")}
+
+
 def formation_cases(f, g=1.0):
     """Per-case parameter values for every agent: nominal, disturbed (Section IV (ii)),
-    mismatch (Section IV (iii))."""
-    from .quadrotor import paper_cases
+    mismatch (Section IV (iii)), from the vehicle's cases (FORMATION_CASES)."""
+    own = vehicle_cases(_vehicle(f.vehicle))
     cases = {}
-    for case, label in (("case_i", "nominal"), ("case_ii", "disturbed"), ("case_iii", "mismatch")):
+    for label, names in FORMATION_CASES.items():
+        case = next((c for c in names if c in own), None)
+        if case is None:
+            continue
         values = {}
         for a in f.names:
-            for full, v in paper_cases()[case].items():
+            for full, val in own[case].items():
                 comp, var = full.split(".", 1)
-                values[f"{a}_{comp}.{var}"] = v
+                values[f"{a}_{comp}.{var}"] = val
         cases[label] = values
     return cases
 
 
 def interfaces_of(f):
+    ifaces = _vehicle(f.vehicle).interfaces
     out = {}
     for a in f.names:
         plant, exo, ctrl = f.components(a)
-        out.update({plant: PLANT, exo: EXOSYSTEM, ctrl: CONTROLLER})
+        out.update({plant: ifaces["plant"], exo: ifaces["exosystem"], ctrl: ifaces["controller"]})
     return out
 
 
@@ -262,13 +297,19 @@ def write_formation(folder, f, fmu_dir="../../fmus", scenario_dir=None, prefix="
     files with other content (the committed scenarios) are overwritten only with force
     (:func:`fltrack.ssp.files.write_files`)."""
     folder = Path(folder)
-    others = [s for s in fmu_sets if s != PYTHON]
+    # the sets the vehicle exists in (a vehicle of Python blocks only has no compiled twin)
+    others = [s for s in _vehicle(f.vehicle).fmu_sets(fmu_sets) if s != PYTHON]
     files = {folder / "SystemStructure.ssd": ssd_bytes(formation_system(f, fmu_dir))}
     for fmu_set in others:
         files[set_folder(folder, fmu_set) / "SystemStructure.ssd"] = ssd_bytes(
             formation_system(f, fmu_dir, fmu_set))
     ifaces = interfaces_of(f)
-    for label, values in formation_cases(f).items():
+    made = formation_cases(f)
+    missing = [c for c in cases if c not in made]
+    if missing:
+        raise FormationError(f"vehicle {f.vehicle!r} has no case for {', '.join(missing)} "
+                             f"(its cases give {', '.join(made) or 'none'})")
+    for label, values in made.items():
         if label in cases:
             files[folder / f"{label}.ssv"] = ssv_bytes(label, typed(ifaces, values))
     if scenario_dir is not None:
@@ -278,7 +319,7 @@ def write_formation(folder, f, fmu_dir="../../fmus", scenario_dir=None, prefix="
         for label in cases:
             files[scenario_dir / f"{prefix}_{label}.toml"] = (
                 f'description = "{len(f.names)}-agent formation ({f.graph} graph, radius '
-                f'{f.radius:g} m), {label}: every agent as Section IV {_CASE_TEXT[label]}"\n'
+                f'{f.radius:g} m), {label}: every agent as {_case_text(f, label)}"\n'
                 f'system = "{sysrel.as_posix()}/SystemStructure.ssd"\n'
                 f'parameter_sets = ["{sysrel.as_posix()}/{label}.ssv"]\n\n'
                 "[experiment]\nstart = 0.0\nstop = 40.0\nstep = 0.01\noutput_interval = 0.05\n"
@@ -290,3 +331,9 @@ def write_formation(folder, f, fmu_dir="../../fmus", scenario_dir=None, prefix="
 
 
 _CASE_TEXT = {"nominal": "(i)", "disturbed": "(ii)", "mismatch": "(iii)"}
+
+
+def _case_text(f, label):
+    if f.vehicle == "quadrotor":
+        return f"Section IV {_CASE_TEXT[label]}"
+    return f"a {f.vehicle} of its {label} case"

@@ -66,12 +66,7 @@ def plot_run(csv_path, out_dir, title=""):
 
     fig = plt.figure(figsize=(7, 6))
     # drawn in the order given (the reference last, on top: it often coincides with the target)
-    if spatial:
-        ax = fig.add_subplot(projection="3d", computed_zorder=False)
-    else:
-        ax = fig.add_subplot()
-        ax.set_aspect("equal", adjustable="datalim")
-        ax.grid(True, alpha=0.3)
+    ax = _path_axes(fig, spatial, computed_zorder=False)
     scale = max(float(np.ptp(np.vstack([o, target, ref]), axis=0).max()), 1e-12)
     gap_t = float(np.linalg.norm(target - ref, axis=1).max())
     gap_o = float(np.linalg.norm(o - target, axis=1).max())
@@ -222,8 +217,9 @@ def formation_metrics(results):
     agents = agents_of(results)
     _, p0, e0, _ = agents[0]
     o = {a: results.vector(f"{p}.o_world") for a, p, _, _ in agents}
+    d = o[agents[0][0]].shape[1]     # 2: a planar vehicle's formation (the exosystem's z = 0)
     b = {a: (results.vector(f"{e}.vs_offset") if f"{e}.vs_offset[1]" in results
-             else np.zeros_like(o[a])) for a, _, e, _ in agents}
+             else np.zeros((len(results.time), 3))) for a, _, e, _ in agents}
     lead = agents[0][0]
     if f"{e0}.vs_R[1,1]" in results:
         R = np.stack([results[f"{e0}.vs_R[{i},{j}]"] for i in (1, 2, 3) for j in (1, 2, 3)],
@@ -232,15 +228,26 @@ def formation_metrics(results):
         R = np.broadcast_to(np.eye(3), (len(results.time), 3, 3))
     shape = np.zeros(len(results.time))
     for a, *_ in agents[1:]:
-        want = np.einsum("nij,nj->ni", R, b[a] - b[lead])
+        want = np.einsum("nij,nj->ni", R, b[a] - b[lead])[:, :d]
         shape = np.maximum(shape, np.linalg.norm((o[a] - o[lead]) - want, axis=1))
-    ys = {a: np.linalg.norm(o[a] - results.vector(f"{e}.target_pos"), axis=1) for a, _, e, _ in agents}
-    P = np.stack([o[a] for a, *_ in agents], axis=1)                # (n, agents, 3)
+    ys = {a: np.linalg.norm(o[a] - results.vector(f"{e}.target_pos")[:, :d], axis=1)
+          for a, _, e, _ in agents}
+    P = np.stack([o[a] for a, *_ in agents], axis=1)                # (n, agents, d)
     D = np.linalg.norm(P[:, :, None, :] - P[:, None, :, :], axis=3)
     D[:, np.arange(len(agents)), np.arange(len(agents))] = np.inf
     return {"agents": [a for a, *_ in agents], "shape": shape, "y": ys,
             "min_distance": D.min(axis=(1, 2)), "positions": P,
-            "reference": results.vector(f"{e0}.ref_pos")}
+            "reference": results.vector(f"{e0}.ref_pos")[:, :d]}
+
+
+def _path_axes(fig, spatial, **kw):
+    """The axes of a path plot: 3D, or a planar vehicle's x-y plane (equal scales)."""
+    if spatial:
+        return fig.add_subplot(projection="3d", **kw)
+    ax = fig.add_subplot()
+    ax.set_aspect("equal", adjustable="datalim")
+    ax.grid(True, alpha=0.3)
+    return ax
 
 
 def _snapshot(ax, P, color, label=None):
@@ -253,8 +260,9 @@ def _snapshot(ax, P, color, label=None):
 
 
 def plot_formation(csv_path, out_dir, title="", gif=True, snapshots=(0.0, 2.0, 5.0, 10.0, 20.0, 40.0)):
-    """Fig. 5 (3D paths with snapshots), Fig. 6 (shape and tracking errors), minimum
-    distance, and an animated GIF.  Returns the paths written."""
+    """Fig. 5 (3D paths with snapshots; a planar vehicle's formation: planar), Fig. 6 (shape
+    and tracking errors), minimum distance, and an animated GIF.  Returns the paths
+    written."""
     plt = _mpl()
     r = Results(csv_path)
     m = formation_metrics(r)
@@ -263,7 +271,8 @@ def plot_formation(csv_path, out_dir, title="", gif=True, snapshots=(0.0, 2.0, 5
     out_dir.mkdir(parents=True, exist_ok=True)
     paths = []
     fig = plt.figure(figsize=(8, 7))
-    ax = fig.add_subplot(projection="3d", computed_zorder=False)   # drawn in this order
+    spatial = P.shape[2] == 3
+    ax = _path_axes(fig, spatial, computed_zorder=False)   # drawn in this order
     for k, a in enumerate(m["agents"]):
         ax.plot(*P[:, k].T, lw=0.7, alpha=0.8,
                 label="vehicle paths $o_{A,i}$ (a colour each)" if k == 0 else None)
@@ -276,7 +285,8 @@ def plot_formation(csv_path, out_dir, title="", gif=True, snapshots=(0.0, 2.0, 5
         _snapshot(ax, P[i], cmap(j / max(1, len(shown) - 1)), f"t = {t[i]:g} s")
     ax.set_xlabel("x [m]")
     ax.set_ylabel("y [m]")
-    ax.set_zlabel("z [m]")
+    if spatial:
+        ax.set_zlabel("z [m]")
     ax.legend(fontsize=7, loc="upper left")
     ax.set_title(title or "formation: paths and snapshots")
     fig.tight_layout()
@@ -318,9 +328,10 @@ def animate_formation(r, m, path, title="", fps=10, every_s=0.25, trail_s=3.0):
     from matplotlib.animation import FuncAnimation, PillowWriter
     t, P = r.time, m["positions"]
     frames = [int(np.argmin(np.abs(t - s))) for s in np.arange(t[0], t[-1] + 1e-9, every_s)]
-    lo, hi = P.reshape(-1, 3).min(axis=0), P.reshape(-1, 3).max(axis=0)
+    d = P.shape[2]
+    lo, hi = P.reshape(-1, d).min(axis=0), P.reshape(-1, d).max(axis=0)
     fig = plt.figure(figsize=(5.5, 5))
-    ax = fig.add_subplot(projection="3d")
+    ax = _path_axes(fig, d == 3)
     ref = m["reference"]
 
     def draw(i):
@@ -332,7 +343,8 @@ def animate_formation(r, m, path, title="", fps=10, every_s=0.25, trail_s=3.0):
         _snapshot(ax, P[i], "tab:red")
         ax.set_xlim(lo[0], hi[0])
         ax.set_ylim(lo[1], hi[1])
-        ax.set_zlim(lo[2], hi[2])
+        if d == 3:
+            ax.set_zlim(lo[2], hi[2])
         ax.set_title(f"{title} t = {t[i]:5.1f} s", fontsize=9)
         return []
 
