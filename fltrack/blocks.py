@@ -133,6 +133,9 @@ BLOCKS = (
           compiled=True),
     Block("controller", core="ControllerCore", fmi2="ControllerFmi2", fmi3="ControllerFmi3",
           compiled=True),
+    Block("pvtol_plant", core="PvtolPlantCore", fmi2="PvtolPlantFmi2", fmi3="PvtolPlantFmi3"),
+    Block("pvtol_controller", core="PvtolControllerCore", fmi2="PvtolControllerFmi2",
+          fmi3="PvtolControllerFmi3"),
 )
 
 NAMES = tuple(b.name for b in BLOCKS)

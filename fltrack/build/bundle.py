@@ -61,8 +61,16 @@ def bundle_sources(block: str, adapter: str = "fmi2") -> dict[str, bytes]:
                 base = pkg if node.level == 1 else "fltrack"
                 if node.level > 2 or (node.level == 2 and pkg == "fltrack"):
                     raise BuildError(f"{path}: relative import beyond the fltrack package")
-                if node.module:
-                    todo.append((base, node.module.split(".")[0]))
+                parts = (node.module or "").split(".")
+                if node.level == 2 and parts[0] in dirs and parts[0] != "fltrack":
+                    # another block's module (``from ..controller.core import x``: a planar
+                    # vehicle's controller reuses the quadrotor's stepping and gains)
+                    if len(parts) > 1:
+                        todo.append((parts[0], parts[1]))
+                    else:
+                        todo.extend((parts[0], a.name) for a in node.names)
+                elif node.module:
+                    todo.append((base, parts[0]))
                 else:
                     todo.extend((base, a.name) for a in node.names)
     for pkg in {r.split("/")[0] for r in out if "/" in r}:

@@ -1,0 +1,92 @@
+"""Planar vehicle core (PVTOL / hovercraft): the rigid body on SE(2).  No FMI here.
+
+The paper's eqs. (2)-(5) for d = 2.  On SO(2) the attitude is the angle theta,
+R(theta) = [[cos, -sin], [sin, cos]] (body to world), Omega^ = omega [[0, -1], [1, 0]] and
+the Euler equation has no gyroscopic term.  The body frame is chosen so that the one thrust
+acts along body e2 (a PVTOL's "up"; a hovercraft's forward axis: rename nothing, only
+read e2 as "forward").  The velocity state is the world-frame v = do/dt (the paper's
+R V_A); the drag acts in the body axes.
+
+State x (6): o (2, world), v (2, world), theta, omega.
+Inputs u (5): thrust f, torque tau, Delta_chi (2, world), Delta_T.
+
+    do/dt     = v                                                   (3)
+    dv/dt     = R e2 f/M - R C R^T v - g e2 + Delta_chi              (4)
+    dtheta/dt = omega                                               (2)
+    domega/dt = tau / J + Delta_T                                   (5)
+
+with C = diag(c1, c2) the linear drag per unit mass along the body axes (drag force
+-M C V, V = R^T v).  (4) is R times the paper's V' = -Omega^ V + chi_u + chi_c + R^T Delta_chi
+with chi_u = f e2 / M, chi_c = -g R^T e2 - C V.
+
+The co-simulation step is classical RK4 on (o, v, theta, omega) in ceil(h/max_substep)
+substeps.  SO(2) is abelian and theta is its exponential coordinate, so RK4 on theta is
+the Runge-Kutta-Munthe-Kaas method: R(theta) is a rotation at every stage (no drift to
+correct, no projection).
+"""
+from ..contract import ModelError, Params
+from ..geometry import OPS
+from ..integrators import rk4, substeps
+from .interface import INTERFACE
+
+N_STATES = INTERFACE.n_states
+
+
+class PvtolPlantCore:
+    interface = INTERFACE
+    n_states = N_STATES
+
+    def __init__(self, params):
+        p = params if isinstance(params, Params) else Params(params)
+        p.require_finite(INTERFACE.parameters)
+        self.M = p.positive("M", "mass", "kg")
+        self.J = p.positive("J", "moment of inertia", "kg m2")
+        self.g = p["g"]
+        self.c = (p["drag_body[1]"], p["drag_body[2]"])
+        for i in (1, 2):
+            p.check(f"drag_body[{i}]", not p[f"drag_body[{i}]"] >= 0.0,
+                    f"drag per unit mass along body e{i} must be >= 0 1/s (a negative drag "
+                    "feeds energy in), got ", show=True)
+        self.max_substep = p.positive("max_substep", "the substep", "s")
+        self.x0 = [p["o0_world[1]"], p["o0_world[2]"], p["v0_world[1]"], p["v0_world[2]"],
+                   p["theta0"], p["omega0"]]
+
+    def initial_state(self):
+        return list(self.x0)
+
+    # ----------------------------------------------------------------- equations
+    def derivatives(self, t, x, u):
+        """dx/dt of (2)-(5) (model exchange, the monolithic reference, the RK4 stages)."""
+        _, _, v1, v2, th, w = x
+        f, tau, d1, d2, a = u
+        c, s = OPS.cos(th), OPS.sin(th)
+        c1, c2 = self.c
+        # body velocity V = R^T v and the drag R C V in world coordinates
+        V1, V2 = c * v1 + s * v2, -s * v1 + c * v2
+        D1, D2 = c * c1 * V1 - s * c2 * V2, s * c1 * V1 + c * c2 * V2
+        fm = f / self.M
+        return [v1, v2,
+                -s * fm - D1 + d1,
+                c * fm - D2 - self.g + d2,
+                w, tau / self.J + a]
+
+    def outputs(self, t, x, u=None):
+        """o_world, v_world, V_body, theta, R, omega (interface order)."""
+        o1, o2, v1, v2, th, w = x
+        c, s = OPS.cos(th), OPS.sin(th)
+        return [o1, o2, v1, v2, c * v1 + s * v2, -s * v1 + c * v2, th, c, -s, s, c, w]
+
+    # ----------------------------------------------------------------- integration
+    def step(self, t, h, x, u):
+        """Advance x over [t, t+h] with u held, in ceil(h/max_substep) RK4 substeps."""
+        try:
+            x = rk4(lambda s, z: self.derivatives(s, z, u), t, list(x), h,
+                    substeps(h, self.max_substep))
+        except (OverflowError, ValueError):
+            raise ModelError(f"the vehicle state diverged (overflow) in the step from "
+                             f"t = {t:.6g} s with h = {h:g} s") from None
+        s = sum(x)
+        if s - s != 0.0:
+            raise ModelError(f"the vehicle state became non-finite in the step from "
+                             f"t = {t:.6g} s with h = {h:g} s")
+        return x
