@@ -36,6 +36,11 @@ def _plant_inputs(t):
             "dist_accel_world[1]": 0.5, "dist_angaccel_body[3]": 0.1}
 
 
+def _pvtol_plant_inputs(t):
+    return {"thrust": 3.0 + math.sin(t), "torque": 0.2 * math.sin(2.0 * t),
+            "dist_accel_world[1]": 0.5, "dist_angaccel": 0.1}
+
+
 def _exosystem_inputs(t):
     w = 0.5
     return {"ref_pos_in[1]": 10.0 * math.sin(w * t), "ref_pos_in[2]": 10.0 * math.cos(w * t),
@@ -46,17 +51,19 @@ def _exosystem_inputs(t):
             "ref_acc_in[2]": -10.0 * w * w * math.cos(w * t), "ref_acc_in[3]": 0.0}
 
 
-def _controller_inputs():
-    """The measured plant and exosystem outputs of the paper's case (iii), first 5 s (the
-    flip and the climb), recorded from the in-process cores at every 10 ms step."""
+def _controller_inputs(case="case_iii", vehicle="quadrotor"):
+    """The measured plant and exosystem outputs a vehicle's controller reads in the scenario
+    `case` (default: the paper's case (iii)), first 5 s (the flip and the climb), recorded
+    from the in-process cores at every 10 ms step; keyed by the controller's input names."""
     import tempfile
     from ..master import CoSimulation
-    from ..ssp.quadrotor import MEASUREMENTS, TARGET
+    from ..ssp.vehicles import vehicle as vehicle_of
     from ..studies.results import Results
     from ..studies.scenario import load_scenario, with_options
-    sc = with_options(load_scenario("case_iii"), stop=5.0, output_interval=0.01)
-    names = ([f"plant.{n}" for g in MEASUREMENTS for n in _group("plant", g)]
-             + [f"exosystem.{n}" for g in TARGET for n in _group("exosystem", g)])
+    v = vehicle_of(vehicle)
+    sc = with_options(load_scenario(case), stop=5.0, output_interval=0.01)
+    names = ([f"plant.{n}" for g in v.measurements for n in _group(v.controller, g)]
+             + [f"exosystem.{n}" for g in v.target for n in _group(v.controller, g)])
     with tempfile.TemporaryDirectory() as d:
         CoSimulation(sc.system, sc.parameter_sets(), names, instances="core",
                      record_defaults=False).run(sc.experiment, Path(d) / "r.csv")
@@ -93,6 +100,20 @@ EXPERIMENTS = {
                    "description": "the control law alone, open loop, fed with the measured "
                                   "vehicle and target signals of the paper's case (iii) "
                                   "(first 5 s)"},
+    "pvtol_plant": {"start": 0.0, "stop": 10.0, "step": 0.01,
+                    "parameters": {"M": 2.0, "J": 1.5, "drag_body[1]": 0.3, "drag_body[2]": 0.1,
+                                   "o0_world[1]": -50.0, "o0_world[2]": -50.0, "theta0": 3.0,
+                                   "omega0": 0.5},
+                    "signals": _pvtol_plant_inputs,
+                    "description": "the planar vehicle alone, nearly upside down at (-50, -50) m "
+                                   "and turning, with anisotropic drag, driven by thrust "
+                                   "3 + sin t N, a sinusoidal torque and constant disturbances"},
+    "pvtol_controller": {"start": 0.0, "stop": 5.0, "step": 0.01,
+                         "parameters": {"M0": 1.0, "f0": 3.0},
+                         "table": lambda: _controller_inputs("pvtol_mismatch", "pvtol"),
+                         "description": "the planar control law alone, open loop, fed with the "
+                                        "measured vehicle and target signals of pvtol_mismatch "
+                                        "(first 5 s: the flip from upside down)"},
 }
 
 

@@ -71,10 +71,10 @@ _DESCRIPTION_LINE = re.compile(r'^description\s*=\s*"([^"]*)"\s*$', re.M)
 
 def set_description(fmu_set):
     """What a set's scenarios add to their description."""
+    # the compiled blocks only: a block without a compiled FMU runs as its Python FMU, and
+    # listing every such block of the registry would name blocks the system does not use
     compiled = [b.name for b in blocks.BLOCKS if b.compiled]
-    python = [b.name for b in blocks.BLOCKS if not b.compiled]
-    text = f"compiled FMU set: {', '.join(compiled)} from fmus/compiled/"
-    return text + (f", {', '.join(python)} Python" if python else "")
+    return f"compiled FMU set: {', '.join(compiled)} from fmus/compiled/"
 
 
 def scenario_variant(text, system_folder, fmu_set, origin="scenario"):

@@ -214,13 +214,25 @@ def _table():
     value}}, the .ssv files ``fltrack systems`` writes).  Built on first use of VEHICLES
     (the modules import this one's helpers), so a vehicle module must not read VEHICLES
     when it is imported."""
-    from . import quadrotor
+    from . import pvtol, quadrotor
     table = (
         Vehicle("quadrotor", plant="plant", controller="controller", dimension=3,
                 measurements=quadrotor.MEASUREMENTS, commands=quadrotor.COMMANDS, target=TARGET,
                 force="thrust", torque="torque_body", defaults=quadrotor.SECTION_IV,
                 description="Maithripala & Berg Section IV: one quadrotor tracking (27)",
                 nominal="case_i"),
+        Vehicle("pvtol", plant="pvtol_plant", controller="pvtol_controller", dimension=2,
+                measurements=pvtol.MEASUREMENTS, commands=pvtol.COMMANDS, target=TARGET,
+                force="thrust", torque="torque", defaults=pvtol.PVTOL,
+                description=("planar VTOL (SE(2), one thrust along body e2, g = 1) tracking a "
+                             "circle of 50 m at 1 rad/s from upside down"),
+                nominal="pvtol_nominal"),
+        Vehicle("hovercraft", plant="pvtol_plant", controller="pvtol_controller", dimension=2,
+                measurements=pvtol.MEASUREMENTS, commands=pvtol.COMMANDS, target=TARGET,
+                force="thrust", torque="torque", defaults=pvtol.HOVERCRAFT,
+                description=("hovercraft: the planar vehicle with g = 0 and linear drag "
+                             "0.2 1/s, tracking a circle of 50 m at 1 rad/s"),
+                nominal="hovercraft_nominal"),
     )
     return {v.name: v for v in table}
 
