@@ -22,8 +22,9 @@ import pytest
 
 from fltrack.ssp.formation import FormationError, make_formation, write_formation
 from fltrack.studies.plots import formation_metrics
+from fltrack.testing import FORMATION_SAFETY, check_consensus_decay
 
-SAFETY = 5.0
+SAFETY = FORMATION_SAFETY
 ROOT = Path(__file__).resolve().parent.parent
 
 
@@ -31,14 +32,6 @@ def metrics(run_case, scenario, **kw):
     result, r = run_case(scenario, h=0.01, **kw)
     m = formation_metrics(r)
     return r.time, m
-
-
-def check_consensus_decay(t, shape, final):
-    s10 = shape[np.argmin(np.abs(t - 10.0))]
-    after = t >= 10.0
-    bound = 2.0 * s10 * np.exp(-0.25 * (t[after] - 10.0))
-    assert np.all(shape[after] <= bound + 1e-4), (shape[after] / bound).max()
-    assert shape[t >= 30.0].max() < final
 
 
 def test_formation_from_a_late_clock_converges_and_keeps_its_distance(run_case):

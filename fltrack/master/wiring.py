@@ -261,10 +261,19 @@ def _apply_no_feedthrough(infos, patterns):
     return infos, notes
 
 
+def vehicle_commands() -> tuple:
+    """The force and torque groups of the vehicle table's vehicles (fltrack/ssp/vehicles.py)
+    that DEFAULT_RECORDED does not name: recorded by default too, so every vehicle's run
+    has its commands to plot."""
+    from ..ssp.vehicles import VEHICLES
+    groups = (g for v in VEHICLES.values() for g in (v.force, v.torque))
+    return tuple(g for g in dict.fromkeys(groups) if g not in DEFAULT_RECORDED)
+
+
 def default_record(system, infos: dict[str, ModelInfo], defaults: bool = True) -> list[str]:
-    """The always-recorded positions (and, if defaults, the default diagnostics) of every
-    component that has them, as "component.variable"."""
-    groups = ALWAYS_RECORDED + (DEFAULT_RECORDED if defaults else ())
+    """The always-recorded positions (and, if defaults, the default diagnostics and every
+    vehicle's commands) of every component that has them, as "component.variable"."""
+    groups = ALWAYS_RECORDED + (DEFAULT_RECORDED + vehicle_commands() if defaults else ())
     out = []
     for comp in system.components:
         variables = infos[comp.name].variables

@@ -525,3 +525,21 @@ def assert_fmu_set(sim, fmu_set):
             f"component '{name}' runs {info.model_identifier}, not {want} ({fmu_set} set)")
         seen += 1
     assert seen, f"no component of fltrack's blocks in the system ({fmu_set} set)"
+
+
+#: formations: the closest pair of vehicles stays above this [m], half the 10 m spacing
+#: (system_tests/test_formation.py, docs/formation.md)
+FORMATION_SAFETY = 5.0
+
+
+def check_consensus_decay(t, shape, final):
+    """A formation's shape error decays at least like e^(-0.25 t) (the virtual structure's
+    slowest mode, real part -0.25, once the followers' estimates have converged) from its
+    value at 10 s, with a factor 2 of margin for the oscillating envelope, and is below
+    final over the last 10 s (t >= 30 s)."""
+    import numpy as np
+    s10 = shape[np.argmin(np.abs(t - 10.0))]
+    after = t >= 10.0
+    bound = 2.0 * s10 * np.exp(-0.25 * (t[after] - 10.0))
+    assert np.all(shape[after] <= bound + 1e-4), (shape[after] / bound).max()
+    assert shape[t >= 30.0].max() < final

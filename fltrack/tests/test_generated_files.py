@@ -40,15 +40,16 @@ def test_every_scenario_on_a_generated_system_has_its_set_twin(root):
     assert made == twins and len(made) == 9, (sorted(made), sorted(twins))
 
 
-@pytest.mark.parametrize("folder, prefix, phase, cases", [
-    ("formation", "formation", 0.0, ("nominal", "disturbed", "mismatch")),
-    ("formation_late", "formation_late", 0.5, ("nominal",)),
+@pytest.mark.parametrize("folder, prefix, phase, cases, vehicle, n", [
+    ("formation", "formation", 0.0, ("nominal", "disturbed", "mismatch"), "quadrotor", 7),
+    ("formation_late", "formation_late", 0.5, ("nominal",), "quadrotor", 7),
+    ("formation_pvtol", "formation_pvtol", 0.5, ("nominal", "disturbed"), "pvtol", 5),
 ])
-def test_formation_files_are_generated(root, tmp_path, folder, prefix, phase, cases):
+def test_formation_files_are_generated(root, tmp_path, folder, prefix, phase, cases, vehicle, n):
     from fltrack.ssp.formation import make_formation, write_formation
     out = tmp_path / "scenarios"
-    paths = write_formation(out / folder, make_formation(phase_error=phase), scenario_dir=out,
-                            prefix=prefix, cases=cases)
+    f = make_formation(n, phase_error=phase, vehicle=vehicle)
+    paths = write_formation(out / folder, f, scenario_dir=out, prefix=prefix, cases=cases)
     for path in paths:
         committed = root / "scenarios" / path.relative_to(out)
         assert committed.read_bytes() == path.read_bytes(), (
