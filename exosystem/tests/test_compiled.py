@@ -43,6 +43,16 @@ CASES["follower, turning frame, moving offset"] = {"reference": refs.FIGURE8, **
 CASES["helix follower, moving start"] = {"reference": refs.HELIX, **FOLLOWER, **MOVING_START,
                                          "gen0_c[1]": 1.0, "gen0_x1[2]": 3.0}
 
+# the planar mode (dimension = 2): the same equations, the external reference's z inputs
+# (random below) not read
+PLANAR = {"dimension": 2, "reference": refs.FIGURE8}
+CASES["planar figure8, turning frame, moving offset"] = {
+    **PLANAR, "Rr_rate": 0.3, "br1[1]": 3.0, "br1[2]": -1.0, "br_t0": 0.02, "br_duration": 0.1,
+    "OmegaV0_body[3]": -0.2, "IV[1,1]": 2.0, "IV[1,2]": 0.1}
+CASES["planar external"] = {**PLANAR, "reference": refs.EXTERNAL}
+CASES["planar circle follower"] = {**PLANAR, "reference": refs.HELIX, "ref_climb_rate": 0.0,
+                                   **FOLLOWER}
+
 
 def rel_diff(a, b):
     return max(abs(x - y) / max(1.0, abs(y)) for x, y in zip(a, b))
@@ -165,7 +175,11 @@ BAD = [{"k1": -1.0}, {"kp": 0.0}, {"kR": -0.0}, {"kW": -2e-9}, {"k2": math.inf},
        {**FOLLOWS, "kappa": math.nan}, {**FOLLOWS, "reference": refs.EXTERNAL},
        {**FOLLOWS, "nbr1_weight": -1.0},
        {"RV0[1,2]": 1e-3}, {"RV0[1,1]": -1.0, "RV0[2,2]": -1.0, "RV0[3,3]": -1.0},
-       {"max_substep": 0.0}, {"max_substep": -123456.789}]
+       {"max_substep": 0.0}, {"max_substep": -123456.789},
+       {"dimension": 1}, {"dimension": 2}, {**PLANAR, "reference": refs.HELIX},
+       {**PLANAR, "oV0_world[3]": 1.0}, {**PLANAR, "gen0_y2[3]": -1e-300},
+       {**PLANAR, "TV0_body[2]": 0.5}, {**PLANAR, "Rr_rate": 0.1, "Rr_axis[2]": 1.0},
+       {**PLANAR, "RV0[1,1]": -1.0, "RV0[3,3]": -1.0}, {**PLANAR, "IV[2,3]": 0.1}]
 
 
 @pytest.mark.parametrize("bad", BAD, ids=[str(b) for b in BAD])
