@@ -190,7 +190,7 @@ def cmd_run(args):
         jac = (f", {st['njev']} Jacobians ({st['jacobian']}), {st['nlu']} LU decompositions"
                if st.get("jacobian") else "")
         _say(f"  solver: {st['method']}, {result.steps} steps, {st['nfev']} right-hand sides{jac}")
-    for key in ("max_norm_y_last_10s", "peak_thrust", "peak_torque", "max_shape_error_last_10s",
+    for key in ("max_norm_y_last_10s", "peak_thrust", "peak_force", "peak_torque", "max_shape_error_last_10s",
                 "max_agent_norm_y_last_10s", "min_distance", "min_distance_after_5s"):
         if info.get(key) is not None:
             _say(f"  {key} = {info[key]:.6g}")

@@ -44,3 +44,27 @@ def test_the_commands_are_the_vehicle_tables(tmp_path):
     v, comp, force, torque = commands(Results(_planar_csv(tmp_path / "results.csv")))
     assert (v.name, comp, force) == ("quadrotor", "controller", ["controller.thrust"])
     assert torque == [f"controller.torque_body[{i}]" for i in (1, 2, 3)]
+
+
+def test_a_vehicle_with_vector_forces(tmp_path, monkeypatch):
+    """A fully actuated vehicle's force is a vector group: peak_force and its norm, one
+    line per element (the table entry here borrows two 3-vector outputs of the quadrotor's
+    controller as its force and torque groups)."""
+    from fltrack.ssp import vehicles
+    fake = vehicles.Vehicle("fake", plant="plant", controller="controller", dimension=3,
+                            measurements=(), commands=("yI", "y"), target=(), force="yI",
+                            torque="y")
+    monkeypatch.setattr(vehicles, "_VEHICLES", {"fake": fake})
+    path = _planar_csv(tmp_path / "results.csv")
+    text = path.read_text().splitlines()
+    head = text[0] + "," + ",".join(f"controller.{g}[{i}]" for g in ("yI", "y") for i in (1, 2, 3))
+    rows = [line + "," + ",".join(str(float(k % 7) * s) for s in (1, -2, 3, 0.5, 0.5, 0.5))
+            for k, line in enumerate(text[1:])]
+    path.write_text("\n".join([head] + rows) + "\n")
+    r = Results(path)
+    v, comp, force, torque = commands(r)
+    assert v is fake and force == [f"controller.yI[{i}]" for i in (1, 2, 3)]
+    s = summary(r)
+    assert "peak_thrust" not in s and s["peak_force"] == 18.0
+    assert abs(s["peak_force_norm"] - 6.0 * 14 ** 0.5) < 1e-9 and s["peak_torque"] == 3.0
+    assert [p.name for p in plot_run(path, tmp_path / "out")][-1] == "inputs.png"
