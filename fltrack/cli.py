@@ -28,7 +28,7 @@ class _HelpFormatter(argparse.ArgumentDefaultsHelpFormatter):
 
 #: the files a run writes into its folder (fltrack.studies.run, .plots): what --force replaces
 RUN_OUTPUTS = ("results.csv", "summary.json", "error.txt", "adaptive_steps.csv", "path3d.png",
-               "errors.png", "inputs.png", "formation_paths.png", "formation_errors.png",
+               "path2d.png", "errors.png", "inputs.png", "formation_paths.png", "formation_errors.png",
                "formation_min_distance.png", "formation.gif")
 
 
@@ -190,7 +190,7 @@ def cmd_run(args):
         jac = (f", {st['njev']} Jacobians ({st['jacobian']}), {st['nlu']} LU decompositions"
                if st.get("jacobian") else "")
         _say(f"  solver: {st['method']}, {result.steps} steps, {st['nfev']} right-hand sides{jac}")
-    for key in ("max_norm_y_last_10s", "peak_thrust", "peak_torque", "max_shape_error_last_10s",
+    for key in ("max_norm_y_last_10s", "peak_thrust", "peak_force", "peak_torque", "max_shape_error_last_10s",
                 "max_agent_norm_y_last_10s", "min_distance", "min_distance_after_5s"):
         if info.get(key) is not None:
             _say(f"  {key} = {info[key]:.6g}")
@@ -353,10 +353,10 @@ def cmd_refs(args):
 
 
 def cmd_systems(args):
-    from .ssp.quadrotor import write_quadrotor, write_quadrotor_c, write_quadrotor_scenarios
+    from .ssp.quadrotor import write_quadrotor_c
+    from .ssp.vehicles import write_vehicles
     out = Path(args.out)
-    for p in (write_quadrotor(out / "quadrotor") + write_quadrotor_scenarios(out)
-              + write_quadrotor_c(out / "quadrotor_c", scenario_dir=out)):
+    for p in write_vehicles(out) + write_quadrotor_c(out / "quadrotor_c", scenario_dir=out):
         print(f"wrote {p}")
     return 0
 
@@ -365,7 +365,7 @@ def cmd_formation(args):
     from .ssp.formation import make_formation, write_formation
     names = [n.strip() for n in args.names.split(",")] if args.names else None
     f = make_formation(args.n, args.radius, args.graph, names, args.edges, args.kappa,
-                       phase_error=args.phase_error)
+                       phase_error=args.phase_error, vehicle=args.vehicle)
     cases = [c.strip() for c in args.cases.split(",") if c.strip()]
     same = []
     for p in write_formation(args.out, f, fmu_dir=FMU_SOURCE_DIR, scenario_dir=args.scenarios,
@@ -567,6 +567,8 @@ def main(argv=None):
     p.add_argument("--edges", help="explicit graph: 'a0>a1,a1-a2' (> one way, - both ways)")
     p.add_argument("--names", help="comma-separated agent names (default a0..a<n-1>)")
     p.add_argument("--kappa", type=float, default=5.0, help="consensus gain [1/s]")
+    p.add_argument("--vehicle", default="quadrotor",
+                   help="the agents' vehicle class (fltrack/ssp/vehicles.py: quadrotor, ...)")
     p.add_argument("--phase-error", type=float, default=0.0,
                    help="followers' first estimate of the reference: the plan, this many rad late")
     p.add_argument("--out", default=str(SCENARIO_OUT / "formation"),
@@ -660,9 +662,9 @@ def main(argv=None):
                    help="the cross-check folder to (re)write (<out>/<model name>/)")
     p.set_defaults(func=cmd_refs)
 
-    p = sub.add_parser("systems", help="regenerate the SSP system files of the paper's scenarios")
+    p = sub.add_parser("systems", help="regenerate the SSP system files of every vehicle (fltrack/ssp/vehicles.py)")
     p.add_argument("--out", default=str(SCENARIO_DIR),
-                   help="the scenarios folder (writes quadrotor/, its FMU sets' folders "
+                   help="the scenarios folder (writes <vehicle>/ for every vehicle, its FMU sets' folders "
                         "(quadrotor_compiled/), quadrotor_c/, the sets' and the C-plant TOMLs)")
     p.set_defaults(func=cmd_systems)
 

@@ -1,9 +1,11 @@
-"""PNG plots of a quadrotor run, in the spirit of the paper's Figs. 1-4."""
+"""PNG plots of a vehicle's run, in the spirit of the paper's Figs. 1-4: the path (3D, or
+planar for a planar vehicle), the tracking errors, the force and torque commands of the
+vehicle (fltrack/ssp/vehicles.py)."""
 from pathlib import Path
 
 import numpy as np
 
-from .results import Results, find
+from .results import Results, commands, find, planar
 
 
 def _mpl():
@@ -50,20 +52,21 @@ def settle_time(t, x, fraction=0.1):
 
 
 def plot_run(csv_path, out_dir, title=""):
-    """Write path3d.png, errors.png and inputs.png; returns their paths."""
+    """Write path3d.png (a planar vehicle: path2d.png), errors.png and inputs.png; returns
+    their paths."""
     plt = _mpl()
     r = Results(csv_path)
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     t = r.time
-    o = r.vector(find(r, "o_world"))
-    target = r.vector(find(r, "target_pos"))
-    ref = r.vector(find(r, "ref_pos"))
+    o, target, ref = planar(r.vector(find(r, "o_world")), r.vector(find(r, "target_pos")),
+                            r.vector(find(r, "ref_pos")))
+    spatial = o.shape[1] == 3
     paths = []
 
     fig = plt.figure(figsize=(7, 6))
     # drawn in the order given (the reference last, on top: it often coincides with the target)
-    ax = fig.add_subplot(projection="3d", computed_zorder=False)
+    ax = _path_axes(fig, spatial, computed_zorder=False)
     scale = max(float(np.ptp(np.vstack([o, target, ref]), axis=0).max()), 1e-12)
     gap_t = float(np.linalg.norm(target - ref, axis=1).max())
     gap_o = float(np.linalg.norm(o - target, axis=1).max())
@@ -80,11 +83,12 @@ def plot_run(csv_path, out_dir, title=""):
                label=f"reference at t = {t[0]:g} s")
     ax.set_xlabel("x [m]")
     ax.set_ylabel("y [m]")
-    ax.set_zlabel("z [m]")
-    ax.set_title(title or "3D path")
+    if spatial:
+        ax.set_zlabel("z [m]")
+    ax.set_title(title or ("3D path" if spatial else "planar path"))
     ax.legend(loc="upper left", fontsize=8)
     fig.tight_layout()
-    paths.append(out_dir / "path3d.png")
+    paths.append(out_dir / ("path3d.png" if spatial else "path2d.png"))
     fig.savefig(paths[-1], dpi=120)
     plt.close(fig)
 
@@ -100,8 +104,16 @@ def plot_run(csv_path, out_dir, title=""):
     fig.savefig(paths[-1], dpi=120)
     plt.close(fig)
 
-    comp = find(r, "torque_body").split(".")[0]
-    tau = np.stack([r[f"{comp}.torque_body[{i}]"] for i in (1, 2, 3)], axis=1)
+    found = commands(r)
+    if found is None:
+        raise KeyError(f"{r.path.name}: no vehicle's force and torque commands are recorded")
+    vehicle, comp, force, torque = found
+    units = vehicle.interfaces["controller"]
+    unit = lambda cols: units.var(cols[0].split(".", 1)[1]).unit.replace(".", " ")  # noqa: E731
+    f = np.stack([r[c] for c in force], axis=1) if force else None
+    tau = np.stack([r[c] for c in torque], axis=1) if torque else np.zeros((len(t), 1))
+    # one label per element of a vector group (tau_1, ...), none for a scalar
+    sub = lambda cols, sym: [fr"${sym}_{k + 1}$" for k in range(len(cols))] if len(cols) > 1 else [None]  # noqa: E731
     # a short transient far above the rest (case iii: 1211 N m in the first 0.3 s, ~10 N m
     # after) gets its own panel at full scale; the whole-run panel keeps a linear axis
     # scaled to what follows it
@@ -110,14 +122,20 @@ def plot_run(csv_path, out_dir, title=""):
     split = len(after) > 1 and ts < 0.5 * (t[-1] - t[0]) and np.abs(tau).max() > 4 * np.abs(after).max()
     fig, axes = plt.subplots(3 if split else 2, 1, figsize=(8, 8.5 if split else 6))
     a1, a2 = axes[0], axes[1]
-    a1.plot(t, r[f"{comp}.thrust"], color="tab:red")
-    a1.set_ylabel("thrust $f$ [N]")
+    if f is not None:
+        thrust = force == [f"{comp}.thrust"]
+        for k, label in enumerate(sub(force, "f")):
+            a1.plot(t, f[:, k], color="tab:red" if len(force) == 1 else None, label=label)
+        a1.set_ylabel("thrust $f$ [N]" if thrust else f"{vehicle.force} [{unit(force)}]")
+        if len(force) > 1:
+            a1.legend(ncol=len(force), loc="upper right")
     a1.grid(True, alpha=0.3)
-    for i in (1, 2, 3):
-        a2.plot(t, tau[:, i - 1], label=fr"$\tau_{i}$")
-    a2.set_ylabel("torque [N m]")
+    for k, label in enumerate(sub(torque, r"\tau") if torque else []):
+        a2.plot(t, tau[:, k], label=label)
+    a2.set_ylabel(f"torque [{unit(torque)}]" if torque else "torque")
     a2.grid(True, alpha=0.3)
-    a2.legend(ncol=3, loc="upper right")
+    if len(torque) > 1:
+        a2.legend(ncol=len(torque), loc="upper right")
     a2.set_xlabel("time [s]")
     if split:
         m = 1.15 * np.abs(after).max()
@@ -127,9 +145,9 @@ def plot_run(csv_path, out_dir, title=""):
                 f"t = {t[k[0]]:.2g} s): see below", transform=a2.transAxes, fontsize=8)
         a3 = axes[2]
         w = t <= t[0] + 2.0 * (ts - t[0])
-        for i in (1, 2, 3):
-            a3.plot(t[w], tau[w, i - 1], marker=".", ms=3, label=fr"$\tau_{i}$")
-        a3.set_ylabel("torque [N m]")
+        for k, label in enumerate(sub(torque, r"\tau")):
+            a3.plot(t[w], tau[w, k], marker=".", ms=3, label=label)
+        a3.set_ylabel(f"torque [{unit(torque)}]")
         a3.set_xlabel(f"time [s] (the initial transient at full scale; recorded every "
                       f"{float(np.median(np.diff(t))):.3g} s)")
         a3.grid(True, alpha=0.3)
@@ -199,8 +217,9 @@ def formation_metrics(results):
     agents = agents_of(results)
     _, p0, e0, _ = agents[0]
     o = {a: results.vector(f"{p}.o_world") for a, p, _, _ in agents}
+    d = o[agents[0][0]].shape[1]     # 2: a planar vehicle's formation (the exosystem's z = 0)
     b = {a: (results.vector(f"{e}.vs_offset") if f"{e}.vs_offset[1]" in results
-             else np.zeros_like(o[a])) for a, _, e, _ in agents}
+             else np.zeros((len(results.time), 3))) for a, _, e, _ in agents}
     lead = agents[0][0]
     if f"{e0}.vs_R[1,1]" in results:
         R = np.stack([results[f"{e0}.vs_R[{i},{j}]"] for i in (1, 2, 3) for j in (1, 2, 3)],
@@ -209,15 +228,26 @@ def formation_metrics(results):
         R = np.broadcast_to(np.eye(3), (len(results.time), 3, 3))
     shape = np.zeros(len(results.time))
     for a, *_ in agents[1:]:
-        want = np.einsum("nij,nj->ni", R, b[a] - b[lead])
+        want = np.einsum("nij,nj->ni", R, b[a] - b[lead])[:, :d]
         shape = np.maximum(shape, np.linalg.norm((o[a] - o[lead]) - want, axis=1))
-    ys = {a: np.linalg.norm(o[a] - results.vector(f"{e}.target_pos"), axis=1) for a, _, e, _ in agents}
-    P = np.stack([o[a] for a, *_ in agents], axis=1)                # (n, agents, 3)
+    ys = {a: np.linalg.norm(o[a] - results.vector(f"{e}.target_pos")[:, :d], axis=1)
+          for a, _, e, _ in agents}
+    P = np.stack([o[a] for a, *_ in agents], axis=1)                # (n, agents, d)
     D = np.linalg.norm(P[:, :, None, :] - P[:, None, :, :], axis=3)
     D[:, np.arange(len(agents)), np.arange(len(agents))] = np.inf
     return {"agents": [a for a, *_ in agents], "shape": shape, "y": ys,
             "min_distance": D.min(axis=(1, 2)), "positions": P,
-            "reference": results.vector(f"{e0}.ref_pos")}
+            "reference": results.vector(f"{e0}.ref_pos")[:, :d]}
+
+
+def _path_axes(fig, spatial, **kw):
+    """The axes of a path plot: 3D, or a planar vehicle's x-y plane (equal scales)."""
+    if spatial:
+        return fig.add_subplot(projection="3d", **kw)
+    ax = fig.add_subplot()
+    ax.set_aspect("equal", adjustable="datalim")
+    ax.grid(True, alpha=0.3)
+    return ax
 
 
 def _snapshot(ax, P, color, label=None):
@@ -230,8 +260,9 @@ def _snapshot(ax, P, color, label=None):
 
 
 def plot_formation(csv_path, out_dir, title="", gif=True, snapshots=(0.0, 2.0, 5.0, 10.0, 20.0, 40.0)):
-    """Fig. 5 (3D paths with snapshots), Fig. 6 (shape and tracking errors), minimum
-    distance, and an animated GIF.  Returns the paths written."""
+    """Fig. 5 (3D paths with snapshots; a planar vehicle's formation: planar), Fig. 6 (shape
+    and tracking errors), minimum distance, and an animated GIF.  Returns the paths
+    written."""
     plt = _mpl()
     r = Results(csv_path)
     m = formation_metrics(r)
@@ -240,7 +271,8 @@ def plot_formation(csv_path, out_dir, title="", gif=True, snapshots=(0.0, 2.0, 5
     out_dir.mkdir(parents=True, exist_ok=True)
     paths = []
     fig = plt.figure(figsize=(8, 7))
-    ax = fig.add_subplot(projection="3d", computed_zorder=False)   # drawn in this order
+    spatial = P.shape[2] == 3
+    ax = _path_axes(fig, spatial, computed_zorder=False)   # drawn in this order
     for k, a in enumerate(m["agents"]):
         ax.plot(*P[:, k].T, lw=0.7, alpha=0.8,
                 label="vehicle paths $o_{A,i}$ (a colour each)" if k == 0 else None)
@@ -253,7 +285,8 @@ def plot_formation(csv_path, out_dir, title="", gif=True, snapshots=(0.0, 2.0, 5
         _snapshot(ax, P[i], cmap(j / max(1, len(shown) - 1)), f"t = {t[i]:g} s")
     ax.set_xlabel("x [m]")
     ax.set_ylabel("y [m]")
-    ax.set_zlabel("z [m]")
+    if spatial:
+        ax.set_zlabel("z [m]")
     ax.legend(fontsize=7, loc="upper left")
     ax.set_title(title or "formation: paths and snapshots")
     fig.tight_layout()
@@ -295,9 +328,10 @@ def animate_formation(r, m, path, title="", fps=10, every_s=0.25, trail_s=3.0):
     from matplotlib.animation import FuncAnimation, PillowWriter
     t, P = r.time, m["positions"]
     frames = [int(np.argmin(np.abs(t - s))) for s in np.arange(t[0], t[-1] + 1e-9, every_s)]
-    lo, hi = P.reshape(-1, 3).min(axis=0), P.reshape(-1, 3).max(axis=0)
+    d = P.shape[2]
+    lo, hi = P.reshape(-1, d).min(axis=0), P.reshape(-1, d).max(axis=0)
     fig = plt.figure(figsize=(5.5, 5))
-    ax = fig.add_subplot(projection="3d")
+    ax = _path_axes(fig, d == 3)
     ref = m["reference"]
 
     def draw(i):
@@ -309,7 +343,8 @@ def animate_formation(r, m, path, title="", fps=10, every_s=0.25, trail_s=3.0):
         _snapshot(ax, P[i], "tab:red")
         ax.set_xlim(lo[0], hi[0])
         ax.set_ylim(lo[1], hi[1])
-        ax.set_zlim(lo[2], hi[2])
+        if d == 3:
+            ax.set_zlim(lo[2], hi[2])
         ax.set_title(f"{title} t = {t[i]:5.1f} s", fontsize=9)
         return []
 
