@@ -21,8 +21,13 @@ The yaw torque is tau_3 = -k_Omega Omega_3 (25); tau_1, tau_2 then follow from t
 Euler equation I0 Omega' = I0 Omega x Omega + tau, whose third row gives Omega'_3.
 
 Controller state x (5): f, f', int(y) dt (3).  The law divides by f: |f| < f_min is an error.
+
+anti_windup = 1 (conditional integration with the nominal limits thrust_min, thrust_max,
+torque_max; docs/actuators.md): f is held in [thrust_min, thrust_max] (f' stops and decays
+while it points out: actuators.clamped_chain), and int(y) stops while a command at its limit
+would be pushed further out by it (actuators.pushes_out).
 """
-from .. import geometry
+from .. import actuators, geometry
 from ..contract import ModelError, Params
 from ..geometry import STAGE_HALVINGS, guard, select, stage_overshoot
 from ..integrators import substeps
@@ -103,7 +108,7 @@ class ControllerCore:
     def __init__(self, params):
         # the checks, all through Params (fltrack.build.compiled records them for the C FMU)
         p = params if isinstance(params, Params) else Params(params)
-        p.require_finite(INTERFACE.parameters)
+        p.require_finite([n for n in INTERFACE.parameters if n != "anti_windup"])
         p.positive("M0", "nominal mass", "kg")
         p.inertia("I0", "nominal inertia tensor")
         self.a = p.choose("use_coefficients", lambda: self._given_coefficients(p),
@@ -114,6 +119,12 @@ class ControllerCore:
         p.abs_at_least("f0", f_min, "f_min", "initial thrust", "N",
                        ": the law is singular at f = 0")
         p.positive("max_substep", "the substep", "s")
+        actuators.check_anti_windup(p)
+        actuators.check_limits(p)
+        p.check("thrust_min", geometry.all_([p["anti_windup"] == 1,
+                                             geometry.not_(p["thrust_min"] >= p["f_min"])]),
+                "with anti-windup the law holds f in [thrust_min, thrust_max] and is singular "
+                "at f = 0: thrust_min must be >= f_min, got ", True)
         self._setup(p)
 
     @staticmethod
@@ -133,6 +144,9 @@ class ControllerCore:
         self.f_min = p["f_min"]
         self.x0 = [p["f0"], p["f0_rate"]] + list(p.vec("yI0"))
         self.max_substep = p["max_substep"]
+        # a condition (a Python bool for floats: the float path skips the rule when off)
+        self.aw = p["anti_windup"] == 1
+        self.lim = actuators.read_limits(p)
 
     def initial_state(self):
         return list(self.x0)
@@ -182,6 +196,11 @@ class ControllerCore:
     def law(self, t, x, u):
         """(f'', tau_1, tau_2, tau_3, y) for controller state x and inputs u."""
         fdd, wd1, wd2, y = self.linearizing(t, x, u)
+        return (fdd, *self.torques(wd1, wd2, u), y)
+
+    def torques(self, wd1, wd2, u):
+        """(tau_1, tau_2, tau_3) for the angular accelerations Omega'_1, Omega'_2 of (21)-(22):
+        (25) and the nominal Euler equation."""
         w1, w2, w3 = u[15], u[16], u[17]
         # (25) and the nominal Euler equation I0 Omega' = I0 Omega x Omega + tau
         I = self.I0
@@ -195,11 +214,51 @@ class ControllerCore:
         wd3 = (c3 + tau3 - I[6] * wd1 - I[7] * wd2) / I[8]
         tau1 = I[0] * wd1 + I[1] * wd2 + I[2] * wd3 - c1
         tau2 = I[3] * wd1 + I[4] * wd2 + I[5] * wd3 - c2
-        return fdd, tau1, tau2, tau3, y
+        return tau1, tau2, tau3
+
+    def anti_windup_rates(self, t, x, u):
+        """dx/dt with conditional integration (anti_windup = 1, docs/actuators.md): the
+        thrust chain held in [thrust_min, thrust_max] (actuators.clamped_chain, f' decaying
+        at the rate a4 while it points out), int(y) frozen while the thrust or a torque
+        command is at its nominal limit and the integrator's own contribution to it points
+        further out (actuators.pushes_out)."""
+        lo, hi, tmax = self.lim
+        # the law sees the thrust the actuator can give: an RK4 stage may pass a limit
+        # (the substep's end is projected back, actuators.project_chain), and thrust_min >=
+        # f_min keeps the law away from its singularity f = 0
+        f, fd = actuators.saturate(x[0], lo, hi), x[1]
+        fdd, wd1, wd2, y = self.linearizing(t, (f, fd, x[2], x[3], x[4]), u)
+        a0, a4 = self.a[0], self.a[4]
+        df, dfd = actuators.clamped_chain(x[0], fd, fdd, lo, hi, a4)
+        tau = self.torques(wd1, wd2, u)
+        # what d int(y)/dt = y does to the commands: q changes by -M0 a0 y, b = R^T q, and
+        # through (21)-(23) f'' by b3, Omega'_1 by -b2/f, Omega'_2 by b1/f; tau_1, tau_2 by the
+        # linear part of the Euler equation (tau_3 = -k_Omega Omega_3 does not depend on it)
+        r = u[3:12]
+        s = -self.M0 * a0
+        q1, q2, q3 = s * y[0], s * y[1], s * y[2]
+        b1 = r[0] * q1 + r[3] * q2 + r[6] * q3
+        b2 = r[1] * q1 + r[4] * q2 + r[7] * q3
+        b3 = r[2] * q1 + r[5] * q2 + r[8] * q3
+        dw1, dw2 = -b2 / f, b1 / f
+        I = self.I0
+        dw3 = -(I[6] * dw1 + I[7] * dw2) / I[8]
+        dtau1 = I[0] * dw1 + I[1] * dw2 + I[2] * dw3
+        dtau2 = I[3] * dw1 + I[4] * dw2 + I[5] * dw3
+        freeze = geometry.any_([actuators.pushes_out(f, b3, lo, hi),
+                                actuators.pushes_out(tau[0], dtau1, -tmax[0], tmax[0]),
+                                actuators.pushes_out(tau[1], dtau2, -tmax[1], tmax[1])])
+        return [df, dfd, select(freeze, 0.0, y[0]), select(freeze, 0.0, y[1]),
+                select(freeze, 0.0, y[2])]
 
     def derivatives(self, t, x, u):
+        if self.aw is True:
+            return self.anti_windup_rates(t, x, u)
         fdd, _, _, y = self.linearizing(t, x, u)
-        return [x[1], fdd, y[0], y[1], y[2]]
+        plain = [x[1], fdd, y[0], y[1], y[2]]
+        if self.aw is False:
+            return plain
+        return [select(self.aw, a, b) for a, b in zip(self.anti_windup_rates(t, x, u), plain)]
 
     def outputs(self, t, x, u):
         """thrust, torque_body (3), thrust_rate, y (3), yI (3) (interface order)."""
@@ -249,7 +308,38 @@ class ControllerCore:
         return x1
 
     def _rk4(self, s, dt, x, u):
-        """One classical RK4 substep from s: (the new state, the thrust of stages 2-4)."""
+        """One classical RK4 substep from s: (the new state, the thrust of stages 2-4); with
+        anti-windup, of :meth:`anti_windup_rates` (traced: both, chosen per component)."""
+        if self.aw is True:
+            return self._rk4_anti_windup(s, dt, x, u)
+        plain, stages = self._rk4_plain(s, dt, x, u)
+        if self.aw is False:
+            return plain, stages
+        aw, aw_stages = self._rk4_anti_windup(s, dt, x, u)
+        return ([select(self.aw, a, b) for a, b in zip(aw, plain)],
+                tuple(select(self.aw, a, b) for a, b in zip(aw_stages, stages)))
+
+    def _rk4_anti_windup(self, s, dt, x, u):
+        """One classical RK4 substep of anti_windup_rates (int(y)'s rate is no longer
+        constant over the substep: it is frozen or not at each stage)."""
+        half = 0.5 * dt
+        rates = self.anti_windup_rates
+        k1 = rates(s, x, u)
+        x2 = [a + half * k for a, k in zip(x, k1)]
+        k2 = rates(s + half, x2, u)
+        x3 = [a + half * k for a, k in zip(x, k2)]
+        k3 = rates(s + half, x3, u)
+        x4 = [a + dt * k for a, k in zip(x, k3)]
+        k4 = rates(s + dt, x4, u)
+        sixth = dt / 6.0
+        x1 = [a + sixth * (p + 2.0 * (q + r) + w) for a, p, q, r, w in zip(x, k1, k2, k3, k4)]
+        lo, hi, _ = self.lim
+        x1[0], x1[1] = actuators.project_chain(x1[0], x1[1], lo, hi)
+        sat = actuators.saturate
+        return x1, (sat(x2[0], lo, hi), sat(x3[0], lo, hi), sat(x4[0], lo, hi))
+
+    def _rk4_plain(self, s, dt, x, u):
+        """One classical RK4 substep of (f, f', int y) without anti-windup."""
         half = 0.5 * dt
         lin = self.linearizing
         f, fd, i1, i2, i3 = x

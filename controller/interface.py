@@ -1,4 +1,5 @@
 """Interface contract of the controller (eqs. 21-25 of the paper)."""
+from ..actuators import controller_limit_variables
 from ..contract import Interface, Var, matrix3, symmetric3, vector
 
 _MEAS = ([f"o_world[{i}]" for i in (1, 2, 3)]
@@ -48,6 +49,8 @@ INTERFACE = Interface(
             "with an error below this", start=1e-3),
         Var("max_substep", "parameter", "s",
             "largest internal RK4 step for the controller states (inputs held)", start=0.01),
+        # --- anti-windup and the nominal actuator limits (fltrack/actuators.py)
+        *controller_limit_variables(),
         # --- inputs: measured plant outputs
         vector("o_world", "input", "m", "measured vehicle position o_A", frame="world"),
         matrix3("R", "input", "1", "measured vehicle attitude R_A (body to world)",

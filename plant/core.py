@@ -12,11 +12,16 @@ Inputs u (10): thrust f, torque tau (3, body), Delta_chi (3, world), Delta_T (3,
 chi_c = -g R^T e3; (5) is I Omega' = I Omega x Omega + tau + I Delta_T, i.e. the paper's
 T_u = I^-1 tau written for a general (not necessarily diagonal) inertia tensor.
 
+With ``limits`` the actuators saturate (fltrack/actuators.py, docs/actuators.md): f and tau
+above are the applied values, f clipped to [thrust_min, thrust_max] and each tau_i to
++-torque_max[i]; without it (the default) they are the commands, unchanged.
+
 The co-simulation step integrates with the 4th-order Runge-Kutta-Munthe-Kaas method
 (RKMK4): R advances only through R exp(theta^), so it stays on SO(3) up to rounding.
 """
 import math
 
+from .. import actuators
 from ..contract import ModelError, Params
 from ..geometry import (branch, dexpinv, inverse3, mul_exp,
                         orthonormality_error, orthonormalize)
@@ -35,11 +40,12 @@ class PlantCore:
     def __init__(self, params):
         # the checks, all through Params (fltrack.build.compiled records them for the C FMU)
         p = params if isinstance(params, Params) else Params(params)
-        p.require_finite(INTERFACE.parameters)
+        p.require_finite([n for n in INTERFACE.parameters if n != "limits"])
         p.positive("M", "mass", "kg")
         p.inertia("I", "inertia tensor")
         p.rotation("R0", "initial attitude", R0_TOLERANCE)
         p.positive("max_substep", "the substep", "s")
+        actuators.check_limits(p)
         self._setup(p)
 
     def _setup(self, p):
@@ -57,6 +63,17 @@ class PlantCore:
         self.V0 = p.vec("V0_body")
         self.W0 = p.vec("Omega0_body")
         self.max_substep = p["max_substep"]
+        # a condition (a Python bool for floats: the float path skips the saturation)
+        self.limits = p["limits"] != 0
+        self.lim = actuators.read_limits(p)
+
+    def applied(self, u):
+        """u with the thrust and torques replaced by the applied (saturated) values if
+        limits; u itself otherwise."""
+        if self.limits is False:
+            return u
+        f, tau = actuators.applied(self.limits, u[0], u[1:4], self.lim)
+        return [f, *tau, *u[4:]]
 
     def initial_state(self):
         return list(self.R0) + list(self.o0) + list(self.V0) + list(self.W0)
@@ -101,16 +118,18 @@ class PlantCore:
         for i in (0, 3, 6):
             a, b, c = R[i], R[i + 1], R[i + 2]
             Rd += (b * w3 - c * w2, c * w1 - a * w3, a * w2 - b * w1)
-        od, Vd, Wd = self._rates(R, x[12:15], W, u)
+        od, Vd, Wd = self._rates(R, x[12:15], W, self.applied(u))
         return Rd + list(od) + list(Vd) + list(Wd)
 
-    def outputs(self, t, x, u=None):
-        """o_world, R, v_world, V_body, Omega_body, orthonormality error (interface order)."""
+    def outputs(self, t, x, u):
+        """o_world, R, v_world, V_body, Omega_body, orthonormality error, thrust_applied,
+        torque_applied_body (interface order)."""
         R = x[0:9]
         v1, v2, v3 = x[12], x[13], x[14]
         vw = [R[0] * v1 + R[1] * v2 + R[2] * v3, R[3] * v1 + R[4] * v2 + R[5] * v3,
               R[6] * v1 + R[7] * v2 + R[8] * v3]
-        return x[9:12] + R + vw + x[12:18] + [orthonormality_error(R)]
+        return (list(x[9:12]) + list(R) + vw + list(x[12:18]) + [orthonormality_error(R)]
+                + list(self.applied(u)[0:4]))
 
     # ----------------------------------------------------------------- integration
     def step(self, t, h, x, u):
@@ -121,6 +140,7 @@ class PlantCore:
         o = tuple(x[9:12])
         V = tuple(x[12:15])
         W = tuple(x[15:18])
+        u = self.applied(u)
         try:
             for _ in range(n):
                 R, o, V, W = self._rkmk4(R, o, V, W, u, dt)
@@ -138,7 +158,7 @@ class PlantCore:
         """One RKMK4 substep over [t, t+h] (step makes ceil(h/max_substep) of them; the
         compiled FMU calls this one, traced, in a loop)."""
         R, o, V, W = self._rkmk4(tuple(x[0:9]), tuple(x[9:12]), tuple(x[12:15]),
-                                 tuple(x[15:18]), u, h)
+                                 tuple(x[15:18]), self.applied(u), h)
         return list(R) + list(o) + list(V) + list(W)
 
     def _rkmk4(self, R, o, V, W, u, h):

@@ -1,6 +1,10 @@
 """Interface contract of the plant (the vehicle A of the paper, eqs. (2)-(5))."""
+from ..actuators import plant_limit_variables
 from ..contract import Interface, Var, vector, matrix3, symmetric3
 from ..geometry import IDENTITY
+
+#: the actuator limits (fltrack/actuators.py, docs/actuators.md): parameters, applied outputs
+LIMIT_PARAMETERS, APPLIED_OUTPUTS = plant_limit_variables()
 
 INTERFACE = Interface(
     model_name="fltrack_plant",
@@ -25,6 +29,7 @@ INTERFACE = Interface(
         Var("max_substep", "parameter", "s",
             "largest internal integration step; a communication step h is split into "
             "ceil(h/max_substep) equal Runge-Kutta-Munthe-Kaas substeps", start=0.01),
+        *LIMIT_PARAMETERS,
         # --- inputs
         Var("thrust", "input", "N", "thrust f_A3 along the body e3 axis", start=1.0),
         vector("torque_body", "input", "N.m", "control torques tau_A", frame="body"),
@@ -33,7 +38,7 @@ INTERFACE = Interface(
                frame="world"),
         vector("dist_angaccel_body", "input", "rad/s2",
                "unmodelled moment per unit inertia Delta_T (piecewise constant)", frame="body"),
-        # --- outputs (all are states: no direct feedthrough)
+        # --- outputs (all are states, but for the applied commands at the end)
         vector("o_world", "output", "m", "centre-of-mass position o_A", start=None, frame="world"),
         matrix3("R", "output", "1", "attitude R_A, body-to-world rotation"),
         vector("v_world", "output", "m/s", "centre-of-mass velocity do_A/dt = R_A V_A",
@@ -44,6 +49,7 @@ INTERFACE = Interface(
                frame="body"),
         Var("orthonormality_error", "output", "1",
             "max |R_A^T R_A - I|, the integrator's drift off SO(3) (diagnostic)"),
+        *APPLIED_OUTPUTS,
     ],
     default_experiment={"startTime": 0.0, "stopTime": 10.0, "stepSize": 0.01},
     # the core's 18 continuous states, in state-vector order (the FMI 3 FMU names them x.<name>[..])

@@ -114,7 +114,7 @@ def test_outputs_in_interface_order():
     core = PlantCore(params())
     R = exp_so3((0.1, 0.2, -0.3))
     x = state(R, o=(1, 2, 3), V=(4, 5, 6), W=(7, 8, 9))
-    y = core.outputs(0.0, x)
+    y = core.outputs(0.0, x, inputs(f=7.5, tau=(-3.0, 0.5, 9.0)))
     names = INTERFACE.outputs
     assert len(y) == len(names)
     get = dict(zip(names, y))
@@ -123,6 +123,9 @@ def test_outputs_in_interface_order():
     assert [get[f"Omega_body[{i}]"] for i in (1, 2, 3)] == [7, 8, 9]
     assert get["R[2,3]"] == R[5]
     assert get["orthonormality_error"] < 1e-15
+    # limits off (the default): the applied commands are the commands
+    assert get["thrust_applied"] == 7.5
+    assert [get[f"torque_applied_body[{i}]"] for i in (1, 2, 3)] == [-3.0, 0.5, 9.0]
 
 
 def test_rotation_stays_on_so3_for_long_fast_spins():
@@ -172,5 +175,5 @@ def test_divergence_is_a_model_error_not_a_crash():
 
 def test_world_velocity_matches_the_body_velocity_rotated():
     R = mat_mul(exp_so3((0.0, 0.0, 0.5)), exp_so3((0.2, 0.0, 0.0)))
-    y = PlantCore(params()).outputs(0.0, state(R, V=(1.0, 2.0, 3.0)))
+    y = PlantCore(params()).outputs(0.0, state(R, V=(1.0, 2.0, 3.0)), inputs())
     assert np.allclose(y[12:15], mat_vec(R, (1.0, 2.0, 3.0)))
