@@ -378,6 +378,37 @@
     <ScalarVariable name="der(state.Omega[3])" valueReference="1417" description="time derivative of state.Omega[3]" causality="local" variability="continuous" initial="calculated"> <!-- index 95 -->
       <Real unit="rad/s2" derivative="77"/>
     </ScalarVariable>
+    <!-- actuator limits (appended: the indices above are unchanged) -->
+    <ScalarVariable name="thrust_applied" valueReference="1022" description="thrust acting on the body: the command, clipped to [thrust_min, thrust_max] if limits" causality="output" variability="continuous" initial="calculated"> <!-- index 96 -->
+      <Real unit="N"/>
+    </ScalarVariable>
+    <ScalarVariable name="torque_applied_body[1]" valueReference="1023" description="torque acting on the body about axis 1, body frame: the command, clipped to +-torque_max[1] if limits" causality="output" variability="continuous" initial="calculated"> <!-- index 97 -->
+      <Real unit="N.m"/>
+    </ScalarVariable>
+    <ScalarVariable name="torque_applied_body[2]" valueReference="1024" description="torque acting on the body about axis 2, body frame: the command, clipped to +-torque_max[2] if limits" causality="output" variability="continuous" initial="calculated"> <!-- index 98 -->
+      <Real unit="N.m"/>
+    </ScalarVariable>
+    <ScalarVariable name="torque_applied_body[3]" valueReference="1025" description="torque acting on the body about axis 3, body frame: the command, clipped to +-torque_max[3] if limits" causality="output" variability="continuous" initial="calculated"> <!-- index 99 -->
+      <Real unit="N.m"/>
+    </ScalarVariable>
+    <ScalarVariable name="thrust_min" valueReference="1227" description="lower thrust limit (used if limits)" causality="parameter" variability="fixed" initial="exact"> <!-- index 100 -->
+      <Real start="0.0" unit="N"/>
+    </ScalarVariable>
+    <ScalarVariable name="thrust_max" valueReference="1228" description="upper thrust limit (used if limits); must be &gt; thrust_min" causality="parameter" variability="fixed" initial="exact"> <!-- index 101 -->
+      <Real start="2.0" unit="N"/>
+    </ScalarVariable>
+    <ScalarVariable name="torque_max[1]" valueReference="1229" description="limit of |torque| about axis 1, body frame (used if limits); must be &gt; 0" causality="parameter" variability="fixed" initial="exact"> <!-- index 102 -->
+      <Real start="1.0" unit="N.m"/>
+    </ScalarVariable>
+    <ScalarVariable name="torque_max[2]" valueReference="1230" description="limit of |torque| about axis 2, body frame (used if limits); must be &gt; 0" causality="parameter" variability="fixed" initial="exact"> <!-- index 103 -->
+      <Real start="1.0" unit="N.m"/>
+    </ScalarVariable>
+    <ScalarVariable name="torque_max[3]" valueReference="1231" description="limit of |torque| about axis 3, body frame (used if limits); must be &gt; 0" causality="parameter" variability="fixed" initial="exact"> <!-- index 104 -->
+      <Real start="1.0" unit="N.m"/>
+    </ScalarVariable>
+    <ScalarVariable name="limits" valueReference="1500" description="if true, the actuators saturate (thrust and each torque component clipped to their limits)" causality="parameter" variability="fixed" initial="exact"> <!-- index 105 -->
+      <Boolean start="false"/>
+    </ScalarVariable>
   </ModelVariables>
 
   <ModelStructure>
@@ -404,6 +435,10 @@
       <Unknown index="20" dependencies="76"/>
       <Unknown index="21" dependencies="77"/>
       <Unknown index="22" dependencies="60 61 62 63 64 65 66 67 68"/>
+      <Unknown index="96" dependencies="23"/>
+      <Unknown index="97" dependencies="24"/>
+      <Unknown index="98" dependencies="25"/>
+      <Unknown index="99" dependencies="26"/>
     </Outputs>
     <Derivatives>
       <Unknown index="78" dependencies="61 62 76 77"/>
@@ -480,10 +515,14 @@
       <Unknown index="89" dependencies="42 43 44 45 46 47 48 49 50 54 55 56"/>
       <Unknown index="90" dependencies="27 28 29 34 42 43 44 45 46 47 48 49 50 55 56 58 59"/>
       <Unknown index="91" dependencies="27 28 29 34 42 43 44 45 46 47 48 49 50 54 56 57 59"/>
-      <Unknown index="92" dependencies="23 27 28 29 33 34 42 43 44 45 46 47 48 49 50 54 55 57 58"/>
-      <Unknown index="93" dependencies="24 25 26 30 35 36 37 38 39 40 57 58 59"/>
-      <Unknown index="94" dependencies="24 25 26 31 35 36 37 38 39 40 57 58 59"/>
-      <Unknown index="95" dependencies="24 25 26 32 35 36 37 38 39 40 57 58 59"/>
+      <Unknown index="92" dependencies="23 27 28 29 33 34 42 43 44 45 46 47 48 49 50 54 55 57 58 100 101 105"/>
+      <Unknown index="93" dependencies="24 25 26 30 35 36 37 38 39 40 57 58 59 102 103 104 105"/>
+      <Unknown index="94" dependencies="24 25 26 31 35 36 37 38 39 40 57 58 59 102 103 104 105"/>
+      <Unknown index="95" dependencies="24 25 26 32 35 36 37 38 39 40 57 58 59 102 103 104 105"/>
+      <Unknown index="96" dependencies="23 100 101 105"/>
+      <Unknown index="97" dependencies="24 102 105"/>
+      <Unknown index="98" dependencies="25 103 105"/>
+      <Unknown index="99" dependencies="26 104 105"/>
     </InitialUnknowns>
   </ModelStructure>
 </fmiModelDescription>

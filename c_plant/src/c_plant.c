@@ -50,34 +50,38 @@
 #define MODEL_GUID "{5c0d3e1a-8f2b-4c6e-9a17-2b4d6f8e0c31}"
 
 /* ------------------------------------------------------------------ value references */
-#define VR_OUT 1000u /* 22 outputs   */
+#define VR_OUT 1000u /* 26 outputs   */
 #define VR_IN  1100u /* 10 inputs    */
-#define VR_PAR 1200u /* 27 parameters */
+#define VR_PAR 1200u /* 32 Real parameters */
 #define VR_X   1300u /* 18 states    */
 #define VR_DX  1400u /* 18 state derivatives */
+#define VR_LIMITS 1500u /* the one Boolean parameter, limits */
 
-#define N_OUT 22
+#define N_OUT 26
 #define N_IN  10
-#define N_PAR 27
+#define N_PAR 32
 #define NX    18
 
 /* parameter slots, in value-reference order */
 enum {
     P_M, P_G, P_I11, P_I22, P_I33, P_I12, P_I13, P_I23, P_MAXSUB,
-    P_R0, P_O0 = P_R0 + 9, P_V0 = P_O0 + 3, P_W0 = P_V0 + 3
+    P_R0, P_O0 = P_R0 + 9, P_V0 = P_O0 + 3, P_W0 = P_V0 + 3,
+    P_FMIN = P_W0 + 3, P_FMAX, P_TMAX /* actuator limits: thrust box, |torque_i| */
 };
 /* input slots */
 enum { U_F, U_TAU, U_DCHI = U_TAU + 3, U_DT = U_DCHI + 3 };
 /* state slots */
 enum { X_R = 0, X_O = 9, X_V = 12, X_W = 15 };
 /* output slots */
-enum { Y_O = 0, Y_R = 3, Y_VW = 12, Y_VB = 15, Y_W = 18, Y_ORTHO = 21 };
+enum { Y_O = 0, Y_R = 3, Y_VW = 12, Y_VB = 15, Y_W = 18, Y_ORTHO = 21, Y_FA = 22, Y_TA = 23 };
 
 static const char *const OUT_NAMES[N_OUT] = {
     "o_world[1]", "o_world[2]", "o_world[3]",
     "R[1,1]", "R[1,2]", "R[1,3]", "R[2,1]", "R[2,2]", "R[2,3]", "R[3,1]", "R[3,2]", "R[3,3]",
     "v_world[1]", "v_world[2]", "v_world[3]", "V_body[1]", "V_body[2]", "V_body[3]",
-    "Omega_body[1]", "Omega_body[2]", "Omega_body[3]", "orthonormality_error"};
+    "Omega_body[1]", "Omega_body[2]", "Omega_body[3]", "orthonormality_error",
+    "thrust_applied", "torque_applied_body[1]", "torque_applied_body[2]",
+    "torque_applied_body[3]"};
 static const char *const IN_NAMES[N_IN] = {
     "thrust", "torque_body[1]", "torque_body[2]", "torque_body[3]",
     "dist_accel_world[1]", "dist_accel_world[2]", "dist_accel_world[3]",
@@ -87,11 +91,13 @@ static const char *const PAR_NAMES[N_PAR] = {
     "M", "g", "I[1,1]", "I[2,2]", "I[3,3]", "I[1,2]", "I[1,3]", "I[2,3]", "max_substep",
     "R0[1,1]", "R0[1,2]", "R0[1,3]", "R0[2,1]", "R0[2,2]", "R0[2,3]", "R0[3,1]", "R0[3,2]",
     "R0[3,3]", "o0_world[1]", "o0_world[2]", "o0_world[3]", "V0_body[1]", "V0_body[2]",
-    "V0_body[3]", "Omega0_body[1]", "Omega0_body[2]", "Omega0_body[3]"};
+    "V0_body[3]", "Omega0_body[1]", "Omega0_body[2]", "Omega0_body[3]",
+    "thrust_min", "thrust_max", "torque_max[1]", "torque_max[2]", "torque_max[3]"};
 static const double PAR_START[N_PAR] = {
     1.0, 1.0, 1.0, 1.0, 2.0, 0.0, 0.0, 0.0, 0.01,
     1, 0, 0, 0, 1, 0, 0, 0, 1,
-    0, 0, 0, 0, 0, 0, 0, 0, 0};
+    0, 0, 0, 0, 0, 0, 0, 0, 0,
+    0.0, 2.0, 1.0, 1.0, 1.0};
 static const char *const STATE_NAMES[NX] = {
     "state.R[1,1]", "state.R[1,2]", "state.R[1,3]", "state.R[2,1]", "state.R[2,2]",
     "state.R[2,3]", "state.R[3,1]", "state.R[3,2]", "state.R[3,3]",
@@ -128,7 +134,7 @@ typedef struct {
     int phase;
     int x_from_params; /* x is the initial state of the current parameters */
     int chol_ok;       /* chol holds the factor of the current I */
-    int pad_;
+    int limits; /* the Boolean parameter: the actuators saturate */
 } Data;
 
 typedef struct {
@@ -302,10 +308,30 @@ static void chol_solve(const double L[6], const double b[3], double y[3])
 }
 
 /* ------------------------------------------------------------------ the model */
+/* v clipped to [lo, hi] */
+static double clip(double v, double lo, double hi)
+{
+    return v > hi ? hi : (v < lo ? lo : v);
+}
+
+/* The thrust and torques acting on the body: the commands, clipped to the actuators' box
+ * if the Boolean parameter limits is true (thrust to [thrust_min, thrust_max], torque i
+ * to [-torque_max[i], torque_max[i]]). */
+static void applied(const Data *d, double out[4])
+{
+    int i;
+    out[0] = d->u[U_F];
+    for (i = 0; i < 3; i++) out[1 + i] = d->u[U_TAU + i];
+    if (!d->limits) return;
+    out[0] = clip(out[0], d->p[P_FMIN], d->p[P_FMAX]);
+    for (i = 0; i < 3; i++) out[1 + i] = clip(out[1 + i], -d->p[P_TMAX + i], d->p[P_TMAX + i]);
+}
+
 /* dx = f(x, u; p), eqs. (2)-(5).  Needs d->chol_ok. */
 static void rhs(const Data *d, const double x[NX], double dx[NX])
 {
     const double *p = d->p, *u = d->u;
+    double act[4];
     const double *R = x + X_R, *V = x + X_V, *W = x + X_W;
     double a[3], IW[3], c[3];
     int i, j;
@@ -319,13 +345,14 @@ static void rhs(const Data *d, const double x[NX], double dx[NX])
     a[2] = u[U_DCHI + 2] - p[P_G];
     cross(V, W, dx + X_V);
     for (j = 0; j < 3; j++) dx[X_V + j] += R[j] * a[0] + R[3 + j] * a[1] + R[6 + j] * a[2];
-    dx[X_V + 2] += u[U_F] / p[P_M];
+    applied(d, act);
+    dx[X_V + 2] += act[0] / p[P_M];
     /* (5) W' = I^-1 ((I W) x W + tau) + dT */
     IW[0] = p[P_I11] * W[0] + p[P_I12] * W[1] + p[P_I13] * W[2];
     IW[1] = p[P_I12] * W[0] + p[P_I22] * W[1] + p[P_I23] * W[2];
     IW[2] = p[P_I13] * W[0] + p[P_I23] * W[1] + p[P_I33] * W[2];
     cross(IW, W, c);
-    for (i = 0; i < 3; i++) c[i] += u[U_TAU + i];
+    for (i = 0; i < 3; i++) c[i] += act[1 + i];
     chol_solve(d->chol, c, dx + X_W);
     for (i = 0; i < 3; i++) dx[X_W + i] += u[U_DT + i];
 }
@@ -346,9 +373,10 @@ static void substep(const Data *d, double x[NX], double dt)
     project_so3(x + X_R);
 }
 
-static void outputs(const double x[NX], double y[N_OUT])
+static void outputs(const Data *d, const double x[NX], double y[N_OUT])
 {
     const double *R = x + X_R, *V = x + X_V;
+    double act[4];
     int i;
     for (i = 0; i < 3; i++) y[Y_O + i] = x[X_O + i];
     for (i = 0; i < 9; i++) y[Y_R + i] = R[i];
@@ -356,6 +384,9 @@ static void outputs(const double x[NX], double y[N_OUT])
     for (i = 0; i < 3; i++) y[Y_VB + i] = V[i];
     for (i = 0; i < 3; i++) y[Y_W + i] = x[X_W + i];
     y[Y_ORTHO] = ortho_error(R);
+    applied(d, act);
+    y[Y_FA] = act[0];
+    for (i = 0; i < 3; i++) y[Y_TA + i] = act[1 + i];
 }
 
 /* x and the Cholesky factor from the current parameters (no checks, no messages): what
@@ -432,6 +463,18 @@ static int validate(Instance *c)
                   "must be > 0", p[P_MAXSUB]);
         bad++;
     }
+    /* the actuator limits are checked whether or not limits is on */
+    if (!(p[P_FMAX] > p[P_FMIN])) {
+        log_error(c, "parameter 'thrust_max' = %.15g N is invalid: must be > thrust_min = "
+                  "%.15g N", p[P_FMAX], p[P_FMIN]);
+        bad++;
+    }
+    for (i = 0; i < 3; i++)
+        if (!(p[P_TMAX + i] > 0.0)) {
+            log_error(c, "parameter 'torque_max[%d]' = %.15g N.m is invalid: the torque "
+                      "limit must be > 0", i + 1, p[P_TMAX + i]);
+            bad++;
+        }
     return bad;
 }
 
@@ -605,7 +648,7 @@ fmi2Status fmi2GetReal(fmi2Component comp, const fmi2ValueReference vr[], size_t
     for (k = 0; k < nvr; k++) {
         fmi2ValueReference r = vr[k];
         if (r >= VR_OUT && r < VR_OUT + N_OUT) {
-            if (!have_y) { outputs(c->d.x, y); have_y = 1; }
+            if (!have_y) { outputs(&c->d, c->d.x, y); have_y = 1; }
             value[k] = y[r - VR_OUT];
         } else if (r >= VR_IN && r < VR_IN + N_IN) {
             value[k] = c->d.u[r - VR_IN];
@@ -677,8 +720,8 @@ fmi2Status fmi2SetReal(fmi2Component comp, const fmi2ValueReference vr[], size_t
         (void)value;                                                                 \
         CHECK(fname, PH_ANY);                                                        \
         if (nvr == 0) return fmi2OK;                                                 \
-        return fail(c, "%s: unknown value reference %u (this FMU has only Real "     \
-                    "variables)", fname, vr ? (unsigned)vr[0] : 0u);                 \
+        return fail(c, "%s: unknown value reference %u (this FMU has Real variables " \
+                    "and one Boolean, limits)", fname, vr ? (unsigned)vr[0] : 0u);    \
     } while (0)
 
 fmi2Status fmi2GetInteger(fmi2Component comp, const fmi2ValueReference vr[], size_t nvr,
@@ -692,7 +735,17 @@ fmi2Status fmi2GetBoolean(fmi2Component comp, const fmi2ValueReference vr[], siz
                           fmi2Boolean value[])
 {
     Instance *c = (Instance *)comp;
-    NO_VARIABLES("fmi2GetBoolean");
+    size_t k;
+    CHECK("fmi2GetBoolean", PH_INIT | PH_RUNNING | PH_TERMINATED | PH_ERROR);
+    if (nvr > 0 && (vr == NULL || value == NULL))
+        return fail(c, "fmi2GetBoolean: NULL value reference or value array");
+    for (k = 0; k < nvr; k++) {
+        if (vr[k] != VR_LIMITS)
+            return fail(c, "fmi2GetBoolean: unknown value reference %u (the one Boolean is "
+                        "limits, %u)", (unsigned)vr[k], VR_LIMITS);
+        value[k] = c->d.limits ? fmi2True : fmi2False;
+    }
+    return fmi2OK;
 }
 
 fmi2Status fmi2GetString(fmi2Component comp, const fmi2ValueReference vr[], size_t nvr,
@@ -713,7 +766,20 @@ fmi2Status fmi2SetBoolean(fmi2Component comp, const fmi2ValueReference vr[], siz
                           const fmi2Boolean value[])
 {
     Instance *c = (Instance *)comp;
-    NO_VARIABLES("fmi2SetBoolean");
+    size_t k;
+    CHECK("fmi2SetBoolean", PH_INSTANTIATED | PH_INIT | PH_RUNNING);
+    if (nvr > 0 && (vr == NULL || value == NULL))
+        return fail(c, "fmi2SetBoolean: NULL value reference or value array");
+    for (k = 0; k < nvr; k++) {
+        if (vr[k] != VR_LIMITS)
+            return fail(c, "fmi2SetBoolean: unknown value reference %u (the one Boolean is "
+                        "limits, %u)", (unsigned)vr[k], VR_LIMITS);
+        if (!(c->d.phase & (PH_INSTANTIATED | PH_INIT)))
+            return fail(c, "fmi2SetBoolean: parameter 'limits' is fixed: it can only be set "
+                        "before fmi2ExitInitializationMode");
+        c->d.limits = value[k] ? 1 : 0;
+    }
+    return fmi2OK;
 }
 
 fmi2Status fmi2SetString(fmi2Component comp, const fmi2ValueReference vr[], size_t nvr,

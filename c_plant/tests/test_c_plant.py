@@ -81,8 +81,11 @@ class Inst:
         return (fmi2ValueReference * len(names))(*[self.vars[n].valueReference for n in names])
 
     def set(self, values):
-        """Set each value by name (one call each); returns the statuses."""
-        return [self.f["fmi2SetReal"](self.c, self.vr([n]), 1, (fmi2Real * 1)(float(v)))
+        """Set each value by name (one call each; the Boolean limits through
+        fmi2SetBoolean); returns the statuses."""
+        return [self.f["fmi2SetBoolean"](self.c, self.vr([n]), 1, (ctypes.c_int * 1)(int(v)))
+                if self.vars[n].type == "Boolean" else
+                self.f["fmi2SetReal"](self.c, self.vr([n]), 1, (fmi2Real * 1)(float(v)))
                 for n, v in values.items()]
 
     def get(self, names):
@@ -152,6 +155,13 @@ GENERIC = {"M": 1.7, "g": 9.81, "I[1,1]": 2.0, "I[2,2]": 3.0, "I[3,3]": 4.0, "I[
 
 
 # ------------------------------------------------------------------ the contract
+def _value(start, kind):
+    """A start attribute as a number (a Boolean's 'true'/'false' as a bool), None if none."""
+    if start is None:
+        return None
+    return start in ("true", "1") if kind == "Boolean" else float(start)
+
+
 def test_contract_names_units_causality_start(c_plant_fmu, fmus):
     """Every variable of plant/interface.py, with the same causality, variability, initial,
     type, unit and start as in the Python plant's modelDescription; nothing else is an
@@ -165,9 +175,9 @@ def test_contract_names_units_causality_start(c_plant_fmu, fmus):
         assert (c.causality, c.variability, c.initial, c.type) == \
             (p.causality, p.variability, p.initial, p.type) == \
             (v.causality, p.variability, p.initial, v.type), v.name
-        assert c.unit == p.unit == v.unit, v.name
-        start = None if c.start is None else float(c.start)
-        assert start == v.start == (None if p.start is None else float(p.start)), v.name
+        assert c.unit == p.unit == (v.unit or None), v.name  # a Boolean has no unit
+        start = _value(c.start, c.type)
+        assert start == v.start == _value(p.start, p.type), v.name
         if v.frame:
             assert f"{v.frame} frame" in c.description, (v.name, c.description)
     public = {n for n, v in cv.items() if v.causality in ("input", "output", "parameter")}
@@ -292,7 +302,11 @@ def test_outputs_and_derivatives_dependencies_are_exact(c_plant_fmu):
     assert found_y.pop("orthonormality_error") <= declared_y["orthonormality_error"] == set(
         states[:9])
     assert found_y == {n: d for n, d in declared_y.items() if n != "orthonormality_error"}
-    assert all(not (deps & set(INTERFACE.inputs)) for deps in found_y.values())
+    # only the applied commands depend on an input (each on its own command)
+    applied = {"thrust_applied": {"thrust"},
+               **{f"torque_applied_body[{i}]": {f"torque_body[{i}]"} for i in (1, 2, 3)}}
+    assert {n: deps & set(INTERFACE.inputs) for n, deps in found_y.items()
+            if deps & set(INTERFACE.inputs)} == applied
     r.free()
 
 
@@ -320,12 +334,51 @@ def test_initial_unknowns_dependencies(c_plant_fmu):
         r.set({n: v})
     for n in unknowns:
         assert found[n] <= declared[n], n
-        assert {d for d in declared[n] if not d.startswith("R0")} <= found[n], n
-        assert bool(found[n] & set(GENERIC)) or not declared[n]
+        # the limits act only while limits is true (false here): declared, not found
+        assert {d for d in declared[n] if not d.startswith("R0") and d not in LIMITS} <= found[n], n
+        # (the applied commands move with their inputs only while limits is false)
+        assert bool(found[n] & set(GENERIC)) or not declared[n] or "_applied" in n
     r.free()
 
 
 # ------------------------------------------------------------------ the equations
+#: the actuator-limit parameters (docs/actuators.md)
+LIMITS = {"limits", "thrust_min", "thrust_max", "torque_max[1]", "torque_max[2]", "torque_max[3]"}
+SATURATING = {"limits": True, "thrust_min": 0.5, "thrust_max": 2.5, "torque_max[1]": 0.8,
+              "torque_max[2]": 1.5, "torque_max[3]": 0.3}
+
+
+def test_saturation_matches_the_python_core(c_plant_fmu):
+    """With limits, derivatives and outputs (the applied thrust and torques) against
+    PlantCore with the same limits at random states and commands inside and outside the
+    box (fltrack/actuators.py, implemented independently in C): the same numbers to
+    rounding; the applied values are the clipped commands exactly."""
+    r = Inst(c_plant_fmu, "me", "limited")
+    values = {**GENERIC, **SATURATING}
+    assert r.init(values)[-1] == OK
+    core = PlantCore(parameters(**values))
+    rng = np.random.default_rng(5)
+    applied = ["thrust_applied"] + [f"torque_applied_body[{i}]" for i in (1, 2, 3)]
+    clipped = 0
+    for _ in range(30):
+        x = rng.uniform(-2.0, 2.0, NX)
+        u = {n: float(rng.uniform(-4.0, 4.0)) for n in INTERFACE.inputs}
+        r.set_x(x)
+        r.set(u)
+        uu = [u[n] for n in INTERFACE.inputs]
+        want = np.array(core.derivatives(0.0, list(x), uu))
+        got = r.dx()
+        assert np.allclose(got, want, rtol=1e-14, atol=1e-14 * np.abs(want).max()), got - want
+        y = dict(zip(INTERFACE.outputs, core.outputs(0.0, list(x), uu)))
+        assert r.get(applied) == [y[n] for n in applied]
+        box = [(0.5, 2.5), (-0.8, 0.8), (-1.5, 1.5), (-0.3, 0.3)]
+        cmd = uu[0:4]
+        assert [y[n] for n in applied] == [min(max(c, lo), hi) for c, (lo, hi) in zip(cmd, box)]
+        clipped += sum(not lo <= c <= hi for c, (lo, hi) in zip(cmd, box))
+    assert clipped > 30   # most draws are outside the box somewhere
+    r.free()
+
+
 def test_derivatives_match_the_python_core(c_plant_fmu):
     """fmi2GetDerivatives against PlantCore.derivatives (eqs. 2-5) at random states and
     inputs with a non-diagonal inertia: the same numbers to rounding (1e-14 relative)."""
@@ -490,6 +543,10 @@ def _errors(r):
                         "max |R0^T R0 - I| = 0.75 > 1e-06"]),
     ({"R0[3,3]": -1.0}, ["parameter 'R0'", "det R0 = -1, a reflection"]),
     ({"max_substep": 0.0}, ["parameter 'max_substep' = 0 s is invalid", "must be > 0"]),
+    ({"thrust_max": 0.0}, ["parameter 'thrust_max' = 0 N is invalid",
+                           "must be > thrust_min = 0 N"]),
+    ({"limits": True, "torque_max[2]": -1.0}, ["parameter 'torque_max[2]' = -1 N.m is invalid",
+                                               "must be > 0"]),
 ])
 def test_bad_parameters_fail_initialization_with_a_message(c_plant_fmu, values, words):
     for kind in ("cs", "me"):
