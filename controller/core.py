@@ -226,7 +226,9 @@ class ControllerCore:
         # the law sees the thrust the actuator can give: an RK4 stage may pass a limit
         # (the substep's end is projected back, actuators.project_chain), and thrust_min >=
         # f_min keeps the law away from its singularity f = 0
-        f, fd = actuators.saturate(x[0], lo, hi), x[1]
+        # (select: traced, both branches run and the floor guard of this one must then see
+        # the plain branch's f when anti_windup is 0)
+        f, fd = select(self.aw, actuators.saturate(x[0], lo, hi), x[0]), x[1]
         fdd, wd1, wd2, y = self.linearizing(t, (f, fd, x[2], x[3], x[4]), u)
         a0, a4 = self.a[0], self.a[4]
         df, dfd = actuators.clamped_chain(x[0], fd, fdd, lo, hi, a4)

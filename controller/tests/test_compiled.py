@@ -50,9 +50,13 @@ def _coefficients(**kw):
             "a4": 10.0, **kw}  # (s + 2)^5
 
 
+#: anti-windup with nominal limits that the random states and inputs reach
+ANTI_WINDUP = {"anti_windup": 1, "f0": 9.0, "thrust_min": 6.0, "thrust_max": 10.0,
+               "torque_max[1]": 0.5, "torque_max[2]": 2.0, "torque_max[3]": 1.0}
 CASES = [("random", 0.01, {}), ("random, 5 substeps", 0.05, {}),
          ("random, h/max_substep not whole", 0.0137, {}),
-         ("use_coefficients", 0.01, _coefficients())]
+         ("use_coefficients", 0.01, _coefficients()),
+         ("anti-windup", 0.01, ANTI_WINDUP), ("anti-windup, 5 substeps", 0.05, ANTI_WINDUP)]
 
 
 @pytest.mark.parametrize("what, h, extra", CASES, ids=[c[0] for c in CASES])
@@ -94,10 +98,12 @@ def test_steps_and_feedthrough_outputs_agree_with_the_core(compiled_controller_f
     assert worst <= REL_TOL
 
 
-def test_model_exchange_derivatives_and_outputs_agree_with_the_core(compiled_controller_fmu):
+@pytest.mark.parametrize("extra", [{}, ANTI_WINDUP], ids=["plain", "anti-windup"])
+def test_model_exchange_derivatives_and_outputs_agree_with_the_core(compiled_controller_fmu,
+                                                                    extra):
     from fmpy.fmi2 import fmi2Real
     rng = random.Random(7)
-    p = random_params(rng)
+    p = random_params(rng, **extra)
     md, m, vr = model_exchange_instance(compiled_controller_fmu, "me", p)
     core = ControllerCore(p)
     n = INTERFACE.n_states
@@ -131,7 +137,9 @@ BAD = [{"M0": -1.0}, {"M0": -1.5e-7}, {"g": math.nan}, {"I0[1,2]": 5.0}, {"I0[1,
        {"pole": 0.0}, {"pole": -2.5}, {"k_Omega": -0.0}, {"f_min": 0.0}, {"f0": 1e-4},
        {"f0": -0.000999, "f0_rate": 3.0}, {"f0": 0.0}, {"max_substep": -123456.789},
        {"yI0[2]": -math.inf}, _coefficients(a0=-1.0), _coefficients(a3=1.0, a2=1000.0),
-       _coefficients(a4=0.0), _coefficients(a4=-3.0, pole=-1.0), _coefficients(a1=math.nan)]
+       _coefficients(a4=0.0), _coefficients(a4=-3.0, pole=-1.0), _coefficients(a1=math.nan),
+       {"anti_windup": 3}, {"anti_windup": -1}, {"thrust_max": 0.0}, {"torque_max[1]": -2.0},
+       {"anti_windup": 1, "thrust_min": 1e-4}]
 
 
 @pytest.mark.parametrize("bad", BAD, ids=[str(b) for b in BAD])

@@ -2,6 +2,7 @@
 fltrack.build.compiled; docs/compiled.md) against the Python core it was generated from."""
 import math
 import random
+import zlib
 
 import pytest
 
@@ -40,26 +41,34 @@ def random_inputs(rng):
     return [rng.uniform(5, 20)] + [rng.uniform(-1, 1) for _ in range(9)]
 
 
-CASES = [("random", 1.0, 0.01), ("random, 5 substeps", 1.0, 0.05),
-         ("random, h/max_substep not whole", 1.0, 0.0137),
-         ("Omega = 0 (exp_so3 at 0)", 0.0, 0.01), ("small angles (series branch)", 1e-4, 0.01)]
+#: actuator limits that clip most random commands (thrust 5..20 N, torques +-1 N m)
+LIMITED = {"limits": True, "thrust_min": 7.0, "thrust_max": 12.0, "torque_max[1]": 0.3,
+           "torque_max[2]": 0.6, "torque_max[3]": 2.0}
+CASES = [("random", 1.0, 0.01, {}), ("random, 5 substeps", 1.0, 0.05, {}),
+         ("random, h/max_substep not whole", 1.0, 0.0137, {}),
+         ("Omega = 0 (exp_so3 at 0)", 0.0, 0.01, {}),
+         ("small angles (series branch)", 1e-4, 0.01, {}),
+         ("actuator limits", 1.0, 0.01, LIMITED), ("actuator limits, 5 substeps", 1.0, 0.05, LIMITED)]
 
 
-@pytest.mark.parametrize("what, omega_scale, h", CASES, ids=[c[0] for c in CASES])
-def test_one_step_agrees_with_the_core(compiled_plant_fmu, what, omega_scale, h):
+@pytest.mark.parametrize("what, omega_scale, h, extra", CASES, ids=[c[0] for c in CASES])
+def test_one_step_agrees_with_the_core(compiled_plant_fmu, what, omega_scale, h, extra):
     """One doStep of the compiled FMU (fmpy) and PlantCore.step from the same state and
-    inputs: all outputs agree to 1e-12 relative (measured: bit-identical)."""
-    rng = random.Random(hash(what) & 0xFFFF)
+    inputs: all outputs agree to 1e-12 relative (measured: bit-identical); with limits the
+    applied commands too."""
+    rng = random.Random(zlib.crc32(what.encode()))
     worst = 0.0
+    u0 = [INTERFACE.var(n).start for n in INTERFACE.inputs]
     for trial in range(5):
-        p = random_params(rng, omega_scale)
+        p = {**random_params(rng, omega_scale), **extra}
         u = random_inputs(rng)
         core = PlantCore(p)
         x0 = core.initial_state()
         r = FmuRunner(compiled_plant_fmu, f"step{trial}")
         assert r.init(**p) == [OK] * (3 + len(p))
-        assert r.get(*INTERFACE.outputs) == core.outputs(0.0, x0, u)
+        assert r.get(*INTERFACE.outputs) == core.outputs(0.0, x0, u0)
         assert r.set_many(dict(zip(INTERFACE.inputs, u))) == [OK] * len(u)
+        assert r.get(*INTERFACE.outputs) == core.outputs(0.0, x0, u)   # the applied commands
         assert r.step(h) == OK
         y = r.get(*INTERFACE.outputs)
         x1 = core.step(0.0, h, x0, u)
@@ -109,7 +118,9 @@ def test_validate_fmu_is_clean(compiled_plant_fmu):
 BAD = [{"M": -1.0}, {"M": 0.0}, {"M": -0.0}, {"M": -1.5e-7}, {"M": math.nan}, {"g": math.inf},
        {"I[1,2]": 5.0}, {"I[1,1]": -1.0}, {"R0[1,1]": 0.5}, {"R0[3,3]": -1.0},
        {"R0[1,1]": -1.0, "R0[2,2]": -1.0, "R0[3,3]": -1.0}, {"max_substep": 0.0},
-       {"max_substep": -123456.789}, {"Omega0_body[2]": -math.inf}]
+       {"max_substep": -123456.789}, {"Omega0_body[2]": -math.inf},
+       {"thrust_max": 0.0}, {"thrust_min": 3.0, "thrust_max": 2.5}, {"torque_max[2]": -1.0},
+       {"limits": True, "torque_max[3]": 0.0}]
 
 
 @pytest.mark.parametrize("bad", BAD, ids=[str(b) for b in BAD])
