@@ -7,6 +7,7 @@ per-case parameter sets.  ``write_quadrotor(folder)`` writes SystemStructure.ssd
 case_i/ii/iii.ssv; the committed copies under scenarios/quadrotor are checked against this
 generator by a test.
 """
+import math
 from pathlib import Path
 
 from .. import blocks
@@ -96,6 +97,38 @@ def general_case():
             **{f"plant.{k}": v for k, v in vector_values("o0_world", (-50.0 + b0[0], -50.0, -50.0)).items()}}
 
 
+#: case (iii) with actuator limits (docs/actuators.md derives every number): the thrust box
+#: [0.1 M_A g, 2 M_A g_earth] (2x hover thrust of a real vehicle, as an acceleration
+#: f_max/M_A = 2 x 9.81 m/s^2 against the paper's pole), |tau_1,2| <= l f_max with the arm
+#: l = sqrt(2 I_A11/M_A), |tau_3| <= 2 I_A33 |Delta_T3| (twice the yaw disturbance's torque)
+LIMITED_THRUST = (0.2, 2.0 * 2.0 * 9.81)
+LIMITED_TORQUE = (math.sqrt(2.0 * 2.0 / 2.0) * LIMITED_THRUST[1],) * 2 + (2.0 * 4.0 * 2.0,)
+#: the reference the limits allow: the paper's circle at 0.1 rad/s (at 1 rad/s it needs
+#: r w^2 = 50 m/s^2), the virtual structure on it from the start and the vehicle, upside
+#: down at rest, LIMITED_OFFSET m beside it (the paper's start needs 43 m/s^2 at once)
+LIMITED_RATE = 0.1
+LIMITED_OFFSET = 2.0
+
+
+def limited_case(anti_windup):
+    """Case (iii) with the actuator limits in the plant and, if anti_windup, the
+    controller's conditional integration with the same (nominal) limits."""
+    r = SECTION_IV["exosystem"]["ref_radius"]
+    start = (r, 0.0, 0.0)
+    limits = {"thrust_min": LIMITED_THRUST[0], "thrust_max": LIMITED_THRUST[1],
+              **vector_values("torque_max", LIMITED_TORQUE)}
+    return {**_case(2.0, True),
+            "plant.limits": True, **{f"plant.{k}": v for k, v in limits.items()},
+            **{f"plant.{k}": v for k, v in vector_values(
+                "o0_world", (start[0] - LIMITED_OFFSET, 0.0, 0.0)).items()},
+            "exosystem.ref_rate": LIMITED_RATE,
+            **{f"exosystem.{k}": v for k, v in vector_values("oV0_world", start).items()},
+            **{f"exosystem.{k}": v for k, v in vector_values(
+                "VV0_world", (0.0, r * LIMITED_RATE, 0.0)).items()},
+            "controller.anti_windup": 1 if anti_windup else 0,
+            **{f"controller.{k}": v for k, v in limits.items()}}
+
+
 def paper_cases():
     """{case name: {"component.variable": value}} for Section IV (i)-(iii)."""
     return {"case_i": _case(1.0, False), "case_ii": _case(1.0, True), "case_iii": _case(2.0, True)}
@@ -170,7 +203,9 @@ def write_quadrotor(folder, fmu_dir="../../fmus", fmu_sets=FMU_SETS):
     only the sources differ; the .ssv sets are shared); returns the paths."""
     folder = Path(folder)
     files = {folder / "SystemStructure.ssd": ssd_bytes(quadrotor_system(fmu_dir))}
-    for case, values in {**paper_cases(), "general": general_case()}.items():
+    for case, values in {**paper_cases(), "general": general_case(),
+                         "case_iii_limited": limited_case(False),
+                         "case_iii_limited_aw": limited_case(True)}.items():
         files[folder / f"{case}.ssv"] = ssv_bytes(case, typed(INTERFACES, values))
     for fmu_set in fmu_sets:
         if fmu_set != PYTHON:
@@ -201,6 +236,10 @@ C_PLANT_CASES = {
     "case_iii_cplant": ("case_iii", "Section IV case (iii) with the independent C plant "
                                     "(fmus/c_plant.fmu): M = 2 M0, I = 2 I0 and the "
                                     "disturbances of case (ii)"),
+    "case_iii_limited_aw_cplant": ("case_iii_limited_aw",
+                                   "case (iii) with actuator limits and anti-windup "
+                                   "(docs/actuators.md) with the independent C plant "
+                                   "(fmus/c_plant.fmu), its own saturation"),
 }
 
 
