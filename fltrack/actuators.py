@@ -19,6 +19,7 @@ The pattern (the quadrotor's names; a vehicle with other command names passes it
   :func:`pushes_out`.
 """
 from .contract import Var, vector
+from . import geometry
 from .geometry import all_, any_, not_, select
 
 #: anti_windup values: 0 off, 1 conditional integration (docs/actuators.md derives it)
@@ -120,17 +121,26 @@ def check_anti_windup(p):
 
 
 # ---------------------------------------------------------------------- the traced rules
+#: the largest double: a box [-BIG, BIG] clips no finite value
+BIG = 1.7976931348623157e308
+
+
 def saturate(v, lo, hi):
-    """v clipped to [lo, hi] (lo < hi); a nan stays nan (both tests are false)."""
-    return select(v > hi, hi, select(v < lo, lo, v))
+    """v clipped to [lo, hi] (lo < hi) as min(max(v, lo), hi), through OPS.max (traced: C's
+    fmax), which keeps the sign of a zero v in C as in Python (a traced select would not:
+    CasADi's if_else adds the two branches, -0.0 + 0 = +0.0).  v must be finite (the
+    commands are inputs, refused when not finite; fmax and Python's max differ on nan)."""
+    mx = geometry.OPS.max   # looked up at each call: the generator swaps geometry.OPS
+    return -mx(-mx(v, lo), -hi)
 
 
 def applied(on, force, torques, lim):
-    """(applied force, applied torques) for the commands: saturated if on, else the commands
-    themselves (the same objects: bit-identical)."""
+    """(applied force, applied torques) for the commands: clipped to the box if on, else to
+    [-BIG, BIG], i.e. the commands themselves, bit for bit (the box, not the result, is
+    chosen by select)."""
     lo, hi, tmax = lim
-    f = select(on, saturate(force, lo, hi), force)
-    t = tuple(select(on, saturate(c, -m, m), c) for c, m in zip(torques, tmax))
+    f = saturate(force, select(on, lo, -BIG), select(on, hi, BIG))
+    t = tuple(saturate(c, select(on, -m, -BIG), select(on, m, BIG)) for c, m in zip(torques, tmax))
     return f, t
 
 

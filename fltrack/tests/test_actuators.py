@@ -14,10 +14,12 @@ from fltrack.plant.core import PlantCore
 from fltrack.plant.interface import INTERFACE as PLANT
 
 
-def test_saturate_clips_to_the_box_and_keeps_nan():
+def test_saturate_clips_to_the_box_and_keeps_the_sign_of_zero():
     assert [actuators.saturate(v, -1.0, 2.0) for v in (-5.0, -1.0, 0.3, 2.0, 7.0)] == \
         [-1.0, -1.0, 0.3, 2.0, 2.0]
-    assert math.isnan(actuators.saturate(math.nan, -1.0, 2.0))
+    assert math.copysign(1.0, actuators.saturate(-0.0, -1.0, 2.0)) == -1.0
+    off = actuators.applied(False, -0.0, (-0.0, 0.0, 1e300), (0.5, 2.0, (0.1, 0.2, 0.3)))
+    assert [math.copysign(1.0, v) for v in (off[0], *off[1])] == [-1.0, -1.0, 1.0, 1.0]
 
 
 def test_applied_is_the_command_itself_when_off():

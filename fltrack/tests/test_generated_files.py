@@ -37,7 +37,7 @@ def test_every_scenario_on_a_generated_system_has_its_set_twin(root):
         twin = scenarios / f"{p.stem}_compiled.toml"
         assert twin.read_text() == scenario_variant(p.read_text(), folder, FMU_SETS[1]), twin
         made.add(twin.stem)
-    assert made == twins and len(made) == 9, (sorted(made), sorted(twins))
+    assert made == twins and len(made) == 11, (sorted(made), sorted(twins))
 
 
 @pytest.mark.parametrize("folder, prefix, phase, cases", [
