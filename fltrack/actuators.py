@@ -36,11 +36,16 @@ def _torque_vars(torque, size, start, causality, unit, description, frame, feedt
 
 
 def limit_parameters(force="thrust", force_unit="N", force_min=0.0, force_max=2.0,
-                     torque="torque_max", torque_size=3, torque_start=(1.0, 1.0, 1.0),
+                     torque="torque_max", torque_size=3, torque_start=1.0,
                      torque_unit="N.m", frame="body", whose="actual"):
     """The limit parameters: force_min, force_max (<force>_min, <force>_max) and the torque
-    magnitude limits (a vector of torque_size, or one scalar if torque_size is None)."""
-    start = torque_start if torque_size is not None else float(torque_start)
+    magnitude limits (a vector of torque_size, or one scalar if torque_size is None;
+    torque_start: one number for every component, or one per component)."""
+    if torque_size is None:
+        start = float(torque_start)
+    else:
+        start = ((float(torque_start),) * torque_size if isinstance(torque_start, (int, float))
+                 else tuple(torque_start))
     return [
         Var(f"{force}_min", "parameter", force_unit,
             f"{whose} lower limit of the {force} command (the actuator's box "
