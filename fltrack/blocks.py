@@ -133,6 +133,10 @@ BLOCKS = (
           compiled=True),
     Block("controller", core="ControllerCore", fmi2="ControllerFmi2", fmi3="ControllerFmi3",
           compiled=True),
+    Block("unicycle_plant", core="UnicyclePlantCore", fmi2="UnicyclePlantFmi2",
+          fmi3="UnicyclePlantFmi3"),
+    Block("unicycle_controller", core="UnicycleControllerCore", fmi2="UnicycleControllerFmi2",
+          fmi3="UnicycleControllerFmi3"),
 )
 
 NAMES = tuple(b.name for b in BLOCKS)

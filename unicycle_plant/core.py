@@ -1,0 +1,107 @@
+"""Unicycle plant core: a differential-drive robot with the no-slip constraint.  No FMI here.
+
+State x (5): o (2, world), theta, v (forward speed), Omega (yaw rate).
+Inputs u (5): F (forward force), tau (yaw torque), Delta_chi (2, world), Delta_T.
+
+The body frame is (e1, e2) = (R e1, R e2) with R = R(theta) = [[c, -s], [s, c]]; the centre
+of mass sits on the wheel axle.  The no-slip constraint says the velocity has no lateral
+component, e2 . do/dt = 0, so do/dt = v e1 and the configuration (o, theta) in SE(2) moves
+with two velocities (v, Omega).  Newton with the constraint force lambda e2 (its Lagrange
+multiplier) and friction:
+
+    M d2o/dt2 = (F - M b_v v - F_roll tanh(v / v_roll)) e1 + lambda e2 + M Delta_chi
+    J dOmega/dt = tau - J b_Omega Omega + J Delta_T
+
+Differentiating the constraint, e2 . d2o/dt2 = v Omega (since de2/dt = -Omega e1), so the e1
+and e2 components give
+
+    do/dt     = v e1
+    dtheta/dt = Omega
+    dv/dt     = F / M - b_v v - (F_roll / M) tanh(v / v_roll) + Delta_chi . e1
+    dOmega/dt = tau / J - b_Omega Omega + Delta_T
+    lambda    = M (v Omega - Delta_chi . e2)                   (the constraint force, N)
+
+SO(2) is abelian: integrating theta' = Omega with Runge-Kutta is the exact Lie-group step
+(R = exp(theta J) never leaves SO(2)), and the velocity v e1 has no lateral component by
+construction, so the constraint holds to rounding at every step.
+"""
+import math
+
+from ..contract import ModelError, Params
+from ..integrators import substeps
+from .interface import INTERFACE
+
+N_STATES = INTERFACE.n_states
+
+
+def nonnegative(p, name, what, unit):
+    """The value of name, which must be >= 0 (else a ParameterError naming it)."""
+    p.check(name, not p[name] >= 0.0, f"{what} must be >= 0 {unit}, got ", show=True)
+    return p[name]
+
+
+class UnicyclePlantCore:
+    interface = INTERFACE
+    n_states = N_STATES
+
+    def __init__(self, params):
+        p = params if isinstance(params, Params) else Params(params)
+        p.require_finite(INTERFACE.parameters)
+        self.M = p.positive("M", "mass", "kg")
+        self.J = p.positive("J", "yaw inertia", "kg m2")
+        self.b_v = nonnegative(p, "b_v", "viscous friction rate", "1/s")
+        self.F_roll = nonnegative(p, "F_roll", "rolling resistance", "N")
+        self.v_roll = p.positive("v_roll", "the rolling resistance's speed scale", "m/s")
+        self.b_W = nonnegative(p, "b_Omega", "yaw friction rate", "1/s")
+        self.max_substep = p.positive("max_substep", "the substep", "s")
+        self.x0 = [float(p["o0_world[1]"]), float(p["o0_world[2]"]), float(p["theta0"]),
+                   float(p["v0"]), float(p["Omega0"])]
+
+    def initial_state(self):
+        return list(self.x0)
+
+    # ----------------------------------------------------------------- equations
+    def derivatives(self, t, x, u):
+        """dx/dt (see the module docstring)."""
+        _, _, th, v, W = x
+        F, tau, d1, d2, a = u
+        c, s = math.cos(th), math.sin(th)
+        vd = (F / self.M - self.b_v * v - self.F_roll / self.M * math.tanh(v / self.v_roll)
+              + d1 * c + d2 * s)
+        return [v * c, v * s, W, vd, tau / self.J - self.b_W * W + a]
+
+    def outputs(self, t, x, u):
+        """o_world, theta, R, v_world, v_forward, Omega, constraint_force (interface order)."""
+        o1, o2, th, v, W = x
+        d1, d2 = u[2], u[3]
+        c, s = math.cos(th), math.sin(th)
+        lam = self.M * (v * W - (-d1 * s + d2 * c))
+        return [o1, o2, th, c, -s, s, c, v * c, v * s, v, W, lam]
+
+    # ----------------------------------------------------------------- integration
+    def step(self, t, h, x, u):
+        """Advance x over [t, t+h] with u held: classical RK4 in ceil(h/max_substep) substeps."""
+        n = substeps(h, self.max_substep)
+        dt = h / n
+        try:
+            for k in range(n):
+                x = self.substep(t + k * dt, dt, x, u)
+        except (OverflowError, ValueError):
+            raise ModelError(f"the robot's state diverged (overflow) in the step from "
+                             f"t = {t:.6g} s with h = {h:g} s") from None
+        s = sum(x)
+        if s - s != 0.0:
+            raise ModelError(f"the robot's state became non-finite in the step from "
+                             f"t = {t:.6g} s with h = {h:g} s")
+        return x
+
+    def substep(self, t, h, x, u):
+        """One classical RK4 substep over [t, t+h]."""
+        f = self.derivatives
+        half = 0.5 * h
+        k1 = f(t, x, u)
+        k2 = f(t + half, [a + half * b for a, b in zip(x, k1)], u)
+        k3 = f(t + half, [a + half * b for a, b in zip(x, k2)], u)
+        k4 = f(t + h, [a + h * b for a, b in zip(x, k3)], u)
+        sixth = h / 6.0
+        return [a + sixth * (b + 2.0 * (c + d) + e) for a, b, c, d, e in zip(x, k1, k2, k3, k4)]
