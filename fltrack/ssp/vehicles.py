@@ -214,13 +214,18 @@ def _table():
     value}}, the .ssv files ``fltrack systems`` writes).  Built on first use of VEHICLES
     (the modules import this one's helpers), so a vehicle module must not read VEHICLES
     when it is imported."""
-    from . import quadrotor
+    from . import quadrotor, unicycle
     table = (
         Vehicle("quadrotor", plant="plant", controller="controller", dimension=3,
                 measurements=quadrotor.MEASUREMENTS, commands=quadrotor.COMMANDS, target=TARGET,
                 force="thrust", torque="torque_body", defaults=quadrotor.SECTION_IV,
                 description="Maithripala & Berg Section IV: one quadrotor tracking (27)",
                 nominal="case_i"),
+        Vehicle("unicycle", plant="unicycle_plant", controller="unicycle_controller",
+                dimension=2, measurements=("o_world", "R", "v_world", "Omega"),
+                commands=("force", "torque"), target=TARGET[:4], force="force", torque="torque",
+                defaults=unicycle.DEFAULTS, nominal="unicycle_nominal",
+                description="Differential-drive robot (unicycle, no-slip) tracking a circle"),
     )
     return {v.name: v for v in table}
 
