@@ -28,7 +28,7 @@ construction, so the constraint holds to rounding at every step.
 import math
 
 from ..contract import ModelError, Params
-from ..integrators import substeps
+from ..integrators import rk4, substeps
 from .interface import INTERFACE
 
 N_STATES = INTERFACE.n_states
@@ -81,11 +81,9 @@ class UnicyclePlantCore:
     # ----------------------------------------------------------------- integration
     def step(self, t, h, x, u):
         """Advance x over [t, t+h] with u held: classical RK4 in ceil(h/max_substep) substeps."""
-        n = substeps(h, self.max_substep)
-        dt = h / n
         try:
-            for k in range(n):
-                x = self.substep(t + k * dt, dt, x, u)
+            x = rk4(lambda s, z: self.derivatives(s, z, u), t, list(x), h,
+                    substeps(h, self.max_substep))
         except (OverflowError, ValueError):
             raise ModelError(f"the robot's state diverged (overflow) in the step from "
                              f"t = {t:.6g} s with h = {h:g} s") from None
@@ -97,11 +95,4 @@ class UnicyclePlantCore:
 
     def substep(self, t, h, x, u):
         """One classical RK4 substep over [t, t+h]."""
-        f = self.derivatives
-        half = 0.5 * h
-        k1 = f(t, x, u)
-        k2 = f(t + half, [a + half * b for a, b in zip(x, k1)], u)
-        k3 = f(t + half, [a + half * b for a, b in zip(x, k2)], u)
-        k4 = f(t + h, [a + h * b for a, b in zip(x, k3)], u)
-        sixth = h / 6.0
-        return [a + sixth * (b + 2.0 * (c + d) + e) for a, b, c, d, e in zip(x, k1, k2, k3, k4)]
+        return rk4(lambda s, z: self.derivatives(s, z, u), t, list(x), h)
