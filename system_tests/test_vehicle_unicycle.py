@@ -92,6 +92,20 @@ def test_nominal_error_decays_at_the_pole_rate_to_the_co_simulation_level(run_sc
 
 
 
+
+def test_model_exchange_loop_is_the_linear_response_exactly(tmp_path):
+    """The FMI 3.0 ME FMUs integrated as one ODE (fltrack run --model-exchange: DOP853,
+    rtol = atol = 1e-10): no held commands, so y is the (s + p)^4 response to the solver's
+    tolerance (measured 3.1e-11 m over 40 s; asserted 1e-8), an end-to-end check of the
+    derivation through the FMUs."""
+    from fltrack.studies.results import Results
+    out = tmp_path / "me"
+    rc, text = cli("run", "unicycle_nominal", "--model-exchange", "--out", out, "--no-plots",
+                   "--quiet", timeout=300)
+    assert rc == 0, text
+    r = Results(out / "results.csv")
+    assert np.abs(vec2(r, "controller.y") - linear_y(P, r.time)).max() < 1e-8
+
 def late_window(r, periods=2):
     """The rows of the last `periods` periods 2 pi / w of the run (the steady state)."""
     return r.time >= r.time[-1] - periods * 2 * math.pi / W
