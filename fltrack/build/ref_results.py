@@ -46,6 +46,25 @@ def _exosystem_inputs(t):
             "ref_acc_in[2]": -10.0 * w * w * math.cos(w * t), "ref_acc_in[3]": 0.0}
 
 
+def _unicycle_plant_inputs(t):
+    return {"force": 0.5 * math.sin(t), "torque": 0.2 * math.cos(2.0 * t),
+            "dist_accel_world[1]": 0.1, "dist_accel_world[2]": -0.05, "dist_angaccel": 0.05}
+
+
+def _unicycle_controller_inputs(t):
+    """A robot on the circle of radius 2.3 m at 0.5 rad/s (speed 1.15 m/s), the target on
+    the circle of radius 2 m: the law's inputs, open loop."""
+    w, ro, rt = 0.5, 2.3, 2.0
+    c, s = math.cos(w * t), math.sin(w * t)
+    return {"o_world[1]": ro * c, "o_world[2]": ro * s,
+            "R[1,1]": -s, "R[1,2]": -c, "R[2,1]": c, "R[2,2]": -s,
+            "v_world[1]": -ro * w * s, "v_world[2]": ro * w * c, "Omega": w,
+            "target_pos[1]": rt * c, "target_pos[2]": rt * s,
+            "target_vel[1]": -rt * w * s, "target_vel[2]": rt * w * c,
+            "target_acc[1]": -rt * w * w * c, "target_acc[2]": -rt * w * w * s,
+            "target_jerk[1]": rt * w ** 3 * s, "target_jerk[2]": -rt * w ** 3 * c}
+
+
 def _controller_inputs():
     """The measured plant and exosystem outputs of the paper's case (iii), first 5 s (the
     flip and the climb), recorded from the in-process cores at every 10 ms step."""
@@ -93,6 +112,18 @@ EXPERIMENTS = {
                    "description": "the control law alone, open loop, fed with the measured "
                                   "vehicle and target signals of the paper's case (iii) "
                                   "(first 5 s)"},
+    "unicycle_plant": {"start": 0.0, "stop": 10.0, "step": 0.01,
+                       "parameters": {"M": 2.0, "J": 0.5, "b_v": 0.1, "F_roll": 0.05,
+                                      "b_Omega": 0.2, "v0": 1.0, "Omega0": 0.3},
+                       "signals": _unicycle_plant_inputs,
+                       "description": "the robot alone, moving at 1 m/s, driven by a "
+                                      "sinusoidal force and torque, with friction and constant "
+                                      "disturbances"},
+    "unicycle_controller": {"start": 0.0, "stop": 5.0, "step": 0.01,
+                            "parameters": {"pole": 2.0},
+                            "signals": _unicycle_controller_inputs,
+                            "description": "the control law alone, open loop, fed with a robot "
+                                           "on a circle 0.3 m outside the target's"},
 }
 
 

@@ -295,8 +295,10 @@ def _scipy_zoh(block):
 
 # largest |ME - scipy| / (1 + |scipy|) over all outputs and times, CVode at rtol 1e-8, measured
 # 5.9e-5 (plant), 5.7e-5 (exosystem), 4.9e-6 (controller); 1e-6: 4.0e-3, 1.2e-3, 3.2e-4;
-# 1e-10: 8.2e-7, 5.1e-7, 9.7e-8 (it converges: the difference is CVode's error)
-ME_TOL = {"plant": 5e-4, "exosystem": 5e-4, "controller": 5e-5}
+# 1e-10: 8.2e-7, 5.1e-7, 9.7e-8 (it converges: the difference is CVode's error); at 1e-8
+# 6.8e-6 (unicycle_plant), 1.1e-5 (unicycle_controller)
+ME_TOL = {"plant": 5e-4, "exosystem": 5e-4, "controller": 5e-5,
+          "unicycle_plant": 7e-5, "unicycle_controller": 1e-4}
 
 
 @pytest.mark.parametrize("block", NAMES)
@@ -483,8 +485,10 @@ def test_an_invalid_serialized_state_is_refused_with_a_message(fmus3):
 
 
 # ---------------------------------------------------------------------- instances and state
-OUT = {"plant": "o_world[3]", "exosystem": "target_pos[1]", "controller": "thrust"}
-PARAM = {"plant": ("M", 1.0, 3.0), "exosystem": ("kp", 0.5, 2.0), "controller": ("pole", 5.0, 3.0)}
+OUT = {"plant": "o_world[3]", "exosystem": "target_pos[1]", "controller": "thrust",
+       "unicycle_plant": "o_world[1]", "unicycle_controller": "force"}
+PARAM = {"plant": ("M", 1.0, 3.0), "exosystem": ("kp", 0.5, 2.0), "controller": ("pole", 5.0, 3.0),
+         "unicycle_plant": ("v0", 1.0, 2.0), "unicycle_controller": ("pole", 2.0, 3.0)}
 
 
 @pytest.mark.parametrize("block", NAMES)
@@ -524,7 +528,9 @@ def test_instances_are_independent(fmus3, block):
 def test_fmu_state_replay_is_bit_identical(fmus3, block):
     start = {"plant": {"R0[2,2]": -1.0, "R0[3,3]": -1.0, "thrust": 2.0, "torque_body[1]": 0.3},
              "exosystem": {"oV0_world[1]": -50.0},
-             "controller": {"Omega_body[1]": 0.5, "target_pos[1]": 1.0}}[block]
+             "controller": {"Omega_body[1]": 0.5, "target_pos[1]": 1.0},
+             "unicycle_plant": {"force": 0.5, "torque": 0.2},
+             "unicycle_controller": {"Omega": 0.5, "target_pos[1]": 1.0}}[block]
     inst = Inst3(fmus3[block], f"{block}_state")
     inst.init(start)
     outs = [v.name for v in inst.md.modelVariables if v.causality == "output"]
