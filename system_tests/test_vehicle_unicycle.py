@@ -223,3 +223,53 @@ def test_zero_forward_speed_is_a_named_error_and_the_run_stops_cleanly(tmp_path,
     else:
         assert len(lines) == 1   # the header: the run stopped before its first row
     assert (out / "error.txt").is_file()
+
+
+def settle_time(r, tol=0.01):
+    """The last time ||y|| is above tol (m)."""
+    ny = np.linalg.norm(vec2(r, "controller.y"), axis=1)
+    above = np.nonzero(ny > tol)[0]
+    return float(r.time[above[-1]]) if len(above) else 0.0
+
+
+def test_saturation_with_anti_windup_recovers_and_without_it_winds_up(run_scenario):
+    """1 m start with force and torque limits (0.5 N, 3 N m; the unlimited run peaks at
+    2.1 N and 36 N m).  Without anti-windup the force state, which is the command, winds up
+    far outside the box (measured 3.33 N) and the speed dips to 0.46 m/s; with conditional
+    integration the force state stays in the box and the speed above 0.95 m/s.  Recovery
+    bound: once no command is at its limit any more (the last saturated step t_s) the loop
+    is the nominal linear one again, so from t_s the error is the (s + p)^4 response from
+    the recorded (int y, y, y', y'')(t_s), within the O(h) level of the nominal test
+    (GAP_OVER_H h; measured: t_s = 2.66 s, gap 2.5e-4 m).  And it settles (||y|| < 1 cm)
+    measurably sooner: 6.07 s against 11.63 s (asserted: in less than 0.7 times)."""
+    record = RECORD + ["plant.force_applied", "plant.torque_applied", "controller.force",
+                       "controller.torque", "controller.yI[1]", "controller.yI[2]"]
+    _, off = run_scenario("unicycle_saturated", record=record)
+    _, on = run_scenario("unicycle_saturated_aw", record=record)
+    assert np.abs(off["controller.force"]).max() > 4 * 0.5          # wound up
+    assert np.abs(on["controller.force"]).max() <= 0.5 + 1e-12     # held in the box
+    assert np.abs(on["plant.force_applied"]).max() <= 0.5
+    assert np.abs(on["plant.torque_applied"]).max() <= 3.0
+    assert off["plant.v_forward"].min() < 0.6 and on["plant.v_forward"].min() > 0.9
+    t_off, t_on = settle_time(off), settle_time(on)
+    assert t_on < 0.7 * t_off, (t_on, t_off)
+    # the recovery bound from the end of the saturation
+    t = on.time
+    sat = ((np.abs(on["controller.force"]) >= 0.5 - 1e-9)
+           | (np.abs(on["controller.torque"]) >= 3.0))
+    k = int(np.nonzero(sat)[0][-1]) + 1
+    th, v, Om, F = (on[n][k] for n in ("plant.theta", "plant.v_forward", "plant.Omega",
+                                       "controller.force"))
+    e1, e2 = np.array([math.cos(th), math.sin(th)]), np.array([-math.sin(th), math.cos(th)])
+    y = vec2(on, "controller.y")
+    yd = vec2(on, "plant.v_world")[k] - vec2(on, "exosystem.target_vel")[k]
+    ydd = F * e1 + v * Om * e2 - vec2(on, "exosystem.target_acc")[k]
+    init = np.array([vec2(on, "controller.yI")[k], y[k], yd, ydd]).T
+    a0, a1, a2, a3 = repeated_pole_coefficients(P)
+    Am = np.zeros((4, 4))
+    Am[:3, 1:] = np.eye(3)
+    Am[3] = [-a0, -a1, -a2, -a3]
+    lin = np.array([[(expm(Am * (s - t[k])) @ init[i])[1] for i in range(2)] for s in t[k::10]])
+    gap = np.abs(y[k::10] - lin).max()
+    print(f"t_s = {t[k]:.2f} s, gap {gap:.3g} m, settle {t_on:.2f} s / {t_off:.2f} s")
+    assert gap <= GAP_OVER_H * 0.01, gap

@@ -26,7 +26,15 @@ i.e. with q = w + p3 (q1 = e1 . q, q2 = e2 . q):
 
 Controller state x (3): F, int(y) dt (2).  v = e1 . v_world is measured; |v| < v_min is an
 error (SPEED_BELOW), never a division by zero.
+
+anti_windup = 1 (conditional integration with the nominal limits force_min, force_max,
+torque_max; docs/actuators.md, docs/vehicles.md): the force state F, which is the command,
+stops at a limit while F' points out (actuators.pushes_out) and is projected back into the
+box after each substep; int(y) stops while F or tau is at its limit and the integrator's own
+contribution to it points further out: d int(y)/dt = y changes q by -a0 y, so F' by
+-M0 a0 (e1 . y) and tau by -J0 a0 (e2 . y) / v.
 """
+from .. import actuators
 from ..contract import ModelError, Params
 from ..integrators import rk4, substeps
 from .interface import INTERFACE
@@ -51,7 +59,11 @@ class UnicycleControllerCore:
 
     def __init__(self, params):
         p = params if isinstance(params, Params) else Params(params)
-        p.require_finite(INTERFACE.parameters)
+        p.require_finite([n for n in INTERFACE.parameters if n != "anti_windup"])
+        actuators.check_anti_windup(p)
+        actuators.check_limits(p, force="force", torque_size=None)
+        self.aw = p["anti_windup"] == 1
+        self.lim = actuators.read_limits(p, force="force", torque_size=None)
         self.M0 = p.positive("M0", "nominal mass", "kg")
         self.J0 = p.positive("J0", "nominal yaw inertia", "kg m2")
         self.a = repeated_pole_coefficients(p.positive("pole", "the repeated pole", "1/s",
@@ -97,8 +109,19 @@ class UnicycleControllerCore:
         return Fd, self.J0 * Wd, Wd, (y1, y2)
 
     def derivatives(self, t, x, u):
-        Fd, _, _, y = self.law(t, x, u)
-        return [Fd, y[0], y[1]]
+        Fd, tau, _, y = self.law(t, x, u)
+        if not self.aw:
+            return [Fd, y[0], y[1]]
+        # conditional integration (module docstring)
+        lo, hi, (tmax,) = self.lim
+        F, a0, v = x[0], self.a[0], self.speed(t, u)
+        e11, e12, e21, e22 = u[2], u[4], u[3], u[5]
+        dF = -self.M0 * a0 * (e11 * y[0] + e12 * y[1])
+        dtau = -self.J0 * a0 * (e21 * y[0] + e22 * y[1]) / v
+        freeze = (actuators.pushes_out(F, dF, lo, hi)
+                  or actuators.pushes_out(tau, dtau, -tmax, tmax))
+        return [0.0 if actuators.pushes_out(F, Fd, lo, hi) else Fd,
+                0.0 if freeze else y[0], 0.0 if freeze else y[1]]
 
     def outputs(self, t, x, u):
         """force, torque, force_rate, y (2), yI (2) (interface order)."""
@@ -108,8 +131,20 @@ class UnicycleControllerCore:
     def step(self, t, h, x, u):
         """Advance (F, int y) over [t, t+h] with the measured inputs u held: classical RK4 in
         ceil(h/max_substep) substeps (v is an input, held: checked once per evaluation)."""
-        return rk4(lambda s, z: self.derivatives(s, z, u), t, list(x), h,
-                   substeps(h, self.max_substep))
+        n = substeps(h, self.max_substep)
+        dt = h / n
+        for k in range(n):
+            x = self.substep(t + k * dt, dt, x, u)
+        return x
+
+    def substep(self, t, h, x, u):
+        """One RK4 substep; with anti-windup F is then projected back into [force_min,
+        force_max] (a substep may pass a limit by up to h |F'| before the switch sees it)."""
+        x = rk4(lambda s, z: self.derivatives(s, z, u), t, list(x), h)
+        if self.aw:
+            lo, hi, _ = self.lim
+            x[0] = actuators.saturate(x[0], lo, hi)
+        return x
 
     def output_derivatives(self, t, x, u):
         """Nominal-model y, y', y'' (each a 2-tuple), for tests and diagnostics."""

@@ -1,4 +1,5 @@
 """Interface contract of the unicycle controller (relative degree 3, (s + p)^4)."""
+from ..actuators import controller_limit_variables
 from ..contract import Interface, Var, vector
 
 _MEAS = (["o_world[1]", "o_world[2]", "R[1,1]", "R[1,2]", "R[2,1]", "R[2,2]",
@@ -39,6 +40,9 @@ INTERFACE = Interface(
             "is singular at v = 0) and stops with an error below this", start=0.05),
         Var("max_substep", "parameter", "s",
             "largest internal RK4 step for the controller states (inputs held)", start=0.01),
+        # --- anti-windup and the nominal actuator limits (fltrack/actuators.py)
+        *controller_limit_variables(force="force", torque_size=None, force_min=-2.0,
+                                    force_max=2.0, torque_start=1.0, frame=""),
         # --- inputs: measured plant outputs
         vector("o_world", "input", "m", "measured robot position o", start=(0.0, 0.0),
                frame="world"),

@@ -21,12 +21,17 @@ and e2 components give
     dOmega/dt = tau / J - b_Omega Omega + Delta_T
     lambda    = M (v Omega - Delta_chi . e2)                   (the constraint force, N)
 
+With ``limits`` the actuators saturate (fltrack/actuators.py, docs/actuators.md): F is
+clipped to [force_min, force_max] and tau to [-torque_max, torque_max] before they act
+(outputs force_applied, torque_applied); held over the step as the commands are.
+
 SO(2) is abelian: integrating theta' = Omega with Runge-Kutta is the exact Lie-group step
 (R = exp(theta J) never leaves SO(2)), and the velocity v e1 has no lateral component by
 construction, so the constraint holds to rounding at every step.
 """
 import math
 
+from .. import actuators
 from ..contract import ModelError, Params
 from ..integrators import rk4, substeps
 from .interface import INTERFACE
@@ -46,7 +51,10 @@ class UnicyclePlantCore:
 
     def __init__(self, params):
         p = params if isinstance(params, Params) else Params(params)
-        p.require_finite(INTERFACE.parameters)
+        p.require_finite([n for n in INTERFACE.parameters if n != "limits"])
+        actuators.check_limits(p, force="force", torque_size=None)
+        self.limits = p["limits"] != 0
+        self.lim = actuators.read_limits(p, force="force", torque_size=None)
         self.M = p.positive("M", "mass", "kg")
         self.J = p.positive("J", "yaw inertia", "kg m2")
         self.b_v = nonnegative(p, "b_v", "viscous friction rate", "1/s")
@@ -61,22 +69,31 @@ class UnicyclePlantCore:
         return list(self.x0)
 
     # ----------------------------------------------------------------- equations
+    def applied(self, u):
+        """(F, tau) that act: the commands, saturated if limits."""
+        if self.limits is False:
+            return u[0], u[1]
+        F, (tau,) = actuators.applied(self.limits, u[0], (u[1],), self.lim)
+        return F, tau
+
     def derivatives(self, t, x, u):
         """dx/dt (see the module docstring)."""
         _, _, th, v, W = x
-        F, tau, d1, d2, a = u
+        F, tau = self.applied(u)
+        d1, d2, a = u[2], u[3], u[4]
         c, s = math.cos(th), math.sin(th)
         vd = (F / self.M - self.b_v * v - self.F_roll / self.M * math.tanh(v / self.v_roll)
               + d1 * c + d2 * s)
         return [v * c, v * s, W, vd, tau / self.J - self.b_W * W + a]
 
     def outputs(self, t, x, u):
-        """o_world, theta, R, v_world, v_forward, Omega, constraint_force (interface order)."""
+        """o_world, theta, R, v_world, v_forward, Omega, constraint_force, force_applied,
+        torque_applied (interface order)."""
         o1, o2, th, v, W = x
         d1, d2 = u[2], u[3]
         c, s = math.cos(th), math.sin(th)
         lam = self.M * (v * W - (-d1 * s + d2 * c))
-        return [o1, o2, th, c, -s, s, c, v * c, v * s, v, W, lam]
+        return [o1, o2, th, c, -s, s, c, v * c, v * s, v, W, lam, *self.applied(u)]
 
     # ----------------------------------------------------------------- integration
     def step(self, t, h, x, u):

@@ -1,5 +1,13 @@
 """Interface contract of the unicycle plant (differential-drive robot, no-slip constraint)."""
+from ..actuators import plant_limit_variables
 from ..contract import Interface, Var, vector
+
+#: the actuator limits (fltrack/actuators.py, docs/actuators.md): the forward force's box
+#: [force_min, force_max] (a ground robot brakes and reverses: symmetric by default) and
+#: |tau| <= torque_max; outputs force_applied, torque_applied
+LIMIT_PARAMETERS, APPLIED_OUTPUTS = plant_limit_variables(
+    force="force", torque="torque", torque_size=None, applied_torque="torque_applied",
+    force_min=-2.0, force_max=2.0, torque_start=1.0, frame="")
 
 INTERFACE = Interface(
     model_name="fltrack_unicycle_plant",
@@ -29,6 +37,7 @@ INTERFACE = Interface(
         Var("max_substep", "parameter", "s",
             "largest internal integration step; a communication step h is split into "
             "ceil(h/max_substep) equal Runge-Kutta substeps", start=0.01),
+        *LIMIT_PARAMETERS,
         # --- inputs
         Var("force", "input", "N", "forward force F along body e1 (the wheels' traction)",
             start=0.0),
@@ -57,6 +66,7 @@ INTERFACE = Interface(
             "lateral force lambda the ground applies along body e2 to keep the no-slip "
             "constraint: lambda = M (v Omega - Delta_chi . R e2)", frame="body",
             feedthrough=["dist_accel_world[1]", "dist_accel_world[2]"]),
+        *APPLIED_OUTPUTS,
     ],
     default_experiment={"startTime": 0.0, "stopTime": 10.0, "stepSize": 0.01},
     # the core's 5 continuous states, in state-vector order (the FMI 3 FMU names them x.<name>)

@@ -70,8 +70,26 @@ def figure8():
 def cases():
     """{case: {"component.variable": value}}: nominal; constant unknown disturbances;
     M = 2 M0 and J = 2 J0 with those disturbances (as the quadrotor's case (iii)); the
-    nominal loop on the figure-eight."""
+    nominal loop on the figure-eight; a 1 m start with actuator limits, without and with
+    anti-windup."""
     return {"nominal": {"plant.M": 1.0, "plant.J": 1.0},
             "disturbed": {"plant.M": 1.0, "plant.J": 1.0, **DISTURBED},
             "mismatch": {"plant.M": 2.0, "plant.J": 2.0, **DISTURBED},
-            "figure8": {"plant.M": 1.0, "plant.J": 1.0, **figure8()}}
+            "figure8": {"plant.M": 1.0, "plant.J": 1.0, **figure8()},
+            "saturated": saturated(0), "saturated_aw": saturated(1)}
+
+
+#: the saturation cases' limits (plant and controller alike): the 1 m start needs 2.1 N and
+#: 36 N m at its peak without limits (measured); the box is a quarter of the force, a
+#: twelfth of the torque
+FORCE_LIMIT, TORQUE_LIMIT = 0.5, 3.0
+
+
+def saturated(anti_windup):
+    """The robot 1 m outside the circle (instead of 0.3 m) with the actuator limits
+    +-FORCE_LIMIT, +-TORQUE_LIMIT on, anti-windup off (0) or on (1)."""
+    lim = {"force_min": -FORCE_LIMIT, "force_max": FORCE_LIMIT, "torque_max": TORQUE_LIMIT}
+    return {"plant.M": 1.0, "plant.J": 1.0, "plant.o0_world[1]": r + 1.0, "plant.limits": True,
+            **{f"plant.{k}": v for k, v in lim.items()},
+            **{f"controller.{k}": v for k, v in lim.items()},
+            "controller.anti_windup": anti_windup}

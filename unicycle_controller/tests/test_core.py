@@ -152,3 +152,44 @@ def test_zero_forward_speed_is_a_named_error():
 def test_bad_parameters_name_the_parameter(name, value):
     with pytest.raises(ParameterError, match=f"parameter '{name}'"):
         UnicycleControllerCore(params(**{name: value}))
+
+
+def test_anti_windup_holds_the_force_state_and_freezes_the_integral():
+    """Conditional integration, robot along e1 at 1 m/s, the target moving with it 1 m ahead
+    (y = (-1, 0)) or behind (y = (1, 0)), y' = 0, F at a limit of [-0.5, 0.5] N: with p = 2,
+    F' = M0 (-a3 F/M0 - a1 y1) = -8 F - 32 y1 and the integral's contribution to F' is
+    -M0 a0 y1 = -16 y1.  At force_max with y1 = -1 both point out: F' = 0 and int(y) stops;
+    at force_min with y1 = +1 the same; at force_max with y1 = +1 both point in: the law's
+    rates.  Inside the box the rates are the law's; the substep's end stays in the box."""
+    lim = dict(force_min=-0.5, force_max=0.5, torque_max=3.0)
+    plain = UnicycleControllerCore(params(**lim))
+    aw = UnicycleControllerCore(params(anti_windup=1, **lim))
+    u = inputs(0.0, [0.0, 0.0, 0.0, 1.0, 0.0])
+    u[11:17] = [1.0, 0.0, 0.0, 0.0, 0.0, 0.0]           # target velocity (1, 0), no acc, jerk
+
+    def at(y1, F):
+        u[9], u[10] = -y1, 0.0                            # target_pos: y = (y1, 0)
+        return plain.derivatives(0, [F, 0.0, 0.0], u), aw.derivatives(0, [F, 0.0, 0.0], u)
+
+    d_plain, d_aw = at(-1.0, 0.5)
+    assert d_plain == pytest.approx([28.0, -1.0, 0.0]) and d_aw == [0.0, 0.0, 0.0]
+    d_plain, d_aw = at(1.0, -0.5)
+    assert d_plain == pytest.approx([-28.0, 1.0, 0.0]) and d_aw == [0.0, 0.0, 0.0]
+    d_plain, d_aw = at(1.0, 0.5)
+    assert d_plain[0] < 0.0 and d_aw == d_plain
+    d_plain, d_aw = at(-1.0, 0.1)
+    assert d_aw == d_plain
+    u[9] = 1.0
+    x = aw.step(0.0, 0.05, [0.49, 0.0, 0.0], u)
+    assert x[0] == 0.5 and plain.step(0.0, 0.05, [0.49, 0.0, 0.0], u)[0] > 0.5
+
+
+@pytest.mark.parametrize("over, name, words", [
+    ({"anti_windup": 3}, "anti_windup", "unknown anti-windup mode 3"),
+    ({"force_min": 2.0, "force_max": 1.0}, "force_max", "must be > force_min"),
+    ({"torque_max": -1.0}, "torque_max", "torque limit must be > 0"),
+])
+def test_bad_anti_windup_and_limits_name_the_parameter(over, name, words):
+    with pytest.raises(ParameterError) as e:
+        UnicycleControllerCore(params(**over))
+    assert f"parameter '{name}'" in str(e.value) and words in str(e.value)

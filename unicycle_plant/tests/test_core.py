@@ -19,7 +19,7 @@ def test_interface_layout():
     assert INTERFACE.n_states == 5
     assert INTERFACE.inputs == ["force", "torque", "dist_accel_world[1]", "dist_accel_world[2]",
                                 "dist_angaccel"]
-    assert len(INTERFACE.outputs) == 12
+    assert len(INTERFACE.outputs) == 14
 
 
 def test_derivatives_are_newton_with_the_no_slip_constraint():
@@ -145,3 +145,28 @@ def test_divergence_is_a_model_error():
     core = UnicyclePlantCore(params())
     with pytest.raises(ModelError, match="diverged|non-finite"):
         core.step(0.0, 1.0, core.initial_state(), [1e308, 1e308, 0.0, 0.0, 0.0])
+
+
+def test_limits_saturate_the_commands_that_act():
+    """limits: F clipped to [force_min, force_max], tau to +-torque_max, in the dynamics and
+    in the applied outputs; without limits the commands act unchanged."""
+    x = [0.0, 0.0, 0.3, 1.0, 0.2]
+    u = [5.0, -3.0, 0.0, 0.0, 0.0]
+    free = UnicyclePlantCore(params(M=2.0, J=0.5))
+    lim = UnicyclePlantCore(params(M=2.0, J=0.5, limits=True, force_min=-1.0, force_max=1.5,
+                                   torque_max=0.4))
+    assert free.derivatives(0, x, u)[3:5] == [2.5, -6.0]
+    assert lim.derivatives(0, x, u)[3:5] == [0.75, -0.8]
+    assert free.outputs(0, x, u)[12:14] == [5.0, -3.0]
+    assert lim.outputs(0, x, u)[12:14] == [1.5, -0.4]
+    assert lim.outputs(0, x, [-5.0, 0.1, 0, 0, 0])[12:14] == [-1.0, 0.1]
+
+
+@pytest.mark.parametrize("over, name, words", [
+    ({"force_min": 1.0, "force_max": 1.0}, "force_max", "must be > force_min"),
+    ({"torque_max": 0.0}, "torque_max", "torque limit must be > 0"),
+])
+def test_bad_limits_name_the_parameter(over, name, words):
+    with pytest.raises(ParameterError) as e:
+        UnicyclePlantCore(params(**over))
+    assert f"parameter '{name}'" in str(e.value) and words in str(e.value)
