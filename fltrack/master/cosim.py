@@ -299,7 +299,7 @@ class CoSimulation:
                                        for o, v in info.variables.items() if v.causality == "output"})
                     for n, info in self.infos.items()}
                 order, loops = feedthrough_order([c.name for c in self.system.components],
-                                                 cp.links, infos)
+                                                 cp.links, infos, cp.fetch)
                 st["outs_by"] = dict(zip(cp.order, st["outs"]))
                 cp = dataclasses.replace(cp, order=order, loops=loops)
                 self.coupling = cp

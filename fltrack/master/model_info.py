@@ -61,11 +61,12 @@ class ModelInfo:
             return {n for n, v in self.variables.items() if v.causality == "input"}
         return deps
 
-    def feeding_inputs(self) -> set:
-        """The inputs some output depends on directly (at the same instant)."""
+    def feeding_inputs(self, outputs=None) -> set:
+        """The inputs some output (of ``outputs``, if given: the ones a master reads)
+        depends on directly (at the same instant)."""
         out = set()
         for name, v in self.variables.items():
-            if v.causality == "output":
+            if v.causality == "output" and (outputs is None or name in outputs):
                 out |= self.depends(name)
         return out
 

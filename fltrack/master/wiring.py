@@ -202,13 +202,13 @@ def check_coupling(system, infos: dict[str, ModelInfo], parameters: dict,
         if (comp, var) not in recorded:
             recorded.add((comp, var))
             rec.append((comp, var))
-    order, loops = feedthrough_order(names, links, infos)
     fetch = {n: [] for n in names}
     fetched = set()   # (component, variable): a set, as a component may feed many inputs
     for comp, var in [(l.src, l.src_var) for n in names for l in links[n]] + rec:
         if (comp, var) not in fetched:
             fetched.add((comp, var))
             fetch[comp].append(var)
+    order, loops = feedthrough_order(names, links, infos, fetch)
     for comp in names:
         undeclared = sorted(infos[comp].undeclared)
         if undeclared and any(l.dst_var for l in links[comp]):
@@ -283,18 +283,20 @@ def default_record(system, infos: dict[str, ModelInfo], defaults: bool = True) -
     return out
 
 
-def feedthrough_order(names: list[str], links: dict,
-                      infos: dict[str, ModelInfo]) -> tuple[list[str], list[list[str]]]:
+def feedthrough_order(names: list[str], links: dict, infos: dict[str, ModelInfo],
+                      fetch: dict | None = None) -> tuple[list[str], list[list[str]]]:
     """(order, loops): the components in feedthrough order -- every component after the
     sources of the inputs its outputs depend on directly -- and the algebraic loops, the
     groups of components whose outputs depend on each other's directly (a strongly
     connected component of the feedthrough graph, or one component feeding itself through).
     A loop's members stand together in the order, in system order; between groups the order
-    is topological with ties in system order."""
+    is topological with ties in system order.  With fetch ({component: outputs the master
+    reads}), an output nobody reads (not connected, not recorded: e.g. the plant's applied
+    thrust, docs/actuators.md) orders nothing."""
     pos = {n: i for i, n in enumerate(names)}
     deps = {n: set() for n in names}
     for comp in names:
-        feeding = infos[comp].feeding_inputs()
+        feeding = infos[comp].feeding_inputs(None if fetch is None else set(fetch[comp]))
         for link in links[comp]:
             if link.dst_var in feeding:
                 deps[comp].add(link.src)
