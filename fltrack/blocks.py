@@ -160,6 +160,10 @@ BLOCKS = (
     Block("pvtol_plant", core="PvtolPlantCore", fmi2="PvtolPlantFmi2", fmi3="PvtolPlantFmi3"),
     Block("pvtol_controller", core="PvtolControllerCore", fmi2="PvtolControllerFmi2",
           fmi3="PvtolControllerFmi3"),
+    Block("unicycle_plant", core="UnicyclePlantCore", fmi2="UnicyclePlantFmi2",
+          fmi3="UnicyclePlantFmi3"),
+    Block("unicycle_controller", core="UnicycleControllerCore", fmi2="UnicycleControllerFmi2",
+          fmi3="UnicycleControllerFmi3"),
 )
 
 NAMES = tuple(b.name for b in BLOCKS)

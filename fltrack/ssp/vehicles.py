@@ -214,7 +214,7 @@ def _table():
     value}}, the .ssv files ``fltrack systems`` writes).  Built on first use of VEHICLES
     (the modules import this one's helpers), so a vehicle module must not read VEHICLES
     when it is imported."""
-    from . import pvtol, quadrotor
+    from . import pvtol, quadrotor, unicycle
     table = (
         Vehicle("quadrotor", plant="plant", controller="controller", dimension=3,
                 measurements=quadrotor.MEASUREMENTS, commands=quadrotor.COMMANDS, target=TARGET,
@@ -233,6 +233,11 @@ def _table():
                 description=("hovercraft: the planar vehicle with g = 0 and linear drag "
                              "0.2 1/s, tracking a circle of 50 m at 1 rad/s"),
                 nominal="hovercraft_nominal"),
+        Vehicle("unicycle", plant="unicycle_plant", controller="unicycle_controller",
+                dimension=2, measurements=("o_world", "R", "v_world", "Omega"),
+                commands=("force", "torque"), target=TARGET[:4], force="force", torque="torque",
+                defaults=unicycle.DEFAULTS, nominal="unicycle_nominal",
+                description="Differential-drive robot (unicycle, no-slip) tracking a circle"),
     )
     return {v.name: v for v in table}
 
