@@ -19,6 +19,7 @@ import math
 import pytest
 
 from fltrack.blocks import BLOCKS
+from fltrack.testing import loop_blocks
 from fltrack.ssp.sets import COMPILED, scenario_in_set
 from fltrack.toolchains.c_host import (compile_host, libpython_path, needs_libpython, run_host,
                                        write_plan, write_single_plan)
@@ -101,7 +102,7 @@ def test_closed_loop_matches_python_master(fmu_set, host, plans, master_csv, tmp
     run = run_host(host, plans(STOP, scenario_in_set("case_iii", fmu_set)),
                    tmp_path / "c_host.csv", env={})
     assert_clean(run)
-    python_left = fmu_set != COMPILED or not all(b.compiled for b in BLOCKS)
+    python_left = fmu_set != COMPILED or not all(b.compiled for b in loop_blocks())
     assert run.env == ({"LD_PRELOAD": str(libpython_path())} if python_left else {})
     assert run.setup == ("ld_preload" if python_left else "none")
     assert_identical(run.csv_path, master_csv(STOP))

@@ -10,7 +10,7 @@ import pytest
 from fltrack.toolchains.compliance import audit
 from fltrack.toolchains.container import build_container
 from fltrack.master import MasterError
-from fltrack.blocks import BLOCKS
+from fltrack.testing import loop_blocks
 from fltrack.ssp.sets import COMPILED, scenario_in_set
 from fltrack.studies.scenario import load_scenario, with_options
 
@@ -36,7 +36,7 @@ def test_container_is_a_valid_fmu(container, fmu_set):
                         if n.startswith("resources/") and "/binaries/linux64/" in n)
     compiled = fmu_set == COMPILED
     assert nested == sorted(f"{b.name}/{b.model_name}{'_compiled' if compiled and b.compiled else ''}.so"
-                            for b in BLOCKS), nested
+                            for b in loop_blocks()), nested
     md = fmpy.read_model_description(str(path))
     names = {v.name for v in md.modelVariables}
     assert {"time", "plant.o_world[1]", "plant.M", "controller.thrust"} <= names

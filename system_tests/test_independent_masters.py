@@ -57,7 +57,7 @@ import zipfile
 import numpy as np
 import pytest
 
-from fltrack.blocks import BLOCKS
+from fltrack.testing import loop_blocks
 from fltrack.master import CoSimulation
 from fltrack.ssp.sets import COMPILED, scenario_in_set
 from fltrack.studies.results import Results
@@ -387,7 +387,7 @@ def test_ecos_command_line_as_documented(packed, tmp_path, tool):
     assert float(lines[1].split(", ")[thrust]) == 3.0
 # ------------------------------------------------------------------ the ecos command line
 def _python_left(fmu_set):
-    return fmu_set != COMPILED or not all(b.compiled for b in BLOCKS)
+    return fmu_set != COMPILED or not all(b.compiled for b in loop_blocks())
 
 
 @_needs("ecos")

@@ -543,3 +543,12 @@ def check_consensus_decay(t, shape, final):
     bound = 2.0 * s10 * np.exp(-0.25 * (t[after] - 10.0))
     assert np.all(shape[after] <= bound + 1e-4), (shape[after] / bound).max()
     assert shape[t >= 30.0].max() < final
+
+
+def loop_blocks(vehicle="quadrotor"):
+    """The registry's Blocks of one vehicle's loop (plant, exosystem, controller; the
+    vehicle table, fltrack/ssp/vehicles.py): the blocks a test of that loop is about, not
+    every block of fltrack.blocks.BLOCKS."""
+    from ..blocks import block
+    from ..ssp.vehicles import vehicle as entry
+    return [block(n) for n in entry(vehicle).blocks.values()]
