@@ -113,6 +113,18 @@ def linear_response(a, init, times):
     """y(t) of the closed-loop linear error dynamics from (y_I, y, y', y'', y''')(0) = init."""
     from scipy.linalg import expm
     A = companion(a)
+    times = np.asarray(times, float)
+    steps = np.diff(times)
+    if len(times) > 2 and np.abs(steps - steps[0]).max() <= 1e-9 * max(1.0, abs(steps[0])):
+        # a uniform grid (a co-simulation's rows): one transition matrix, stepped along it
+        # (rounding grows ~1e-16 a step; one expm per point took seconds for 8000 rows)
+        phi = expm(A * steps[0])
+        z = expm(A * times[0]) @ np.asarray(init, float)
+        out = np.empty(len(times))
+        for k in range(len(times)):
+            out[k] = z[1]
+            z = phi @ z
+        return out
     return np.array([(expm(A * t) @ init)[1] for t in times])
 
 
