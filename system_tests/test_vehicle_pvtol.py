@@ -173,3 +173,34 @@ def test_zero_thrust_is_a_named_error_with_the_rows_kept(tmp_path):
     r = Results(out / "results.csv")
     assert 1 < len(r.time) and r.time[-1] < 40.0
     assert np.all(np.isfinite(r.data))
+
+
+def figure8_thrust_and_rate(c=0.2, r=RADIUS, w=0.5, n=20000):
+    """Over one period of the figure-eight o_r = (r sin wt, r/2 sin 2wt): the hovercraft's
+    thrust vector per unit mass A = o_r'' + c o_r' (g = 0, tracking exactly) and its turn
+    rate A x A' / |A|^2 with A' = o_r''' + c o_r'': (min |A|, max |A|, max |rate|)."""
+    t = np.linspace(0.0, 2 * math.pi / w, n)
+    d1 = np.stack([r * w * np.cos(w * t), r * w * np.cos(2 * w * t)], axis=1)
+    d2 = np.stack([-r * w ** 2 * np.sin(w * t), -2 * r * w ** 2 * np.sin(2 * w * t)], axis=1)
+    d3 = np.stack([-r * w ** 3 * np.cos(w * t), -4 * r * w ** 3 * np.cos(2 * w * t)], axis=1)
+    A, Ad = d2 + c * d1, d3 + c * d2
+    nA = np.linalg.norm(A, axis=1)
+    rate = (A[:, 0] * Ad[:, 1] - A[:, 1] * Ad[:, 0]) / nA ** 2
+    return nA.min(), nA.max(), np.abs(rate).max()
+
+
+def test_hovercraft_flies_the_figure_eight(run_scenario):
+    """hovercraft_figure8: exact linearization, so ||y|| ends on the O(h) floor (measured
+    0.188 h at h = 10 ms and 0.189 h at 5 ms: larger than on the circle, the heading turns
+    up to 7 rad/s; bound 1.2 x); once the exosystem has converged (t >= 40 s) the thrust is
+    M |o_r'' + c o_r'| and the turn rate that vector's (figure8_thrust_and_rate): f within
+    2 % of [min, max] |A|, |omega| within 5 % of its maximum."""
+    h = 0.01
+    _, r = run_scenario("hovercraft_figure8", h=h)
+    t = r.time
+    late = t >= 40.0
+    assert np.linalg.norm(planar(r, "controller.y"), axis=1)[late].max() <= 1.2 * 0.189 * h
+    lo, hi, rate = figure8_thrust_and_rate()
+    f, w = r["controller.thrust"][late], r["plant.omega"][late]
+    assert 0.98 * lo <= f.min() and f.max() <= 1.02 * hi, (f.min(), f.max(), lo, hi)
+    assert np.abs(w).max() == pytest.approx(rate, rel=0.05)

@@ -18,7 +18,7 @@ MEASUREMENTS = ("o_world", "R", "v_world", "omega")
 COMMANDS = ("thrust", "torque")
 
 #: the exosystem's helix reference kind (a circle when it does not climb)
-HELIX = 4
+HELIX, FIGURE8 = 4, 3
 START = (-50.0, -50.0)
 
 
@@ -67,7 +67,7 @@ DISTURBED = _plant({**vector_values("dist_accel_world", (2.0, 0.0)), "dist_angac
 
 
 def cases():
-    """The parameter sets of scenarios/pvtol: nominal, disturbed (Delta_chi, Delta_T) and
+    """The parameter sets of scenarios/pvtol: nominal, disturbed (Delta_chi, Delta_T),
     mismatch (M = 2 M0, J = 2 J0 with the disturbances; f(0) = 1.5 g M)."""
     nominal = {"plant.M": 1.0, "plant.J": 1.0, **UNDISTURBED, "controller.f0": 1.5}
     return {"nominal": nominal,
@@ -77,5 +77,10 @@ def cases():
 
 
 def hovercraft_cases():
-    """The parameter sets of scenarios/hovercraft: nominal (the controller knows the drag)."""
-    return {"nominal": {"plant.M": 1.0, "plant.J": 1.0, **UNDISTURBED}}
+    """The parameter sets of scenarios/hovercraft: nominal (the controller knows the drag) on
+    the circle, and figure8: the exosystem's figure-eight o_r = (50 sin wt, 25 sin 2wt) at
+    w = 0.5 rad/s.  At the eight's crossing the acceleration is 0 and the thrust only
+    balances the drag: f = M c |v| (docs/vehicles.md)."""
+    nominal = {"plant.M": 1.0, "plant.J": 1.0, **UNDISTURBED}
+    return {"nominal": nominal,
+            "figure8": {**nominal, "exosystem.reference": FIGURE8, "exosystem.ref_rate": 0.5}}
