@@ -137,17 +137,21 @@ class ControllerCore:
     def initial_state(self):
         return list(self.x0)
 
-    def linearizing(self, t, x, u):
-        """(f'', Omega'_1, Omega'_2, y) of (21)-(24) for controller state x and inputs u."""
-        f, fd, i1, i2, i3 = x
-        # the law divides by f: a separate check (generated as one, geometry.guard; the
-        # float path calls it only when the plain test does not pass: it is per stage)
+    def check_thrust(self, f, t):
+        """The law divides by f: |f| >= f_min, else a ModelError (THRUST_BELOW, or
+        THRUST_NOT_FINITE for a nan).  A separate check (generated as one, geometry.guard;
+        the float path calls it only when the plain test does not pass: it is per stage)."""
         ok = abs(f) >= self.f_min
         if ok is not True and guard("abs_floor", (f, self.f_min, t), THRUST_NOT_FINITE,
                                     THRUST_BELOW):
             if f != f:
                 raise ModelError(THRUST_NOT_FINITE % t)
             raise ModelError(THRUST_BELOW % (abs(f), self.f_min, t))
+
+    def linearizing(self, t, x, u):
+        """(f'', Omega'_1, Omega'_2, y) of (21)-(24) for controller state x and inputs u."""
+        f, fd, i1, i2, i3 = x
+        self.check_thrust(f, t)
         (o1, o2, o3, r0, r1, r2, r3, r4, r5, r6, r7, r8, v1, v2, v3, w1, w2, w3,
          p01, p02, p03, p11, p12, p13, p21, p22, p23, p31, p32, p33, p41, p42, p43) = u
         a0, a1, a2, a3, a4 = self.a

@@ -27,10 +27,8 @@ complete, there are no zero dynamics (the quadrotor's yaw has no 2D counterpart)
 second damping law like (25) is needed.  The law divides by f: |f| < f_min, or f changing
 sign within a step, is an error (the quadrotor controller's stepping and messages, inherited).
 """
-from ..contract import ModelError, Params
-from ..controller.core import (THRUST_BELOW, THRUST_NOT_FINITE, ControllerCore,
-                               repeated_pole_coefficients)
-from ..geometry import guard
+from ..contract import Params
+from ..controller.core import ControllerCore, repeated_pole_coefficients
 from .interface import INTERFACE
 
 N_STATES = INTERFACE.n_states
@@ -38,9 +36,9 @@ N_STATES = INTERFACE.n_states
 
 class PvtolControllerCore(ControllerCore):
     """The planar law.  The co-simulation step (RK4 substeps with the inputs held, the checks
-    that f does not reach or cross 0, the halving on a stage overshoot) and the check of given
-    coefficients (Routh) are the quadrotor controller's, inherited: same state layout
-    (x[0] = f, x[1] = f'), same singularity."""
+    that f does not reach or cross 0, the halving on a stage overshoot), the check |f| >= f_min
+    and the check of given coefficients (Routh) are the quadrotor controller's, inherited:
+    same state layout (x[0] = f, x[1] = f'), same singularity."""
     interface = INTERFACE
     n_states = N_STATES
 
@@ -83,13 +81,7 @@ class PvtolControllerCore(ControllerCore):
     def linearizing(self, t, x, u):
         """(f'', omega', y) of (21)-(24) for controller state x and inputs u."""
         f, fd, i1, i2 = x
-        # the law divides by f (as the quadrotor's: a separate check, traced as one)
-        ok = abs(f) >= self.f_min
-        if ok is not True and guard("abs_floor", (f, self.f_min, t), THRUST_NOT_FINITE,
-                                    THRUST_BELOW):
-            if f != f:
-                raise ModelError(THRUST_NOT_FINITE % t)
-            raise ModelError(THRUST_BELOW % (abs(f), self.f_min, t))
+        self.check_thrust(f, t)     # the law divides by f (the quadrotor's check)
         y, yd, ydd, yddd, vdd, n, ut = self._derivs(x, u)
         w = u[8]
         a0, a1, a2, a3, a4 = self.a

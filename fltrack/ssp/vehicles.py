@@ -215,21 +215,21 @@ def _table():
     (the modules import this one's helpers), so a vehicle module must not read VEHICLES
     when it is imported."""
     from . import pvtol, quadrotor
+    # the PVTOL and the hovercraft: the same blocks and wiring, other values
+    planar = dict(plant="pvtol_plant", controller="pvtol_controller", dimension=2,
+                  measurements=pvtol.MEASUREMENTS, commands=pvtol.COMMANDS, target=TARGET,
+                  force="thrust", torque="torque")
     table = (
         Vehicle("quadrotor", plant="plant", controller="controller", dimension=3,
                 measurements=quadrotor.MEASUREMENTS, commands=quadrotor.COMMANDS, target=TARGET,
                 force="thrust", torque="torque_body", defaults=quadrotor.SECTION_IV,
                 description="Maithripala & Berg Section IV: one quadrotor tracking (27)",
                 nominal="case_i"),
-        Vehicle("pvtol", plant="pvtol_plant", controller="pvtol_controller", dimension=2,
-                measurements=pvtol.MEASUREMENTS, commands=pvtol.COMMANDS, target=TARGET,
-                force="thrust", torque="torque", defaults=pvtol.PVTOL,
+        Vehicle("pvtol", **planar, defaults=pvtol.PVTOL,
                 description=("planar VTOL (SE(2), one thrust along body e2, g = 1) tracking a "
-                             "circle of 50 m at 1 rad/s from upside down"),
+                             "circle of 50 m at 1 rad/s from a 135 degree tilt"),
                 nominal="pvtol_nominal"),
-        Vehicle("hovercraft", plant="pvtol_plant", controller="pvtol_controller", dimension=2,
-                measurements=pvtol.MEASUREMENTS, commands=pvtol.COMMANDS, target=TARGET,
-                force="thrust", torque="torque", defaults=pvtol.HOVERCRAFT,
+        Vehicle("hovercraft", **planar, defaults=pvtol.HOVERCRAFT,
                 description=("hovercraft: the planar vehicle with g = 0 and linear drag "
                              "0.2 1/s, tracking a circle of 50 m at 1 rad/s"),
                 nominal="hovercraft_nominal"),

@@ -172,3 +172,13 @@ def test_given_hurwitz_coefficients_are_used():
     ctrl = PvtolControllerCore(params(use_coefficients=True,
                                       **{f"a{k}": a[k] for k in range(5)}))
     assert ctrl.a == a
+
+
+def test_the_fmu_bundles_the_quadrotor_controller_it_inherits_from():
+    """A block may import another block's module (fltrack/build/bundle.py): the planar
+    controller's FMU carries controller/core.py (and what it imports), nothing else of it."""
+    from fltrack.build.bundle import bundle_sources
+    files = bundle_sources("pvtol_controller")
+    assert {"controller/core.py", "controller/interface.py", "controller/__init__.py",
+            "pvtol_plant/interface.py", "pvtol_controller/core.py"} <= set(files)
+    assert "controller/fmi2.py" not in files and "pvtol_plant/core.py" not in files
