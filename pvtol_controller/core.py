@@ -26,9 +26,15 @@ has dimension 8 = 2 x 4, the sum of the relative degrees: the linearization is e
 complete, there are no zero dynamics (the quadrotor's yaw has no 2D counterpart), so no
 second damping law like (25) is needed.  The law divides by f: |f| < f_min, or f changing
 sign within a step, is an error (the quadrotor controller's stepping and messages, inherited).
+
+anti_windup = 1 (conditional integration with the nominal limits thrust_min, thrust_max,
+torque_max; docs/actuators.md, docs/vehicles.md): the quadrotor's rule with the planar law's
+sensitivities (anti_windup_rates).
 """
+from .. import actuators, geometry
 from ..contract import Params
 from ..controller.core import ControllerCore, repeated_pole_coefficients
+from ..geometry import select
 from .interface import INTERFACE
 
 N_STATES = INTERFACE.n_states
@@ -44,7 +50,7 @@ class PvtolControllerCore(ControllerCore):
 
     def __init__(self, params):
         p = params if isinstance(params, Params) else Params(params)
-        p.require_finite(INTERFACE.parameters)
+        p.require_finite([n for n in INTERFACE.parameters if n != "anti_windup"])
         self.M0 = p.positive("M0", "nominal mass", "kg")
         self.J0 = p.positive("J0", "nominal moment of inertia", "kg m2")
         p.check("drag0", not p["drag0"] >= 0.0,
@@ -56,6 +62,14 @@ class PvtolControllerCore(ControllerCore):
         p.abs_at_least("f0", self.f_min, "f_min", "initial thrust", "N",
                        ": the law is singular at f = 0")
         self.max_substep = p.positive("max_substep", "the substep", "s")
+        actuators.check_anti_windup(p)
+        actuators.check_limits(p, torque="torque_max", torque_size=None)
+        p.check("thrust_min", geometry.all_([p["anti_windup"] == 1,
+                                             geometry.not_(p["thrust_min"] >= p["f_min"])]),
+                "with anti-windup the law holds f in [thrust_min, thrust_max] and is singular "
+                "at f = 0: thrust_min must be >= f_min, got ", True)
+        self.aw = p["anti_windup"] == 1
+        self.lim = actuators.read_limits(p, torque_size=None)
         self.g = p["g"]
         self.c0 = p["drag0"]
         self.x0 = [p["f0"], p["f0_rate"], p["yI0[1]"], p["yI0[2]"]]
@@ -99,16 +113,39 @@ class PvtolControllerCore(ControllerCore):
         return fdd, self.J0 * wd, y
 
     def derivatives(self, t, x, u):
+        if self.aw is True:
+            return self.anti_windup_rates(t, x, u)
         fdd, _, y = self.linearizing(t, x, u)
         return [x[1], fdd, y[0], y[1]]
+
+    def anti_windup_rates(self, t, x, u):
+        """dx/dt with conditional integration (anti_windup = 1, docs/actuators.md): the
+        thrust chain held in [thrust_min, thrust_max] (actuators.clamped_chain), int(y)
+        frozen while the thrust or the torque is at its nominal limit and the integrator's
+        own contribution to it points further out (actuators.pushes_out).  That
+        contribution: d int(y)/dt = y changes Q by -M0 a0 y, hence f'' by u . dQ and omega'
+        by -(n . dQ)/f, tau by J0 times that."""
+        lo, hi, (tmax,) = self.lim
+        f, fd = actuators.saturate(x[0], lo, hi), x[1]
+        fdd, wd, y = self.linearizing(t, (f, fd, x[2], x[3]), u)
+        df, dfd = actuators.clamped_chain(x[0], fd, fdd, lo, hi, self.a[4])
+        r11, r12, r21, r22 = u[2:6]
+        s = -self.M0 * self.a[0]
+        dq1, dq2 = s * y[0], s * y[1]
+        dfdd = r12 * dq1 + r22 * dq2
+        dtau = -self.J0 * (r11 * dq1 + r21 * dq2) / f
+        freeze = geometry.any_([actuators.pushes_out(f, dfdd, lo, hi),
+                                actuators.pushes_out(self.J0 * wd, dtau, -tmax, tmax)])
+        return [df, dfd, select(freeze, 0.0, y[0]), select(freeze, 0.0, y[1])]
 
     def outputs(self, t, x, u):
         """thrust, torque, thrust_rate, y (2), yI (2) (interface order)."""
         _, tau, y = self.law(t, x, u)
         return [x[0], tau, x[1], y[0], y[1], x[2], x[3]]
 
-    def _rk4(self, s, dt, x, u):
-        """One classical RK4 substep from s: (the new state, the thrust of stages 2-4); y, hence
+    def _rk4_plain(self, s, dt, x, u):
+        """One classical RK4 substep from s without anti-windup (the inherited _rk4 chooses
+        it or the anti-windup substep): (the new state, the thrust of stages 2-4); y, hence
         d int(y)/dt, is constant while the inputs are held."""
         half = 0.5 * dt
         lin = self.linearizing

@@ -1,4 +1,5 @@
 """Interface contract of the planar vehicle's controller (eqs. 21-24 of the paper, d = 2)."""
+from ..actuators import controller_limit_variables
 from ..contract import Interface, Var, vector
 from ..pvtol_plant.interface import R_NAMES, matrix2
 
@@ -51,6 +52,8 @@ INTERFACE = Interface(
             "with an error below this", start=1e-3),
         Var("max_substep", "parameter", "s",
             "largest internal RK4 step for the controller states (inputs held)", start=0.01),
+        # --- anti-windup and the nominal actuator limits (fltrack/actuators.py)
+        *controller_limit_variables(torque_size=None, torque_start=1.0, frame=""),
         # --- inputs: measured plant outputs
         vector("o_world", "input", "m", "measured vehicle position o", start=(0.0, 0.0),
                frame="world"),

@@ -19,11 +19,16 @@ with C = diag(c1, c2) the linear drag per unit mass along the body axes (drag fo
 -M C V, V = R^T v).  (4) is R times the paper's V' = -Omega^ V + chi_u + chi_c + R^T Delta_chi
 with chi_u = f e2 / M, chi_c = -g R^T e2 - C V.
 
+With ``limits`` the actuators saturate (fltrack/actuators.py, docs/actuators.md): f and tau
+above are the applied values, f clipped to [thrust_min, thrust_max], tau to +-torque_max
+(held over the step, as the commands are); the applied values are outputs.
+
 The co-simulation step is classical RK4 on (o, v, theta, omega) in ceil(h/max_substep)
 substeps.  SO(2) is abelian and theta is its exponential coordinate, so RK4 on theta is
 the Runge-Kutta-Munthe-Kaas method: R(theta) is a rotation at every stage (no drift to
 correct, no projection).
 """
+from .. import actuators
 from ..contract import ModelError, Params
 from ..geometry import OPS
 from ..integrators import rk4, substeps
@@ -38,7 +43,7 @@ class PvtolPlantCore:
 
     def __init__(self, params):
         p = params if isinstance(params, Params) else Params(params)
-        p.require_finite(INTERFACE.parameters)
+        p.require_finite([n for n in INTERFACE.parameters if n != "limits"])
         self.M = p.positive("M", "mass", "kg")
         self.J = p.positive("J", "moment of inertia", "kg m2")
         self.g = p["g"]
@@ -48,15 +53,30 @@ class PvtolPlantCore:
                     f"drag per unit mass along body e{i} must be >= 0 1/s (a negative drag "
                     "feeds energy in), got ", show=True)
         self.max_substep = p.positive("max_substep", "the substep", "s")
+        actuators.check_limits(p, torque="torque_max", torque_size=None)
+        self.limits = p["limits"] != 0
+        self.lim = actuators.read_limits(p, torque_size=None)
         self.x0 = [p["o0_world[1]"], p["o0_world[2]"], p["v0_world[1]"], p["v0_world[2]"],
                    p["theta0"], p["omega0"]]
 
     def initial_state(self):
         return list(self.x0)
 
+    def applied(self, u):
+        """u with the thrust and torque replaced by the applied (saturated) values if limits;
+        u itself otherwise."""
+        if self.limits is False:
+            return u
+        f, (tau,) = actuators.applied(self.limits, u[0], (u[1],), self.lim)
+        return [f, tau, *u[2:5]]
+
     # ----------------------------------------------------------------- equations
     def derivatives(self, t, x, u):
         """dx/dt of (2)-(5) (model exchange, the monolithic reference, the RK4 stages)."""
+        return self._rates(x, self.applied(u))
+
+    def _rates(self, x, u):
+        """dx/dt for the applied commands u."""
         _, _, v1, v2, th, w = x
         f, tau, d1, d2, a = u
         c, s = OPS.cos(th), OPS.sin(th)
@@ -70,17 +90,20 @@ class PvtolPlantCore:
                 c * fm - D2 - self.g + d2,
                 w, tau / self.J + a]
 
-    def outputs(self, t, x, u=None):
-        """o_world, v_world, V_body, theta, R, omega (interface order)."""
+    def outputs(self, t, x, u):
+        """o_world, v_world, V_body, theta, R, omega, thrust_applied, torque_applied
+        (interface order)."""
         o1, o2, v1, v2, th, w = x
         c, s = OPS.cos(th), OPS.sin(th)
-        return [o1, o2, v1, v2, c * v1 + s * v2, -s * v1 + c * v2, th, c, -s, s, c, w]
+        return [o1, o2, v1, v2, c * v1 + s * v2, -s * v1 + c * v2, th, c, -s, s, c, w,
+                *self.applied(u)[0:2]]
 
     # ----------------------------------------------------------------- integration
     def step(self, t, h, x, u):
         """Advance x over [t, t+h] with u held, in ceil(h/max_substep) RK4 substeps."""
+        u = self.applied(u)
         try:
-            x = rk4(lambda s, z: self.derivatives(s, z, u), t, list(x), h,
+            x = rk4(lambda s, z: self._rates(z, u), t, list(x), h,
                     substeps(h, self.max_substep))
         except (OverflowError, ValueError):
             raise ModelError(f"the vehicle state diverged (overflow) in the step from "

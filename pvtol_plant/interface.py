@@ -1,5 +1,11 @@
 """Interface contract of the planar vehicle (PVTOL / hovercraft): SE(2), thrust along body e2."""
+from ..actuators import plant_limit_variables
 from ..contract import Interface, Var, vector
+
+#: the actuator limits (fltrack/actuators.py, docs/actuators.md): parameters, applied outputs
+#: (one torque about the normal to the plane: a scalar torque_max, torque_applied)
+LIMIT_PARAMETERS, APPLIED_OUTPUTS = plant_limit_variables(
+    torque="torque", torque_size=None, applied_torque="torque_applied", frame="", torque_start=1.0)
 
 #: the entries of the 2 x 2 attitude R(theta), row-major: R[1,1] R[1,2] R[2,1] R[2,2]
 R_NAMES = ("R[1,1]", "R[1,2]", "R[2,1]", "R[2,2]")
@@ -40,6 +46,7 @@ INTERFACE = Interface(
         Var("max_substep", "parameter", "s",
             "largest internal integration step; a communication step h is split into "
             "ceil(h/max_substep) equal RK4 substeps", start=0.01),
+        *LIMIT_PARAMETERS,
         # --- inputs
         Var("thrust", "input", "N", "thrust f along the body e2 axis", start=1.0),
         Var("torque", "input", "N.m", "control torque tau about the axis normal to the plane",
@@ -49,7 +56,7 @@ INTERFACE = Interface(
                start=(0.0, 0.0), frame="world"),
         Var("dist_angaccel", "input", "rad/s2",
             "unmodelled moment per unit inertia Delta_T (piecewise constant)", start=0.0),
-        # --- outputs (all are states or functions of them: no direct feedthrough)
+        # --- outputs (states or functions of them; the applied commands feed through)
         vector("o_world", "output", "m", "centre-of-mass position o", start=None, size=2,
                frame="world"),
         vector("v_world", "output", "m/s", "centre-of-mass velocity do/dt", start=None, size=2,
@@ -60,6 +67,7 @@ INTERFACE = Interface(
         matrix2("R", "output", "1",
                 "attitude R(theta) = [[cos, -sin], [sin, cos]], body-to-world rotation"),
         Var("omega", "output", "rad/s", "angular rate dtheta/dt"),
+        *APPLIED_OUTPUTS,
     ],
     default_experiment={"startTime": 0.0, "stopTime": 10.0, "stepSize": 0.01},
     # the core's 6 continuous states, in state-vector order

@@ -11,6 +11,7 @@ import numpy as np
 import pytest
 
 from fltrack.controller.core import repeated_pole_coefficients
+from fltrack.ssp.pvtol import LIMITED_THRUST, LIMITED_TORQUE
 from fltrack.studies.results import Results
 from fltrack.testing import cli, linear_response
 
@@ -204,3 +205,46 @@ def test_hovercraft_flies_the_figure_eight(run_scenario):
     f, w = r["controller.thrust"][late], r["plant.omega"][late]
     assert 0.98 * lo <= f.min() and f.max() <= 1.02 * hi, (f.min(), f.max(), lo, hi)
     assert np.abs(w).max() == pytest.approx(rate, rel=0.05)
+
+
+@pytest.fixture(scope="module")
+def limited_runs(run_scenario):
+    """pvtol_limited_aw, the same without limits, and pvtol_limited (which stops)."""
+    runs = {"aw": run_scenario("pvtol_limited_aw")[1],
+            "free": run_scenario("pvtol_limited_aw", overrides={
+                "plant.limits": False, "controller.anti_windup": 0})[1]}
+    runs["plain"] = run_scenario("pvtol_limited", check=False)
+    return runs
+
+
+def test_with_anti_windup_the_limited_pvtol_recovers(limited_runs):
+    """pvtol_limited_aw (pvtol_mismatch's M = 2 M0, J = 2 J0, Delta_chi, Delta_T; thrust in
+    [0.2, 39.24] N, |tau| <= 55.49 N m; the circle at 0.1 rad/s starting at the vehicle, the
+    flip from 135 degrees): the torque clips in the flip, and once the last clipping ends the
+    loop is the unlimited one from the state reached then, whose (s + 5)^5 transient is gone
+    long before t = 30 s (as docs/actuators.md's "Recovery"): max ||y|| over [30, 40] s
+    within 2 x that of the same run without limits (measured equal, 0.00406 m).  The box
+    holds for what acts and for the controller's own thrust state, which never nears the
+    singularity f = 0 (thrust_min = 0.2 N >= f_min)."""
+    aw, free = limited_runs["aw"], limited_runs["free"]
+    t = aw.time
+    clipped = ((aw["plant.thrust_applied"] != aw["controller.thrust"])
+               | (aw["plant.torque_applied"] != aw["controller.torque"]))
+    assert clipped.any() and t[clipped].max() < 10.0
+    level = np.linalg.norm(planar(free, "controller.y"), axis=1)[free.time >= 30.0].max()
+    ny = np.linalg.norm(planar(aw, "controller.y"), axis=1)
+    assert ny[t >= 30.0].max() <= 2.0 * level
+    lo, hi = LIMITED_THRUST
+    assert (aw["controller.thrust"] >= lo).all() and (aw["controller.thrust"] <= hi).all()
+    assert (aw["plant.thrust_applied"] >= lo).all() and (aw["plant.thrust_applied"] <= hi).all()
+    assert np.abs(aw["plant.torque_applied"]).max() <= LIMITED_TORQUE
+
+
+def test_without_anti_windup_the_limited_pvtol_runs_into_the_singularity(limited_runs):
+    """pvtol_limited (the same, anti_windup = 0): the law, not told that the torque is
+    clipped, winds its thrust chain through 0 within the flip (measured t = 0.14 s): the
+    run stops with the named singularity, where the anti-windup run goes on to recover."""
+    result, r = limited_runs["plain"]
+    assert not result.completed
+    assert "singular at f = 0" in str(result.error)
+    assert r is not None and r.time[-1] < 1.0

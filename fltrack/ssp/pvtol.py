@@ -66,9 +66,37 @@ UNDISTURBED = _plant({**vector_values("dist_accel_world", (0.0, 0.0)), "dist_ang
 DISTURBED = _plant({**vector_values("dist_accel_world", (2.0, 0.0)), "dist_angaccel": 2.0})
 
 
+#: pvtol_mismatch with actuator limits (as the quadrotor's case_iii_limited, docs/actuators.md):
+#: the thrust box [0.1 M g, 2 M g_earth] (2x hover thrust of a real vehicle), |tau| <= l f_max
+#: with the arm l = sqrt(2 J/M); the circle at 0.1 rad/s (at 1 rad/s it needs r w^2 = 50 m/s^2)
+#: centred so that it starts at the vehicle (the paper's start 112 m away needs ~50 m/s^2)
+LIMITED_THRUST = (0.2, 2.0 * 2.0 * 9.81)
+LIMITED_TORQUE = math.sqrt(2.0 * 2.0 / 2.0) * LIMITED_THRUST[1]
+LIMITED_RATE = 0.1
+LIMITED_CENTER = (START[0] - 50.0, START[1], 0.0)
+
+
+def limited_case(anti_windup):
+    """pvtol_mismatch with the plant's limits and, if anti_windup, the controller's
+    conditional integration with the same (nominal) limits."""
+    limits = {"thrust_min": LIMITED_THRUST[0], "thrust_max": LIMITED_THRUST[1],
+              "torque_max": LIMITED_TORQUE}
+    return {**_loop_cases()["mismatch"],
+            "plant.limits": True, **{f"plant.{k}": v for k, v in limits.items()},
+            "exosystem.ref_rate": LIMITED_RATE,
+            **{f"exosystem.{k}": v for k, v in vector_values("ref_center", LIMITED_CENTER).items()},
+            "controller.anti_windup": 1 if anti_windup else 0,
+            **{f"controller.{k}": v for k, v in limits.items()}}
+
+
 def cases():
     """The parameter sets of scenarios/pvtol: nominal, disturbed (Delta_chi, Delta_T),
-    mismatch (M = 2 M0, J = 2 J0 with the disturbances; f(0) = 1.5 g M)."""
+    mismatch (M = 2 M0, J = 2 J0 with the disturbances; f(0) = 1.5 g M), and mismatch with
+    actuator limits, without (limited) and with (limited_aw) anti-windup."""
+    return {**_loop_cases(), "limited": limited_case(False), "limited_aw": limited_case(True)}
+
+
+def _loop_cases():
     nominal = {"plant.M": 1.0, "plant.J": 1.0, **UNDISTURBED, "controller.f0": 1.5}
     return {"nominal": nominal,
             "disturbed": {**nominal, **DISTURBED},

@@ -47,7 +47,7 @@ def test_outputs_rotation_is_on_so2_and_body_velocity_is_rt_v():
     core = PvtolPlantCore(params())
     for th in (-7.0, -1.0, 0.0, 0.3, math.pi, 12.5):
         x = [1.0, 2.0, 3.0, -4.0, th, 0.5]
-        out = dict(zip(INTERFACE.outputs, core.outputs(0.0, x)))
+        out = dict(zip(INTERFACE.outputs, core.outputs(0.0, x, [1.0, 0.0, 0.0, 0.0, 0.0])))
         R = np.array([[out["R[1,1]"], out["R[1,2]"]], [out["R[2,1]"], out["R[2,2]"]]])
         assert np.allclose(R.T @ R, np.eye(2), atol=1e-15) and np.linalg.det(R) == pytest.approx(1.0)
         assert np.allclose([out["V_body[1]"], out["V_body[2]"]], R.T @ np.array([3.0, -4.0]))
@@ -116,3 +116,29 @@ def test_a_diverging_state_is_a_model_error_not_nan():
     core = PvtolPlantCore(params())
     with pytest.raises(ModelError, match="diverged|non-finite"):
         core.step(0.0, 0.01, [0.0, 0.0, 1e300, 0.0, 0.0, 0.0], [1e308, 0.0, 0.0, 0.0, 0.0])
+
+
+def test_limits_saturate_the_applied_commands_and_off_they_change_nothing():
+    """limits: the rates and the applied outputs see f clipped to [thrust_min, thrust_max]
+    and tau to +-torque_max; limits off (a box the commands leave): the commands act as they
+    are, bit for bit."""
+    box = {"thrust_min": 0.5, "thrust_max": 2.0, "torque_max": 0.3}
+    on = PvtolPlantCore(params(limits=True, **box))
+    off = PvtolPlantCore(params(limits=False, **box))
+    x = [0.0, 0.0, 1.0, -1.0, 0.4, 0.2]
+    for f, tau, fa, ta in ((5.0, -1.0, 2.0, -0.3), (0.1, 0.2, 0.5, 0.2), (1.0, 0.9, 1.0, 0.3)):
+        u = [f, tau, 0.1, 0.0, 0.0]
+        assert on.outputs(0.0, x, u)[-2:] == [fa, ta]
+        assert on.derivatives(0.0, x, u) == off.derivatives(0.0, x, [fa, ta, 0.1, 0.0, 0.0])
+        assert on.step(0.0, 0.05, x, u) == off.step(0.0, 0.05, x, [fa, ta, 0.1, 0.0, 0.0])
+        assert off.outputs(0.0, x, u)[-2:] == [f, tau]
+
+
+@pytest.mark.parametrize("values, name, words", [
+    ({"thrust_min": 3.0, "thrust_max": 2.0}, "thrust_max", "must be > thrust_min"),
+    ({"torque_max": 0.0}, "torque_max", "torque limit must be > 0"),
+])
+def test_bad_limits_are_named(values, name, words):
+    with pytest.raises(ParameterError) as e:
+        PvtolPlantCore(params(**values))
+    assert f"parameter '{name}'" in str(e.value) and words in str(e.value)

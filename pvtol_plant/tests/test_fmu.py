@@ -23,7 +23,7 @@ def core_run(h, n):
     x, out = core.initial_state(), []
     for k in range(n):
         x = core.step(k * h, h, x, u)
-        out.append(core.outputs((k + 1) * h, x))
+        out.append(core.outputs((k + 1) * h, x, u))
     return np.array(out)
 
 
