@@ -182,3 +182,43 @@ def test_the_fmu_bundles_the_quadrotor_controller_it_inherits_from():
     assert {"controller/core.py", "controller/interface.py", "controller/__init__.py",
             "pvtol_plant/interface.py", "pvtol_controller/core.py"} <= set(files)
     assert "controller/fmi2.py" not in files and "pvtol_plant/core.py" not in files
+
+
+def test_anti_windup_sensitivities_are_the_laws_derivatives_along_y():
+    """The integrator's contribution that conditional integration tests (u . dQ for f'',
+    -J0 (n . dQ)/f for tau, dQ = -M0 a0 y) is the directional derivative of the law's
+    (f'', tau) with respect to int(y) along d int(y)/dt = y (central differences)."""
+    rng = np.random.default_rng(5)
+    ctrl = PvtolControllerCore(params(M0=1.4, J0=0.7, pole=2.0))
+    for _ in range(20):
+        xp = list(rng.normal(size=6) * (5, 5, 2, 2, 3, 1.5))
+        u = controller_inputs(xp, [rng.normal(size=2) for _ in range(5)])
+        x = [float(rng.uniform(2, 10)), float(rng.normal()), *rng.normal(size=2)]
+        fdd, tau, y = ctrl.law(0.0, x, u)
+        eps = 1e-6
+        up = ctrl.law(0.0, [x[0], x[1], x[2] + eps * y[0], x[3] + eps * y[1]], u)
+        dn = ctrl.law(0.0, [x[0], x[1], x[2] - eps * y[0], x[3] - eps * y[1]], u)
+        d_fdd, d_tau = (up[0] - dn[0]) / (2 * eps), (up[1] - dn[1]) / (2 * eps)
+        R = rot(xp[4])
+        dQ = -ctrl.M0 * ctrl.a[0] * np.array(y)
+        assert d_fdd == pytest.approx(R[:, 1] @ dQ, rel=1e-6, abs=1e-6)
+        assert d_tau == pytest.approx(-ctrl.J0 * (R[:, 0] @ dQ) / x[0], rel=1e-6, abs=1e-6)
+
+
+def test_anti_windup_holds_the_thrust_in_its_box_and_freezes_the_integrator():
+    """anti_windup = 1: a thrust at thrust_max with f' pointing out stops (df/dt = 0) and
+    f' decays; with the torque command beyond its limit the integrator, whose contribution
+    pushes a command further out here, is frozen; off, the rates are the plain law's."""
+    box = {"thrust_min": 0.5, "thrust_max": 2.0, "torque_max": 0.3}
+    on = PvtolControllerCore(params(anti_windup=1, **box))
+    off = PvtolControllerCore(params(anti_windup=0, **box))
+    u = controller_inputs([1.0, -1.0, 0.0, 0.0, 0.2, 0.0], [np.zeros(2)] * 5)
+    d = on.derivatives(0.0, [2.0, 3.0, 0.0, 0.0], u)
+    assert d[0] == 0.0 and d[1] < 0.0
+    x = [1.0, 0.0, 0.0, 0.0]
+    assert off.derivatives(0.0, x, u)[2:] == [1.0, -1.0]
+    _, tau, _ = on.law(0.0, x, u)
+    frozen = on.derivatives(0.0, x, u)[2:]
+    assert abs(tau) > 0.3 and frozen == [0.0, 0.0], (tau, frozen)
+    with pytest.raises(ParameterError, match="thrust_min must be >= f_min"):
+        PvtolControllerCore(params(anti_windup=1, thrust_min=0.0, f_min=1e-3))
