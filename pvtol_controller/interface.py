@@ -1,14 +1,18 @@
 """Interface contract of the planar vehicle's controller (eqs. 21-24 of the paper, d = 2)."""
 from ..actuators import controller_limit_variables
 from ..contract import Interface, Var, vector
+from ..controller.interface import INTERFACE as QUADROTOR
 from ..pvtol_plant.interface import R_NAMES, matrix2
 
 _MEAS = (["o_world[1]", "o_world[2]", *R_NAMES, "v_world[1]", "v_world[2]", "omega"])
 _TARGET = [f"target_{d}[{i}]" for d in ("pos", "vel", "acc", "jerk", "snap") for i in (1, 2)]
 _ALL = _MEAS + _TARGET
 
-# (s + 5)^5 = s^5 + 25 s^4 + 250 s^3 + 1250 s^2 + 3125 s + 3125 (as the quadrotor's)
-_A_DEFAULT = (3125.0, 3125.0, 1250.0, 250.0, 25.0)
+#: the quadrotor controller's variables that mean the same here: the gains ((s + p)^5 or
+#: given Hurwitz coefficients), the thrust threshold, the substep
+_QUADROTOR_GAINS = [QUADROTOR.var(n) for n in ("pole", "use_coefficients", "a0", "a1", "a2",
+                                               "a3", "a4")]
+_QUADROTOR_LAW = [QUADROTOR.var(n) for n in ("f_min", "max_substep")]
 
 
 def _target(name, unit, description):
@@ -30,28 +34,14 @@ INTERFACE = Interface(
         Var("drag0", "parameter", "1/s",
             "nominal linear drag per unit mass c_0, the same along both body axes (isotropic: "
             "docs/vehicles.md says why); must be >= 0", start=0.0),
-        # --- gains
-        Var("pole", "parameter", "1/s",
-            "repeated closed-loop pole p: (s + p)^5 (used unless use_coefficients)", start=5.0),
-        Var("use_coefficients", "parameter", "",
-            "if true, use a0..a4 instead of the repeated pole (rejected unless Hurwitz)",
-            start=False, type="Boolean"),
-        Var("a0", "parameter", "1/s5", "coefficient a0 of s^5 + a4 s^4 + ... + a0",
-            start=_A_DEFAULT[0]),
-        Var("a1", "parameter", "1/s4", "coefficient a1", start=_A_DEFAULT[1]),
-        Var("a2", "parameter", "1/s3", "coefficient a2", start=_A_DEFAULT[2]),
-        Var("a3", "parameter", "1/s2", "coefficient a3", start=_A_DEFAULT[3]),
-        Var("a4", "parameter", "1/s", "coefficient a4", start=_A_DEFAULT[4]),
+        # --- gains: the quadrotor controller's, the same (s + p)^5 (one table for both)
+        *_QUADROTOR_GAINS,
         # --- internal states
         Var("f0", "parameter", "N", "initial thrust state f(0)", start=1.5),
         Var("f0_rate", "parameter", "N/s", "initial thrust rate df/dt (0)", start=0.0),
         vector("yI0", "parameter", "m.s", "initial integral of the output error int(y) dt (0)",
                start=(0.0, 0.0), frame="world"),
-        Var("f_min", "parameter", "N",
-            "smallest |thrust| the law accepts: it divides by f (singular at f = 0) and stops "
-            "with an error below this", start=1e-3),
-        Var("max_substep", "parameter", "s",
-            "largest internal RK4 step for the controller states (inputs held)", start=0.01),
+        *_QUADROTOR_LAW,
         # --- anti-windup and the nominal actuator limits (fltrack/actuators.py)
         *controller_limit_variables(torque_size=None, torque_start=1.0, frame=""),
         # --- inputs: measured plant outputs
