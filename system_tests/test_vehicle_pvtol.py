@@ -222,7 +222,7 @@ def test_with_anti_windup_the_limited_pvtol_recovers(limited_runs):
     [0.2, 39.24] N, |tau| <= 55.49 N m; the circle at 0.1 rad/s starting at the vehicle, the
     flip from 135 degrees): the torque clips in the flip, and once the last clipping ends the
     loop is the unlimited one from the state reached then, whose (s + 5)^5 transient is gone
-    long before t = 30 s (as docs/actuators.md's "Recovery"): max ||y|| over [30, 40] s
+    long before t = 30 s (the argument of system_tests/test_actuators.py): max ||y|| over [30, 40] s
     within 2 x that of the same run without limits (measured equal, 0.00406 m).  The box
     holds for what acts and for the controller's own thrust state, which never nears the
     singularity f = 0 (thrust_min = 0.2 N >= f_min)."""
