@@ -13,6 +13,10 @@ from fltrack.master import MasterError
 from fltrack.blocks import BLOCKS
 from fltrack.ssp.sets import COMPILED, scenario_in_set
 from fltrack.studies.scenario import load_scenario, with_options
+from fltrack.ssp.vehicles import vehicle
+
+#: the blocks of case (iii)'s loop (the registry holds other vehicles' blocks too)
+QUADROTOR_BLOCKS = set(vehicle("quadrotor").blocks.values())
 
 RECORD = ["controller.thrust", "controller.torque_body[1]", "controller.torque_body[3]",
           "exosystem.target_jerk[1]"]
@@ -36,7 +40,7 @@ def test_container_is_a_valid_fmu(container, fmu_set):
                         if n.startswith("resources/") and "/binaries/linux64/" in n)
     compiled = fmu_set == COMPILED
     assert nested == sorted(f"{b.name}/{b.model_name}{'_compiled' if compiled and b.compiled else ''}.so"
-                            for b in BLOCKS), nested
+                            for b in BLOCKS if b.name in QUADROTOR_BLOCKS), nested
     md = fmpy.read_model_description(str(path))
     names = {v.name for v in md.modelVariables}
     assert {"time", "plant.o_world[1]", "plant.M", "controller.thrust"} <= names
