@@ -6,6 +6,7 @@ import pytest
 
 from fltrack.cli import main
 from fltrack.studies.results import Results
+from fltrack.testing import loop_blocks
 
 
 def test_run_writes_results_plots_and_summary(fmus, tmp_path, capsys):
@@ -130,7 +131,8 @@ def test_header_and_summary_say_how_the_run_ran(fmus, tmp_path, capsys):
     a = info["adaptive"]
     assert (a["tolerance"], a["first_step"], a["step_min"], a["step_max"]) == (0.01, 0.01, 1e-5, 0.05)
     assert a["accepted"] == info["steps"] > 0
-    assert info["fmus"] == {b: str(p) for b, p in fmus.items()}
+    loop = {b.name for b in loop_blocks()}      # the quadrotor's, not every block's
+    assert info["fmus"] == {b: str(p) for b, p in fmus.items() if b in loop}
     assert info["parameter_sets"][0].endswith("case_iii.ssv") and info["stop"] == 1.0
     fixed = tmp_path / "fixed"
     assert main(["run", "case_iii", "--stop-time", "0.1", "--out", str(fixed), "--quiet",
