@@ -66,13 +66,17 @@ def build_container(system, parameter_sets, step, out_path, record=(), start=0.0
         md_vars.append((f"{comp}.{var}", "output", v.type, v.unit, None))
         cfg_vars.append({"variableType": _TYPES[v.type],
                          "mappings": [{"component": index[comp], "valueReference": v.vr}]})
-    # connections into feedthrough components first (in order), then the rest
+    # connections into feedthrough components first (in order), then the rest; as in the
+    # master's feedthrough graph, an output nobody reads (not connected, not recorded:
+    # the plant's applied commands) orders nothing
+    read = {(link.src, link.src_var) for links in cp.links.values() for link in links}
+    read |= set(cp.record)
     feeds = {}
     for n in order:
         info = infos[n]
         f = set()
         for out, v in info.variables.items():
-            if v.causality == "output":
+            if v.causality == "output" and (n, out) in read:
                 f |= info.depends(out)
         feeds[n] = f
     early, late = [], []
