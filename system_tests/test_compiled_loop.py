@@ -138,7 +138,9 @@ def test_case_iii_with_the_compiled_fmi3_blocks_is_the_python_fmi3_loop(
     block_core.c as the FMI 2 one; the Python FMI 3 FMUs run the same cores as the FMI 2
     ones, bit-identical: docs/fmi3.md)."""
     from fltrack.testing import scenario_with_fmus
-    py = scenario_with_fmus(tmp_path / "py3", dict(fmus3))
+    from fltrack.testing import loop_blocks
+    loop = {b.name for b in loop_blocks()}      # case (iii)'s blocks, not every block's
+    py = scenario_with_fmus(tmp_path / "py3", {b: p for b, p in fmus3.items() if b in loop})
     cc = scenario_with_fmus(tmp_path / "cc3", dict(compiled3))
     runs = {}
     for kind, toml, mids in (("python", py, ("fltrack_plant_fmi3", "fltrack_controller_fmi3")),
@@ -263,10 +265,10 @@ def test_the_compiled_set_is_its_system_file(root):
     """scenarios/quadrotor_compiled/SystemStructure.ssd is quadrotor's with exactly the
     sources of the registry's compiled blocks moved to fmus/compiled/; case_iii_compiled
     is case_iii on it (same parameter sets, same experiment)."""
-    from fltrack.blocks import BLOCKS
+    from fltrack.testing import loop_blocks
     py = (root / "scenarios" / "quadrotor" / "SystemStructure.ssd").read_text()
     cc = (root / "scenarios" / "quadrotor_compiled" / "SystemStructure.ssd").read_text()
-    for b in BLOCKS:
+    for b in loop_blocks():
         old, new = f'source="../../fmus/{b.fmu_file}"', f'source="../../fmus/compiled/{b.fmu_file}"'
         assert py.count(old) == 1 and cc.count(new if b.compiled else old) == 1, b.name
         py = py.replace(old, new) if b.compiled else py
