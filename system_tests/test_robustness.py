@@ -17,15 +17,7 @@ import numpy as np
 import pytest
 
 from fltrack.controller.core import repeated_pole_coefficients
-
-
-def mass_mismatch_steady_state(t, mu, a, radius=50.0, w=1.0):
-    a0, a1, a2, a3, a4 = a
-    s = 1j * w
-    P = s ** 5 + a4 * s ** 4 + a3 * s ** 3 + mu * (a2 * s ** 2 + a1 * s + a0)
-    amp = radius * np.array([-1j, 1.0, np.exp(1j * math.pi / 4)])   # (27) as Re(A e^{jwt})
-    F = -(1.0 - mu) * (s ** 4 + a4 * s ** 3 + a3 * s ** 2) * amp
-    return np.real(np.outer(np.exp(1j * w * t), s * F / P))
+from fltrack.studies.sweep.theory import mass_mismatch_steady_state
 
 
 MASS_ONLY = {"plant.M": 2.0, "controller.f0": 3.0}

@@ -13,6 +13,10 @@ def _mpl():
     return plt
 
 
+#: matplotlib's pyplot on the Agg back end (no display needed), for the other plot modules
+pyplot = _mpl
+
+
 def log_limits(t, series, settle=0.05, decades=8.0):
     """(bottom, top) of a log axis for error norms: the top above the largest value, the
     bottom below the smallest value reached after the first `settle` fraction of the run

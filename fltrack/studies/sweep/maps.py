@@ -1,0 +1,573 @@
+"""Theorem 1 maps from a sweep's result table (runs.csv / runs.parquet), numpy and csv only.
+
+:func:`write_maps` draws the PNGs that the swept axes of the table allow, and maps.json
+with the numbers behind them (fitted exponents, boundaries):
+
+* ``pole_bound.png``: max ||y|| and max ||o_A - o_r|| over the last window against the
+  pole p, log-log, one line per setting of the other axes, the exponent fitted by least
+  squares on the runs of status ``bounded`` (with its standard error) in the legend;
+* ``mass_ratio_bound.png``: the same bounds against the mass ratio;
+* ``divergence_pole_step.png``, ``divergence_mass_pole.png``: the status of every run in
+  (p, h) and in (mass ratio, p), with the boundary between the runs that stayed bounded
+  and those that diverged;
+* ``region_of_attraction.png``: the status over initial attitude angle x initial offset
+  (one panel per pole when the pole is swept too);
+* ``monte_carlo.png``: for random axes, the distribution of the bound and the bound
+  against each random quantity.
+
+The table's columns are the sweep engine's (fltrack.studies.sweep.table): ``run``,
+``key``, one column per swept quantity, then ``status`` (converged | bounded | diverged |
+error), ``reason``, ``max_y_last`` [m], ``max_track_last`` [m], ``peak_thrust`` [N],
+``peak_torque`` [N m], ``t_end`` [s], ``wall_s``, ``worker``."""
+import csv
+import json
+import math
+import warnings
+from pathlib import Path
+
+import numpy as np
+
+#: the columns after the swept quantities, in the engine's order
+RESULT_COLUMNS = ("status", "reason", "max_y_last", "max_track_last", "peak_thrust",
+                  "peak_torque", "t_end", "wall_s", "worker")
+STATUSES = ("converged", "bounded", "diverged", "error")
+#: the runs that did not diverge (a boundary separates them from the diverged ones)
+STAYED = ("converged", "bounded")
+STYLE = {"converged": ("tab:green", "o"), "bounded": ("tab:blue", "s"),
+         "diverged": ("tab:red", "X"), "error": ("0.4", "^")}
+POLE, STEP = "controller.pole", "experiment.step"
+#: axis labels of the derived and experiment axes (the others from the interface contract)
+LABELS = {POLE: "pole p of $(s + p)^5$ [1/s]", STEP: "communication step h [s]",
+          "mass_ratio": "mass ratio $M/M_0$ (plant.M, I, f0 scaled) [-]",
+          "experiment.algorithm": "master algorithm"}
+BOUNDS = (("max_y_last", r"max $\|y\|$", "o-"), ("max_track_last", r"max $\|o_A - o_r\|$", "s--"))
+
+
+class MapError(ValueError):
+    """A result table the maps cannot read (names the file and what is wrong)."""
+
+
+# ------------------------------------------------------------------------ the table
+class Table:
+    """A result table as columns: ``t["controller.pole"]`` is a float array, ``t["status"]``
+    a str array; ``axes`` are the swept quantities (the columns between key and status)."""
+
+    def __init__(self, columns: dict, path=None):
+        self.path = Path(path) if path else None
+        self.columns = {k: _as_array(v) for k, v in columns.items()}
+        names = list(self.columns)
+        missing = [c for c in ("status", "max_y_last") if c not in names]
+        if missing:
+            raise MapError(f"{self.where}: no column {', '.join(missing)} (not a sweep's "
+                           "result table)")
+        start = names.index("key") + 1 if "key" in names else (1 if names[0] == "run" else 0)
+        self.axes = names[start:names.index("status")]
+        self.n = len(self.columns["status"])
+
+    @property
+    def where(self):
+        return str(self.path) if self.path else "the result table"
+
+    def __getitem__(self, name):
+        return self.columns[name]
+
+    def __contains__(self, name):
+        return name in self.columns
+
+    def numeric(self, name):
+        a = self.columns[name]
+        return a if a.dtype.kind == "f" else None
+
+    def values(self, name):
+        """The distinct values of a column, sorted."""
+        return sorted(set(self.columns[name].tolist()))
+
+    def select(self, mask):
+        t = Table.__new__(Table)
+        t.path, t.axes = self.path, self.axes
+        t.columns = {k: v[mask] for k, v in self.columns.items()}
+        t.n = int(np.count_nonzero(mask))
+        return t
+
+
+def _as_array(values):
+    values = list(values) if not isinstance(values, np.ndarray) else values
+    try:
+        return np.array([math.nan if v in ("", None) else float(v) for v in values], float)
+    except (TypeError, ValueError):
+        return np.array(["" if v is None else str(v) for v in values], dtype=object)
+
+
+def read_table(path) -> Table:
+    """runs.parquet or runs.csv (a folder: its runs.parquet if there, else runs.csv).  A
+    last row cut short (a sweep killed mid-write) is dropped with a warning, as the engine's
+    resume does; a bad row elsewhere is a MapError naming the line."""
+    path = Path(path)
+    if path.is_dir():
+        pq, cs = path / "runs.parquet", path / "runs.csv"
+        path = pq if pq.is_file() else cs
+    if not path.is_file():
+        raise MapError(f"{path}: no result table (runs.csv or runs.parquet) there")
+    if path.suffix == ".parquet":
+        try:
+            import pyarrow.parquet as pq
+        except ImportError:
+            raise MapError(f"{path}: reading Parquet needs pyarrow (pip install "
+                           "'fltrack[parquet]'), or point at runs.csv") from None
+        return Table(pq.read_table(path).to_pydict(), path)
+    text = path.read_text()
+    lines = text.splitlines()
+    if not lines:
+        raise MapError(f"{path}: empty file (no header)")
+    header = next(csv.reader(lines[:1]))
+    rows = list(csv.reader(lines[1:]))
+    if rows and (not text.endswith(("\n", "\r")) or len(rows[-1]) != len(header)):
+        warnings.warn(f"{path}: line {len(lines)} is an incomplete row: ignored", stacklevel=2)
+        rows = rows[:-1]
+    for k, row in enumerate(rows):
+        if len(row) != len(header):
+            raise MapError(f"{path}, line {k + 2}: {len(row)} fields, the header has {len(header)}")
+    return Table({h: [r[i] for r in rows] for i, h in enumerate(header)}, path)
+
+
+# ------------------------------------------------------------------- fit, boundary
+def fit_power_law(x, y):
+    """Least squares of log y = log C + k log x: {"exponent", "stderr", "C", "n"} (stderr
+    from the residuals, n - 2 degrees of freedom: nan for two points; None below two
+    distinct x).  Non-positive or non-finite points are left out."""
+    x, y = np.asarray(x, float), np.asarray(y, float)
+    ok = np.isfinite(x) & np.isfinite(y) & (x > 0) & (y > 0)
+    x, y = np.log(x[ok]), np.log(y[ok])
+    if len(np.unique(x)) < 2:
+        return None
+    A = np.stack([np.ones_like(x), x], axis=1)
+    (c, k), *_ = np.linalg.lstsq(A, y, rcond=None)
+    n = len(x)
+    if n > 2:
+        s2 = float(np.sum((y - A @ [c, k]) ** 2)) / (n - 2)
+        se = math.sqrt(s2 / float(np.sum((x - x.mean()) ** 2)))
+    else:
+        se = math.nan
+    return {"exponent": float(k), "stderr": se, "C": float(math.exp(c)), "n": int(n)}
+
+
+def boundary(x, y, ok):
+    """Where the status changes along x, for each distinct y: a list (sorted by y) of
+    {"y", "transitions": [(x_before, x_after, "lost" | "regained")]}: "lost" between the last
+    run that stayed bounded and the next that did not, "regained" the other way (runs at the
+    same x with different outcomes count as not ok).  A plain stability limit is one "lost"
+    transition per y; none means every run at that y stayed (or none did)."""
+    x, y, ok = np.asarray(x, float), np.asarray(y, float), np.asarray(ok, bool)
+    out = []
+    for yv in sorted(set(y[np.isfinite(y)].tolist())):
+        at = y == yv
+        xs = sorted(set(x[at & np.isfinite(x)].tolist()))
+        good = [bool(ok[at & (x == xv)].all()) for xv in xs]
+        tr = [(xs[i], xs[i + 1], "lost" if good[i] else "regained")
+              for i in range(len(xs) - 1) if good[i] != good[i + 1]]
+        out.append({"y": yv, "transitions": tr})
+    return out
+
+
+def limit(boundary_rows):
+    """[(y, last stable x, first diverged x)] of a boundary whose rows lose stability once
+    along x (None where a row never loses it); rows with any other pattern are left out."""
+    out = []
+    for row in boundary_rows:
+        tr = row["transitions"]
+        if not tr:
+            out.append((row["y"], None, None))
+        elif len(tr) == 1 and tr[0][2] == "lost":
+            out.append((row["y"], tr[0][0], tr[0][1]))
+    return out
+
+
+# ---------------------------------------------------------------------- the roles
+def _spec_kinds(spec):
+    """{column: kind} of the axes a parsed sweep spec declares (kind: "scale", "attitude",
+    "offset", "random", "grid", ...), read defensively: {} without a spec."""
+    kinds = {}
+    for ax in getattr(spec, "axes", None) or ():
+        name = getattr(ax, "name", None)
+        kind = getattr(ax, "kind", None)
+        if name:
+            kinds[name] = str(kind or "")
+            if getattr(ax, "distribution", None):
+                kinds[name] = "random"
+    return kinds
+
+
+def roles(table, spec=None):
+    """{role: column} for the roles the maps know: pole, step, mass_ratio, attitude,
+    offset; and "random": [the random axes]."""
+    kinds = _spec_kinds(spec)
+    found, random_axes = {}, []
+    for name in table.axes:
+        kind, low = kinds.get(name, ""), name.lower()
+        if table.numeric(name) is None:
+            continue
+        if name == POLE:
+            found["pole"] = name
+        elif name == STEP:
+            found["step"] = name
+        elif kind == "attitude" or "attitude" in low or low.endswith("angle"):
+            found.setdefault("attitude", name)
+        elif kind == "offset" or "offset" in low:
+            found.setdefault("offset", name)
+        elif name == "mass_ratio" or (kind == "scale" and "mass" in low):
+            found.setdefault("mass_ratio", name)
+        if kind == "random" or (not kind and len(table.values(name)) == table.n and table.n > 12):
+            random_axes.append(name)
+    found["random"] = random_axes
+    return found
+
+
+def label(name):
+    """An axis label with its unit: the maps' own names, else from the block's interface."""
+    if name in LABELS:
+        return LABELS[name]
+    low = name.lower()
+    if "attitude" in low or low.endswith("angle"):
+        return f"initial attitude angle ({name}) [{'deg' if 'deg' in low else 'rad'}]"
+    if "offset" in low:
+        return f"initial offset ({name}) [m]"
+    comp, _, var = name.partition(".")
+    unit = ""
+    try:
+        from ...blocks import block
+        unit = next(v.unit for v in block(comp).interface.variables
+                    if v.name == var or v.name.split("[")[0] == var)
+    except (LookupError, StopIteration):   # not a block's variable (a derived axis)
+        pass
+    return f"{name} [{unit}]" if unit else name
+
+
+# ------------------------------------------------------------------------ drawing
+def _pyplot():
+    from ..plots import pyplot
+    return pyplot()
+
+
+def _log_axis(values):
+    v = np.asarray([x for x in values if np.isfinite(x)], float)
+    return len(v) > 2 and v.min() > 0 and v.max() / v.min() >= 4.0
+
+
+def _others(table, used):
+    """The swept axes besides `used` that take more than one value in the table."""
+    return [a for a in table.axes if a not in used and len(table.values(a)) > 1]
+
+
+def _groups(table, keys, most=8):
+    """[(label, mask)] for each combination of the keys' values present (at most `most`:
+    beyond that, the combinations are not told apart)."""
+    if not keys:
+        return [("", np.ones(table.n, bool))]
+    combos = sorted(set(zip(*(table[k].tolist() for k in keys))))
+    if len(combos) > most:
+        return [(f"all {len(combos)} settings of {', '.join(keys)}", np.ones(table.n, bool))]
+    out = []
+    for combo in combos:
+        mask = np.ones(table.n, bool)
+        for k, v in zip(keys, combo):
+            mask &= table[k] == v
+        out.append((", ".join(f"{_short(k)} = {_fmt(v)}" for k, v in zip(keys, combo)), mask))
+    return out
+
+
+def _short(name):
+    return {POLE: "p", STEP: "h", "mass_ratio": "M/M0"}.get(name, name)
+
+
+def _fmt(v):
+    return f"{v:g}" if isinstance(v, float) else str(v)
+
+
+def _window(spec, table):
+    """The metrics window [s] (the spec's, else sweep.json's file text beside the table)."""
+    for obj in (spec, getattr(spec, "metrics", None)):
+        w = getattr(obj, "window", None) if obj is not None else None
+        if isinstance(w, (int, float)):
+            return float(w)
+    if table.path is not None and (table.path.parent / "sweep.json").is_file():
+        import tomllib
+        try:
+            info = json.loads((table.path.parent / "sweep.json").read_text())
+            text = info.get("file_text") or info.get("text") or info.get("sweep_file_text") or ""
+            w = tomllib.loads(text).get("metrics", {}).get("window")
+            return float(w) if w is not None else None
+        except (ValueError, AttributeError, tomllib.TOMLDecodeError):
+            return None
+    return None
+
+
+def _bound_plot(table, xname, path, window, fits_out, log_x=True):
+    plt = _pyplot()
+    fig, ax = plt.subplots(figsize=(9.5, 5.0))
+    x = table[xname]
+    groups = _groups(table, _others(table, [xname]))
+    colors = plt.get_cmap("tab10")
+    status = table["status"]
+    ymax = 0.0
+    for g, (glabel, mask) in enumerate(groups):
+        col = colors(g % 10)
+        for metric, mlabel, style in BOUNDS:
+            if metric not in table:
+                continue
+            y = table[metric]
+            keep = mask & np.isin(status, STAYED) & np.isfinite(y) & (y > 0)
+            order = np.argsort(x[keep])
+            if not keep.any():
+                continue
+            ymax = max(ymax, float(y[keep].max()))
+            fit = fit_power_law(x[keep & (status == "bounded")], y[keep & (status == "bounded")])
+            text = f"{mlabel}" + (f" ({glabel})" if glabel else "")
+            if fit:
+                se = "" if not np.isfinite(fit["stderr"]) else f" ± {fit['stderr']:.2f}"
+                text += f": fit $\\propto$ {xname_symbol(xname)}$^{{{fit['exponent']:.2f}{se}}}$ " \
+                        f"({fit['n']} bounded runs)"
+                fits_out.append({"x": xname, "metric": metric, "group": glabel, **fit})
+            ax.plot(x[keep][order], y[keep][order], style, color=col, ms=5, lw=1.3,
+                    alpha=0.9 if metric == "max_y_last" else 0.6, label=text)
+            if fit and log_x:
+                xf = np.geomspace(x[keep].min(), x[keep].max(), 50)
+                ax.plot(xf, fit["C"] * xf ** fit["exponent"], ":", color=col, lw=1.0)
+        conv = mask & (status == "converged")
+        if conv.any():
+            ax.scatter(x[conv], table["max_y_last"][conv], facecolor="none", edgecolor=col,
+                       s=70, zorder=5, label="converged (not in the fit)" if g == 0 else None)
+    bad = np.isin(status, ("diverged", "error"))
+    if bad.any():
+        top = 2.0 * ymax if ymax > 0 else 1.0
+        for st in ("diverged", "error"):
+            m = status == st
+            if m.any():
+                c, mk = STYLE[st]
+                ax.scatter(x[m], np.full(m.sum(), top), marker=mk, color=c, s=60, zorder=6,
+                           label=f"{st} ({m.sum()} runs, drawn at the top)")
+    _scale(ax.xaxis, ax.set_xscale, table.values(xname), log_x)
+    ax.set_yscale("log")
+    ax.set_xlabel(label(xname))
+    w = f"{window:g} s" if window else "window"
+    ax.set_ylabel(f"max over the last {w} [m]")
+    ax.grid(True, which="both", alpha=0.3)
+    ax.set_title(f"ultimate bound against {_short(xname)} ({table.n} runs)")
+    ax.legend(loc="upper left", bbox_to_anchor=(1.02, 1.0), fontsize=7.5, borderaxespad=0.0)
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+    return path
+
+
+def xname_symbol(name):
+    return {POLE: "$p$", "mass_ratio": "$(M/M_0)$"}.get(name, name).replace("$", "")
+
+
+def _edges(v, log):
+    v = np.asarray(v, float)
+    if len(v) == 1:
+        return np.array([v[0] * 0.8, v[0] * 1.25]) if log else np.array([v[0] - 0.5, v[0] + 0.5])
+    w = np.log(v) if log else v
+    mid = (w[1:] + w[:-1]) / 2.0
+    e = np.concatenate([[w[0] - (mid[0] - w[0])], mid, [w[-1] + (w[-1] - mid[-1])]])
+    return np.exp(e) if log else e
+
+
+def _status_panel(ax, table, xname, yname, title, along):
+    """Status of each run at (x, y): the grid's cells coloured (worst status of the runs in a
+    cell), the boundary drawn between neighbouring cells of which one stayed bounded and the
+    other did not; returns the boundary along the axis `along` (one row per value of the
+    other axis: :func:`boundary`)."""
+    from matplotlib.colors import ListedColormap
+    x, y, status = table[xname], table[yname], table["status"]
+    xs, ys = table.values(xname), table.values(yname)
+    lx, ly = _log_axis(xs), _log_axis(ys)
+    rank = {s: k for k, s in enumerate(STATUSES)}
+    Z = np.full((len(ys), len(xs)), np.nan)
+    for i, yv in enumerate(ys):
+        for j, xv in enumerate(xs):
+            m = (x == xv) & (y == yv)
+            if m.any():
+                Z[i, j] = max(rank.get(s, 3) for s in status[m])
+    cmap = ListedColormap([STYLE[s][0] for s in STATUSES])
+    xe, ye = _edges(xs, lx), _edges(ys, ly)
+    ax.pcolormesh(xe, ye, np.ma.masked_invalid(Z), cmap=cmap, vmin=-0.5, vmax=3.5, alpha=0.35,
+                  shading="flat")
+    for st in STATUSES:
+        m = status == st
+        if m.any():
+            c, mk = STYLE[st]
+            ax.scatter(x[m], y[m], color=c, marker=mk, s=28, edgecolor="k", linewidths=0.4,
+                       label=f"{st} ({m.sum()})", zorder=4)
+    # a cell stayed if its worst run did; error cells (rank 3) and empty ones draw no edge
+    good = np.where(np.isnan(Z) | (Z == 3), np.nan, (Z <= 1).astype(float))
+    drawn = False
+    for i in range(len(ys)):
+        for j in range(len(xs)):
+            for di, dj in ((0, 1), (1, 0)):
+                if i + di < len(ys) and j + dj < len(xs):
+                    a, b = good[i, j], good[i + di, j + dj]
+                    if np.isfinite(a) and np.isfinite(b) and a != b:
+                        if dj:
+                            ax.plot([xe[j + 1]] * 2, [ye[i], ye[i + 1]], color="k", lw=2.2, zorder=5)
+                        else:
+                            ax.plot([xe[j], xe[j + 1]], [ye[i + 1]] * 2, color="k", lw=2.2, zorder=5)
+                        drawn = True
+    if drawn:
+        ax.plot([], [], color="k", lw=2.2, label="boundary: stayed bounded | diverged")
+    ok = np.isin(status, STAYED)
+    keep = status != "error"
+    rows = (boundary(x[keep], y[keep], ok[keep]) if along == "x"
+            else boundary(y[keep], x[keep], ok[keep]))
+    _scale(ax.xaxis, ax.set_xscale, xs, lx)
+    _scale(ax.yaxis, ax.set_yscale, ys, ly)
+    ax.set_xlabel(label(xname))
+    ax.set_ylabel(label(yname))
+    ax.set_title(title, fontsize=10)
+    return rows
+
+
+def _scale(axis, set_scale, values, log):
+    """Log or linear; few values: a tick at each, written plainly (no 3 x 10^0)."""
+    from matplotlib.ticker import FixedLocator, FuncFormatter, NullLocator
+    if log:
+        set_scale("log")
+    if len(values) <= 12 and all(isinstance(v, float) for v in values):
+        axis.set_major_locator(FixedLocator(values))
+        axis.set_major_formatter(FuncFormatter(lambda v, _: f"{v:g}"))
+        axis.set_minor_locator(NullLocator())
+
+
+def _mid(a, b, log):
+    return math.sqrt(a * b) if log and a > 0 and b > 0 else (a + b) / 2.0
+
+
+def _status_map(table, xname, yname, path, title, boundaries_out, along="x", panel_axis=None):
+    plt = _pyplot()
+    panels = [("", np.ones(table.n, bool))]
+    if panel_axis:
+        panels = _groups(table, [panel_axis], most=6)
+    else:
+        rest = _others(table, [xname, yname])
+        if rest:
+            title += f" (a cell: the worst over {', '.join(rest)})"
+    n = len(panels)
+    fig, axes = plt.subplots(1, n, figsize=(5.2 * n + 2.6, 4.8), squeeze=False,
+                             sharex=True, sharey=True)
+    for ax, (plabel, mask) in zip(axes[0], panels):
+        rows = _status_panel(ax, table.select(mask), xname, yname, plabel or title, along)
+        across, per = (xname, yname) if along == "x" else (yname, xname)
+        boundaries_out.append({"along": across, "per": per, "panel": plabel,
+                               "rows": [{per: r["y"], "transitions": [list(t) for t in r["transitions"]]}
+                                        for r in rows]})
+    handles, labels = [], []
+    for ax in axes[0]:
+        for h, lab in zip(*ax.get_legend_handles_labels()):
+            key = lab.split(" (")[0]
+            if key not in [lb.split(" (")[0] for lb in labels]:
+                handles.append(h)
+                labels.append(lab if n == 1 else key)
+    room = 2.6 / fig.get_figwidth()          # the legend's share of the width, at the right
+    fig.legend(handles, labels, loc="upper left", bbox_to_anchor=(1.0 - room, 0.9), fontsize=8)
+    if n > 1:
+        fig.suptitle(title, fontsize=11)
+    fig.tight_layout(rect=(0, 0, 1.0 - room, 1))
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+    return path
+
+
+def _monte_carlo(table, names, path, window, stats_out):
+    plt = _pyplot()
+    status = table["status"]
+    y = table["max_y_last"]
+    ok = np.isin(status, STAYED) & np.isfinite(y) & (y > 0)
+    names = names[:6]
+    fig, axes = plt.subplots(1, 1 + len(names), figsize=(4.0 * (1 + len(names)), 4.2), squeeze=False)
+    ax = axes[0][0]
+    if ok.any():
+        bins = np.geomspace(y[ok].min(), y[ok].max() * 1.0001, 30) if y[ok].max() > y[ok].min() else 10
+        ax.hist(y[ok], bins=bins, color="tab:blue", alpha=0.7)
+        if isinstance(bins, np.ndarray):
+            ax.set_xscale("log")
+        q = np.percentile(y[ok], [50, 95, 100])
+        for v, ls in zip(q, ("-", "--", ":")):
+            ax.axvline(v, color="k", ls=ls, lw=1.0)
+        stats_out.update({"median": float(q[0]), "p95": float(q[1]), "max": float(q[2])})
+    counts = {s: int(np.count_nonzero(status == s)) for s in STATUSES}
+    stats_out.update({"runs": table.n, "counts": counts})
+    w = f"{window:g} s" if window else "window"
+    ax.set_xlabel(fr"max $\|y\|$ over the last {w} [m]")
+    ax.set_ylabel("runs")
+    ax.set_title("; ".join(f"{k} {v}" for k, v in counts.items() if v) +
+                 "\n(median -, 95 % --, max :)", fontsize=9)
+    for a, name in zip(axes[0][1:], names):
+        for st in STATUSES:
+            m = (status == st) & np.isfinite(y)
+            if m.any():
+                c, mk = STYLE[st]
+                a.scatter(table[name][m], np.where(y[m] > 0, y[m], np.nan), color=c, marker=mk,
+                          s=10, alpha=0.6, label=st)
+        a.set_yscale("log")
+        a.set_xlabel(label(name))
+        a.set_ylabel(r"max $\|y\|$ [m]")
+        a.grid(True, which="both", alpha=0.3)
+        a.legend(fontsize=7)
+    fig.suptitle(f"Monte Carlo: {table.n} runs", fontsize=11)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
+
+
+# ----------------------------------------------------------------------- the entry
+def write_maps(table, out_dir, spec=None) -> list[Path]:
+    """Write the maps the table's swept axes allow into out_dir; returns their paths
+    (maps.json last: the fits, boundaries and Monte-Carlo figures).  table: a Table, a
+    result file, or a sweep's folder; spec: the parsed sweep file (for the axes' kinds and
+    the metrics window), optional."""
+    if not isinstance(table, Table):
+        table = read_table(table)
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    if table.n == 0:
+        return []
+    r = roles(table, spec)
+    window = _window(spec, table)
+    info = {"table": table.where, "runs": table.n, "window_s": window, "roles": r,
+            "fits": [], "boundaries": [], "monte_carlo": {}}
+    paths = []
+
+    def multi(name):
+        return name in r and len(table.values(r[name])) > 1
+
+    starts = multi("attitude") or multi("offset")   # bounds over starts: the ROA map says it
+    if multi("pole") and not starts:
+        paths.append(_bound_plot(table, r["pole"], out / "pole_bound.png", window, info["fits"]))
+    if multi("mass_ratio") and not starts:
+        paths.append(_bound_plot(table, r["mass_ratio"], out / "mass_ratio_bound.png", window,
+                                 info["fits"], log_x=_log_axis(table.values(r["mass_ratio"]))))
+    if multi("pole") and multi("step"):
+        paths.append(_status_map(table, r["pole"], r["step"], out / "divergence_pole_step.png",
+                                 "status in (p, h)", info["boundaries"]))
+    if multi("mass_ratio") and multi("pole"):
+        paths.append(_status_map(table, r["mass_ratio"], r["pole"], out / "divergence_mass_pole.png",
+                                 "status in (mass ratio, p)", info["boundaries"]))
+    if multi("attitude") and multi("offset"):
+        panel = r["pole"] if multi("pole") and len(table.values(r["pole"])) <= 6 else None
+        paths.append(_status_map(table, r["attitude"], r["offset"], out / "region_of_attraction.png",
+                                 "region of attraction: which starts stay bounded",
+                                 info["boundaries"], along="y", panel_axis=panel))
+    if r["random"]:
+        paths.append(_monte_carlo(table, r["random"], out / "monte_carlo.png", window,
+                                  info["monte_carlo"]))
+    (out / "maps.json").write_text(json.dumps(info, indent=2, default=_json) + "\n")
+    paths.append(out / "maps.json")
+    return paths
+
+
+def _json(v):
+    if isinstance(v, (np.floating, np.integer)):
+        return v.item()
+    raise TypeError(type(v))
+
