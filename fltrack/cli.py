@@ -1,4 +1,4 @@
-"""Command line: ``fltrack init | build | run | convergence | verify | linearize | formation | pack |
+"""Command line: ``fltrack init | build | run | convergence | verify | linearize | maps | formation | pack |
 container | refs | check | systems | docs | validate``."""
 import argparse
 import json
@@ -301,6 +301,21 @@ def cmd_linearize(args):
     print("\n".join(report_lines(lin, full_matrix=args.full)))
     if args.out:
         print(f"wrote {write(lin, args.out)}")
+    return 0
+
+
+def cmd_maps(args):
+    from .studies.sweep.maps import MapError, write_maps
+    src = Path(args.dir)
+    out = Path(args.out) if args.out else (src if src.is_dir() else src.parent)
+    try:
+        paths = write_maps(src, out)
+    except MapError as exc:
+        raise MasterError(str(exc)) from None
+    if not paths:
+        _say(f"{src}: the table has no run yet: no map written")
+    for path in paths:
+        _say(f"  wrote {path}")
     return 0
 
 
@@ -638,6 +653,15 @@ def main(argv=None):
     p.add_argument("--full", action="store_true", help="print all of A (default: the vehicle loop)")
     p.add_argument("--out", help="write A (and more) to a .npz or a .csv file")
     p.set_defaults(func=cmd_linearize)
+
+    p = sub.add_parser("maps", help="redraw a sweep's maps (bound against p and mass ratio, "
+                                    "divergence boundaries, region of attraction) from its "
+                                    "result table")
+    p.add_argument("dir", help="the sweep's folder (its runs.parquet, else runs.csv) or a "
+                               "result table file")
+    p.add_argument("--out", help="the folder for the PNGs and maps.json (default: the table's "
+                                 "folder)")
+    p.set_defaults(func=cmd_maps)
 
     p = sub.add_parser("pack", help="write a scenario as a self-contained .ssp (FMUs inside)")
     p.add_argument("scenario", help="scenario name under scenarios/ (case_iii) or a .toml path")

@@ -477,12 +477,32 @@ def _status_map(table, xname, yname, path, title, boundaries_out, along="x", pan
     return path
 
 
+def _most_telling(table, names, ok):
+    """The random axes ordered by |correlation| of log(bound) with them (the bounded runs),
+    the strongest first; stats: each axis's correlation."""
+    def corr(name):
+        x, y = table[name][ok], np.log(table["max_y_last"][ok])
+        if len(x) < 3 or np.ptp(x) == 0 or np.ptp(y) == 0:
+            return 0.0
+        return float(np.corrcoef(x, y)[0, 1])
+    return sorted(names, key=lambda n: -abs(corr(n)))
+
+
+def _correlations(table, names, ok):
+    out = {}
+    for n in names:
+        x, y = table[n][ok], np.log(table["max_y_last"][ok])
+        out[n] = float(np.corrcoef(x, y)[0, 1]) if len(x) > 2 and np.ptp(x) and np.ptp(y) else None
+    return out
+
+
 def _monte_carlo(table, names, path, window, stats_out):
     plt = _pyplot()
     status = table["status"]
     y = table["max_y_last"]
     ok = np.isin(status, STAYED) & np.isfinite(y) & (y > 0)
-    names = names[:6]
+    names_all = list(names)
+    names = _most_telling(table, names, ok)[:5]
     fig, axes = plt.subplots(1, 1 + len(names), figsize=(4.0 * (1 + len(names)), 4.2), squeeze=False)
     ax = axes[0][0]
     if ok.any():
@@ -495,7 +515,8 @@ def _monte_carlo(table, names, path, window, stats_out):
             ax.axvline(v, color="k", ls=ls, lw=1.0)
         stats_out.update({"median": float(q[0]), "p95": float(q[1]), "max": float(q[2])})
     counts = {s: int(np.count_nonzero(status == s)) for s in STATUSES}
-    stats_out.update({"runs": table.n, "counts": counts})
+    stats_out.update({"runs": table.n, "counts": counts,
+                      "correlation_log_bound": _correlations(table, names_all, ok)})
     w = f"{window:g} s" if window else "window"
     ax.set_xlabel(fr"max $\|y\|$ over the last {w} [m]")
     ax.set_ylabel("runs")

@@ -1,0 +1,134 @@
+"""Theorem 1 through the sweep engine (fltrack.studies.sweep.run_sweep) and the real
+compiled FMUs, on small grids; the maps' fit (fltrack.studies.sweep.maps) reads the tables.
+
+The yardsticks (fltrack.studies.sweep.theory, docs/robustness.md):
+
+* pure mass mismatch mu = M0/M: the steady output error is the frequency response
+  Y = s F / P_mu(s) of the linear error dynamics at the reference's w = 1 rad/s, with
+  P_mu(s) = s^5 + a4 s^4 + a3 s^3 + mu (a2 s^2 + a1 s + a0) and (s + p)^5: 10.78, 5.43,
+  3.15 m for p = 4, 5, 6 at M = 2 M0 (falling as p^-3 for p >> w);
+* no uncertainty: the loop is exact, the error is the co-simulation's, first order in h
+  (docs/convergence.md: fitted order 1.00 +/- 0.01);
+* a constant Delta_chi is a constant on the right-hand side of the error dynamics: the
+  integral state absorbs it (a0 int y = a3 Delta_chi) and y is left at the O(h) level.
+  Without the integral (a0 = 0) it would leave y = a3 Delta_chi / a1 = 2 Delta_chi / p^2
+  (0.16 m for Delta_chi = 2 m/s^2 at p = 5)."""
+import math
+import textwrap
+
+import numpy as np
+import pytest
+
+from fltrack.studies.sweep import run_sweep
+from fltrack.studies.sweep.maps import fit_power_law, read_table
+from fltrack.studies.sweep.theory import mass_mismatch_bound
+
+POLES = (4.0, 5.0, 6.0)
+
+
+def _sweep(tmp_path_factory, name, body):
+    folder = tmp_path_factory.mktemp(name)
+    path = folder / f"{name}.toml"
+    path.write_text(textwrap.dedent(body))
+    run_sweep(path, folder / "out", workers=2)
+    table = read_table(folder / "out")
+    assert table.n > 0 and set(table["status"]) <= {"converged", "bounded"}, \
+        list(zip(table["status"], table["reason"]))
+    return table
+
+
+@pytest.fixture(scope="module")
+def mismatch(compiled_fmus, tmp_path_factory):
+    """Case (iii) (M = 2 M0, I = 2 I0, Delta_chi, Delta_T), p = 4, 5, 6 at h = 10 and 5 ms."""
+    return _sweep(tmp_path_factory, "mismatch", """
+        scenario = "case_iii"
+        set = "compiled"
+        [[axis]]
+        name = "experiment.step"
+        values = [0.01, 0.005]
+        [[axis]]
+        name = "controller.pole"
+        values = [4.0, 5.0, 6.0]
+        [metrics]
+        bounded = 1000.0
+        """)
+
+
+@pytest.fixture(scope="module")
+def nominal(compiled_fmus, tmp_path_factory):
+    """Case (i) (nominal masses), Delta_chi = 0 or 2 m/s^2 along x, p = 4, 5, 6, h = 10 and 5 ms."""
+    return _sweep(tmp_path_factory, "nominal", """
+        scenario = "case_i"
+        set = "compiled"
+        [[axis]]
+        name = "plant.dist_accel_world[1]"
+        values = [0.0, 2.0]
+        [[axis]]
+        name = "experiment.step"
+        values = [0.01, 0.005]
+        [[axis]]
+        name = "controller.pole"
+        values = [4.0, 5.0, 6.0]
+        """)
+
+
+def _bound(table, metric="max_y_last", **where):
+    m = np.ones(table.n, bool)
+    for k, v in where.items():
+        m &= table[{"h": "experiment.step", "p": "controller.pole",
+                    "wind": "plant.dist_accel_world[1]"}[k]] == v
+    assert m.sum() == 1, where
+    return float(table[metric][m][0])
+
+
+def test_bound_shrinks_as_the_pole_rises(mismatch):
+    """Fixed mismatch (case iii), h = 10 ms: max ||y|| over the last 10 s falls strictly
+    with p, each within 10 % of the pure-mass prediction (inertia mismatch and Delta_T add
+    2-5 %: test_robustness.py), and by more than 3x from p = 4 to 6 (predicted 3.42x)."""
+    b = [_bound(mismatch, h=0.01, p=p) for p in POLES]
+    for p, v in zip(POLES, b):
+        assert v == pytest.approx(mass_mismatch_bound(p, 2.0), rel=0.10), (p, v)
+    assert b[0] > b[1] > b[2] and b[0] > 3.0 * b[2]
+
+
+def test_zero_uncertainty_gives_the_o_h_level(nominal):
+    """No mismatch, no disturbance: the error is the co-simulation's, first order in h, so
+    halving h halves the bound: ratio 2 within 10 % (the O(h^2) remainder; measured
+    1.96-1.98).  Its size: at most 0.25 h (measured 0.195 h at p = 4, 0.105 h at p = 5)."""
+    for p in POLES:
+        b1, b2 = _bound(nominal, wind=0.0, h=0.01, p=p), _bound(nominal, wind=0.0, h=0.005, p=p)
+        assert b1 / b2 == pytest.approx(2.0, rel=0.10), (p, b1, b2)
+        assert b1 <= 0.25 * 0.01 and b2 <= 0.25 * 0.005
+        assert set(nominal["status"]) == {"converged"}
+
+
+def test_constant_wind_alone_is_rejected(nominal):
+    """Delta_chi = 2 m/s^2, nominal masses: the bound stays at the O(h) level (<= 0.25 h,
+    halving with h as above) and differs from the undisturbed one by O(h) only (<= 0.01 h;
+    measured 0.005 h) -- not the 2 Delta_chi / p^2 a loop without the integral would keep
+    (0.25, 0.16, 0.11 m at p = 4, 5, 6: more than 50x the measured bounds, which are
+    2.0e-3, 1.1e-3, 6.5e-4 m at h = 10 ms)."""
+    for p in POLES:
+        for h in (0.01, 0.005):
+            b, b0 = _bound(nominal, wind=2.0, h=h, p=p), _bound(nominal, wind=0.0, h=h, p=p)
+            assert b <= 0.25 * h and abs(b - b0) <= 0.01 * h, (p, h, b, b0)
+            assert b < (2.0 * 2.0 / p ** 2) / 50.0
+        assert _bound(nominal, wind=2.0, h=0.01, p=p) / _bound(nominal, wind=2.0, h=0.005, p=p) \
+            == pytest.approx(2.0, rel=0.10)
+
+
+def test_fitted_exponent_is_stable_under_step_halving(mismatch):
+    """The exponent k of bound ~ p^k fitted over p = 4, 5, 6 changes by less than 0.04 when h
+    halves.  Why 0.04: each bound moves with h by at most the co-simulation's deviation,
+    C h with C = 2.44 m/s (docs/convergence.md, case iii), i.e. a relative 0.21, 0.44,
+    0.77 % at h = 10 ms; the least-squares slope on x = ln p weighs them by
+    |x_i - mean| / Sxx = 2.50, 0.20, 2.41, so k moves by at most 0.025 at h and 0.012 at
+    h/2: 0.037 in all.  Both fits are steeper than the p^-3 limit (linear theory over
+    p = 4..6: -3.03; measured -3.15 to -3.20)."""
+    fits = {}
+    for h in (0.01, 0.005):
+        m = mismatch["experiment.step"] == h
+        fits[h] = fit_power_law(mismatch["controller.pole"][m], mismatch["max_y_last"][m])
+        assert fits[h]["n"] == 3 and -3.4 < fits[h]["exponent"] < -3.0, fits[h]
+    assert abs(fits[0.01]["exponent"] - fits[0.005]["exponent"]) < 0.04, fits
+    assert math.isfinite(fits[0.01]["stderr"])
