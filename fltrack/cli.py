@@ -1,5 +1,5 @@
-"""Command line: ``fltrack init | build | run | convergence | verify | linearize | formation | pack |
-container | refs | check | systems | docs | validate``."""
+"""Command line: ``fltrack init | build | run | sweep | convergence | verify | linearize | formation |
+pack | container | refs | check | systems | docs | validate``."""
 import argparse
 import json
 import os
@@ -194,6 +194,16 @@ def cmd_run(args):
                 "max_agent_norm_y_last_10s", "min_distance", "min_distance_after_5s"):
         if info.get(key) is not None:
             _say(f"  {key} = {info[key]:.6g}")
+    return 0
+
+
+def cmd_sweep(args):
+    from .studies.sweep import run_sweep
+    info = run_sweep(args.sweepfile, args.out, scheduler=args.scheduler, workers=args.workers,
+                     fmt=args.format, force=args.force)
+    counts = ", ".join(f"{n} {s}" for s, n in info["counts"].items())
+    _say(f"  wrote {Path(args.out) / 'runs.csv'} ({info['rows']} runs: {counts})"
+         + (f" and {Path(args.out) / 'runs.parquet'}" if args.format == "parquet" else ""))
     return 0
 
 
@@ -560,6 +570,25 @@ def main(argv=None):
     p.add_argument("--force", **force)
     p.set_defaults(func=cmd_run)
 
+    p = sub.add_parser("sweep", help="run a sweep file (grids and Monte-Carlo samples of a "
+                                     "scenario's parameters) on Dask; writes runs.csv, resumes")
+    p.add_argument("sweepfile", help="the sweep file (.toml; docs/robustness.md, 'Sweep files')")
+    p.add_argument("--out", required=True,
+                   help="output folder: runs.csv, sweep.json (runs.parquet); the same command "
+                        "on it again resumes")
+    p.add_argument("--scheduler", metavar="ADDRESS",
+                   help="an existing Dask scheduler (tcp://host:8786) instead of a "
+                        "LocalCluster on this machine")
+    p.add_argument("--workers", type=int,
+                   help="LocalCluster: number of process workers (default: the CPU count)")
+    p.add_argument("--format", choices=("csv", "parquet"), default="csv",
+                   help="parquet: also runs.parquet (pyarrow), written at the end and on any "
+                        "stop")
+    p.add_argument("--force", action="store_true",
+                   help="replace the results of another sweep in --out (without it they are "
+                        "an error; the same sweep resumes)")
+    p.set_defaults(func=cmd_sweep)
+
     p = sub.add_parser("formation", help="generate the SSP system of an N-agent formation")
     p.add_argument("--n", type=int, default=7, help="number of agents (the first is the leader)")
     p.add_argument("--radius", type=float, default=10.0, help="polygon radius [m]")
@@ -689,7 +718,8 @@ def main(argv=None):
     from .master.interrupts import Interrupted, deferred, pending
     # the commands that run simulations defer SIGINT/SIGTERM to their next communication
     # point (fltrack.master.interrupts); the others keep Python's default
-    scope = deferred() if args.command in ("run", "verify", "convergence") else nullcontext()
+    scope = (deferred() if args.command in ("run", "sweep", "verify", "convergence")
+             else nullcontext())
     try:
         with scope:
             rc = args.func(args)

@@ -75,6 +75,11 @@ class CoSimulation:
     ``isolation.DEFAULT_CALL_TIMEOUT``; also per component).
     allow_external: component sources outside the system file's folder (True: anywhere, or
     a list of further folders; :func:`fltrack.ssp.read_system`).
+    keep_loaded: after a run, reset the FMUs (fmi2Reset / fmi3Reset) instead of freeing
+    them, so that the next run (after :meth:`set_parameters`) reuses the loaded libraries
+    and instances (a sweep's worker); a reset that fails, an interrupted run or an
+    instance kind without reset (isolated, model exchange) frees them as usual, and the
+    next run loads them again.  :meth:`close` frees them.
     """
 
     def __init__(self, system, parameter_sets: Iterable[dict] = (), record: Iterable[str] = (),
@@ -82,7 +87,8 @@ class CoSimulation:
                  no_feedthrough: Iterable[str] = (), feedthrough: str = "declared",
                  measure_feedthrough: bool = False, loop_options: LoopOptions | None = None,
                  component_options: dict | None = None, isolate: bool | Iterable[str] = False,
-                 call_timeout: float | None = None, allow_external=False):
+                 call_timeout: float | None = None, allow_external=False,
+                 keep_loaded: bool = False):
         t0 = _time.perf_counter()
         if feedthrough not in FEEDTHROUGH:
             raise MasterError(f"feedthrough must be one of {', '.join(FEEDTHROUGH)}, not "
@@ -129,10 +135,23 @@ class CoSimulation:
                                       "no FMU to isolate", component=name)
                 self.isolated[name] = iso
         record = default_record(self.system, self.infos, record_defaults) + list(record)
+        self._checks = (record, list(no_feedthrough))
         self.coupling = check_coupling(self.system, self.infos, params, record, no_feedthrough)
         self.load_time = _time.perf_counter() - t0
+        self.keep_loaded = keep_loaded
         self._loaded = False
+        self._instantiated = False
         self._plan = None
+
+    def set_parameters(self, parameter_sets: Iterable[dict] = ()):
+        """New parameter sets for the next run (applied after the SSD's bindings, as in the
+        constructor), checked the same way; the loaded FMUs stay (see keep_loaded)."""
+        _, params = read_with_parameters(self.system, parameter_sets)
+        self.coupling = check_coupling(self.system, self.infos, params, *self._checks)
+
+    def close(self):
+        """Free the FMUs (a keep_loaded master keeps them between runs)."""
+        self._close()
 
     def _kind(self, name, info, opts):
         """How a component is stepped: ("cs2" | "cs3" | "me" | "core", SolverOptions or None).
@@ -228,7 +247,8 @@ class CoSimulation:
                 rows = self._rows
                 last_written = self._last_written
             finally:
-                self._close()
+                if not (self.keep_loaded and self._reset(error)):
+                    self._close()
         wall = _time.perf_counter() - wall0
         stats = dict(self._stats or {})
         if self._plan is not None and self._plan.loops:
@@ -246,8 +266,10 @@ class CoSimulation:
         self._rows, self._last_written, self._steps_done = 0, None, 0
         t0, h = ex.start, ex.step
         by_name = self.instances
-        for n in cp.order:
-            by_name[n].instantiate()
+        if not self._instantiated:
+            for n in cp.order:
+                by_name[n].instantiate()
+            self._instantiated = True
         for n in cp.order:
             c = by_name[n]
             c.setup(t0, ex.stop)
@@ -518,7 +540,23 @@ class CoSimulation:
                                   f"(t = {t:.6g} s)", component=name, time=t,
                                   log=self.logger.messages(name))
 
+    def _reset(self, error) -> bool:
+        """Reset every instance for the next run (keep_loaded); False if that is not possible
+        (then the caller frees them)."""
+        from .interrupts import Interrupted
+        if (not self._instantiated or isinstance(error, Interrupted)
+                or not all(hasattr(i, "reset") for i in self.instances.values())):
+            return False
+        try:
+            for inst in self.instances.values():
+                inst.reset()
+        except Exception:
+            return False
+        self.logger.clear()
+        return True
+
     def _close(self):
+        self._instantiated = False
         for inst in self.instances.values():
             try:
                 inst.close()

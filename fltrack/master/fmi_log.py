@@ -105,6 +105,11 @@ class FmiLogger:
         if self.echo:
             print(f"[{name}] {label}: {text}")
 
+    def clear(self):
+        """Forget every message (an instance reset for another run)."""
+        self._messages = {}
+        self.errors = 0
+
     def mark(self):
         return (self.errors, {k: len(v) for k, v in self._messages.items()})
 

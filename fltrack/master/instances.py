@@ -173,6 +173,12 @@ class FmuInstance:
         if st > FMI_WARNING:
             self._check(st, "fmi2DoStep", t)
 
+    def reset(self):
+        """fmi2Terminate (its status is not needed: a failed run may end in error), then
+        fmi2Reset: the instance as after fmi2Instantiate (MasterError if that fails)."""
+        self._raw["fmi2Terminate"](self.component)
+        self._check(self._raw["fmi2Reset"](self.component), "fmi2Reset")
+
     def save_state(self):
         try:
             return self.fmu.getFMUstate()
@@ -354,6 +360,11 @@ class Fmu3Instance:
     def restore_state(self, state):
         self._check(self._raw["fmi3SetFMUState"](self.component, state), "fmi3SetFMUState")
 
+    def reset(self):
+        """fmi3Terminate, then fmi3Reset (see FmuInstance.reset)."""
+        self._raw["fmi3Terminate"](self.component)
+        self._check(self._raw["fmi3Reset"](self.component), "fmi3Reset")
+
     def free_state(self, state):
         self._raw["fmi3FreeFMUState"](self.component, ctypes.byref(state))
 
@@ -418,6 +429,11 @@ class CoreInstance:
 
     def instantiate(self):
         pass
+
+    def reset(self):
+        iface = self._iface
+        self._params = {n: iface.var(n).start for n in iface.parameters}
+        self._u = [iface.var(n).start for n in iface.inputs]
 
     def setup(self, start, stop):
         self._t = start

@@ -59,17 +59,23 @@ def write_error(path, exc: OSError, t=None, rows=None) -> WriteError:
 class RowWriter:
     """results.csv: the header, then one whole row per :meth:`row` (see the module)."""
 
-    def __init__(self, path, columns):
+    def __init__(self, path, columns, append=False):
+        """append: add rows to a file that ends on a whole row (its header written before:
+        a resumed sweep's table) instead of starting it anew."""
         self.path = Path(path)
         self.rows = 0
         self.size = 0
         self._buf = io.StringIO()
         self._csv = csv.writer(self._buf)
+        flags = os.O_WRONLY | os.O_CREAT | (os.O_APPEND if append else os.O_TRUNC)
         try:
-            self._fd = os.open(self.path, os.O_WRONLY | os.O_CREAT | os.O_TRUNC, 0o666)
+            self._fd = os.open(self.path, flags, 0o666)
         except OSError as exc:
             raise write_error(self.path, exc) from None
-        self._put(columns, None, header=True)
+        if append:
+            self.size = os.lseek(self._fd, 0, os.SEEK_END)
+        else:
+            self._put(columns, None, header=True)
 
     def _put(self, values, t, header=False):
         buf = self._buf
@@ -88,9 +94,9 @@ class RowWriter:
             raise write_error(self.path, exc, t, None if header else self.rows) from None
         self.size = os.lseek(self._fd, 0, os.SEEK_CUR)
 
-    def row(self, values):
-        """Write one row (values[0] is the time)."""
-        self._put(values, values[0])
+    def row(self, values, timed=True):
+        """Write one row (values[0] is the time, named in a write error unless not timed)."""
+        self._put(values, values[0] if timed else None)
         self.rows += 1
 
     def close(self):

@@ -1,0 +1,392 @@
+"""Running a sweep on Dask distributed: :func:`run_sweep` (``fltrack sweep``) and the
+per-worker runner :func:`run_one`.
+
+* **Where.**  A ``distributed.LocalCluster`` by default (process workers, one thread each:
+  pythonfmu FMUs hold the GIL; n_workers = ``workers`` or the CPU count), or the scheduler at
+  ``scheduler`` (``tcp://host:8786``: an existing ``dask scheduler`` with ``dask worker`` s,
+  each with fltrack and the FMUs installed at the same paths).  Nothing else distributes.
+* **FMU reuse.**  Each worker process keeps one loaded co-simulation per system (cache keyed
+  by the system file, the FMU set and the master options); between runs its FMUs are reset
+  (fmi2Reset / fmi3Reset: ``CoSimulation(keep_loaded=True)``) and given the next run's
+  parameters -- not unpacked and loaded again.  A run that leaves an FMU unable to reset
+  frees it and the next run loads it again.
+* **Rows.**  Only this process writes runs.csv: a row per finished run, as it arrives
+  (:mod:`.table`).  A run that fails is a row with its status and reason; the sweep goes
+  on.  A worker killed mid-run: Dask runs that run again elsewhere, and its row is written
+  once (one future, one result).  A lost scheduler: a named error, the rows kept, exit 1.
+* **Interrupts.**  SIGINT / SIGTERM (:mod:`fltrack.master.interrupts`) stop the
+  submitting; runs in flight are dropped (a resume redoes them), the cluster is closed,
+  sweep.json says ``interrupted``, exit 130 / 143.
+* **Resume.**  The same command on the same folder reads runs.csv (a torn last row is
+  cut off) and runs only the runs without a row (matched by index and key).  Another sweep
+  file on a folder with results is refused unless ``force``.
+"""
+import atexit
+import json
+import os
+import shutil
+import socket
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+from ...master import CoSimulation, MasterError
+from ...master.interrupts import Interrupted, deferred, pending
+from ...master.rows import Diverged
+from ..output import locked, refuse_if_in_use, write_text
+from ..results import Results, summary
+from .progress import SweepProgress
+from .spec import SweepError, load_sweep, run_scenario_of
+from .table import Table, finite, write_parquet
+
+FORMATS = ("csv", "parquet")
+
+
+class SchedulerLost(MasterError):
+    """The Dask scheduler went away during the sweep (rows kept; exit status 1)."""
+    exit_code = 1
+OUTPUTS = ("runs.csv", "runs.parquet", "sweep.json")
+
+
+# ----------------------------------------------------------------- the worker side
+
+_SIMS = {}        # this process's loaded co-simulations (see the module docstring)
+_TMP = []         # this process's folder for the runs' results.csv
+
+
+def _tmp_csv() -> Path:
+    if not _TMP:
+        _TMP.append(tempfile.mkdtemp(prefix="fltrack-sweep-"))
+        atexit.register(shutil.rmtree, _TMP[0], True)
+    return Path(_TMP[0]) / "results.csv"
+
+
+def _cache_key(scenario, fmu_set):
+    return (str(scenario.system), fmu_set, tuple(scenario.record),
+            repr(sorted(scenario.master_options().items())))
+
+
+def _simulation(scenario, fmu_set, reuse):
+    """The co-simulation of a run's scenario: this process's loaded one (reuse), or a new one."""
+    params = scenario.parameter_sets()
+    if not reuse:
+        return CoSimulation(scenario.system, params, scenario.record, **scenario.master_options())
+    key = _cache_key(scenario, fmu_set)
+    sim = _SIMS.get(key)
+    if sim is None:
+        sim = CoSimulation(scenario.system, params, scenario.record, keep_loaded=True,
+                           **scenario.master_options())
+        _SIMS[key] = sim
+    else:
+        sim.set_parameters(params)
+    return sim
+
+
+def drop_cache():
+    """Free this process's loaded FMUs (tests; a worker frees them at exit)."""
+    for sim in _SIMS.values():
+        sim.close()
+    _SIMS.clear()
+
+
+def _one_line(text: str) -> str:
+    return " ".join(str(text).split())
+
+
+def run_one(ctx: dict, run, reuse: bool = True, csv_path=None) -> dict:
+    """Run one run of a sweep in this process and return its row (column -> value).
+
+    ctx: scenario, fmu_set, window, converged, bounded (see :func:`context`); reuse: the
+    process's loaded FMUs (else loaded for this run and freed); csv_path: where the run's
+    results.csv goes (default: a scratch file of this process, overwritten by each run)."""
+    t0 = time.perf_counter()
+    row = {"run": run.index, "key": run.key, **run.values}
+    csv_path = Path(csv_path) if csv_path is not None else _tmp_csv()
+    result = None
+    try:
+        scenario = run_scenario_of(ctx["scenario"], run)
+        sim = _simulation(scenario, ctx["fmu_set"], reuse)
+        result = sim.run(scenario.experiment, csv_path)
+        error = result.error
+    except MasterError as exc:
+        error = exc
+    except Exception as exc:   # never a traceback for one run: its row says what happened
+        error = MasterError(f"internal error: {type(exc).__name__}: {exc}")
+        _SIMS.clear()          # whatever state that left is not reused
+    figures = {}
+    if result is not None and result.rows >= 1:
+        try:
+            figures = _figures(csv_path, ctx["window"])
+        except (KeyError, ValueError) as exc:
+            figures = {"note": f"figures not computed: {exc}"}
+    row.update({k: figures.get(k) for k in ("max_y_last", "max_track_last", "peak_thrust",
+                                             "peak_torque")})
+    row["t_end"] = result.time if result is not None and result.rows else None
+    row["status"], row["reason"] = classify(error, figures, ctx)
+    row["wall_s"] = round(time.perf_counter() - t0, 6)
+    row["worker"] = f"{socket.gethostname()}:{os.getpid()}"
+    return row
+
+
+def _figures(csv_path, window) -> dict:
+    """The headline figures of results.py over the run's last window."""
+    import warnings
+    from ..results import IncompleteRowWarning
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", IncompleteRowWarning)
+        s = summary(Results(csv_path), last=window)
+    out = {"max_y_last": s.get(f"max_norm_y_last_{window:g}s"),
+           "max_track_last": s.get(f"max_norm_oA_minus_or_last_{window:g}s"),
+           "peak_thrust": s.get("peak_thrust"), "peak_torque": s.get("peak_torque")}
+    return out
+
+
+def classify(error, figures, ctx):
+    """(status, reason) of a run: diverged for the master's divergence, a thrust that fell
+    below f_min (the loop lost the flip: the law's singularity), a non-finite figure or a
+    bound past ``bounded``; error for any other failure; else converged (max_y_last <=
+    ``converged``) or bounded."""
+    if error is not None:
+        text = _one_line(error)
+        if isinstance(error, Diverged):
+            return "diverged", text
+        # the controller's run-time errors (controller/core.py: THRUST_*; the compiled FMU
+        # logs the same text): the thrust reached zero, or its state is not finite
+        if "singular at f = 0" in text:
+            return "diverged", f"singularity (the thrust reached zero: the loop lost the flip): {text}"
+        if "is not finite" in text:
+            return "diverged", text
+        return "error", text
+    if "note" in figures:
+        return "error", figures["note"]
+    bad = [k for k in ("max_y_last", "max_track_last", "peak_thrust", "peak_torque")
+           if figures.get(k) is not None and not finite(figures[k])]
+    if bad:
+        return "diverged", f"{bad[0]} = {figures[bad[0]]!r} is not finite"
+    y = figures.get("max_y_last")
+    if y is None:
+        return "error", "the system records no target position (target_pos): no tracking bound"
+    if y <= ctx["converged"]:
+        return "converged", ""
+    if y <= ctx["bounded"]:
+        return "bounded", ""
+    return "diverged", f"max_y_last = {y:.6g} m > bounded = {ctx['bounded']:g} m"
+
+
+def context(sweep) -> dict:
+    """What a worker needs of the sweep besides the run (small: sent with every task)."""
+    return {"scenario": sweep.scenario, "fmu_set": sweep.fmu_set, "window": sweep.window,
+            "converged": sweep.converged, "bounded": sweep.bounded}
+
+
+# ----------------------------------------------------------------- the client side
+
+def _versions():
+    import platform
+    out = {"python": platform.python_version()}
+    for mod in ("fltrack", "fmpy", "numpy", "dask", "distributed", "pyarrow"):
+        try:
+            m = __import__(mod)
+            out[mod] = getattr(m, "__version__", "?")
+        except ImportError:
+            pass
+    return out
+
+
+def _check_folder(out, sweep, force):
+    """Refuse another sweep's results in out (unless force: then they are removed)."""
+    refuse_if_in_use(out)
+    meta = out / "sweep.json"
+    old = [out / n for n in OUTPUTS if (out / n).exists()]
+    if not old:
+        return
+    same = False
+    try:
+        same = json.loads(meta.read_text()).get("text") == sweep.text
+    except (OSError, ValueError):
+        pass
+    if same and not force:
+        return
+    if not force:
+        raise SweepError(f"{out} holds the results of another sweep ("
+                         f"{', '.join(p.name for p in old)}): pass --force to replace them, "
+                         "or --out another folder")
+    for p in old:
+        p.unlink()
+
+
+def _cluster(scheduler, workers):
+    try:
+        import dask  # noqa: F401
+        from distributed import Client, LocalCluster
+    except ImportError:
+        raise SweepError("fltrack sweep runs on Dask distributed: pip install "
+                         "'fltrack[sweep]'") from None
+    import logging
+    if scheduler:
+        try:
+            return Client(scheduler, timeout=30), None
+        except (OSError, TimeoutError) as exc:
+            raise MasterError(f"cannot reach the Dask scheduler at {scheduler}: {exc}") from None
+    n = workers or os.cpu_count() or 1
+    cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
+                           dashboard_address=None, silence_logs=logging.ERROR)
+    return Client(cluster), cluster
+
+
+def run_sweep(sweep_file, out_dir, *, scheduler=None, workers=None, fmt="csv", force=False,
+              log=None, progress_every: float = 10.0) -> dict:
+    """Run (or resume) the sweep of sweep_file into out_dir; returns the summary written to
+    sweep.json (status completed | interrupted | error, counts).  Bad input raises
+    SweepError before anything is written; a lost scheduler raises MasterError after the
+    rows are kept (exit 1); an interrupt raises Interrupted (exit 130 / 143)."""
+    log = log or (lambda line: print(line, file=sys.stderr))
+    if fmt not in FORMATS:
+        raise SweepError(f"--format must be one of {', '.join(FORMATS)}, not {fmt!r}")
+    if workers is not None and (not isinstance(workers, int) or workers < 1):
+        raise SweepError(f"--workers must be a whole number >= 1, not {workers!r}")
+    sweep = load_sweep(sweep_file)
+    if fmt == "parquet":
+        try:
+            import pyarrow  # noqa: F401
+        except ImportError:
+            raise SweepError("--format parquet needs pyarrow: pip install "
+                             "'fltrack[parquet]'") from None
+    out = Path(out_dir)
+    _check_folder(out, sweep, force)
+    with deferred(), locked(out, log):
+        return _run(sweep, out, scheduler, workers, fmt, log, progress_every)
+
+
+def _run(sweep, out, scheduler, workers, fmt, log, progress_every):
+    table = Table(out, sweep, resume=True)
+    total = len(sweep.runs)
+    todo = [r for r in sweep.runs if not table.finished(r)]
+    failed0 = sum(1 for r in table.done.values() if r["status"] in ("error", "diverged"))
+    info = {"sweep_file": str(sweep.path), "text": sweep.text, "scenario": sweep.scenario.name,
+            "set": sweep.fmu_set, "runs": total, "samples": sweep.samples, "seed": sweep.seed,
+            "window": sweep.window, "converged": sweep.converged, "bounded": sweep.bounded,
+            "versions": _versions(), "status": "running"}
+    meta = out / "sweep.json"
+
+    def save(**extra):
+        info.update(extra)
+        write_text(meta, json.dumps(info, indent=2) + "\n")
+
+    save()
+    if table.torn:
+        log(f"  note: {table.path} ended in a torn row (a sweep killed mid-write): removed")
+    if len(todo) < total:
+        log(f"  resuming: {total - len(todo)} of {total} runs already in {table.path}")
+    log(f"sweep {sweep.path.name}: scenario {sweep.scenario.name} ({sweep.fmu_set} FMUs), "
+        f"{total} runs, {len(todo)} to do")
+    progress = SweepProgress(total, total - len(todo), failed0, every=progress_every)
+    status, error = "completed", None
+    client = cluster = None
+    try:
+        if todo:
+            client, cluster = _cluster(scheduler, workers)
+            nw = len(client.scheduler_info(n_workers=-1).get("workers", {})) or 1
+            where = scheduler or f"LocalCluster, {nw} process worker(s), 1 thread each"
+            log(f"  on {where}")
+            _drive(client, sweep, todo, table, progress, 4 * max(nw, workers or 1))
+    except Interrupted as exc:
+        status, error = "interrupted", exc
+    except MasterError as exc:
+        status, error = "error", exc
+    finally:
+        table.close()
+        if client is not None:
+            _shutdown(client, cluster)
+        progress.finish()
+        if fmt == "parquet":
+            try:
+                write_parquet(table.path, out / "runs.parquet", sweep)
+            except MasterError as exc:
+                status, error = "error", error or exc
+        counts = _counts(table.path, sweep)
+        save(status=status, error=None if error is None else str(error), counts=counts,
+             rows=sum(counts.values()))
+    if error is not None:
+        raise error
+    return info
+
+
+def _counts(path, sweep):
+    from .table import STATUSES, columns_of, read_table
+    rows, _ = read_table(path, columns_of(sweep))
+    return {s: sum(1 for r in rows if r["status"] == s) for s in STATUSES}
+
+
+def _shutdown(client, cluster):
+    import contextlib
+    import io
+    import logging
+    # a closing cluster logs its workers' ends at WARNING/ERROR: not the user's concern
+    for name in ("distributed", "tornado"):
+        logging.getLogger(name).setLevel(logging.CRITICAL)
+    with contextlib.redirect_stderr(io.StringIO()):
+        try:
+            client.close(timeout=10)
+        except Exception:
+            pass
+        if cluster is not None:
+            try:
+                cluster.close(timeout=10)
+            except Exception:
+                pass
+
+
+def _drive(client, sweep, todo, table, progress, window):
+    """Submit the runs (at most window in flight), write each row as its run finishes; stop
+    on a signal (Interrupted) or a lost scheduler (MasterError)."""
+    from distributed import wait
+    ctx = context(sweep)
+    queue = list(reversed(todo))
+    inflight = {}
+    lost_since = None
+    while queue or inflight:
+        while queue and len(inflight) < window:
+            run = queue.pop()
+            fut = client.submit(run_one, ctx, run, pure=False, key=f"run-{run.index}-{run.key}")
+            inflight[fut] = run
+        if pending() is not None:
+            raise Interrupted(pending(), where=f": {table.written} run(s) finished in this "
+                                               f"session are in {table.path}")
+        try:
+            done, _ = wait(list(inflight), timeout=0.5, return_when="FIRST_COMPLETED")
+        except TimeoutError:
+            done = ()
+        for fut in done:
+            run = inflight.pop(fut)
+            if fut.status == "finished":
+                row = fut.result()
+            elif fut.status == "cancelled" or _scheduler_gone(client):
+                raise _lost(client, table)
+            else:
+                exc = fut.exception()
+                row = {"run": run.index, "key": run.key, **run.values, "status": "error",
+                       "reason": _one_line(f"{type(exc).__name__}: {exc}")}
+            table.add(row)
+            progress.update(row["status"] in ("error", "diverged"))
+        if not done:
+            if _scheduler_gone(client):
+                lost_since = lost_since or time.monotonic()
+                if time.monotonic() - lost_since > 5.0:
+                    raise _lost(client, table)
+            else:
+                lost_since = None
+
+
+def _scheduler_gone(client) -> bool:
+    return client.status in ("closed", "closing", "connecting", "failed")
+
+
+def _lost(client, table):
+    address = client.scheduler.address if client.scheduler else "?"
+    return SchedulerLost(f"lost the Dask scheduler ({address}, client status {client.status}): "
+                       f"the sweep stopped; the "
+                       f"{len(table.done) + table.written} finished run(s) are in {table.path}; "
+                       "run the same command again to resume")
+
