@@ -204,6 +204,11 @@ def cmd_sweep(args):
     counts = ", ".join(f"{n} {s}" for s, n in info["counts"].items())
     _say(f"  wrote {Path(args.out) / 'runs.csv'} ({info['rows']} runs: {counts})"
          + (f" and {Path(args.out) / 'runs.parquet'}" if args.format == "parquet" else ""))
+    from .studies.sweep import load_sweep
+    from .studies.sweep.maps import write_maps
+    maps = write_maps(args.out, args.out, spec=load_sweep(args.sweepfile))
+    if maps:   # the maps the swept axes allow (fltrack maps DIR redraws them)
+        _say(f"  maps: {', '.join(p.name for p in maps)}")
     return 0
 
 

@@ -38,7 +38,7 @@ STYLE = {"converged": ("tab:green", "o"), "bounded": ("tab:blue", "s"),
 POLE, STEP = "controller.pole", "experiment.step"
 #: axis labels of the derived and experiment axes (the others from the interface contract)
 LABELS = {POLE: "pole p of $(s + p)^5$ [1/s]", STEP: "communication step h [s]",
-          "mass_ratio": "mass ratio $M/M_0$ (plant.M, I, f0 scaled) [-]",
+          "mass_ratio": "mass ratio: scale of the scenario's M, I, f0 [-]",
           "experiment.algorithm": "master algorithm"}
 BOUNDS = (("max_y_last", r"max $\|y\|$", "o-"), ("max_track_last", r"max $\|o_A - o_r\|$", "s--"))
 
@@ -275,6 +275,11 @@ def _groups(table, keys, most=8):
     return out
 
 
+def _group_values(table, mask, keys):
+    """The values the keys take on the rows of mask (one value each: a group of _groups)."""
+    return [table[k][mask][0] if mask.any() else None for k in keys]
+
+
 def _short(name):
     return {POLE: "p", STEP: "h", "mass_ratio": "M/M0"}.get(name, name)
 
@@ -293,7 +298,9 @@ def _window(spec, table):
         import tomllib
         try:
             info = json.loads((table.path.parent / "sweep.json").read_text())
-            text = info.get("file_text") or info.get("text") or info.get("sweep_file_text") or ""
+            if isinstance(info.get("window"), (int, float)):
+                return float(info["window"])
+            text = info.get("text") or ""
             w = tomllib.loads(text).get("metrics", {}).get("window")
             return float(w) if w is not None else None
         except (ValueError, AttributeError, tomllib.TOMLDecodeError):
@@ -301,17 +308,45 @@ def _window(spec, table):
     return None
 
 
-def _bound_plot(table, xname, path, window, fits_out, log_x=True):
+def _theory(spec, table, r):
+    """pred(pole, mass_ratio) -> the pure-mass-mismatch bound [m] (theory.py), or None when
+    the sweep's scenario is not that case: the built-in reference (27), repeated poles, and
+    the only swept quantities the pole, the step and a mass-ratio scale of plant.M."""
+    base = getattr(spec, "base", None) or {}
+    need = ("exosystem.reference", "exosystem.ref_radius", "exosystem.ref_rate", "plant.M",
+            "controller.M0", "controller.pole")
+    if not all(k in base for k in need) or base["exosystem.reference"] not in (1, 1.0) \
+            or base.get("controller.use_coefficients") in (True, 1, 1.0):
+        return None
+    known = {r.get("pole"), r.get("step"), r.get("mass_ratio")} - {None}
+    if set(table.axes) - known or r.get("random"):
+        return None
+    scales_mass = any(a.name == r.get("mass_ratio") and "plant.M" in a.targets
+                      for a in getattr(spec, "axes", ()))
+    if r.get("mass_ratio") and not scales_mass:
+        return None
+    from .theory import mass_mismatch_bound
+    m0 = base["plant.M"] / base["controller.M0"]
+
+    def pred(pole=None, ratio=1.0):
+        pole = base["controller.pole"] if pole is None else pole
+        return mass_mismatch_bound(pole, m0 * ratio, base["exosystem.ref_radius"],
+                                   base["exosystem.ref_rate"])
+    return pred
+
+
+def _bound_plot(table, xname, path, window, fits_out, log_x=True, pred=None):
     plt = _pyplot()
     fig, ax = plt.subplots(figsize=(9.5, 5.0))
     x = table[xname]
-    groups = _groups(table, _others(table, [xname]))
+    groups = _groups(table, _others(table, [xname]), most=10)
+    metrics = BOUNDS if len(groups) <= 3 else BOUNDS[:1]   # many lines: max ||y|| only
     colors = plt.get_cmap("tab10")
     status = table["status"]
     ymax = 0.0
     for g, (glabel, mask) in enumerate(groups):
         col = colors(g % 10)
-        for metric, mlabel, style in BOUNDS:
+        for metric, mlabel, style in metrics:
             if metric not in table:
                 continue
             y = table[metric]
@@ -320,7 +355,10 @@ def _bound_plot(table, xname, path, window, fits_out, log_x=True):
             if not keep.any():
                 continue
             ymax = max(ymax, float(y[keep].max()))
-            fit = fit_power_law(x[keep & (status == "bounded")], y[keep & (status == "bounded")])
+            # the power law is the pole's (Theorem 1); the bound against the mass ratio
+            # passes through its minimum at the nominal mass: no single exponent
+            fit = (fit_power_law(x[keep & (status == "bounded")], y[keep & (status == "bounded")])
+                   if xname == POLE else None)
             text = f"{mlabel}" + (f" ({glabel})" if glabel else "")
             if fit:
                 se = "" if not np.isfinite(fit["stderr"]) else f" ± {fit['stderr']:.2f}"
@@ -336,6 +374,17 @@ def _bound_plot(table, xname, path, window, fits_out, log_x=True):
         if conv.any():
             ax.scatter(x[conv], table["max_y_last"][conv], facecolor="none", edgecolor=col,
                        s=70, zorder=5, label="converged (not in the fit)" if g == 0 else None)
+        if pred is not None:
+            xs = np.array(sorted(set(x[mask].tolist())))
+            xf = np.geomspace(xs.min(), xs.max(), 60) if log_x else np.linspace(xs.min(), xs.max(), 60)
+            fixed = dict(zip(_others(table, [xname]), _group_values(table, mask, _others(table, [xname]))))
+            role = "pole" if xname == POLE else "ratio"
+            other = {"pole": fixed.get(POLE), "ratio": fixed.get("mass_ratio", 1.0)}
+            yf = [pred(**{**other, role: v}) for v in xf]
+            ax.plot(xf, yf, "--", color="0.3" if len(groups) == 1 else col, lw=1.0, zorder=2,
+                    label="linear theory, pure mass mismatch" + (f" ({glabel})" if glabel else ""))
+            fits_out.append({"x": xname, "metric": "theory", "group": glabel,
+                             "points": [[float(v), pred(**{**other, role: float(v)})] for v in xs]})
     bad = np.isin(status, ("diverged", "error"))
     if bad.any():
         top = 2.0 * ymax if ymax > 0 else 1.0
@@ -379,18 +428,23 @@ def _status_panel(ax, table, xname, yname, title, along):
     other did not; returns the boundary along the axis `along` (one row per value of the
     other axis: :func:`boundary`)."""
     from matplotlib.colors import ListedColormap
-    x, y, status = table[xname], table[yname], table["status"]
+    status = table["status"]
     xs, ys = table.values(xname), table.values(yname)
     lx, ly = _log_axis(xs), _log_axis(ys)
+    # values neither evenly nor geometrically spaced (0, 1, 2, 5, ..., 200): one cell each
+    ix, iy = _uneven(xs, lx), _uneven(ys, ly)
+    x = np.searchsorted(xs, table[xname]).astype(float) if ix else table[xname]
+    y = np.searchsorted(ys, table[yname]).astype(float) if iy else table[yname]
+    xv, yv = (list(map(float, range(len(xs)))) if ix else xs), (list(map(float, range(len(ys)))) if iy else ys)
     rank = {s: k for k, s in enumerate(STATUSES)}
     Z = np.full((len(ys), len(xs)), np.nan)
-    for i, yv in enumerate(ys):
-        for j, xv in enumerate(xs):
-            m = (x == xv) & (y == yv)
+    for i, b in enumerate(yv):
+        for j, a in enumerate(xv):
+            m = (x == a) & (y == b)
             if m.any():
                 Z[i, j] = max(rank.get(s, 3) for s in status[m])
     cmap = ListedColormap([STYLE[s][0] for s in STATUSES])
-    xe, ye = _edges(xs, lx), _edges(ys, ly)
+    xe, ye = _edges(xv, lx and not ix), _edges(yv, ly and not iy)
     ax.pcolormesh(xe, ye, np.ma.masked_invalid(Z), cmap=cmap, vmin=-0.5, vmax=3.5, alpha=0.35,
                   shading="flat")
     for st in STATUSES:
@@ -417,23 +471,40 @@ def _status_panel(ax, table, xname, yname, title, along):
         ax.plot([], [], color="k", lw=2.2, label="boundary: stayed bounded | diverged")
     ok = np.isin(status, STAYED)
     keep = status != "error"
-    rows = (boundary(x[keep], y[keep], ok[keep]) if along == "x"
-            else boundary(y[keep], x[keep], ok[keep]))
-    _scale(ax.xaxis, ax.set_xscale, xs, lx)
-    _scale(ax.yaxis, ax.set_yscale, ys, ly)
+    tx, ty = table[xname], table[yname]
+    rows = (boundary(tx[keep], ty[keep], ok[keep]) if along == "x"
+            else boundary(ty[keep], tx[keep], ok[keep]))
+    _scale(ax.xaxis, ax.set_xscale, xs, lx, index=ix)
+    _scale(ax.yaxis, ax.set_yscale, ys, ly, index=iy)
     ax.set_xlabel(label(xname))
     ax.set_ylabel(label(yname))
     ax.set_title(title, fontsize=10)
     return rows
 
 
-def _scale(axis, set_scale, values, log):
-    """Log or linear; few values: a tick at each, written plainly (no 3 x 10^0)."""
+def _uneven(values, log):
+    """True for values a linear or log axis would crowd (a zero among 1 .. 200)."""
+    if log or len(values) < 3 or not all(isinstance(v, float) for v in values):
+        return False
+    gaps = np.diff(values)
+    return float(gaps.max()) > 3.0 * float(gaps.min())
+
+
+def _scale(axis, set_scale, values, log, index=False):
+    """Log or linear; few values: a tick at each, written plainly (no 3 x 10^0); index: the
+    values drawn at 0, 1, 2, ... (evenly, each its cell), labelled with the values."""
     from matplotlib.ticker import FixedLocator, FuncFormatter, NullLocator
+    if index:
+        axis.set_major_locator(FixedLocator(range(len(values))))
+        axis.set_major_formatter(FuncFormatter(
+            lambda v, _: f"{values[int(round(v))]:g}" if 0 <= round(v) < len(values) else ""))
+        axis.set_minor_locator(NullLocator())
+        return
     if log:
         set_scale("log")
-    if len(values) <= 12 and all(isinstance(v, float) for v in values):
-        axis.set_major_locator(FixedLocator(values))
+    if all(isinstance(v, float) for v in values):
+        every = max(1, math.ceil(len(values) / 10))
+        axis.set_major_locator(FixedLocator(values[::every]))
         axis.set_major_formatter(FuncFormatter(lambda v, _: f"{v:g}"))
         axis.set_minor_locator(NullLocator())
 
@@ -442,7 +513,8 @@ def _mid(a, b, log):
     return math.sqrt(a * b) if log and a > 0 and b > 0 else (a + b) / 2.0
 
 
-def _status_map(table, xname, yname, path, title, boundaries_out, along="x", panel_axis=None):
+def _status_map(table, xname, yname, path, title, boundaries_out, along="x", panel_axis=None,
+                marks=()):
     plt = _pyplot()
     panels = [("", np.ones(table.n, bool))]
     if panel_axis:
@@ -456,6 +528,9 @@ def _status_map(table, xname, yname, path, title, boundaries_out, along="x", pan
                              sharex=True, sharey=True)
     for ax, (plabel, mask) in zip(axes[0], panels):
         rows = _status_panel(ax, table.select(mask), xname, yname, plabel or title, along)
+        for k, (xv, text) in enumerate(marks):
+            ax.axvline(xv, color="tab:purple", ls="--", lw=1.4, zorder=6,
+                       label=text if k == 0 else None)
         across, per = (xname, yname) if along == "x" else (yname, xname)
         boundaries_out.append({"along": across, "per": per, "panel": plabel,
                                "rows": [{per: r["y"], "transitions": [list(t) for t in r["transitions"]]}
@@ -503,8 +578,13 @@ def _monte_carlo(table, names, path, window, stats_out):
     ok = np.isin(status, STAYED) & np.isfinite(y) & (y > 0)
     names_all = list(names)
     names = _most_telling(table, names, ok)[:5]
-    fig, axes = plt.subplots(1, 1 + len(names), figsize=(4.0 * (1 + len(names)), 4.2), squeeze=False)
-    ax = axes[0][0]
+    cols = min(3, 1 + len(names))
+    nrow = math.ceil((1 + len(names)) / cols)
+    fig, grid = plt.subplots(nrow, cols, figsize=(4.6 * cols, 3.9 * nrow), squeeze=False)
+    panels = list(grid.flat)
+    for extra in panels[1 + len(names):]:
+        extra.set_visible(False)
+    ax = panels[0]
     if ok.any():
         bins = np.geomspace(y[ok].min(), y[ok].max() * 1.0001, 30) if y[ok].max() > y[ok].min() else 10
         ax.hist(y[ok], bins=bins, color="tab:blue", alpha=0.7)
@@ -522,7 +602,7 @@ def _monte_carlo(table, names, path, window, stats_out):
     ax.set_ylabel("runs")
     ax.set_title("; ".join(f"{k} {v}" for k, v in counts.items() if v) +
                  "\n(median -, 95 % --, max :)", fontsize=9)
-    for a, name in zip(axes[0][1:], names):
+    for a, name in zip(panels[1:], names):
         for st in STATUSES:
             m = (status == st) & np.isfinite(y)
             if m.any():
@@ -534,7 +614,8 @@ def _monte_carlo(table, names, path, window, stats_out):
         a.set_ylabel(r"max $\|y\|$ [m]")
         a.grid(True, which="both", alpha=0.3)
         a.legend(fontsize=7)
-    fig.suptitle(f"Monte Carlo: {table.n} runs", fontsize=11)
+    fig.suptitle(f"Monte Carlo: {table.n} runs (the bound against the random quantities that "
+                 "correlate most with it)", fontsize=11)
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)
@@ -563,17 +644,27 @@ def write_maps(table, out_dir, spec=None) -> list[Path]:
         return name in r and len(table.values(r[name])) > 1
 
     starts = multi("attitude") or multi("offset")   # bounds over starts: the ROA map says it
+    pred = _theory(spec, table, r)
     if multi("pole") and not starts:
-        paths.append(_bound_plot(table, r["pole"], out / "pole_bound.png", window, info["fits"]))
+        paths.append(_bound_plot(table, r["pole"], out / "pole_bound.png", window, info["fits"],
+                                 pred=pred))
     if multi("mass_ratio") and not starts:
         paths.append(_bound_plot(table, r["mass_ratio"], out / "mass_ratio_bound.png", window,
-                                 info["fits"], log_x=_log_axis(table.values(r["mass_ratio"]))))
+                                 info["fits"], log_x=_log_axis(table.values(r["mass_ratio"])),
+                                 pred=pred))
     if multi("pole") and multi("step"):
         paths.append(_status_map(table, r["pole"], r["step"], out / "divergence_pole_step.png",
                                  "status in (p, h)", info["boundaries"]))
     if multi("mass_ratio") and multi("pole"):
+        marks = ()
+        if pred is not None:   # the linear loop's stable band, the same for every p
+            from .theory import stable_mass_ratios
+            m0 = spec.base["plant.M"] / spec.base["controller.M0"]
+            band = [v / m0 for v in stable_mass_ratios()]
+            info["linear_stable_mass_ratios"] = band
+            marks = [(v, "linear theory: Hurwitz between (any p)") for v in band]
         paths.append(_status_map(table, r["mass_ratio"], r["pole"], out / "divergence_mass_pole.png",
-                                 "status in (mass ratio, p)", info["boundaries"]))
+                                 "status in (mass ratio, p)", info["boundaries"], marks=marks))
     if multi("attitude") and multi("offset"):
         panel = r["pole"] if multi("pole") and len(table.values(r["pole"])) <= 6 else None
         paths.append(_status_map(table, r["attitude"], r["offset"], out / "region_of_attraction.png",
