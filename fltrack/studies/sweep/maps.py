@@ -38,7 +38,7 @@ STYLE = {"converged": ("tab:green", "o"), "bounded": ("tab:blue", "s"),
 POLE, STEP = "controller.pole", "experiment.step"
 #: axis labels of the derived and experiment axes (the others from the interface contract)
 LABELS = {POLE: "pole p of $(s + p)^5$ [1/s]", STEP: "communication step h [s]",
-          "mass_ratio": "mass ratio: scale of the scenario's M, I, f0 [-]",
+          "mass_ratio": "mass ratio: the scale of the scenario's plant.M [-]",
           "experiment.algorithm": "master algorithm"}
 BOUNDS = (("max_y_last", r"max $\|y\|$", "o-"), ("max_track_last", r"max $\|o_A - o_r\|$", "s--"))
 
@@ -322,6 +322,7 @@ def _theory(spec, table, r):
     if set(table.axes) - known or r.get("random"):
         return None
     scales_mass = any(a.name == r.get("mass_ratio") and "plant.M" in a.targets
+                      and not any(t.startswith("plant.I") for t in a.targets)
                       for a in getattr(spec, "axes", ()))
     if r.get("mass_ratio") and not scales_mass:
         return None
@@ -343,7 +344,7 @@ def _bound_plot(table, xname, path, window, fits_out, log_x=True, pred=None):
     metrics = BOUNDS if len(groups) <= 3 else BOUNDS[:1]   # many lines: max ||y|| only
     colors = plt.get_cmap("tab10")
     status = table["status"]
-    ymax = 0.0
+    ymax, conv_labelled = 0.0, False
     for g, (glabel, mask) in enumerate(groups):
         col = colors(g % 10)
         for metric, mlabel, style in metrics:
@@ -373,7 +374,8 @@ def _bound_plot(table, xname, path, window, fits_out, log_x=True, pred=None):
         conv = mask & (status == "converged")
         if conv.any():
             ax.scatter(x[conv], table["max_y_last"][conv], facecolor="none", edgecolor=col,
-                       s=70, zorder=5, label="converged (not in the fit)" if g == 0 else None)
+                       s=70, zorder=5, label=None if conv_labelled else "converged (not in a fit)")
+            conv_labelled = True
         if pred is not None:
             xs = np.array(sorted(set(x[mask].tolist())))
             xf = np.geomspace(xs.min(), xs.max(), 60) if log_x else np.linspace(xs.min(), xs.max(), 60)
