@@ -205,9 +205,13 @@ def cmd_sweep(args):
     _say(f"  wrote {Path(args.out) / 'runs.csv'} ({info['rows']} runs: {counts})"
          + (f" and {Path(args.out) / 'runs.parquet'}" if args.format == "parquet" else ""))
     from .studies.sweep import load_sweep
-    from .studies.sweep.maps import write_maps
-    maps = write_maps(args.out, args.out, spec=load_sweep(args.sweepfile))
-    if maps:   # the maps the swept axes allow (fltrack maps DIR redraws them)
+    from .studies.sweep.maps import MapError, write_maps
+    try:   # the maps the swept axes allow (fltrack maps DIR redraws them)
+        maps = write_maps(args.out, args.out, spec=load_sweep(args.sweepfile))
+    except MapError as exc:
+        print(f"warning: no maps drawn: {exc}", file=sys.stderr)
+        return 0
+    if maps:
         _say(f"  maps: {', '.join(p.name for p in maps)}")
     return 0
 

@@ -171,3 +171,16 @@ def test_theory_mass_mismatch_bound_and_its_limits():
             mu = 1.0 / r
             roots = np.roots([1.0, a4, a3, mu * a2, mu * a1, mu * a0])
             assert (roots.real.max() < 0) == stable, (p, r)
+
+
+def test_fltrack_maps_redraws_from_a_folder_and_names_a_missing_table(tmp_path, capsys):
+    from fltrack import cli
+    rows = [(p, "bounded", 950.0 * p ** -3.2) for p in (3.0, 4.0, 5.0)]
+    _write(tmp_path / "runs.csv", ["controller.pole"], rows)
+    assert cli.main(["maps", str(tmp_path), "--out", str(tmp_path / "m")]) == 0
+    out = capsys.readouterr().out
+    assert "pole_bound.png" in out and (tmp_path / "m" / "pole_bound.png").stat().st_size > 10000
+    fit = json.loads((tmp_path / "m" / "maps.json").read_text())["fits"][0]
+    assert fit["exponent"] == pytest.approx(-3.2)
+    assert cli.main(["maps", str(tmp_path / "none")]) == 2
+    assert "no result table" in capsys.readouterr().err

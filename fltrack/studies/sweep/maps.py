@@ -675,7 +675,8 @@ def write_maps(table, out_dir, spec=None) -> list[Path]:
     if r["random"]:
         paths.append(_monte_carlo(table, r["random"], out / "monte_carlo.png", window,
                                   info["monte_carlo"]))
-    (out / "maps.json").write_text(json.dumps(info, indent=2, default=_json) + "\n")
+    from ..output import write_text
+    write_text(out / "maps.json", json.dumps(info, indent=2, default=_json) + "\n")
     paths.append(out / "maps.json")
     return paths
 
