@@ -224,6 +224,9 @@ def _cluster(scheduler, workers):
         raise SweepError("fltrack sweep runs on Dask distributed: pip install "
                          "'fltrack[sweep]'") from None
     import logging
+    # the client's and the cluster's own log lines (reconnect attempts, closing workers)
+    # are not the user's: the sweep says what happened in its own words
+    _quiet(logging)
     if scheduler:
         try:
             return Client(scheduler, timeout=30), None
@@ -231,8 +234,16 @@ def _cluster(scheduler, workers):
             raise MasterError(f"cannot reach the Dask scheduler at {scheduler}: {exc}") from None
     n = workers or os.cpu_count() or 1
     cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
-                           dashboard_address=None, silence_logs=logging.ERROR)
+                           dashboard_address=":0", silence_logs=logging.ERROR,
+                           preload=["fltrack.studies.sweep.worker"])
     return Client(cluster), cluster
+
+
+def _quiet(logging):
+    """Dask's loggers (each configured with its own level) to CRITICAL only."""
+    for name in ["distributed", "tornado"] + list(logging.root.manager.loggerDict):
+        if name.startswith(("distributed", "tornado")):
+            logging.getLogger(name).setLevel(logging.CRITICAL)
 
 
 def run_sweep(sweep_file, out_dir, *, scheduler=None, workers=None, fmt="csv", force=False,
@@ -323,9 +334,7 @@ def _shutdown(client, cluster):
     import contextlib
     import io
     import logging
-    # a closing cluster logs its workers' ends at WARNING/ERROR: not the user's concern
-    for name in ("distributed", "tornado"):
-        logging.getLogger(name).setLevel(logging.CRITICAL)
+    _quiet(logging)
     with contextlib.redirect_stderr(io.StringIO()):
         try:
             client.close(timeout=10)
@@ -340,7 +349,17 @@ def _shutdown(client, cluster):
 
 def _drive(client, sweep, todo, table, progress, window):
     """Submit the runs (at most window in flight), write each row as its run finishes; stop
-    on a signal (Interrupted) or a lost scheduler (MasterError)."""
+    on a signal (Interrupted) or a lost scheduler (SchedulerLost)."""
+    import asyncio
+    try:
+        _loop(client, sweep, todo, table, progress, window)
+    except (OSError, asyncio.CancelledError) as exc:   # the comm to the scheduler: closed
+        if isinstance(exc, MasterError):
+            raise
+        raise _lost(client, table, exc) from None
+
+
+def _loop(client, sweep, todo, table, progress, window):
     from distributed import wait
     ctx = context(sweep)
     queue = list(reversed(todo))
@@ -383,10 +402,11 @@ def _scheduler_gone(client) -> bool:
     return client.status in ("closed", "closing", "connecting", "failed")
 
 
-def _lost(client, table):
+def _lost(client, table, cause=None):
     address = client.scheduler.address if client.scheduler else "?"
-    return SchedulerLost(f"lost the Dask scheduler ({address}, client status {client.status}): "
-                       f"the sweep stopped; the "
-                       f"{len(table.done) + table.written} finished run(s) are in {table.path}; "
-                       "run the same command again to resume")
+    why = f" ({_one_line(cause)})" if cause is not None else ""
+    return SchedulerLost(f"lost the Dask scheduler ({address}, client status {client.status})"
+                         f"{why}: the sweep stopped; the {len(table.done) + table.written} "
+                         f"finished run(s) are in {table.path}; run the same command again "
+                         "to resume")
 
