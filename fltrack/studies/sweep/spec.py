@@ -66,6 +66,7 @@ from pathlib import Path
 
 from ...master import ALGORITHMS, MasterError
 from ...master.errors import suggest
+from ...ssp.sets import FMU_SETS, PYTHON, scenario_in_set
 
 #: metrics defaults: the last 10 s (the paper's figures); converged within 5 cm of the
 #: target; bounded within 10 m (beyond: diverged)
@@ -75,7 +76,7 @@ EXPERIMENT_KEYS = ("start", "stop", "step", "output_interval", "algorithm")
 EXPERIMENT_AXES = ("step", "algorithm", "stop", "output_interval")
 DISTRIBUTIONS = {"uniform": ("low", "high"), "normal": ("mean", "std"),
                  "loguniform": ("low", "high")}
-SETS = ("python", "compiled")
+SETS = FMU_SETS
 
 
 class SweepError(MasterError):
@@ -185,7 +186,8 @@ def load_sweep(path) -> "Sweep":
         raise
     except MasterError as exc:
         raise _err(path, str(exc)) from None
-    fmu_set = fmu_set or ("compiled" if scenario.name.endswith("_compiled") else "python")
+    fmu_set = fmu_set or next((s for s in FMU_SETS if s != PYTHON and
+                               scenario.name.endswith(f"_{s}")), PYTHON)
     ex = _table(path, data, "experiment", EXPERIMENT_KEYS)
     for k, v in ex.items():
         if k == "algorithm":
@@ -285,13 +287,16 @@ RESERVED = ("run", "key", "status", "reason", "max_y_last", "max_track_last", "p
 
 
 def _twin(spath, fmu_set, path):
-    """The scenario file of the chosen FMU set: the _compiled twin beside it or the Python one."""
+    """The scenario file of the chosen FMU set (fltrack/ssp/sets.py): the generated twin
+    beside it (case_iii -> case_iii_compiled, and back)."""
     stem = spath.stem
     if fmu_set is None:
         return spath
-    want = (stem if stem.endswith("_compiled") else f"{stem}_compiled") if fmu_set == "compiled" \
-        else stem.removesuffix("_compiled")
-    twin = spath.with_name(f"{want}.toml")
+    base = stem
+    for other in FMU_SETS:
+        if other != PYTHON and stem.endswith(f"_{other}"):
+            base = stem.removesuffix(f"_{other}")
+    twin = Path(scenario_in_set(spath.with_name(f"{base}.toml"), fmu_set))
     if not twin.is_file():
         raise _err(path, f"set = {fmu_set!r}: scenario {stem} has no {fmu_set} twin {twin}")
     return twin
