@@ -351,12 +351,19 @@ def _drive(client, sweep, todo, table, progress, window):
     """Submit the runs (at most window in flight), write each row as its run finishes; stop
     on a signal (Interrupted) or a lost scheduler (SchedulerLost)."""
     import asyncio
+
+    import distributed.client as dc
+    # what the client raises when the scheduler goes away: its comm closed (an OSError),
+    # the futures cancelled ("scheduler-connection-lost")
+    lost = (OSError, asyncio.CancelledError) + tuple(
+        getattr(dc, n) for n in ("FuturesCancelledError", "FutureCancelledError")
+        if hasattr(dc, n))
     try:
         _loop(client, sweep, todo, table, progress, window)
-    except (OSError, asyncio.CancelledError) as exc:   # the comm to the scheduler: closed
-        if isinstance(exc, MasterError):
-            raise
-        raise _lost(client, table, exc) from None
+    except MasterError:
+        raise
+    except lost as exc:
+        raise _lost(client, table, _one_line(exc).split(" Futures: ")[0]) from None
 
 
 def _loop(client, sweep, todo, table, progress, window):
