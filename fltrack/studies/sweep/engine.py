@@ -295,13 +295,18 @@ def _run(sweep, out, scheduler, workers, fmt, log, progress_every):
     progress = SweepProgress(total, total - len(todo), failed0, every=progress_every)
     status, error = "completed", None
     client = cluster = None
+    timing = {}
+    t0 = time.perf_counter()
     try:
         if todo:
             client, cluster = _cluster(scheduler, workers)
             nw = len(client.scheduler_info(n_workers=-1).get("workers", {})) or 1
             where = scheduler or f"LocalCluster, {nw} process worker(s), 1 thread each"
             log(f"  on {where}")
+            t1 = time.perf_counter()
+            timing = {"workers": nw, "cluster_start_s": round(t1 - t0, 3)}
             _drive(client, sweep, todo, table, progress, 4 * max(nw, workers or 1))
+            timing["runs_wall_s"] = round(time.perf_counter() - t1, 3)
     except Interrupted as exc:
         status, error = "interrupted", exc
     except MasterError as exc:
@@ -318,7 +323,7 @@ def _run(sweep, out, scheduler, workers, fmt, log, progress_every):
                 status, error = "error", error or exc
         counts = _counts(table.path, sweep)
         save(status=status, error=None if error is None else str(error), counts=counts,
-             rows=sum(counts.values()))
+             rows=sum(counts.values()), session={"runs": table.written, **timing})
     if error is not None:
         raise error
     return info
