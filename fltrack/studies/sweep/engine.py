@@ -224,6 +224,9 @@ def _cluster(scheduler, workers):
         raise SweepError("fltrack sweep runs on Dask distributed: pip install "
                          "'fltrack[sweep]'") from None
     import logging
+    # the client's and the cluster's own log lines (reconnect attempts, closing workers)
+    # are not the user's: the sweep says what happened in its own words
+    _quiet(logging)
     if scheduler:
         try:
             return Client(scheduler, timeout=30), None
@@ -231,8 +234,16 @@ def _cluster(scheduler, workers):
             raise MasterError(f"cannot reach the Dask scheduler at {scheduler}: {exc}") from None
     n = workers or os.cpu_count() or 1
     cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
-                           dashboard_address=None, silence_logs=logging.ERROR)
+                           dashboard_address=":0", silence_logs=logging.ERROR,
+                           preload=["fltrack.studies.sweep.worker"])
     return Client(cluster), cluster
+
+
+def _quiet(logging):
+    """Dask's loggers (each configured with its own level) to CRITICAL only."""
+    for name in ["distributed", "tornado"] + list(logging.root.manager.loggerDict):
+        if name.startswith(("distributed", "tornado")):
+            logging.getLogger(name).setLevel(logging.CRITICAL)
 
 
 def run_sweep(sweep_file, out_dir, *, scheduler=None, workers=None, fmt="csv", force=False,
@@ -284,13 +295,18 @@ def _run(sweep, out, scheduler, workers, fmt, log, progress_every):
     progress = SweepProgress(total, total - len(todo), failed0, every=progress_every)
     status, error = "completed", None
     client = cluster = None
+    timing = {}
+    t0 = time.perf_counter()
     try:
         if todo:
             client, cluster = _cluster(scheduler, workers)
             nw = len(client.scheduler_info(n_workers=-1).get("workers", {})) or 1
             where = scheduler or f"LocalCluster, {nw} process worker(s), 1 thread each"
             log(f"  on {where}")
+            t1 = time.perf_counter()
+            timing = {"workers": nw, "cluster_start_s": round(t1 - t0, 3)}
             _drive(client, sweep, todo, table, progress, 4 * max(nw, workers or 1))
+            timing["runs_wall_s"] = round(time.perf_counter() - t1, 3)
     except Interrupted as exc:
         status, error = "interrupted", exc
     except MasterError as exc:
@@ -307,7 +323,7 @@ def _run(sweep, out, scheduler, workers, fmt, log, progress_every):
                 status, error = "error", error or exc
         counts = _counts(table.path, sweep)
         save(status=status, error=None if error is None else str(error), counts=counts,
-             rows=sum(counts.values()))
+             rows=sum(counts.values()), session={"runs": table.written, **timing})
     if error is not None:
         raise error
     return info
@@ -323,9 +339,7 @@ def _shutdown(client, cluster):
     import contextlib
     import io
     import logging
-    # a closing cluster logs its workers' ends at WARNING/ERROR: not the user's concern
-    for name in ("distributed", "tornado"):
-        logging.getLogger(name).setLevel(logging.CRITICAL)
+    _quiet(logging)
     with contextlib.redirect_stderr(io.StringIO()):
         try:
             client.close(timeout=10)
@@ -340,7 +354,24 @@ def _shutdown(client, cluster):
 
 def _drive(client, sweep, todo, table, progress, window):
     """Submit the runs (at most window in flight), write each row as its run finishes; stop
-    on a signal (Interrupted) or a lost scheduler (MasterError)."""
+    on a signal (Interrupted) or a lost scheduler (SchedulerLost)."""
+    import asyncio
+
+    import distributed.client as dc
+    # what the client raises when the scheduler goes away: its comm closed (an OSError),
+    # the futures cancelled ("scheduler-connection-lost")
+    lost = (OSError, asyncio.CancelledError) + tuple(
+        getattr(dc, n) for n in ("FuturesCancelledError", "FutureCancelledError")
+        if hasattr(dc, n))
+    try:
+        _loop(client, sweep, todo, table, progress, window)
+    except MasterError:
+        raise
+    except lost as exc:
+        raise _lost(client, table, _one_line(exc).split(" Futures: ")[0]) from None
+
+
+def _loop(client, sweep, todo, table, progress, window):
     from distributed import wait
     ctx = context(sweep)
     queue = list(reversed(todo))
@@ -383,10 +414,11 @@ def _scheduler_gone(client) -> bool:
     return client.status in ("closed", "closing", "connecting", "failed")
 
 
-def _lost(client, table):
+def _lost(client, table, cause=None):
     address = client.scheduler.address if client.scheduler else "?"
-    return SchedulerLost(f"lost the Dask scheduler ({address}, client status {client.status}): "
-                       f"the sweep stopped; the "
-                       f"{len(table.done) + table.written} finished run(s) are in {table.path}; "
-                       "run the same command again to resume")
+    why = f" ({_one_line(cause)})" if cause is not None else ""
+    return SchedulerLost(f"lost the Dask scheduler ({address}, client status {client.status})"
+                         f"{why}: the sweep stopped; the {len(table.done) + table.written} "
+                         f"finished run(s) are in {table.path}; run the same command again "
+                         "to resume")
 
