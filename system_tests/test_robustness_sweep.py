@@ -14,7 +14,6 @@ The yardsticks (fltrack.studies.sweep.theory, docs/robustness.md):
   Without the integral (a0 = 0) it would leave y = a3 Delta_chi / a1 = 2 Delta_chi / p^2
   (0.16 m for Delta_chi = 2 m/s^2 at p = 5)."""
 import math
-import textwrap
 
 import numpy as np
 import pytest
@@ -26,10 +25,14 @@ from fltrack.studies.sweep.theory import mass_mismatch_bound
 POLES = (4.0, 5.0, 6.0)
 
 
-def _sweep(tmp_path_factory, name, body):
+def _sweep(tmp_path_factory, name, scenario, axes, bounded=None):
+    """Run the sweep of `scenario` (compiled set) over the grid axes {column: values}
+    through run_sweep; returns its result table (every run bounded or converged)."""
     folder = tmp_path_factory.mktemp(name)
     path = folder / f"{name}.toml"
-    path.write_text(textwrap.dedent(body))
+    text = f'scenario = "{scenario}"\nset = "compiled"\n' + "".join(
+        f'[[axis]]\nname = "{k}"\nvalues = {list(v)}\n' for k, v in axes.items())
+    path.write_text(text + (f"[metrics]\nbounded = {bounded}\n" if bounded else ""))
     run_sweep(path, folder / "out", workers=2)
     table = read_table(folder / "out")
     assert table.n > 0 and set(table["status"]) <= {"converged", "bounded"}, \
@@ -40,36 +43,16 @@ def _sweep(tmp_path_factory, name, body):
 @pytest.fixture(scope="module")
 def mismatch(compiled_fmus, tmp_path_factory):
     """Case (iii) (M = 2 M0, I = 2 I0, Delta_chi, Delta_T), p = 4, 5, 6 at h = 10 and 5 ms."""
-    return _sweep(tmp_path_factory, "mismatch", """
-        scenario = "case_iii"
-        set = "compiled"
-        [[axis]]
-        name = "experiment.step"
-        values = [0.01, 0.005]
-        [[axis]]
-        name = "controller.pole"
-        values = [4.0, 5.0, 6.0]
-        [metrics]
-        bounded = 1000.0
-        """)
+    return _sweep(tmp_path_factory, "mismatch", "case_iii",
+                  {"experiment.step": (0.01, 0.005), "controller.pole": POLES}, bounded=1000.0)
 
 
 @pytest.fixture(scope="module")
 def nominal(compiled_fmus, tmp_path_factory):
     """Case (i) (nominal masses), Delta_chi = 0 or 2 m/s^2 along x, p = 4, 5, 6, h = 10 and 5 ms."""
-    return _sweep(tmp_path_factory, "nominal", """
-        scenario = "case_i"
-        set = "compiled"
-        [[axis]]
-        name = "plant.dist_accel_world[1]"
-        values = [0.0, 2.0]
-        [[axis]]
-        name = "experiment.step"
-        values = [0.01, 0.005]
-        [[axis]]
-        name = "controller.pole"
-        values = [4.0, 5.0, 6.0]
-        """)
+    return _sweep(tmp_path_factory, "nominal", "case_i",
+                  {"plant.dist_accel_world[1]": (0.0, 2.0), "experiment.step": (0.01, 0.005),
+                   "controller.pole": POLES})
 
 
 def _bound(table, metric="max_y_last", **where):
@@ -99,7 +82,7 @@ def test_zero_uncertainty_gives_the_o_h_level(nominal):
         b1, b2 = _bound(nominal, wind=0.0, h=0.01, p=p), _bound(nominal, wind=0.0, h=0.005, p=p)
         assert b1 / b2 == pytest.approx(2.0, rel=0.10), (p, b1, b2)
         assert b1 <= 0.25 * 0.01 and b2 <= 0.25 * 0.005
-        assert set(nominal["status"]) == {"converged"}
+    assert set(nominal["status"]) == {"converged"}
 
 
 def test_constant_wind_alone_is_rejected(nominal):
