@@ -115,3 +115,25 @@ def test_fitted_exponent_is_stable_under_step_halving(mismatch):
         assert fits[h]["n"] == 3 and -3.4 < fits[h]["exponent"] < -3.0, fits[h]
     assert abs(fits[0.01]["exponent"] - fits[0.005]["exponent"]) < 0.04, fits
     assert math.isfinite(fits[0.01]["stderr"])
+
+
+@pytest.mark.parametrize("pole, ratio", [(5.0, 4.5), (2.0, 5.0), (5.0, 0.25)])
+def test_outside_the_linear_band_the_error_grows_at_the_predicted_rate(run_scenario, compiled_fmus,
+                                                                       pole, ratio):
+    """Beyond the stable band 0.264 < M/M0 < 3.784 (the same for every p) the error's mode
+    grows as e^(sigma t), sigma the largest real part of the roots of P_mu (0.0687, 0.0409,
+    0.188 1/s here).  Case (ii) with M, f0 scaled, 120 s: the maxima of ||y|| over successive
+    20 s windows grow by e^(20 sigma) per window (3.95, 2.27, 43) to within 15 % from the
+    third window on (the first two hold the start and the exosystem's transient; the rest,
+    the forced 1 rad/s response the mode rides on: measured within 4 %, 6 %, 7 %)."""
+    from fltrack.studies.sweep.theory import growth_rate
+    _, r = run_scenario("case_ii_compiled", h=0.01, stop=120.0,
+                        overrides={"controller.pole": pole, "plant.M": ratio,
+                                   "controller.f0": 1.5 * ratio})
+    t = r.time
+    ny = np.linalg.norm(r.vector("plant.o_world") - r.vector("exosystem.target_pos"), axis=1)
+    w = np.array([ny[(t >= a) & (t < a + 20.0)].max() for a in range(0, 120, 20)])
+    sigma = growth_rate(pole, ratio)
+    assert sigma > 0.0
+    for k in range(2, len(w) - 1):
+        assert w[k + 1] / w[k] == pytest.approx(math.exp(20.0 * sigma), rel=0.15), (k, w)

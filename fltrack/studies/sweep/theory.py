@@ -81,6 +81,13 @@ def _max_real_root(mu):
     return float(np.roots([1.0, 5.0, 10.0, 10.0 * mu, 5.0 * mu, mu]).real.max())
 
 
+def growth_rate(pole, mass_ratio):
+    """The largest real part of the roots of P_mu [1/s] for (s + pole)^5 and M/M0 =
+    mass_ratio: negative inside the stable band, the rate e^(sigma t) at which the error's
+    unstable mode grows outside it (p times that of the scaled polynomial)."""
+    return pole * _max_real_root(1.0 / mass_ratio)
+
+
 def stable_mass_ratios():
     """(lowest, highest) M/M0 for which P_mu is Hurwitz (any p): the roots of the largest
     real part of the scaled polynomial, bracketed and solved (scipy brentq)."""
