@@ -171,6 +171,7 @@ def test_theory_mass_mismatch_bound_and_its_limits():
             mu = 1.0 / r
             roots = np.roots([1.0, a4, a3, mu * a2, mu * a1, mu * a0])
             assert (roots.real.max() < 0) == stable, (p, r)
+            assert theory.growth_rate(p, r) == pytest.approx(roots.real.max(), rel=1e-9, abs=1e-12)
 
 
 def test_fltrack_maps_redraws_from_a_folder_and_names_a_missing_table(tmp_path, capsys):
