@@ -20,7 +20,7 @@ for name in _blocks.NAMES:
 # fltrack/<name>/ of the installed tree, where blocks.data_dir finds them; data folders
 # (no __init__.py): setuptools installs each as package data of its own entry
 PACKAGE_DATA = {
-    "scenarios": ["*.toml", "*/*.ssd", "*/*.ssv"],
+    "scenarios": ["*.toml", "*/*.ssd", "*/*.ssv", "sweeps/*.toml"],
     "c_host": ["*.c"],
     "c_plant": ["modelDescription.xml", "src/*.c"],
 }

@@ -104,7 +104,7 @@ def test_uninterrupted_sweep_table_and_metadata(uninterrupted, sweep_file):
     for r in rows.values():   # every completed run has its figures; a failed one its reason
         if r["status"] in ("converged", "bounded"):
             assert r["reason"] == "" and float(r["t_end"]) == 4.0
-            assert float(r["max_y_last"]) <= 10.0 and float(r["peak_thrust"]) > 0
+            assert float(r["max_y_last"]) <= 100.0 and float(r["peak_thrust"]) > 0
         else:
             assert r["reason"]
     meta = json.loads((out / "sweep.json").read_text())

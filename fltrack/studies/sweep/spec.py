@@ -2,8 +2,9 @@
 and thresholds (docs/robustness.md, "Sweep files").
 
     description = "bound against the pole, case (iii)"
-    scenario = "case_iii"            # a name under scenarios/ or a .toml path (relative to
-                                     # this file first), as fltrack run takes it
+    scenario = "case_iii"            # a .toml path (relative to this file) or a name: looked
+                                     # up beside this file, in its parent folder, then under
+                                     # scenarios/ (as fltrack run takes it)
     set = "compiled"                 # optional: "python" or "compiled" (the scenario's
                                      # _compiled twin); default: the scenario as named
 
@@ -43,7 +44,7 @@ and thresholds (docs/robustness.md, "Sweep files").
     [metrics]
     window = 10.0                    # the last window [s] of max_y_last, max_track_last
     converged = 0.05                 # max_y_last <= converged [m]: converged
-    bounded = 10.0                   # <= bounded [m]: bounded; beyond: diverged
+    bounded = 100.0                  # <= bounded [m]: bounded; beyond: diverged
 
 An axis without scale/attitude/offset sets the variables of ``set`` (default: its name):
 any parameter of the scenario's components (``plant.I[1,2]``: matrix elements by name), an
@@ -69,8 +70,9 @@ from ...master.errors import suggest
 from ...ssp.sets import FMU_SETS, PYTHON, scenario_in_set
 
 #: metrics defaults: the last 10 s (the paper's figures); converged within 5 cm of the
-#: target; bounded within 10 m (beyond: diverged)
-WINDOW, CONVERGED, BOUNDED = 10.0, 0.05, 10.0
+#: target; bounded within 100 m (beyond: diverged; case (iii) ends at 5.55 m, at pole 4
+#: at 11.4 m: the bound grows fast as the pole falls, it is not a divergence)
+WINDOW, CONVERGED, BOUNDED = 10.0, 0.05, 100.0
 EXPERIMENT_KEYS = ("start", "stop", "step", "output_interval", "algorithm")
 #: what an axis may set of the experiment (a sweep never makes runs adaptive)
 EXPERIMENT_AXES = ("step", "algorithm", "stop", "output_interval")
@@ -177,9 +179,13 @@ def load_sweep(path) -> "Sweep":
     fmu_set = data.get("set")
     if fmu_set is not None and fmu_set not in SETS:
         raise _err(path, f"set must be one of {', '.join(SETS)}, not {fmu_set!r}")
-    local = path.parent / ref
+    # a path, or a name beside the sweep file, in its parent folder (scenarios/ for a file
+    # in scenarios/sweeps/, also in a copy made by fltrack init), then under scenarios/
+    here = path.resolve().parent
+    local = next((c for c in (here / ref, here / f"{ref}.toml", here.parent / f"{ref}.toml")
+                  if c.is_file()), None)
     try:
-        spath = local if local.is_file() else find_scenario(ref)
+        spath = local or find_scenario(ref)
         spath = _twin(spath, fmu_set, path)
         scenario = load_scenario(spath)
     except SweepError:
