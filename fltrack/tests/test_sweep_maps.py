@@ -135,6 +135,9 @@ def test_maps_written_for_the_axes_present(tmp_path):
     rows = [(a, d, "bounded" if d < 30.0 - 5 * a else "diverged", 1.0 if d < 30.0 - 5 * a else None)
             for a in (0.0, 1.0, 2.0) for d in (0.0, 10.0, 20.0, 40.0)]
     path = _write(tmp_path / "roa.csv", ["attitude_angle", "offset"], rows)
+    out = maps.write_maps(path, tmp_path / "ph")             # the (p, h) maps go
+    assert sorted(p.name for p in (tmp_path / "ph").iterdir()) == [
+        "maps.json", "region_of_attraction.png"]
     out = maps.write_maps(path, tmp_path / "roa")
     assert [p.name for p in out] == ["region_of_attraction.png", "maps.json"]
     info = json.loads(out[-1].read_text())

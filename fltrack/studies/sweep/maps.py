@@ -31,6 +31,11 @@ import numpy as np
 RESULT_COLUMNS = ("status", "reason", "max_y_last", "max_track_last", "peak_thrust",
                   "peak_torque", "t_end", "wall_s", "worker")
 STATUSES = ("converged", "bounded", "diverged", "error")
+#: every file write_maps may write (one it does not write this time is removed: no map of
+#: an earlier table is left beside the new ones)
+MAP_FILES = ("pole_bound.png", "mass_ratio_bound.png", "divergence_pole_step.png",
+             "divergence_mass_pole.png", "region_of_attraction.png", "monte_carlo.png",
+             "maps.json")
 #: the runs that did not diverge (a boundary separates them from the diverged ones)
 STAYED = ("converged", "bounded")
 STYLE = {"converged": ("tab:green", "o"), "bounded": ("tab:blue", "s"),
@@ -635,6 +640,8 @@ def write_maps(table, out_dir, spec=None) -> list[Path]:
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     if table.n == 0:
+        for name in MAP_FILES:
+            (out / name).unlink(missing_ok=True)
         return []
     r = roles(table, spec)
     window = _window(spec, table)
@@ -678,6 +685,8 @@ def write_maps(table, out_dir, spec=None) -> list[Path]:
     from ..output import write_text
     write_text(out / "maps.json", json.dumps(info, indent=2, default=_json) + "\n")
     paths.append(out / "maps.json")
+    for name in set(MAP_FILES) - {p.name for p in paths}:
+        (out / name).unlink(missing_ok=True)
     return paths
 
 
