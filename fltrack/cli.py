@@ -324,11 +324,11 @@ def cmd_linearize(args):
 
 
 def cmd_maps(args):
-    from .studies.sweep.maps import MapError, write_maps
+    from .studies.sweep.maps import MapError, recorded_spec, write_maps
     src = Path(args.dir)
     out = Path(args.out) if args.out else (src if src.is_dir() else src.parent)
     try:
-        paths = write_maps(src, out)
+        paths = write_maps(src, out, spec=recorded_spec(src if src.is_dir() else src.parent))
     except MapError as exc:
         raise MasterError(str(exc)) from None
     if not paths:

@@ -630,6 +630,22 @@ def _monte_carlo(table, names, path, window, stats_out):
 
 
 # ----------------------------------------------------------------------- the entry
+def recorded_spec(folder):
+    """The parsed sweep file of the sweep that wrote folder (sweep.json's sweep_file, if it
+    still holds the recorded text), or None: the maps then go by the column names alone."""
+    from ...master import MasterError
+    meta = Path(folder) / "sweep.json"
+    try:
+        info = json.loads(meta.read_text())
+        path = Path(info["sweep_file"])
+        if path.read_text() != info.get("text"):
+            return None
+        from .spec import load_sweep
+        return load_sweep(path)
+    except (OSError, ValueError, KeyError, TypeError, MasterError):   # SweepError: a MasterError
+        return None
+
+
 def write_maps(table, out_dir, spec=None) -> list[Path]:
     """Write the maps the table's swept axes allow into out_dir; returns their paths
     (maps.json last: the fits, boundaries and Monte-Carlo figures).  table: a Table, a
