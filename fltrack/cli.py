@@ -695,7 +695,7 @@ def main(argv=None):
     p = sub.add_parser("maps", help="redraw a sweep's maps (bound against p and mass ratio, "
                                     "divergence boundaries, region of attraction) from its "
                                     "result table")
-    p.add_argument("dir", help="the sweep's folder (its runs.parquet, else runs.csv) or a "
+    p.add_argument("dir", help="the sweep's folder (its runs.csv, else runs.parquet) or a "
                                "result table file")
     p.add_argument("--out", help="the folder for the PNGs and maps.json (default: the table's "
                                  "folder)")

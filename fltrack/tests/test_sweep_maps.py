@@ -108,7 +108,9 @@ def test_parquet_reads_as_csv(tmp_path):
     t = maps.read_table(tmp_path / "runs.csv")
     cols = {k: (v.tolist() if v.dtype.kind == "f" else list(v)) for k, v in t.columns.items()}
     pq.write_table(pa.table(cols), tmp_path / "runs.parquet")
-    t2 = maps.read_table(tmp_path)                            # the folder: Parquet first
+    assert maps.read_table(tmp_path).path.suffix == ".csv"   # the folder: the live CSV first
+    (tmp_path / "runs.csv").unlink()
+    t2 = maps.read_table(tmp_path)
     assert t2.path.suffix == ".parquet" and t2.axes == t.axes
     assert np.array_equal(t2["max_y_last"], t["max_y_last"], equal_nan=True)
 

@@ -104,13 +104,14 @@ def _as_array(values):
 
 
 def read_table(path) -> Table:
-    """runs.parquet or runs.csv (a folder: its runs.parquet if there, else runs.csv).  A
-    last row cut short (a sweep killed mid-write) is dropped with a warning, as the engine's
-    resume does; a bad row elsewhere is a MapError naming the line."""
+    """runs.csv or runs.parquet (a folder: its runs.csv, which the engine appends to as runs
+    finish, else its runs.parquet, written at the end).  A last row cut short (a sweep
+    killed mid-write) is dropped with a warning, as the engine's resume does; a bad row
+    elsewhere is a MapError naming the line."""
     path = Path(path)
     if path.is_dir():
         pq, cs = path / "runs.parquet", path / "runs.csv"
-        path = pq if pq.is_file() else cs
+        path = cs if cs.is_file() or not pq.is_file() else pq
     if not path.is_file():
         raise MapError(f"{path}: no result table (runs.csv or runs.parquet) there")
     if path.suffix == ".parquet":
