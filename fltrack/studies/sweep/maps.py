@@ -560,18 +560,8 @@ def _status_map(table, xname, yname, path, title, boundaries_out, along="x", pan
     return path
 
 
-def _most_telling(table, names, ok):
-    """The random axes ordered by |correlation| of log(bound) with them (the bounded runs),
-    the strongest first; stats: each axis's correlation."""
-    def corr(name):
-        x, y = table[name][ok], np.log(table["max_y_last"][ok])
-        if len(x) < 3 or np.ptp(x) == 0 or np.ptp(y) == 0:
-            return 0.0
-        return float(np.corrcoef(x, y)[0, 1])
-    return sorted(names, key=lambda n: -abs(corr(n)))
-
-
 def _correlations(table, names, ok):
+    """{axis: correlation of log(bound) with it over the runs ok} (None: a constant)."""
     out = {}
     for n in names:
         x, y = table[n][ok], np.log(table["max_y_last"][ok])
@@ -584,8 +574,8 @@ def _monte_carlo(table, names, path, window, stats_out):
     status = table["status"]
     y = table["max_y_last"]
     ok = np.isin(status, STAYED) & np.isfinite(y) & (y > 0)
-    names_all = list(names)
-    names = _most_telling(table, names, ok)[:5]
+    corr = _correlations(table, names, ok)
+    names = sorted(names, key=lambda n: -abs(corr[n] or 0.0))[:5]   # the most telling first
     cols = min(3, 1 + len(names))
     nrow = math.ceil((1 + len(names)) / cols)
     fig, grid = plt.subplots(nrow, cols, figsize=(4.6 * cols, 3.9 * nrow), squeeze=False)
@@ -604,7 +594,7 @@ def _monte_carlo(table, names, path, window, stats_out):
         stats_out.update({"median": float(q[0]), "p95": float(q[1]), "max": float(q[2])})
     counts = {s: int(np.count_nonzero(status == s)) for s in STATUSES}
     stats_out.update({"runs": table.n, "counts": counts,
-                      "correlation_log_bound": _correlations(table, names_all, ok)})
+                      "correlation_log_bound": corr})
     w = f"{window:g} s" if window else "window"
     ax.set_xlabel(fr"max $\|y\|$ over the last {w} [m]")
     ax.set_ylabel("runs")
