@@ -54,19 +54,21 @@ def reuse(fmu_set, n, tmp):
     ctx = engine.context(sw)
     engine.drop_cache()
     engine.run_one(ctx, sw.runs[0], reuse=True)      # the first load: not a reuse
-    t_re, t_lo = [], []
+    t_re, t_lo, c_re, c_lo = [], [], [], []
     for run in sw.runs:
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.process_time()
         row = engine.run_one(ctx, run, reuse=True)
         t_re.append(time.perf_counter() - t0)
+        c_re.append(time.process_time() - c0)
         assert row["status"] != "error", row["reason"]
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.process_time()
         row2 = engine.run_one(ctx, run, reuse=False)
         t_lo.append(time.perf_counter() - t0)
+        c_lo.append(time.process_time() - c0)
         assert row2["max_y_last"] == row["max_y_last"]
     engine.drop_cache()
     return (len(t_re) / sum(t_re), len(t_lo) / sum(t_lo), statistics.median(t_re),
-            statistics.median(t_lo))
+            statistics.median(t_lo), len(c_re) / sum(c_re), len(c_lo) / sum(c_lo))
 
 
 def sweep_rate(n, workers, tmp):
@@ -141,10 +143,11 @@ def main():
     print("before:", load())
     if a.part in ("reuse", "all"):
         for fmu_set, n in (("compiled", a.runs), ("python", a.python_runs)):
-            r, lo, mr, ml = reuse(fmu_set, n, tmp)
+            r, lo, mr, ml, cr, cl = reuse(fmu_set, n, tmp)
             print(f"one worker, {fmu_set} set, {n} runs each: reuse {r:.2f} runs/s "
                   f"(median {1e3 * mr:.0f} ms/run), reload {lo:.2f} runs/s (median "
-                  f"{1e3 * ml:.0f} ms/run): reuse/reload {r / lo:.2f}x"
+                  f"{1e3 * ml:.0f} ms/run): reuse/reload {r / lo:.2f}x; per CPU second "
+                  f"(what a core of its own gives): reuse {cr:.2f}, reload {cl:.2f} runs"
                   + ("  [target >= 6 runs/s: " + ("met" if r >= 6 else "NOT met") + "]"
                      if fmu_set == "compiled" else ""))
         print("after reuse:", load())

@@ -33,18 +33,9 @@ RUN_OUTPUTS = ("results.csv", "summary.json", "error.txt", "adaptive_steps.csv",
 
 
 def _fresh_folder(out, names, force):
-    """Refuse a folder holding an earlier run's outputs (names) unless force; with force,
-    remove those outputs (only those) so that nothing of the earlier run is left beside the
-    new one.  A folder another live run holds is refused first, naming that run."""
-    from .studies.output import refuse_if_in_use
-    refuse_if_in_use(out)
-    old = [out / n for n in names if (out / n).exists()]
-    if old and not force:
-        raise MasterError(f"{out} holds the results of an earlier run ("
-                          f"{', '.join(p.name for p in old)}): pass --force to replace them, "
-                          "or --out another folder")
-    for p in old:
-        p.unlink()
+    """fltrack.studies.output.fresh_folder: an earlier run's outputs refused unless force."""
+    from .studies.output import fresh_folder
+    fresh_folder(out, names, force)
 
 
 def _fresh_file(path, force):

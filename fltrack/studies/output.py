@@ -65,6 +65,21 @@ def refuse_if_in_use(folder):
         raise _in_use(folder, holder)
 
 
+def fresh_folder(out, names, force, what="an earlier run"):
+    """Refuse a folder holding the outputs (names) of `what` unless force; with force,
+    remove those outputs (only those) so that nothing of the earlier run is left beside the
+    new one.  A folder another live run holds is refused first, naming that run."""
+    out = Path(out)
+    refuse_if_in_use(out)
+    old = [out / n for n in names if (out / n).exists()]
+    if old and not force:
+        raise MasterError(f"{out} holds the results of {what} ("
+                          f"{', '.join(p.name for p in old)}): pass --force to replace them, "
+                          "or --out another folder")
+    for p in old:
+        p.unlink()
+
+
 @contextmanager
 def locked(folder, log=lambda line: None):
     """Hold the folder's lock for the scope (creating the folder).  MasterError if another

@@ -34,7 +34,7 @@ from pathlib import Path
 from ...master import CoSimulation, MasterError
 from ...master.interrupts import Interrupted, deferred, pending
 from ...master.rows import Diverged
-from ..output import locked, refuse_if_in_use, write_text
+from ..output import fresh_folder, locked, refuse_if_in_use, write_text
 from ..results import Results, summary
 from .progress import SweepProgress
 from .spec import SweepError, load_sweep, run_scenario_of
@@ -195,25 +195,16 @@ def _versions():
 
 
 def _check_folder(out, sweep, force):
-    """Refuse another sweep's results in out (unless force: then they are removed)."""
+    """Refuse another sweep's results in out (unless force: then they are removed); the
+    same sweep's (sweep.json holds the same file text) are resumed."""
     refuse_if_in_use(out)
-    meta = out / "sweep.json"
-    old = [out / n for n in OUTPUTS if (out / n).exists()]
-    if not old:
-        return
     same = False
     try:
-        same = json.loads(meta.read_text()).get("text") == sweep.text
+        same = json.loads((out / "sweep.json").read_text()).get("text") == sweep.text
     except (OSError, ValueError):
         pass
-    if same and not force:
-        return
-    if not force:
-        raise SweepError(f"{out} holds the results of another sweep ("
-                         f"{', '.join(p.name for p in old)}): pass --force to replace them, "
-                         "or --out another folder")
-    for p in old:
-        p.unlink()
+    if not same or force:
+        fresh_folder(out, OUTPUTS, force, "another sweep")
 
 
 def _cluster(scheduler, workers):
