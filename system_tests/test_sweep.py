@@ -68,6 +68,13 @@ def table(out) -> dict:
     return {int(r["run"]): {k: v for k, v in r.items() if k not in WHERE} for r in rows}
 
 
+def same_table(got, want):
+    """Assert two tables (table()) are equal, naming the first rows that differ."""
+    diff = [(k, got.get(k), want.get(k)) for k in sorted(set(got) | set(want))
+            if got.get(k) != want.get(k)]
+    assert not diff, f"{len(diff)} run(s) differ, first: {diff[:2]}"
+
+
 def rows_in(out) -> int:
     try:
         return max(0, (Path(out) / "runs.csv").read_bytes().count(b"\n") - 1)
@@ -155,7 +162,7 @@ def test_resume_after_sigint_equals_uninterrupted(uninterrupted, sweep_file, tmp
     r = sweep(sweep_file, "--out", out, "--workers", 2)
     assert r.returncode == 0, r.stderr
     assert "torn row" in r.stderr and f"resuming: {len(kept)} of {N_RUNS}" in r.stderr
-    assert table(out) == uninterrupted[1]
+    same_table(table(out), uninterrupted[1])
 
 
 def test_killed_worker_loses_nothing(uninterrupted, sweep_file, tmp_path):
@@ -173,7 +180,7 @@ def test_killed_worker_loses_nothing(uninterrupted, sweep_file, tmp_path):
     rows = (out / "runs.csv").read_text().splitlines()[1:]
     by_killed = sum(1 for r in rows if r.endswith(f":{pid}"))
     assert by_killed < N_RUNS and len({r.rsplit(":", 1)[1] for r in rows}) >= 2
-    assert table(out) == uninterrupted[1]
+    same_table(table(out), uninterrupted[1])
 
 
 def test_killed_scheduler_is_named_and_the_table_resumes(uninterrupted, sweep_file, tmp_path):
@@ -209,7 +216,7 @@ def test_killed_scheduler_is_named_and_the_table_resumes(uninterrupted, sweep_fi
             q.wait()
     r = sweep(sweep_file, "--out", out, "--workers", 2)
     assert r.returncode == 0, r.stderr
-    assert table(out) == uninterrupted[1]
+    same_table(table(out), uninterrupted[1])
 
 
 @pytest.mark.parametrize("fmu_set", ["python", "compiled"])

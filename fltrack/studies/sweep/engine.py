@@ -380,18 +380,25 @@ def _loop(client, sweep, todo, table, progress, window):
             done, _ = wait(list(inflight), timeout=0.5, return_when="FIRST_COMPLETED")
         except TimeoutError:
             done = ()
+        settled = 0
         for fut in done:
-            run = inflight.pop(fut)
             if fut.status == "finished":
                 row = fut.result()
             elif fut.status == "cancelled" or _scheduler_gone(client):
                 raise _lost(client, table)
-            else:
-                exc = fut.exception()
-                row = {"run": run.index, "key": run.key, **run.values, "status": "error",
+            elif fut.status == "error":   # the task itself failed (KilledWorker: its worker
+                exc = fut.exception()     # died allowed-failures times while running it)
+                row = {"run": inflight[fut].index, "key": inflight[fut].key,
+                       **inflight[fut].values, "status": "error",
                        "reason": _one_line(f"{type(exc).__name__}: {exc}")}
+            else:   # "lost": the worker holding its result died; the scheduler runs it again
+                continue
+            inflight.pop(fut)
+            settled += 1
             table.add(row)
             progress.update(row["status"] in ("error", "diverged"))
+        if done and not settled:
+            time.sleep(0.1)   # only lost futures: wait for their runs to be redone
         if not done:
             if _scheduler_gone(client):
                 lost_since = lost_since or time.monotonic()
