@@ -7,4 +7,5 @@
 * ``richardson``     the reference from the co-simulation under step halving (the math)
 * ``verify``         co-simulation against coupled model exchange or that reference (``fltrack verify``)
 * ``plots``          the figures
+* ``sweep``          many runs of a scenario over grids and distributions, on Dask (``fltrack sweep``)
 """
