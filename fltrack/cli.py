@@ -1,5 +1,5 @@
-"""Command line: ``fltrack init | build | run | convergence | verify | linearize | formation | pack |
-container | refs | check | systems | docs | validate``."""
+"""Command line: ``fltrack init | build | run | sweep | maps | convergence | verify | linearize |
+formation | pack | container | refs | check | systems | docs | validate``."""
 import argparse
 import json
 import os
@@ -33,18 +33,9 @@ RUN_OUTPUTS = ("results.csv", "summary.json", "error.txt", "adaptive_steps.csv",
 
 
 def _fresh_folder(out, names, force):
-    """Refuse a folder holding an earlier run's outputs (names) unless force; with force,
-    remove those outputs (only those) so that nothing of the earlier run is left beside the
-    new one.  A folder another live run holds is refused first, naming that run."""
-    from .studies.output import refuse_if_in_use
-    refuse_if_in_use(out)
-    old = [out / n for n in names if (out / n).exists()]
-    if old and not force:
-        raise MasterError(f"{out} holds the results of an earlier run ("
-                          f"{', '.join(p.name for p in old)}): pass --force to replace them, "
-                          "or --out another folder")
-    for p in old:
-        p.unlink()
+    """fltrack.studies.output.fresh_folder: an earlier run's outputs refused unless force."""
+    from .studies.output import fresh_folder
+    fresh_folder(out, names, force)
 
 
 def _fresh_file(path, force):
@@ -197,6 +188,25 @@ def cmd_run(args):
     return 0
 
 
+def cmd_sweep(args):
+    from .studies.sweep import run_sweep
+    info = run_sweep(args.sweepfile, args.out, scheduler=args.scheduler, workers=args.workers,
+                     fmt=args.format, force=args.force)
+    counts = ", ".join(f"{n} {s}" for s, n in info["counts"].items())
+    _say(f"  wrote {Path(args.out) / 'runs.csv'} ({info['rows']} runs: {counts})"
+         + (f" and {Path(args.out) / 'runs.parquet'}" if args.format == "parquet" else ""))
+    from .studies.sweep import load_sweep
+    from .studies.sweep.maps import MapError, write_maps
+    try:   # the maps the swept axes allow (fltrack maps DIR redraws them)
+        maps = write_maps(args.out, args.out, spec=load_sweep(args.sweepfile))
+    except MapError as exc:
+        print(f"warning: no maps drawn: {exc}", file=sys.stderr)
+        return 0
+    if maps:
+        _say(f"  maps: {', '.join(p.name for p in maps)}")
+    return 0
+
+
 def cmd_convergence(args):
     from .studies.convergence import DEFAULT_STEPS, study
     from .studies.scenario import load_scenario
@@ -301,6 +311,21 @@ def cmd_linearize(args):
     print("\n".join(report_lines(lin, full_matrix=args.full)))
     if args.out:
         print(f"wrote {write(lin, args.out)}")
+    return 0
+
+
+def cmd_maps(args):
+    from .studies.sweep.maps import MapError, recorded_spec, write_maps
+    src = Path(args.dir)
+    out = Path(args.out) if args.out else (src if src.is_dir() else src.parent)
+    try:
+        paths = write_maps(src, out, spec=recorded_spec(src if src.is_dir() else src.parent))
+    except MapError as exc:
+        raise MasterError(str(exc)) from None
+    if not paths:
+        _say(f"{src}: the table has no run yet: no map written")
+    for path in paths:
+        _say(f"  wrote {path}")
     return 0
 
 
@@ -560,6 +585,25 @@ def main(argv=None):
     p.add_argument("--force", **force)
     p.set_defaults(func=cmd_run)
 
+    p = sub.add_parser("sweep", help="run a sweep file (grids and Monte-Carlo samples of a "
+                                     "scenario's parameters) on Dask; writes runs.csv, resumes")
+    p.add_argument("sweepfile", help="the sweep file (.toml; docs/robustness.md, 'Sweep files')")
+    p.add_argument("--out", required=True,
+                   help="output folder: runs.csv, sweep.json (runs.parquet); the same command "
+                        "on it again resumes")
+    p.add_argument("--scheduler", metavar="ADDRESS",
+                   help="an existing Dask scheduler (tcp://host:8786) instead of a "
+                        "LocalCluster on this machine")
+    p.add_argument("--workers", type=int,
+                   help="LocalCluster: number of process workers (default: the CPU count)")
+    p.add_argument("--format", choices=("csv", "parquet"), default="csv",
+                   help="parquet: also runs.parquet (pyarrow), written at the end and on any "
+                        "stop")
+    p.add_argument("--force", action="store_true",
+                   help="replace the results of another sweep in --out (without it they are "
+                        "an error; the same sweep resumes)")
+    p.set_defaults(func=cmd_sweep)
+
     p = sub.add_parser("formation", help="generate the SSP system of an N-agent formation")
     p.add_argument("--n", type=int, default=7, help="number of agents (the first is the leader)")
     p.add_argument("--radius", type=float, default=10.0, help="polygon radius [m]")
@@ -641,6 +685,15 @@ def main(argv=None):
     p.add_argument("--out", help="write A (and more) to a .npz or a .csv file")
     p.set_defaults(func=cmd_linearize)
 
+    p = sub.add_parser("maps", help="redraw a sweep's maps (bound against p and mass ratio, "
+                                    "divergence boundaries, region of attraction) from its "
+                                    "result table")
+    p.add_argument("dir", help="the sweep's folder (its runs.csv, else runs.parquet) or a "
+                               "result table file")
+    p.add_argument("--out", help="the folder for the PNGs and maps.json (default: the table's "
+                                 "folder)")
+    p.set_defaults(func=cmd_maps)
+
     p = sub.add_parser("pack", help="write a scenario as a self-contained .ssp (FMUs inside)")
     p.add_argument("scenario", help="scenario name under scenarios/ (case_iii) or a .toml path")
     p.add_argument("--out", help="the .ssp file (default results/<scenario>.ssp)")
@@ -691,7 +744,8 @@ def main(argv=None):
     from .master.interrupts import Interrupted, deferred, pending
     # the commands that run simulations defer SIGINT/SIGTERM to their next communication
     # point (fltrack.master.interrupts); the others keep Python's default
-    scope = deferred() if args.command in ("run", "verify", "convergence") else nullcontext()
+    scope = (deferred() if args.command in ("run", "sweep", "verify", "convergence")
+             else nullcontext())
     try:
         with scope:
             rc = args.func(args)
