@@ -129,7 +129,9 @@ def test_fltracks_fmus_have_no_finding_and_run(fmus, fmus3, c_plant_fmu, compile
     for path in paths:
         assert f"{path}: 0 errors, 0 warnings\n  {YES}\n" in out, out
     assert "warning:" not in out and "error:" not in out
-    assert out.count(YES) == len(paths) == 7 + 2 * len(compiled_fmus) == 13
+    # FMI 2 and FMI 3 of every block, the C plant, the compiled FMI 2 and FMI 3 FMUs
+    assert out.count(YES) == len(paths) == 2 * len(fmus) + 1 + 2 * len(compiled_fmus)
+    assert len(compiled_fmus) == 3
 
 
 def test_the_compiled_set_passes_the_gates_on_its_own(compiled_fmus, capsys):
