@@ -138,7 +138,7 @@ def test_case_iii_with_the_compiled_fmi3_blocks_is_the_python_fmi3_loop(
     block_core.c as the FMI 2 one; the Python FMI 3 FMUs run the same cores as the FMI 2
     ones, bit-identical: docs/fmi3.md)."""
     from fltrack.testing import scenario_with_fmus
-    py = scenario_with_fmus(tmp_path / "py3", dict(fmus3))
+    py = scenario_with_fmus(tmp_path / "py3", {b: fmus3[b] for b in compiled3})  # the loop's three
     cc = scenario_with_fmus(tmp_path / "cc3", dict(compiled3))
     runs = {}
     for kind, toml, mids in (("python", py, ("fltrack_plant_fmi3", "fltrack_controller_fmi3")),
