@@ -80,8 +80,8 @@ def test_installed_commands(installed):
     assert before.returncode != 0 and f"{home}/plant.fmu not found: run 'fltrack build' first" \
         in before.stderr, before
     _run([fltrack, "build", "--fmi2-only"], cwd=work, env=env)
-    assert sorted(p.name for p in home.glob("*.fmu")) == ["controller.fmu", "exosystem.fmu",
-                                                           "plant.fmu"]
+    from fltrack.blocks import BLOCKS   # one FMU per block of the registry
+    assert sorted(p.name for p in home.glob("*.fmu")) == sorted(b.fmu_file for b in BLOCKS)
     _run([fltrack, "run", "case_iii", "--stop-time", "1"], cwd=work, env=env)
     with open(work / "results" / "case_iii" / "results.csv") as f:
         rows = list(csv.DictReader(f))
