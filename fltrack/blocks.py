@@ -133,6 +133,10 @@ BLOCKS = (
           compiled=True),
     Block("controller", core="ControllerCore", fmi2="ControllerFmi2", fmi3="ControllerFmi3",
           compiled=True),
+    Block("rigidbody_plant", core="RigidBodyPlantCore", fmi2="RigidBodyPlantFmi2",
+          fmi3="RigidBodyPlantFmi3"),
+    Block("rigidbody_controller", core="RigidBodyControllerCore", fmi2="RigidBodyControllerFmi2",
+          fmi3="RigidBodyControllerFmi3"),
 )
 
 NAMES = tuple(b.name for b in BLOCKS)

@@ -64,6 +64,30 @@ def _controller_inputs():
     return r.time, {n.split(".", 1)[1]: r[n] for n in names}
 
 
+def _rigidbody_plant_inputs(t):
+    return {"force_body[1]": 0.5 * math.sin(t), "force_body[2]": 0.3 * math.cos(2.0 * t),
+            "force_body[3]": 0.2 + 0.1 * math.sin(3.0 * t),
+            "torque_body[1]": 0.2 * math.sin(2.0 * t), "torque_body[2]": 0.1 * math.cos(3.0 * t),
+            "torque_body[3]": 0.05 * math.sin(t), "dist_accel_world[1]": 0.1,
+            "dist_angaccel_body[3]": 0.05}
+
+
+def _rigidbody_controller_inputs(t):
+    """A tumbling, moving vehicle and a circling target (open loop, not a solution)."""
+    from ..geometry import exp_so3
+    R = exp_so3((0.8 * math.sin(0.5 * t), 0.3, 1.2 * math.cos(0.3 * t)))
+    out = {f"R[{i + 1},{j + 1}]": R[3 * i + j] for i in range(3) for j in range(3)}
+    for i, (o, v, w) in enumerate(((math.sin(t), math.cos(t), 0.3 * math.sin(2.0 * t)),
+                                   (0.5 * t, -0.2, 0.1 * math.cos(t)),
+                                   (0.1 * t, 0.1, -0.4)), start=1):
+        out[f"o_world[{i}]"], out[f"v_world[{i}]"], out[f"Omega_body[{i}]"] = o, v, w
+    c, s = math.cos(0.5 * t), math.sin(0.5 * t)
+    for i, (p, v, a) in enumerate(((2.0 * c, -s, -0.5 * c), (2.0 * s, c, -0.5 * s), (0.0, 0.0, 0.0)),
+                                  start=1):
+        out[f"target_pos[{i}]"], out[f"target_vel[{i}]"], out[f"target_acc[{i}]"] = p, v, a
+    return out
+
+
 def _group(block, group):
     return [v.name for v in blocks.block(block).interface.variables if v.group == group]
 
@@ -93,6 +117,22 @@ EXPERIMENTS = {
                    "description": "the control law alone, open loop, fed with the measured "
                                   "vehicle and target signals of the paper's case (iii) "
                                   "(first 5 s)"},
+    "rigidbody_plant": {"start": 0.0, "stop": 10.0, "step": 0.01,
+                        "parameters": {"M": 2.0, "I[1,1]": 2.0, "I[2,2]": 2.0, "I[3,3]": 4.0,
+                                       "buoyancy": 18.0, "drag_body[1]": 0.5,
+                                       "drag_body[2]": 0.5, "drag_body[3]": 1.0,
+                                       "Omega0_body[1]": 0.5, **_upside_down()},
+                        "signals": _rigidbody_plant_inputs,
+                        "description": "the fully actuated body alone, upside down and "
+                                       "spinning, 1.6 N heavier than neutral, with drag, "
+                                       "driven by sinusoidal forces and torques and constant "
+                                       "disturbances"},
+    "rigidbody_controller": {"start": 0.0, "stop": 10.0, "step": 0.01,
+                             "parameters": {"M0": 2.0, "drag0_body[1]": 0.5, "k_R": 6.0},
+                             "signals": _rigidbody_controller_inputs,
+                             "description": "the rigid-body control law alone, open loop, fed "
+                                            "with a tumbling, moving vehicle and a target on a "
+                                            "2 m circle at 0.5 rad/s"},
 }
 
 

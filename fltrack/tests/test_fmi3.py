@@ -296,7 +296,8 @@ def _scipy_zoh(block):
 # largest |ME - scipy| / (1 + |scipy|) over all outputs and times, CVode at rtol 1e-8, measured
 # 5.9e-5 (plant), 5.7e-5 (exosystem), 4.9e-6 (controller); 1e-6: 4.0e-3, 1.2e-3, 3.2e-4;
 # 1e-10: 8.2e-7, 5.1e-7, 9.7e-8 (it converges: the difference is CVode's error)
-ME_TOL = {"plant": 5e-4, "exosystem": 5e-4, "controller": 5e-5}
+ME_TOL = {"plant": 5e-4, "exosystem": 5e-4, "controller": 5e-5, "rigidbody_plant": 5e-4,
+          "rigidbody_controller": 5e-5}
 
 
 @pytest.mark.parametrize("block", NAMES)

@@ -1,0 +1,103 @@
+"""Rigid-body plant core: a fully actuated rigid body on SO(3) x R^3.  No FMI here.
+
+State x (18): R (9, row-major, body-to-world), o (3, world), V (3, body), Omega (3, body).
+Inputs u (12): force F (3, body), torque tau (3, body), Delta_chi (3, world), Delta_T (3, body).
+
+    dR/dt     = R Omega^                                                        (2)
+    do/dt     = R V                                                             (3)
+    dV/dt     = -Omega x V + (F - d o V) / M + R^T (Delta_chi + (B / M - g) e3)  (4)
+    dOmega/dt = I^-1 (I Omega x Omega + tau) + Delta_T                          (5)
+
+(4) is the paper's V' = -Omega^ V + chi_u + chi_c + R^T Delta_chi with the control force
+chi_u = F / M spanning all three directions (Section II, point I: fully actuated in
+translation) and the modelled force chi_c = R^T (B / M - g) e3 - d o V / M: weight M g and
+buoyancy B along the world vertical (both act at the centre of mass: no righting moment),
+linear drag -d_i V_i along each body axis (d o V is the element-wise product).  Added mass
+is not modelled.  (2), (3), (5) and the RKMK4 step are fltrack.rigid_body's, shared with the
+quadrotor plant.
+"""
+from .. import rigid_body
+from ..contract import Params
+from ..geometry import branch, inverse3, orthonormality_error, orthonormalize
+from .interface import INTERFACE
+
+#: tolerance on max |R0^T R0 - I| for the initial attitude; within it R0 is re-projected
+R0_TOLERANCE = 1e-6
+
+N_STATES = INTERFACE.n_states
+
+
+class RigidBodyPlantCore:
+    interface = INTERFACE
+    n_states = N_STATES
+
+    def __init__(self, params):
+        p = params if isinstance(params, Params) else Params(params)
+        p.require_finite(INTERFACE.parameters)
+        p.positive("M", "mass", "kg")
+        p.inertia("I", "inertia tensor")
+        p.check("buoyancy", not p["buoyancy"] >= 0.0, "buoyancy must be >= 0 N, got ", show=True)
+        for i in (1, 2, 3):
+            name = f"drag_body[{i}]"
+            p.check(name, not p[name] >= 0.0, "drag coefficient must be >= 0 kg/s (a negative "
+                    "one feeds energy in), got ", show=True)
+        p.rotation("R0", "initial attitude", R0_TOLERANCE)
+        p.positive("max_substep", "the substep", "s")
+        self._setup(p)
+
+    def _setup(self, p):
+        """The core's constants from the (checked) parameters p (a contract.Params)."""
+        self.M = p["M"]
+        self.I = p.sym("I")
+        self.Iinv = inverse3(self.I)
+        #: the net vertical acceleration (B / M - g) e3 of buoyancy and weight, world frame
+        self.lift = p["buoyancy"] / self.M - p["g"]
+        self.d_over_M = tuple(d / self.M for d in p.vec("drag_body"))
+        R0 = p.mat("R0")
+        self.R0 = branch(orthonormality_error(R0) > 0.0, orthonormalize, tuple, R0)
+        self.o0 = p.vec("o0_world")
+        self.V0 = p.vec("V0_body")
+        self.W0 = p.vec("Omega0_body")
+        self.max_substep = p["max_substep"]
+
+    def initial_state(self):
+        return list(self.R0) + list(self.o0) + list(self.V0) + list(self.W0)
+
+    # ----------------------------------------------------------------- equations
+    def _rates(self, R, V, W, u):
+        """(do/dt, dV/dt, dOmega/dt) of eqs. (3)-(5)."""
+        r0, r1, r2, r3, r4, r5, r6, r7, r8 = R
+        v1, v2, v3 = V
+        w1, w2, w3 = W
+        F1, F2, F3, t1, t2, t3, d1, d2, d3, a1, a2, a3 = u
+        # (4) dV/dt = -W x V + (F - d o V) / M + R^T (Delta_chi + (B/M - g) e3)
+        M = self.M
+        k1, k2, k3 = self.d_over_M
+        gz = d3 + self.lift
+        Vd = (-(w2 * v3 - w3 * v2) + F1 / M - k1 * v1 + r0 * d1 + r3 * d2 + r6 * gz,
+              -(w3 * v1 - w1 * v3) + F2 / M - k2 * v2 + r1 * d1 + r4 * d2 + r7 * gz,
+              -(w1 * v2 - w2 * v1) + F3 / M - k3 * v3 + r2 * d1 + r5 * d2 + r8 * gz)
+        return (rigid_body.world_velocity(R, V), Vd,
+                rigid_body.euler(self.I, self.Iinv, W, (t1, t2, t3), (a1, a2, a3)))
+
+    def derivatives(self, t, x, u):
+        """dx/dt for model exchange and the monolithic reference (eqs. 2-5)."""
+        R = x[0:9]
+        W = x[15:18]
+        od, Vd, Wd = self._rates(R, x[12:15], W, u)
+        return rigid_body.attitude_rate(R, W) + list(od) + list(Vd) + list(Wd)
+
+    def outputs(self, t, x, u=None):
+        """o_world, R, v_world, V_body, Omega_body, orthonormality error (interface order)."""
+        R = x[0:9]
+        return (x[9:12] + R + list(rigid_body.world_velocity(R, x[12:15])) + x[12:18]
+                + [orthonormality_error(R)])
+
+    # ----------------------------------------------------------------- integration
+    def step(self, t, h, x, u):
+        """Advance x over [t, t+h] with u held, in ceil(h/max_substep) RKMK4 substeps."""
+        return rigid_body.advance(self._rates, t, h, x, u, self.max_substep)
+
+    def substep(self, t, h, x, u):
+        """One RKMK4 substep over [t, t+h]."""
+        return rigid_body.substep(self._rates, h, x, u)

@@ -1,0 +1,63 @@
+"""Interface contract of the fully actuated rigid body (paper eqs. (2)-(5) with three forces)."""
+from ..contract import Interface, Var, matrix3, symmetric3, vector
+from ..geometry import IDENTITY
+
+INTERFACE = Interface(
+    model_name="fltrack_rigidbody_plant",
+    description=("Fully actuated rigid body on SO(3) x R^3 (three body forces, three body "
+                 "torques), e.g. an underwater vehicle without added mass: gravity, buoyancy, "
+                 "optional linear drag, constant unknown disturbances (Maithripala & Berg, "
+                 "eqs. 2-5, Section II point I)."),
+    variables=[
+        # --- parameters: the actual vehicle (the controller only knows nominal values)
+        Var("M", "parameter", "kg", "actual mass M_A of the vehicle", start=1.0),
+        symmetric3("I", "parameter", "kg.m2",
+                   "actual inertia tensor I_A about the centre of mass, body frame; must be "
+                   "symmetric positive definite", start=(1.0, 1.0, 2.0, 0.0, 0.0, 0.0)),
+        Var("g", "parameter", "m/s2", "gravitational acceleration along -e3 (world)", start=9.81),
+        Var("buoyancy", "parameter", "N",
+            "buoyant force along +e3 (world), acting at the centre of mass; M g = buoyancy is "
+            "neutral (the default); must be >= 0", start=9.81),
+        vector("drag_body", "parameter", "kg/s",
+               "linear drag coefficients d: the drag force is -d_i V_i along body axis i; must "
+               "be >= 0", frame="body"),
+        vector("o0_world", "parameter", "m", "initial position o_A(0)", frame="world"),
+        matrix3("R0", "parameter", "1",
+                "initial attitude R_A(0), body-to-world rotation (columns: body axes in world "
+                "coordinates); must be orthonormal with det +1", start=IDENTITY),
+        vector("V0_body", "parameter", "m/s", "initial velocity V_A(0) = R_A^T do_A/dt",
+               frame="body"),
+        vector("Omega0_body", "parameter", "rad/s", "initial angular velocity Omega_A(0)",
+               frame="body"),
+        Var("max_substep", "parameter", "s",
+            "largest internal integration step; a communication step h is split into "
+            "ceil(h/max_substep) equal Runge-Kutta-Munthe-Kaas substeps", start=0.01),
+        # --- inputs
+        vector("force_body", "input", "N", "control force M_A chi_u", frame="body"),
+        vector("torque_body", "input", "N.m", "control torques tau_A", frame="body"),
+        vector("dist_accel_world", "input", "m/s2",
+               "unmodelled inertial force per unit mass Delta_chi (piecewise constant)",
+               frame="world"),
+        vector("dist_angaccel_body", "input", "rad/s2",
+               "unmodelled moment per unit inertia Delta_T (piecewise constant)", frame="body"),
+        # --- outputs (all are states: no direct feedthrough)
+        vector("o_world", "output", "m", "centre-of-mass position o_A", start=None, frame="world"),
+        matrix3("R", "output", "1", "attitude R_A, body-to-world rotation"),
+        vector("v_world", "output", "m/s", "centre-of-mass velocity do_A/dt = R_A V_A",
+               start=None, frame="world"),
+        vector("V_body", "output", "m/s", "centre-of-mass velocity V_A", start=None,
+               frame="body"),
+        vector("Omega_body", "output", "rad/s", "angular velocity Omega_A", start=None,
+               frame="body"),
+        Var("orthonormality_error", "output", "1",
+            "max |R_A^T R_A - I|, the integrator's drift off SO(3) (diagnostic)"),
+    ],
+    default_experiment={"startTime": 0.0, "stopTime": 10.0, "stepSize": 0.01},
+    # the core's 18 continuous states, in state-vector order (the FMI 3 FMU names them x.<name>[..])
+    states=(
+        ("R", 9, "1", "attitude R_A, body-to-world rotation (integrated as 9 states)"),
+        ("o_world", 3, "m", "centre-of-mass position o_A [world frame]"),
+        ("V_body", 3, "m/s", "centre-of-mass velocity V_A [body frame]"),
+        ("Omega_body", 3, "rad/s", "angular velocity Omega_A [body frame]"),
+    ),
+)
