@@ -484,8 +484,10 @@ def test_an_invalid_serialized_state_is_refused_with_a_message(fmus3):
 
 
 # ---------------------------------------------------------------------- instances and state
-OUT = {"plant": "o_world[3]", "exosystem": "target_pos[1]", "controller": "thrust"}
-PARAM = {"plant": ("M", 1.0, 3.0), "exosystem": ("kp", 0.5, 2.0), "controller": ("pole", 5.0, 3.0)}
+OUT = {"plant": "o_world[3]", "exosystem": "target_pos[1]", "controller": "thrust",
+       "rigidbody_plant": "o_world[3]", "rigidbody_controller": "force_body[3]"}
+PARAM = {"plant": ("M", 1.0, 3.0), "exosystem": ("kp", 0.5, 2.0), "controller": ("pole", 5.0, 3.0),
+         "rigidbody_plant": ("M", 1.0, 3.0), "rigidbody_controller": ("M0", 1.0, 3.0)}
 
 
 @pytest.mark.parametrize("block", NAMES)
@@ -525,7 +527,10 @@ def test_instances_are_independent(fmus3, block):
 def test_fmu_state_replay_is_bit_identical(fmus3, block):
     start = {"plant": {"R0[2,2]": -1.0, "R0[3,3]": -1.0, "thrust": 2.0, "torque_body[1]": 0.3},
              "exosystem": {"oV0_world[1]": -50.0},
-             "controller": {"Omega_body[1]": 0.5, "target_pos[1]": 1.0}}[block]
+             "controller": {"Omega_body[1]": 0.5, "target_pos[1]": 1.0},
+             "rigidbody_plant": {"R0[2,2]": -1.0, "R0[3,3]": -1.0, "force_body[1]": 0.5,
+                                 "torque_body[1]": 0.3},
+             "rigidbody_controller": {"Omega_body[1]": 0.5, "target_pos[1]": 1.0}}[block]
     inst = Inst3(fmus3[block], f"{block}_state")
     inst.init(start)
     outs = [v.name for v in inst.md.modelVariables if v.causality == "output"]

@@ -79,9 +79,11 @@ def test_many_instantiations_in_one_process(fmus, block):
 @pytest.mark.parametrize("block", NAMES)
 def test_two_instances_in_one_process_are_independent(fmus, block):
     param = {"plant": ("M", 1.0, 3.0), "exosystem": ("kp", 0.5, 2.0),
-             "controller": ("pole", 5.0, 3.0)}[block]
+             "controller": ("pole", 5.0, 3.0), "rigidbody_plant": ("M", 1.0, 3.0),
+             "rigidbody_controller": ("M0", 1.0, 3.0)}[block]
     name, a, b = param
-    out = "o_world[3]" if block == "plant" else ("target_pos[1]" if block == "exosystem" else "thrust")
+    out = {"plant": "o_world[3]", "exosystem": "target_pos[1]", "controller": "thrust",
+           "rigidbody_plant": "o_world[3]", "rigidbody_controller": "force_body[3]"}[block]
 
     def run(values_by_instance, interleave):
         runners = {k: FmuRunner(fmus[block], f"{block}_{k}") for k in values_by_instance}
@@ -159,7 +161,10 @@ def test_bundle_needs_only_the_standard_library(block):
 def test_fmu_state_replay_is_bit_identical(fmus, block):
     start = {"plant": {"R0[2,2]": -1.0, "R0[3,3]": -1.0, "thrust": 2.0, "torque_body[1]": 0.3},
              "exosystem": {"oV0_world[1]": -50.0},
-             "controller": {"Omega_body[1]": 0.5, "target_pos[1]": 1.0}}[block]
+             "controller": {"Omega_body[1]": 0.5, "target_pos[1]": 1.0},
+             "rigidbody_plant": {"R0[2,2]": -1.0, "R0[3,3]": -1.0, "force_body[1]": 0.5,
+                                 "torque_body[1]": 0.3},
+             "rigidbody_controller": {"Omega_body[1]": 0.5, "target_pos[1]": 1.0}}[block]
     r = FmuRunner(fmus[block], f"{block}_state")
     assert r.init(**start) == [0] * (3 + len(start))
     outs = [v.name for v in r.md.modelVariables if v.causality == "output"]
