@@ -214,13 +214,20 @@ def _table():
     value}}, the .ssv files ``fltrack systems`` writes).  Built on first use of VEHICLES
     (the modules import this one's helpers), so a vehicle module must not read VEHICLES
     when it is imported."""
-    from . import quadrotor
+    from . import quadrotor, rigidbody
     table = (
         Vehicle("quadrotor", plant="plant", controller="controller", dimension=3,
                 measurements=quadrotor.MEASUREMENTS, commands=quadrotor.COMMANDS, target=TARGET,
                 force="thrust", torque="torque_body", defaults=quadrotor.SECTION_IV,
                 description="Maithripala & Berg Section IV: one quadrotor tracking (27)",
                 nominal="case_i"),
+        Vehicle("rigidbody", plant="rigidbody_plant", controller="rigidbody_controller",
+                dimension=3, measurements=("o_world", "R", "v_world", "Omega_body"),
+                commands=("force_body", "torque_body"), target=TARGET[0:3], force="force_body",
+                torque="torque_body", defaults=rigidbody.DEFAULTS,
+                description=("A fully actuated rigid body (an underwater vehicle without added "
+                             "mass) tracking a descending helix"),
+                nominal="rigidbody_nominal"),
     )
     return {v.name: v for v in table}
 

@@ -101,16 +101,17 @@ class FmuRunner:
 
 
 def companion(a):
-    """State matrix of y_I^(5) + a4 y_I^(4) + ... + a0 y_I = 0 for (y_I, y, y', y'', y''')."""
-    a0, a1, a2, a3, a4 = a
-    A = np.zeros((5, 5))
-    A[:4, 1:] = np.eye(4)
-    A[4] = [-a0, -a1, -a2, -a3, -a4]
+    """State matrix of y_I^(n) + a_(n-1) y_I^(n-1) + ... + a0 y_I = 0 for (y_I, y, y', ...)
+    with a = (a0, ..., a_(n-1)): n = 5 for the quadrotor, 3 for a relative-degree-2 vehicle."""
+    n = len(a)
+    A = np.zeros((n, n))
+    A[:n - 1, 1:] = np.eye(n - 1)
+    A[n - 1] = [-c for c in a]
     return A
 
 
 def linear_response(a, init, times):
-    """y(t) of the closed-loop linear error dynamics from (y_I, y, y', y'', y''')(0) = init."""
+    """y(t) of the closed-loop linear error dynamics from (y_I, y, y', ...)(0) = init."""
     from scipy.linalg import expm
     A = companion(a)
     return np.array([(expm(A * t) @ init)[1] for t in times])
