@@ -101,6 +101,11 @@ def rkmk4(rates, R, o, V, W, u, h):
     return R, o, V, W
 
 
+#: the model error of a state that became non-finite in a step, a printf format of (t, h)
+#: (a core's ``NONFINITE_TEXT``: the compiled FMU logs the same text)
+NONFINITE_TEXT = "the vehicle state became non-finite in the step from t = %.6g s with h = %g s"
+
+
 def advance(rates, t, h, x, u, max_substep):
     """The co-simulation step of a rigid-body core: x = R (9), o (3), V (3), Omega (3), then
     any further states (none here) at t + h, from x at t with u held, in
@@ -121,8 +126,7 @@ def advance(rates, t, h, x, u, max_substep):
     x = list(R) + list(o) + list(V) + list(W)
     s = sum(x)
     if s - s != 0.0:
-        raise ModelError(f"the vehicle state became non-finite in the step from t = {t:.6g} s "
-                         f"with h = {h:g} s")
+        raise ModelError(NONFINITE_TEXT % (t, h))
     return x
 
 

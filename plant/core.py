@@ -30,6 +30,8 @@ N_STATES = INTERFACE.n_states
 class PlantCore:
     interface = INTERFACE
     n_states = N_STATES
+    #: the message of a non-finite state after a step (fltrack.build.compiled reads it)
+    NONFINITE_TEXT = rigid_body.NONFINITE_TEXT
 
     def __init__(self, params):
         # the checks, all through Params (fltrack.build.compiled records them for the C FMU)

@@ -30,6 +30,8 @@ N_STATES = INTERFACE.n_states
 class RigidBodyPlantCore:
     interface = INTERFACE
     n_states = N_STATES
+    #: the message of a non-finite state after a step (fltrack.build.compiled reads it)
+    NONFINITE_TEXT = rigid_body.NONFINITE_TEXT
 
     def __init__(self, params):
         p = params if isinstance(params, Params) else Params(params)

@@ -448,9 +448,12 @@ EXACT_RANGE_TEXT = ("cannot make the exact step from t = %.6g s with h = %g s: |
 
 def nonfinite_text(block):
     """The core's message for a state that became non-finite in a step, as a printf format
-    of (t, h) (plant: 'the vehicle state became non-finite in the step from t = %.6g s with
-    h = %g s')."""
-    src = inspect.getsource(blocks.block(block).core_class.step)
+    of (t, h): its ``NONFINITE_TEXT`` (plant: 'the vehicle state became non-finite in the
+    step from t = %.6g s with h = %g s', fltrack.rigid_body's), else read from its step."""
+    core = blocks.block(block).core_class
+    if getattr(core, "NONFINITE_TEXT", None):   # the core names its printf format
+        return core.NONFINITE_TEXT
+    src = inspect.getsource(core.step)
     m = re.search(r'ModelError\(f"(the [a-z ]+ state became non-finite in the step from t = )'
                   r'\{t:\.6g\} s "\s*f"(with h = )\{h:g\} s"\)', src)
     if not m:  # the core has none: the Python FMU's runtime (fltrack/fmi2_runtime.py) says
