@@ -12,11 +12,15 @@ Inputs u (10): thrust f, torque tau (3, body), Delta_chi (3, world), Delta_T (3,
 chi_c = -g R^T e3; (5) is I Omega' = I Omega x Omega + tau + I Delta_T, i.e. the paper's
 T_u = I^-1 tau written for a general (not necessarily diagonal) inertia tensor.
 
+With ``limits`` the actuators saturate (fltrack/actuators.py, docs/actuators.md): f and tau
+above are the applied values, f clipped to [thrust_min, thrust_max] and each tau_i to
++-torque_max[i]; without it (the default) they are the commands, unchanged.
+
 The co-simulation step integrates with the 4th-order Runge-Kutta-Munthe-Kaas method
 (RKMK4): R advances only through R exp(theta^), so it stays on SO(3) up to rounding.
 (2), (3), (5) and the RKMK4 step are fltrack.rigid_body's, shared with rigidbody_plant.
 """
-from .. import rigid_body
+from .. import actuators, rigid_body
 from ..contract import Params
 from ..geometry import branch, inverse3, orthonormality_error, orthonormalize
 from .interface import INTERFACE
@@ -36,11 +40,12 @@ class PlantCore:
     def __init__(self, params):
         # the checks, all through Params (fltrack.build.compiled records them for the C FMU)
         p = params if isinstance(params, Params) else Params(params)
-        p.require_finite(INTERFACE.parameters)
+        p.require_finite([n for n in INTERFACE.parameters if n != "limits"])
         p.positive("M", "mass", "kg")
         p.inertia("I", "inertia tensor")
         p.rotation("R0", "initial attitude", R0_TOLERANCE)
         p.positive("max_substep", "the substep", "s")
+        actuators.check_limits(p)
         self._setup(p)
 
     def _setup(self, p):
@@ -58,6 +63,17 @@ class PlantCore:
         self.V0 = p.vec("V0_body")
         self.W0 = p.vec("Omega0_body")
         self.max_substep = p["max_substep"]
+        # a condition (a Python bool for floats: the float path skips the saturation)
+        self.limits = p["limits"] != 0
+        self.lim = actuators.read_limits(p)
+
+    def applied(self, u):
+        """u with the thrust and torques replaced by the applied (saturated) values if
+        limits; u itself otherwise."""
+        if self.limits is False:
+            return u
+        f, tau = actuators.applied(self.limits, u[0], u[1:4], self.lim)
+        return [f, *tau, *u[4:]]
 
     def initial_state(self):
         return list(self.R0) + list(self.o0) + list(self.V0) + list(self.W0)
@@ -85,22 +101,23 @@ class PlantCore:
         """dx/dt for model exchange and the monolithic reference (eqs. 2-5)."""
         R = x[0:9]
         W = x[15:18]
-        od, Vd, Wd = self._rates(R, x[12:15], W, u)
+        od, Vd, Wd = self._rates(R, x[12:15], W, self.applied(u))
         return rigid_body.attitude_rate(R, W) + list(od) + list(Vd) + list(Wd)
 
-    def outputs(self, t, x, u=None):
-        """o_world, R, v_world, V_body, Omega_body, orthonormality error (interface order)."""
+    def outputs(self, t, x, u):
+        """o_world, R, v_world, V_body, Omega_body, orthonormality error, thrust_applied,
+        torque_applied_body (interface order)."""
         R = x[0:9]
-        return (x[9:12] + R + list(rigid_body.world_velocity(R, x[12:15])) + x[12:18]
-                + [orthonormality_error(R)])
+        return (list(x[9:12]) + list(R) + list(rigid_body.world_velocity(R, x[12:15]))
+                + list(x[12:18]) + [orthonormality_error(R)] + list(self.applied(u)[0:4]))
 
     # ----------------------------------------------------------------- integration
     def step(self, t, h, x, u):
         """Advance x over [t, t+h] with u held, in ceil(h/max_substep) RKMK4 substeps
         (fltrack.rigid_body, shared with the other rigid-body plants)."""
-        return rigid_body.advance(self._rates, t, h, x, u, self.max_substep)
+        return rigid_body.advance(self._rates, t, h, x, self.applied(u), self.max_substep)
 
     def substep(self, t, h, x, u):
         """One RKMK4 substep over [t, t+h] (step makes ceil(h/max_substep) of them; the
         compiled FMU calls this one, traced, in a loop)."""
-        return rigid_body.substep(self._rates, h, x, u)
+        return rigid_body.substep(self._rates, h, x, self.applied(u))
