@@ -27,7 +27,12 @@ global asymptotic stability of R = R_d (docs/vehicles.md).
 
 Controller state x (3): int(y) dt.  While the inputs are held y is constant, so the step
 int(y) += h y is exact.
+
+anti_windup = 1 (conditional integration with the nominal limits force_max, docs/actuators.md):
+int(y) stops while a force component at its limit would be pushed further out by it
+(actuators.pushes_out).  The attitude law has no integrator: nothing winds up there.
 """
+from .. import actuators
 from ..contract import Params
 from ..geometry import branch, mat_mul, orthonormality_error, orthonormalize, transpose, vee
 from .interface import INTERFACE
@@ -49,7 +54,7 @@ class RigidBodyControllerCore:
 
     def __init__(self, params):
         p = params if isinstance(params, Params) else Params(params)
-        p.require_finite(INTERFACE.parameters)
+        p.require_finite([n for n in INTERFACE.parameters if n != "anti_windup"])
         p.positive("M0", "nominal mass", "kg")
         p.check("buoyancy0", not p["buoyancy0"] >= 0.0, "nominal buoyancy must be >= 0 N, got ",
                 show=True)
@@ -62,6 +67,10 @@ class RigidBodyControllerCore:
         p.positive("k_Omega", "attitude damping", "N m s/rad",
                    " to keep the zero dynamics bounded")
         p.rotation("Rd", "desired attitude", RD_TOLERANCE)
+        actuators.check_anti_windup(p)
+        for i in (1, 2, 3):
+            p.check(f"force_max[{i}]", not p[f"force_max[{i}]"] > 0.0,
+                    "force limit must be > 0 N, got ", True)
         self._setup(p)
 
     def _setup(self, p):
@@ -75,6 +84,8 @@ class RigidBodyControllerCore:
         Rd = p.mat("Rd")
         self.Rd = branch(orthonormality_error(Rd) > 0.0, orthonormalize, tuple, Rd)
         self.x0 = list(p.vec("yI0"))
+        self.aw = p["anti_windup"] == 1
+        self.fmax = p.vec("force_max")
 
     def initial_state(self):
         return list(self.x0)
@@ -112,8 +123,25 @@ class RigidBodyControllerCore:
         return ((-kR * eR[0] - kW * u[15], -kR * eR[1] - kW * u[16], -kR * eR[2] - kW * u[17]),
                 eR, psi)
 
+    def integrating(self, x, u):
+        """False while anti-windup holds the integral (conditional integration, docs/
+        actuators.md): some force component is at its nominal limit and the integral's own
+        contribution to it, d F / dt = R^T (-M0 a0 y), points further out."""
+        if not self.aw:
+            return True
+        F = self.force(x, u)
+        y = self.output_error(u)
+        c = -self.M0 * self.a[0]
+        r = u[3:12]
+        dF = (c * (r[0] * y[0] + r[3] * y[1] + r[6] * y[2]),
+              c * (r[1] * y[0] + r[4] * y[1] + r[7] * y[2]),
+              c * (r[2] * y[0] + r[5] * y[1] + r[8] * y[2]))
+        return not any(actuators.pushes_out(f, d, -m, m) for f, d, m in zip(F, dF, self.fmax))
+
     # ----------------------------------------------------------------- ModelCore
     def derivatives(self, t, x, u):
+        if not self.integrating(x, u):
+            return [0.0, 0.0, 0.0]
         return list(self.output_error(u))
 
     def outputs(self, t, x, u):
@@ -123,6 +151,9 @@ class RigidBodyControllerCore:
                 + list(eR) + [psi])
 
     def step(self, t, h, x, u):
-        """int(y) over [t, t+h] with u held: y is constant, the step is exact."""
+        """int(y) over [t, t+h] with u held: y is constant, the step is exact (with
+        anti-windup: held over the step if the rule holds it at the step's start)."""
+        if not self.integrating(x, u):
+            return list(x[0:3])
         y = self.output_error(u)
         return [x[0] + h * y[0], x[1] + h * y[1], x[2] + h * y[2]]

@@ -1,4 +1,5 @@
 """Interface contract of the rigid-body controller (relative degree two, docs/vehicles.md)."""
+from ..actuators import ANTI_WINDUP
 from ..contract import Interface, Var, matrix3, vector
 from ..geometry import IDENTITY
 
@@ -33,6 +34,13 @@ INTERFACE = Interface(
         matrix3("Rd", "parameter", "1",
                 "desired attitude R_d (body to world) the attitude law holds; must be "
                 "orthonormal with det +1", start=IDENTITY),
+        # --- anti-windup and the nominal force limits (docs/actuators.md's pattern)
+        Var("anti_windup", "parameter", "",
+            "anti-windup: " + ", ".join(f"{k} = {v}" for k, v in ANTI_WINDUP.items())
+            + " (uses the nominal limits force_max)", start=0, type="Integer", items=ANTI_WINDUP),
+        vector("force_max", "parameter", "N",
+               "nominal limit of |force command| along each body axis; must be > 0",
+               start=(20.0, 20.0, 20.0), frame="body"),
         # --- internal state
         vector("yI0", "parameter", "m.s", "initial integral of the output error int(y) dt (0)",
                frame="world"),

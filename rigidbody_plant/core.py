@@ -15,16 +15,35 @@ buoyancy B along the world vertical (both act at the centre of mass: no righting
 linear drag -d_i V_i along each body axis (d o V is the element-wise product).  Added mass
 is not modelled.  (2), (3), (5) and the RKMK4 step are fltrack.rigid_body's, shared with the
 quadrotor plant.
+
+With ``limits`` the actuators saturate (docs/actuators.md's pattern, with a symmetric box per
+body axis): F and tau above are the applied values, F_i clipped to +-force_max[i], tau_i to
++-torque_max[i]; without it (the default) they are the commands, unchanged.
 """
 from .. import rigid_body
+from ..actuators import saturate
 from ..contract import Params
-from ..geometry import branch, inverse3, orthonormality_error, orthonormalize
+from ..geometry import branch, inverse3, not_, orthonormality_error, orthonormalize, select
 from .interface import INTERFACE
 
 #: tolerance on max |R0^T R0 - I| for the initial attitude; within it R0 is re-projected
 R0_TOLERANCE = 1e-6
 
 N_STATES = INTERFACE.n_states
+
+
+def check_box_limits(p):
+    """force_max[i] > 0 and torque_max[i] > 0 (else a ParameterError naming it), checked
+    whether or not the limits are on (the rigid-body controller checks its nominal ones so)."""
+    for i in (1, 2, 3):
+        for name, what, unit in (("force_max", "force", "N"), ("torque_max", "torque", "N.m")):
+            n = f"{name}[{i}]"
+            p.check(n, not_(p[n] > 0.0), f"{what} limit must be > 0 {unit}, got ", True)
+
+
+def box_limits(p):
+    """(force_max[1..3], torque_max[1..3]) from the (checked) parameters."""
+    return tuple(p[f"{name}[{i}]"] for name in ("force_max", "torque_max") for i in (1, 2, 3))
 
 
 class RigidBodyPlantCore:
@@ -35,7 +54,7 @@ class RigidBodyPlantCore:
 
     def __init__(self, params):
         p = params if isinstance(params, Params) else Params(params)
-        p.require_finite(INTERFACE.parameters)
+        p.require_finite([n for n in INTERFACE.parameters if n != "limits"])
         p.positive("M", "mass", "kg")
         p.inertia("I", "inertia tensor")
         p.check("buoyancy", not p["buoyancy"] >= 0.0, "buoyancy must be >= 0 N, got ", show=True)
@@ -45,6 +64,7 @@ class RigidBodyPlantCore:
                     "one feeds energy in), got ", show=True)
         p.rotation("R0", "initial attitude", R0_TOLERANCE)
         p.positive("max_substep", "the substep", "s")
+        check_box_limits(p)
         self._setup(p)
 
     def _setup(self, p):
@@ -61,6 +81,16 @@ class RigidBodyPlantCore:
         self.V0 = p.vec("V0_body")
         self.W0 = p.vec("Omega0_body")
         self.max_substep = p["max_substep"]
+        # a condition (a Python bool for floats: the float path skips the saturation)
+        self.limits = p["limits"] != 0
+        self.lim = box_limits(p)
+
+    def applied(self, u):
+        """u with the force and torques replaced by the applied (saturated) values if limits;
+        u itself otherwise."""
+        if self.limits is False:
+            return u
+        return [select(self.limits, saturate(c, -m, m), c) for c, m in zip(u[0:6], self.lim)] + list(u[6:])
 
     def initial_state(self):
         return list(self.R0) + list(self.o0) + list(self.V0) + list(self.W0)
@@ -86,20 +116,21 @@ class RigidBodyPlantCore:
         """dx/dt for model exchange and the monolithic reference (eqs. 2-5)."""
         R = x[0:9]
         W = x[15:18]
-        od, Vd, Wd = self._rates(R, x[12:15], W, u)
+        od, Vd, Wd = self._rates(R, x[12:15], W, self.applied(u))
         return rigid_body.attitude_rate(R, W) + list(od) + list(Vd) + list(Wd)
 
-    def outputs(self, t, x, u=None):
-        """o_world, R, v_world, V_body, Omega_body, orthonormality error (interface order)."""
+    def outputs(self, t, x, u):
+        """o_world, R, v_world, V_body, Omega_body, orthonormality error, force_applied_body,
+        torque_applied_body (interface order)."""
         R = x[0:9]
-        return (x[9:12] + R + list(rigid_body.world_velocity(R, x[12:15])) + x[12:18]
-                + [orthonormality_error(R)])
+        return (list(x[9:12]) + list(R) + list(rigid_body.world_velocity(R, x[12:15]))
+                + list(x[12:18]) + [orthonormality_error(R)] + list(self.applied(u)[0:6]))
 
     # ----------------------------------------------------------------- integration
     def step(self, t, h, x, u):
         """Advance x over [t, t+h] with u held, in ceil(h/max_substep) RKMK4 substeps."""
-        return rigid_body.advance(self._rates, t, h, x, u, self.max_substep)
+        return rigid_body.advance(self._rates, t, h, x, self.applied(u), self.max_substep)
 
     def substep(self, t, h, x, u):
         """One RKMK4 substep over [t, t+h]."""
-        return rigid_body.substep(self._rates, h, x, u)
+        return rigid_body.substep(self._rates, h, x, self.applied(u))

@@ -32,6 +32,17 @@ INTERFACE = Interface(
         Var("max_substep", "parameter", "s",
             "largest internal integration step; a communication step h is split into "
             "ceil(h/max_substep) equal Runge-Kutta-Munthe-Kaas substeps", start=0.01),
+        # --- actuator limits (fltrack/actuators.py's pattern, a symmetric box per body axis)
+        Var("limits", "parameter", "",
+            "if true, the actuators saturate: each applied force component clipped to "
+            "+-force_max[i], each applied torque component to +-torque_max[i] (false: the "
+            "commands act unchanged)", start=False, type="Boolean"),
+        vector("force_max", "parameter", "N",
+               "actual limit of |force command| along each body axis; must be > 0",
+               start=(20.0, 20.0, 20.0), frame="body"),
+        vector("torque_max", "parameter", "N.m",
+               "actual limit of |torque command| about each body axis; must be > 0",
+               start=(1.0, 1.0, 1.0), frame="body"),
         # --- inputs
         vector("force_body", "input", "N", "control force M_A chi_u", frame="body"),
         vector("torque_body", "input", "N.m", "control torques tau_A", frame="body"),
@@ -51,6 +62,12 @@ INTERFACE = Interface(
                frame="body"),
         Var("orthonormality_error", "output", "1",
             "max |R_A^T R_A - I|, the integrator's drift off SO(3) (diagnostic)"),
+        *[Var(f"force_applied_body[{i}]", "output", "N",
+              f"applied force (the command, saturated if limits), component {i}", frame="body",
+              feedthrough=[f"force_body[{i}]"], group="force_applied_body") for i in (1, 2, 3)],
+        *[Var(f"torque_applied_body[{i}]", "output", "N.m",
+              f"applied torque (the command, saturated if limits), component {i}", frame="body",
+              feedthrough=[f"torque_body[{i}]"], group="torque_applied_body") for i in (1, 2, 3)],
     ],
     default_experiment={"startTime": 0.0, "stopTime": 10.0, "stepSize": 0.01},
     # the core's 18 continuous states, in state-vector order (the FMI 3 FMU names them x.<name>[..])

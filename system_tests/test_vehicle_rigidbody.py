@@ -157,3 +157,35 @@ def test_bad_parameter_is_named_and_the_run_fails(fmus, tmp_path, setting, words
     assert not info.get("completed")
     if (tmp_path / "results.csv").exists():
         Results(tmp_path / "results.csv")   # whatever rows it has are whole
+
+
+def _recovery(r, start):
+    t = r.time
+    y = r.vector("controller.y")
+    ny = np.linalg.norm(y, axis=1)
+    outside = np.nonzero(ny > 0.01 * start)[0]
+    return -y[:, 0].min(), t[outside[-1]]
+
+
+def test_saturation_with_and_without_anti_windup(run_scenario):
+    """Force box +-3 N per body axis (a_max = 3 m/s^2 for M = 1 kg), the vehicle 11 m from the
+    target along e1 at rest.  No controller can bring it to rest there in less than the
+    minimum-time (bang-bang) transfer 2 sqrt(D / a_max) = 3.83 s; with anti-windup the loop
+    leaves saturation near that and then settles as the linear (s + 2)^3 loop does from a
+    smaller error, (1 + p t + (p t)^2 / 2) e^(-p t) < 1 % after p t = 8.4, 4.2 s: recovery
+    (||y|| < 1 % of 11 m for good) within 3.83 + 4.2 = 8.0 s (an engineering bound, not a
+    proof: drag lowers the acceleration, the linear phase starts from the state left then;
+    measured 5.90 s).  Without anti-windup the integral winds up while the force is clipped:
+    measured overshoot 9.8 m (0.031 m with anti-windup) and recovery 42.9 s.  Asserted: the
+    bound with anti-windup, and an overshoot over 10 times and a recovery over 3 times larger
+    without it."""
+    D = 11.0
+    _, off = run_scenario("rigidbody_saturated")
+    _, on = run_scenario("rigidbody_saturated_aw")
+    applied = np.stack([on[f"plant.force_applied_body[{i}]"] for i in (1, 2, 3)], axis=1)
+    assert np.abs(applied).max() == pytest.approx(3.0)            # the limits act
+    over_on, rec_on = _recovery(on, D)
+    over_off, rec_off = _recovery(off, D)
+    assert 2.0 * np.sqrt(D / 3.0) <= rec_on <= 2.0 * np.sqrt(D / 3.0) + 4.2, rec_on
+    assert over_off > 10.0 * max(over_on, 0.01) and rec_off > 3.0 * rec_on, (over_off, over_on,
+                                                                             rec_off, rec_on)

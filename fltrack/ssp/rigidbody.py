@@ -14,7 +14,10 @@ kg/s known to the controller.  Cases:
 * ``mismatch``: M = 2 M0, I = 2 I0, d = 2 d0 (so the vehicle is 9.81 N heavier than
   neutral) and the current of ``disturbed``: a bounded error (docs/vehicles.md states it);
 * ``general``: the generalized problem (1): the virtual structure turns at 0.2 rad/s about
-  e3 and the target is its point b_r, moving from (2, 0, 0) to (3, 1, 0) m during [5, 10] s.
+  e3 and the target is its point b_r, moving from (2, 0, 0) to (3, 1, 0) m during [5, 10] s;
+* ``saturated``, ``saturated_aw``: the actuators saturate at +-3 N per body axis and the
+  vehicle starts 10 m further out along e1, without and with anti-windup (conditional
+  integration, docs/actuators.md).
 """
 import math
 
@@ -91,10 +94,25 @@ def general_values():
             **_prefixed("plant", vector_values("o0_world", tuple(a + b for a, b in zip(b0, O0))))}
 
 
+#: the saturation cases: the force box +-3 N per body axis (3 m/s^2 for M = 1 kg; the helix
+#: needs 0.2 N plus 0.5 N of drag), the vehicle 10 m further out along e1
+FORCE_MAX = 3.0
+SATURATED_OFFSET = (10.0, 0.0, 0.0)
+
+
+def saturated_values(anti_windup):
+    box = vector_values("force_max", (FORCE_MAX,) * 3)
+    start = tuple(a + b for a, b in zip(O0, SATURATED_OFFSET))
+    return {**_prefixed("plant", {"limits": True, **box, **vector_values("o0_world", start)}),
+            **_prefixed("controller", {"anti_windup": anti_windup, **box})}
+
+
 def cases():
     """{case: {"component.variable": value}}: the .ssv files of scenarios/rigidbody/."""
     none = _disturbances((0.0, 0.0, 0.0), (0.0, 0.0, 0.0))
     return {"nominal": dict(none),
             "disturbed": _disturbances(CURRENT, MOMENT),
             "mismatch": {**_disturbances(CURRENT, (0.0, 0.0, 0.0)), **mismatch_values(2.0)},
-            "general": {**none, **general_values()}}
+            "general": {**none, **general_values()},
+            "saturated": {**none, **saturated_values(0)},
+            "saturated_aw": {**none, **saturated_values(1)}}

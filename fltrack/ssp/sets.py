@@ -70,11 +70,11 @@ _DESCRIPTION_LINE = re.compile(r'^description\s*=\s*"([^"]*)"\s*$', re.M)
 
 
 def set_description(fmu_set):
-    """What a set's scenarios add to their description."""
+    """What a set's scenarios add to their description: the compiled blocks (a system's other
+    blocks stay Python; the registry's non-compiled blocks are not listed, since most systems
+    do not use them: the quadrotor's twins do not name the rigid body's blocks)."""
     compiled = [b.name for b in blocks.BLOCKS if b.compiled]
-    python = [b.name for b in blocks.BLOCKS if not b.compiled]
-    text = f"compiled FMU set: {', '.join(compiled)} from fmus/compiled/"
-    return text + (f", {', '.join(python)} Python" if python else "")
+    return f"compiled FMU set: {', '.join(compiled)} from fmus/compiled/"
 
 
 def scenario_variant(text, system_folder, fmu_set, origin="scenario"):

@@ -124,7 +124,7 @@ def test_attitude_converges_from_a_large_angle():
     I = np.array(body.I).reshape(3, 3)
     psis, lyap = [], []
     for k in range(1500):
-        y = body.outputs(0.0, x)
+        y = body.outputs(0.0, x, [0.0] * 12)
         u = y[0:3] + y[3:12] + y[12:15] + y[18:21] + [0.0] * 9
         out = ctrl.outputs(0.0, [0.0] * 3, u)
         psis.append(out[15])
@@ -145,6 +145,35 @@ def test_attitude_converges_from_a_large_angle():
     ({"yI0[1]": float("inf")}, ["parameter 'yI0[1]'", "not finite"]),
 ])
 def test_bad_parameters_are_named(values, words):
+    with pytest.raises(ParameterError) as e:
+        RigidBodyControllerCore(params(**values))
+    assert all(w in str(e.value) for w in words), str(e.value)
+
+
+def test_anti_windup_holds_the_integral_while_a_clipped_force_would_grow():
+    """anti_windup = 1: with F_1 beyond +-force_max[1] and the integral pushing it further
+    out (y_1 < 0: dF_1/dt = -M0 a0 y_1 > 0 at R = I), int(y) stops; with y of the other sign
+    (pulling it back in) or inside the box it integrates; anti_windup = 0 always integrates."""
+    box = {"force_max[1]": 1.0, "force_max[2]": 1.0, "force_max[3]": 1.0}
+    aw = RigidBodyControllerCore(params(anti_windup=1, **box))
+    plain = RigidBodyControllerCore(params(**box))
+    I3 = (1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0)
+    far = measured(I3, (-5.0, 0.0, 0.0), (0, 0, 0), (0, 0, 0), [0.0] * 9)   # F_1 = 60 N
+    assert aw.outputs(0.0, [0.0] * 3, far)[0] > 1.0
+    assert aw.step(0.0, 0.1, [0.0] * 3, far) == [0.0] * 3
+    assert aw.derivatives(0.0, [0.0] * 3, far) == [0.0] * 3
+    assert plain.step(0.0, 0.1, [0.0] * 3, far) == [-0.5, 0.0, 0.0]
+    # far, but the integral already large: F_1 = 60 - 8 * 10 < -1, and y_1 < 0 pulls it back
+    assert aw.step(0.0, 0.1, [10.0, 0.0, 0.0], far) == [9.5, 0.0, 0.0]
+    near = measured(I3, (-0.01, 0.0, 0.0), (0, 0, 0), (0, 0, 0), [0.0] * 9)   # F_1 = 0.12 N
+    assert aw.step(0.0, 0.1, [0.0] * 3, near) == [-0.001, 0.0, 0.0]
+
+
+@pytest.mark.parametrize("values, words", [
+    ({"anti_windup": 3}, ["parameter 'anti_windup'", "unknown anti-windup mode"]),
+    ({"force_max[1]": 0.0}, ["parameter 'force_max[1]'", "must be > 0"]),
+])
+def test_bad_anti_windup_parameters_are_named(values, words):
     with pytest.raises(ParameterError) as e:
         RigidBodyControllerCore(params(**values))
     assert all(w in str(e.value) for w in words), str(e.value)

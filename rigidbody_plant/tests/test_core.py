@@ -123,3 +123,27 @@ def test_bad_parameters_are_named(values, words):
     with pytest.raises(ParameterError) as e:
         RigidBodyPlantCore(params(**values))
     assert all(w in str(e.value) for w in words), str(e.value)
+
+
+def test_limits_clip_the_applied_force_and_torque_per_axis():
+    """limits on: each force component clipped to +-force_max[i], each torque to
+    +-torque_max[i] (outputs and dynamics); off (the default): the commands unchanged, the
+    step bit-identical to that of the commands."""
+    box = {"force_max[1]": 1.0, "force_max[2]": 2.0, "force_max[3]": 3.0,
+           "torque_max[1]": 0.1, "torque_max[2]": 0.2, "torque_max[3]": 0.3}
+    on = RigidBodyPlantCore(params(limits=True, **box))
+    off = RigidBodyPlantCore(params(**box))
+    u = inputs(F=(5.0, -5.0, 2.5), tau=(-1.0, 0.15, 1.0))
+    clipped = inputs(F=(1.0, -2.0, 2.5), tau=(-0.1, 0.15, 0.3))
+    x0 = state(W=(0.5, -0.2, 0.1))
+    assert on.outputs(0.0, x0, u)[-6:] == clipped[0:6]
+    assert off.outputs(0.0, x0, u)[-6:] == u[0:6]
+    assert on.step(0.0, 0.1, x0, u) == off.step(0.0, 0.1, x0, clipped)
+    assert on.derivatives(0.0, x0, u) == off.derivatives(0.0, x0, clipped)
+
+
+@pytest.mark.parametrize("name", ["force_max[2]", "torque_max[3]"])
+def test_bad_limits_are_named_even_when_off(name):
+    with pytest.raises(ParameterError) as e:
+        RigidBodyPlantCore(params(**{name: 0.0}))
+    assert f"parameter '{name}'" in str(e.value) and "limit must be > 0" in str(e.value)
