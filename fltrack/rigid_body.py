@@ -13,12 +13,17 @@ from here
   given the core's rates (do/dt, dV/dt, dOmega/dt): R advances only through R exp(theta^),
   so it stays on SO(3) up to rounding.
 
+and the parts of the interface and of the core that follow from that state
+(:func:`initial_condition_variables`, :func:`state_outputs`, :data:`STATES`,
+:class:`RigidBodyCore`).
+
 The arithmetic is that of the quadrotor plant before this module existed, operation for
 operation (its tests compare runs bit for bit).  Traceable (fltrack.build.compiled): no
 value branches.
 """
-from .contract import ModelError
-from .geometry import dexpinv, mul_exp
+from .contract import ModelError, Var, matrix3, vector
+from .geometry import (IDENTITY, branch, dexpinv, inverse3, mul_exp, orthonormality_error,
+                       orthonormalize)
 from .integrators import substeps
 
 
@@ -136,3 +141,99 @@ def substep(rates, h, x, u):
     R, o, V, W = rkmk4(rates, tuple(x[0:9]), tuple(x[9:12]), tuple(x[12:15]),
                        tuple(x[15:18]), u, h)
     return list(R) + list(o) + list(V) + list(W)
+
+
+# ---------------------------------------------------------------------- interface
+def initial_condition_variables():
+    """The parameters o0_world, R0, V0_body, Omega0_body and max_substep of a rigid-body plant."""
+    return [
+        *vector("o0_world", "parameter", "m", "initial position o_A(0)", frame="world"),
+        *matrix3("R0", "parameter", "1",
+                 "initial attitude R_A(0), body-to-world rotation (columns: body axes in world "
+                 "coordinates); must be orthonormal with det +1", start=IDENTITY),
+        *vector("V0_body", "parameter", "m/s", "initial velocity V_A(0) = R_A^T do_A/dt",
+                frame="body"),
+        *vector("Omega0_body", "parameter", "rad/s", "initial angular velocity Omega_A(0)",
+                frame="body"),
+        Var("max_substep", "parameter", "s",
+            "largest internal integration step; a communication step h is split into "
+            "ceil(h/max_substep) equal Runge-Kutta-Munthe-Kaas substeps", start=0.01),
+    ]
+
+
+def state_outputs():
+    """The outputs o_world, R, v_world, V_body, Omega_body, orthonormality_error (states only)."""
+    return [
+        *vector("o_world", "output", "m", "centre-of-mass position o_A", start=None, frame="world"),
+        *matrix3("R", "output", "1", "attitude R_A, body-to-world rotation"),
+        *vector("v_world", "output", "m/s", "centre-of-mass velocity do_A/dt = R_A V_A",
+                start=None, frame="world"),
+        *vector("V_body", "output", "m/s", "centre-of-mass velocity V_A", start=None,
+                frame="body"),
+        *vector("Omega_body", "output", "rad/s", "angular velocity Omega_A", start=None,
+                frame="body"),
+        Var("orthonormality_error", "output", "1",
+            "max |R_A^T R_A - I|, the integrator's drift off SO(3) (diagnostic)"),
+    ]
+
+
+#: the 18 continuous states of a rigid-body core, in state-vector order (the FMI 3 FMU names
+#: them x.<name>[..])
+STATES = (
+    ("R", 9, "1", "attitude R_A, body-to-world rotation (integrated as 9 states)"),
+    ("o_world", 3, "m", "centre-of-mass position o_A [world frame]"),
+    ("V_body", 3, "m/s", "centre-of-mass velocity V_A [body frame]"),
+    ("Omega_body", 3, "rad/s", "angular velocity Omega_A [body frame]"),
+)
+
+#: tolerance on max |R0^T R0 - I| for the initial attitude; within it R0 is re-projected
+R0_TOLERANCE = 1e-6
+
+
+# ---------------------------------------------------------------------- the core
+class RigidBodyCore:
+    """What a rigid-body core on the state (R, o, V, Omega) shares: the constants of the
+    state, the ModelCore methods from its ``_rates(R, V, W, u)`` (do/dt, dV/dt, dOmega/dt)
+    and ``applied(u)`` (the inputs with the commands as applied), and ``N_COMMANDS`` (how
+    many inputs are commands, output as applied after the state outputs)."""
+
+    #: the message of a non-finite state after a step (fltrack.build.compiled reads it)
+    NONFINITE_TEXT = NONFINITE_TEXT
+
+    def _setup_state(self, p):
+        """The inertia, the initial state and the substep from the (checked) parameters."""
+        self.I = p.sym("I")
+        self.Iinv = inverse3(self.I)
+        R0 = p.mat("R0")
+        self.R0 = branch(orthonormality_error(R0) > 0.0, orthonormalize, tuple, R0)
+        self.o0 = p.vec("o0_world")
+        self.V0 = p.vec("V0_body")
+        self.W0 = p.vec("Omega0_body")
+        self.max_substep = p["max_substep"]
+
+    def initial_state(self):
+        return list(self.R0) + list(self.o0) + list(self.V0) + list(self.W0)
+
+    def derivatives(self, t, x, u):
+        """dx/dt for model exchange and the monolithic reference (eqs. 2-5)."""
+        R = x[0:9]
+        W = x[15:18]
+        od, Vd, Wd = self._rates(R, x[12:15], W, self.applied(u))
+        return attitude_rate(R, W) + list(od) + list(Vd) + list(Wd)
+
+    def outputs(self, t, x, u):
+        """o_world, R, v_world, V_body, Omega_body, orthonormality error, the applied
+        commands (interface order)."""
+        R = x[0:9]
+        return (list(x[9:12]) + list(R) + list(world_velocity(R, x[12:15]))
+                + list(x[12:18]) + [orthonormality_error(R)]
+                + list(self.applied(u)[0:self.N_COMMANDS]))
+
+    def step(self, t, h, x, u):
+        """Advance x over [t, t+h] with u held, in ceil(h/max_substep) RKMK4 substeps."""
+        return advance(self._rates, t, h, x, self.applied(u), self.max_substep)
+
+    def substep(self, t, h, x, u):
+        """One RKMK4 substep over [t, t+h] (step makes ceil(h/max_substep) of them; the
+        compiled FMU calls this one, traced, in a loop)."""
+        return substep(self._rates, h, x, self.applied(u))

@@ -18,24 +18,21 @@ above are the applied values, f clipped to [thrust_min, thrust_max] and each tau
 
 The co-simulation step integrates with the 4th-order Runge-Kutta-Munthe-Kaas method
 (RKMK4): R advances only through R exp(theta^), so it stays on SO(3) up to rounding.
-(2), (3), (5) and the RKMK4 step are fltrack.rigid_body's, shared with rigidbody_plant.
+(2), (3), (5), the RKMK4 step and the ModelCore methods are fltrack.rigid_body's
+(RigidBodyCore), shared with rigidbody_plant.
 """
 from .. import actuators, rigid_body
 from ..contract import Params
-from ..geometry import branch, inverse3, orthonormality_error, orthonormalize
 from .interface import INTERFACE
-
-#: tolerance on max |R0^T R0 - I| for the initial attitude; within it R0 is re-projected
-R0_TOLERANCE = 1e-6
 
 N_STATES = INTERFACE.n_states
 
 
-class PlantCore:
+class PlantCore(rigid_body.RigidBodyCore):
     interface = INTERFACE
     n_states = N_STATES
-    #: the message of a non-finite state after a step (fltrack.build.compiled reads it)
-    NONFINITE_TEXT = rigid_body.NONFINITE_TEXT
+    #: the commands thrust, torque_body (3): output as applied after the state outputs
+    N_COMMANDS = 4
 
     def __init__(self, params):
         # the checks, all through Params (fltrack.build.compiled records them for the C FMU)
@@ -43,7 +40,7 @@ class PlantCore:
         p.require_finite([n for n in INTERFACE.parameters if n != "limits"])
         p.positive("M", "mass", "kg")
         p.inertia("I", "inertia tensor")
-        p.rotation("R0", "initial attitude", R0_TOLERANCE)
+        p.rotation("R0", "initial attitude", rigid_body.R0_TOLERANCE)
         p.positive("max_substep", "the substep", "s")
         actuators.check_limits(p)
         self._setup(p)
@@ -54,15 +51,8 @@ class PlantCore:
         Traced by fltrack.build.compiled with symbols for the parameters, like the
         equations below: no value branches except through geometry.branch/select."""
         self.M = p["M"]
-        self.I = p.sym("I")
-        self.Iinv = inverse3(self.I)
         self.g = p["g"]
-        R0 = p.mat("R0")
-        self.R0 = branch(orthonormality_error(R0) > 0.0, orthonormalize, tuple, R0)
-        self.o0 = p.vec("o0_world")
-        self.V0 = p.vec("V0_body")
-        self.W0 = p.vec("Omega0_body")
-        self.max_substep = p["max_substep"]
+        self._setup_state(p)
         # a condition (a Python bool for floats: the float path skips the saturation)
         self.limits = p["limits"] != 0
         self.lim = actuators.read_limits(p)
@@ -74,9 +64,6 @@ class PlantCore:
             return u
         f, tau = actuators.applied(self.limits, u[0], u[1:4], self.lim)
         return [f, *tau, *u[4:]]
-
-    def initial_state(self):
-        return list(self.R0) + list(self.o0) + list(self.V0) + list(self.W0)
 
     # ----------------------------------------------------------------- equations
     def _rates(self, R, V, W, u):
@@ -96,28 +83,3 @@ class PlantCore:
         # (5) dW/dt = I^-1 (I W x W + tau) + Delta_T
         Wd = rigid_body.euler(self.I, self.Iinv, W, (t1, t2, t3), (a1, a2, a3))
         return od, Vd, Wd
-
-    def derivatives(self, t, x, u):
-        """dx/dt for model exchange and the monolithic reference (eqs. 2-5)."""
-        R = x[0:9]
-        W = x[15:18]
-        od, Vd, Wd = self._rates(R, x[12:15], W, self.applied(u))
-        return rigid_body.attitude_rate(R, W) + list(od) + list(Vd) + list(Wd)
-
-    def outputs(self, t, x, u):
-        """o_world, R, v_world, V_body, Omega_body, orthonormality error, thrust_applied,
-        torque_applied_body (interface order)."""
-        R = x[0:9]
-        return (list(x[9:12]) + list(R) + list(rigid_body.world_velocity(R, x[12:15]))
-                + list(x[12:18]) + [orthonormality_error(R)] + list(self.applied(u)[0:4]))
-
-    # ----------------------------------------------------------------- integration
-    def step(self, t, h, x, u):
-        """Advance x over [t, t+h] with u held, in ceil(h/max_substep) RKMK4 substeps
-        (fltrack.rigid_body, shared with the other rigid-body plants)."""
-        return rigid_body.advance(self._rates, t, h, x, self.applied(u), self.max_substep)
-
-    def substep(self, t, h, x, u):
-        """One RKMK4 substep over [t, t+h] (step makes ceil(h/max_substep) of them; the
-        compiled FMU calls this one, traced, in a loop)."""
-        return rigid_body.substep(self._rates, h, x, self.applied(u))

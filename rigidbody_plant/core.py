@@ -13,8 +13,8 @@ chi_u = F / M spanning all three directions (Section II, point I: fully actuated
 translation) and the modelled force chi_c = R^T (B / M - g) e3 - d o V / M: weight M g and
 buoyancy B along the world vertical (both act at the centre of mass: no righting moment),
 linear drag -d_i V_i along each body axis (d o V is the element-wise product).  Added mass
-is not modelled.  (2), (3), (5) and the RKMK4 step are fltrack.rigid_body's, shared with the
-quadrotor plant.
+is not modelled.  (2), (3), (5), the RKMK4 step and the ModelCore methods are
+fltrack.rigid_body's (RigidBodyCore), shared with the quadrotor plant.
 
 With ``limits`` the actuators saturate (docs/actuators.md's pattern, with a symmetric box per
 body axis): F and tau above are the applied values, F_i clipped to +-force_max[i], tau_i to
@@ -23,11 +23,8 @@ body axis): F and tau above are the applied values, F_i clipped to +-force_max[i
 from .. import rigid_body
 from ..actuators import saturate
 from ..contract import Params
-from ..geometry import branch, inverse3, not_, orthonormality_error, orthonormalize, select
+from ..geometry import not_, select
 from .interface import INTERFACE
-
-#: tolerance on max |R0^T R0 - I| for the initial attitude; within it R0 is re-projected
-R0_TOLERANCE = 1e-6
 
 N_STATES = INTERFACE.n_states
 
@@ -46,11 +43,11 @@ def box_limits(p):
     return tuple(p[f"{name}[{i}]"] for name in ("force_max", "torque_max") for i in (1, 2, 3))
 
 
-class RigidBodyPlantCore:
+class RigidBodyPlantCore(rigid_body.RigidBodyCore):
     interface = INTERFACE
     n_states = N_STATES
-    #: the message of a non-finite state after a step (fltrack.build.compiled reads it)
-    NONFINITE_TEXT = rigid_body.NONFINITE_TEXT
+    #: the commands force_body (3), torque_body (3): output as applied after the state outputs
+    N_COMMANDS = 6
 
     def __init__(self, params):
         p = params if isinstance(params, Params) else Params(params)
@@ -62,7 +59,7 @@ class RigidBodyPlantCore:
             name = f"drag_body[{i}]"
             p.check(name, not p[name] >= 0.0, "drag coefficient must be >= 0 kg/s (a negative "
                     "one feeds energy in), got ", show=True)
-        p.rotation("R0", "initial attitude", R0_TOLERANCE)
+        p.rotation("R0", "initial attitude", rigid_body.R0_TOLERANCE)
         p.positive("max_substep", "the substep", "s")
         check_box_limits(p)
         self._setup(p)
@@ -70,17 +67,10 @@ class RigidBodyPlantCore:
     def _setup(self, p):
         """The core's constants from the (checked) parameters p (a contract.Params)."""
         self.M = p["M"]
-        self.I = p.sym("I")
-        self.Iinv = inverse3(self.I)
         #: the net vertical acceleration (B / M - g) e3 of buoyancy and weight, world frame
         self.lift = p["buoyancy"] / self.M - p["g"]
         self.d_over_M = tuple(d / self.M for d in p.vec("drag_body"))
-        R0 = p.mat("R0")
-        self.R0 = branch(orthonormality_error(R0) > 0.0, orthonormalize, tuple, R0)
-        self.o0 = p.vec("o0_world")
-        self.V0 = p.vec("V0_body")
-        self.W0 = p.vec("Omega0_body")
-        self.max_substep = p["max_substep"]
+        self._setup_state(p)
         # a condition (a Python bool for floats: the float path skips the saturation)
         self.limits = p["limits"] != 0
         self.lim = box_limits(p)
@@ -91,9 +81,6 @@ class RigidBodyPlantCore:
         if self.limits is False:
             return u
         return [select(self.limits, saturate(c, -m, m), c) for c, m in zip(u[0:6], self.lim)] + list(u[6:])
-
-    def initial_state(self):
-        return list(self.R0) + list(self.o0) + list(self.V0) + list(self.W0)
 
     # ----------------------------------------------------------------- equations
     def _rates(self, R, V, W, u):
@@ -111,26 +98,3 @@ class RigidBodyPlantCore:
               -(w1 * v2 - w2 * v1) + F3 / M - k3 * v3 + r2 * d1 + r5 * d2 + r8 * gz)
         return (rigid_body.world_velocity(R, V), Vd,
                 rigid_body.euler(self.I, self.Iinv, W, (t1, t2, t3), (a1, a2, a3)))
-
-    def derivatives(self, t, x, u):
-        """dx/dt for model exchange and the monolithic reference (eqs. 2-5)."""
-        R = x[0:9]
-        W = x[15:18]
-        od, Vd, Wd = self._rates(R, x[12:15], W, self.applied(u))
-        return rigid_body.attitude_rate(R, W) + list(od) + list(Vd) + list(Wd)
-
-    def outputs(self, t, x, u):
-        """o_world, R, v_world, V_body, Omega_body, orthonormality error, force_applied_body,
-        torque_applied_body (interface order)."""
-        R = x[0:9]
-        return (list(x[9:12]) + list(R) + list(rigid_body.world_velocity(R, x[12:15]))
-                + list(x[12:18]) + [orthonormality_error(R)] + list(self.applied(u)[0:6]))
-
-    # ----------------------------------------------------------------- integration
-    def step(self, t, h, x, u):
-        """Advance x over [t, t+h] with u held, in ceil(h/max_substep) RKMK4 substeps."""
-        return rigid_body.advance(self._rates, t, h, x, self.applied(u), self.max_substep)
-
-    def substep(self, t, h, x, u):
-        """One RKMK4 substep over [t, t+h]."""
-        return rigid_body.substep(self._rates, h, x, self.applied(u))

@@ -1,6 +1,6 @@
 """Interface contract of the fully actuated rigid body (paper eqs. (2)-(5) with three forces)."""
-from ..contract import Interface, Var, matrix3, symmetric3, vector
-from ..geometry import IDENTITY
+from ..contract import Interface, Var, symmetric3, vector
+from ..rigid_body import STATES, initial_condition_variables, state_outputs
 
 INTERFACE = Interface(
     model_name="fltrack_rigidbody_plant",
@@ -21,17 +21,7 @@ INTERFACE = Interface(
         vector("drag_body", "parameter", "kg/s",
                "linear drag coefficients d: the drag force is -d_i V_i along body axis i; must "
                "be >= 0", frame="body"),
-        vector("o0_world", "parameter", "m", "initial position o_A(0)", frame="world"),
-        matrix3("R0", "parameter", "1",
-                "initial attitude R_A(0), body-to-world rotation (columns: body axes in world "
-                "coordinates); must be orthonormal with det +1", start=IDENTITY),
-        vector("V0_body", "parameter", "m/s", "initial velocity V_A(0) = R_A^T do_A/dt",
-               frame="body"),
-        vector("Omega0_body", "parameter", "rad/s", "initial angular velocity Omega_A(0)",
-               frame="body"),
-        Var("max_substep", "parameter", "s",
-            "largest internal integration step; a communication step h is split into "
-            "ceil(h/max_substep) equal Runge-Kutta-Munthe-Kaas substeps", start=0.01),
+        *initial_condition_variables(),
         # --- actuator limits (fltrack/actuators.py's pattern, a symmetric box per body axis)
         Var("limits", "parameter", "",
             "if true, the actuators saturate: each applied force component clipped to "
@@ -52,16 +42,7 @@ INTERFACE = Interface(
         vector("dist_angaccel_body", "input", "rad/s2",
                "unmodelled moment per unit inertia Delta_T (piecewise constant)", frame="body"),
         # --- outputs (all are states: no direct feedthrough)
-        vector("o_world", "output", "m", "centre-of-mass position o_A", start=None, frame="world"),
-        matrix3("R", "output", "1", "attitude R_A, body-to-world rotation"),
-        vector("v_world", "output", "m/s", "centre-of-mass velocity do_A/dt = R_A V_A",
-               start=None, frame="world"),
-        vector("V_body", "output", "m/s", "centre-of-mass velocity V_A", start=None,
-               frame="body"),
-        vector("Omega_body", "output", "rad/s", "angular velocity Omega_A", start=None,
-               frame="body"),
-        Var("orthonormality_error", "output", "1",
-            "max |R_A^T R_A - I|, the integrator's drift off SO(3) (diagnostic)"),
+        *state_outputs(),
         *[Var(f"force_applied_body[{i}]", "output", "N",
               f"applied force (the command, saturated if limits), component {i}", frame="body",
               feedthrough=[f"force_body[{i}]"], group="force_applied_body") for i in (1, 2, 3)],
@@ -70,11 +51,5 @@ INTERFACE = Interface(
               feedthrough=[f"torque_body[{i}]"], group="torque_applied_body") for i in (1, 2, 3)],
     ],
     default_experiment={"startTime": 0.0, "stopTime": 10.0, "stepSize": 0.01},
-    # the core's 18 continuous states, in state-vector order (the FMI 3 FMU names them x.<name>[..])
-    states=(
-        ("R", 9, "1", "attitude R_A, body-to-world rotation (integrated as 9 states)"),
-        ("o_world", 3, "m", "centre-of-mass position o_A [world frame]"),
-        ("V_body", 3, "m/s", "centre-of-mass velocity V_A [body frame]"),
-        ("Omega_body", 3, "rad/s", "angular velocity Omega_A [body frame]"),
-    ),
+    states=STATES,
 )
