@@ -70,9 +70,9 @@ _DESCRIPTION_LINE = re.compile(r'^description\s*=\s*"([^"]*)"\s*$', re.M)
 
 
 def set_description(fmu_set):
-    """What a set's scenarios add to their description: the compiled blocks (a system's other
-    blocks stay Python; the registry's non-compiled blocks are not listed, since most systems
-    do not use them: the quadrotor's twins do not name the rigid body's blocks)."""
+    """What a set's scenarios add to their description."""
+    # the compiled blocks only: a block without a compiled FMU runs as its Python FMU, and
+    # listing every such block of the registry would name blocks the system does not use
     compiled = [b.name for b in blocks.BLOCKS if b.compiled]
     return f"compiled FMU set: {', '.join(compiled)} from fmus/compiled/"
 
