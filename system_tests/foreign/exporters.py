@@ -222,9 +222,11 @@ def _trace_plant():
     The core's state x is x0 + dx, x0 from the parameters R0, o0_world, V0_body,
     Omega0_body.  Two things of the core need a truth value and are substituted: the
     inverse of I (the adjugate, without the singularity test) and orthonormality_error
-    (fmax instead of max, patched into fltrack.plant.core for the duration of the trace)."""
+    (fmax instead of max, patched into fltrack.rigid_body, whose RigidBodyCore computes the
+    plant's outputs, for the duration of the trace)."""
     import casadi as ca
     import fltrack.plant.core as plant_core
+    from fltrack import rigid_body
     iface = _interface("plant")
     p_names = iface.parameters
     sx = {n: ca.SX.sym(n) for n in p_names + iface.inputs}
@@ -237,7 +239,7 @@ def _trace_plant():
     x0 = [sx[n] for n in _plant_initial_parameters()]
     x = [a + b for a, b in zip(x0, dx)]
     u = [sx[n] for n in iface.inputs]
-    with mock.patch.object(plant_core, "orthonormality_error", _sx_orthonormality_error):
+    with mock.patch.object(rigid_body, "orthonormality_error", _sx_orthonormality_error):
         xdot = core.derivatives(0.0, x, u)
         y = core.outputs(0.0, x, u)
     assert len(xdot) == 18 and len(y) == len(iface.outputs)
