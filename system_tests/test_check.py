@@ -129,7 +129,8 @@ def test_fltracks_fmus_have_no_finding_and_run(fmus, fmus3, c_plant_fmu, compile
     for path in paths:
         assert f"{path}: 0 errors, 0 warnings\n  {YES}\n" in out, out
     assert "warning:" not in out and "error:" not in out
-    assert out.count(YES) == len(paths) == 7 + 2 * len(compiled_fmus) == 13
+    # every block twice (FMI 2, FMI 3), the C plant, every compiled block twice
+    assert out.count(YES) == len(paths) == 2 * len(fmus) + 1 + 2 * len(compiled_fmus)
 
 
 def test_the_compiled_set_passes_the_gates_on_its_own(compiled_fmus, capsys):
