@@ -263,10 +263,11 @@ def test_the_compiled_set_is_its_system_file(root):
     """scenarios/quadrotor_compiled/SystemStructure.ssd is quadrotor's with exactly the
     sources of the registry's compiled blocks moved to fmus/compiled/; case_iii_compiled
     is case_iii on it (same parameter sets, same experiment)."""
-    from fltrack.blocks import BLOCKS
+    from fltrack.blocks import block
+    from fltrack.ssp.vehicles import vehicle
     py = (root / "scenarios" / "quadrotor" / "SystemStructure.ssd").read_text()
     cc = (root / "scenarios" / "quadrotor_compiled" / "SystemStructure.ssd").read_text()
-    for b in BLOCKS:
+    for b in (block(n) for n in vehicle("quadrotor").blocks.values()):   # the system's blocks
         old, new = f'source="../../fmus/{b.fmu_file}"', f'source="../../fmus/compiled/{b.fmu_file}"'
         assert py.count(old) == 1 and cc.count(new if b.compiled else old) == 1, b.name
         py = py.replace(old, new) if b.compiled else py
