@@ -130,7 +130,7 @@ def test_header_and_summary_say_how_the_run_ran(fmus, tmp_path, capsys):
     a = info["adaptive"]
     assert (a["tolerance"], a["first_step"], a["step_min"], a["step_max"]) == (0.01, 0.01, 1e-5, 0.05)
     assert a["accepted"] == info["steps"] > 0
-    assert info["fmus"] == {b: str(p) for b, p in fmus.items()}
+    assert info["fmus"] == {b: str(p) for b, p in fmus.items() if b in ("plant", "exosystem", "controller")}
     assert info["parameter_sets"][0].endswith("case_iii.ssv") and info["stop"] == 1.0
     fixed = tmp_path / "fixed"
     assert main(["run", "case_iii", "--stop-time", "0.1", "--out", str(fixed), "--quiet",
