@@ -164,6 +164,10 @@ BLOCKS = (
           fmi3="UnicyclePlantFmi3"),
     Block("unicycle_controller", core="UnicycleControllerCore", fmi2="UnicycleControllerFmi2",
           fmi3="UnicycleControllerFmi3"),
+    Block("rigidbody_plant", core="RigidBodyPlantCore", fmi2="RigidBodyPlantFmi2",
+          fmi3="RigidBodyPlantFmi3"),
+    Block("rigidbody_controller", core="RigidBodyControllerCore", fmi2="RigidBodyControllerFmi2",
+          fmi3="RigidBodyControllerFmi3"),
 )
 
 NAMES = tuple(b.name for b in BLOCKS)

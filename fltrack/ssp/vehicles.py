@@ -214,7 +214,7 @@ def _table():
     value}}, the .ssv files ``fltrack systems`` writes).  Built on first use of VEHICLES
     (the modules import this one's helpers), so a vehicle module must not read VEHICLES
     when it is imported."""
-    from . import pvtol, quadrotor, unicycle
+    from . import pvtol, quadrotor, rigidbody, unicycle
     # the PVTOL and the hovercraft: the same blocks and wiring, other values
     planar = dict(plant="pvtol_plant", controller="pvtol_controller", dimension=2,
                   measurements=pvtol.MEASUREMENTS, commands=pvtol.COMMANDS, target=TARGET,
@@ -238,6 +238,13 @@ def _table():
                 commands=("force", "torque"), target=TARGET[:4], force="force", torque="torque",
                 defaults=unicycle.DEFAULTS, nominal="unicycle_nominal",
                 description="Differential-drive robot (unicycle, no-slip) tracking a circle"),
+        Vehicle("rigidbody", plant="rigidbody_plant", controller="rigidbody_controller",
+                dimension=3, measurements=("o_world", "R", "v_world", "Omega_body"),
+                commands=("force_body", "torque_body"), target=TARGET[0:3], force="force_body",
+                torque="torque_body", defaults=rigidbody.DEFAULTS,
+                description=("A fully actuated rigid body (an underwater vehicle without added "
+                             "mass) tracking a descending helix"),
+                nominal="rigidbody_nominal"),
     )
     return {v.name: v for v in table}
 
