@@ -66,15 +66,9 @@ def build_container(system, parameter_sets, step, out_path, record=(), start=0.0
         md_vars.append((f"{comp}.{var}", "output", v.type, v.unit, None))
         cfg_vars.append({"variableType": _TYPES[v.type],
                          "mappings": [{"component": index[comp], "valueReference": v.vr}]})
-    # connections into feedthrough components first (in order), then the rest
-    feeds = {}
-    for n in order:
-        info = infos[n]
-        f = set()
-        for out, v in info.variables.items():
-            if v.causality == "output":
-                f |= info.depends(out)
-        feeds[n] = f
+    # connections into feedthrough components first (in order), then the rest; as in the
+    # master, only the outputs read (connected or recorded) count
+    feeds = {n: infos[n].feeding_inputs(set(cp.fetch[n])) for n in order}
     early, late = [], []
     for n in order:
         for link in cp.links[n]:

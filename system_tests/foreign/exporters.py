@@ -233,11 +233,18 @@ def _trace_plant():
     core.I = _sym_sx(sx, "I")
     core.Iinv = _inverse_sym(core.I)
     core.g = sx["g"]
+    # the actuator limits as symbols (fltrack/actuators.py: its selects need geometry.OPS
+    # for symbols while the trace runs, as fltrack's own compiled build does)
+    core.limits = sx["limits"]
+    core.lim = (sx["thrust_min"], sx["thrust_max"], tuple(sx[f"torque_max[{i}]"] for i in (1, 2, 3)))
     dx = [ca.SX.sym(STATE_PREFIX + n) for n in plant_state_names()]
     x0 = [sx[n] for n in _plant_initial_parameters()]
     x = [a + b for a, b in zip(x0, dx)]
     u = [sx[n] for n in iface.inputs]
-    with mock.patch.object(plant_core, "orthonormality_error", _sx_orthonormality_error):
+    from fltrack import geometry
+    from fltrack.build.compiled import SxOps
+    with mock.patch.object(plant_core, "orthonormality_error", _sx_orthonormality_error), \
+            mock.patch.object(geometry, "OPS", SxOps(ca)):
         xdot = core.derivatives(0.0, x, u)
         y = core.outputs(0.0, x, u)
     assert len(xdot) == 18 and len(y) == len(iface.outputs)
@@ -271,6 +278,8 @@ def casadi_plant_daebuilder(units=False):
         if v.causality == "parameter":
             # 'fixed' would make CasADi treat it as a constant (category c): the value at export
             # time is compiled in and setting it has no effect.  Only 'tunable' is a parameter.
+            if v.type != "Real":       # the plant's Boolean limits
+                opts["type"] = v.type
             mx[v.name] = dae.add(v.name, "parameter", "tunable", dict(opts, start=v.start))
         elif v.causality == "input":
             mx[v.name] = dae.add(v.name, "input", dict(opts, start=v.start))

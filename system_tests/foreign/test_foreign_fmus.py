@@ -150,7 +150,8 @@ def test_same_interface_as_fltrack(build, fmu_id):
         if v.start is None:
             assert start is None, v.name
         elif v.type == "Boolean":
-            assert str(start).lower() == str(v.start).lower(), v.name
+            # CasADi writes a Boolean start as 0/1
+            assert str(start).lower() in ({"true", "1"} if v.start else {"false", "0"}), v.name
         else:
             assert float(start) == v.start, v.name
     if fmu_id == CASADI:
@@ -177,10 +178,11 @@ def _validate(fmu):
 
 def test_fmpy_validation_casadi(build):
     """CasADi names the helper variable of each equation '__assign__<lhs>__', which is not
-    a legal name under the 'structured' convention it declares: 18 derivatives + 22 outputs
-    (one of them, '__assign__orthonormality_error__', happens to be legal)."""
+    a legal name under the 'structured' convention it declares: 18 derivatives + 26 outputs
+    (two of them, '__assign__orthonormality_error__' and '__assign__thrust_applied__', happen
+    to be legal: no brackets)."""
     problems = _validate(build(CASADI))
-    assert len(problems) == 18 + 21, problems
+    assert len(problems) == 18 + 24, problems
     assert all("is not a legal variable name for naming convention \"structured\"" in p
                and p.startswith('"__assign__') for p in problems)
 
@@ -195,8 +197,8 @@ def test_fmpy_validation_casadi_with_units(build):
     problems = _validate(fmu)
     undefined = [p for p in problems if p.startswith("The unit ") and "is not defined" in p]
     names = [p for p in problems if "is not a legal variable name" in p]
-    n_units = 27 + 10 + 22 + 18    # parameters, inputs, outputs, states
-    assert len(undefined) == n_units and len(names) == 39 and len(problems) == n_units + 39
+    n_units = 32 + 10 + 26 + 18    # Real parameters (not the Boolean limits), inputs, outputs, states
+    assert len(undefined) == n_units and len(names) == 42 and len(problems) == n_units + 42
     with pytest.raises(ValidationError, match="is not defined"):
         read_model_description(str(fmu))
     assert not any(e.tag == "UnitDefinitions" for e in _xml(fmu))
@@ -241,7 +243,7 @@ def test_model_description_casadi(build):
     ms = root.find("ModelStructure")
     outputs = ms.findall("Output")
     ders = ms.findall("ContinuousStateDerivative")
-    assert len(outputs) == 22 and len(ders) == 18
+    assert len(outputs) == len(exporters._interface("plant").outputs) == 26 and len(ders) == 18
     # CasADi writes exact dependencies: the plant's outputs depend on states only (no
     # direct feedthrough, as fltrack's table says), never on an input
     inputs = {v.get("valueReference") for v in root.find("ModelVariables")
@@ -270,7 +272,7 @@ def test_model_description_pythonfmu(build):
     assert not [r for r in root.iter("Real") if "unit" in r.attrib]
     ms = root.find("ModelStructure")
     unknowns = ms.find("Outputs").findall("Unknown")
-    assert len(unknowns) == 22
+    assert len(unknowns) == len(exporters._interface("plant").outputs)
     assert all("dependencies" not in u.attrib for u in unknowns)   # = depends on everything
     assert ms.find("InitialUnknowns") is None and ms.find("Derivatives") is None
     params = [v for v in root.find("ModelVariables") if v.get("causality") == "parameter"]
@@ -427,7 +429,9 @@ for k in range(2):                      # two instances, one after the other
     s = FMU2Slave(guid=md.guid, unzipDirectory=unzipped,
                   modelIdentifier=md.coSimulation.modelIdentifier, instanceName=f"p{k}")
     s.instantiate(loggingOn=True)
-    s.setReal([vr[n] for n in params], list(params.values()))
+    s.setReal([vr[n] for n in params if n != "limits"],
+              [v for n, v in params.items() if n != "limits"])
+    s.setBoolean([vr["limits"]], [params["limits"]])
     s.setupExperiment(startTime=0.0)
     s.enterInitializationMode(); s.exitInitializationMode()
     core = PlantCore(params)

@@ -85,7 +85,7 @@ def deviation(a, b):
 HEADER = {
     "casadi": ["plant: Model Exchange, integrated by the master (DOP853, rtol 1e-08, atol 1e-08)",
                "18 connection(s) plant -> controller: the source declares no unit"],
-    "pythonfmu": ["plant: 22 output(s) without declared dependencies depend on every input "
+    "pythonfmu": ["plant: 26 output(s) without declared dependencies depend on every input "
                   "(FMI rule)",
                   "algebraic loop {plant, controller}: solved at every communication point "
                   "(auto, tolerance 1e-10, at most 100 iterations)"],
