@@ -74,7 +74,8 @@ def test_c_plant_system_files_are_generated(root, tmp_path):
     out = tmp_path / "scenarios"
     paths = write_quadrotor_c(out / "quadrotor_c", scenario_dir=out)
     assert [p.relative_to(out).as_posix() for p in paths] == [
-        "quadrotor_c/SystemStructure.ssd", "case_i_cplant.toml", "case_iii_cplant.toml"]
+        "quadrotor_c/SystemStructure.ssd", "case_i_cplant.toml", "case_iii_cplant.toml",
+        "case_iii_limited_aw_cplant.toml"]
     for path in paths:
         committed = root / "scenarios" / path.relative_to(out)
         assert committed.read_bytes() == path.read_bytes(), (

@@ -244,14 +244,22 @@ def test_model_description_casadi(build):
     outputs = ms.findall("Output")
     ders = ms.findall("ContinuousStateDerivative")
     assert len(outputs) == len(exporters._interface("plant").outputs) == 26 and len(ders) == 18
-    # CasADi writes exact dependencies: the plant's outputs depend on states only (no
-    # direct feedthrough, as fltrack's table says), never on an input
+    # CasADi writes exact dependencies: the plant's outputs depend on states only, never on
+    # an input, but for the applied commands, which depend on their own command only (the
+    # direct feedthrough fltrack's table declares)
+    iface = exporters._interface("plant")
     inputs = {v.get("valueReference") for v in root.find("ModelVariables")
               if v.get("causality") == "input"}
+    vr_of = {v.get("name"): v.get("valueReference") for v in root.find("ModelVariables")}
     states = {v.get("derivative") for v in root.find("ModelVariables") if v.get("derivative")}
     for o in outputs:
         deps = set(o.get("dependencies").split())
-        assert deps and deps <= states, by_vr[o.get("valueReference")].get("name")
+        name = by_vr[o.get("valueReference")].get("name")
+        feed = iface.var(name).feedthrough
+        if feed:
+            assert deps == {vr_of[n] for n in feed}, name
+        else:
+            assert deps and deps <= states, name
     assert all(set(d.get("dependencies", "").split()) <= states | inputs for d in ders)
     # states start at 0 (exact): the deviations from the initial-value parameters
     for s in states:
