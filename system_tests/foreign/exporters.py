@@ -278,8 +278,8 @@ def casadi_plant_daebuilder(units=False):
         if v.causality == "parameter":
             # 'fixed' would make CasADi treat it as a constant (category c): the value at export
             # time is compiled in and setting it has no effect.  Only 'tunable' is a parameter.
-            if v.type != "Real":       # the plant's Boolean limits
-                opts["type"] = v.type
+            if v.type != "Real":       # the plant's Boolean limits (CasADi 3.8.2's FMU then
+                opts["type"] = v.type  # returns fatal from fmi3SetBoolean: see test_swaps)
             mx[v.name] = dae.add(v.name, "parameter", "tunable", dict(opts, start=v.start))
         elif v.causality == "input":
             mx[v.name] = dae.add(v.name, "input", dict(opts, start=v.start))
