@@ -290,12 +290,12 @@ def test_outputs_without_dependencies_make_an_algebraic_loop_the_master_takes(
     sim = CoSimulation(ssd, sc.parameter_sets(), sc.record)
     assert sim.coupling.loops == [["plant", "controller"]]
     assert sim.coupling.feedthrough_notes == [
-        "plant: 22 output(s) without declared dependencies depend on every input (FMI rule)"]
+        "plant: 26 output(s) without declared dependencies depend on every input (FMI rule)"]
     declared = CoSimulation(ssd, sc.parameter_sets(), sc.record, no_feedthrough=["plant.*"])
     assert declared.coupling.loops == [] and declared.coupling.order == ["plant", "exosystem",
                                                                          "controller"]
     assert declared.coupling.feedthrough_notes == [
-        "plant: the scenario declares no feedthrough for 22 output(s) (plant.*)"]
+        "plant: the scenario declares no feedthrough for 26 output(s) (plant.*)"]
 
 
 def test_a_model_exchange_only_plant_runs_in_the_co_simulation(c_plant_fmu, fmus, tmp_path):
