@@ -61,6 +61,23 @@ class Coupling:
     feedthrough_notes: list = field(default_factory=list)
 
 
+def equals_start(v, value) -> bool:
+    """True if value is the declared start value of the model variable v (a ModelVar: FMI 2
+    and fmpy give the start as text), by v's type; False if v declares none."""
+    start = v.start
+    if start is None or start == "":
+        return False
+    try:
+        if v.type == "Boolean":
+            text = str(start).strip().lower()
+            return text in ("true", "1", "false", "0") and (text in ("true", "1")) == bool(value)
+        if v.type in ("Integer", "Enumeration"):
+            return int(start) == int(value)
+        return float(start) == float(value)
+    except (TypeError, ValueError):
+        return False
+
+
 def check_coupling(system, infos: dict[str, ModelInfo], parameters: dict,
                    record: Iterable[str] = (), no_feedthrough: Iterable[str] = ()) -> "Coupling":
     """Check the whole system against the models before anything is instantiated.
@@ -185,6 +202,13 @@ def check_coupling(system, infos: dict[str, ModelInfo], parameters: dict,
     for (comp, why), names_ in unset.items():
         warnings.append(f"{len(names_)} parameter value(s) of {comp}: {why}, so the units "
                         f"cannot be checked; values set unchanged ({_shown(names_)})")
+    # a value equal to the FMU's declared start value is not set: by FMI 2 and 3 the variable
+    # has its start value after instantiation (and after fmiReset), so setting it changes
+    # nothing -- and some exported FMUs refuse the call (CasADi 3.8.2's FMI 3 export returns
+    # fmi3Fatal from fmi3SetBoolean: docs/toolchains.md)
+    parameters = {comp: {var: p for var, p in params.items()
+                         if not equals_start(infos[comp].variables[var], p.value)}
+                  for comp, params in parameters.items()}
     # record list
     rec, recorded = [], set()
     for full in record:
