@@ -27,7 +27,7 @@ torque_max; docs/actuators.md): f is held in [thrust_min, thrust_max] (f' stops 
 while it points out: actuators.clamped_chain), and int(y) stops while a command at its limit
 would be pushed further out by it (actuators.pushes_out).
 """
-from .. import actuators, geometry
+from .. import actuators, geometry, integrators
 from ..contract import ModelError, Params
 from ..geometry import STAGE_HALVINGS, guard, select, stage_overshoot
 from ..integrators import substeps
@@ -38,8 +38,7 @@ N_STATES = INTERFACE.n_states
 
 def repeated_pole_coefficients(p):
     """(a0, a1, a2, a3, a4) with s^5 + a4 s^4 + ... + a0 = (s + p)^5."""
-    pw = geometry.OPS.pow  # p ** k (traced as C's pow, as Python's float power)
-    return (pw(p, 5), 5 * pw(p, 4), 10 * pw(p, 3), 10 * pw(p, 2), 5 * p)
+    return integrators.repeated_pole_coefficients(p, 5)
 
 
 def routh_first_column(a):

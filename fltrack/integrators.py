@@ -2,6 +2,7 @@
 import math
 
 from . import geometry
+from .contract import ModelError
 
 
 def substeps(h, max_substep):
@@ -22,6 +23,35 @@ def rk4(fun, t, x, h, n=1):
         x = [a + sixth * (b + 2.0 * (c + d) + e) for a, b, c, d, e in zip(x, k1, k2, k3, k4)]
         t += dt
     return x
+
+
+def checked_rk4(fun, t, x, h, max_substep, what):
+    """x at t + h from x at t by classical RK4 in substeps(h, max_substep) steps, for
+    dx/dt = fun(t, x); a ModelError naming `what` ("the vehicle state") and the step if the
+    state overflows or becomes non-finite (the co-simulation step of the planar plants)."""
+    try:
+        x = rk4(fun, t, list(x), h, substeps(h, max_substep))
+    except (OverflowError, ValueError):
+        raise ModelError(f"{what} diverged (overflow) in the step from t = {t:.6g} s with "
+                         f"h = {h:g} s") from None
+    s = sum(x)
+    if s - s != 0.0:
+        raise ModelError(f"{what} became non-finite in the step from t = {t:.6g} s with "
+                         f"h = {h:g} s")
+    return x
+
+
+def repeated_pole_coefficients(p, order):
+    """(a0, a1, ..., a_(order-1)) with s^order + a_(order-1) s^(order-1) + ... + a0 = (s + p)^order:
+    the gains of a controller that puts its loop's poles at -p (the quadrotor's and the PVTOL's
+    (s + p)^5, the unicycle's (s + p)^4, the rigid body's (s + p)^3).  Powers through
+    geometry.OPS.pow (traced as C's pow, as Python's float power)."""
+    out = []
+    for k in range(order):
+        c, e = math.comb(order, k), order - k
+        term = p if e == 1 else geometry.OPS.pow(p, e)
+        out.append(term if c == 1 else c * term)
+    return tuple(out)
 
 
 def _mul4(A, B):

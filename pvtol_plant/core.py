@@ -29,9 +29,9 @@ the Runge-Kutta-Munthe-Kaas method: R(theta) is a rotation at every stage (no dr
 correct, no projection).
 """
 from .. import actuators
-from ..contract import ModelError, Params
+from ..contract import Params
 from ..geometry import OPS
-from ..integrators import rk4, substeps
+from ..integrators import checked_rk4
 from .interface import INTERFACE
 
 N_STATES = INTERFACE.n_states
@@ -102,14 +102,5 @@ class PvtolPlantCore:
     def step(self, t, h, x, u):
         """Advance x over [t, t+h] with u held, in ceil(h/max_substep) RK4 substeps."""
         u = self.applied(u)
-        try:
-            x = rk4(lambda s, z: self._rates(z, u), t, list(x), h,
-                    substeps(h, self.max_substep))
-        except (OverflowError, ValueError):
-            raise ModelError(f"the vehicle state diverged (overflow) in the step from "
-                             f"t = {t:.6g} s with h = {h:g} s") from None
-        s = sum(x)
-        if s - s != 0.0:
-            raise ModelError(f"the vehicle state became non-finite in the step from "
-                             f"t = {t:.6g} s with h = {h:g} s")
-        return x
+        return checked_rk4(lambda s, z: self._rates(z, u), t, x, h, self.max_substep,
+                           "the vehicle state")

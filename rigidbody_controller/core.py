@@ -32,7 +32,7 @@ anti_windup = 1 (conditional integration with the nominal limits force_max, docs
 int(y) stops while a force component at its limit would be pushed further out by it
 (actuators.pushes_out).  The attitude law has no integrator: nothing winds up there.
 """
-from .. import actuators
+from .. import actuators, integrators
 from ..contract import Params
 from ..geometry import branch, mat_mul, orthonormality_error, orthonormalize, transpose, vee
 from .interface import INTERFACE
@@ -45,7 +45,7 @@ RD_TOLERANCE = 1e-6
 
 def repeated_pole_coefficients(p):
     """(a0, a1, a2) with s^3 + a2 s^2 + a1 s + a0 = (s + p)^3."""
-    return (p * p * p, 3.0 * p * p, 3.0 * p)
+    return integrators.repeated_pole_coefficients(p, 3)
 
 
 class RigidBodyControllerCore:

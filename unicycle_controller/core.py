@@ -34,7 +34,7 @@ box after each substep; int(y) stops while F or tau is at its limit and the inte
 contribution to it points further out: d int(y)/dt = y changes q by -a0 y, so F' by
 -M0 a0 (e1 . y) and tau by -J0 a0 (e2 . y) / v.
 """
-from .. import actuators
+from .. import actuators, integrators
 from ..contract import ModelError, Params
 from ..integrators import rk4, substeps
 from .interface import INTERFACE
@@ -50,7 +50,7 @@ SPEED_BELOW = ("forward speed |v| = %.6g m/s fell below v_min = %g m/s at t = %.
 
 def repeated_pole_coefficients(p):
     """(a0, a1, a2, a3) with s^4 + a3 s^3 + a2 s^2 + a1 s + a0 = (s + p)^4."""
-    return (p ** 4, 4.0 * p ** 3, 6.0 * p ** 2, 4.0 * p)
+    return integrators.repeated_pole_coefficients(p, 4)
 
 
 class UnicycleControllerCore:

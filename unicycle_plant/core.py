@@ -32,8 +32,8 @@ construction, so the constraint holds to rounding at every step.
 import math
 
 from .. import actuators
-from ..contract import ModelError, Params
-from ..integrators import rk4, substeps
+from ..contract import Params
+from ..integrators import checked_rk4, rk4
 from .interface import INTERFACE
 
 N_STATES = INTERFACE.n_states
@@ -98,17 +98,8 @@ class UnicyclePlantCore:
     # ----------------------------------------------------------------- integration
     def step(self, t, h, x, u):
         """Advance x over [t, t+h] with u held: classical RK4 in ceil(h/max_substep) substeps."""
-        try:
-            x = rk4(lambda s, z: self.derivatives(s, z, u), t, list(x), h,
-                    substeps(h, self.max_substep))
-        except (OverflowError, ValueError):
-            raise ModelError(f"the robot's state diverged (overflow) in the step from "
-                             f"t = {t:.6g} s with h = {h:g} s") from None
-        s = sum(x)
-        if s - s != 0.0:
-            raise ModelError(f"the robot's state became non-finite in the step from "
-                             f"t = {t:.6g} s with h = {h:g} s")
-        return x
+        return checked_rk4(lambda s, z: self.derivatives(s, z, u), t, x, h, self.max_substep,
+                           "the robot's state")
 
     def substep(self, t, h, x, u):
         """One classical RK4 substep over [t, t+h]."""
