@@ -100,6 +100,20 @@ class FmuRunner:
             self.c = None
 
 
+def refused_initialization(fmu, values, name="bad_param"):
+    """An FMI 2 CS instance of fmu initialized with the parameter values `values`, then asked
+    for one 10 ms step, then freed: (the error messages it logged, joined; the step's
+    status; terminated() before the free).  For the tests that a bad parameter is named
+    and the FMU then refuses to step."""
+    r = FmuRunner(fmu, name)
+    r.init(**values)
+    msgs = " ".join(m for _, m in r.messages("error"))
+    status = r.step(0.01)
+    terminated = r.terminated()
+    r.free()
+    return msgs, status, terminated
+
+
 def companion(a):
     """State matrix of y_I^(n) + a_(n-1) y_I^(n-1) + ... + a0 y_I = 0 for (y_I, y, y', ...)
     with a = (a0, ..., a_(n-1)): n = 5 for the quadrotor, 3 for a relative-degree-2 vehicle."""

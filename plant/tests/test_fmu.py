@@ -3,7 +3,7 @@ import math
 
 import pytest
 
-from fltrack.testing import FmuRunner
+from fltrack.testing import FmuRunner, refused_initialization
 
 DISCARD = 2
 
@@ -24,12 +24,9 @@ def test_bad_mass_is_logged_and_the_fmu_refuses_to_step(fmus):
     ({"max_substep": -1.0}, ["parameter 'max_substep'", "must be > 0"]),
 ])
 def test_bad_parameters_are_named(fmus, values, words):
-    r = FmuRunner(fmus["plant"], "bad_param")
-    r.init(**values)
-    msgs = " ".join(m for _, m in r.messages("error"))
+    msgs, status, _ = refused_initialization(fmus["plant"], values, "bad_param")
     assert all(w in msgs for w in words), msgs
-    assert r.step(0.01) == DISCARD
-    r.free()
+    assert status == DISCARD
 
 
 def test_nan_and_inf_inputs_are_named_and_not_stored(fmus):

@@ -4,7 +4,7 @@ import math
 
 import pytest
 
-from fltrack.testing import Fmu3Runner, FmuRunner
+from fltrack.testing import Fmu3Runner, FmuRunner, refused_initialization
 
 DISCARD = 2
 
@@ -49,12 +49,9 @@ def test_thrust_going_to_zero_is_an_fmi3_error(fmus3):
     ({"J0": 0.0}, ["parameter 'J0'", "must be > 0"]),
 ])
 def test_bad_parameters_are_named(fmus, values, words):
-    r = FmuRunner(fmus["pvtol_controller"], "bad")
-    r.init(**values)
-    msg = " ".join(m for _, m in r.messages("error"))
+    msg, status, _ = refused_initialization(fmus["pvtol_controller"], values, "bad")
     assert all(w in msg for w in words), msg
-    assert r.step(0.01) == DISCARD
-    r.free()
+    assert status == DISCARD
 
 
 def test_torque_feeds_through_from_the_inputs(fmus):

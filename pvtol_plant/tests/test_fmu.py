@@ -9,7 +9,7 @@ from fmpy import simulate_fmu
 
 from fltrack.pvtol_plant.core import PvtolPlantCore
 from fltrack.pvtol_plant.interface import INTERFACE
-from fltrack.testing import Fmu3Runner, FmuRunner
+from fltrack.testing import Fmu3Runner, FmuRunner, refused_initialization
 
 DISCARD = 2
 PARAMS = {"M": 2.0, "J": 0.5, "g": 1.0, "theta0": 2.0, "drag_body[1]": 0.3,
@@ -59,13 +59,10 @@ def test_model_exchange_through_fmpy_agrees_with_the_core(fmus3):
     ({"max_substep": -1.0}, ["parameter 'max_substep'", "must be > 0"]),
 ])
 def test_bad_parameters_are_named_fmi2(fmus, values, words):
-    r = FmuRunner(fmus["pvtol_plant"], "bad_param")
-    r.init(**values)
-    msgs = " ".join(m for _, m in r.messages("error"))
+    msgs, status, terminated = refused_initialization(fmus["pvtol_plant"], values, "bad_param")
     assert all(w in msgs for w in words), msgs
-    assert r.step(0.01) == DISCARD
-    assert r.terminated() == (0, True)
-    r.free()
+    assert status == DISCARD
+    assert terminated == (0, True)
 
 
 @pytest.mark.parametrize("me", [False, True])

@@ -6,7 +6,7 @@ from io import StringIO
 import pytest
 from fmpy import simulate_fmu
 
-from fltrack.testing import FmuRunner
+from fltrack.testing import FmuRunner, refused_initialization
 
 DISCARD = 2
 
@@ -18,12 +18,9 @@ DISCARD = 2
     ({"M0": 0.0}, ["parameter 'M0'", "must be > 0"]),
 ])
 def test_bad_parameters_are_named_and_the_fmu_refuses_to_step(fmus, values, words):
-    r = FmuRunner(fmus["rigidbody_controller"], "bad_param")
-    r.init(**values)
-    msgs = " ".join(m for _, m in r.messages("error"))
+    msgs, status, _ = refused_initialization(fmus["rigidbody_controller"], values, "bad_param")
     assert all(w in msgs for w in words), msgs
-    assert r.step(0.01) == DISCARD
-    r.free()
+    assert status == DISCARD
 
 
 def test_force_and_torque_feed_through(fmus):

@@ -7,7 +7,7 @@ from io import StringIO
 import pytest
 from fmpy import simulate_fmu
 
-from fltrack.testing import FmuRunner
+from fltrack.testing import FmuRunner, refused_initialization
 
 DISCARD = 2
 
@@ -19,13 +19,10 @@ DISCARD = 2
     ({"buoyancy": -2.0}, ["parameter 'buoyancy'", ">= 0"]),
 ])
 def test_bad_parameters_are_named_and_the_fmu_refuses_to_step(fmus, values, words):
-    r = FmuRunner(fmus["rigidbody_plant"], "bad_param")
-    r.init(**values)
-    msgs = " ".join(m for _, m in r.messages("error"))
+    msgs, status, terminated = refused_initialization(fmus["rigidbody_plant"], values, "bad_param")
     assert all(w in msgs for w in words), msgs
-    assert r.step(0.01) == DISCARD
-    assert r.terminated() == (0, True)
-    r.free()
+    assert status == DISCARD
+    assert terminated == (0, True)
 
 
 def test_nan_force_is_named_and_not_stored(fmus):

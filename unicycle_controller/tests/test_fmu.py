@@ -5,7 +5,7 @@ import math
 import pytest
 from fmpy import simulate_fmu
 
-from fltrack.testing import FmuRunner
+from fltrack.testing import FmuRunner, refused_initialization
 
 DISCARD = 2
 
@@ -42,12 +42,9 @@ def test_a_lateral_velocity_is_not_a_forward_speed(fmus):
     ({"J0": 0.0}, ["parameter 'J0'", "nominal yaw inertia must be > 0"]),
 ])
 def test_bad_parameters_are_named(fmus, values, words):
-    r = FmuRunner(fmus["unicycle_controller"], "bad")
-    r.init(**values)
-    msgs = " ".join(m for _, m in r.messages("error"))
+    msgs, status, _ = refused_initialization(fmus["unicycle_controller"], values, "bad")
     assert all(w in msgs for w in words), msgs
-    assert r.step(0.01) == DISCARD
-    r.free()
+    assert status == DISCARD
 
 
 def test_torque_feeds_through_and_force_is_a_state(fmus):

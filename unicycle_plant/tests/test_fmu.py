@@ -4,7 +4,7 @@ import math
 import pytest
 from fmpy import simulate_fmu
 
-from fltrack.testing import FmuRunner
+from fltrack.testing import FmuRunner, refused_initialization
 
 DISCARD = 2
 V, W, TH0, T = 1.3, 0.9, 0.4, 4.0
@@ -44,12 +44,9 @@ def test_unforced_run_is_the_exact_circle(fmus, fmus3, fmi, kind):
     ({"v_roll": 0.0}, ["parameter 'v_roll'", "must be > 0"]),
 ])
 def test_bad_parameters_are_named_and_the_fmu_refuses_to_step(fmus, values, words):
-    r = FmuRunner(fmus["unicycle_plant"], "bad_param")
-    r.init(**values)
-    msgs = " ".join(m for _, m in r.messages("error"))
+    msgs, status, _ = refused_initialization(fmus["unicycle_plant"], values, "bad_param")
     assert all(w in msgs for w in words) and "fltrack_unicycle_plant" in msgs, msgs
-    assert r.step(0.01) == DISCARD
-    r.free()
+    assert status == DISCARD
 
 
 def test_nan_input_is_named(fmus):
