@@ -1,5 +1,5 @@
 """Interface contract of the controller (eqs. 21-25 of the paper)."""
-from ..actuators import controller_limit_variables
+from ..actuators import ANTI_WINDUP_EXTENSION, controller_limit_variables
 from ..contract import Interface, Var, matrix3, symmetric3, vector
 
 _MEAS = ([f"o_world[{i}]" for i in (1, 2, 3)]
@@ -80,6 +80,7 @@ INTERFACE = Interface(
     ],
     default_experiment={"startTime": 0.0, "stopTime": 10.0, "stepSize": 0.01},
     # the core's 5 continuous states, in state-vector order
+    extensions=(ANTI_WINDUP_EXTENSION,),
     states=(
         ("f", 1, "N", "thrust state f_A3"),
         ("f_rate", 1, "N/s", "thrust rate df_A3/dt"),

@@ -18,12 +18,33 @@ The pattern (the quadrotor's names; a vehicle with other command names passes it
   :func:`read_limits`, and the rule's pieces :func:`saturate`, :func:`clamped_chain`,
   :func:`pushes_out`.
 """
-from .contract import Var, vector
+from .contract import Extension, Var, vector
 from . import geometry
 from .geometry import all_, any_, not_, select
 
 #: anti_windup values: 0 off, 1 conditional integration (docs/actuators.md derives it)
 ANTI_WINDUP = {0: "off", 1: "conditional integration"}
+
+#: the plant's optional extension (contract tier): inert while ``limits`` is false, when the
+#: applied outputs equal the commands
+ACTUATOR_LIMITS = Extension(
+    "actuator_limits",
+    "saturating actuators: the commands clipped to a box while `limits` is true, and the "
+    "applied commands as outputs (equal to the commands while `limits` is false)",
+    switch="limits")
+#: the controller's optional extension: inert while ``anti_windup`` is 0 (off)
+ANTI_WINDUP_EXTENSION = Extension(
+    "anti_windup",
+    "conditional-integration anti-windup against the controller's nominal actuator limits "
+    "while `anti_windup` is not 0 (off)",
+    switch="anti_windup")
+
+
+def _tagged(variables, extension):
+    """variables, each marked as belonging to the optional extension (a contract tier)."""
+    for v in variables:
+        v.extension = extension.name
+    return variables
 
 
 def _torque_vars(torque, size, start, causality, unit, description, frame, feedthrough=()):
@@ -84,16 +105,17 @@ def plant_limit_variables(force="thrust", torque="torque_body", torque_size=3,
             outs.append(Var(f"{applied_torque}[{i + 1}]", "output", unit,
                             f"applied torque (saturated if limits), component {i + 1}",
                             frame=frame, feedthrough=[n], group=applied_torque))
-    return out, outs
+    return _tagged(out, ACTUATOR_LIMITS), _tagged(outs, ACTUATOR_LIMITS)
 
 
 def controller_limit_variables(force="thrust", torque_size=3, **kw):
     """The controller's ``anti_windup`` Integer and its (nominal) limit parameters."""
-    return [Var("anti_windup", "parameter", "",
-                "anti-windup: " + ", ".join(f"{k} = {v}" for k, v in ANTI_WINDUP.items())
-                + f" (uses the nominal limits {force}_min, {force}_max, torque_max)",
-                start=0, type="Integer", items=ANTI_WINDUP),
-            *limit_parameters(force=force, torque_size=torque_size, whose="nominal", **kw)]
+    return _tagged([Var("anti_windup", "parameter", "",
+                        "anti-windup: " + ", ".join(f"{k} = {v}" for k, v in ANTI_WINDUP.items())
+                        + f" (uses the nominal limits {force}_min, {force}_max, torque_max)",
+                        start=0, type="Integer", items=ANTI_WINDUP),
+                    *limit_parameters(force=force, torque_size=torque_size, whose="nominal",
+                                      **kw)], ANTI_WINDUP_EXTENSION)
 
 
 def torque_names(torque="torque_max", torque_size=3):

@@ -65,13 +65,16 @@ class Var:
     feedthrough: for outputs, the input names the output depends on directly
         (algebraically, at the same instant); () means it depends only on the state.
     items: for an Integer parameter that enumerates choices, {value: label}.
+    extension: None for a variable of the block's *core* contract (what the paper's block
+        needs: every FMU that implements the block has it), else the name of the optional
+        :class:`Extension` it belongs to (an FMU may lack it; at its start value it is inert).
     """
 
     __slots__ = ("name", "causality", "type", "unit", "description", "start", "frame",
-                 "feedthrough", "items", "group")
+                 "feedthrough", "items", "group", "extension")
 
     def __init__(self, name, causality, unit, description, start=None, type="Real", frame="",
-                 feedthrough=(), items=None, group=None):
+                 feedthrough=(), items=None, group=None, extension=None):
         self.name = name
         self.causality = causality
         self.type = type
@@ -82,6 +85,7 @@ class Var:
         self.feedthrough = tuple(feedthrough)
         self.items = dict(items) if items else None
         self.group = group or name
+        self.extension = extension
 
     @property
     def full_description(self):
@@ -94,7 +98,7 @@ class Var:
 
 
 def vector(name, causality, unit, description, start=(0.0, 0.0, 0.0), frame="", feedthrough=(),
-           size=None):
+           size=None, extension=None):
     """Vars name[1] .. name[n] for one n-vector: n = size, else len(start), else 3 (a planar
     vehicle's vectors have 2 components)."""
     n = size if size is not None else (3 if start is None else len(start))
@@ -102,11 +106,12 @@ def vector(name, causality, unit, description, start=(0.0, 0.0, 0.0), frame="", 
         raise ContractError(f"{name}: {len(start)} start values for a {n}-vector")
     return [Var(f"{name}[{i + 1}]", causality, unit, f"{description}, component {i + 1}",
                 start=None if start is None else float(start[i]), frame=frame,
-                feedthrough=feedthrough, group=name)
+                feedthrough=feedthrough, group=name, extension=extension)
             for i in range(n)]
 
 
-def matrix3(name, causality, unit, description, start=None, frame="", feedthrough=()):
+def matrix3(name, causality, unit, description, start=None, frame="", feedthrough=(),
+            extension=None):
     """Nine Vars name[i,j] for one 3x3 matrix (row-major)."""
     out = []
     for i in range(3):
@@ -114,16 +119,31 @@ def matrix3(name, causality, unit, description, start=None, frame="", feedthroug
             s = None if start is None else float(start[3 * i + j])
             out.append(Var(f"{name}[{i + 1},{j + 1}]", causality, unit,
                            f"{description}, entry ({i + 1},{j + 1})", start=s, frame=frame,
-                           feedthrough=feedthrough, group=name))
+                           feedthrough=feedthrough, group=name, extension=extension))
     return out
 
 
-def symmetric3(name, causality, unit, description, start):
+def symmetric3(name, causality, unit, description, start, extension=None):
     """Six Vars name[1,1], name[2,2], name[3,3], name[1,2], name[1,3], name[2,3] of a
     symmetric 3x3 matrix; start is (xx, yy, zz, xy, xz, yz)."""
     idx = ((1, 1), (2, 2), (3, 3), (1, 2), (1, 3), (2, 3))
     return [Var(f"{name}[{i},{j}]", causality, unit, f"{description}, entry ({i},{j}) = ({j},{i})",
-                start=float(s), group=name) for (i, j), s in zip(idx, start)]
+                start=float(s), group=name, extension=extension)
+            for (i, j), s in zip(idx, start)]
+
+
+class Extension(NamedTuple):
+    """An optional extension of a block's contract (actuator limits, anti-windup, formation
+    inputs, ...): variables an FMU implementing only the block's core may lack.
+
+    The extension is *inert* -- the block behaves as its core alone -- when its ``switch``
+    parameter (if it has one) is at its start value, whatever its other variables hold;
+    without a switch, when every one of its parameters and inputs is at its start value.
+    Its outputs are then either absent or equal to what the core gives (each extension's
+    description says which)."""
+    name: str
+    description: str
+    switch: str = ""
 
 
 class State(NamedTuple):
@@ -143,8 +163,13 @@ class Interface:
     flat list, ``states`` in order (``state_offsets[name]`` is where a group starts).
     """
 
-    def __init__(self, model_name, description, variables, default_experiment=None, states=()):
+    def __init__(self, model_name, description, variables, default_experiment=None, states=(),
+                 extensions=(), version=1):
         self.model_name = model_name
+        #: the version of the core contract: it never grows without a new version
+        self.version = version
+        #: {name: Extension}, the optional extensions in table order
+        self.extensions = {e.name: e for e in extensions}
         self.description = description
         self.variables = []
         for v in variables:
@@ -156,6 +181,7 @@ class Interface:
                 raise ContractError(f"{model_name}: variable {v.name!r} declared twice")
             self.index[v.name] = vr
         self._check()
+        self._check_extensions()
         self.parameters = [v.name for v in self.variables if v.causality == "parameter"]
         self.inputs = [v.name for v in self.variables if v.causality == "input"]
         self.outputs = [v.name for v in self.variables if v.causality == "output"]
@@ -206,8 +232,56 @@ class Interface:
                 if dep not in self.index or self.variables[self.index[dep]].causality != "input":
                     raise ContractError(f"{where}: feedthrough from {dep!r}, which is not an input")
 
+    def _check_extensions(self):
+        used = {}
+        for v in self.variables:
+            if v.extension is not None:
+                if v.extension not in self.extensions:
+                    raise ContractError(f"{self.model_name}.{v.name}: extension {v.extension!r} "
+                                        "is not declared in the interface's extensions")
+                used.setdefault(v.extension, []).append(v)
+        for e in self.extensions.values():
+            where = f"{self.model_name}: extension {e.name!r}"
+            if e.name not in used:
+                raise ContractError(f"{where} has no variables")
+            if not e.description:
+                raise ContractError(f"{where}: no description")
+            if e.switch and not any(v.name == e.switch and v.causality == "parameter"
+                                    for v in used[e.name]):
+                raise ContractError(f"{where}: switch {e.switch!r} is not one of its parameters")
+
     def var(self, name):
         return self.variables[self.index[name]]
+
+    @property
+    def core(self):
+        """The variables of the core contract, in table order."""
+        return [v for v in self.variables if v.extension is None]
+
+    def extension_variables(self, name):
+        """The variables of the optional extension name, in table order."""
+        return [v for v in self.variables if v.extension == name]
+
+    def is_core(self, name):
+        """True if the variable name belongs to the core contract."""
+        return self.var(name).extension is None
+
+    def inert(self, extension, values):
+        """True if the optional extension is inert with values ({variable: value}, missing
+        ones at their start values): its switch at its start value, or (no switch) every
+        parameter and input of it at its start value."""
+        e = self.extensions[extension]
+        def at_start(v):
+            if v.name not in values:
+                return True
+            given = values[v.name]
+            if v.type == "Boolean":
+                return bool(given) == bool(v.start)
+            return float(given) == float(v.start)
+        if e.switch:
+            return at_start(self.var(e.switch))
+        return all(at_start(v) for v in self.extension_variables(extension)
+                   if v.causality in ("parameter", "input"))
 
     def groups(self, causality):
         """Ordered (group name, [Var]) pairs of one causality: vectors stay together."""

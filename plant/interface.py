@@ -1,5 +1,5 @@
 """Interface contract of the plant (the vehicle A of the paper, eqs. (2)-(5))."""
-from ..actuators import plant_limit_variables
+from ..actuators import ACTUATOR_LIMITS, plant_limit_variables
 from ..contract import Interface, Var, vector, symmetric3
 from ..rigid_body import STATES, initial_condition_variables, state_outputs
 
@@ -33,5 +33,6 @@ INTERFACE = Interface(
         *APPLIED_OUTPUTS,
     ],
     default_experiment={"startTime": 0.0, "stopTime": 10.0, "stepSize": 0.01},
+    extensions=(ACTUATOR_LIMITS,),
     states=STATES,
 )

@@ -1,5 +1,5 @@
 """Interface contract of the planar vehicle's controller (eqs. 21-24 of the paper, d = 2)."""
-from ..actuators import controller_limit_variables
+from ..actuators import ANTI_WINDUP_EXTENSION, controller_limit_variables
 from ..contract import Interface, Var, vector
 from ..controller.interface import INTERFACE as QUADROTOR
 from ..pvtol_plant.interface import R_NAMES, matrix2
@@ -70,6 +70,7 @@ INTERFACE = Interface(
     ],
     default_experiment={"startTime": 0.0, "stopTime": 10.0, "stepSize": 0.01},
     # the core's 4 continuous states, in state-vector order
+    extensions=(ANTI_WINDUP_EXTENSION,),
     states=(
         ("f", 1, "N", "thrust state f"),
         ("f_rate", 1, "N/s", "thrust rate df/dt"),

@@ -1,5 +1,5 @@
 """Interface contract of the planar vehicle (PVTOL / hovercraft): SE(2), thrust along body e2."""
-from ..actuators import plant_limit_variables
+from ..actuators import ACTUATOR_LIMITS, plant_limit_variables
 from ..contract import Interface, Var, vector
 
 #: the actuator limits (fltrack/actuators.py, docs/actuators.md): parameters, applied outputs
@@ -71,6 +71,7 @@ INTERFACE = Interface(
     ],
     default_experiment={"startTime": 0.0, "stopTime": 10.0, "stepSize": 0.01},
     # the core's 6 continuous states, in state-vector order
+    extensions=(ACTUATOR_LIMITS,),
     states=(
         ("o_world", 2, "m", "centre-of-mass position o [world frame]"),
         ("v_world", 2, "m/s", "centre-of-mass velocity do/dt [world frame]"),

@@ -1,5 +1,5 @@
 """Interface contract of the unicycle controller (relative degree 3, (s + p)^4)."""
-from ..actuators import controller_limit_variables
+from ..actuators import ANTI_WINDUP_EXTENSION, controller_limit_variables
 from ..contract import Interface, Var, vector
 
 _MEAS = (["o_world[1]", "o_world[2]", "R[1,1]", "R[1,2]", "R[2,1]", "R[2,2]",
@@ -73,6 +73,7 @@ INTERFACE = Interface(
     ],
     default_experiment={"startTime": 0.0, "stopTime": 10.0, "stepSize": 0.01},
     # the core's 3 continuous states, in state-vector order
+    extensions=(ANTI_WINDUP_EXTENSION,),
     states=(
         ("F", 1, "N", "forward-force state F (the dynamic extension)"),
         ("yI", 2, "m.s", "integral of the output error int(y) dt [world frame]"),

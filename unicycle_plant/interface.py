@@ -1,5 +1,5 @@
 """Interface contract of the unicycle plant (differential-drive robot, no-slip constraint)."""
-from ..actuators import plant_limit_variables
+from ..actuators import ACTUATOR_LIMITS, plant_limit_variables
 from ..contract import Interface, Var, vector
 
 #: the actuator limits (fltrack/actuators.py, docs/actuators.md): the forward force's box
@@ -70,6 +70,7 @@ INTERFACE = Interface(
     ],
     default_experiment={"startTime": 0.0, "stopTime": 10.0, "stepSize": 0.01},
     # the core's 5 continuous states, in state-vector order (the FMI 3 FMU names them x.<name>)
+    extensions=(ACTUATOR_LIMITS,),
     states=(
         ("o_world", 2, "m", "position o [world frame]"),
         ("theta", 1, "rad", "heading theta"),

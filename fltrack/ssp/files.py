@@ -30,6 +30,10 @@ SSC = "http://ssp-standard.org/SSP1/SystemStructureCommon"
 SSV = "http://ssp-standard.org/SSP1/SystemStructureParameterValues"
 NSMAP = {"ssd": SSD, "ssc": SSC, "ssv": SSV}
 FMU_MIME = "application/x-fmu-sharedlibrary"
+#: the SSP annotation (ssc:Annotation type) naming the block contract a component implements:
+#: <fltrack:Contract block="plant" version="1"/>, in the component's ssd:Annotations
+CONTRACT_ANNOTATION = "org.fltrack.contract"
+CONTRACT_NS = "urn:fltrack:ssp:contract"
 PARAMETER_TYPES = ("Real", "Integer", "Boolean", "String", "Enumeration")
 
 
@@ -61,6 +65,9 @@ class ComponentDef:
     connectors: list = field(default_factory=list)
     parameters: dict = field(default_factory=dict)  # variable name -> Parameter
     origin: str = ""
+    #: (block name, core contract version) the component implements, from the
+    #: CONTRACT_ANNOTATION; None where the system file names none
+    contract: tuple = None
 
 
 @dataclass
@@ -369,7 +376,8 @@ def read_system(path, allow_external=False):
                     unit = t.get("unit", "")
             connectors.append(Connector(c.get("name"), c.get("kind", "unspecified"), typ, unit))
         comp = ComponentDef(name, source, fmu, connectors,
-                            _read_bindings(path, el, base, roots, where), _origin(path, el))
+                            _read_bindings(path, el, base, roots, where), _origin(path, el),
+                            _read_contract(path, el, name))
         components.append(comp)
     connections = []
     cons = sysel.find(_q("ssd", "Connections"))
@@ -389,6 +397,22 @@ def read_system(path, allow_external=False):
     return SystemDef(sysel.get("name") or root.get("name"), components, connections,
                      _read_bindings(path, sysel, base, roots, where), start, stop, path,
                      sysel.get("description", ""))
+
+
+def _read_contract(path, el, name):
+    """(block, version) of the component element's contract annotation, or None."""
+    anns = el.find(_q("ssd", "Annotations"))
+    for ann in ([] if anns is None else anns.findall(_q("ssc", "Annotation"))):
+        if ann.get("type") != CONTRACT_ANNOTATION:
+            continue
+        c = ann.find(f"{{{CONTRACT_NS}}}Contract")
+        block, version = (None, None) if c is None else (c.get("block"), c.get("version"))
+        if not block or not (version or "").isdigit():
+            raise SspError(f"{_origin(path, ann)}: component {name!r}: annotation "
+                           f"{CONTRACT_ANNOTATION} needs <fltrack:Contract block=\"...\" "
+                           f"version=\"N\"/> (xmlns:fltrack=\"{CONTRACT_NS}\")")
+        return (block, int(version))
+    return None
 
 
 def component_parameters(system, extra=()):
@@ -495,6 +519,11 @@ def ssd_bytes(system, system_bindings=(), step=None):
                     "ssd", "ParameterValues")
             _parameter_set(pv, system.name, comp.parameters)
             units.update(p.unit for p in comp.parameters.values() if p.unit)
+        if comp.contract is not None:
+            ann = _e(_e(cel, "ssd", "Annotations"), "ssc", "Annotation", type=CONTRACT_ANNOTATION)
+            etree.SubElement(ann, f"{{{CONTRACT_NS}}}Contract",
+                             {"block": comp.contract[0], "version": str(comp.contract[1])},
+                             nsmap={"fltrack": CONTRACT_NS})
     cons = _e(sysel, "ssd", "Connections")
     for c in system.connections:
         _e(cons, "ssd", "Connection", startElement=c.start_element, startConnector=c.start_connector,
