@@ -18,7 +18,7 @@ The pattern (the quadrotor's names; a vehicle with other command names passes it
   :func:`read_limits`, and the rule's pieces :func:`saturate`, :func:`clamped_chain`,
   :func:`pushes_out`.
 """
-from .contract import Extension, Var, vector
+from .contract import Extension, Var, tagged, vector
 from . import geometry
 from .geometry import all_, any_, not_, select
 
@@ -40,11 +40,7 @@ ANTI_WINDUP_EXTENSION = Extension(
     switch="anti_windup")
 
 
-def _tagged(variables, extension):
-    """variables, each marked as belonging to the optional extension (a contract tier)."""
-    for v in variables:
-        v.extension = extension.name
-    return variables
+_tagged = tagged
 
 
 def _torque_vars(torque, size, start, causality, unit, description, frame, feedthrough=()):

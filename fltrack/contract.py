@@ -146,6 +146,16 @@ class Extension(NamedTuple):
     switch: str = ""
 
 
+def tagged(variables, extension):
+    """variables (a list of Var, or one Var), each marked as belonging to the optional
+    extension (an :class:`Extension` or its name); returns them, in place and in order (the
+    table's order, hence the value references, does not change)."""
+    name = extension if isinstance(extension, str) else extension.name
+    for v in (variables if isinstance(variables, list) else [variables]):
+        v.extension = name
+    return variables
+
+
 class State(NamedTuple):
     """A group of continuous states of a core, in state-vector order: size 1 (a scalar), 9
     (a row-major 3x3 matrix) or n (an n-vector), a unit of :data:`UNITS` and a description."""

@@ -21,7 +21,7 @@ The arithmetic is that of the quadrotor plant before this module existed, operat
 operation (its tests compare runs bit for bit).  Traceable (fltrack.build.compiled): no
 value branches.
 """
-from .contract import ModelError, Var, matrix3, vector
+from .contract import Extension, ModelError, Var, matrix3, tagged, vector
 from .geometry import (IDENTITY, branch, dexpinv, inverse3, mul_exp, orthonormality_error,
                        orthonormalize)
 from .integrators import substeps
@@ -144,6 +144,19 @@ def substep(rates, h, x, u):
 
 
 # ---------------------------------------------------------------------- interface
+#: the rigid-body plants' optional extensions (contract tiers) of initial_condition_variables
+#: and state_outputs: the substep limit and the drift diagnostic
+NUMERICS = Extension(
+    "numerics",
+    "the integrator's substep limit max_substep: inert at its start value 0.01 s (an FMU "
+    "without it integrates by its own numerics; a scenario that sets another value needs "
+    "an FMU that has it); no outputs")
+DIAGNOSTICS = Extension(
+    "diagnostics",
+    "orthonormality_error, the integrator's drift of R_A off SO(3): an output no block reads, "
+    "no parameters, so always inert (an FMU may lack it; the run then records no drift)")
+
+
 def initial_condition_variables():
     """The parameters o0_world, R0, V0_body, Omega0_body and max_substep of a rigid-body plant."""
     return [
@@ -155,9 +168,11 @@ def initial_condition_variables():
                 frame="body"),
         *vector("Omega0_body", "parameter", "rad/s", "initial angular velocity Omega_A(0)",
                 frame="body"),
-        Var("max_substep", "parameter", "s",
-            "largest internal integration step; a communication step h is split into "
-            "ceil(h/max_substep) equal Runge-Kutta-Munthe-Kaas substeps", start=0.01),
+        # the contract tier "numerics" (an optional extension, inert at its start value)
+        tagged(Var("max_substep", "parameter", "s",
+                   "largest internal integration step; a communication step h is split into "
+                   "ceil(h/max_substep) equal Runge-Kutta-Munthe-Kaas substeps", start=0.01),
+               NUMERICS),
     ]
 
 
@@ -172,8 +187,10 @@ def state_outputs():
                 frame="body"),
         *vector("Omega_body", "output", "rad/s", "angular velocity Omega_A", start=None,
                 frame="body"),
-        Var("orthonormality_error", "output", "1",
-            "max |R_A^T R_A - I|, the integrator's drift off SO(3) (diagnostic)"),
+        # the contract tier "diagnostics" (an optional extension: an output no block reads)
+        tagged(Var("orthonormality_error", "output", "1",
+                   "max |R_A^T R_A - I|, the integrator's drift off SO(3) (diagnostic)"),
+               DIAGNOSTICS),
     ]
 
 

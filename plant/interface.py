@@ -1,7 +1,7 @@
 """Interface contract of the plant (the vehicle A of the paper, eqs. (2)-(5))."""
 from ..actuators import ACTUATOR_LIMITS, plant_limit_variables
 from ..contract import Interface, Var, vector, symmetric3
-from ..rigid_body import STATES, initial_condition_variables, state_outputs
+from ..rigid_body import DIAGNOSTICS, NUMERICS, STATES, initial_condition_variables, state_outputs
 
 #: the actuator limits (fltrack/actuators.py, docs/actuators.md): parameters, applied outputs
 LIMIT_PARAMETERS, APPLIED_OUTPUTS = plant_limit_variables()
@@ -33,6 +33,9 @@ INTERFACE = Interface(
         *APPLIED_OUTPUTS,
     ],
     default_experiment={"startTime": 0.0, "stopTime": 10.0, "stepSize": 0.01},
-    extensions=(ACTUATOR_LIMITS,),
+    # the contract tiers: the core is what the paper's block needs (M, I, g, the initial
+    # state; thrust, body torque, the disturbances; the state outputs); the rest is optional
+    extensions=(ACTUATOR_LIMITS, NUMERICS, DIAGNOSTICS),
+    version=1,
     states=STATES,
 )

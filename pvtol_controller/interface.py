@@ -1,6 +1,7 @@
 """Interface contract of the planar vehicle's controller (eqs. 21-24 of the paper, d = 2)."""
 from ..actuators import ANTI_WINDUP_EXTENSION, controller_limit_variables
-from ..contract import Interface, Var, vector
+from ..contract import Extension, Interface, Var, tagged, vector
+from ..controller.interface import COEFFICIENTS, DIAGNOSTICS, NUMERICS
 from ..controller.interface import INTERFACE as QUADROTOR
 from ..pvtol_plant.interface import R_NAMES, matrix2
 
@@ -13,6 +14,13 @@ _ALL = _MEAS + _TARGET
 _QUADROTOR_GAINS = [QUADROTOR.var(n) for n in ("pole", "use_coefficients", "a0", "a1", "a2",
                                                "a3", "a4")]
 _QUADROTOR_LAW = [QUADROTOR.var(n) for n in ("f_min", "max_substep")]
+
+
+#: the nominal drag, optional (contract tier)
+DRAG = Extension(
+    "drag",
+    "the nominal linear drag drag0 the law compensates: inert at its start value 0 (the "
+    "paper's law, no drag); no outputs")
 
 
 def _target(name, unit, description):
@@ -31,9 +39,9 @@ INTERFACE = Interface(
         Var("J0", "parameter", "kg.m2", "nominal moment of inertia J_0", start=1.0),
         Var("g", "parameter", "m/s2", "gravitational acceleration assumed by the law (along "
             "-e2 world; 0 for a hovercraft)", start=1.0),
-        Var("drag0", "parameter", "1/s",
-            "nominal linear drag per unit mass c_0, the same along both body axes (isotropic: "
-            "docs/vehicles.md says why); must be >= 0", start=0.0),
+        tagged(Var("drag0", "parameter", "1/s",
+                   "nominal linear drag per unit mass c_0, the same along both body axes "
+                   "(isotropic: docs/vehicles.md says why); must be >= 0", start=0.0), DRAG),
         # --- gains: the quadrotor controller's, the same (s + p)^5 (one table for both)
         *_QUADROTOR_GAINS,
         # --- internal states
@@ -62,15 +70,19 @@ INTERFACE = Interface(
         Var("thrust", "output", "N", "thrust command f (a controller state)"),
         Var("torque", "output", "N.m", "torque command tau = J_0 domega/dt of (21)",
             feedthrough=_ALL),
-        Var("thrust_rate", "output", "N/s", "thrust rate df/dt (a controller state)"),
-        vector("y", "output", "m", "output error y = o - target", start=None, size=2,
-               frame="world", feedthrough=_MEAS[0:2] + _TARGET[0:2]),
-        vector("yI", "output", "m.s", "integral of the output error (a controller state)",
-               start=None, size=2, frame="world"),
+        *tagged([
+            Var("thrust_rate", "output", "N/s", "thrust rate df/dt (a controller state)"),
+            *vector("y", "output", "m", "output error y = o - target", start=None, size=2,
+                    frame="world", feedthrough=_MEAS[0:2] + _TARGET[0:2]),
+            *vector("yI", "output", "m.s", "integral of the output error (a controller state)",
+                    start=None, size=2, frame="world")], DIAGNOSTICS),
     ],
     default_experiment={"startTime": 0.0, "stopTime": 10.0, "stepSize": 0.01},
     # the core's 4 continuous states, in state-vector order
-    extensions=(ANTI_WINDUP_EXTENSION,),
+    # the contract tiers: the quadrotor controller's (its coefficients, numerics and
+    # diagnostics are the same variables), and the nominal drag
+    extensions=(DRAG, COEFFICIENTS, NUMERICS, ANTI_WINDUP_EXTENSION, DIAGNOSTICS),
+    version=1,
     states=(
         ("f", 1, "N", "thrust state f"),
         ("f_rate", 1, "N/s", "thrust rate df/dt"),

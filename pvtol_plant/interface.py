@@ -1,11 +1,21 @@
 """Interface contract of the planar vehicle (PVTOL / hovercraft): SE(2), thrust along body e2."""
 from ..actuators import ACTUATOR_LIMITS, plant_limit_variables
-from ..contract import Interface, Var, vector
+from ..contract import Extension, Interface, Var, tagged, vector
 
 #: the actuator limits (fltrack/actuators.py, docs/actuators.md): parameters, applied outputs
 #: (one torque about the normal to the plane: a scalar torque_max, torque_applied)
 LIMIT_PARAMETERS, APPLIED_OUTPUTS = plant_limit_variables(
     torque="torque", torque_size=None, applied_torque="torque_applied", frame="", torque_start=1.0)
+
+#: the optional extensions (contract tiers) besides the actuator limits
+DRAG = Extension(
+    "drag",
+    "linear drag in the body axes (drag_body, the hovercraft's): inert at its start value 0 "
+    "(no drag, the paper's vehicle); no outputs")
+NUMERICS = Extension(
+    "numerics",
+    "the integrator's substep limit max_substep: inert at its start value 0.01 s (an FMU "
+    "without it integrates by its own numerics); no outputs")
 
 #: the entries of the 2 x 2 attitude R(theta), row-major: R[1,1] R[1,2] R[2,1] R[2,2]
 R_NAMES = ("R[1,1]", "R[1,2]", "R[2,1]", "R[2,2]")
@@ -32,9 +42,9 @@ INTERFACE = Interface(
             start=1.0),
         Var("g", "parameter", "m/s2",
             "gravitational acceleration along -e2 (world); 0 for a hovercraft", start=1.0),
-        vector("drag_body", "parameter", "1/s",
-               "linear drag per unit mass c_i along body axis i: the drag force is "
-               "-M c_i V_i; must be >= 0", start=(0.0, 0.0), frame="body"),
+        *tagged(vector("drag_body", "parameter", "1/s",
+                       "linear drag per unit mass c_i along body axis i: the drag force is "
+                       "-M c_i V_i; must be >= 0", start=(0.0, 0.0), frame="body"), DRAG),
         vector("o0_world", "parameter", "m", "initial position o(0)", start=(0.0, 0.0),
                frame="world"),
         Var("theta0", "parameter", "rad",
@@ -43,9 +53,9 @@ INTERFACE = Interface(
         vector("v0_world", "parameter", "m/s", "initial velocity do/dt (0)", start=(0.0, 0.0),
                frame="world"),
         Var("omega0", "parameter", "rad/s", "initial angular rate dtheta/dt (0)", start=0.0),
-        Var("max_substep", "parameter", "s",
-            "largest internal integration step; a communication step h is split into "
-            "ceil(h/max_substep) equal RK4 substeps", start=0.01),
+        tagged(Var("max_substep", "parameter", "s",
+                   "largest internal integration step; a communication step h is split into "
+                   "ceil(h/max_substep) equal RK4 substeps", start=0.01), NUMERICS),
         *LIMIT_PARAMETERS,
         # --- inputs
         Var("thrust", "input", "N", "thrust f along the body e2 axis", start=1.0),
@@ -71,7 +81,10 @@ INTERFACE = Interface(
     ],
     default_experiment={"startTime": 0.0, "stopTime": 10.0, "stepSize": 0.01},
     # the core's 6 continuous states, in state-vector order
-    extensions=(ACTUATOR_LIMITS,),
+    # the contract tiers: the core is the paper's planar block (M, J, g, the initial state;
+    # thrust, torque, the disturbances; the states and R); drag, limits and numerics optional
+    extensions=(DRAG, NUMERICS, ACTUATOR_LIMITS),
+    version=1,
     states=(
         ("o_world", 2, "m", "centre-of-mass position o [world frame]"),
         ("v_world", 2, "m/s", "centre-of-mass velocity do/dt [world frame]"),

@@ -1,6 +1,6 @@
 """Interface contract of the unicycle controller (relative degree 3, (s + p)^4)."""
 from ..actuators import ANTI_WINDUP_EXTENSION, controller_limit_variables
-from ..contract import Interface, Var, vector
+from ..contract import Extension, Interface, Var, tagged, vector
 
 _MEAS = (["o_world[1]", "o_world[2]", "R[1,1]", "R[1,2]", "R[2,1]", "R[2,2]",
           "v_world[1]", "v_world[2]", "Omega"])
@@ -13,6 +13,17 @@ def _matrix2_inputs(name, unit, description, start):
                 start=float(start[2 * (i - 1) + (j - 1)]), group=name)
             for i in (1, 2) for j in (1, 2)]
 
+
+#: the optional extensions (contract tiers) besides the anti-windup
+NUMERICS = Extension(
+    "numerics",
+    "the law's numerical guards: v_min (the smallest |forward speed| accepted) and "
+    "max_substep (the internal RK4 step), inert at their start values (an FMU without them "
+    "uses its own); no outputs")
+DIAGNOSTICS = Extension(
+    "diagnostics",
+    "the controller's internal signals as outputs (force_rate, the output error y, its "
+    "integral yI): no parameters or inputs, so always inert; no block reads them")
 
 INTERFACE = Interface(
     model_name="fltrack_unicycle_controller",
@@ -35,11 +46,13 @@ INTERFACE = Interface(
             start=0.0),
         vector("yI0", "parameter", "m.s", "initial integral of the output error int(y) dt (0)",
                start=(0.0, 0.0), frame="world"),
-        Var("v_min", "parameter", "m/s",
-            "smallest |forward speed| the law accepts: it divides by v (the decoupling matrix "
-            "is singular at v = 0) and stops with an error below this", start=0.05),
-        Var("max_substep", "parameter", "s",
-            "largest internal RK4 step for the controller states (inputs held)", start=0.01),
+        *tagged([
+            Var("v_min", "parameter", "m/s",
+                "smallest |forward speed| the law accepts: it divides by v (the decoupling "
+                "matrix is singular at v = 0) and stops with an error below this", start=0.05),
+            Var("max_substep", "parameter", "s",
+                "largest internal RK4 step for the controller states (inputs held)",
+                start=0.01)], NUMERICS),
         # --- anti-windup and the nominal actuator limits (fltrack/actuators.py)
         *controller_limit_variables(force="force", torque_size=None, force_min=-2.0,
                                     force_max=2.0, torque_start=1.0, frame=""),
@@ -64,16 +77,20 @@ INTERFACE = Interface(
         Var("force", "output", "N", "forward force command F (a controller state)"),
         Var("torque", "output", "N.m", "yaw torque command tau = J0 dOmega/dt",
             feedthrough=_ALL),
-        Var("force_rate", "output", "N/s", "forward force rate dF/dt (the extension's input)",
-            feedthrough=_ALL),
-        vector("y", "output", "m", "output error y = o - target", start=None, size=2,
-               frame="world", feedthrough=_MEAS[0:2] + _TARGET[0:2]),
-        vector("yI", "output", "m.s", "integral of the output error (a controller state)",
-               start=None, size=2, frame="world"),
+        *tagged([
+            Var("force_rate", "output", "N/s",
+                "forward force rate dF/dt (the extension's input)", feedthrough=_ALL),
+            *vector("y", "output", "m", "output error y = o - target", start=None, size=2,
+                    frame="world", feedthrough=_MEAS[0:2] + _TARGET[0:2]),
+            *vector("yI", "output", "m.s", "integral of the output error (a controller state)",
+                    start=None, size=2, frame="world")], DIAGNOSTICS),
     ],
     default_experiment={"startTime": 0.0, "stopTime": 10.0, "stepSize": 0.01},
     # the core's 3 continuous states, in state-vector order
-    extensions=(ANTI_WINDUP_EXTENSION,),
+    # the contract tiers: the core is the law (nominal model, pole, the initial state; the
+    # measurements and the target; force and torque)
+    extensions=(NUMERICS, ANTI_WINDUP_EXTENSION, DIAGNOSTICS),
+    version=1,
     states=(
         ("F", 1, "N", "forward-force state F (the dynamic extension)"),
         ("yI", 2, "m.s", "integral of the output error int(y) dt [world frame]"),

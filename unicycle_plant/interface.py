@@ -1,6 +1,6 @@
 """Interface contract of the unicycle plant (differential-drive robot, no-slip constraint)."""
 from ..actuators import ACTUATOR_LIMITS, plant_limit_variables
-from ..contract import Interface, Var, vector
+from ..contract import Extension, Interface, Var, tagged, vector
 
 #: the actuator limits (fltrack/actuators.py, docs/actuators.md): the forward force's box
 #: [force_min, force_max] (a ground robot brakes and reverses: symmetric by default) and
@@ -8,6 +8,21 @@ from ..contract import Interface, Var, vector
 LIMIT_PARAMETERS, APPLIED_OUTPUTS = plant_limit_variables(
     force="force", torque="torque", torque_size=None, applied_torque="torque_applied",
     force_min=-2.0, force_max=2.0, torque_start=1.0, frame="")
+
+#: the optional extensions (contract tiers) besides the actuator limits
+FRICTION = Extension(
+    "friction",
+    "viscous friction (b_v, b_Omega) and rolling resistance (F_roll, its speed scale v_roll): "
+    "inert at their start values (b_v = F_roll = b_Omega = 0: no friction, v_roll then "
+    "unused); no outputs")
+NUMERICS = Extension(
+    "numerics",
+    "the integrator's substep limit max_substep: inert at its start value 0.01 s (an FMU "
+    "without it integrates by its own numerics); no outputs")
+DIAGNOSTICS = Extension(
+    "diagnostics",
+    "constraint_force, the no-slip constraint's Lagrange multiplier: an output no block "
+    "reads, no parameters or inputs, so always inert (an FMU may lack it)")
 
 INTERFACE = Interface(
     model_name="fltrack_unicycle_plant",
@@ -26,17 +41,19 @@ INTERFACE = Interface(
             "e1)", start=0.0),
         Var("v0", "parameter", "m/s", "initial forward speed v(0) along body e1", start=1.0),
         Var("Omega0", "parameter", "rad/s", "initial yaw rate Omega(0)", start=0.0),
-        Var("b_v", "parameter", "1/s", "viscous friction rate on the forward speed: force "
-            "-M b_v v (0: none)", start=0.0),
-        Var("F_roll", "parameter", "N", "rolling resistance: force -F_roll tanh(v / v_roll) "
-            "(0: none)", start=0.0),
-        Var("v_roll", "parameter", "m/s", "speed scale of the rolling resistance's smooth sign "
-            "tanh(v / v_roll)", start=0.01),
-        Var("b_Omega", "parameter", "1/s", "viscous friction rate on the yaw rate: torque "
-            "-J b_Omega Omega (0: none)", start=0.0),
-        Var("max_substep", "parameter", "s",
-            "largest internal integration step; a communication step h is split into "
-            "ceil(h/max_substep) equal Runge-Kutta substeps", start=0.01),
+        *tagged([
+            Var("b_v", "parameter", "1/s", "viscous friction rate on the forward speed: force "
+                "-M b_v v (0: none)", start=0.0),
+            Var("F_roll", "parameter", "N", "rolling resistance: force -F_roll tanh(v / v_roll) "
+                "(0: none)", start=0.0),
+            Var("v_roll", "parameter", "m/s", "speed scale of the rolling resistance's smooth sign "
+                "tanh(v / v_roll)", start=0.01),
+            Var("b_Omega", "parameter", "1/s", "viscous friction rate on the yaw rate: torque "
+                "-J b_Omega Omega (0: none)", start=0.0)], FRICTION),
+        tagged(
+            Var("max_substep", "parameter", "s",
+                "largest internal integration step; a communication step h is split into "
+                "ceil(h/max_substep) equal Runge-Kutta substeps", start=0.01), NUMERICS),
         *LIMIT_PARAMETERS,
         # --- inputs
         Var("force", "input", "N", "forward force F along body e1 (the wheels' traction)",
@@ -62,15 +79,18 @@ INTERFACE = Interface(
                "no-slip constraint)", start=None, size=2, frame="world"),
         Var("v_forward", "output", "m/s", "forward speed v along body e1 (signed)"),
         Var("Omega", "output", "rad/s", "yaw rate Omega = dtheta/dt"),
-        Var("constraint_force", "output", "N",
-            "lateral force lambda the ground applies along body e2 to keep the no-slip "
-            "constraint: lambda = M (v Omega - Delta_chi . R e2)", frame="body",
-            feedthrough=["dist_accel_world[1]", "dist_accel_world[2]"]),
+        tagged(Var("constraint_force", "output", "N",
+                   "lateral force lambda the ground applies along body e2 to keep the no-slip "
+                   "constraint: lambda = M (v Omega - Delta_chi . R e2)", frame="body",
+                   feedthrough=["dist_accel_world[1]", "dist_accel_world[2]"]), DIAGNOSTICS),
         *APPLIED_OUTPUTS,
     ],
     default_experiment={"startTime": 0.0, "stopTime": 10.0, "stepSize": 0.01},
     # the core's 5 continuous states, in state-vector order (the FMI 3 FMU names them x.<name>)
-    extensions=(ACTUATOR_LIMITS,),
+    # the contract tiers: the core is the no-slip robot (M, J, the initial state; force,
+    # torque, the disturbances; the states and R); friction, limits, numerics optional
+    extensions=(FRICTION, NUMERICS, ACTUATOR_LIMITS, DIAGNOSTICS),
+    version=1,
     states=(
         ("o_world", 2, "m", "position o [world frame]"),
         ("theta", 1, "rad", "heading theta"),
