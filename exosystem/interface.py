@@ -54,7 +54,7 @@ FORMATION = Extension(
     "the neighbour ports nbr*_ (inputs), a follower's initial estimate gen0_*, and its own "
     "generator state coord_* (outputs, for the neighbours): inert while leader is true, its "
     "start value (the reference is the built-in one; coord_* then hold the own reference "
-    "generator's state)",
+    "generator's state; a leader refuses nonzero nbr*_weight)",
     switch="leader")
 PLANAR = Extension(
     "planar",

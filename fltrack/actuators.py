@@ -30,13 +30,15 @@ ANTI_WINDUP = {0: "off", 1: "conditional integration"}
 ACTUATOR_LIMITS = Extension(
     "actuator_limits",
     "saturating actuators: the commands clipped to a box while `limits` is true, and the "
-    "applied commands as outputs (equal to the commands while `limits` is false)",
+    "applied commands as outputs; inert while `limits` is false, its start value (the "
+    "commands act unchanged, the applied outputs equal the commands)",
     switch="limits")
 #: the controller's optional extension: inert while ``anti_windup`` is 0 (off)
 ANTI_WINDUP_EXTENSION = Extension(
     "anti_windup",
     "conditional-integration anti-windup against the controller's nominal actuator limits "
-    "while `anti_windup` is not 0 (off)",
+    "while `anti_windup` is not 0; inert while it is 0 (off), its start value (the limits "
+    "are then not read); no outputs",
     switch="anti_windup")
 
 

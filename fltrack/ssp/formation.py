@@ -212,7 +212,8 @@ def formation_system(f, fmu_dir="../../fmus", fmu_set=PYTHON):
         for comp, name in zip(("plant", "exosystem", "controller"), (plant, exo, ctrl)):
             comps.append(ComponentDef(name, fmu_source(fmu_dir, blocks[comp], fmu_set), Path(),
                                       connectors_of(ifaces[comp]),
-                                      parameters_of(ifaces[comp], values[comp])))
+                                      parameters_of(ifaces[comp], values[comp]),
+                                      contract=(blocks[comp], ifaces[comp].version)))
         cons += loop_connections(v, plant, exo, ctrl)
     for a in f.names:
         for k, src in enumerate(f.listens[a], start=1):

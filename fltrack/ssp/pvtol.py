@@ -96,6 +96,11 @@ def cases():
     return {**_loop_cases(), "limited": limited_case(False), "limited_aw": limited_case(True)}
 
 
+#: the systems of the cases that set optional variables (vehicles.vehicle_systems): the
+#: limits' cases on scenarios/pvtol_limited/, the others on scenarios/pvtol/
+SYSTEMS = {"limited": "limited", "limited_aw": "limited"}
+
+
 def _loop_cases():
     nominal = {"plant.M": 1.0, "plant.J": 1.0, **UNDISTURBED, "controller.f0": 1.5}
     return {"nominal": nominal,

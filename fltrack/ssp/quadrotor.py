@@ -3,10 +3,12 @@
 The quadrotor is VEHICLES["quadrotor"] (vehicles.py: the generic wiring).
 ``quadrotor_system()`` is the paper's Section IV loop: plant, exosystem and controller with
 every measured output wired to the controller and the controller's thrust and torques to the
-plant; its bindings hold the values common to cases (i)-(iii).  ``paper_cases()`` are the
+plant; its bindings hold the values common to cases (i)-(iii), and it names core
+variables only (the contract tiers: fltrack/contract.py).  ``paper_cases()`` are the
 per-case parameter sets.  ``write_quadrotor(folder)`` writes SystemStructure.ssd and
-case_i/ii/iii.ssv; the committed copies under scenarios/quadrotor are checked against this
-generator by a test.
+case_i/ii/iii.ssv, and beside it the systems of the cases that set optional variables
+(``SYSTEMS``: quadrotor_limited/, quadrotor_general/, quadrotor_hover/); the committed
+copies under scenarios/ are checked against this generator by a test.
 """
 import math
 from pathlib import Path
@@ -143,36 +145,55 @@ def quadrotor_system(fmu_dir="../../fmus", fmu_set=PYTHON):
     return vehicles.vehicle_system(vehicles.vehicle("quadrotor"), fmu_dir, fmu_set)
 
 
+def hover_case():
+    """On top of case (i): the hover reference (kind 2) at the start point and an upright
+    start, so that the closed loop settles on an equilibrium (case_i_hover.toml says why)."""
+    return {"exosystem.reference": 2,
+            **{f"exosystem.{k}": v for k, v in vector_values("ref_center", (-50.0, -50.0, -50.0)).items()},
+            "plant.R0[1,1]": 1.0, "plant.R0[2,2]": 1.0, "plant.R0[3,3]": 1.0}
+
+
 def cases():
-    """The parameter sets of scenarios/quadrotor: Section IV (i)-(iii), the general case and
-    case (iii) with actuator limits, without and with anti-windup."""
+    """The parameter sets of the quadrotor's systems: Section IV (i)-(iii) (core variables
+    only: scenarios/quadrotor), the general case (the exosystem's turning frame and offset),
+    case (iii) with actuator limits, without and with anti-windup, and the hover reference
+    (each on the system SYSTEMS names, which declares what it sets)."""
     return {**paper_cases(), "general": general_case(),
-            "case_iii_limited": limited_case(False), "case_iii_limited_aw": limited_case(True)}
+            "case_iii_limited": limited_case(False), "case_iii_limited_aw": limited_case(True),
+            "hover": hover_case()}
+
+
+#: the systems of the cases that use optional extensions (vehicles.vehicle_systems):
+#: scenarios/quadrotor_<name>/; the paper's cases (i)-(iii) run on scenarios/quadrotor
+SYSTEMS = {"general": "general", "case_iii_limited": "limited", "case_iii_limited_aw": "limited",
+           "hover": "hover"}
 
 
 INTERFACES = {"plant": PLANT, "exosystem": EXOSYSTEM, "controller": CONTROLLER}
 
 
 def write_quadrotor(folder, fmu_dir="../../fmus", fmu_sets=FMU_SETS):
-    """Write SystemStructure.ssd and case_*.ssv into folder, and the system of every other
-    set of fmu_sets into its own folder beside it (quadrotor_compiled/SystemStructure.ssd:
-    only the sources differ; the .ssv sets are shared); returns the paths."""
+    """Write SystemStructure.ssd and case_*.ssv into folder (the paper's cases, core
+    variables only), the systems of the cases that use optional extensions beside it
+    (quadrotor_limited/, ...: SYSTEMS), and each system of every other set of fmu_sets into
+    its own folder beside it (quadrotor_compiled/SystemStructure.ssd: only the sources
+    differ; the .ssv sets are shared); returns the paths."""
     return vehicles.write_vehicle(folder, vehicles.vehicle("quadrotor"), cases(), fmu_dir, fmu_sets)
 
 
 def write_quadrotor_scenarios(scenario_dir, source_dir=blocks.SCENARIO_DIR, fmu_sets=FMU_SETS):
-    """The set variants (case_iii_compiled.toml, ...) of source_dir's scenarios on
-    quadrotor/SystemStructure.ssd (case_i, case_ii, case_iii, general: written by hand),
-    written into scenario_dir, which holds quadrotor/ and its set folders; returns the paths."""
-    from .sets import scenarios_on, write_set_scenarios
-    return write_set_scenarios(scenarios_on(source_dir, "quadrotor"), "quadrotor",
-                               out_dir=scenario_dir, fmu_sets=[s for s in fmu_sets if s != PYTHON])
+    """The set variants (case_iii_compiled.toml, ...) of source_dir's scenarios on the
+    quadrotor's systems (quadrotor/SystemStructure.ssd: case_i, case_ii, case_iii;
+    quadrotor_general/, quadrotor_limited/, quadrotor_hover/: written by hand), written into
+    scenario_dir, which holds the system folders and their set folders; returns the paths."""
+    return vehicles.write_vehicle_scenarios(scenario_dir, vehicles.vehicle("quadrotor"),
+                                            source_dir, fmu_sets)
 
 
 # ------------------------------------------------------------------ the independent C plant
 #: the C plant (c_plant/, built by fltrack.build.c_plant) swapped in for the Python plant
 C_PLANT_FMU = "c_plant.fmu"
-#: scenario name -> (parameter set of scenarios/quadrotor, description)
+#: scenario name -> (parameter set of a quadrotor system, description)
 C_PLANT_CASES = {
     "case_i_cplant": ("case_i", "Section IV case (i) with the independent C plant "
                                 "(fmus/c_plant.fmu): nominal model, no disturbances"),
@@ -186,34 +207,57 @@ C_PLANT_CASES = {
 }
 
 
-def quadrotor_c_system(fmu_dir="../../fmus"):
-    """quadrotor_system() with the plant component's source replaced by the C plant: the
-    only difference (connectors, bindings and connections are the contract's, by name)."""
+def _system_of(case):
+    """(system folder name, used) of the quadrotor system case runs on."""
+    for name, (used, members) in vehicles.vehicle_systems(vehicles.vehicle("quadrotor"),
+                                                           cases()).items():
+        if case in members:
+            return name, used
+    raise KeyError(f"no quadrotor case {case!r}")
+
+
+def quadrotor_c_system(fmu_dir="../../fmus", used=None):
+    """quadrotor_system() (with the optional variables used declares) with the plant
+    component's source replaced by the C plant: the only difference (connectors, bindings
+    and connections are the contract's, by name)."""
     from dataclasses import replace
-    sysdef = quadrotor_system(fmu_dir)
+    sysdef = vehicles.vehicle_system(vehicles.vehicle("quadrotor"), fmu_dir, used=used)
     comps = [replace(c, source=f"{fmu_dir}/{C_PLANT_FMU}") if c.name == "plant" else c
              for c in sysdef.components]
     return replace(sysdef, components=comps)
 
 
 def write_quadrotor_c(folder, scenario_dir=None, fmu_dir="../../fmus", case_dir=None):
-    """Write folder/SystemStructure.ssd (the Section IV loop with the C plant) and, if
-    scenario_dir is given, the scenario TOMLs of C_PLANT_CASES there, which use the
-    parameter sets case_*.ssv of case_dir (default: folder's sibling "quadrotor").  Returns
-    the paths."""
+    """Write folder/SystemStructure.ssd (the Section IV loop with the C plant) and, for a
+    case of C_PLANT_CASES on another quadrotor system (quadrotor_limited/), that system with
+    the C plant in the folder beside (quadrotor_c_limited/); if scenario_dir is given, the
+    scenario TOMLs of C_PLANT_CASES there, which use the parameter sets <case>.ssv of the
+    quadrotor systems beside case_dir (default: folder's sibling "quadrotor").  Returns the
+    paths."""
     import os
     folder = Path(folder)
-    folder.mkdir(parents=True, exist_ok=True)
-    ssd = folder / "SystemStructure.ssd"
-    ssd.write_bytes(ssd_bytes(quadrotor_c_system(fmu_dir)))
-    paths = [ssd]
+    case_dir = Path(case_dir) if case_dir is not None else folder.parent / "quadrotor"
+    systems = {}
+    for name, (case, _) in C_PLANT_CASES.items():
+        system, used = _system_of(case)
+        systems.setdefault(system, (used, []))[1].append(name)
+    paths, where = [], {}
+    for system, (used, names) in systems.items():
+        suffix = system[len("quadrotor"):]
+        sysdir = folder.with_name(folder.name + suffix)
+        sysdir.mkdir(parents=True, exist_ok=True)
+        ssd = sysdir / "SystemStructure.ssd"
+        ssd.write_bytes(ssd_bytes(quadrotor_c_system(fmu_dir, used)))
+        paths.append(ssd)
+        for n in names:
+            where[n] = (sysdir, case_dir.with_name(case_dir.name + suffix))
     if scenario_dir is not None:
         scenario_dir = Path(scenario_dir)
         scenario_dir.mkdir(parents=True, exist_ok=True)
-        case_dir = Path(case_dir) if case_dir is not None else folder.parent / "quadrotor"
-        sysrel = Path(os.path.relpath(folder.resolve(), scenario_dir.resolve())).as_posix()
-        caserel = Path(os.path.relpath(case_dir.resolve(), scenario_dir.resolve())).as_posix()
         for name, (case, description) in C_PLANT_CASES.items():
+            sysdir, cdir = where[name]
+            sysrel = Path(os.path.relpath(sysdir.resolve(), scenario_dir.resolve())).as_posix()
+            caserel = Path(os.path.relpath(cdir.resolve(), scenario_dir.resolve())).as_posix()
             toml = scenario_dir / f"{name}.toml"
             toml.write_text(
                 f'description = "{description}"\n'

@@ -116,3 +116,9 @@ def cases():
             "general": {**none, **general_values()},
             "saturated": {**none, **saturated_values(0)},
             "saturated_aw": {**none, **saturated_values(1)}}
+
+
+#: the systems of the cases that set optional variables (vehicles.vehicle_systems):
+#: scenarios/rigidbody_general/ (turning frame, offset), scenarios/rigidbody_saturated/
+#: (the limits); the others on scenarios/rigidbody/
+SYSTEMS = {"general": "general", "saturated": "saturated", "saturated_aw": "saturated"}

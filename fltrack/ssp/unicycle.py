@@ -79,6 +79,11 @@ def cases():
             "saturated": saturated(0), "saturated_aw": saturated(1)}
 
 
+#: the systems of the cases that set optional variables (vehicles.vehicle_systems): the
+#: limits' cases on scenarios/unicycle_saturated/, the others on scenarios/unicycle/
+SYSTEMS = {"saturated": "saturated", "saturated_aw": "saturated"}
+
+
 #: the saturation cases' limits (plant and controller alike): the 1 m start needs 2.1 N and
 #: 36 N m at its peak without limits (measured); the box is a quarter of the force, a
 #: twelfth of the torque

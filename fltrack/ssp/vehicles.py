@@ -78,32 +78,68 @@ def vector_values(name, v):
     return {f"{name}[{i + 1}]": float(x) for i, x in enumerate(v)}
 
 
-def parameters_of(iface, values):
-    """{name: Parameter} for all of iface's parameters and the inputs named in values, in
-    table order, values overriding the contract defaults."""
+def at_start(var, value):
+    """True if value is var's start value (a Boolean by truth, numbers by value)."""
+    if var.type == "Boolean":
+        return bool(value) == bool(var.start)
+    return float(value) == float(var.start)
+
+
+def bound(iface, values):
+    """values ({name: value}) without the optional variables at their start values: a system
+    file binds an extension's variable only where the case sets it away from its start
+    value (the contract tiers, fltrack/contract.py), core variables as given."""
     unknown = set(values) - set(iface.index)
     if unknown:
         raise KeyError(f"{iface.model_name}: no variables {sorted(unknown)}")
+    return {n: x for n, x in values.items()
+            if iface.var(n).extension is None or not at_start(iface.var(n), x)}
+
+
+def parameters_of(iface, values):
+    """{name: Parameter} for iface's core parameters and the variables named in values
+    (an optional one only away from its start value, :func:`bound`), in table order, values
+    overriding the contract defaults."""
+    values = bound(iface, values)
     out = {}
     for v in iface.variables:
-        if v.causality == "parameter" or v.name in values:
+        if (v.causality == "parameter" and v.extension is None) or v.name in values:
             out[v.name] = Parameter(v.type, values.get(v.name, v.start), v.unit if v.type == "Real" else "")
     return out
 
 
 def typed(iface_by_component, values):
-    """{"component.variable": Parameter} from plain values, typed by the interfaces."""
+    """{"component.variable": Parameter} from plain values, typed by the interfaces; an
+    optional variable at its start value is left out (:func:`bound`)."""
     out = {}
     for full, val in values.items():
         comp, _, var = full.partition(".")
-        v = iface_by_component[comp].var(var)
+        iface = iface_by_component[comp]
+        v = iface.var(var)
+        if v.extension is not None and at_start(v, val):
+            continue
         out[full] = Parameter(v.type, val, v.unit if v.type == "Real" else "")
     return out
 
 
-def connectors_of(iface: Interface):
+def connectors_of(iface: Interface, used=None):
+    """The connectors of iface's core variables and of the optional ones named in used (those
+    a system binds or connects), in table order; used None: every variable."""
     return [Connector(v.name, v.causality, v.type, v.unit if v.type == "Real" else "")
-            for v in iface.variables]
+            for v in iface.variables
+            if used is None or v.extension is None or v.name in used]
+
+
+def optional_used(iface_by_component, values):
+    """{component: {variable}} of the optional variables that values ({"component.variable":
+    value}) set away from their start values."""
+    out = {}
+    for full, val in values.items():
+        comp, _, var = full.partition(".")
+        v = iface_by_component[comp].var(var)
+        if v.extension is not None and not at_start(v, val):
+            out.setdefault(comp, set()).add(var)
+    return out
 
 
 def _names(iface, group):
@@ -158,30 +194,85 @@ def component_values(vehicle, comp):
     return values
 
 
-def vehicle_system(vehicle, fmu_dir="../../fmus", fmu_set=PYTHON, stop=40.0):
+def vehicle_system(vehicle, fmu_dir="../../fmus", fmu_set=PYTHON, stop=40.0, used=None):
     """The vehicle's loop as a SystemDef; its components' sources are the FMUs of fmu_set
-    (sets.py: the compiled FMU of each compiled block, the Python FMU of the others)."""
+    (sets.py: the compiled FMU of each compiled block, the Python FMU of the others).  Each
+    component declares connectors for its core variables and for the optional ones it binds
+    (the vehicle's values away from their start values), connects, or that used ({component:
+    {variable}}: what the system's parameter sets bind) names; it binds the core parameters
+    and those optional values.  Each component names its block contract (block, version)."""
+    cons = loop_connections(vehicle)
+    connected = {}
+    for c in cons:
+        connected.setdefault(c.start_element, set()).add(c.start_connector)
+        connected.setdefault(c.end_element, set()).add(c.end_connector)
     comps = []
     for comp, iface in vehicle.interfaces.items():
-        comps.append(ComponentDef(comp, fmu_source(fmu_dir, vehicle.blocks[comp], fmu_set), Path(),
-                                  connectors_of(iface),
-                                  parameters_of(iface, component_values(vehicle, comp))))
-    return SystemDef(vehicle.name, comps, loop_connections(vehicle), {}, 0.0, stop,
-                     description=vehicle.description)
+        values = bound(iface, component_values(vehicle, comp))
+        names = set(values) | connected.get(comp, set()) | set((used or {}).get(comp, ()))
+        block = vehicle.blocks[comp]
+        comps.append(ComponentDef(comp, fmu_source(fmu_dir, block, fmu_set), Path(),
+                                  connectors_of(iface, names), parameters_of(iface, values),
+                                  contract=(block, iface.version)))
+    return SystemDef(vehicle.name, comps, cons, {}, 0.0, stop, description=vehicle.description)
+
+
+def declared(system):
+    """{component: {connector name}} of a SystemDef."""
+    return {c.name: {con.name for con in c.connectors} for c in system.components}
+
+
+def vehicle_systems(vehicle, cases):
+    """{system folder name: (used, [case])}: the systems the vehicle's cases run on.  A case
+    that binds only what the vehicle's own system declares (its core, and the optional
+    variables of the vehicle's values) runs on the system named after the vehicle; a case
+    that sets another optional variable away from its start value runs on a system of its
+    own, <vehicle>_<name> with name from the vehicle module's SYSTEMS ({case: name}; cases
+    of one name share the system, which declares what any of them binds).  used: {component:
+    {optional variable}} the system declares beyond the vehicle's."""
+    import importlib
+    names = getattr(importlib.import_module(f"{__package__}.{vehicle.name}"), "SYSTEMS", {})
+    base = declared(vehicle_system(vehicle))
+    out = {vehicle.name: ({}, [])}
+    for case, values in cases.items():
+        extra = {comp: vs - base[comp]
+                 for comp, vs in optional_used(vehicle.interfaces, values).items()}
+        extra = {comp: vs for comp, vs in extra.items() if vs}
+        if not extra:
+            out[vehicle.name][1].append(case)
+            continue
+        if case not in names:
+            what = "; ".join(f"{comp}.{v} ({vehicle.interfaces[comp].var(v).extension})"
+                             for comp, vs in sorted(extra.items()) for v in sorted(vs))
+            raise KeyError(f"vehicle {vehicle.name!r}: case {case!r} sets optional variables "
+                           f"the vehicle's system does not declare ({what}); name its system "
+                           f"in SYSTEMS of fltrack/ssp/{vehicle.name}.py")
+        used, members = out.setdefault(f"{vehicle.name}_{names[case]}", ({}, []))
+        for comp, vs in extra.items():
+            used.setdefault(comp, set()).update(vs)
+        members.append(case)
+    return out
 
 
 def vehicle_files(folder, vehicle, cases, fmu_dir="../../fmus", fmu_sets=FMU_SETS):
-    """{path: bytes}: folder/SystemStructure.ssd, one <case>.ssv per case ({case:
-    {"component.variable": value}}), and for every other set the vehicle exists in its
-    SystemStructure.ssd in the folder beside (quadrotor_compiled/); the .ssv are shared."""
+    """{path: bytes}: folder/SystemStructure.ssd and, for every system of
+    :func:`vehicle_systems` (folder's, and <vehicle>_<name>/ beside it), its SSD and one
+    <case>.ssv per case it runs ({case: {"component.variable": value}}); for every other set
+    the vehicle exists in each system's SSD in the folder beside (quadrotor_compiled/); the
+    .ssv are shared."""
     folder = Path(folder)
-    files = {folder / "SystemStructure.ssd": ssd_bytes(vehicle_system(vehicle, fmu_dir))}
-    for case, values in cases.items():
-        files[folder / f"{case}.ssv"] = ssv_bytes(case, typed(vehicle.interfaces, values))
-    for fmu_set in vehicle.fmu_sets(fmu_sets):
-        if fmu_set != PYTHON:
-            files[set_folder(folder, fmu_set) / "SystemStructure.ssd"] = ssd_bytes(
-                vehicle_system(vehicle, fmu_dir, fmu_set))
+    files = {}
+    for name, (used, members) in vehicle_systems(vehicle, cases).items():
+        sysdir = folder if name == vehicle.name else folder.with_name(
+            folder.name + name[len(vehicle.name):])
+        files[sysdir / "SystemStructure.ssd"] = ssd_bytes(
+            vehicle_system(vehicle, fmu_dir, used=used))
+        for case in members:
+            files[sysdir / f"{case}.ssv"] = ssv_bytes(case, typed(vehicle.interfaces, cases[case]))
+        for fmu_set in vehicle.fmu_sets(fmu_sets):
+            if fmu_set != PYTHON:
+                files[set_folder(sysdir, fmu_set) / "SystemStructure.ssd"] = ssd_bytes(
+                    vehicle_system(vehicle, fmu_dir, fmu_set, used=used))
     return files
 
 
@@ -196,14 +287,17 @@ def write_vehicle(folder, vehicle, cases, fmu_dir="../../fmus", fmu_sets=FMU_SET
 
 def write_vehicle_scenarios(scenario_dir, vehicle, source_dir=blocks.SCENARIO_DIR, fmu_sets=FMU_SETS):
     """The set twins (<case>_compiled.toml) of source_dir's hand-written scenario TOMLs on
-    <vehicle>/SystemStructure.ssd, into scenario_dir, for the sets the vehicle exists in;
-    returns the paths."""
+    the vehicle's systems (<vehicle>/SystemStructure.ssd, <vehicle>_<name>/...), into
+    scenario_dir, for the sets the vehicle exists in; returns the paths."""
     from .sets import scenarios_on, write_set_scenarios
     others = [s for s in vehicle.fmu_sets(fmu_sets) if s != PYTHON]
     if not others:
         return []
-    return write_set_scenarios(scenarios_on(source_dir, vehicle.name), vehicle.name,
-                               out_dir=scenario_dir, fmu_sets=others)
+    paths = []
+    for name in vehicle_systems(vehicle, vehicle_cases(vehicle)):
+        paths += write_set_scenarios(scenarios_on(source_dir, name), name, out_dir=scenario_dir,
+                                     fmu_sets=others)
+    return paths
 
 
 # ------------------------------------------------------------------ the table

@@ -14,9 +14,26 @@ def test_round_trip_of_the_quadrotor_system(tmp_path):
     s = read_system(tmp_path)
     assert [c.name for c in s.components] == ["plant", "exosystem", "controller"]
     assert s.component("plant").path == (tmp_path / "fmus" / "plant.fmu").resolve()
-    assert s.component("exosystem").parameters["reference"] == Parameter("Integer", 1, "", s.component("exosystem").parameters["reference"].origin)
-    assert s.component("controller").parameters["use_coefficients"].value is False
+    # the paper's loop binds core parameters only: the optional reference kind and the
+    # coefficients switch are at their start values, so unbound (contract tiers)
+    assert "reference" not in s.component("exosystem").parameters
+    assert "use_coefficients" not in s.component("controller").parameters
+    assert s.component("plant").contract == ("plant", 1)
     assert (s.start_time, s.stop_time) == (0.0, 40.0)
+
+
+def test_round_trip_of_integer_and_boolean_bindings(tmp_path):
+    """An Integer binding (the PVTOL's exosystem: reference kind 4, the helix) and a Boolean
+    one (a formation follower's exosystem: leader false) read back typed."""
+    from fltrack.ssp.formation import formation_system, make_formation
+    from fltrack.ssp.vehicles import vehicle, vehicle_system
+    (tmp_path / "SystemStructure.ssd").write_bytes(ssd_bytes(vehicle_system(vehicle("pvtol"), "fmus")))
+    s = read_system(tmp_path)
+    p = s.component("exosystem").parameters["reference"]
+    assert p == Parameter("Integer", 4, "", p.origin)
+    (tmp_path / "SystemStructure.ssd").write_bytes(ssd_bytes(formation_system(make_formation(3), "fmus")))
+    s = read_system(tmp_path)
+    assert s.component("a1_exosystem").parameters["leader"].value is False
 
 
 def test_system_level_bindings_override_component_level(tmp_path):
