@@ -12,15 +12,18 @@ def test_wiring_doc_is_generated(root):
 
 
 def test_wiring_doc_tables_match_the_system_file(root):
-    """The connection rows add up to the SSD's connections; case (iii)'s mass and the
-    controller's k_Omega are where the SSP files put them."""
+    """The connection rows add up to the SSDs' connections (the paper's loop, and the
+    general case's system, which declares the exosystem's turning frame and offset); case
+    (iii)'s mass and the controller's k_Omega are where the SSP files put them."""
     from fltrack.ssp import read_system
     text = wiring_markdown()
-    n = len(read_system(root / "scenarios" / "quadrotor" / "SystemStructure.ssd").connections)
+    n = sum(len(read_system(root / "scenarios" / folder / "SystemStructure.ssd").connections)
+            for folder in ("quadrotor", "quadrotor_general"))
     rows = re.findall(r"^\| `[^`]+` \| `[^`]+` \| (\d+) \|$", text, re.M)
     assert sum(map(int, rows)) == n
-    assert "| `plant.M` | 1 |  |  | 2 |  |" in text
-    assert re.search(r"^\| `controller.k_Omega` \| 4 \| 10 \| 10 \| 10 \| 10 \|$", text, re.M)
+    assert "| `plant.M` | 1 |  |  | 2 |" in text
+    assert re.search(r"^\| `controller.k_Omega` \| 4 \| 10 \| 10 \| 10 \|$", text, re.M)
+    assert re.search(r"^\| `controller.k_Omega` \| 4 \| 10 \|$", text, re.M)
 
 
 def test_single_fmu_snippet_reproduces_the_closed_loop_plant(fmus, tmp_path, capsys):
