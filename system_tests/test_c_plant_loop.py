@@ -74,8 +74,8 @@ def test_c_plant_system_files_are_generated(root, tmp_path):
     out = tmp_path / "scenarios"
     paths = write_quadrotor_c(out / "quadrotor_c", scenario_dir=out)
     assert [p.relative_to(out).as_posix() for p in paths] == [
-        "quadrotor_c/SystemStructure.ssd", "case_i_cplant.toml", "case_iii_cplant.toml",
-        "case_iii_limited_aw_cplant.toml"]
+        "quadrotor_c/SystemStructure.ssd", "quadrotor_c_limited/SystemStructure.ssd",
+        "case_i_cplant.toml", "case_iii_cplant.toml", "case_iii_limited_aw_cplant.toml"]
     for path in paths:
         committed = root / "scenarios" / path.relative_to(out)
         assert committed.read_bytes() == path.read_bytes(), (
@@ -84,13 +84,18 @@ def test_c_plant_system_files_are_generated(root, tmp_path):
 
 
 def test_only_the_plant_source_differs(root):
-    c = (root / "scenarios" / "quadrotor_c" / "SystemStructure.ssd").read_text()
-    py = (root / "scenarios" / "quadrotor" / "SystemStructure.ssd").read_text()
-    assert c.count('source="../../fmus/c_plant.fmu"') == 1
-    assert c.replace('source="../../fmus/c_plant.fmu"', 'source="../../fmus/plant.fmu"') == py
+    """quadrotor_c/ is quadrotor/ with the C plant, quadrotor_c_limited/ quadrotor_limited/
+    (the limits' connectors, which the C plant has); each C-plant scenario is its Python
+    case on the C-plant twin of that case's system."""
+    for suffix in ("", "_limited"):
+        c = (root / "scenarios" / f"quadrotor_c{suffix}" / "SystemStructure.ssd").read_text()
+        py = (root / "scenarios" / f"quadrotor{suffix}" / "SystemStructure.ssd").read_text()
+        assert c.count('source="../../fmus/c_plant.fmu"') == 1
+        assert c.replace('source="../../fmus/c_plant.fmu"', 'source="../../fmus/plant.fmu"') == py
     for name, (case, _) in C_PLANT_CASES.items():
         sc, ref = load_scenario(name), load_scenario(case)
-        assert sc.system == root / "scenarios" / "quadrotor_c" / "SystemStructure.ssd"
+        suffix = "_limited" if "limited" in case else ""
+        assert sc.system == root / "scenarios" / f"quadrotor_c{suffix}" / "SystemStructure.ssd"
         assert sc.parameter_files == ref.parameter_files and sc.experiment == ref.experiment
 
 

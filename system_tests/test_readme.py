@@ -104,7 +104,8 @@ def test_readme_commands_run(fmus, fmus3, c_plant_fmu, root, tmp_path, monkeypat
     def short_scenario(name):
         text = (root / "scenarios" / f"{name}.toml").read_text()
         text = re.sub(r"^stop = .*$", "stop = 2.0", text, flags=re.M)
-        text = text.replace('"quadrotor/', f'"{root / "scenarios" / "quadrotor"}/')
+        # its system and parameter sets (quadrotor/, quadrotor_limited/, ...) made absolute
+        text = re.sub(r'"([A-Za-z0-9_]+)/', lambda m: f'"{root / "scenarios" / m.group(1)}/', text)
         path = tmp_path / f"{name}_2s.toml"
         path.write_text(text)
         return str(path)

@@ -211,19 +211,25 @@ def scenario_with_fmus(folder, fmus, case="case_iii", name=None):
     block in `fmus` ({block: path}) instead of fltrack's fmus/<block>.fmu -- only those
     components' sources in the system file change (the others point at fltrack's fmus/).
     Returns the scenario TOML's path (folder/name, default <case>_with_<blocks>.toml)."""
+    import re
+    import tomllib
     from ..blocks import FMU_DIR, SCENARIO_DIR
     folder = Path(folder)
     folder.mkdir(parents=True, exist_ok=True)
-    ssd = (SCENARIO_DIR / "quadrotor" / "SystemStructure.ssd").read_text()
+    text = (SCENARIO_DIR / f"{case}.toml").read_text()
+    # the case's own system (quadrotor/, or quadrotor_limited/ etc. for a case that uses
+    # optional extensions: fltrack.ssp.vehicles.vehicle_systems)
+    system = tomllib.loads(text)["system"]
+    ssd = (SCENARIO_DIR / system).read_text()
     for block, fmu in fmus.items():
         old = f'source="../../fmus/{block}.fmu"'
         assert ssd.count(old) == 1, old
         ssd = ssd.replace(old, f'source="{_source_beside(folder, fmu)}"')
     ssd = ssd.replace('source="../../fmus/', f'source="{FMU_DIR}/')
     (folder / "SystemStructure.ssd").write_text(ssd)
-    text = (SCENARIO_DIR / f"{case}.toml").read_text()
-    text = text.replace('"quadrotor/SystemStructure.ssd"', f'"{folder / "SystemStructure.ssd"}"')
-    text = text.replace('"quadrotor/', f'"{SCENARIO_DIR / "quadrotor"}/')
+    text = text.replace(f'"{system}"', f'"{folder / "SystemStructure.ssd"}"')
+    # the parameter sets, relative to scenarios/, made absolute
+    text = re.sub(r'"(quadrotor[a-z_]*)/', lambda m: f'"{SCENARIO_DIR / m.group(1)}/', text)
     toml = folder / (name or f"{case}_with_{'_'.join(fmus)}.toml")
     toml.write_text(text)
     return toml
