@@ -51,7 +51,8 @@ ATTITUDE = Extension(
 FORMATION = Extension(
     "formation",
     "a formation follower's distributed observer: the consensus gain and neighbour weights, "
-    "the neighbour ports nbr*_ (inputs), a follower's initial estimate gen0_*, and its own "
+    "the neighbour ports nbr*_ (inputs), a follower's initial estimate gen0_* (here, not "
+    "with the reference kinds: only a follower's outputs depend on it), and its own "
     "generator state coord_* (outputs, for the neighbours): inert while leader is true, its "
     "start value (the reference is the built-in one; coord_* then hold the own reference "
     "generator's state; a leader refuses nonzero nbr*_weight)",
