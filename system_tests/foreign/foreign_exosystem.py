@@ -74,17 +74,27 @@ class PythonfmuExosystemCs(Fmi2Slave):
         self.values = {}
         self.x = None          # [o_V, V_V, chi_V, chi_V'] per axis: x[4 * i + k]
         self.failed = None
+        self.t0 = 0.0
         for name, causality, variability, _type, _unit, start, text in TABLE.VARIABLES:
             self.values[name] = 0.0 if start is None else start
             kw = dict(causality=getattr(Fmi2Causality, causality),
                       variability=getattr(Fmi2Variability, variability),
-                      description=text, getter=self._getter(name))
+                      description=text, getter=self._getter(name, causality))
             if causality == "parameter":
                 kw["setter"] = self._setter(name)
             self.register_variable(Real(name, **kw))
 
-    def _getter(self, name):
-        return lambda: self.values[name]
+    def _getter(self, name, causality):
+        if causality == "parameter":
+            return lambda: self.values[name]
+
+        def get_():
+            # in initialization mode (libcosim reads outputs there) the outputs are those
+            # of the initial state the parameters set so far give
+            if self.x is None and self.failed is None:
+                self.publish(self.t0, self.initial_state())
+            return self.values[name]
+        return get_
 
     def _setter(self, name):
         def set_(value):
@@ -132,14 +142,24 @@ class PythonfmuExosystemCs(Fmi2Slave):
         return [a + h / 6.0 * (b + 2.0 * c + 2.0 * d + e)
                 for a, b, c, d, e in zip(x, k1, k2, k3, k4)]
 
-    def publish(self, t):
-        phi = self.snap(self.x, self.reference(t))
+    def initial_state(self):
+        x = []
+        for i in range(3):
+            x += [self.values["%%s[%%d]" %% (g, i + 1)] for g in
+                  ("oV0_world", "VV0_world", "chiV0_world", "chiV0_rate_world")]
+        return x
+
+    def publish(self, t, x):
+        phi = self.snap(x, self.reference(t))
         for i in range(3):
             for k, group in enumerate(GROUPS):
-                value = phi[i] if k == 4 else self.x[4 * i + k]
+                value = phi[i] if k == 4 else x[4 * i + k]
                 self.values["%%s[%%d]" %% (group, i + 1)] = value
 
     # ------------------------------------------------------------- FMI
+    def setup_experiment(self, start_time, stop_time, tolerance):
+        self.t0 = start_time
+
     def exit_initialization_mode(self):
         bad = [n for n in TABLE.PARAMETERS if not math.isfinite(self.values[n])]
         if bad:
@@ -147,11 +167,8 @@ class PythonfmuExosystemCs(Fmi2Slave):
                                                                        self.values[bad[0]])
             self.log(self.failed, Fmi2Status.error)
             return
-        self.x = []
-        for i in range(3):
-            self.x += [self.values["%%s[%%d]" %% (g, i + 1)] for g in
-                       ("oV0_world", "VV0_world", "chiV0_world", "chiV0_rate_world")]
-        self.publish(0.0)
+        self.x = self.initial_state()
+        self.publish(self.t0, self.x)
 
     def do_step(self, current_time, step_size):
         if self.x is None:
@@ -161,7 +178,7 @@ class PythonfmuExosystemCs(Fmi2Slave):
         h = step_size / n
         for k in range(n):
             self.x = self.rk4(current_time + k * h, h, self.x)
-        self.publish(current_time + step_size)
+        self.publish(current_time + step_size, self.x)
         return True
 '''
 
