@@ -256,6 +256,40 @@ def test_guard_every_core_variable_of_the_contract_is_in_the_frozen_table():
         assert variability == {"parameter": "fixed", "output": "continuous"}[v.causality]
 
 
+_BAD_PARAMETER_PROBE = """
+import sys
+from fmpy import extract, read_model_description
+from fmpy.fmi2 import FMU2Slave
+fmu = sys.argv[1]
+md = read_model_description(fmu)
+vr = {v.name: v.valueReference for v in md.modelVariables}
+s = FMU2Slave(guid=md.guid, unzipDirectory=extract(fmu), instanceName="exo",
+              modelIdentifier=md.coSimulation.modelIdentifier)
+s.instantiate(loggingOn=True)
+s.setupExperiment(startTime=0.0)
+s.enterInitializationMode()
+s.setReal([vr["k1"]], [float("nan")])
+s.exitInitializationMode()
+try:
+    s.doStep(0.0, 0.01)
+    print("STEPPED")
+except Exception as exc:
+    print("REFUSED", exc)
+"""
+
+
+def test_a_non_finite_parameter_is_refused_by_the_fmu_naming_it(foreign_exo):
+    """fltrack's masters refuse a non-finite parameter themselves; another master may not:
+    the FMU logs an error naming the parameter and its value, and refuses to step (fmpy
+    directly, in a subprocess)."""
+    r = subprocess.run([sys.executable, "-c", _BAD_PARAMETER_PROBE, str(foreign_exo)],
+                       capture_output=True, text=True, timeout=300)
+    text = r.stdout + r.stderr
+    assert r.returncode == 0, text
+    assert f"{EXO.EXOSYSTEM_ID}: parameter k1 = nan is not finite" in text, text
+    assert "REFUSED fmi2DoStep failed" in text and "STEPPED" not in text, text
+
+
 # --------------------------------------------------------------------------- in the loop
 @pytest.mark.parametrize("route", ROUTES)
 def test_fltrack_run(scenarios, own, tmp_path, route, record_property):
