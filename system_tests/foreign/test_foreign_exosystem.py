@@ -5,17 +5,23 @@ outputs case (iii) reads) swapped into case (iii) alone -- fltrack's plant and c
 
 * ``core_only``: a copy of the committed system file with the exosystem's source changed
   and its connectors and bindings cut down to the frozen table's (what a system file that
-  binds only what the case uses looks like; runs today);
+  binds only what the case uses looks like; runs whatever the committed file declares);
 * ``hand_edited``: the committed system file with only the source changed (docs/byo_block.md's
-  promise; refused while the committed file declares all 310 exosystem connectors: expected
-  to fail until the `tiers` work of issue 20 lands);
-* ``swap``: ``fltrack swap case_iii exosystem=PATH --out DIR`` (the `optional` work of
-  issue 20; expected to fail until it lands).
+  promise).  A strict xfail while the committed file declares exosystem connectors beyond
+  the frozen table (273 of them before issue 20's `tiers` work);
+* ``swap``: ``fltrack swap case_iii exosystem=PATH --out DIR``.  A strict xfail while
+  there is no swap command (issue 20's `optional` work).
+
+The guard (every core variable of the exosystem contract is in the frozen table) is a
+strict xfail while the contract has no extensions; the ref_pos metric check while
+fltrack.master.optional does not exist.  Every xfail expects an AssertionError only.
 
 Tracking: within 5 % of fltrack's own loop (issue 20), measured on max ||y|| over the last
-10 s (fltrack's case (iii): 5.5516 m) and directly on the target against fltrack's
-exosystem.  The FMU runs only in subprocesses (`python -m fltrack.cli`): the stock
-pythonfmu 0.7.0 binary touches freed memory at process exit (test_foreign_fmus.py).
+10 s (fltrack's case (iii): 5.5516 m; measured with this exosystem 5.551620 m, the same to
+the digits printed; libcosim 5.526876 m, as with fltrack's own exosystem there) and
+directly on the target against fltrack's exosystem (max |difference| 4.4e-11 m).  The FMU
+runs only in subprocesses (`python -m fltrack.cli`): the stock pythonfmu 0.7.0 binary
+touches freed memory at process exit (test_foreign_fmus.py).
 """
 import ast
 import importlib.util
@@ -71,15 +77,17 @@ def _committed_exosystem_connectors():
 #: connectors of the committed system file the foreign exosystem lacks (the refusal today)
 BEYOND_CORE = sorted(_committed_exosystem_connectors() - {r[0] for r in TABLE.VARIABLES})
 HAS_SWAP = cli("swap", "--help")[0] == 0
+#: the masters' handling of optional variables an FMU lacks (issue 20: `optional`)
+HAS_OPTIONAL = importlib.util.find_spec("fltrack.master.optional") is not None
 
 ROUTES = [
     "core_only",
     pytest.param("hand_edited", marks=pytest.mark.xfail(
-        bool(BEYOND_CORE), strict=True,
+        bool(BEYOND_CORE), strict=True, raises=AssertionError,
         reason=f"the committed SSD declares {len(BEYOND_CORE)} exosystem connectors the "
                "paper's core lacks (issue 20: `tiers`)")),
     pytest.param("swap", marks=pytest.mark.xfail(
-        not HAS_SWAP, strict=True, reason="no `fltrack swap` yet (issue 20: `optional`)")),
+        not HAS_SWAP, strict=True, raises=AssertionError, reason="no `fltrack swap` yet (issue 20: `optional`)")),
 ]
 
 
@@ -237,6 +245,7 @@ def test_the_frozen_table_is_what_fltracks_contract_documents():
 
 
 @pytest.mark.xfail(not block("exosystem").interface.extensions, strict=True,
+                   raises=AssertionError,
                    reason="the exosystem contract has no tiers yet: every variable is core "
                           "(issue 20: `tiers`)")
 def test_guard_every_core_variable_of_the_contract_is_in_the_frozen_table():
@@ -327,6 +336,8 @@ def test_fltrack_run(scenarios, own, tmp_path, route, record_property):
     assert d <= 1e-6, d
     if route != "core_only":
         _paper_metric_is_computed_or_skipped_with_a_note(summary, own["summary"])
+        # which extensions were assumed inert for the exosystem (its diagnostics: ref_pos)
+        assert "diagnostics" in json.dumps(summary.get("extensions", {})), summary
 
 
 def _paper_metric_is_computed_or_skipped_with_a_note(summary, ref):
@@ -342,8 +353,9 @@ def _paper_metric_is_computed_or_skipped_with_a_note(summary, ref):
     assert "ref_pos" in notes, f"{key} silently missing from summary.json: {summary}"
 
 
-@pytest.mark.xfail(strict=True, reason="summary.json drops the ref_pos metric silently "
-                                       "(issue 20 item 3: the `optional` work)")
+@pytest.mark.xfail(not HAS_OPTIONAL, strict=True, raises=AssertionError,
+                   reason="summary.json drops the ref_pos metric silently (issue 20 item 3: "
+                          "the `optional` work)")
 def test_the_paper_metric_without_ref_pos_is_never_silently_missing(scenarios, own, tmp_path):
     """The core-only route (runs today): the metric that needs ref_pos is computed another
     way or skipped with a note naming ref_pos."""
