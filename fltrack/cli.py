@@ -137,7 +137,8 @@ def cmd_run(args):
                             if args.algorithm else None, output_interval=args.output_interval,
                             overrides=overrides, adaptive=True if args.adaptive else None,
                             tolerance=args.tolerance, coupling=coupling,
-                            allow_external=args.allow_external)
+                            allow_external=args.allow_external,
+                            terminate="error" if args.terminate_is_error else None)
     me = args.model_exchange
     if me:
         given = [f for f, v in (("--step", args.step), ("--algorithm", args.algorithm),
@@ -577,6 +578,10 @@ def main(argv=None):
                    help="how algebraic loops are solved (default auto)")
     p.add_argument("--loop-tolerance", type=float,
                    help="algebraic loops: convergence tolerance (default 1e-10)")
+    p.add_argument("--terminate-is-error", action="store_true",
+                   help="an FMU's request to end the simulation is an error (status error, "
+                        "exit 1); default: the run ends there normally (status terminated, "
+                        "exit 0; the scenario's [experiment] terminate = \"error\" does the same)")
     p.add_argument("--no-plots", action="store_true",
                    help="write results.csv and summary.json only (no PNG, no GIF)")
     p.add_argument("--no-gif", action="store_true", help="formations: skip the animation")

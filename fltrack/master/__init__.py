@@ -2,7 +2,7 @@
 
 One module a concern:
 
-* ``errors``          MasterError, the one error type
+* ``errors``          MasterError, the one error type (Terminated: an FMU ended the run)
 * ``model_info``      what a master knows of a model (variables, dependencies) from its
                       modelDescription.xml or an interface table
 * ``wiring``          the wiring check of a system against its models, the feedthrough order
@@ -19,9 +19,9 @@ One module a concern:
 The names below are the public API; import them from ``fltrack.master``.
 """
 from .cosim import CoSimulation, run_system
-from .errors import MasterError
+from .errors import MasterError, Terminated
 from .experiment import ALGORITHMS, METHODS, Experiment, MeExperiment, Result
 from .model_exchange import ModelExchange, run_model_exchange
 
 __all__ = ["ALGORITHMS", "METHODS", "CoSimulation", "Experiment", "MasterError", "MeExperiment",
-           "ModelExchange", "Result", "run_model_exchange", "run_system"]
+           "ModelExchange", "Result", "Terminated", "run_model_exchange", "run_system"]

@@ -30,6 +30,14 @@ options, bad experiment) raises :class:`MasterError` naming the file, line, comp
 variable.  An FMU error while running, or an algebraic loop that does not converge, stops
 the run: the error names the component, the FMI function or the variable, the time and the
 FMU's own log messages, and the results recorded so far are written.
+
+An FMU that asks to end the simulation (:class:`fltrack.master.errors.Terminated`: FMI 2
+fmi2DoStep returns fmi2Discard with fmi2GetBooleanStatus(fmi2Terminated) true, FMI 3
+fmi3DoStep's terminateSimulation, a Model Exchange FMU's event update) ends the run
+normally: if it completed the step, the other components finish it, the row at its end is
+written (an output time or not) and the run ends there; a request before the step's end (or
+with the adaptive step) ends it at the last row written.  Result.terminated says so; the
+Result has no error.
 """
 import dataclasses
 import math
@@ -37,7 +45,7 @@ import time as _time
 from collections.abc import Callable, Iterable
 from pathlib import Path
 
-from .errors import MasterError, suggest
+from .errors import MasterError, Terminated, suggest
 from .exchange import ExchangePlan, LoopOptions, convert, gather, runs
 from .experiment import ALGORITHMS, Experiment, Progress, Result
 from .fmi_log import FmiLogger
@@ -230,7 +238,7 @@ class CoSimulation:
         rows = 0
         t = experiment.start
         last_written = None
-        error = None
+        error = terminated = None
         self._rows, self._last_written, self._steps_done = 0, None, 0
         self._stats = None
         wall0 = _time.perf_counter()
@@ -242,6 +250,10 @@ class CoSimulation:
                 wall0 = _time.perf_counter()
                 t, rows, last_written = self._simulate(experiment, algorithm, n_steps, every,
                                                        writer, rec_pos, progress)
+            except Terminated as exc:   # an FMU ended the run: not a failure
+                terminated = exc
+                rows = self._rows
+                last_written = self._last_written
             except MasterError as exc:
                 error = exc
                 rows = self._rows
@@ -258,8 +270,8 @@ class CoSimulation:
                                         **self._plan.stats.as_dict()}
         if self.feedthrough_report:
             stats["feedthrough"] = {"used": self.feedthrough, "measured": self.feedthrough_report}
-        return Result(csv_path, columns, rows, last_written, error is None, wall, self.load_time,
-                      self._steps_done, error, stats or None)
+        return Result(csv_path, columns, rows, last_written, error is None and terminated is None,
+                      wall, self.load_time, self._steps_done, error, stats or None, terminated)
 
     def _simulate(self, ex, algorithm, n_steps, every, writer, rec_pos, progress):
         cp = self.coupling
@@ -365,8 +377,24 @@ class CoSimulation:
                 if plan.loops:
                     ins[i][:] = values
                 c.set_inputs(values, t)
-            c.do_step(t, h)
+            stepped(i, t, h)
             outs[i] = c.get_outputs(t + h)
+
+        ended = []   # the Terminated of an FMU that completed the step and asked to end
+
+        def stepped(i, t, h):
+            """do_step of component i; a request to end the simulation at the step's end is
+            kept (the others finish the step, the row at t + h is written, then the run ends:
+            see the loop below); one before the step's end ends the run now."""
+            try:
+                inst[i].do_step(t, h)
+            except Terminated as exc:
+                if ex.adaptive or (exc.time is not None
+                                   and exc.time < t + h - 1e-9 * max(1.0, abs(t + h))):
+                    raise
+                exc.time = t + h
+                ended.append(exc)
+                inst[i] = _Ended(inst[i])   # its inputs are not set again
 
         def advance(t, h):
             """One communication step of every component, from t to t + h."""
@@ -383,8 +411,8 @@ class CoSimulation:
                         plan.solve_loop(loop, ins, read,
                                         lambda i: inst[i].set_inputs(ins[i], t + h), outs, t + h)
             else:
-                for c in inst:
-                    c.do_step(t, h)
+                for i in range(ncomp):
+                    stepped(i, t, h)
                 exchange(t + h)
 
         if ex.adaptive:
@@ -399,9 +427,11 @@ class CoSimulation:
             self._steps_done = k
             if logger.errors != errors0:
                 self._check_log("stepping", t)
-            if k % every == 0 or k == n_steps:  # the stop time always gets its row
+            if k % every == 0 or k == n_steps or ended:  # the stop time always gets its row
                 write(t)
                 report(t)
+            if ended:
+                raise ended[0]
             check_interrupt(t)
         report.done(t)
         return t, self._rows, self._last_written
@@ -500,6 +530,8 @@ class CoSimulation:
                             if e > err:
                                 err = e
                     failed = False
+                except Terminated:   # ends the run at the last accepted step (not a failure)
+                    raise
                 except MasterError:
                     if h <= ex.step_min * (1 + 1e-9):
                         raise
@@ -566,6 +598,24 @@ class CoSimulation:
         remove_unpacked(getattr(self, "_unzipped", ()))
         self._unzipped = []
         self._loaded = False
+
+
+class _Ended:
+    """An instance that asked to end the simulation at the end of the current step: its
+    outputs are read, its inputs no longer set (FMI 2: fmi2SetReal is not allowed after a
+    discarded step)."""
+
+    def __init__(self, inst):
+        self._inst = inst
+
+    def set_inputs(self, values, t):
+        pass
+
+    def set_buffered_inputs(self, t):
+        pass
+
+    def __getattr__(self, name):
+        return getattr(self._inst, name)
 
 
 def run_system(system, experiment: Experiment, csv_path: str | Path,

@@ -13,6 +13,10 @@ ALGORITHMS = {"gs": "gauss-seidel", "gauss-seidel": "gauss-seidel", "jacobi": "j
 METHODS = ("DOP853", "Radau", "RK45", "BDF", "LSODA")
 
 
+#: the values of Experiment.terminate
+TERMINATE = ("end", "error")
+
+
 @dataclass
 class Experiment:
     """start, stop, communication step, output interval, algorithm; with adaptive=True the
@@ -28,9 +32,15 @@ class Experiment:
     tolerance: float = 1e-3
     step_min: float = 1e-5
     step_max: float | None = None
+    #: what an FMU's request to end the simulation is (errors.Terminated): "end" (the run
+    #: ends there normally, status "terminated", exit 0) or "error" (status "error", exit 1)
+    terminate: str = "end"
 
     def check(self) -> tuple[int, int]:
         """(number of steps, steps per output row), or MasterError naming what is wrong."""
+        if self.terminate not in TERMINATE:
+            raise MasterError(f"experiment: terminate = {self.terminate!r}; choose "
+                              + " or ".join(map(repr, TERMINATE)))
         for name in ("start", "stop", "step"):
             v = getattr(self, name)
             if not isinstance(v, (int, float)) or not math.isfinite(v):
@@ -92,6 +102,9 @@ class Result:
     steps: int
     error: MasterError | None = None
     stats: dict | None = None
+    #: an FMU asked to end the simulation (errors.Terminated): the run ended there normally,
+    #: its rows kept; error stays None (unless the caller makes a termination an error)
+    terminated: MasterError | None = None
 
 
 @dataclass

@@ -13,8 +13,8 @@ from operator import itemgetter
 from pathlib import Path
 
 from .. import blocks
-from .errors import MasterError
-from .fmi_log import FMI_WARNING, STATUS
+from .errors import MasterError, Terminated
+from .fmi_log import FMI_DISCARD, FMI_WARNING, STATUS
 from .model_info import model_info_from_fmu
 
 
@@ -60,6 +60,10 @@ def _raw_call(function):
     return _INT_FUNCTION(ctypes.cast(function, ctypes.c_void_p).value)
 
 
+#: fmi2StatusKind values (fmi2FunctionTypes.h)
+_FMI2_LAST_SUCCESSFUL_TIME, _FMI2_TERMINATED = 2, 3
+
+
 class FmuInstance:
     """One FMI 2.0 CS instance, with batched get/set on preallocated arrays."""
 
@@ -76,6 +80,7 @@ class FmuInstance:
             raise MasterError(f"component '{name}': cannot load {path}: {exc}", component=name) from None
         self._raw = self.fmu._functions
         self.component = None
+        self._initialized = False   # after ExitInitializationMode: fmiXTerminate is allowed
 
     def _check(self, status, fname, t=None, variable=None):
         if status > FMI_WARNING:
@@ -126,6 +131,7 @@ class FmuInstance:
     def exit_init(self):
         self._check(self._raw["fmi2ExitInitializationMode"](self.component),
                     "fmi2ExitInitializationMode")
+        self._initialized = True
 
     def configure(self, inputs, outputs):
         from fmpy.fmi2 import fmi2Real, fmi2ValueReference
@@ -171,12 +177,31 @@ class FmuInstance:
         # noSetFMUStatePriorToCurrentCommunicationPoint = fmi2True
         st = self._step(_double(t), _double(h), _TRUE)
         if st > FMI_WARNING:
+            if st == FMI_DISCARD:
+                self._discarded(t)
             self._check(st, "fmi2DoStep", t)
+
+    def _discarded(self, t):
+        """fmi2DoStep returned fmi2Discard: Terminated if fmi2GetBooleanStatus(fmi2Terminated)
+        says the FMU asks to end the simulation (at fmi2LastSuccessfulTime), else nothing (the
+        caller reports the discarded step)."""
+        flag, last = ctypes.c_int(0), ctypes.c_double(t)
+        st = self._raw["fmi2GetBooleanStatus"](self.component, _FMI2_TERMINATED, ctypes.byref(flag))
+        if st > FMI_WARNING or not flag.value:
+            return
+        if self._raw["fmi2GetRealStatus"](self.component, _FMI2_LAST_SUCCESSFUL_TIME,
+                                          ctypes.byref(last)) > FMI_WARNING:
+            last.value = t
+        raise Terminated(self.name, Path(self.path).name, last.value,
+                         "fmi2DoStep returned fmi2Discard, fmi2Terminated is true",
+                         self._logger.messages(self.name))
 
     def reset(self):
         """fmi2Terminate (its status is not needed: a failed run may end in error), then
         fmi2Reset: the instance as after fmi2Instantiate (MasterError if that fails)."""
-        self._raw["fmi2Terminate"](self.component)
+        if self._initialized:   # fmi2Terminate: not in Instantiated or Initialization Mode
+            self._raw["fmi2Terminate"](self.component)
+        self._initialized = False
         self._check(self._raw["fmi2Reset"](self.component), "fmi2Reset")
 
     def save_state(self):
@@ -196,9 +221,11 @@ class FmuInstance:
     def close(self):
         if self.component:
             try:
-                self._raw["fmi2Terminate"](self.component)
+                if self._initialized:
+                    self._raw["fmi2Terminate"](self.component)
             finally:
                 self._raw["fmi2FreeInstance"](self.component)
+                self._initialized = False
                 self.component = None
         try:
             self.fmu.freeLibrary()
@@ -248,6 +275,7 @@ class Fmu3Instance:
             raise MasterError(f"component '{name}': cannot load {path}: {exc}", component=name) from None
         self._raw = self.fmu._functions
         self.component = None
+        self._initialized = False   # after ExitInitializationMode: fmiXTerminate is allowed
         self._log3 = None
 
     def _check(self, status, fname, t=None, variable=None):
@@ -292,6 +320,7 @@ class Fmu3Instance:
     def exit_init(self):
         self._check(self._raw["fmi3ExitInitializationMode"](self.component),
                     "fmi3ExitInitializationMode", self._start)
+        self._initialized = True
 
     def configure(self, inputs, outputs):
         v = self.info.variables
@@ -339,9 +368,8 @@ class Fmu3Instance:
             self._check(st, "fmi3DoStep", t)
         _, terminate, early = self._flags
         if terminate.value:
-            raise MasterError(f"component '{self.name}' ({Path(self.path).name}): fmi3DoStep "
-                              f"asked to terminate the simulation at t = {t + h:.6g} s",
-                              component=self.name, time=t + h, log=self._logger.messages(self.name))
+            raise Terminated(self.name, Path(self.path).name, self._last.value,
+                             "fmi3DoStep's terminateSimulation", self._logger.messages(self.name))
         if early.value:
             raise MasterError(f"component '{self.name}': fmi3DoStep returned early at t = "
                               f"{self._last.value:.6g} s although early return was not allowed",
@@ -362,7 +390,9 @@ class Fmu3Instance:
 
     def reset(self):
         """fmi3Terminate, then fmi3Reset (see FmuInstance.reset)."""
-        self._raw["fmi3Terminate"](self.component)
+        if self._initialized:   # fmi3Terminate: not in Instantiated or Initialization Mode
+            self._raw["fmi3Terminate"](self.component)
+        self._initialized = False
         self._check(self._raw["fmi3Reset"](self.component), "fmi3Reset")
 
     def free_state(self, state):
@@ -371,9 +401,11 @@ class Fmu3Instance:
     def close(self):
         if self.component:
             try:
-                self._raw["fmi3Terminate"](self.component)
+                if self._initialized:
+                    self._raw["fmi3Terminate"](self.component)
             finally:
                 self._raw["fmi3FreeInstance"](self.component)
+                self._initialized = False
                 self.component = None
         try:
             self.fmu.freeLibrary()

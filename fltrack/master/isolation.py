@@ -38,7 +38,7 @@ import tempfile
 from multiprocessing.connection import Connection
 from pathlib import Path
 
-from .errors import MasterError
+from .errors import MasterError, Terminated
 
 #: seconds a call may take before the FMU is declared hung (per wait for an answer)
 DEFAULT_CALL_TIMEOUT = 60.0
@@ -168,7 +168,10 @@ class WorkerInstance:
         for instance, status, text in log:
             self._logger.record(instance, status, text)
         if error is not None:
-            reason, component, variable, time = error
+            reason, component, variable, time, terminated = error
+            if terminated is not None:   # the FMU asked to end the simulation: not a failure
+                raise Terminated.again(reason, component, time, terminated,
+                                       self._logger.messages(self.name))
             raise MasterError(reason, component=component, variable=variable, time=time,
                               log=self._logger.messages(self.name))
         return result

@@ -45,6 +45,10 @@ class MeInstance:
         self.f = self.fmu._functions
         self.c = None
         self.t = None
+        self.mode = None            # the state machine's state (module docstring)
+        #: pythonfmu3 0.3.4 drops fmi3EnterInitializationMode's startTime (docs/fmi3.md,
+        #: defect 5): its FMUs get fmi3SetTime in Initialization Mode too, which it allows
+        self._time_in_init = self.v3 and "pythonfmu3" in (info.generation_tool or "").lower()
 
     # --------------------------------------------------------------- status checks
     def check(self, status, fname, t=None, variable=None):
@@ -78,6 +82,7 @@ class MeInstance:
                               "exchange failed", component=self.name,
                               log=self.logger.messages(self.name))
         self.fmu.component = self.c
+        self.mode = "instantiated"
 
     def set_values(self, values, when=None):
         """values: {variable: value} set by name (parameters, unconnected inputs), each by
@@ -107,18 +112,21 @@ class MeInstance:
         if self.v3:
             st = self.f["fmi3EnterInitializationMode"](self.c, True, rtol, start, True, stop)
             self.check(st, "fmi3EnterInitializationMode", start)
-            # allowed in initialization mode, and needed: pythonfmu3 0.3.4 drops startTime
-            self.check(self.f["fmi3SetTime"](self.c, start), "fmi3SetTime", start)
+            if self._time_in_init:
+                self.check(self.f["fmi3SetTime"](self.c, start), "fmi3SetTime", start)
         else:
             self.check(self.f["fmi2SetupExperiment"](self.c, 1, rtol, start, 1, stop),
                        "fmi2SetupExperiment", start)
             self.check(self.f["fmi2EnterInitializationMode"](self.c),
                        "fmi2EnterInitializationMode", start)
         self.t = start
+        self.mode = "init"
 
     def exit_init(self):
+        """fmi2/fmi3ExitInitializationMode: the FMU is in Event Mode (FMI 2.0 and 3.0 ME)."""
         fname = "fmi3ExitInitializationMode" if self.v3 else "fmi2ExitInitializationMode"
         self.check(self.f[fname](self.c), fname, self.t)
+        self.mode = "event"
 
     def configure(self, inputs, outputs):
         """Value references of the connected inputs and the read outputs, once."""
@@ -128,6 +136,15 @@ class MeInstance:
         self.vr_out = (ctypes.c_uint32 * max(1, self.n_out))(*[v[n].vr for n in outputs])
         self.u = (ctypes.c_double * max(1, self.n_in))()
         self.y = (ctypes.c_double * max(1, self.n_out))()
+        # inputs of variability "discrete": set in Initialization and Event Mode only; in
+        # Continuous-Time Mode the continuous ones alone (self._set_cont), the discrete
+        # values last set kept in self._held
+        self.discrete = [k for k, n in enumerate(inputs) if v[n].variability == "discrete"]
+        self._cont = [k for k in range(self.n_in) if k not in self.discrete]
+        self._held = [None] * len(self.discrete)
+        self._vr_cont = (ctypes.c_uint32 * max(1, len(self._cont)))(*[v[inputs[k]].vr
+                                                                      for k in self._cont])
+        self._u_cont = (ctypes.c_double * max(1, len(self._cont)))()
         if self.v3:
             n = ctypes.c_size_t()
             self.check(self.f["fmi3GetNumberOfContinuousStates"](self.c, ctypes.byref(n)),
@@ -149,6 +166,8 @@ class MeInstance:
             f = self.f
             c = self.c
             self._set_in = lambda: f["fmi3SetFloat64"](c, self.vr_in, self.n_in, self.u, self.n_in)
+            nc = len(self._cont)
+            self._set_cont = lambda: f["fmi3SetFloat64"](c, self._vr_cont, nc, self._u_cont, nc)
             self._get_out = lambda: f["fmi3GetFloat64"](c, self.vr_out, self.n_out, self.y, self.n_out)
             self._set_x = lambda: f["fmi3SetContinuousStates"](c, self.xbuf, self.nx)
             self._get_dx = lambda: f["fmi3GetContinuousStateDerivatives"](c, self.dxbuf, self.nx)
@@ -161,6 +180,8 @@ class MeInstance:
             f = self.f
             c = self.c
             self._set_in = lambda: f["fmi2SetReal"](c, self.vr_in, self.n_in, self.u)
+            nc = len(self._cont)
+            self._set_cont = lambda: f["fmi2SetReal"](c, self._vr_cont, nc, self._u_cont)
             self._get_out = lambda: f["fmi2GetReal"](c, self.vr_out, self.n_out, self.y)
             self._set_x = lambda: f["fmi2SetContinuousStates"](c, self.xbuf, self.nx)
             self._get_dx = lambda: f["fmi2GetDerivatives"](c, self.dxbuf, self.nx)
@@ -195,12 +216,23 @@ class MeInstance:
     def enter_continuous(self):
         fname = "fmi3EnterContinuousTimeMode" if self.v3 else "fmi2EnterContinuousTimeMode"
         self.check(self.f[fname](self.c), fname, self.t)
+        self.mode = "ct"
 
     def enter_event(self):
         fname = "fmi3EnterEventMode" if self.v3 else "fmi2EnterEventMode"
         self.check(self.f[fname](self.c), fname, self.t)
+        self.mode = "event"
+
+    def set_time(self, t):
+        """fmi2/fmi3SetTime alone (Event or Continuous-Time Mode): the time of an event."""
+        self.t = t
+        st = self._set_t(t)
+        if st:
+            self.check(st, self._names[4], t)
 
     def states(self):
+        if not self.nx:   # not called without states (the Reference-FMUs refuse it: error)
+            return self.xview.copy()
         fname = "fmi3GetContinuousStates" if self.v3 else "fmi2GetContinuousStates"
         self.check(self.f[fname](self.c, self.xbuf, self.nx), fname, self.t)
         return self.xview.copy()
@@ -218,10 +250,29 @@ class MeInstance:
                 self.check(st, self._names[2], t)
 
     def set_inputs(self, t):
-        if self.n_in:
+        """Set the input buffer u: all of it, except in Continuous-Time Mode where the
+        discrete inputs wait for the next Event Mode (:meth:`discrete_pending`)."""
+        if not self.n_in:
+            return
+        if self.discrete and self.mode == "ct":
+            if not self._cont:
+                return
+            u, uc = self.u, self._u_cont
+            for j, k in enumerate(self._cont):
+                uc[j] = u[k]
+            st = self._set_cont()
+        else:
             st = self._set_in()
-            if st:
-                self.check(st, self._names[0], t)
+            if self.discrete:
+                self._held = [self.u[k] for k in self.discrete]
+        if st:
+            self.check(st, self._names[0], t)
+
+    def discrete_pending(self) -> bool:
+        """A discrete input's value in u differs from the one last set (it waits for Event
+        Mode); a NaN is not a change."""
+        u = self.u
+        return any(u[k] != h and u[k] == u[k] for k, h in zip(self.discrete, self._held))
 
     def get_outputs(self, t):
         if self.n_out:
@@ -367,8 +418,10 @@ class MeInstance:
         if self.c:
             fname = "fmi3Terminate" if self.v3 else "fmi2Terminate"
             try:
-                self.f[fname](self.c)
+                if self.mode in ("event", "ct"):   # not allowed in the other states
+                    self.f[fname](self.c)
                 self.f["fmi3FreeInstance" if self.v3 else "fmi2FreeInstance"](self.c)
             except Exception:  # pragma: no cover - closing after an error
                 pass
             self.c = None
+            self.mode = None

@@ -45,7 +45,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .errors import MasterError
+from .errors import MasterError, Terminated
 from .exchange import ExchangePlan, LoopOptions
 from .experiment import MeExperiment, Progress, Result
 from .fmi_log import FmiLogger
@@ -71,7 +71,7 @@ class MeEngine:
         self.njev = 0                # Jacobians the solvers asked for (theirs or ours)
         self.nlu = 0                 # LU decompositions the solvers made
         self.jac_stats = JacobianStats()
-        self.events = {"time": 0, "step": 0, "state": 0}
+        self.events = {"time": 0, "step": 0, "state": 0, "input": 0}
         self._close_events, self._t_last_state = 0, None
         self.t_reached = None        # the time of the last accepted step (or event)
 
@@ -87,7 +87,8 @@ class MeEngine:
         def update(inst):
             need, term, t_next = inst.update_discrete()
             state["need"] |= need
-            state["term"] |= term
+            if term and state["term"] is None:
+                state["term"] = inst
             if t_next is not None and (state["next"] is None or t_next < state["next"]):
                 state["next"], state["by"] = t_next, inst.name
 
@@ -98,7 +99,7 @@ class MeEngine:
             return [[inst.u[k] for k in ks] for inst, ks in late]
 
         for _ in range(1000):
-            state.update(need=False, term=False, next=None)
+            state.update(need=False, term=None, next=None)
             for inst in self._insts:
                 inst.t = t
             before = late_inputs()
@@ -106,8 +107,10 @@ class MeEngine:
             # (a NaN is not a change to iterate on)
             late_changed = any(a != b and b == b for old, new in zip(before, late_inputs())
                                for a, b in zip(old, new))
-            if state["term"]:
-                raise _Terminate(t)
+            if state["term"] is not None:
+                raise _terminated(state["term"], t, "terminateSimulation from "
+                                  + ("fmi3UpdateDiscreteStates" if state["term"].v3
+                                     else "fmi2NewDiscreteStates"))
             if not (state["need"] or late_changed):
                 t_next = state["next"]
                 if t_next is not None and t_next <= t:
@@ -222,7 +225,7 @@ class MeEngine:
             t_end = t_stop if t_event is None else min(t_stop, t_event)
             solver = solver_cls(self._rhs_checked, t, x, t_end, rtol=ex.rtol, atol=ex.atol,
                                 max_step=ex.max_step, **extra)
-            step_event = state_event = False
+            step_event = state_event = input_event = False
             njev, nlu = self.njev, self.nlu
             while solver.status == "running":
                 msg = solver.step()
@@ -249,14 +252,19 @@ class MeEngine:
                 for inst in self._insts:
                     enter, term = inst.completed_step(t)
                     if term:
-                        raise _Terminate(t)
+                        raise _terminated(inst, t, "terminateSimulation from "
+                                          + ("fmi3" if inst.v3 else "fmi2")
+                                          + "CompletedIntegratorStep")
                     step_event |= enter
-                if step_event or state_event:
+                # a discrete input's source changed: it is set in Event Mode only
+                input_event = any(inst.discrete_pending() for inst in self._dinsts)
+                if step_event or state_event or input_event:
                     break
             time_event = t_event is not None and t >= t_event
-            if step_event or state_event or time_event:
+            if step_event or state_event or time_event or input_event:
                 self.events["step"] += step_event
                 self.events["time"] += time_event
+                self.events["input"] += input_event
                 if state_event:
                     self.events["state"] += 1
                     near = 1e-9 * max(1.0, abs(t))
@@ -339,6 +347,7 @@ class ModelExchange(MeEngine):
         self._insts = insts
         self._ins = [inst.u for inst in insts]
         self._zinsts = [inst for inst in insts if inst.nz]
+        self._dinsts = [inst for inst in insts if inst.discrete]
         self._exchange(ex.start, None)
         for inst in insts:
             inst.exit_init()
@@ -367,14 +376,13 @@ class ModelExchange(MeEngine):
             if t_at > t:
                 t, x, _ = self.advance(t, x, t_event, t_at, ex)
             return inspect(t, x)
-        except _Terminate as stop:
-            raise MasterError(f"an FMU requested termination at t = {stop.time:.6g} s",
-                              time=stop.time) from None
         finally:
             for inst in self.instances.values():
                 inst.close()
 
     def _row(self, t, X):
+        """The recorded values at (t, X); X None: as the FMUs have them (Event Mode: no
+        states may be set)."""
         ys = self._exchange(t, X)
         row = [t]
         for i, k, kind in self._rec:
@@ -391,7 +399,7 @@ class ModelExchange(MeEngine):
         csv_path.parent.mkdir(parents=True, exist_ok=True)
         columns = ["time"] + [f"{c}.{v}" for c, v in cp.record]
         order = cp.order
-        rows, error, t = 0, None, ex.start
+        rows, error, terminated, t, k_out, out_times = 0, None, None, ex.start, 1, [ex.start]
         wall0 = _time.perf_counter()
         with deferred(), RowWriter(csv_path, columns) as writer:
             try:
@@ -435,8 +443,11 @@ class ModelExchange(MeEngine):
 
                 t, x, t_event = self.advance(ex.start, x, t_event, ex.stop, ex, rows_in)
                 report.done(t)
-            except _Terminate as stop:
-                error, t = None, stop.time
+            except Terminated as exc:   # an FMU ended the run: not a failure
+                terminated, t = exc, exc.time
+                if k_out <= n_out and t > out_times[k_out - 1]:   # the row at its time
+                    writer.row(self._row(t, None))
+                    rows += 1
             except MasterError as exc:
                 error = exc
                 t = self.t_reached if self.t_reached is not None else t
@@ -445,9 +456,7 @@ class ModelExchange(MeEngine):
                     inst.close()
                 remove_unpacked(getattr(self, "_unzipped", ()))
         wall = _time.perf_counter() - wall0
-        completed = error is None and t >= ex.stop - 1e-9 * max(1.0, abs(ex.stop))
-        if error is None and not completed:
-            error = MasterError(f"an FMU requested termination at t = {t:.6g} s", time=t)
+        completed = error is None and terminated is None
         if error is not None:
             try:
                 (csv_path.parent / "error.txt").write_text(str(error) + "\n")
@@ -457,7 +466,7 @@ class ModelExchange(MeEngine):
                       error, {"nfev": self.nfev, "method": ex.method, "rtol": ex.rtol,
                               "atol": ex.atol, "events": dict(self.events),
                               "jacobian": check_jacobian(ex.jacobian, ex.method),
-                              **self.solver_stats()})
+                              **self.solver_stats()}, terminated)
 
 @dataclass
 class SolverOptions:
@@ -500,6 +509,7 @@ class MeCsInstance(MeEngine):
         # the engine's own (empty) wiring: the co-simulation master sets the inputs
         self._plan = ExchangePlan(Coupling([name], {name: []}, {name: []}, [], {}))
         self._reset_engine()
+        self._dinsts = []           # the inputs are held over a step: none changes inside
         self._x = None
         self._t_event = None
         self._dirty = False
@@ -548,20 +558,20 @@ class MeCsInstance(MeEngine):
         return self.inst.get_outputs(t)
 
     def do_step(self, t, h):
-        if self._dirty and (self.inst.nz or self._t_event is not None):
-            self.inst.enter_event()
+        inst = self.inst
+        if (self._dirty and (inst.nz or self._t_event is not None)) or inst.discrete_pending():
+            # a held input changed: an event at t (a discrete input is set in Event Mode only)
+            inst.enter_event()
+            inst.set_inputs(t)
             self._t_event = self._events(t)
-            self.inst.enter_continuous()
-            self._x = self.inst.states()
+            inst.enter_continuous()
+            self._x = inst.states()
         self._dirty = False
         try:
             t_end, self._x, self._t_event = self.advance(t, self._x, self._t_event, t + h,
                                                          self.options)
-        except _Terminate as stop:
-            raise MasterError(f"component '{self.name}' ({Path(self.path).name}) asked to "
-                              f"terminate the simulation at t = {stop.time:.6g} s",
-                              component=self.name, time=stop.time,
-                              log=self.logger.messages(self.name)) from None
+        except Terminated:
+            raise
         except MasterError as exc:
             if exc.component is None:   # the solver's own failure: say whose
                 raise MasterError(f"component '{self.name}' (Model Exchange, integrated by the "
@@ -591,12 +601,9 @@ class MeCsInstance(MeEngine):
         self.inst.close()
 
 
-class _Terminate(Exception):
-    """An FMU asked to terminate the simulation (at time, or where the event iteration was)."""
-
-    def __init__(self, time=None):
-        super().__init__(time)
-        self.time = time
+def _terminated(inst, t, how):
+    """The Terminated of an ME instance that asked to end the simulation at t."""
+    return Terminated(inst.name, Path(inst.path).name, t, how, inst.logger.messages(inst.name))
 
 
 def run_model_exchange(system, experiment: MeExperiment, csv_path: str | Path,

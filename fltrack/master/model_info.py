@@ -54,6 +54,8 @@ class ModelInfo:
     #: Model Exchange: providesDirectionalDerivative (FMI 2) / providesDirectionalDerivatives
     #: (FMI 3) -- fmi2/fmi3GetDirectionalDerivative gives exact partial derivatives
     me_directional_derivatives: bool = False
+    #: the model description's generationTool (a known tool's defects are worked around)
+    generation_tool: str = ""
 
     def depends(self, output: str) -> set:
         deps = self.feedthrough.get(output)
@@ -162,7 +164,7 @@ def model_info_from_fmu(path: str | Path) -> ModelInfo:
                            or getattr(main, "canGetAndSetFMUState", False)))
     ders = [d.variable for d in md.derivatives]
     states = [d.derivative for d in ders]
-    return ModelInfo(md.modelName, variables, feed, md.fmiVersion, md.guid,
+    info = ModelInfo(md.modelName, variables, feed, md.fmiVersion, md.guid,
                      cs.modelIdentifier if cs else "", cs is not None, me is not None,
                      me.modelIdentifier if me else "", len(md.derivatives),
                      int(md.numberOfEventIndicators or 0), state, undeclared,
@@ -170,6 +172,8 @@ def model_info_from_fmu(path: str | Path) -> ModelInfo:
                      tuple(v.valueReference if v is not None else -1 for v in states),
                      tuple(v.valueReference for v in ders),
                      me is not None and _provides_directional_derivatives(path, md))
+    info.generation_tool = md.generationTool or ""
+    return info
 
 
 def _provides_directional_derivatives(path, md):

@@ -20,7 +20,7 @@ import struct
 import sys
 from multiprocessing.connection import Connection
 
-from .errors import MasterError
+from .errors import MasterError, Terminated
 from .fmi_log import FmiLogger
 
 
@@ -119,10 +119,11 @@ def main(argv):
             try:
                 result = worker.call(method, args)
             except MasterError as exc:
-                error = (exc.reason, exc.component, exc.variable, exc.time)
+                error = (exc.reason, exc.component, exc.variable, exc.time,
+                         exc.how if isinstance(exc, Terminated) else None)
             except Exception as exc:
                 error = (f"component '{name}': internal error in its worker process ({method}): "
-                         f"{type(exc).__name__}: {exc}", name, None, None)
+                         f"{type(exc).__name__}: {exc}", name, None, None, None)
         if answer:
             conn.send((result if error is None else None, error, worker.logger.take()))
             failed = None

@@ -5,9 +5,13 @@ for an adaptive step adaptive_steps.csv, and on an error error.txt (the rows so 
 kept).  The folder is locked for the run (fltrack.studies.output: a second run on it is
 refused, naming the holder).
 
-summary.json's "status" is "completed", "error", "diverged" (states or exchanged signals
-exploded: fltrack.master.rows.Divergence) or "interrupted" (SIGINT/SIGTERM:
-fltrack.master.interrupts); "error" holds the message of anything but "completed"."""
+summary.json's "status" is "completed", "terminated" (an FMU asked to end the simulation:
+fltrack.master.errors.Terminated; "terminated" holds the component, the time, how it asked
+and the FMU's last logged message, and every completed row is kept), "error", "diverged"
+(states or exchanged signals exploded: fltrack.master.rows.Divergence) or "interrupted"
+(SIGINT/SIGTERM: fltrack.master.interrupts); "error" holds the message of a failure.  With
+the experiment's terminate = "error" (``fltrack run --terminate-is-error``) a termination
+is an error (status "error")."""
 import json
 import math
 from collections.abc import Callable
@@ -136,6 +140,8 @@ def _run(scenario, out, model_exchange, me_options, instances, plots, gif, progr
         result = sim.run(ex, csv_path, progress)
         for line in (result.stats or {}).get("feedthrough", {}).get("measured", []):
             log(f"  feedthrough measured at initialization: {line}")
+    if result.terminated is not None and ex.terminate == "error":
+        result.error = result.terminated
     info = {"scenario": scenario.name, "system": str(scenario.system),
             "parameter_sets": [str(f) for f in scenario.parameter_files],
             "overrides": dict(scenario.overrides), "start": ex.start, "stop": ex.stop,
@@ -149,7 +155,11 @@ def _run(scenario, out, model_exchange, me_options, instances, plots, gif, progr
             "real_time_factor": round((ex.stop - ex.start) / max(result.wall_time, 1e-9), 2),
             "instances": "fmu" if model_exchange else instances, "completed": result.completed,
             "steps": result.steps, "wall_time_s": round(result.wall_time, 4),
-            "load_time_s": round(result.load_time, 4), "status": status_of(result.error)}
+            "load_time_s": round(result.load_time, 4),
+            "status": "terminated" if result.error is None and result.terminated is not None
+            else status_of(result.error)}
+    if result.terminated is not None:
+        info["terminated"] = result.terminated.as_dict()
     info["fmus"] = {c.name: str(c.path) for c in sim.system.components} if (
         model_exchange or instances == "fmu") else None
     if result.error is not None:
@@ -184,6 +194,9 @@ def _run(scenario, out, model_exchange, me_options, instances, plots, gif, progr
                            else plot_run(csv_path, out, title)), report, log)
     wrote = write_text(out / "summary.json", json.dumps(info, indent=2) + "\n", warn)
     if result.error is None:   # a failed run's files are reported with its error (fltrack run)
+        if result.terminated is not None:
+            log(f"  ended: {result.terminated.reason}" + (
+                f": {result.terminated.message}" if result.terminated.message else ""))
         rows = f"{result.rows} rows" if result.rows else "the header only: no row was reached"
         log(f"  wrote {csv_path} ({rows})" + (f" and {out / 'summary.json'}" if wrote else ""))
     report.files += [csv_path, out / "summary.json"]

@@ -15,6 +15,8 @@ scenario only says which ones, plus optional command-line overrides.
     step = 0.01
     output_interval = 0.01
     algorithm = "gauss-seidel"                     # or "jacobi"
+    terminate = "end"                              # an FMU's request to end the run: "end"
+                                                   # (status "terminated", exit 0) or "error"
 
     [record]
     variables = ["controller.thrust"]              # added to the always-recorded positions
@@ -201,14 +203,15 @@ def load_scenario(ref):
             raise MasterError(f"scenario {path.name}: parameter set {f} not found")
     ex = data.get("experiment", {})
     unknown = set(ex) - {"start", "stop", "step", "output_interval", "algorithm", "adaptive",
-                         "tolerance", "step_min", "step_max"}
+                         "tolerance", "step_min", "step_max", "terminate"}
     if unknown:
         raise MasterError(f"scenario {path.name}: unknown experiment keys {sorted(unknown)}")
     experiment = Experiment(start=ex.get("start", 0.0), stop=ex.get("stop", 1.0),
                             step=ex.get("step", 0.01), output_interval=ex.get("output_interval"),
                             algorithm=ex.get("algorithm", "gauss-seidel"),
                             adaptive=ex.get("adaptive", False), tolerance=ex.get("tolerance", 1e-3),
-                            step_min=ex.get("step_min", 1e-5), step_max=ex.get("step_max"))
+                            step_min=ex.get("step_min", 1e-5), step_max=ex.get("step_max"),
+                            terminate=ex.get("terminate", "end"))
     record = list(data.get("record", {}).get("variables", []))
     coupling = dict(data.get("coupling", {}))
     unknown = set(coupling) - {"no_feedthrough", "feedthrough", "measure_feedthrough",
@@ -236,7 +239,7 @@ def load_scenario(ref):
 
 def with_options(scenario, step=None, stop=None, algorithm=None, output_interval=None,
                  overrides=None, adaptive=None, tolerance=None, coupling=None,
-                 allow_external=None):
+                 allow_external=None, terminate=None):
     """A copy with command-line options applied.  A new step keeps the output interval a
     multiple of it (the interval becomes max(interval, step) rounded to a multiple)."""
     ex = scenario.experiment
@@ -257,6 +260,8 @@ def with_options(scenario, step=None, stop=None, algorithm=None, output_interval
         changes["adaptive"] = adaptive
     if tolerance is not None:
         changes["tolerance"] = tolerance
+    if terminate is not None:
+        changes["terminate"] = terminate
     new = replace(scenario, experiment=replace(ex, **changes))
     if coupling:
         new = replace(new, coupling={**scenario.coupling, **coupling})
