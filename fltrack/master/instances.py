@@ -87,7 +87,7 @@ class FmuInstance:
             when = "" if t is None else f" at t = {t:.6g} s"
             raise MasterError(f"component '{self.name}' ({Path(self.path).name}): {fname} returned "
                               f"{STATUS[status]}{when}", component=self.name, variable=variable,
-                              time=t, log=self._logger.messages(self.name))
+                              time=t, log=self._logger.messages(self.name, "ok")[-5:])
 
     def instantiate(self):
         from fmpy.fmi2 import fmi2CoSimulation
@@ -98,7 +98,7 @@ class FmuInstance:
                            uri.encode(), ctypes.byref(self._logger.callbacks), 0, 1)
         if not self.component:
             raise MasterError(f"component '{self.name}': fmi2Instantiate of {self.path} failed",
-                              component=self.name, log=self._logger.messages(self.name))
+                              component=self.name, log=self._logger.messages(self.name, "ok")[-5:])
         self.fmu.component = self.component
 
     def setup(self, start, stop):
@@ -194,7 +194,7 @@ class FmuInstance:
             last.value = t
         raise Terminated(self.name, Path(self.path).name, last.value,
                          "fmi2DoStep returned fmi2Discard, fmi2Terminated is true",
-                         self._logger.messages(self.name))
+                         self._logger.messages(self.name, "ok")[-5:])
 
     def reset(self):
         """fmi2Terminate (its status is not needed: a failed run may end in error), then
@@ -210,7 +210,7 @@ class FmuInstance:
         except Exception as exc:
             raise MasterError(f"component '{self.name}': fmi2GetFMUstate failed ({exc}); the "
                               "adaptive step needs FMUs that can save their state",
-                              component=self.name, log=self._logger.messages(self.name)) from None
+                              component=self.name, log=self._logger.messages(self.name, "ok")[-5:]) from None
 
     def restore_state(self, state):
         self.fmu.setFMUstate(state)
@@ -284,7 +284,7 @@ class Fmu3Instance:
             raise MasterError(f"component '{self.name}' ({Path(self.path).name}): {fname} returned "
                               f"{STATUS[status] if 0 <= status < len(STATUS) else status}{when}",
                               component=self.name, variable=variable, time=t,
-                              log=self._logger.messages(self.name))
+                              log=self._logger.messages(self.name, "ok")[-5:])
 
     def instantiate(self):
         from fmpy.fmi3 import fmi3InstanceEnvironment, fmi3IntermediateUpdateCallback
@@ -297,7 +297,7 @@ class Fmu3Instance:
         if not self.component:
             raise MasterError(f"component '{self.name}': fmi3InstantiateCoSimulation of "
                               f"{self.path} failed", component=self.name,
-                              log=self._logger.messages(self.name))
+                              log=self._logger.messages(self.name, "ok")[-5:])
         self.fmu.component = self.component
 
     def setup(self, start, stop):
@@ -369,7 +369,7 @@ class Fmu3Instance:
         _, terminate, early = self._flags
         if terminate.value:
             raise Terminated(self.name, Path(self.path).name, self._last.value,
-                             "fmi3DoStep's terminateSimulation", self._logger.messages(self.name))
+                             "fmi3DoStep's terminateSimulation", self._logger.messages(self.name, "ok")[-5:])
         if early.value:
             raise MasterError(f"component '{self.name}': fmi3DoStep returned early at t = "
                               f"{self._last.value:.6g} s although early return was not allowed",
@@ -382,7 +382,7 @@ class Fmu3Instance:
         if st > FMI_WARNING or not self.info.can_get_state:
             raise MasterError(f"component '{self.name}': fmi3GetFMUState failed or is not "
                               "supported; the adaptive step needs FMUs that can save their state",
-                              component=self.name, log=self._logger.messages(self.name))
+                              component=self.name, log=self._logger.messages(self.name, "ok")[-5:])
         return state
 
     def restore_state(self, state):

@@ -464,7 +464,7 @@ class ModelExchange(MeEngine):
                 pass
         return Result(csv_path, columns, rows, t, completed, wall, self.load_time, self.steps,
                       error, {"nfev": self.nfev, "method": ex.method, "rtol": ex.rtol,
-                              "atol": ex.atol, "events": dict(self.events),
+                              "atol": ex.atol, "events": {k: int(v) for k, v in self.events.items()},
                               "jacobian": check_jacobian(ex.jacobian, ex.method),
                               **self.solver_stats()}, terminated)
 
@@ -603,7 +603,8 @@ class MeCsInstance(MeEngine):
 
 def _terminated(inst, t, how):
     """The Terminated of an ME instance that asked to end the simulation at t."""
-    return Terminated(inst.name, Path(inst.path).name, t, how, inst.logger.messages(inst.name))
+    return Terminated(inst.name, Path(inst.path).name, t, how,
+                      inst.logger.messages(inst.name, "ok")[-5:])   # its last words, info too
 
 
 def run_model_exchange(system, experiment: MeExperiment, csv_path: str | Path,
