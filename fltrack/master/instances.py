@@ -184,7 +184,10 @@ class FmuInstance:
     def _discarded(self, t):
         """fmi2DoStep returned fmi2Discard: Terminated if fmi2GetBooleanStatus(fmi2Terminated)
         says the FMU asks to end the simulation (at fmi2LastSuccessfulTime), else nothing (the
-        caller reports the discarded step)."""
+        caller reports the discarded step).  An FMU that logged an error has failed, whatever
+        it says (fltrack's pythonfmu FMUs: fmi2Discard, terminated, the error logged)."""
+        if self._logger.errors_of(self.name):   # a failure (fltrack's FMUs fail this way)
+            return
         flag, last = ctypes.c_int(0), ctypes.c_double(t)
         st = self._raw["fmi2GetBooleanStatus"](self.component, _FMI2_TERMINATED, ctypes.byref(flag))
         if st > FMI_WARNING or not flag.value:
@@ -367,6 +370,10 @@ class Fmu3Instance:
         if st > FMI_WARNING:
             self._check(st, "fmi3DoStep", t)
         _, terminate, early = self._flags
+        if terminate.value and self._logger.errors_of(self.name):   # a failure, not an end
+            raise MasterError(f"component '{self.name}' ({Path(self.path).name}): fmi3DoStep "
+                              f"reported an error and asked to terminate at t = {t + h:.6g} s",
+                              component=self.name, time=t, log=self._logger.messages(self.name))
         if terminate.value:
             raise Terminated(self.name, Path(self.path).name, self._last.value,
                              "fmi3DoStep's terminateSimulation", self._logger.messages(self.name, "ok")[-5:])

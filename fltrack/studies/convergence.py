@@ -102,6 +102,9 @@ def run_cosim(scenario, h, algorithm, instances="fmu", stop=None, output_interva
         if tmp is not None:
             Path(csv_path).unlink(missing_ok=True)
     raise_if_interrupted(result.error)   # a signal stops the study, not just this run
+    if result.terminated is not None and result.error is None:
+        # a study compares whole runs: one an FMU ended early did not run through
+        result.error = result.terminated
     return result, res
 
 

@@ -104,6 +104,10 @@ def run_me(scenario, grid_dt, out_csv, method="DOP853", rtol=1e-10, atol=1e-10, 
                                  jacobian=jacobian), out_csv)
     if result.error is not None:
         raise result.error
+    if result.terminated is not None:   # the reference must cover the whole run
+        raise MasterError(f"the coupled-ME reference cannot verify the run: "
+                          f"{result.terminated.reason}", component=result.terminated.component,
+                          time=result.terminated.time, log=result.terminated.log)
     return result, Results(out_csv)
 
 

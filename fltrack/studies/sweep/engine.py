@@ -108,7 +108,9 @@ def run_one(ctx: dict, run, reuse: bool = True, csv_path=None) -> dict:
         scenario = run_scenario_of(ctx["scenario"], run)
         sim = _simulation(scenario, ctx["fmu_set"], reuse)
         result = sim.run(scenario.experiment, csv_path)
-        error = result.error
+        # a run an FMU ended early has no tracking figures over the whole window: its row
+        # says so (status "error", the reason the request to end the simulation)
+        error = result.error if result.error is not None else result.terminated
     except MasterError as exc:
         error = exc
     except Exception as exc:   # never a traceback for one run: its row says what happened
