@@ -45,7 +45,7 @@ MODELS = {
     "Dahlquist": (10.0, 0.1, ["x"], {}),
     "VanDerPol": (20.0, 0.01, ["x0", "x1"], {}),
     "BouncingBall": (3.0, 0.01, ["h", "v"], {}),
-    "Stair": (10.0, 0.2, [], {}),
+    "Stair": (10.0, 0.2, ["counter"], {}),
     "Resource": (1.0, 0.1, ["y"], {}),
     "Feedthrough": (2.0, 0.1, ["Float64_continuous_output", "Float64_discrete_output"],
                     {"Float64_continuous_input": 2.5, "Float64_discrete_input": 3.5}),
@@ -78,6 +78,11 @@ def scenario(folder, model, fmu, mode, series=False):
     return folder / "scenario.toml"
 
 
+#: recorded outputs a master may refuse (Integer: issue 26 item 4); the run is repeated
+#: without them, and the table says so
+OPTIONAL = {"Stair": ["counter"]}
+
+
 def run(toml, mode, out):
     cmd = [sys.executable, "-m", "fltrack.cli", "run", str(toml), "--out", str(out), "--no-plots"]
     if mode == "me":
@@ -93,7 +98,7 @@ def run(toml, mode, out):
             rd = csv.reader(f)
             head = next(rd, [])
             rows = [dict(zip(head, map(float, r))) for r in rd]
-    err = (p.stderr.strip().splitlines() or [""])[0]
+    err = (p.stderr.strip().splitlines() or [""])[0].replace(str(toml.parent) + "/", "")
     return p.returncode, summary, rows, err
 
 
@@ -159,7 +164,14 @@ def compare(model, mode, rows, summary, fmu, series):
                 abs(col("Float64_discrete_output") - 3.5).max())
         return f"outputs vs inputs {e:.1e}"
     if model == "Stair":
-        return f"rows to {t[-1]:g} s"
+        text = f"rows to {t[-1]:g} s"
+        if "m.counter" in rows[0]:   # 1 + the whole seconds passed (off the event times,
+            off = np.abs(t - np.round(t)) > 1e-9   # where CS shows the right and ME the left limit)
+            err = np.abs(col("counter") - (1 + np.floor(t)))[off].max()
+            text += f", counter vs 1 + floor(t) {err:g}"
+        return text
+    if model == "Resource" and "m.y" in rows[0]:
+        return f"y = {col('y')[-1]:g} (97 = 'a', the first byte of resources/y.txt)"
     return ""
 
 
@@ -184,11 +196,18 @@ def main(argv=None):
                 where = base / f"{model}{'_x2' if series else ''}_fmi{v}_{mode}"
                 toml = scenario(where / "scenario", model, fmu, mode, series)
                 rc, summary, rows, err = run(toml, mode, where / "out")
+                note = ""
+                if rc == 2 and "only Real variables are recorded" in err and model in OPTIONAL:
+                    note = f" ({', '.join(OPTIONAL[model])} not recordable: {err[7:]})"
+                    toml.write_text(toml.read_text().replace(
+                        json.dumps([f"m.{v}" for v in OPTIONAL[model]]), "[]"))
+                    rc, summary, rows, err = run(toml, mode, where / "out2")
                 status = summary.get("status", "?")
                 res = f"exit {rc}, {status}"
                 if status == "terminated":
                     res += f" at {summary.get('terminated', {}).get('time', '?')} s"
-                detail = compare(model, mode, rows, summary, fmu, series) if rc == 0 else err[:150]
+                detail = (compare(model, mode, rows, summary, fmu, series) if rc == 0
+                          else err[:150]) + note
                 table.append((label, f"FMI {v}", mode, res, detail))
                 print(" | ".join(table[-1]), flush=True, file=sys.stderr)
     if a.markdown:

@@ -133,3 +133,19 @@ def test_discrete_input_set_in_event_mode_only(stoppers, tmp_path, version, mode
     assert abs(rows[-1]["b.y_d"] - 1.0) <= bound + 1e-12   # it did follow a.x
     if mode == "me":
         assert summary["solver"]["events"]["input"] >= 1.0 / MAX_STEP - 1
+
+
+def test_studies_treat_a_terminated_run_as_not_run_through(stoppers, tmp_path):
+    """verify and convergence compare whole runs: convergence's run is not completed and
+    carries the request as its error; verify's coupled-ME reference refuses, naming it."""
+    from fltrack.master import MasterError, Terminated
+    from fltrack.studies.convergence import run_cosim
+    from fltrack.studies.scenario import load_scenario
+    from fltrack.studies.verify import run_me
+    sc = load_scenario(scenario(tmp_path / "s", stoppers["2"], "cs", 0.5))
+    result, res = run_cosim(sc, 0.1, "gauss-seidel")
+    assert not result.completed and isinstance(result.error, Terminated)
+    assert abs(res.time[-1] - 0.5) <= 1e-12
+    with pytest.raises(MasterError, match="cannot verify the run: component 'm' "
+                                          r"\(stopper.fmu\) asked to end the simulation at t = 0.5 s"):
+        run_me(sc, 0.1, tmp_path / "me.csv")
