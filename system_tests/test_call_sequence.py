@@ -149,3 +149,19 @@ def test_studies_treat_a_terminated_run_as_not_run_through(stoppers, tmp_path):
     with pytest.raises(MasterError, match="cannot verify the run: component 'm' "
                                           r"\(stopper.fmu\) asked to end the simulation at t = 0.5 s"):
         run_me(sc, 0.1, tmp_path / "me.csv")
+
+
+@pytest.mark.parametrize("version", ["2", "3"])
+def test_terminate_with_jacobi_in_worker_processes(stoppers, tmp_path, version):
+    """Two stoppers (a.x -> b.d) asking to end at 0.5 s, Jacobi, each in a worker process
+    (isolate): the request crosses the process boundary as a termination (not an error),
+    the first component that asked is named, the rows end at 0.5 s; b's discrete input was
+    set in Step Mode only (the fixture refuses it elsewhere)."""
+    extra = 'algorithm = "jacobi"\n[coupling]\nisolate = true'
+    toml = scenario(tmp_path / "s", stoppers[version], "cs", 0.5, series=True, extra=extra)
+    code, summary, rows, out = run(toml, "cs")
+    assert code == 0, (out / "error.txt").read_text() if (out / "error.txt").exists() else summary
+    assert summary["status"] == "terminated" and summary["terminated"]["component"] == "a"
+    assert summary["isolated"] == ["a", "b"]
+    assert len(rows) == 6 and abs(rows[-1]["time"] - 0.5) <= 1e-12
+    assert max(abs(r["a.x"] - r["time"]) for r in rows) <= 1e-12

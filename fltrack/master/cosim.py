@@ -310,7 +310,11 @@ class CoSimulation:
         clock = [t0]
 
         def read(i):
-            st["outs"][i] = st["inst"][i].get_outputs(clock[0])
+            try:
+                st["outs"][i] = st["inst"][i].get_outputs(clock[0])
+            except Terminated as exc:   # the answer of a posted do_step (isolation)
+                end_at(i, exc, clock[0])
+                st["outs"][i] = st["inst"][i].get_outputs(clock[0])
             return st["outs"][i]
 
         def exchange(t):
@@ -378,7 +382,11 @@ class CoSimulation:
                     ins[i][:] = values
                 c.set_inputs(values, t)
             stepped(i, t, h)
-            outs[i] = c.get_outputs(t + h)
+            try:
+                outs[i] = inst[i].get_outputs(t + h)
+            except Terminated as exc:   # the answer of a posted do_step (isolation)
+                end_at(i, exc, t + h)
+                outs[i] = inst[i].get_outputs(t + h)
 
         ended = []   # the Terminated of an FMU that completed the step and asked to end
 
@@ -389,12 +397,16 @@ class CoSimulation:
             try:
                 inst[i].do_step(t, h)
             except Terminated as exc:
-                if ex.adaptive or (exc.time is not None
-                                   and exc.time < t + h - 1e-9 * max(1.0, abs(t + h))):
-                    raise
-                exc.time = t + h
-                ended.append(exc)
-                inst[i] = _Ended(inst[i])   # its inputs are not set again
+                end_at(i, exc, t + h)
+
+        def end_at(i, exc, t_end):
+            """Component i asked to end the simulation (exc) in the step to t_end."""
+            if ex.adaptive or (exc.time is not None
+                               and exc.time < t_end - 1e-9 * max(1.0, abs(t_end))):
+                raise exc
+            exc.time = t_end
+            ended.append(exc)
+            inst[i] = _Ended(inst[i])   # its inputs are not set again
 
         def advance(t, h):
             """One communication step of every component, from t to t + h."""
