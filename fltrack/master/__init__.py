@@ -12,8 +12,10 @@ One module a concern:
 * ``isolation``       an FMU in a worker process of its own (``worker`` is that process)
 * ``system``          loading a system file with its parameter sets
 * ``experiment``      experiments, results, progress
-* ``cosim``           the co-simulation master (Gauss-Seidel / Jacobi, fixed or adaptive step)
-* ``model_exchange``  the coupled model-exchange master (one scipy solver, events)
+* ``cosim``           the co-simulation master (Gauss-Seidel / Jacobi, fixed or adaptive step;
+                      ``adaptive``: the adaptive step)
+* ``model_exchange``  the coupled model-exchange master (one scipy solver, events;
+                      ``me_instance``: one ME FMU's calls, by the FMI state machine)
 * ``monolithic``      the monolithic solution of the in-process cores (the reference)
 
 The names below are the public API; import them from ``fltrack.master``.

@@ -223,12 +223,6 @@ class MeInstance:
         self.check(self.f[fname](self.c), fname, self.t)
         self.mode = "event"
 
-    def set_time(self, t):
-        """fmi2/fmi3SetTime alone (Event or Continuous-Time Mode): the time of an event."""
-        self.t = t
-        st = self._set_t(t)
-        if st:
-            self.check(st, self._names[4], t)
 
     def states(self):
         if not self.nx:   # not called without states (the Reference-FMUs refuse it: error)

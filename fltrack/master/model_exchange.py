@@ -8,10 +8,14 @@ at (t, X) before its own outputs are read -- and finally collects the state deri
 So the coupling is exact at every evaluation and the only error is the solver's: this is
 the model-exchange reference a co-simulation is verified against (``fltrack verify``).
 
-Calling sequence per instance (FMI 2.0 and FMI 3.0 ME; mixed systems are fine):
+Calling sequence per instance (FMI 2.0 and FMI 3.0 ME; mixed systems are fine; what each
+state allows: :mod:`fltrack.master.me_instance`, docs/toolchains.md section 9):
 instantiate -> parameters and unconnected inputs -> enter initialization mode (start,
 stop, tolerance) -> connected inputs in feedthrough order -> exit initialization mode ->
-event iteration -> continuous-time mode -> states.  While integrating, after every accepted
+event iteration -> continuous-time mode -> states.  Discrete inputs are set in
+initialization and event mode only: when one's source changed, the accepted step's end is
+an event (an input event) whose iteration sets it.  An FMU's request to end the simulation
+(terminateSimulation) ends the run normally (errors.Terminated, Result.terminated).  While integrating, after every accepted
 solver step: outputs at the output times inside the step (dense output, before the step is
 reported), then ``completedIntegratorStep`` at the step's end.  Events: a time event
 announced by the event iteration stops the solver there; a step event requested by
