@@ -500,8 +500,9 @@ class MeCsInstance(MeEngine):
     from t to t + h by a scipy solver of its own (:class:`SolverOptions`) with time, step and
     state events handled as the coupled ME master handles them (MeEngine.advance).  When
     its inputs change at a communication point and the FMU has event indicators or has
-    announced a time event, the event iteration runs there first (a change of a held input
-    is a discontinuity).  The CS instance protocol of fltrack.master.instances."""
+    announced a time event, or a discrete input changed (set in Event Mode only), the event
+    iteration runs there first (a change of a held input is a discontinuity).  The CS
+    instance protocol of fltrack.master.instances."""
 
     def __init__(self, name, path, info, unzipdir, logger, options: SolverOptions | None = None):
         from .wiring import Coupling
