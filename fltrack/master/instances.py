@@ -87,7 +87,7 @@ class FmuInstance:
             when = "" if t is None else f" at t = {t:.6g} s"
             raise MasterError(f"component '{self.name}' ({Path(self.path).name}): {fname} returned "
                               f"{STATUS[status]}{when}", component=self.name, variable=variable,
-                              time=t, log=self._logger.messages(self.name, "ok")[-5:])
+                              time=t, log=self._logger.messages(self.name))
 
     def instantiate(self):
         from fmpy.fmi2 import fmi2CoSimulation
@@ -98,7 +98,7 @@ class FmuInstance:
                            uri.encode(), ctypes.byref(self._logger.callbacks), 0, 1)
         if not self.component:
             raise MasterError(f"component '{self.name}': fmi2Instantiate of {self.path} failed",
-                              component=self.name, log=self._logger.messages(self.name, "ok")[-5:])
+                              component=self.name, log=self._logger.messages(self.name))
         self.fmu.component = self.component
 
     def setup(self, start, stop):
@@ -197,7 +197,7 @@ class FmuInstance:
             last.value = t
         raise Terminated(self.name, Path(self.path).name, last.value,
                          "fmi2DoStep returned fmi2Discard, fmi2Terminated is true",
-                         self._logger.messages(self.name, "ok")[-5:])
+                         self._logger.messages(self.name, "ok")[-5:])   # its last words, info too
 
     def reset(self):
         """fmi2Terminate (its status is not needed: a failed run may end in error), then
@@ -213,7 +213,7 @@ class FmuInstance:
         except Exception as exc:
             raise MasterError(f"component '{self.name}': fmi2GetFMUstate failed ({exc}); the "
                               "adaptive step needs FMUs that can save their state",
-                              component=self.name, log=self._logger.messages(self.name, "ok")[-5:]) from None
+                              component=self.name, log=self._logger.messages(self.name)) from None
 
     def restore_state(self, state):
         self.fmu.setFMUstate(state)
@@ -287,7 +287,7 @@ class Fmu3Instance:
             raise MasterError(f"component '{self.name}' ({Path(self.path).name}): {fname} returned "
                               f"{STATUS[status] if 0 <= status < len(STATUS) else status}{when}",
                               component=self.name, variable=variable, time=t,
-                              log=self._logger.messages(self.name, "ok")[-5:])
+                              log=self._logger.messages(self.name))
 
     def instantiate(self):
         from fmpy.fmi3 import fmi3InstanceEnvironment, fmi3IntermediateUpdateCallback
@@ -300,7 +300,7 @@ class Fmu3Instance:
         if not self.component:
             raise MasterError(f"component '{self.name}': fmi3InstantiateCoSimulation of "
                               f"{self.path} failed", component=self.name,
-                              log=self._logger.messages(self.name, "ok")[-5:])
+                              log=self._logger.messages(self.name))
         self.fmu.component = self.component
 
     def setup(self, start, stop):
@@ -376,7 +376,8 @@ class Fmu3Instance:
                               component=self.name, time=t, log=self._logger.messages(self.name))
         if terminate.value:
             raise Terminated(self.name, Path(self.path).name, self._last.value,
-                             "fmi3DoStep's terminateSimulation", self._logger.messages(self.name, "ok")[-5:])
+                             "fmi3DoStep's terminateSimulation",
+                             self._logger.messages(self.name, "ok")[-5:])   # its last words
         if early.value:
             raise MasterError(f"component '{self.name}': fmi3DoStep returned early at t = "
                               f"{self._last.value:.6g} s although early return was not allowed",
@@ -389,7 +390,7 @@ class Fmu3Instance:
         if st > FMI_WARNING or not self.info.can_get_state:
             raise MasterError(f"component '{self.name}': fmi3GetFMUState failed or is not "
                               "supported; the adaptive step needs FMUs that can save their state",
-                              component=self.name, log=self._logger.messages(self.name, "ok")[-5:])
+                              component=self.name, log=self._logger.messages(self.name))
         return state
 
     def restore_state(self, state):
