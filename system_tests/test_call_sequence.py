@@ -40,7 +40,7 @@ def stoppers(tmp_path_factory):
             "3": build_fixture(FIXTURES / "stopper", folder, fmi3=True)}
 
 
-def scenario(folder, fmu, mode, t_end, series=False, extra=""):
+def scenario(folder, fmu, mode, t_end, series=False, extra="", params=""):
     """A scenario of one stopper m (or a -> b with a.x driving b's discrete input d)."""
     folder.mkdir(parents=True)
     shutil.copy(fmu, folder / fmu.name)
@@ -51,7 +51,7 @@ def scenario(folder, fmu, mode, t_end, series=False, extra=""):
     rec = [f"{n}.{v}" for n in names for v in ("x", "y_d")]
     text = (f'system = "system.ssd"\n[experiment]\nstop = 1.0\nstep = 0.1\n{extra}\n'
             f"[record]\nvariables = {json.dumps(rec)}\n[parameters]\n"
-            + "".join(f'"{n}.t_end" = {t_end!r}\n' for n in names))
+            + "".join(f'"{n}.t_end" = {t_end!r}\n' for n in names) + params)
     if mode == "me-in-cs":
         text += "".join(f'[components.{n}]\ninterface = "me"\n' for n in names)
     (folder / "scenario.toml").write_text(text)
@@ -85,6 +85,24 @@ def test_terminate_request_ends_the_run_normally(stoppers, tmp_path, version, mo
     assert term["message"] == "t_end = 0.5 s reached: the simulation ends", term
     assert not (out / "error.txt").exists()
     assert len(rows) == 6 and abs(rows[-1]["time"] - 0.5) <= 1e-12, [r["time"] for r in rows]
+    assert max(abs(r["m.x"] - r["time"]) for r in rows) <= 1e-12
+
+
+@pytest.mark.parametrize("version", ["2", "3"])
+@pytest.mark.parametrize("mode", ["me-in-cs", "me"])
+def test_terminate_request_from_a_completed_integrator_step(stoppers, tmp_path, version, mode):
+    """end_in_step = 1: no time event; the first completedIntegratorStep at t >= t_end = 0.5 s
+    asks to end.  The run ends at that step's end, at most one solver step late (max_step
+    0.01 s with --model-exchange; a communication step, 0.1 s, inside co-simulation), and
+    the last row is at that time (written although no output time), x = t there."""
+    toml = scenario(tmp_path / "s", stoppers[version], mode, 0.5, params='"m.end_in_step" = 1.0\n')
+    code, summary, rows, out = run(toml, mode)
+    assert code == 0 and summary["status"] == "terminated", summary
+    term = summary["terminated"]
+    assert "CompletedIntegratorStep" in term["how"], term
+    late = MAX_STEP if mode == "me" else 0.1
+    assert 0.5 - 1e-12 <= term["time"] <= 0.5 + late + 1e-12, term
+    assert abs(rows[-1]["time"] - term["time"]) <= 1e-12
     assert max(abs(r["m.x"] - r["time"]) for r in rows) <= 1e-12
 
 

@@ -385,9 +385,9 @@ class ModelExchange(MeEngine):
                 inst.close()
 
     def _row(self, t, X):
-        """The recorded values at (t, X); X None: as the FMUs have them (Event Mode: no
-        states may be set)."""
-        ys = self._exchange(t, X)
+        """The recorded values at (t, X); X None: the outputs as the FMUs have them, nothing
+        set (after a request to end the simulation)."""
+        ys = self._exchange(t, X) if X is not None else [inst.get_outputs(t) for inst in self._insts]
         row = [t]
         for i, k, kind in self._rec:
             row.append(ys[i][k] if kind == "y" else self._insts[i].u[k])
@@ -450,8 +450,11 @@ class ModelExchange(MeEngine):
             except Terminated as exc:   # an FMU ended the run: not a failure
                 terminated, t = exc, exc.time
                 if k_out <= n_out and t > out_times[k_out - 1]:   # the row at its time
-                    writer.row(self._row(t, None))
-                    rows += 1
+                    try:
+                        writer.row(self._row(t, None))
+                        rows += 1
+                    except MasterError as exc2:   # the FMU refused even that: say so
+                        error, terminated = exc2, None
             except MasterError as exc:
                 error = exc
                 t = self.t_reached if self.t_reached is not None else t
