@@ -2,7 +2,7 @@
 
 One module a concern:
 
-* ``errors``          MasterError, the one error type
+* ``errors``          MasterError, the one error type (Terminated: an FMU ended the run)
 * ``model_info``      what a master knows of a model (variables, dependencies) from its
                       modelDescription.xml or an interface table
 * ``wiring``          the wiring check of a system against its models, the feedthrough order
@@ -12,16 +12,18 @@ One module a concern:
 * ``isolation``       an FMU in a worker process of its own (``worker`` is that process)
 * ``system``          loading a system file with its parameter sets
 * ``experiment``      experiments, results, progress
-* ``cosim``           the co-simulation master (Gauss-Seidel / Jacobi, fixed or adaptive step)
-* ``model_exchange``  the coupled model-exchange master (one scipy solver, events)
+* ``cosim``           the co-simulation master (Gauss-Seidel / Jacobi, fixed or adaptive step;
+                      ``adaptive``: the adaptive step)
+* ``model_exchange``  the coupled model-exchange master (one scipy solver, events;
+                      ``me_instance``: one ME FMU's calls, by the FMI state machine)
 * ``monolithic``      the monolithic solution of the in-process cores (the reference)
 
 The names below are the public API; import them from ``fltrack.master``.
 """
 from .cosim import CoSimulation, run_system
-from .errors import MasterError
+from .errors import MasterError, Terminated
 from .experiment import ALGORITHMS, METHODS, Experiment, MeExperiment, Result
 from .model_exchange import ModelExchange, run_model_exchange
 
 __all__ = ["ALGORITHMS", "METHODS", "CoSimulation", "Experiment", "MasterError", "MeExperiment",
-           "ModelExchange", "Result", "run_model_exchange", "run_system"]
+           "ModelExchange", "Result", "Terminated", "run_model_exchange", "run_system"]

@@ -30,6 +30,14 @@ options, bad experiment) raises :class:`MasterError` naming the file, line, comp
 variable.  An FMU error while running, or an algebraic loop that does not converge, stops
 the run: the error names the component, the FMI function or the variable, the time and the
 FMU's own log messages, and the results recorded so far are written.
+
+An FMU that asks to end the simulation (:class:`fltrack.master.errors.Terminated`: FMI 2
+fmi2DoStep returns fmi2Discard with fmi2GetBooleanStatus(fmi2Terminated) true, FMI 3
+fmi3DoStep's terminateSimulation, a Model Exchange FMU's event update) ends the run
+normally: if it completed the step, the other components finish it, the row at its end is
+written (an output time or not) and the run ends there; a request before the step's end (or
+with the adaptive step) ends it at the last row written.  Result.terminated says so; the
+Result has no error.
 """
 import dataclasses
 import math
@@ -37,7 +45,8 @@ import time as _time
 from collections.abc import Callable, Iterable
 from pathlib import Path
 
-from .errors import MasterError, suggest
+from .adaptive import adaptive_loop
+from .errors import MasterError, Terminated, suggest
 from .exchange import ExchangePlan, LoopOptions, convert, gather, runs
 from .experiment import ALGORITHMS, Experiment, Progress, Result
 from .fmi_log import FmiLogger
@@ -230,7 +239,7 @@ class CoSimulation:
         rows = 0
         t = experiment.start
         last_written = None
-        error = None
+        error = terminated = None
         self._rows, self._last_written, self._steps_done = 0, None, 0
         self._stats = None
         wall0 = _time.perf_counter()
@@ -242,6 +251,10 @@ class CoSimulation:
                 wall0 = _time.perf_counter()
                 t, rows, last_written = self._simulate(experiment, algorithm, n_steps, every,
                                                        writer, rec_pos, progress)
+            except Terminated as exc:   # an FMU ended the run: not a failure
+                terminated = exc
+                rows = self._rows
+                last_written = self._last_written
             except MasterError as exc:
                 error = exc
                 rows = self._rows
@@ -258,8 +271,8 @@ class CoSimulation:
                                         **self._plan.stats.as_dict()}
         if self.feedthrough_report:
             stats["feedthrough"] = {"used": self.feedthrough, "measured": self.feedthrough_report}
-        return Result(csv_path, columns, rows, last_written, error is None, wall, self.load_time,
-                      self._steps_done, error, stats or None)
+        return Result(csv_path, columns, rows, last_written, error is None and terminated is None,
+                      wall, self.load_time, self._steps_done, error, stats or None, terminated)
 
     def _simulate(self, ex, algorithm, n_steps, every, writer, rec_pos, progress):
         cp = self.coupling
@@ -298,7 +311,11 @@ class CoSimulation:
         clock = [t0]
 
         def read(i):
-            st["outs"][i] = st["inst"][i].get_outputs(clock[0])
+            try:
+                st["outs"][i] = st["inst"][i].get_outputs(clock[0])
+            except Terminated as exc:   # the answer of a posted do_step (isolation)
+                end_at(i, exc, clock[0])
+                st["outs"][i] = st["inst"][i].get_outputs(clock[0])
             return st["outs"][i]
 
         def exchange(t):
@@ -365,8 +382,32 @@ class CoSimulation:
                 if plan.loops:
                     ins[i][:] = values
                 c.set_inputs(values, t)
-            c.do_step(t, h)
-            outs[i] = c.get_outputs(t + h)
+            stepped(i, t, h)
+            try:
+                outs[i] = inst[i].get_outputs(t + h)
+            except Terminated as exc:   # the answer of a posted do_step (isolation)
+                end_at(i, exc, t + h)
+                outs[i] = inst[i].get_outputs(t + h)
+
+        ended = []   # the Terminated of an FMU that completed the step and asked to end
+
+        def stepped(i, t, h):
+            """do_step of component i; a request to end the simulation at the step's end is
+            kept (the others finish the step, the row at t + h is written, then the run ends:
+            see the loop below); one before the step's end ends the run now."""
+            try:
+                inst[i].do_step(t, h)
+            except Terminated as exc:
+                end_at(i, exc, t + h)
+
+        def end_at(i, exc, t_end):
+            """Component i asked to end the simulation (exc) in the step to t_end."""
+            if ex.adaptive or (exc.time is not None
+                               and exc.time < t_end - 1e-9 * max(1.0, abs(t_end))):
+                raise exc
+            exc.time = t_end
+            ended.append(exc)
+            inst[i] = _Ended(inst[i])   # its inputs are not set again
 
         def advance(t, h):
             """One communication step of every component, from t to t + h."""
@@ -383,12 +424,12 @@ class CoSimulation:
                         plan.solve_loop(loop, ins, read,
                                         lambda i: inst[i].set_inputs(ins[i], t + h), outs, t + h)
             else:
-                for c in inst:
-                    c.do_step(t, h)
+                for i in range(ncomp):
+                    stepped(i, t, h)
                 exchange(t + h)
 
         if ex.adaptive:
-            return self._adaptive_loop(ex, inst, outs, advance, exchange, write, progress)
+            return adaptive_loop(self, ex, inst, outs, advance, exchange, write, progress)
         logger = self.logger
         errors0 = logger.errors
         report = Progress(progress, ex.stop)
@@ -399,9 +440,11 @@ class CoSimulation:
             self._steps_done = k
             if logger.errors != errors0:
                 self._check_log("stepping", t)
-            if k % every == 0 or k == n_steps:  # the stop time always gets its row
+            if k % every == 0 or k == n_steps or ended:  # the stop time always gets its row
                 write(t)
                 report(t)
+            if ended:
+                raise ended[0]
             check_interrupt(t)
         report.done(t)
         return t, self._rows, self._last_written
@@ -448,90 +491,6 @@ class CoSimulation:
         exchange(t0)
         return found
 
-    def _adaptive_loop(self, ex, inst, outs, advance, exchange, write, progress):
-        """Step doubling with rollback through FMU states.  From the saved state at t, one
-        step of H and two of H/2 are compared on every connected output; the local error of
-        the zero-order-hold coupling is O(H^2), so the two-half-steps result is kept when
-        max |y_2 - y_1| / (tol + tol |y_2|) <= 1 and the next H is scaled by
-        0.9 (1/err)^(1/2) (at most 2x, at least 0.2x).  A rejected or failed trial (an FMU
-        error, e.g. a diverging flip) restores the state and halves; below step_min the
-        error stands."""
-        cp = self.coupling
-        order = cp.order
-        checked = []  # per component: positions of its connected outputs in its fetch list
-        for n in order:
-            used = {l.src_var for links in cp.links.values() for l in links if l.src == n}
-            checked.append([k for k, v in enumerate(cp.fetch[n]) if v in used])
-        tol = ex.tolerance
-        hmax = ex.step_max if ex.step_max is not None else ex.output_interval
-        oi = ex.output_interval
-        t, H = ex.start, ex.step
-        n_out = 1
-        stats = {"accepted": 0, "rejected": 0, "failed": 0, "h_min_used": math.inf,
-                 "h_max_used": 0.0, "steps": []}
-        self._stats = stats
-        logger = self.logger
-        report = Progress(progress, ex.stop)
-
-        def snapshot():
-            return [[outs[i][k] for k in checked[i]] for i in range(len(inst))]
-
-        while t < ex.stop - 1e-12 * max(1.0, abs(ex.stop)):
-            t_out = ex.start + n_out * oi
-            h = min(H, t_out - t)
-            states = [c.save_state() for c in inst]
-            mark = logger.mark()
-            try:
-                try:
-                    advance(t, h)
-                    logger.check_since(mark)
-                    y1 = snapshot()
-                    for c, st in zip(inst, states):
-                        c.restore_state(st)
-                    exchange(t)
-                    advance(t, 0.5 * h)
-                    advance(t + 0.5 * h, 0.5 * h)
-                    logger.check_since(mark)
-                    y2 = snapshot()
-                    err = 0.0
-                    for a, b in zip(y1, y2):
-                        for u, v in zip(a, b):
-                            e = abs(v - u) / (tol + tol * abs(v))
-                            if e > err:
-                                err = e
-                    failed = False
-                except MasterError:
-                    if h <= ex.step_min * (1 + 1e-9):
-                        raise
-                    failed, err = True, math.inf
-                if err <= 1.0 or (h <= ex.step_min * (1 + 1e-9) and not failed):
-                    t = t_out if abs(t + h - t_out) <= 1e-12 * max(1.0, abs(t_out)) else t + h
-                    stats["accepted"] += 1
-                    stats["h_min_used"] = min(stats["h_min_used"], h)
-                    stats["h_max_used"] = max(stats["h_max_used"], h)
-                    stats["steps"].append((t, h))
-                    self._steps_done += 1
-                    if t == t_out:
-                        write(t)
-                        n_out += 1
-                    grow = 2.0 if err == 0.0 else min(2.0, max(0.2, 0.9 / math.sqrt(err)))
-                    if h == H or grow < 1.0:
-                        H = min(hmax, max(ex.step_min, h * grow))
-                else:
-                    stats["failed" if failed else "rejected"] += 1
-                    logger.rollback(mark)
-                    for c, st in zip(inst, states):
-                        c.restore_state(st)
-                    exchange(t)
-                    H = max(ex.step_min, h * (0.5 if failed else max(0.2, 0.9 / math.sqrt(err))))
-            finally:
-                for c, st in zip(inst, states):
-                    c.free_state(st)
-            report(t)
-            check_interrupt(t)
-        report.done(t)
-        return t, self._rows, self._last_written
-
     def _check_log(self, phase, t):
         for name, inst in self.instances.items():
             errs = self.logger.messages(name, "error")
@@ -566,6 +525,24 @@ class CoSimulation:
         remove_unpacked(getattr(self, "_unzipped", ()))
         self._unzipped = []
         self._loaded = False
+
+
+class _Ended:
+    """An instance that asked to end the simulation at the end of the current step: its
+    outputs are read, its inputs no longer set (FMI 2: fmi2SetReal is not allowed after a
+    discarded step)."""
+
+    def __init__(self, inst):
+        self._inst = inst
+
+    def set_inputs(self, values, t):
+        pass
+
+    def set_buffered_inputs(self, t):
+        pass
+
+    def __getattr__(self, name):
+        return getattr(self._inst, name)
 
 
 def run_system(system, experiment: Experiment, csv_path: str | Path,
