@@ -13,6 +13,7 @@ from operator import itemgetter
 from pathlib import Path
 
 from .. import blocks
+from . import typed_io
 from .errors import MasterError
 from .fmi_log import FMI_WARNING, STATUS
 from .model_info import model_info_from_fmu
@@ -147,6 +148,7 @@ class FmuInstance:
         self._get = partial(_raw_call(self._raw["fmi2GetReal"]), comp, self._out_vr,
                             ctypes.c_size_t(self._n_out), self._out_val)
         self._step = partial(_raw_call(self._raw["fmi2DoStep"]), comp)
+        typed_io.attach(self, self._raw, self.component, inputs, outputs, False)
 
     def set_inputs(self, values, t):
         if self._n_in:
@@ -276,7 +278,13 @@ class Fmu3Instance:
         self._start, self._stop = start, stop
 
     def set_parameters(self, params):
-        for var, p in params.items():
+        self._given = {var: p.value for var, p in params.items()}
+        scalars, arrays = typed_io.array_values(self.info, self._given)
+        for arr, values in arrays:
+            st, fname = typed_io.fmi3_set_array(self._raw, self.component, arr, values)
+            self._check(st, f"{fname}('{arr.name}')", variable=arr.name)
+        for var in scalars:
+            p = params[var]
             v = self.info.variables[var]
             st, fname = fmi3_set(self._raw, self.component, v, p.value)
             if st is None:
@@ -313,6 +321,8 @@ class Fmu3Instance:
         # noSetFMUStatePriorToCurrentPoint = false, then the four flags it returns
         self._step = partial(_raw_call(self._raw["fmi3DoStep"]), comp)
         self._step_flags = (ctypes.c_bool(False), *self._flag_refs)
+        typed_io.attach(self, self._raw, self.component, inputs, outputs, True,
+                        getattr(self, "_given", None))
 
     def set_inputs(self, values, t):
         if self._n_in:

@@ -57,6 +57,7 @@ from .jacobian import (JacobianStats, Partials, assemble, central_step, check_ja
                        forward_step)
 from .rows import Divergence, RowWriter
 from .system import model_infos, read_with_parameters, remove_unpacked, unpack
+from . import typed_io
 from .wiring import check_coupling, default_record
 
 
@@ -200,6 +201,38 @@ class MeInstance:
             self._get_z = lambda: f["fmi2GetEventIndicators"](c, self.zbuf, self.nz)
             self._names = ("fmi2SetReal", "fmi2GetReal", "fmi2SetContinuousStates",
                            "fmi2GetDerivatives", "fmi2SetTime", "fmi2GetEventIndicators")
+        self._typed = self._attach_typed(inputs, outputs)
+
+    def _attach_typed(self, inputs, outputs):
+        """Typed reads and writes (typed_io) where the read outputs or the connected inputs
+        are not all scalar Real: get_outputs then returns the typed values (self.y holds
+        them as doubles for the exchange).  True if either applies."""
+        def check(st, fname, t):
+            self.check(st, fname, t)
+        typed = False
+        if not typed_io.is_plain(self.info, outputs, self.v3):
+            reader = typed_io.Reader(self.f, self.c, self.info, outputs, self.v3, check)
+            y, last = self.y, [[]]
+
+            def get_out():
+                last[0] = reader.read(self.t)
+                for k, x in enumerate(last[0]):
+                    y[k] = x
+                return 0
+            self._get_out = get_out
+            self._typed_values = last
+            typed = True
+        if not typed_io.is_plain(self.info, inputs, self.v3):
+            writer = typed_io.Writer(self.f, self.c, self.info, inputs, self.v3, check,
+                                     getattr(self, "_given", None))
+            u, n = self.u, self.n_in
+
+            def set_in():
+                writer.write(u[:n], self.t)
+                return 0
+            self._set_in = set_in
+            typed = True
+        return typed
 
     def update_discrete(self):
         """One fmi3UpdateDiscreteStates / fmi2NewDiscreteStates call:
@@ -262,6 +295,8 @@ class MeInstance:
                 self.check(st, self._names[1], t)
         if self.logger.errors and self.logger.errors_of(self.name):
             self.check(0, self._names[1], t)
+        if self._typed and self.n_out and hasattr(self, "_typed_values"):
+            return self._typed_values[0]
         return self.y
 
     def derivatives(self, t):
@@ -291,7 +326,8 @@ class MeInstance:
     @property
     def provides_derivatives(self):
         """The model description says providesDirectionalDerivative(s) for ME."""
-        return bool(self.info.me_directional_derivatives) and len(self.info.derivative_vrs) == self.nx
+        return (bool(self.info.me_directional_derivatives) and not self._typed
+                and len(self.info.derivative_vrs) == self.nx)
 
     def partials(self, t, exact=True, inputs=True, stats=None, central=True):
         """This component's Partials at the time, states and inputs set (jacobian.py):

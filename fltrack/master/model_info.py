@@ -1,6 +1,7 @@
 """What the masters know of a model before loading it: its variables and which inputs each
 output depends on directly, read from an FMU's modelDescription.xml (FMI 2.0 or 3.0) or
 from one of fltrack's interface tables."""
+import dataclasses
 import os
 import re
 import zipfile
@@ -25,6 +26,28 @@ class ModelVar:
     unit_def: UnitDef | None = None
     #: the type as the FMU names it (FMI 3: Float64, Int32, ...; FMI 2 as type)
     fmi_type: str = ""
+    #: an element of an FMI 3 array: the array's name and shape and this element's position
+    #: in it (row-major, from 0); the element's name is array[i] or array[i,j] (from 1)
+    array: str = ""
+    shape: tuple = ()
+    index: int = -1
+
+
+@dataclass
+class ArrayVar:
+    """An FMI 3 array variable (<Dimension>): its elements are ModelVars named array[i, ...]
+    (elements, row-major) in ModelInfo.variables; the array itself is set and read whole."""
+    name: str
+    vr: int
+    causality: str
+    type: str
+    fmi_type: str
+    shape: tuple
+    elements: tuple
+    #: per element, its start value (None if the array declares none)
+    start: tuple
+    #: the structural parameters (Dimension valueReference) that fix the shape, by name
+    structural: tuple = ()
 
 
 @dataclass
@@ -54,6 +77,13 @@ class ModelInfo:
     #: Model Exchange: providesDirectionalDerivative (FMI 2) / providesDirectionalDerivatives
     #: (FMI 3) -- fmi2/fmi3GetDirectionalDerivative gives exact partial derivatives
     me_directional_derivatives: bool = False
+    #: FMI 3 arrays by name (their elements are in variables)
+    arrays: dict = field(default_factory=dict)
+    #: FMI 3: the Clock variables, and the structural parameters (Dimension valueReference)
+    clocks: tuple = ()
+    structural: frozenset = frozenset()
+    #: FMI 3: the FMU has a ScheduledExecution interface
+    can_se: bool = False
 
     def depends(self, output: str) -> set:
         deps = self.feedthrough.get(output)
@@ -142,18 +172,35 @@ def model_info_from_fmu(path: str | Path) -> ModelInfo:
     except Exception as exc:
         raise MasterError(f"FMU {path} cannot be read (corrupt or not an FMU): {exc}") from None
     units = unit_definitions(md)
-    variables = {}
+    variables, arrays = {}, {}
+    by_vr = {v.valueReference: v for v in md.modelVariables}
+    structural = set()
     for v in md.modelVariables:
-        if getattr(v, "dimensions", None):
-            continue  # FMI 3 arrays: not connectable here (the contracts use scalars)
-        variables[v.name] = ModelVar(v.name, v.valueReference, v.causality,
-                                     TYPE_NAMES.get(v.type, v.type),
-                                     v.unit or (v.declaredType.unit if v.declaredType else "") or "",
-                                     v.variability, v.start, variable_unit(units, v), v.type)
+        unit = v.unit or (v.declaredType.unit if v.declaredType else "") or ""
+        var = ModelVar(v.name, v.valueReference, v.causality, TYPE_NAMES.get(v.type, v.type),
+                       unit, v.variability, v.start, variable_unit(units, v), v.type)
+        if not getattr(v, "dimensions", None):
+            variables[v.name] = var
+            continue
+        sizes = [by_vr[d.valueReference] if d.start is None else None for d in v.dimensions]
+        by = tuple(d.name for d in sizes if d is not None)
+        structural.update(by)
+        shape = tuple(getattr(v, "shape", ()) or ())
+        names = element_names(v.name, shape)
+        starts = _array_start(v.start, len(names))
+        for k, n in enumerate(names):
+            variables.setdefault(n, dataclasses.replace(var, name=n, start=starts[k],
+                                                        array=v.name, shape=shape, index=k))
+        arrays[v.name] = ArrayVar(v.name, v.valueReference, v.causality, var.type, v.type,
+                                  shape, tuple(names), starts, by)
     feed = {}
     for u in md.outputs:
-        feed[u.variable.name] = (None if u.dependencies is None
-                                 else {d.name for d in u.dependencies if d.causality == "input"})
+        deps = (None if u.dependencies is None
+                else {e for d in u.dependencies if d.causality == "input"
+                      for e in (arrays[d.name].elements if d.name in arrays else (d.name,))})
+        for name in (arrays[u.variable.name].elements if u.variable.name in arrays
+                     else (u.variable.name,)):
+            feed[name] = deps
     outputs = [n for n, v in variables.items() if v.causality == "output"]
     undeclared = frozenset(n for n in outputs if feed.get(n) is None)
     cs, me = md.coSimulation, md.modelExchange
@@ -162,14 +209,54 @@ def model_info_from_fmu(path: str | Path) -> ModelInfo:
                            or getattr(main, "canGetAndSetFMUState", False)))
     ders = [d.variable for d in md.derivatives]
     states = [d.derivative for d in ders]
-    return ModelInfo(md.modelName, variables, feed, md.fmiVersion, md.guid,
+    clocks = tuple(v.name for v in md.modelVariables if v.type == "Clock")
+    info = ModelInfo(md.modelName, variables, feed, md.fmiVersion, md.guid,
                      cs.modelIdentifier if cs else "", cs is not None, me is not None,
                      me.modelIdentifier if me else "", len(md.derivatives),
                      int(md.numberOfEventIndicators or 0), state, undeclared,
-                     tuple(v.name if v is not None else "" for v in states),
+                     tuple(n for v in states for n in (
+                         ("",) if v is None else arrays[v.name].elements if v.name in arrays
+                         else (v.name,))),
                      tuple(v.valueReference if v is not None else -1 for v in states),
                      tuple(v.valueReference for v in ders),
-                     me is not None and _provides_directional_derivatives(path, md))
+                     me is not None and _provides_directional_derivatives(path, md), arrays,
+                     clocks, frozenset(structural),
+                     getattr(md, "scheduledExecution", None) is not None)
+    return info
+
+
+def unsupported(info: ModelInfo) -> str | None:
+    """Why the masters cannot run an FMU at all (None if they can): FMI 3 Scheduled
+    Execution without Co-Simulation or Model Exchange, or Clock variables (the masters
+    never activate a clock: no fmi3SetClock/fmi3GetClock, no clocked partitions)."""
+    if not (info.can_cs or info.can_me):
+        if info.can_se:
+            return ("has only the FMI 3 Scheduled Execution interface, which fltrack's masters "
+                    "do not run (they need Co-Simulation or Model Exchange)")
+        return "declares neither Co-Simulation nor Model Exchange"
+    if info.clocks:
+        shown = ", ".join(f"'{n}'" for n in info.clocks[:5])
+        more = f" and {len(info.clocks) - 5} more" if len(info.clocks) > 5 else ""
+        return (f"declares Clock variable(s) {shown}{more}, which fltrack's masters cannot "
+                "tick (no clock activation, no clocked partitions)")
+    return None
+
+
+def element_names(name, shape):
+    """The names of an array's elements, row-major (the FMI 3 order of their values):
+    u[1], u[2], ... and A[1,1], A[1,2], ..., A[2,1], ... (indices from 1)."""
+    import itertools
+    return [f"{name}[{','.join(str(i + 1) for i in idx)}]"
+            for idx in itertools.product(*(range(n) for n in shape))]
+
+
+def _array_start(start, n):
+    """An array's start attribute (values separated by white space) as one value per
+    element: one value stands for every element; None if none (or not n) are declared."""
+    values = str(start).split() if start is not None else []
+    if len(values) == 1:
+        values = values * n
+    return tuple(values) if len(values) == n else (None,) * n
 
 
 def _provides_directional_derivatives(path, md):

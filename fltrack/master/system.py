@@ -8,7 +8,7 @@ from pathlib import Path
 
 from ..ssp import SspError, SystemDef, component_parameters, read_system
 from .errors import MasterError
-from .model_info import ModelInfo, model_info_from_fmu
+from .model_info import ModelInfo, model_info_from_fmu, unsupported
 
 
 def read_with_parameters(system: str | Path | SystemDef, parameter_sets: Iterable[dict] = (),
@@ -65,6 +65,9 @@ def model_infos(system: SystemDef) -> dict[str, ModelInfo]:
         try:
             if comp.path not in read:   # many components of one FMU: read it once
                 read[comp.path] = model_info_from_fmu(comp.path)
+                why = unsupported(read[comp.path])
+                if why:
+                    raise MasterError(f"{comp.path} {why}")
             infos[comp.name] = read[comp.path]
         except MasterError as exc:
             raise MasterError(f"{comp.origin}: component '{comp.name}': {exc}",

@@ -25,6 +25,7 @@ from dataclasses import dataclass, field
 
 from .errors import MasterError, suggest
 from .model_info import ModelInfo
+from .typed_io import RECORDABLE
 from .units import Conversion, UnitError, conversion, describe, parse_si
 
 #: outputs recorded for every component that has them: vehicle, target and reference
@@ -97,11 +98,11 @@ def check_coupling(system, infos: dict[str, ModelInfo], parameters: dict,
     for comp in system.components:
         info = infos[comp.name]
         for con in comp.connectors:
-            v = info.variables.get(con.name)
+            v = info.variables.get(con.name) or info.arrays.get(con.name)
             where = f"{comp.origin}: component '{comp.name}' connector '{con.name}'"
             if v is None:
                 raise MasterError(f"{where}: the FMU has no variable '{con.name}'"
-                                  f"{suggest(con.name, info.variables)}",
+                                  f"{suggest(con.name, _names(info))}",
                                   component=comp.name, variable=con.name)
             if con.kind in ("input", "output", "parameter") and con.kind != v.causality:
                 raise MasterError(f"{where}: declared kind='{con.kind}' but the FMU variable has "
@@ -120,41 +121,28 @@ def check_coupling(system, infos: dict[str, ModelInfo], parameters: dict,
                 raise MasterError(f"{con.origin}: connection {con}: no component named '{elem}'"
                                   f"{suggest(elem, infos)}", component=elem)
             v = infos[elem].variables.get(var)
-            if v is None:
+            arr = infos[elem].arrays.get(var) if v is None else None
+            if v is None and arr is None:
                 raise MasterError(f"{con.origin}: connection {con}: component '{elem}' has no "
-                                  f"variable '{var}'{suggest(var, infos[elem].variables)}",
+                                  f"variable '{var}'{suggest(var, _names(infos[elem]))}",
                                   component=elem, variable=var)
-            ends.append((elem, var, v))
-        (a, av, a_var), (b, bv, b_var) = ends
-        # SSP: start/end do not imply the direction; the causalities do
-        if a_var.causality == "input" and b_var.causality == "output":
-            (a, av, a_var), (b, bv, b_var) = (b, bv, b_var), (a, av, a_var)
-        if a_var.causality != "output" or b_var.causality != "input":
-            raise MasterError(f"{con.origin}: connection {con}: a connection must join an output "
-                              f"to an input, but '{a}.{av}' is {a_var.causality!r} and '{b}.{bv}' "
-                              f"is {b_var.causality!r}", component=b, variable=bv)
-        if a_var.type != b_var.type:
-            raise MasterError(f"{con.origin}: connection {con}: type mismatch, '{a}.{av}' is "
-                              f"{a_var.type} but '{b}.{bv}' is {b_var.type}", component=b,
-                              variable=bv)
-        if a_var.type != "Real":
-            raise MasterError(f"{con.origin}: connection {con}: only Real connections are "
-                              f"supported, this one is {a_var.type}", component=b, variable=bv)
-        try:
-            conv, warning = conversion(a_var.unit_def, b_var.unit_def)
-        except UnitError:
-            raise MasterError(f"{con.origin}: connection {con}: unit mismatch, '{a}.{av}' is in "
-                              f"{describe(a_var.unit_def)} but '{b}.{bv}' in "
-                              f"{describe(b_var.unit_def)}: different dimensions",
-                              component=b, variable=bv) from None
-        if warning:
-            unchecked.setdefault((a, b, _why_unchecked(a_var.unit_def, b_var.unit_def)),
-                                 []).append(f"{a}.{av}")
-        if (b, bv) in driven:
-            raise MasterError(f"{con.origin}: connection {con}: input '{b}.{bv}' is already driven "
-                              f"by {driven[(b, bv)]}", component=b, variable=bv)
-        driven[(b, bv)] = f"'{a}.{av}' ({con.origin})"
-        links[b].append(Link(b, bv, a, av, con.origin, None if conv.identity else conv))
+            ends.append((elem, var, v, arr))
+        arrs = [e[3] for e in ends]
+        if any(a is not None for a in arrs):
+            # an FMI 3 array to an array of the same shape: element by element
+            (a, av, _, a_arr), (b, bv, _, b_arr) = ends
+            if a_arr is None or b_arr is None or a_arr.shape != b_arr.shape:
+                shape = lambda x: "a scalar" if x is None else f"an array of shape {x.shape}"
+                raise MasterError(f"{con.origin}: connection {con}: '{a}.{av}' is {shape(a_arr)} "
+                                  f"but '{b}.{bv}' is {shape(b_arr)}; whole arrays connect to "
+                                  "arrays of the same shape (or connect elements: name[1])",
+                                  component=b, variable=bv)
+            pairs = [((a, x, infos[a].variables[x]), (b, y, infos[b].variables[y]))
+                     for x, y in zip(a_arr.elements, b_arr.elements)]
+        else:
+            pairs = [tuple(e[:3] for e in ends)]
+        for ends in pairs:
+            _link(con, ends, links, driven, unchecked)
     for (a, b, why), names_ in unchecked.items():
         warnings.append(f"{len(names_)} connection(s) {a} -> {b}: {why}, so the units cannot be "
                         f"checked; values passed unchanged ({_shown(names_)})")
@@ -164,9 +152,20 @@ def check_coupling(system, infos: dict[str, ModelInfo], parameters: dict,
         for var, p in params.items():
             v = info.variables.get(var)
             where = f"{p.origin or system.path}: parameter '{comp}.{var}'"
+            if v is None and var in info.arrays:
+                arr = info.arrays[var]
+                raise MasterError(f"{where}: '{var}' is an array of shape {arr.shape}; give its "
+                                  f"elements ({_shown(list(arr.elements))})", component=comp,
+                                  variable=var)
             if v is None:
                 raise MasterError(f"{where}: component '{comp}' has no variable '{var}'"
-                                  f"{suggest(var, info.variables)}", component=comp, variable=var)
+                                  f"{suggest(var, _names(info))}", component=comp, variable=var)
+            if var in info.structural and not equals_start(v, p.value):
+                users = [a.name for a in info.arrays.values() if var in a.structural]
+                raise MasterError(f"{where}: '{var}' is a structural parameter (it fixes the "
+                                  f"dimensions of {_shown(users)}); the masters run it at its "
+                                  f"start value {v.start}, another value is not supported",
+                                  component=comp, variable=var)
             if v.causality not in ("parameter", "input") or v.variability == "constant":
                 raise MasterError(f"{where}: the variable has causality '{v.causality}' and cannot "
                                   "be given a value", component=comp, variable=var)
@@ -216,17 +215,21 @@ def check_coupling(system, infos: dict[str, ModelInfo], parameters: dict,
         if not dot or comp not in infos:
             raise MasterError(f"record: '{full}' names no component{suggest(comp, infos)}; use "
                               "component.variable", component=comp)
-        v = infos[comp].variables.get(var)
-        if v is None:
-            raise MasterError(f"record: component '{comp}' has no variable '{var}'"
-                              f"{suggest(var, infos[comp].variables)}", component=comp,
-                              variable=var)
-        if v.type != "Real":
-            raise MasterError(f"record: '{full}' is {v.type}; only Real variables are recorded",
-                              component=comp, variable=var)
-        if (comp, var) not in recorded:
-            recorded.add((comp, var))
-            rec.append((comp, var))
+        info = infos[comp]
+        arr = info.arrays.get(var) if var not in info.variables else None
+        for elem in (arr.elements if arr is not None else (var,)):
+            v = info.variables.get(elem)
+            if v is None:
+                raise MasterError(f"record: component '{comp}' has no variable '{var}'"
+                                  f"{suggest(var, _names(info))}", component=comp,
+                                  variable=var)
+            if v.type not in RECORDABLE:
+                raise MasterError(f"record: '{full}' is {v.fmi_type or v.type}; Real, Integer, "
+                                  "Enumeration and Boolean variables are recorded",
+                                  component=comp, variable=var)
+            if (comp, elem) not in recorded:
+                recorded.add((comp, elem))
+                rec.append((comp, elem))
     fetch = {n: [] for n in names}
     fetched = set()   # (component, variable): a set, as a component may feed many inputs
     for comp, var in [(l.src, l.src_var) for n in names for l in links[n]] + rec:
@@ -240,6 +243,46 @@ def check_coupling(system, infos: dict[str, ModelInfo], parameters: dict,
             notes.append(f"{comp}: {len(undeclared)} output(s) without declared dependencies "
                          "depend on every input (FMI rule)")
     return Coupling(order, links, fetch, rec, parameters, loops, warnings, notes)
+
+
+def _link(con, ends, links, driven, unchecked):
+    """Check one connection (of two scalar ends: (component, variable, ModelVar)) and add
+    its Link."""
+    (a, av, a_var), (b, bv, b_var) = ends
+    # SSP: start/end do not imply the direction; the causalities do
+    if a_var.causality == "input" and b_var.causality == "output":
+        (a, av, a_var), (b, bv, b_var) = (b, bv, b_var), (a, av, a_var)
+    if a_var.causality != "output" or b_var.causality != "input":
+        raise MasterError(f"{con.origin}: connection {con}: a connection must join an output "
+                          f"to an input, but '{a}.{av}' is {a_var.causality!r} and '{b}.{bv}' "
+                          f"is {b_var.causality!r}", component=b, variable=bv)
+    if a_var.type != b_var.type:
+        raise MasterError(f"{con.origin}: connection {con}: type mismatch, '{a}.{av}' is "
+                          f"{a_var.type} but '{b}.{bv}' is {b_var.type}", component=b,
+                          variable=bv)
+    if a_var.type != "Real":
+        raise MasterError(f"{con.origin}: connection {con}: only Real connections are "
+                          f"supported, this one is {a_var.type}", component=b, variable=bv)
+    try:
+        conv, warning = conversion(a_var.unit_def, b_var.unit_def)
+    except UnitError:
+        raise MasterError(f"{con.origin}: connection {con}: unit mismatch, '{a}.{av}' is in "
+                          f"{describe(a_var.unit_def)} but '{b}.{bv}' in "
+                          f"{describe(b_var.unit_def)}: different dimensions",
+                          component=b, variable=bv) from None
+    if warning:
+        unchecked.setdefault((a, b, _why_unchecked(a_var.unit_def, b_var.unit_def)),
+                             []).append(f"{a}.{av}")
+    if (b, bv) in driven:
+        raise MasterError(f"{con.origin}: connection {con}: input '{b}.{bv}' is already driven "
+                          f"by {driven[(b, bv)]}", component=b, variable=bv)
+    driven[(b, bv)] = f"'{a}.{av}' ({con.origin})"
+    links[b].append(Link(b, bv, a, av, con.origin, None if conv.identity else conv))
+
+
+def _names(info):
+    """The names a scenario may use of a model: its variables and its arrays."""
+    return {**info.variables, **info.arrays}
 
 
 def _shown(names):
@@ -297,14 +340,17 @@ def vehicle_commands() -> tuple:
 
 def default_record(system, infos: dict[str, ModelInfo], defaults: bool = True) -> list[str]:
     """The always-recorded positions (and, if defaults, the default diagnostics and every
-    vehicle's commands) of every component that has them, as "component.variable"."""
+    vehicle's commands) of every component that has them as Real outputs, as
+    "component.variable" (an output of such a name of another type is not recorded unless
+    the scenario asks for it: an automatic name never refuses a run)."""
     groups = ALWAYS_RECORDED + (DEFAULT_RECORDED + vehicle_commands() if defaults else ())
     out = []
     for comp in system.components:
         variables = infos[comp.name].variables
         for group in groups:
             out += [f"{comp.name}.{n}" for n, v in variables.items()
-                    if v.causality == "output" and (n == group or n.startswith(group + "["))]
+                    if v.causality == "output" and v.type == "Real"
+                    and (n == group or n.startswith(group + "["))]
     return out
 
 

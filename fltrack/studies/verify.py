@@ -33,7 +33,7 @@ from .convergence import (RICHARDSON_LEVELS, common_interval, contract_twin,  # 
                           richardson_reference, richardson_steps, study, vehicles)
 from ..master import MasterError, MeExperiment, ModelExchange
 from ..master.interrupts import Interrupted
-from ..master.model_info import model_info_from_fmu
+from ..master.model_info import model_info_from_fmu, unsupported
 from ..ssp import read_system
 from .results import Results
 
@@ -69,6 +69,9 @@ def me_variant(system, notes=None):
     system = read_system(system) if isinstance(system, (str, Path)) else deepcopy(system)
     for comp in system.components:
         info = model_info_from_fmu(comp.path)
+        why = unsupported(info)
+        if why:
+            raise MasterError(f"component '{comp.name}': {comp.path} {why}", component=comp.name)
         if info.can_me:
             continue
         alt = me_twin(comp.path)

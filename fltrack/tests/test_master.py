@@ -51,8 +51,19 @@ def test_record_errors(fmus):
     sc = load_scenario("case_i")
     with pytest.raises(MasterError, match="has no variable 'thrst'.*did you mean 'thrust'"):
         CoSimulation(sc.system, sc.parameter_sets(), ["controller.thrst"])
-    with pytest.raises(MasterError, match="only Real variables"):
-        CoSimulation(sc.system, sc.parameter_sets(), ["exosystem.reference"])
+    with pytest.raises(MasterError, match="has no variable 'referenc'.*did you mean 'reference'"):
+        CoSimulation(sc.system, sc.parameter_sets(), ["exosystem.referenc"])
+
+
+def test_an_integer_parameter_is_recorded_as_an_integer(fmus, tmp_path):
+    """exosystem.reference is an FMI 2 Integer (1 = circle in case_i): read with
+    fmi2GetInteger and written as the integer 1 (not 1.0), the Real columns unchanged."""
+    sc = load_scenario("case_i")
+    sim = CoSimulation(sc.system, sc.parameter_sets(), ["exosystem.reference"])
+    sim.run(Experiment(0.0, 0.1, 0.01, 0.05), tmp_path / "r.csv")
+    lines = (tmp_path / "r.csv").read_text().splitlines()
+    col = lines[0].split(",").index("exosystem.reference")
+    assert [line.split(",")[col] for line in lines[1:]] == ["1", "1", "1"]
 
 
 def test_progress_is_reported(fmus, tmp_path):
