@@ -114,7 +114,14 @@ class MeInstance:
 
     def set_values(self, values, when=None):
         """values: {variable: value} set by name (parameters, unconnected inputs), each by
-        the variable's own type (an integer literal for a Real is a float)."""
+        the variable's own type (an integer literal for a Real is a float); an FMI 3
+        array's elements with one call for the whole array (typed_io.array_values)."""
+        self._given = {**getattr(self, "_given", {}), **values}
+        if self.v3:
+            values, arrays = typed_io.array_values(self.info, values)
+            for arr, full in arrays:
+                st, fname = typed_io.fmi3_set_array(self.f, self.c, arr, full)
+                self.check(st, f"{fname}('{arr.name}')", when, arr.name)
         for var, value in values.items():
             v = self.info.variables[var]
             if self.v3:

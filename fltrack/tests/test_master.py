@@ -57,13 +57,18 @@ def test_record_errors(fmus):
 
 def test_an_integer_parameter_is_recorded_as_an_integer(fmus, tmp_path):
     """exosystem.reference is an FMI 2 Integer (1 = circle in case_i): read with
-    fmi2GetInteger and written as the integer 1 (not 1.0), the Real columns unchanged."""
+    fmi2GetInteger and written as the integer 1 (not 1.0); controller.use_coefficients an
+    FMI 2 Boolean (false), read with fmi2GetBoolean and written as 0."""
     sc = load_scenario("case_i")
-    sim = CoSimulation(sc.system, sc.parameter_sets(), ["exosystem.reference"])
+    sim = CoSimulation(sc.system, sc.parameter_sets(),
+                       ["exosystem.reference", "controller.use_coefficients"])
     sim.run(Experiment(0.0, 0.1, 0.01, 0.05), tmp_path / "r.csv")
     lines = (tmp_path / "r.csv").read_text().splitlines()
-    col = lines[0].split(",").index("exosystem.reference")
+    head = lines[0].split(",")
+    col, flag = head.index("exosystem.reference"), head.index("controller.use_coefficients")
     assert [line.split(",")[col] for line in lines[1:]] == ["1", "1", "1"]
+    # an FMI 2 Boolean (false in case_i) is written as 0
+    assert [line.split(",")[flag] for line in lines[1:]] == ["0", "0", "0"]
 
 
 def test_progress_is_reported(fmus, tmp_path):
