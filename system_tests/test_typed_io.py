@@ -172,3 +172,71 @@ def test_scheduled_execution_and_clocks_are_refused_by_name(tmp_path, interfaces
     system = SystemDef("clocked", [ComponentDef("c", str(fmu), fmu)], [])
     with pytest.raises(MasterError, match=words):
         (ModelExchange if master == "me" else CoSimulation)(system, [])
+
+
+SSD = """<?xml version="1.0" encoding="UTF-8"?>
+<ssd:SystemStructureDescription xmlns:ssd="http://ssp-standard.org/SSP1/SystemStructureDescription"
+    xmlns:ssc="http://ssp-standard.org/SSP1/SystemStructureCommon" version="1.0" name="typed">
+  <ssd:System name="typed">
+    <ssd:Elements>
+      <ssd:Component name="a" type="application/x-fmu-sharedlibrary" source="typed3.fmu"/>
+      <ssd:Component name="b" type="application/x-fmu-sharedlibrary" source="typed3.fmu"/>
+    </ssd:Elements>
+    <ssd:Connections>
+      <ssd:Connection startElement="a" startConnector="y" endElement="b" endConnector="u"/>
+    </ssd:Connections>
+  </ssd:System>
+</ssd:SystemStructureDescription>
+"""
+SSV = """<?xml version="1.0" encoding="UTF-8"?>
+<ssv:ParameterSet xmlns:ssv="http://ssp-standard.org/SSP1/SystemStructureParameterValues"
+    version="1.0" name="u">
+  <ssv:Parameters>
+    <ssv:Parameter name="a.u[1]"><ssv:Real value="1.0"/></ssv:Parameter>
+  </ssv:Parameters>
+</ssv:ParameterSet>
+"""
+
+
+def scenario(folder, fmu):
+    """A scenario of the pair (a.y -> b.u, whole arrays) with a.u[1] from an .ssv file,
+    a.u[2] from the TOML's [parameters], b.K[1,2] left to --set."""
+    import shutil
+    shutil.copyfile(fmu, folder / "typed3.fmu")
+    (folder / "typed.ssd").write_text(SSD)
+    (folder / "u.ssv").write_text(SSV)
+    toml = folder / "typed.toml"
+    toml.write_text('system = "typed.ssd"\nparameter_sets = ["u.ssv"]\n'
+                    '[experiment]\nstop = 1.0\nstep = 0.05\n'
+                    '[parameters]\n"a.u[2]" = 2.0\n'
+                    '[record]\nvariables = ["a.n", "a.odd", "b.y"]\n')
+    return toml
+
+
+def test_the_command_line_sets_array_elements_from_ssv_toml_and_set(typed3, tmp_path):
+    """fltrack run: a.u = (1 from the .ssv, 2 from the TOML), b.K[1,2] = 0 by --set, so
+    b.y = (5, 59) as in the API test; exit 0."""
+    from fltrack.cli import main
+    toml = scenario(tmp_path, typed3)
+    out = tmp_path / "out"
+    assert main(["run", str(toml), "--set", "b.K[1,2]=0", "--out", str(out), "--quiet",
+                 "--no-plots"]) == 0
+    header, *lines = table(out / "results.csv")
+    assert header == ["time", "a.y[1]", "a.y[2]", "b.y[1]", "b.y[2]", "a.n", "a.odd"]
+    assert lines[-1] == ["1.0", "5.0", "11.0", "5.0", "59.0", "4", "0"]
+
+
+@pytest.mark.parametrize("option, words", [
+    ("a.m=3", "'m' is a structural parameter"),
+    ("b.K[3,1]=1", r"component 'b' has no variable 'K\[3,1\]'"),
+])
+def test_the_command_line_refuses_bad_array_values_in_one_line(typed3, tmp_path, capsys,
+                                                                 option, words):
+    import re
+    from fltrack.cli import main
+    toml = scenario(tmp_path, typed3)
+    code = main(["run", str(toml), "--set", option, "--out", str(tmp_path / "out"), "--quiet",
+                 "--no-plots"])
+    err = capsys.readouterr().err.strip().splitlines()
+    assert code != 0 and len(err) == 1 and re.search(words, err[0]), err
+    assert "Traceback" not in err[0]

@@ -509,9 +509,11 @@ class CoreInstance:
             return self._getter(y)
         if self._only_outputs:
             return [y[i] for i in self._out_pos]
-        # inputs or parameters being recorded
-        return [y[i] if i is not None else float(self._params[n] if n in self._params
-                                                  else self._u[self._iface.inputs.index(n)])
+        # inputs or parameters being recorded, as the FMUs give them (typed_io: an Integer
+        # as an int, a Boolean as 0 / 1)
+        return [y[i] if i is not None else typed_io.as_recorded(
+                    self.info.variables[n].type, self._params[n] if n in self._params
+                    else self._u[self._iface.inputs.index(n)])
                 for i, n in zip(self._out_pos, self._out_names)]
 
     def do_step(self, t, h):

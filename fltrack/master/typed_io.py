@@ -34,6 +34,16 @@ _FMI3["Enumeration"] = ("fmi3GetInt64", "fmi3SetInt64", ctypes.c_int64)
 RECORDABLE = ("Real", "Integer", "Enumeration", "Boolean")
 
 
+def as_recorded(type_, value):
+    """A value of a variable of type_ (ModelVar.type) as a typed read gives it: a float for
+    Real, an int for Integer and Enumeration, 0 or 1 for Boolean."""
+    if type_ == "Boolean":
+        return int(bool(value))
+    if type_ in ("Integer", "Enumeration"):
+        return int(value)
+    return float(value)
+
+
 def _key(v, v3):
     return (v.fmi_type or "Float64") if v3 else v.type
 

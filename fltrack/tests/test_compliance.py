@@ -175,6 +175,20 @@ def test_master_rules_what_stops_a_run(tmp_path, xml, because):
     assert verdict(found) == "runs in fltrack's masters: no, because " + because
 
 
+def test_master_rules_clocks_stop_a_run(tmp_path):
+    """An FMI 3 Co-Simulation FMU with a Clock: the masters activate no clocks (the same
+    refusal as model_info.unsupported), named in the error."""
+    xml = ('<fmiModelDescription fmiVersion="3.0" modelName="m" instantiationToken="{g}">'
+           '<CoSimulation modelIdentifier="m"/><ModelVariables><Float64 name="time" '
+           'valueReference="0" causality="independent" variability="continuous"/>'
+           '<Clock name="tick" valueReference="1" causality="input" '
+           'intervalVariability="constant" intervalDecimal="0.1"/></ModelVariables>'
+           '<ModelStructure/></fmiModelDescription>')
+    found = master_findings(*_md(tmp_path, xml))
+    errors = [(f.message, f.stops_run) for f in found if f.severity == ERROR]
+    assert errors == [("Clock variable(s) tick: fltrack's masters cannot tick clocks", True)]
+
+
 def test_the_report_groups_findings_of_one_kind():
     found = ([Finding(WARNING, "audit", f"variable 'v{i}' (Real) has no unit", "no unit", f"v{i}")
               for i in range(7)]

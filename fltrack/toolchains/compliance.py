@@ -84,10 +84,11 @@ KINDS = {
                         "by the FMI rule each depends on every input; fltrack's masters treat "
                         "it so and iterate algebraic loops"),
     "not real": ("inputs and outputs are not Real",
-                 "fltrack's masters connect Real (Float64) variables only; these keep their "
-                 "start values"),
+                 "fltrack's masters record them but connect Real (Float32/Float64) variables "
+                 "only; an unconnected input keeps its start value or the value given"),
     "array": ("variables are arrays",
-              "fltrack's masters connect and set scalar variables only"),
+              "fltrack's masters connect, set and record them element by element (name[i], "
+              "row-major); structural parameters stay at their start values"),
 }
 
 
@@ -267,10 +268,11 @@ def master_findings(md, names=None):
       depends on every input (and state); the masters treat it so, so a loop through it is
       an algebraic loop that they iterate, and a scenario may declare the feedthrough that
       is not there;
-    * an input or output that is not Real (FMI 3: Float64; Float32, Int, Boolean, String,
-      Binary, Clock): only Real connections are supported, the variable keeps its start
-      value;
-    * an FMI 3 array variable: the masters skip them (not connectable, not settable);
+    * an input or output that is not Real (FMI 3: Float64; Int, Boolean, String, Binary):
+      only Real connections are supported (Integer, Enumeration and Boolean are recorded);
+    * an FMI 3 array variable: connected, set and recorded element by element
+      (``name[i]``, row-major), its structural parameters at their start values;
+    * (an error) an FMI 3 Clock variable: the masters activate no clocks;
     * ``canBeInstantiatedOnlyOncePerProcess="true"``: a formation needs several instances,
       and ``fltrack convergence`` / ``verify`` instantiate every FMU again for each run;
     * no ``canGetAndSetFMUstate``: the adaptive communication step rolls back rejected steps
@@ -310,19 +312,28 @@ def master_findings(md, names=None):
                                            "rule it depends on every input; fltrack's masters treat "
                                            "it so (algebraic loops are iterated)",
                                 "no dependencies", name))
+    clocks = [v.name for v in md.modelVariables if v.type == "Clock"]
+    if clocks:
+        out.append(_error("masters", f"Clock variable(s) {', '.join(clocks[:5])}"
+                                     f"{' ...' if len(clocks) > 5 else ''}: fltrack's masters "
+                                     "cannot tick clocks", stops_run=True))
     for v in md.modelVariables:
+        if v.type == "Clock":
+            continue
         if v.causality not in ("input", "output"):
             if getattr(v, "dimensions", None):
                 out.append(_warning("masters", f"variable '{v.name}' is an array: fltrack's masters "
-                                               "connect and set scalar variables only",
+                                               "set and record it element by element",
                                     "array", v.name))
             continue
         if getattr(v, "dimensions", None):
             out.append(_warning("masters", f"{v.causality} '{v.name}' is an array: fltrack's masters "
-                                           "connect scalar variables only", "array", v.name))
+                                           "connect and record it element by element",
+                                "array", v.name))
         elif v.type not in ("Real", "Float64"):
             out.append(_warning("masters", f"{v.causality} '{v.name}' is {v.type}: fltrack's "
-                                           "masters connect Real (Float64) variables only",
+                                           "masters record it but connect Real (Float64) "
+                                           "variables only",
                                 "not real", f"{v.name} ({v.type})"))
     if _flag(iface, "canBeInstantiatedOnlyOncePerProcess"):
         out.append(_warning("masters", f"{kind}: declares canBeInstantiatedOnlyOncePerProcess: "
