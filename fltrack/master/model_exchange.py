@@ -37,7 +37,6 @@ the exchange step's iteration (:class:`fltrack.master.exchange.LoopSolver`).  Ev
 error stops the run with the component, the function, the time and the FMU's log, and the
 results so far stay in the CSV.
 """
-import ctypes
 import math
 import time as _time
 from collections.abc import Iterable
@@ -46,407 +45,17 @@ from pathlib import Path
 
 import numpy as np
 
-from .errors import MasterError
+from .errors import MasterError, Terminated
 from .exchange import ExchangePlan, LoopOptions
 from .experiment import MeExperiment, Progress, Result
-from .fmi_log import FMI_ERROR, STATUS, FmiLogger
+from .fmi_log import FmiLogger
 from .interrupts import check as check_interrupt
 from .interrupts import deferred
-from .instances import fmi3_set, load_fmu
-from .jacobian import (JacobianStats, Partials, assemble, central_step, check_jacobian,
-                       forward_step)
+from .jacobian import JacobianStats, assemble, check_jacobian
+from .me_instance import MeInstance
 from .rows import Divergence, RowWriter
 from .system import model_infos, read_with_parameters, remove_unpacked, unpack
-from . import typed_io
 from .wiring import check_coupling, default_record
-
-
-class MeInstance:
-    """One ME instance through fmpy's raw FMI functions (FMI 2.0 or 3.0)."""
-
-    def __init__(self, name, path, info, unzipdir, logger):
-        self.name, self.path, self.info, self.logger = name, path, info, logger
-        self.v3 = info.fmi_version.startswith("3")
-        kw = dict(guid=info.guid, unzipDirectory=unzipdir, modelIdentifier=info.me_model_identifier,
-                  instanceName=name)
-        if self.v3:
-            from fmpy.fmi3 import FMU3Model
-            self.fmu = load_fmu(FMU3Model, **kw)
-        else:
-            from fmpy.fmi2 import FMU2Model
-            self.fmu = load_fmu(FMU2Model, **kw)
-        self.f = self.fmu._functions
-        self.c = None
-        self.t = None
-
-    # --------------------------------------------------------------- status checks
-    def check(self, status, fname, t=None, variable=None):
-        """Raise on an error status, or on an error the FMU logged (during fname or the
-        calls before it: pythonfmu3's ME calls log errors but return OK)."""
-        if status >= FMI_ERROR or self.logger.errors_of(self.name):
-            when = f" at t = {t:.6g} s" if t is not None else ""
-            what = (f"{fname} returned {STATUS[status] if 0 <= status < 6 else status}"
-                    if status >= FMI_ERROR else f"reported an error (by {fname})")
-            raise MasterError(f"component '{self.name}' ({Path(self.path).name}): {what}{when}",
-                              component=self.name, variable=variable, time=t,
-                              log=self.logger.messages(self.name))
-
-    # --------------------------------------------------------------- set up
-    def instantiate(self):
-        uri_dir = Path(self.fmu.unzipDirectory, "resources")
-        if self.v3:
-            self._log3 = self.logger.fmi3_callback(self.name)
-            from fmpy.fmi3 import fmi3InstanceEnvironment
-            self.c = self.f["fmi3InstantiateModelExchange"](
-                self.name.encode(), self.info.guid.encode(), (str(uri_dir) + "/").encode(),
-                False, True, fmi3InstanceEnvironment(), self._log3.callback)
-        else:
-            from fmpy.fmi2 import fmi2ModelExchange
-            self.logger.ensure()
-            self.c = self.f["fmi2Instantiate"](self.name.encode(), fmi2ModelExchange,
-                                               self.info.guid.encode(), uri_dir.as_uri().encode(),
-                                               ctypes.byref(self.logger.callbacks), 0, 1)
-        if not self.c:
-            raise MasterError(f"component '{self.name}': instantiating {self.path} for model "
-                              "exchange failed", component=self.name,
-                              log=self.logger.messages(self.name))
-        self.fmu.component = self.c
-
-    def set_values(self, values, when=None):
-        """values: {variable: value} set by name (parameters, unconnected inputs), each by
-        the variable's own type (an integer literal for a Real is a float); an FMI 3
-        array's elements with one call for the whole array (typed_io.array_values)."""
-        self._given = {**getattr(self, "_given", {}), **values}
-        if self.v3:
-            values, arrays = typed_io.array_values(self.info, values)
-            for arr, full in arrays:
-                st, fname = typed_io.fmi3_set_array(self.f, self.c, arr, full)
-                self.check(st, f"{fname}('{arr.name}')", when, arr.name)
-        for var, value in values.items():
-            v = self.info.variables[var]
-            if self.v3:
-                st, fname = fmi3_set(self.f, self.c, v, value)
-                if st is None:
-                    raise MasterError(f"'{self.name}.{var}': {fname} is not supported",
-                                      component=self.name, variable=var)
-                self.check(st, f"{fname}('{var}')", when, var)
-                continue
-            vr = (ctypes.c_uint32 * 1)(v.vr)
-            if v.type == "Real":
-                fname, args = "fmi2SetReal", (vr, 1, (ctypes.c_double * 1)(float(value)))
-            elif v.type in ("Integer", "Enumeration"):
-                fname, args = "fmi2SetInteger", (vr, 1, (ctypes.c_int32 * 1)(int(value)))
-            elif v.type == "Boolean":
-                fname, args = "fmi2SetBoolean", (vr, 1, (ctypes.c_int * 1)(bool(value)))
-            else:
-                raise MasterError(f"'{self.name}.{var}': type {v.type} is not supported",
-                                  component=self.name, variable=var)
-            self.check(self.f[fname](self.c, *args), f"{fname}('{var}')", when, var)
-
-    def enter_init(self, start, stop, rtol):
-        if self.v3:
-            st = self.f["fmi3EnterInitializationMode"](self.c, True, rtol, start, True, stop)
-            self.check(st, "fmi3EnterInitializationMode", start)
-            # allowed in initialization mode, and needed: pythonfmu3 0.3.4 drops startTime
-            self.check(self.f["fmi3SetTime"](self.c, start), "fmi3SetTime", start)
-        else:
-            self.check(self.f["fmi2SetupExperiment"](self.c, 1, rtol, start, 1, stop),
-                       "fmi2SetupExperiment", start)
-            self.check(self.f["fmi2EnterInitializationMode"](self.c),
-                       "fmi2EnterInitializationMode", start)
-        self.t = start
-
-    def exit_init(self):
-        fname = "fmi3ExitInitializationMode" if self.v3 else "fmi2ExitInitializationMode"
-        self.check(self.f[fname](self.c), fname, self.t)
-
-    def configure(self, inputs, outputs):
-        """Value references of the connected inputs and the read outputs, once."""
-        v = self.info.variables
-        self.n_in, self.n_out = len(inputs), len(outputs)
-        self.vr_in = (ctypes.c_uint32 * max(1, self.n_in))(*[v[n].vr for n in inputs])
-        self.vr_out = (ctypes.c_uint32 * max(1, self.n_out))(*[v[n].vr for n in outputs])
-        self.u = (ctypes.c_double * max(1, self.n_in))()
-        self.y = (ctypes.c_double * max(1, self.n_out))()
-        if self.v3:
-            n = ctypes.c_size_t()
-            self.check(self.f["fmi3GetNumberOfContinuousStates"](self.c, ctypes.byref(n)),
-                       "fmi3GetNumberOfContinuousStates")
-            self.nx = n.value
-            self.check(self.f["fmi3GetNumberOfEventIndicators"](self.c, ctypes.byref(n)),
-                       "fmi3GetNumberOfEventIndicators")
-            self.nz = n.value
-        else:
-            self.nx, self.nz = self.info.n_states, self.info.n_event_indicators
-        self._dd = None             # the directional-derivative buffers, made on first use
-        self.zbuf = (ctypes.c_double * max(1, self.nz))()
-        self.zview = np.frombuffer(self.zbuf, dtype=np.float64)[:self.nz]
-        self.xbuf = (ctypes.c_double * max(1, self.nx))()
-        self.dxbuf = (ctypes.c_double * max(1, self.nx))()
-        self.xview = np.frombuffer(self.xbuf, dtype=np.float64)[:self.nx]
-        self.dxview = np.frombuffer(self.dxbuf, dtype=np.float64)[:self.nx]
-        if self.v3:
-            f = self.f
-            c = self.c
-            self._set_in = lambda: f["fmi3SetFloat64"](c, self.vr_in, self.n_in, self.u, self.n_in)
-            self._get_out = lambda: f["fmi3GetFloat64"](c, self.vr_out, self.n_out, self.y, self.n_out)
-            self._set_x = lambda: f["fmi3SetContinuousStates"](c, self.xbuf, self.nx)
-            self._get_dx = lambda: f["fmi3GetContinuousStateDerivatives"](c, self.dxbuf, self.nx)
-            self._set_t = lambda t: f["fmi3SetTime"](c, t)
-            self._get_z = lambda: f["fmi3GetEventIndicators"](c, self.zbuf, self.nz)
-            self._names = ("fmi3SetFloat64", "fmi3GetFloat64", "fmi3SetContinuousStates",
-                           "fmi3GetContinuousStateDerivatives", "fmi3SetTime",
-                           "fmi3GetEventIndicators")
-        else:
-            f = self.f
-            c = self.c
-            self._set_in = lambda: f["fmi2SetReal"](c, self.vr_in, self.n_in, self.u)
-            self._get_out = lambda: f["fmi2GetReal"](c, self.vr_out, self.n_out, self.y)
-            self._set_x = lambda: f["fmi2SetContinuousStates"](c, self.xbuf, self.nx)
-            self._get_dx = lambda: f["fmi2GetDerivatives"](c, self.dxbuf, self.nx)
-            self._set_t = lambda t: f["fmi2SetTime"](c, t)
-            self._get_z = lambda: f["fmi2GetEventIndicators"](c, self.zbuf, self.nz)
-            self._names = ("fmi2SetReal", "fmi2GetReal", "fmi2SetContinuousStates",
-                           "fmi2GetDerivatives", "fmi2SetTime", "fmi2GetEventIndicators")
-        self._typed = self._attach_typed(inputs, outputs)
-
-    def _attach_typed(self, inputs, outputs):
-        """Typed reads and writes (typed_io) where the read outputs or the connected inputs
-        are not all scalar Real: get_outputs then returns the typed values (self.y holds
-        them as doubles for the exchange).  True if either applies."""
-        def check(st, fname, t):
-            self.check(st, fname, t)
-        typed = False
-        if not typed_io.is_plain(self.info, outputs, self.v3):
-            reader = typed_io.Reader(self.f, self.c, self.info, outputs, self.v3, check)
-            y, last = self.y, [[]]
-
-            def get_out():
-                last[0] = reader.read(self.t)
-                for k, x in enumerate(last[0]):
-                    y[k] = x
-                return 0
-            self._get_out = get_out
-            self._typed_values = last
-            typed = True
-        if not typed_io.is_plain(self.info, inputs, self.v3):
-            writer = typed_io.Writer(self.f, self.c, self.info, inputs, self.v3, check,
-                                     getattr(self, "_given", None))
-            u, n = self.u, self.n_in
-
-            def set_in():
-                writer.write(u[:n], self.t)
-                return 0
-            self._set_in = set_in
-            typed = True
-        return typed
-
-    def update_discrete(self):
-        """One fmi3UpdateDiscreteStates / fmi2NewDiscreteStates call:
-        (another update needed, terminate, next time event or None)."""
-        if self.v3:
-            flags = [ctypes.c_bool() for _ in range(5)]
-            nxt = ctypes.c_double()
-            st = self.f["fmi3UpdateDiscreteStates"](self.c, *[ctypes.byref(b) for b in flags],
-                                                    ctypes.byref(nxt))
-            self.check(st, "fmi3UpdateDiscreteStates", self.t)
-            need, term, _, _, defined = (b.value for b in flags)
-            t_next = nxt.value
-        else:
-            from fmpy.fmi2 import fmi2EventInfo
-            info = fmi2EventInfo()
-            st = self.f["fmi2NewDiscreteStates"](self.c, ctypes.byref(info))
-            self.check(st, "fmi2NewDiscreteStates", self.t)
-            need, term = info.newDiscreteStatesNeeded, info.terminateSimulation
-            defined, t_next = info.nextEventTimeDefined, info.nextEventTime
-        if term and self.logger.errors_of(self.name):  # pythonfmu3 ME: how an error surfaces
-            self.check(0, "fmi3UpdateDiscreteStates" if self.v3 else "fmi2NewDiscreteStates",
-                       self.t)
-        return bool(need), bool(term), (float(t_next) if defined else None)
-
-    def enter_continuous(self):
-        fname = "fmi3EnterContinuousTimeMode" if self.v3 else "fmi2EnterContinuousTimeMode"
-        self.check(self.f[fname](self.c), fname, self.t)
-
-    def enter_event(self):
-        fname = "fmi3EnterEventMode" if self.v3 else "fmi2EnterEventMode"
-        self.check(self.f[fname](self.c), fname, self.t)
-
-    def states(self):
-        fname = "fmi3GetContinuousStates" if self.v3 else "fmi2GetContinuousStates"
-        self.check(self.f[fname](self.c, self.xbuf, self.nx), fname, self.t)
-        return self.xview.copy()
-
-    # --------------------------------------------------------------- evaluation
-    def set_time_states(self, t, x):
-        self.t = t
-        st = self._set_t(t)
-        if st:
-            self.check(st, self._names[4], t)
-        if self.nx:
-            self.xview[:] = x
-            st = self._set_x()
-            if st:
-                self.check(st, self._names[2], t)
-
-    def set_inputs(self, t):
-        if self.n_in:
-            st = self._set_in()
-            if st:
-                self.check(st, self._names[0], t)
-
-    def get_outputs(self, t):
-        if self.n_out:
-            st = self._get_out()
-            if st:
-                self.check(st, self._names[1], t)
-        if self.logger.errors and self.logger.errors_of(self.name):
-            self.check(0, self._names[1], t)
-        if self._typed and self.n_out and hasattr(self, "_typed_values"):
-            return self._typed_values[0]
-        return self.y
-
-    def derivatives(self, t):
-        if not self.nx:
-            return self.dxview
-        st = self._get_dx()
-        if st:
-            self.check(st, self._names[3], t)
-        return self.dxview
-
-    def indicators(self, t):
-        """The event indicators z at the time and states set (continuous-time mode)."""
-        st = self._get_z()
-        if st:
-            self.check(st, self._names[5], t)
-        if self.logger.errors and self.logger.errors_of(self.name):
-            self.check(0, self._names[5], t)
-        return self.zview
-
-    def non_finite(self, t):
-        """Non-finite derivatives: pythonfmu3's ME calls cannot return an error status, so
-        an error is logged and the derivatives come back NaN."""
-        self.check(FMI_ERROR if not self.logger.errors_of(self.name) else 0,
-                   f"{self._names[3]} (non-finite derivatives)", t)
-
-    # --------------------------------------------------------------- partial derivatives
-    @property
-    def provides_derivatives(self):
-        """The model description says providesDirectionalDerivative(s) for ME."""
-        return (bool(self.info.me_directional_derivatives) and not self._typed
-                and len(self.info.derivative_vrs) == self.nx)
-
-    def partials(self, t, exact=True, inputs=True, stats=None, central=True):
-        """This component's Partials at the time, states and inputs set (jacobian.py):
-        from fmi2/fmi3GetDirectionalDerivative if exact and the FMU provides them, else by
-        differences of this component alone (central, or forward with central=False: half
-        the evaluations, enough for a solver's Newton iteration; states and inputs restored
-        after).  inputs=False: no input columns (inputs held constant)."""
-        n_in = self.n_in if inputs else 0
-        if exact and self.provides_derivatives:
-            cols = self._directional(t, n_in)
-            if stats is not None:
-                stats.directional_calls += self.nx + n_in
-        else:
-            cols = self._differences(t, n_in, central)
-            if stats is not None:
-                stats.fd_evaluations += (2 if central else 1) * (self.nx + n_in) + (not central)
-        nx = self.nx
-        return Partials(cols[:nx, :nx], cols[:nx, nx:], cols[nx:, :nx], cols[nx:, nx:])
-
-    def _directional(self, t, n_in):
-        """[d(der, outputs)/d(states, inputs)] column by column: one call per known."""
-        if self._dd is None:
-            unknowns = list(self.info.derivative_vrs) + list(self.vr_out[:self.n_out])
-            knowns = list(self.info.state_vrs) + list(self.vr_in[:self.n_in])
-            if -1 in knowns:
-                raise MasterError(f"component '{self.name}': a state of the model description "
-                                  "has no variable (ModelStructure/Derivatives)",
-                                  component=self.name)
-            U = ctypes.c_uint32 * len(unknowns)
-            self._dd = (U(*unknowns), len(unknowns), knowns, (ctypes.c_uint32 * 1)(),
-                        (ctypes.c_double * 1)(1.0), (ctypes.c_double * max(1, len(unknowns)))())
-        unk, n_unk, knowns, known, seed, out = self._dd
-        fname = "fmi3GetDirectionalDerivative" if self.v3 else "fmi2GetDirectionalDerivative"
-        fn = self.f[fname]
-        cols = np.empty((n_unk, self.nx + n_in))
-        view = np.frombuffer(out, dtype=np.float64)[:n_unk]
-        for j in range(self.nx + n_in):
-            known[0] = knowns[j]
-            st = (fn(self.c, unk, n_unk, known, 1, seed, 1, out, n_unk) if self.v3
-                  else fn(self.c, unk, n_unk, known, 1, seed, out))
-            if st:
-                self.check(st, fname, t)
-            cols[:, j] = view
-        if self.logger.errors and self.logger.errors_of(self.name):
-            self.check(0, fname, t)
-        return cols
-
-    def _differences(self, t, n_in, central=True):
-        """The same columns by differences of this component's derivatives and outputs:
-        central (jacobian.central_step) or forward (jacobian.forward_step); its states and
-        inputs are restored after."""
-        x0 = self.xview.copy()
-        u0 = list(self.u[:self.n_in])
-        cols = np.empty((self.nx + self.n_out, self.nx + n_in))
-        step = central_step if central else forward_step
-
-        def value():
-            return np.concatenate([self.derivatives(t), np.asarray(self.get_outputs(t)[:self.n_out])])
-
-        try:
-            base = None if central else value()
-            for j in range(self.nx):
-                h = step(x0[j])
-                x = x0.copy()
-                x[j] = x0[j] + h
-                self.set_time_states(t, x)
-                plus = value()
-                if central:
-                    x[j] = x0[j] - h
-                    self.set_time_states(t, x)
-                    cols[:, j] = (plus - value()) / (2.0 * h)
-                else:
-                    cols[:, j] = (plus - base) / h
-            self.set_time_states(t, x0)
-            for k in range(n_in):
-                h = step(u0[k])
-                self.u[k] = u0[k] + h
-                self.set_inputs(t)
-                plus = value()
-                if central:
-                    self.u[k] = u0[k] - h
-                    self.set_inputs(t)
-                    cols[:, self.nx + k] = (plus - value()) / (2.0 * h)
-                else:
-                    cols[:, self.nx + k] = (plus - base) / h
-                self.u[k] = u0[k]
-        finally:
-            self.u[:self.n_in] = u0
-            if self.n_in:
-                self.set_inputs(t)
-            self.set_time_states(t, x0)
-        if not np.isfinite(cols).all():
-            raise MasterError(f"component '{self.name}': the finite-difference Jacobian is not "
-                              f"finite at t = {t:.6g} s", component=self.name, time=t)
-        return cols
-
-    def completed_step(self, t):
-        enter, term = (ctypes.c_bool(), ctypes.c_bool()) if self.v3 else (ctypes.c_int(), ctypes.c_int())
-        fname = "fmi3CompletedIntegratorStep" if self.v3 else "fmi2CompletedIntegratorStep"
-        st = self.f[fname](self.c, True, ctypes.byref(enter), ctypes.byref(term))
-        self.check(st, fname, t)
-        return bool(enter.value), bool(term.value)
-
-    def close(self):
-        if self.c:
-            fname = "fmi3Terminate" if self.v3 else "fmi2Terminate"
-            try:
-                self.f[fname](self.c)
-                self.f["fmi3FreeInstance" if self.v3 else "fmi2FreeInstance"](self.c)
-            except Exception:  # pragma: no cover - closing after an error
-                pass
-            self.c = None
 
 
 class MeEngine:
@@ -462,7 +71,7 @@ class MeEngine:
         self.njev = 0                # Jacobians the solvers asked for (theirs or ours)
         self.nlu = 0                 # LU decompositions the solvers made
         self.jac_stats = JacobianStats()
-        self.events = {"time": 0, "step": 0, "state": 0}
+        self.events = {"time": 0, "step": 0, "state": 0, "input": 0}
         self._close_events, self._t_last_state = 0, None
         self.t_reached = None        # the time of the last accepted step (or event)
 
@@ -478,7 +87,8 @@ class MeEngine:
         def update(inst):
             need, term, t_next = inst.update_discrete()
             state["need"] |= need
-            state["term"] |= term
+            if term and state["term"] is None:
+                state["term"] = inst
             if t_next is not None and (state["next"] is None or t_next < state["next"]):
                 state["next"], state["by"] = t_next, inst.name
 
@@ -489,7 +99,7 @@ class MeEngine:
             return [[inst.u[k] for k in ks] for inst, ks in late]
 
         for _ in range(1000):
-            state.update(need=False, term=False, next=None)
+            state.update(need=False, term=None, next=None)
             for inst in self._insts:
                 inst.t = t
             before = late_inputs()
@@ -497,8 +107,10 @@ class MeEngine:
             # (a NaN is not a change to iterate on)
             late_changed = any(a != b and b == b for old, new in zip(before, late_inputs())
                                for a, b in zip(old, new))
-            if state["term"]:
-                raise _Terminate(t)
+            if state["term"] is not None:
+                raise _terminated(state["term"], t, "terminateSimulation from "
+                                  + ("fmi3UpdateDiscreteStates" if state["term"].v3
+                                     else "fmi2NewDiscreteStates"))
             if not (state["need"] or late_changed):
                 t_next = state["next"]
                 if t_next is not None and t_next <= t:
@@ -613,7 +225,7 @@ class MeEngine:
             t_end = t_stop if t_event is None else min(t_stop, t_event)
             solver = solver_cls(self._rhs_checked, t, x, t_end, rtol=ex.rtol, atol=ex.atol,
                                 max_step=ex.max_step, **extra)
-            step_event = state_event = False
+            step_event = state_event = input_event = False
             njev, nlu = self.njev, self.nlu
             while solver.status == "running":
                 msg = solver.step()
@@ -640,14 +252,19 @@ class MeEngine:
                 for inst in self._insts:
                     enter, term = inst.completed_step(t)
                     if term:
-                        raise _Terminate(t)
+                        raise _terminated(inst, t, "terminateSimulation from "
+                                          + ("fmi3" if inst.v3 else "fmi2")
+                                          + "CompletedIntegratorStep")
                     step_event |= enter
-                if step_event or state_event:
+                # a discrete input's source changed: it is set in Event Mode only
+                input_event = any(inst.discrete_pending() for inst in self._dinsts)
+                if step_event or state_event or input_event:
                     break
             time_event = t_event is not None and t >= t_event
-            if step_event or state_event or time_event:
+            if step_event or state_event or time_event or input_event:
                 self.events["step"] += step_event
                 self.events["time"] += time_event
+                self.events["input"] += input_event
                 if state_event:
                     self.events["state"] += 1
                     near = 1e-9 * max(1.0, abs(t))
@@ -730,6 +347,7 @@ class ModelExchange(MeEngine):
         self._insts = insts
         self._ins = [inst.u for inst in insts]
         self._zinsts = [inst for inst in insts if inst.nz]
+        self._dinsts = [inst for inst in insts if inst.discrete]
         self._exchange(ex.start, None)
         for inst in insts:
             inst.exit_init()
@@ -758,14 +376,13 @@ class ModelExchange(MeEngine):
             if t_at > t:
                 t, x, _ = self.advance(t, x, t_event, t_at, ex)
             return inspect(t, x)
-        except _Terminate as stop:
-            raise MasterError(f"an FMU requested termination at t = {stop.time:.6g} s",
-                              time=stop.time) from None
         finally:
             for inst in self.instances.values():
                 inst.close()
 
     def _row(self, t, X):
+        """The recorded values at (t, X); X None: as the FMUs have them (Event Mode: no
+        states may be set)."""
         ys = self._exchange(t, X)
         row = [t]
         for i, k, kind in self._rec:
@@ -782,7 +399,7 @@ class ModelExchange(MeEngine):
         csv_path.parent.mkdir(parents=True, exist_ok=True)
         columns = ["time"] + [f"{c}.{v}" for c, v in cp.record]
         order = cp.order
-        rows, error, t = 0, None, ex.start
+        rows, error, terminated, t, k_out, out_times = 0, None, None, ex.start, 1, [ex.start]
         wall0 = _time.perf_counter()
         with deferred(), RowWriter(csv_path, columns) as writer:
             try:
@@ -826,8 +443,11 @@ class ModelExchange(MeEngine):
 
                 t, x, t_event = self.advance(ex.start, x, t_event, ex.stop, ex, rows_in)
                 report.done(t)
-            except _Terminate as stop:
-                error, t = None, stop.time
+            except Terminated as exc:   # an FMU ended the run: not a failure
+                terminated, t = exc, exc.time
+                if k_out <= n_out and t > out_times[k_out - 1]:   # the row at its time
+                    writer.row(self._row(t, None))
+                    rows += 1
             except MasterError as exc:
                 error = exc
                 t = self.t_reached if self.t_reached is not None else t
@@ -836,9 +456,7 @@ class ModelExchange(MeEngine):
                     inst.close()
                 remove_unpacked(getattr(self, "_unzipped", ()))
         wall = _time.perf_counter() - wall0
-        completed = error is None and t >= ex.stop - 1e-9 * max(1.0, abs(ex.stop))
-        if error is None and not completed:
-            error = MasterError(f"an FMU requested termination at t = {t:.6g} s", time=t)
+        completed = error is None and terminated is None
         if error is not None:
             try:
                 (csv_path.parent / "error.txt").write_text(str(error) + "\n")
@@ -848,7 +466,7 @@ class ModelExchange(MeEngine):
                       error, {"nfev": self.nfev, "method": ex.method, "rtol": ex.rtol,
                               "atol": ex.atol, "events": dict(self.events),
                               "jacobian": check_jacobian(ex.jacobian, ex.method),
-                              **self.solver_stats()})
+                              **self.solver_stats()}, terminated)
 
 @dataclass
 class SolverOptions:
@@ -891,6 +509,7 @@ class MeCsInstance(MeEngine):
         # the engine's own (empty) wiring: the co-simulation master sets the inputs
         self._plan = ExchangePlan(Coupling([name], {name: []}, {name: []}, [], {}))
         self._reset_engine()
+        self._dinsts = []           # the inputs are held over a step: none changes inside
         self._x = None
         self._t_event = None
         self._dirty = False
@@ -939,20 +558,20 @@ class MeCsInstance(MeEngine):
         return self.inst.get_outputs(t)
 
     def do_step(self, t, h):
-        if self._dirty and (self.inst.nz or self._t_event is not None):
-            self.inst.enter_event()
+        inst = self.inst
+        if (self._dirty and (inst.nz or self._t_event is not None)) or inst.discrete_pending():
+            # a held input changed: an event at t (a discrete input is set in Event Mode only)
+            inst.enter_event()
+            inst.set_inputs(t)
             self._t_event = self._events(t)
-            self.inst.enter_continuous()
-            self._x = self.inst.states()
+            inst.enter_continuous()
+            self._x = inst.states()
         self._dirty = False
         try:
             t_end, self._x, self._t_event = self.advance(t, self._x, self._t_event, t + h,
                                                          self.options)
-        except _Terminate as stop:
-            raise MasterError(f"component '{self.name}' ({Path(self.path).name}) asked to "
-                              f"terminate the simulation at t = {stop.time:.6g} s",
-                              component=self.name, time=stop.time,
-                              log=self.logger.messages(self.name)) from None
+        except Terminated:
+            raise
         except MasterError as exc:
             if exc.component is None:   # the solver's own failure: say whose
                 raise MasterError(f"component '{self.name}' (Model Exchange, integrated by the "
@@ -982,12 +601,9 @@ class MeCsInstance(MeEngine):
         self.inst.close()
 
 
-class _Terminate(Exception):
-    """An FMU asked to terminate the simulation (at time, or where the event iteration was)."""
-
-    def __init__(self, time=None):
-        super().__init__(time)
-        self.time = time
+def _terminated(inst, t, how):
+    """The Terminated of an ME instance that asked to end the simulation at t."""
+    return Terminated(inst.name, Path(inst.path).name, t, how, inst.logger.messages(inst.name))
 
 
 def run_model_exchange(system, experiment: MeExperiment, csv_path: str | Path,

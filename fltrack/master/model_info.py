@@ -84,6 +84,8 @@ class ModelInfo:
     structural: frozenset = frozenset()
     #: FMI 3: the FMU has a ScheduledExecution interface
     can_se: bool = False
+    #: the model description's generationTool (a known tool's defects are worked around)
+    generation_tool: str = ""
 
     def depends(self, output: str) -> set:
         deps = self.feedthrough.get(output)
@@ -222,6 +224,7 @@ def model_info_from_fmu(path: str | Path) -> ModelInfo:
                      me is not None and _provides_directional_derivatives(path, md), arrays,
                      clocks, frozenset(structural),
                      getattr(md, "scheduledExecution", None) is not None)
+    info.generation_tool = md.generationTool or ""
     return info
 
 
