@@ -110,6 +110,28 @@ def test_record_nothing_with_an_integer_y(typed3, tmp_path):
     assert result.completed and result.columns == ["time", "a.y[1]", "a.y[2]"]
 
 
+@pytest.mark.parametrize("kind", ["cs", "me"])
+def test_a_partly_connected_array_keeps_the_value_given_to_its_other_element(typed3, tmp_path,
+                                                                             kind):
+    """Only b.u[1] <- a.y[1] (= 5) is connected, b.u[2] = 3 is given: the array is set whole
+    at every exchange, so its unconnected element must keep 3 (not fall back to its start
+    0): b.y = K_b (5, 3) = (5, 27)."""
+    comps = [ComponentDef(n, str(typed3), typed3) for n in ("a", "b")]
+    system = SystemDef("typed", comps, [Connection("a", "y[1]", "b", "u[1]")])
+    values = {**VALUES, "b.u[2]": Parameter("Real", 3.0, origin="test")}
+    path = tmp_path / "r.csv"
+    if kind == "me":
+        result = ModelExchange(system, [values], ["b.y"]).run(
+            MeExperiment(0.0, 0.2, 0.1, max_step=0.05), path)
+    else:
+        result = CoSimulation(system, [values], ["b.y"]).run(Experiment(0.0, 0.2, 0.1), path)
+    assert result.completed, result.error
+    header, *lines = table(path)
+    for line in lines:
+        row = dict(zip(header, line))
+        assert (float(row["b.y[1]"]), float(row["b.y[2]"])) == (5.0, 27.0), row
+
+
 @pytest.mark.parametrize("record, words", [
     (["a.yy"], r"has no variable 'yy'.*did you mean 'y'"),
     (["a.u[3]"], r"has no variable 'u\[3\]'"),

@@ -142,15 +142,14 @@ class Writer:
         known = known or {}
         for fname, (vrs, at, n, ctype) in groups.groups.items():
             buf = self._calls[fname][1]
-            conv = float if ctype in (ctypes.c_double, ctypes.c_float) else int
             for arr in info.arrays.values():
                 if arr.vr in at:
                     for k, (name, start) in enumerate(zip(arr.elements, arr.start)):
                         value = known.get(name, start)
                         try:
-                            buf[at[arr.vr] + k] = conv(float(value))
+                            buf[at[arr.vr] + k] = _number(value, ctype)
                         except (TypeError, ValueError):
-                            buf[at[arr.vr] + k] = conv(0.0)
+                            buf[at[arr.vr] + k] = _number(0, ctype)
         self._puts = [(self._calls[fname][1], pos) for fname, pos in groups.where]
 
     def write(self, values, t=None):
@@ -160,6 +159,18 @@ class Writer:
             st = call()
             if st > FMI_WARNING:
                 self._check(st, fname, t)
+
+
+def _number(x, ctype):
+    """A value (a number, a bool, or the text of a start attribute) as ctype takes it."""
+    if ctype is ctypes.c_bool:
+        return x.strip().lower() in ("true", "1") if isinstance(x, str) else bool(x)
+    if ctype in (ctypes.c_double, ctypes.c_float):
+        return float(x)
+    if isinstance(x, str):
+        x = x.strip()
+        return int(x) if x.lstrip("+-").isdigit() else int(float(x))
+    return int(x)
 
 
 def array_values(info, values):
@@ -195,15 +206,7 @@ def fmi3_set_array(f, c, arr, values):
     if fname is None:
         raise MasterError(f"array '{arr.name}' is of type {arr.fmi_type}, which the masters do "
                           "not set", variable=arr.name)
-    if ctype in (ctypes.c_double, ctypes.c_float):
-        conv = float
-    elif ctype is ctypes.c_bool:
-        def conv(x):
-            return str(x).strip().lower() in ("true", "1") if isinstance(x, str) else bool(x)
-    else:
-        conv = int
-    vals = (ctype * len(values))(*[conv(float(x) if ctype not in (ctypes.c_bool,) and
-                                        isinstance(x, str) else x) for x in values])
+    vals = (ctype * len(values))(*[_number(x, ctype) for x in values])
     st = f[fname](c, (ctypes.c_uint32 * 1)(arr.vr), 1, vals, len(values))
     return st, fname
 
