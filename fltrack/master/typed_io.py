@@ -10,7 +10,7 @@ elements keep their start values or the values given as parameters).
 
 Values as they come back, and as results.csv holds them: Real and Float types as Python
 floats, integer and enumeration types as Python ints, Booleans as the ints 0 and 1 (so a
-column reads as numbers in numpy and pandas; see docs/results.md).
+column reads as numbers in numpy and pandas; docs/byo_block.md, *Recording and arrays*).
 """
 import ctypes
 import math
