@@ -13,6 +13,7 @@ from operator import itemgetter
 from pathlib import Path
 
 from .. import blocks
+from . import typed_io
 from .errors import MasterError, Terminated
 from .fmi_log import FMI_DISCARD, FMI_WARNING, STATUS
 from .model_info import model_info_from_fmu
@@ -153,6 +154,7 @@ class FmuInstance:
         self._get = partial(_raw_call(self._raw["fmi2GetReal"]), comp, self._out_vr,
                             ctypes.c_size_t(self._n_out), self._out_val)
         self._step = partial(_raw_call(self._raw["fmi2DoStep"]), comp)
+        typed_io.attach(self, self._raw, self.component, inputs, outputs, False)
 
     def set_inputs(self, values, t):
         if self._n_in:
@@ -307,7 +309,13 @@ class Fmu3Instance:
         self._start, self._stop = start, stop
 
     def set_parameters(self, params):
-        for var, p in params.items():
+        self._given = {var: p.value for var, p in params.items()}
+        scalars, arrays = typed_io.array_values(self.info, self._given)
+        for arr, values in arrays:
+            st, fname = typed_io.fmi3_set_array(self._raw, self.component, arr, values)
+            self._check(st, f"{fname}('{arr.name}')", variable=arr.name)
+        for var in scalars:
+            p = params[var]
             v = self.info.variables[var]
             st, fname = fmi3_set(self._raw, self.component, v, p.value)
             if st is None:
@@ -345,6 +353,8 @@ class Fmu3Instance:
         # noSetFMUStatePriorToCurrentPoint = false, then the four flags it returns
         self._step = partial(_raw_call(self._raw["fmi3DoStep"]), comp)
         self._step_flags = (ctypes.c_bool(False), *self._flag_refs)
+        typed_io.attach(self, self._raw, self.component, inputs, outputs, True,
+                        getattr(self, "_given", None))
 
     def set_inputs(self, values, t):
         if self._n_in:
@@ -539,9 +549,11 @@ class CoreInstance:
             return self._getter(y)
         if self._only_outputs:
             return [y[i] for i in self._out_pos]
-        # inputs or parameters being recorded
-        return [y[i] if i is not None else float(self._params[n] if n in self._params
-                                                  else self._u[self._iface.inputs.index(n)])
+        # inputs or parameters being recorded, as the FMUs give them (typed_io: an Integer
+        # as an int, a Boolean as 0 / 1)
+        return [y[i] if i is not None else typed_io.as_recorded(
+                    self.info.variables[n].type, self._params[n] if n in self._params
+                    else self._u[self._iface.inputs.index(n)])
                 for i, n in zip(self._out_pos, self._out_names)]
 
     def do_step(self, t, h):

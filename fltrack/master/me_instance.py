@@ -22,6 +22,7 @@ from pathlib import Path
 
 import numpy as np
 
+from . import typed_io
 from .errors import MasterError
 from .fmi_log import FMI_ERROR, STATUS
 from .instances import fmi3_set, load_fmu
@@ -86,7 +87,14 @@ class MeInstance:
 
     def set_values(self, values, when=None):
         """values: {variable: value} set by name (parameters, unconnected inputs), each by
-        the variable's own type (an integer literal for a Real is a float)."""
+        the variable's own type (an integer literal for a Real is a float); an FMI 3
+        array's elements with one call for the whole array (typed_io.array_values)."""
+        self._given = {**getattr(self, "_given", {}), **values}
+        if self.v3:
+            values, arrays = typed_io.array_values(self.info, values)
+            for arr, full in arrays:
+                st, fname = typed_io.fmi3_set_array(self.f, self.c, arr, full)
+                self.check(st, f"{fname}('{arr.name}')", when, arr.name)
         for var, value in values.items():
             v = self.info.variables[var]
             if self.v3:
@@ -189,6 +197,45 @@ class MeInstance:
             self._get_z = lambda: f["fmi2GetEventIndicators"](c, self.zbuf, self.nz)
             self._names = ("fmi2SetReal", "fmi2GetReal", "fmi2SetContinuousStates",
                            "fmi2GetDerivatives", "fmi2SetTime", "fmi2GetEventIndicators")
+        self._typed = self._attach_typed(inputs, outputs)
+
+    def _attach_typed(self, inputs, outputs):
+        """Typed reads and writes (typed_io) where the read outputs or the connected inputs
+        are not all scalar Real: get_outputs then returns the typed values (self.y holds
+        them as doubles for the exchange), the inputs are set by their types, an array
+        whole.  True if either applies."""
+        def check(st, fname, t):
+            self.check(st, fname, t)
+        typed = False
+        if not typed_io.is_plain(self.info, outputs, self.v3):
+            reader = typed_io.Reader(self.f, self.c, self.info, outputs, self.v3, check)
+            y, last = self.y, [[]]
+
+            def get_out():
+                last[0] = reader.read(self.t)
+                for k, x in enumerate(last[0]):
+                    y[k] = x
+                return 0
+            self._get_out = get_out
+            self._typed_values = last
+            typed = True
+        if not typed_io.is_plain(self.info, inputs, self.v3):
+            given = getattr(self, "_given", None)
+            writer = typed_io.Writer(self.f, self.c, self.info, inputs, self.v3, check, given)
+            cont = [inputs[k] for k in self._cont]
+            writer_cont = typed_io.Writer(self.f, self.c, self.info, cont, self.v3, check, given)
+            u, uc, n = self.u, self._u_cont, self.n_in
+
+            def set_in():
+                writer.write(u[:n], self.t)
+                return 0
+
+            def set_cont():
+                writer_cont.write(uc[:len(cont)], self.t)
+                return 0
+            self._set_in, self._set_cont = set_in, set_cont
+            typed = True
+        return typed
 
     def update_discrete(self):
         """One fmi3UpdateDiscreteStates / fmi2NewDiscreteStates call:
@@ -275,6 +322,8 @@ class MeInstance:
                 self.check(st, self._names[1], t)
         if self.logger.errors and self.logger.errors_of(self.name):
             self.check(0, self._names[1], t)
+        if self._typed and self.n_out and hasattr(self, "_typed_values"):
+            return self._typed_values[0]
         return self.y
 
     def derivatives(self, t):
@@ -304,7 +353,8 @@ class MeInstance:
     @property
     def provides_derivatives(self):
         """The model description says providesDirectionalDerivative(s) for ME."""
-        return bool(self.info.me_directional_derivatives) and len(self.info.derivative_vrs) == self.nx
+        return (bool(self.info.me_directional_derivatives) and not self._typed
+                and len(self.info.derivative_vrs) == self.nx)
 
     def partials(self, t, exact=True, inputs=True, stats=None, central=True):
         """This component's Partials at the time, states and inputs set (jacobian.py):
