@@ -35,7 +35,6 @@ from fmpy.fmi2 import (FMU2Model, fmi2Boolean, fmi2EventInfo, fmi2Integer, fmi2M
 from fmpy import fmi3
 from fmpy.fmi3 import fmi3Float64, fmi3InstanceEnvironment, fmi3LogMessageCallback
 from fmpy.validation import validate_fmu
-from scipy.optimize import brentq
 
 from fltrack.cli import main
 from fltrack.master.fmi_log import FmiLogger
@@ -421,10 +420,10 @@ def test_model_exchange_two_in_series(scenario, capsys, fmu_log, tmp_path, versi
     (= a.x, w[1] = 1; FMI 3: an array element) b's continuous input u.  Then x_b' = -k x_b +
     x0 e^(-k t): x_b = x0 (1 + t) e^(-k t); b.y_held = a.x at b's last time event (x0 from
     initialization, before the first), which b sees only if its discrete input is set in
-    Event Mode; b's crossing is the root of x_b = x_th."""
+    Event Mode.  Only Real variables recorded: the Integer/Boolean ones have their own test."""
     toml = scenario(version, f"series_{version}", comps={"a": PARAMS, "b": PARAMS},
                     connections=[("a", "x", "b", "ud"), ("a", "o_world[1]", "b", "u")],
-                    record=["a.x", "b.x", "b.y_held", "b.below"])
+                    record=["a.x", "b.x", "b.y_held"])
     rc, text, summary = run_mode(capsys, toml, "model_exchange", tmp_path / "out")
     assert_clean(fmu_log, text)
     assert rc == 0 and summary["status"] == "completed", text[-2000:]
@@ -435,8 +434,6 @@ def test_model_exchange_two_in_series(scenario, capsys, fmu_log, tmp_path, versi
     assert np.abs(res["b.x"] - x_exact(t) * (1 + t)).max() <= bound
     last_tick = ticks_exact(t) * PERIOD
     assert np.abs(res["b.y_held"] - x_exact(last_tick)).max() <= bound
-    t_b = brentq(lambda s: X0 * (1 + s) * math.exp(-K * s) - X_TH, 0.0, 5.0, xtol=1e-14)
-    assert np.array_equal(res["b.below"], (t > t_b).astype(float))
 
 
 @pytest.mark.parametrize("version", VERSIONS)
