@@ -253,6 +253,8 @@ def test_fmi2_model_exchange_refuses_every_call_its_state_does_not_allow(strict_
     assert m("fmi2SetTime", 0.5) == ok and m("fmi2EnterEventMode") == ok
     assert m.update()[0] == ok and m("fmi2Terminate") == ok
     refused(m("fmi2SetTime", 0.5), "illegal call in state Terminated")
+    refused(m.set_real("u", 0.0), "fmi2SetReal: illegal call in state Terminated")  # continuous input
+    assert m.vec("fmi2GetDerivatives") == (ok, [pytest.approx(-K * 1.0 + 0.5)])    # gets: fine
     m("fmi2FreeInstance")
 
 
@@ -354,6 +356,10 @@ def test_run_follows_the_standard_and_meets_the_exact_solution(scenario, capsys,
     rc, text, summary = run_mode(capsys, toml, mode, tmp_path / "out")
     assert_clean(fmu_log, text)
     assert rc == 0 and summary["status"] == "completed", text[-2000:]
+    if mode == "model_exchange":
+        assert "model exchange (DOP853, rtol 1e-10, atol 1e-10)" in text
+    else:      # the interface the mode is about was the one stepped
+        assert summary["components"] == {"s": {"cs": f"cs{version}", "me_in_cs": "me"}[mode]}
     res = Results(tmp_path / "out" / "results.csv")
     assert len(res.time) == 21 and res.time[-1] == pytest.approx(STOP)
     assert np.abs(res["s.x"] - x_exact(res.time)).max() <= BOUND[mode] * X0
@@ -401,14 +407,16 @@ def test_array_parameter_set_and_array_output_recorded_element_wise(scenario, ca
 def test_a_terminate_request_ends_the_run_normally(scenario, capsys, fmu_log, tmp_path, mode,
                                                    version):
     """request_terminate (t_end = 1.25 s, inside the step 1.2 -> 1.3): exit 0, status
-    "terminated" with the time, every completed row kept (the last at 1.2 s, or at t_end),
-    each exact."""
+    "terminated" with the time and the FMU's message, every completed row kept (the last at
+    1.2 s, or at t_end), each exact."""
     toml = scenario_for(scenario, version, mode, "terminate", ["s.x"],
                         comps={"s": {**PARAMS, "request_terminate": True}})
     rc, text, summary = run_mode(capsys, toml, mode, tmp_path / "out")
     assert_clean(fmu_log, text)
     assert rc == 0 and summary["status"] == "terminated", text[-2000:]
-    assert "1.25" in text + json.dumps(summary)
+    said = text + json.dumps(summary)
+    assert "1.25" in said and "t_end" in said      # the time, and the FMU's message (both
+                                                   # of its messages name t_end)
     res = Results(tmp_path / "out" / "results.csv")
     assert 1.2 - 1e-9 <= res.time[-1] <= T_END + 1e-9 and len(res.time) >= 13, res.time[-3:]
     assert np.abs(res["s.x"] - x_exact(res.time)).max() <= BOUND[mode] * X0
