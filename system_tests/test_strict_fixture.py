@@ -437,6 +437,7 @@ def test_model_exchange_two_in_series(scenario, capsys, fmu_log, tmp_path, versi
     assert rc == 0 and summary["status"] == "completed", text[-2000:]
     res = Results(tmp_path / "out" / "results.csv")
     t = res.time
+    assert len(t) == 21
     bound = BOUND["model_exchange"] * X0
     assert np.abs(res["a.x"] - x_exact(t)).max() <= bound
     assert np.abs(res["b.x"] - x_exact(t) * (1 + t)).max() <= bound
