@@ -446,6 +446,35 @@ def test_model_exchange_two_in_series(scenario, capsys, fmu_log, tmp_path, versi
 
 
 @pytest.mark.parametrize("version", VERSIONS)
+@pytest.mark.parametrize("mode", ("cs", "me_in_cs"))
+def test_co_simulation_two_in_series(scenario, capsys, fmu_log, tmp_path, mode, version):
+    """The same series in the co-simulation (Gauss-Seidel, a stepped first; with me_in_cs
+    both through their ME interface): over each step t_k -> t_k+1 b's inputs hold a's
+    outputs at t_k+1, so x_b follows the exact zero-order-hold recursion x <- c + (x - c)
+    e^(-k h), c = a.x(t_k+1) / k, and b's tick inside a step samples the held ud = a.x at
+    that step's end.  Bounds: the mode's (the recursion is exact for held inputs)."""
+    toml = scenario(version, f"cs_series_{mode}_{version}", comps={"a": PARAMS, "b": PARAMS},
+                    connections=[("a", "x", "b", "ud"), ("a", "o_world[1]", "b", "u")],
+                    record=["a.x", "b.x", "b.y_held"], me=("a", "b") if mode == "me_in_cs" else ())
+    rc, text, summary = run_mode(capsys, toml, mode, tmp_path / "out")
+    assert_clean(fmu_log, text)
+    assert rc == 0 and summary["status"] == "completed", text[-2000:]
+    res = Results(tmp_path / "out" / "results.csv")
+    t = res.time
+    assert len(t) == 21
+    xa = x_exact(t)
+    xb = [X0]
+    for k in range(len(t) - 1):
+        c = xa[k + 1] / K
+        xb.append(c + (xb[-1] - c) * math.exp(-K * H))
+    bound = BOUND[mode] * X0
+    assert np.abs(res["a.x"] - xa).max() <= bound
+    assert np.abs(res["b.x"] - np.array(xb)).max() <= bound
+    step_end = np.ceil(ticks_exact(t) * PERIOD / H - 1e-9) * H     # 0 before the first tick
+    assert np.abs(res["b.y_held"] - x_exact(step_end)).max() <= bound
+
+
+@pytest.mark.parametrize("version", VERSIONS)
 def test_verify_against_coupled_model_exchange(scenario, capsys, fmu_log, tmp_path, version):
     """`fltrack verify`: the co-simulation (exact) against the coupled-ME reference (DOP853 at
     1e-10): the deviation on o_world is the reference's own error, within 1e-8 * |w| x0 at
