@@ -57,7 +57,7 @@ FORMATION = Extension(
     "start value (the reference is the built-in one; coord_* then hold the own reference "
     "generator's state; a leader refuses nonzero nbr*_weight)",
     switch="leader")
-PLANAR = Extension(
+PLANAR_EXTENSION = Extension(
     "planar",
     "the planar virtual structure on SE(2) x R^2: inert while dimension is 3, its start "
     "value (spatial, the paper's SE(3) x R^3); no outputs",
@@ -72,7 +72,7 @@ DIAGNOSTICS = Extension(
     "parameters or inputs, so always inert; no block reads them (an FMU may lack them: a "
     "metric of o_r is then computed from what the system gives, or skipped with a note)")
 EXTENSIONS = (REFERENCE_KINDS, EXTERNAL_REFERENCE, TURNING_FRAME, OFFSET, ATTITUDE, FORMATION,
-              PLANAR, NUMERICS, DIAGNOSTICS)
+              PLANAR_EXTENSION, NUMERICS, DIAGNOSTICS)
 
 
 def _ports():
@@ -195,7 +195,7 @@ INTERFACE = Interface(
                    "3: the virtual structure on SE(3) x R^3; 2: planar, on SE(2) x R^2 (the x-y "
                    "plane: every z component 0, every rotation about e3; the vectors stay "
                    "3-vectors, z = 0, and an external reference's z inputs are not read)",
-                   start=3, type="Integer", items=DIMENSIONS), PLANAR),
+                   start=3, type="Integer", items=DIMENSIONS), PLANAR_EXTENSION),
         # --- inputs
         *tagged([
             *vector("ref_pos_in", "input", "m", "external reference position o_r",
