@@ -25,6 +25,7 @@ from dataclasses import dataclass, field
 
 from .errors import MasterError, suggest
 from .model_info import ModelInfo
+from .optional import effective_system
 from .units import Conversion, UnitError, conversion, describe, parse_si
 
 #: outputs recorded for every component that has them: vehicle, target and reference
@@ -59,6 +60,11 @@ class Coupling:
     warnings: list = field(default_factory=list)
     #: how each component's feedthrough was taken (for the run header)
     feedthrough_notes: list = field(default_factory=list)
+    #: {component: {extension: status}}: optional extensions the FMUs lack, assumed inert
+    #: (:func:`fltrack.master.optional.effective_system`; summary.json "extensions")
+    extensions: dict = field(default_factory=dict)
+    #: what the optional-variable decision assumed and dropped, one line each (the console)
+    extension_notes: list = field(default_factory=list)
 
 
 def equals_start(v, value) -> bool:
@@ -90,6 +96,9 @@ def check_coupling(system, infos: dict[str, ModelInfo], parameters: dict,
     names = [c.name for c in system.components]
     if not names:
         raise MasterError(f"{system.path}: the system has no components")
+    # optional variables the FMUs lack: dropped where inert, refused where set (the one place)
+    eff = effective_system(system, infos, parameters, list(record))
+    system, parameters, record = eff.system, eff.parameters, eff.record
     warnings = []
     unchecked = {}    # (source, destination, why) -> source variables
     unset = {}        # (component, why) -> parameters whose given unit cannot be checked
@@ -239,7 +248,8 @@ def check_coupling(system, infos: dict[str, ModelInfo], parameters: dict,
         if undeclared and any(l.dst_var for l in links[comp]):
             notes.append(f"{comp}: {len(undeclared)} output(s) without declared dependencies "
                          "depend on every input (FMI rule)")
-    return Coupling(order, links, fetch, rec, parameters, loops, warnings, notes)
+    return Coupling(order, links, fetch, rec, parameters, loops, warnings, notes,
+                    eff.extensions, eff.notes)
 
 
 def _shown(names):

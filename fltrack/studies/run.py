@@ -115,7 +115,7 @@ def _run(scenario, out, model_exchange, me_options, instances, plots, gif, progr
             log("  note: isolation applies to co-simulation; the coupled model exchange runs "
                 "the FMUs in this process")
         cp = sim.coupling
-        for line in cp.feedthrough_notes + [
+        for line in cp.extension_notes + cp.feedthrough_notes + [
                 f"algebraic loop {{{', '.join(loop)}}}: solved at every right-hand side"
                 for loop in cp.loops] + [f"warning: {w}" for w in cp.warnings]:
             log(f"  {line}")
@@ -150,6 +150,8 @@ def _run(scenario, out, model_exchange, me_options, instances, plots, gif, progr
             "instances": "fmu" if model_exchange else instances, "completed": result.completed,
             "steps": result.steps, "wall_time_s": round(result.wall_time, 4),
             "load_time_s": round(result.load_time, 4), "status": status_of(result.error)}
+    if sim.coupling.extensions:   # optional extensions some FMU lacks (master/optional.py)
+        info["extensions"] = sim.coupling.extensions
     info["fmus"] = {c.name: str(c.path) for c in sim.system.components} if (
         model_exchange or instances == "fmu") else None
     if result.error is not None:
@@ -241,6 +243,7 @@ def header_lines(sim) -> list[str]:
                 extra = f" ({o.method}, rtol {o.rtol:g}, atol {o.atol:g})"
             out.append(f"{name}: {KIND_NAMES[kind]}{extra}")
     cp = sim.coupling
+    out += cp.extension_notes
     how = {"declared": "as declared by the model descriptions",
            "measured": "as measured at initialization"}[sim.feedthrough]
     out.append(f"feedthrough: {how}" + (f"; {'; '.join(cp.feedthrough_notes)}"

@@ -579,3 +579,72 @@ def loop_blocks(vehicle="quadrotor"):
     from ..blocks import block
     from ..ssp.vehicles import vehicle as entry
     return [block(n) for n in entry(vehicle).blocks.values()]
+
+
+def core_only_fmu(src, dest, block="plant", keep=(), drop=()):
+    """A copy of fltrack's FMU src at dest whose modelDescription.xml declares only the core
+    of `block`'s contract (every variable of an optional extension deleted, except the names
+    in keep; plus the names in drop deleted too, e.g. a core variable): a stand-in for a
+    core-only FMU another tool exported.  FMI 2 and 3; the ModelStructure is rewritten (FMI
+    2 indices renumbered, deleted dependencies removed).  The binary is unchanged: fltrack's
+    FMUs (Python and compiled) map variables by value reference, so the variables left work
+    as before and the deleted ones stay at their start values.  Returns dest."""
+    import re
+    import xml.etree.ElementTree as ET
+    from ..blocks import block as get_block
+    iface = get_block(block).interface
+    gone = {v.name for v in iface.variables if v.extension is not None} - set(keep) | set(drop)
+    with zipfile.ZipFile(src) as zf:
+        files = {i.filename: zf.read(i) for i in zf.infolist()}
+    root = ET.fromstring(files["modelDescription.xml"])
+    mv = root.find("ModelVariables")
+    if root.get("fmiVersion") == "2.0":
+        old = list(mv)
+        index = {}
+        for pos, el in enumerate(old, 1):
+            if el.get("name") in gone:
+                mv.remove(el)
+            else:
+                index[str(pos)] = str(len(index) + 1)
+        for parent, unknown in [(p, u) for p in root.iter() for u in list(p)
+                                if u.tag == "Unknown"]:
+            if unknown.get("index") not in index:
+                parent.remove(unknown)
+                continue
+            unknown.set("index", index[unknown.get("index")])
+            deps = unknown.get("dependencies")
+            if deps:
+                kept = [index[d] for d in deps.split() if d in index]
+                unknown.set("dependencies", " ".join(kept))
+                kinds = unknown.get("dependenciesKind")
+                if kinds:
+                    kinds = [k for d, k in zip(deps.split(), kinds.split()) if d in index]
+                    unknown.set("dependenciesKind", " ".join(kinds))
+    else:
+        vrs = set()
+        for el in list(mv):
+            if el.get("name") in gone:
+                vrs.add(el.get("valueReference"))
+                mv.remove(el)
+        ms = root.find("ModelStructure")
+        for el in list(ms):
+            if el.get("valueReference") in vrs:
+                ms.remove(el)
+                continue
+            deps = el.get("dependencies")
+            if deps:
+                kept = [d for d in deps.split() if d not in vrs]
+                kinds = el.get("dependenciesKind")
+                el.set("dependencies", " ".join(kept))
+                if kinds:
+                    el.set("dependenciesKind", " ".join(
+                        k for d, k in zip(deps.split(), kinds.split()) if d not in vrs))
+    text = ET.tostring(root, encoding="unicode")
+    files["modelDescription.xml"] = ('<?xml version="1.0" encoding="UTF-8"?>\n'
+                                     + re.sub(r"ns\d+:", "", text)).encode()
+    dest = Path(dest)
+    dest.parent.mkdir(parents=True, exist_ok=True)
+    with zipfile.ZipFile(dest, "w", zipfile.ZIP_DEFLATED) as zf:
+        for name, data in files.items():
+            zf.writestr(name, data)
+    return dest
