@@ -93,6 +93,9 @@ def effective_system(system, infos: dict, parameters: dict, record=()) -> Effect
                     ((con.start_element, con.start_connector), (con.end_element, con.end_connector))
                     if elem == comp.name]
                  + [r.partition(".")[2] for r in record if r.partition(".")[0] == comp.name])
+        # every optional variable the FMU lacks counts (a swapped system file names none of
+        # them, yet the run still says which extension it assumes inert)
+        names += [v.name for v in iface.variables if v.extension is not None]
         for name in dict.fromkeys(names):
             if name in info.variables or name not in iface.index:
                 continue     # present, or no contract variable: check_coupling judges it

@@ -15,10 +15,37 @@ from pathlib import Path
 
 import numpy as np
 
-from .results import Results
+from .results import Results, find
 
 #: ||y|| below this for good counts as recovered (docs/actuators.md)
 RECOVERED = 0.1
+
+
+def tracking_error(r: Results, notes=None):
+    """y(t): the controller's output y where recorded, else o_world - target_pos from the
+    plant's and the exosystem's outputs (y is an optional diagnostics output of the
+    controller; the definition, y = o_A - (o_V + R_V b_V), is the same)."""
+    if "controller.y[1]" in r:
+        return r.vector("controller.y")
+    if notes is not None:
+        notes.append("y computed as plant.o_world - exosystem.target_pos (the controller "
+                     "records no y)")
+    return r.vector(find(r, "o_world")) - r.vector(find(r, "target_pos"))
+
+
+def applied(r: Results, notes=None):
+    """The applied thrust and torques (n x 4): the plant's where recorded, else the commands
+    -- a plant without the optional actuator_limits outputs runs with the extension inert
+    (fltrack.master.optional), and an inert limit applies what is commanded."""
+    cmd = np.column_stack([r["controller.thrust"]]
+                          + [r[f"controller.torque_body[{i}]"] for i in (1, 2, 3)])
+    if "plant.thrust_applied" not in r:
+        if notes is not None:
+            notes.append("applied thrust and torque taken as the commands (the plant records "
+                         "no thrust_applied: its actuator_limits extension is absent, so inert)")
+        return cmd
+    return np.column_stack([r["plant.thrust_applied"]]
+                           + [r[f"plant.torque_applied_body[{i}]"] for i in (1, 2, 3)])
 
 
 def limit_numbers(r: Results) -> dict:
@@ -26,11 +53,11 @@ def limit_numbers(r: Results) -> dict:
     time ||y|| >= RECOVERED m), the last time a command was clipped, the end of the flip
     (the first time R[3,3] > 0), the peak thrust command and what acted."""
     t = r.time
-    ny = np.linalg.norm(r.vector("controller.y"), axis=1)
+    notes = []
+    ny = np.linalg.norm(tracking_error(r, notes), axis=1)
     cmd = np.column_stack([r["controller.thrust"]]
                           + [r[f"controller.torque_body[{i}]"] for i in (1, 2, 3)])
-    act = np.column_stack([r["plant.thrust_applied"]]
-                          + [r[f"plant.torque_applied_body[{i}]"] for i in (1, 2, 3)])
+    act = applied(r, notes)
     clipped = np.any(cmd != act, axis=1)
     up = r["plant.R[3,3]"] > 0.0
     big = ny >= RECOVERED
@@ -42,7 +69,7 @@ def limit_numbers(r: Results) -> dict:
             "clipped_fraction": float(clipped.mean()),
             "upright_at": float(t[up.argmax()]) if up.any() else None,
             "peak_thrust_command": float(np.abs(cmd[:, 0]).max()),
-            "peak_thrust_applied": float(act[:, 0].max())}
+            "peak_thrust_applied": float(act[:, 0].max()), **({"notes": notes} if notes else {})}
 
 
 def plot_limits(runs: dict, out):
@@ -52,11 +79,11 @@ def plot_limits(runs: dict, out):
     import matplotlib.pyplot as plt
     fig, (ax1, ax2) = plt.subplots(2, 1, figsize=(9, 7), sharex=True)
     for label, r in runs.items():
-        line, = ax1.semilogy(r.time, np.linalg.norm(r.vector("controller.y"), axis=1),
+        line, = ax1.semilogy(r.time, np.linalg.norm(tracking_error(r), axis=1),
                              label=label)
         ax2.semilogy(r.time, np.maximum(np.abs(r["controller.thrust"]), 1e-3), "--",
                      color=line.get_color(), label=f"{label}: command f")
-        ax2.semilogy(r.time, r["plant.thrust_applied"], color=line.get_color(),
+        ax2.semilogy(r.time, applied(r)[:, 0], color=line.get_color(),
                      label=f"{label}: applied")
     ax1.set_ylabel("‖y‖ [m]")
     ax1.legend()

@@ -63,28 +63,35 @@ def plot_run(csv_path, out_dir, title=""):
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     t = r.time
+    # the reference o_r is an optional exosystem output: without it the plots show the
+    # vehicle and the target only (and say so in the legend)
+    has_ref = bool(r.components_with("ref_pos"))
     o, target, ref = planar(r.vector(find(r, "o_world")), r.vector(find(r, "target_pos")),
-                            r.vector(find(r, "ref_pos")))
+                            r.vector(find(r, "ref_pos")) if has_ref else None)
     spatial = o.shape[1] == 3
     paths = []
 
     fig = plt.figure(figsize=(7, 6))
     # drawn in the order given (the reference last, on top: it often coincides with the target)
     ax = _path_axes(fig, spatial, computed_zorder=False)
-    scale = max(float(np.ptp(np.vstack([o, target, ref]), axis=0).max()), 1e-12)
-    gap_t = float(np.linalg.norm(target - ref, axis=1).max())
+    scale = max(float(np.ptp(np.vstack([o, target] + ([ref] if has_ref else [])),
+                             axis=0).max()), 1e-12)
+    gap_t = float(np.linalg.norm(target - ref, axis=1).max()) if has_ref else np.inf
     gap_o = float(np.linalg.norm(o - target, axis=1).max())
     ax.plot(*o.T, color="tab:blue", lw=2.2, alpha=0.75, label="vehicle $o_A$"
             + (f" (on the target within {gap_o:.2g} m)" if gap_o < 2e-3 * scale else ""))
     ax.plot(*target.T, color="tab:orange", lw=1.4, label="target $o_V + R_V b_V$"
-            + (f" (= $o_r$ within {gap_t:.2g} m)" if gap_t < 2e-3 * scale else ""))
-    ax.plot(*ref.T, color="k", ls=(0, (4, 3)), lw=0.9, label="reference $o_r$")
+            + (f" (= $o_r$ within {gap_t:.2g} m)" if gap_t < 2e-3 * scale else "")
+            + ("" if has_ref else " (reference $o_r$ not recorded)"))
+    if has_ref:
+        ax.plot(*ref.T, color="k", ls=(0, (4, 3)), lw=0.9, label="reference $o_r$")
     ax.scatter(*o[0], color="tab:blue", edgecolor="k", marker="o", s=40,
                label=f"vehicle at t = {t[0]:g} s")
     ax.scatter(*o[-1], color="tab:blue", edgecolor="k", marker="s", s=40,
                label=f"vehicle at t = {t[-1]:g} s")
-    ax.scatter(*ref[0], color="tab:red", marker="X", edgecolor="k", s=70,
-               label=f"reference at t = {t[0]:g} s")
+    if has_ref:
+        ax.scatter(*ref[0], color="tab:red", marker="X", edgecolor="k", s=70,
+                   label=f"reference at t = {t[0]:g} s")
     ax.set_xlabel("x [m]")
     ax.set_ylabel("y [m]")
     if spatial:
@@ -97,8 +104,10 @@ def plot_run(csv_path, out_dir, title=""):
     plt.close(fig)
 
     fig, ax = plt.subplots(figsize=(8, 4.5))
-    _semilog_errors(ax, t, [np.linalg.norm(o - target, axis=1), np.linalg.norm(o - ref, axis=1)],
-                    [r"$\|y\| = \|o_A - (o_V + R_V b_V)\|$", r"$\|o_A - o_r\|$"])
+    _semilog_errors(ax, t, [np.linalg.norm(o - target, axis=1)]
+                    + ([np.linalg.norm(o - ref, axis=1)] if has_ref else []),
+                    [r"$\|y\| = \|o_A - (o_V + R_V b_V)\|$"]
+                    + ([r"$\|o_A - o_r\|$"] if has_ref else []))
     ax.set_xlabel("time [s]")
     ax.set_ylabel("error [m]")
     ax.legend()

@@ -132,10 +132,16 @@ def summary(results, last=10.0):
         ny = np.linalg.norm(o - target, axis=1)
         out.update({f"max_norm_y_last_{last:g}s": float(ny[tail].max()),
                     "max_norm_y": float(ny.max()), "final_norm_y": float(ny[-1])})
+    notes = []
     if o is not None and ref is not None:
         ne = np.linalg.norm(o - ref, axis=1)
         out.update({f"max_norm_oA_minus_or_last_{last:g}s": float(ne[tail].max()),
                     "final_norm_oA_minus_or": float(ne[-1])})
+    elif o is not None and target is not None:
+        # o_r is the exosystem's reference point, an optional (diagnostics) output: no other
+        # recorded signal equals it in general (the target is o_V + R_V b_V), so skipped
+        notes.append("max ||o_A - o_r|| not computed: no component records ref_pos (the "
+                     "exosystem's optional reference output: absent from its FMU)")
     found = commands(results)
     if found:
         _, _, force, torque = found
@@ -151,5 +157,7 @@ def summary(results, last=10.0):
             tau = np.stack([results[c] for c in torque], axis=1)
             out["peak_torque"] = float(np.abs(tau).max())
             out["peak_torque_norm"] = float(np.linalg.norm(tau, axis=1).max())
+    if notes:
+        out["notes"] = notes
     return {k: (round(v, 12) if isinstance(v, float) and math.isfinite(v) else v)
             for k, v in out.items()}

@@ -179,11 +179,16 @@ def _run(scenario, out, model_exchange, me_options, instances, plots, gif, progr
             formation, plots = False, False
         # the plots are a vehicle's (a system without one: rows and figures only); an
         # interrupted run skips them
-        if plots and pending() is None and all(
-                res.components_with(v) for v in ("o_world", "target_pos", "ref_pos")):
+        if plots and pending() is None and not all(
+                res.components_with(v) for v in ("o_world", "target_pos")):
+            info.setdefault("notes", []).append(
+                "plots not drawn: no component records o_world and target_pos")
+        elif plots and pending() is None:
             title = f"{scenario.name} ({scheme})"
             _plot(lambda: (plot_formation(csv_path, out, title, gif=gif) if formation
                            else plot_run(csv_path, out, title)), report, log)
+    for note in info.get("notes", []):
+        log(f"  note: {note}")
     wrote = write_text(out / "summary.json", json.dumps(info, indent=2) + "\n", warn)
     if result.error is None:   # a failed run's files are reported with its error (fltrack run)
         rows = f"{result.rows} rows" if result.rows else "the header only: no row was reached"

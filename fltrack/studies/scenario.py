@@ -93,17 +93,40 @@ class Scenario:
             except SspError as exc:
                 raise MasterError(f"scenario {self.path.name}: {exc}") from None
         if self.overrides:
-            sets.append({k: _as_parameter(k, v) for k, v in self.overrides.items()})
+            lines = _parameter_lines(self.path)
+            sets.append({k: _as_parameter(k, v, lines.get((k, repr(v)), "override (--set or a "
+                                                                "sweep axis)"))
+                         for k, v in self.overrides.items()})
         return sets
 
 
-def _as_parameter(name, value):
+def _parameter_lines(path):
+    """{(name, repr(value)): "file:line"} of the scenario file's [parameters] entries (the
+    origin an error names; a value changed since, by --set or a sweep, is not found)."""
+    try:
+        text = Path(path).read_text()
+        table = tomllib.loads(text).get("parameters", {})
+    except (OSError, tomllib.TOMLDecodeError):
+        return {}
+    out, inside = {}, False
+    for n, line in enumerate(text.splitlines(), 1):
+        stripped = line.strip()
+        if stripped.startswith("["):
+            inside = stripped == "[parameters]"
+            continue
+        key = stripped.partition("=")[0].strip().strip('"').strip("'")
+        if inside and key in table:
+            out[(key, repr(table[key]))] = f"{Path(path).name}:{n}"
+    return out
+
+
+def _as_parameter(name, value, origin="override"):
     if isinstance(value, bool):
-        return Parameter("Boolean", value, origin="override")
+        return Parameter("Boolean", value, origin=origin)
     if isinstance(value, int):
-        return Parameter("Integer", value, origin="override")
+        return Parameter("Integer", value, origin=origin)
     if isinstance(value, float):
-        return Parameter("Real", value, origin="override")
+        return Parameter("Real", value, origin=origin)
     raise MasterError(f"override '{name}': value {value!r} is not a number or boolean")
 
 
