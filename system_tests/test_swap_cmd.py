@@ -1,0 +1,199 @@
+"""`fltrack swap` and the masters' handling of optional variables an FMU lacks (issue 20).
+
+The core-only FMUs here are fltrack's own FMUs with every optional-extension variable deleted
+from their modelDescription.xml (fltrack.testing.core_only_fmu): the binaries are unchanged
+and map variables by value reference, so the variables left behave as before and the
+deleted ones stay at their start values -- a real, runnable stand-in for a core-only FMU
+another tool exported (the frozen foreign FMUs of system_tests/foreign are the other
+helpers' part).  With the plant's actuator_limits extension inert (limits = false, its
+start value) the plant computes exactly what fltrack's plant computes, so the swapped run's
+results.csv must be byte-identical to fltrack's own loop.
+"""
+import json
+import re
+
+import numpy as np
+import pytest
+
+from fltrack.cli import main
+from fltrack.blocks import FMU_DIR, SCENARIO_DIR
+from fltrack.studies.limits import applied, tracking_error
+from fltrack.ssp import read_system
+from fltrack.studies.plots import plot_run
+from fltrack.studies.results import Results, summary
+from fltrack.testing import core_only_fmu
+
+STOP = "4"
+
+
+@pytest.fixture(scope="module")
+def core_plant(fmus, tmp_path_factory):
+    """fltrack's FMI 2 plant without its actuator_limits variables."""
+    return core_only_fmu(fmus["plant"], tmp_path_factory.mktemp("core") / "core_plant.fmu")
+
+
+def run(args, capsys):
+    rc = main(args)
+    out = capsys.readouterr()
+    return rc, out.out + out.err
+
+
+def test_swap_core_only_plant_runs_case_iii_byte_identical(fmus, core_plant, tmp_path, capsys):
+    """swap writes a self-contained scenario (FMU copied beside the system file, report
+    printed and written); `fltrack run` takes it as is, says which extension it assumes
+    inert (console and summary.json), and gives fltrack's own numbers to the byte."""
+    rc, text = run(["swap", "case_iii", f"plant={core_plant}", "--out", str(tmp_path / "s")],
+                   capsys)
+    assert rc == 0, text
+    assert "extension actuator_limits: absent" in text
+    assert "plant: optional extension 'actuator_limits' absent: assumed inert" in text
+    toml = tmp_path / "s" / "case_iii_swapped.toml"
+    assert (tmp_path / "s" / "core_plant.fmu").read_bytes() == core_plant.read_bytes()
+    assert (tmp_path / "s" / "swap.txt").read_text().splitlines()[0].startswith("swap into")
+    report = json.loads((tmp_path / "s" / "swap.json").read_text())
+    assert report["components"]["plant"]["absent_extensions"]["actuator_limits"]
+    ssd = (tmp_path / "s" / "SystemStructure.ssd").read_text()
+    assert 'name="limits"' not in ssd and 'block="plant"' in ssd
+    rc, text = run(["run", str(toml), "--stop-time", STOP, "--out", str(tmp_path / "r"),
+                    "--no-plots"], capsys)
+    assert rc == 0, text
+    assert "plant: optional extension 'actuator_limits' absent: assumed inert" in text
+    info = json.loads((tmp_path / "r" / "summary.json").read_text())
+    assert info["extensions"] == {"plant": {"actuator_limits": "absent: assumed inert"}}
+    assert main(["run", "case_iii", "--stop-time", STOP, "--out", str(tmp_path / "own"),
+                 "--no-plots", "--quiet"]) == 0
+    assert ((tmp_path / "r" / "results.csv").read_bytes()
+            == (tmp_path / "own" / "results.csv").read_bytes())
+
+
+def test_swap_fltracks_fmi3_plant_into_case_iii(fmus3, tmp_path, capsys):
+    """fltrack's FMI 3 plant (CS + ME, the same core) swapped in: no extension absent,
+    the run goes as fltrack's loop.  The same core does the same floating-point operations
+    through fmi3DoStep: the positions agree to rounding (bound 1e-9 m)."""
+    rc, text = run(["swap", "case_iii", f"plant={fmus3['plant']}", "--out",
+                    str(tmp_path / "s")], capsys)
+    assert rc == 0, text
+    assert "FMI 3.0" in text and "absent" not in text
+    assert main(["run", str(tmp_path / "s" / "case_iii_swapped.toml"), "--stop-time", STOP,
+                 "--out", str(tmp_path / "r"), "--no-plots", "--quiet"]) == 0
+    assert main(["run", "case_iii", "--stop-time", STOP, "--out", str(tmp_path / "own"),
+                 "--no-plots", "--quiet"]) == 0
+    a, b = Results(tmp_path / "r" / "results.csv"), Results(tmp_path / "own" / "results.csv")
+    d = np.abs(a.vector("plant.o_world") - b.vector("plant.o_world")).max()
+    assert d <= 1e-9, d
+
+
+def test_swap_refuses_a_missing_core_variable(fmus, tmp_path, capsys):
+    """A plant without `thrust` (core): one line naming it and the contract, exit 2,
+    nothing written."""
+    fmu = core_only_fmu(fmus["plant"], tmp_path / "no_thrust.fmu", drop=["thrust"])
+    rc, text = run(["swap", "case_iii", f"plant={fmu}", "--out", str(tmp_path / "s")], capsys)
+    assert rc == 2
+    line, = text.strip().splitlines()
+    assert "core variable" in line and "thrust" in line and "plant contract" in line
+    assert not (tmp_path / "s").exists()
+
+
+def test_swap_refuses_case_iii_limited_with_a_core_only_plant(core_plant, tmp_path, capsys):
+    """case_iii_limited switches the limits on (limits = true in its .ssv): a plant without
+    the extension cannot run it; the one line names the component, the extension, the
+    variable, the value and the scenario line; nothing written."""
+    rc, text = run(["swap", "case_iii_limited", f"plant={core_plant}", "--out",
+                    str(tmp_path / "s")], capsys)
+    assert rc == 2
+    line, = text.strip().splitlines()
+    assert re.search(r"case_iii_limited\.ssv:\d+: component 'plant' has no optional extension "
+                     r"'actuator_limits' .*limits = true", line), line
+    assert not (tmp_path / "s").exists()
+
+
+def test_run_refuses_an_absent_extension_set_by_set(core_plant, tmp_path, capsys):
+    """The swapped scenario with --set plant.limits=true: refused before stepping (no row)."""
+    assert main(["swap", "case_iii", f"plant={core_plant}", "--out", str(tmp_path / "s")]) == 0
+    capsys.readouterr()
+    rc, text = run(["run", str(tmp_path / "s" / "case_iii_swapped.toml"), "--stop-time", "1",
+                    "--out", str(tmp_path / "r"), "--set", "plant.limits=true", "--quiet"],
+                   capsys)
+    assert rc == 2
+    assert ("override (--set or a sweep axis): component 'plant' has no optional extension "
+            "'actuator_limits' (its FMU lacks 'limits'), but the scenario sets limits = true"
+            in text), text
+    assert not (tmp_path / "r" / "results.csv").exists()
+
+
+def _hand_edited(tmp_path, fmu, contract=True):
+    """case_iii's own system file (every connector and binding declared: an "old SSD")
+    with the plant's source replaced by hand, and (contract) the plant annotated with its
+    block contract."""
+    ssd = (SCENARIO_DIR / "quadrotor" / "SystemStructure.ssd").read_text()
+    ssd = ssd.replace('source="../../fmus/plant.fmu">', f'source="{fmu.name}">' + (
+        '<ssd:Annotations><ssc:Annotation type="org.fltrack.contract">'
+        '<fltrack:Contract xmlns:fltrack="urn:fltrack:ssp:contract" block="plant" version="1"/>'
+        '</ssc:Annotation></ssd:Annotations>' if contract else ""), 1)
+    ssd = ssd.replace('source="../../fmus/', f'source="{FMU_DIR}/')
+    folder = tmp_path / ("annotated" if contract else "plain")
+    folder.mkdir()
+    (folder / fmu.name).write_bytes(fmu.read_bytes())
+    (folder / "SystemStructure.ssd").write_text(ssd)
+    toml = (SCENARIO_DIR / "case_iii.toml").read_text().replace(
+        '"quadrotor/SystemStructure.ssd"', '"SystemStructure.ssd"').replace(
+        '"quadrotor/', f'"{SCENARIO_DIR / "quadrotor"}/')
+    (folder / "case.toml").write_text(toml)
+    return folder / "case.toml"
+
+
+def test_old_ssd_with_a_core_only_plant_runs_and_packs_without_the_absent_connectors(
+        core_plant, tmp_path, capsys):
+    """The old SSD declares and binds every limit variable: with the contract annotation
+    the run goes on (the absent connectors and bindings dropped), and the packed .ssp
+    declares none of them; without the annotation it is checked as before and refused."""
+    toml = _hand_edited(tmp_path, core_plant)
+    rc, text = run(["run", str(toml), "--stop-time", "1", "--out", str(tmp_path / "r"),
+                    "--no-plots"], capsys)
+    assert rc == 0, text
+    assert "actuator_limits' absent: assumed inert" in text
+    assert main(["pack", str(toml), "--out", str(tmp_path / "p.ssp")]) == 0
+    plant = read_system(tmp_path / "p.ssp").component("plant")
+    declared = {c.name for c in plant.connectors} | set(plant.parameters)
+    for name in ("limits", "thrust_max", "thrust_applied", "torque_applied_body[1]"):
+        assert name not in declared, name
+    assert {"thrust", "M", "o_world[1]"} <= declared
+    assert plant.contract == ("plant", 1)
+    plain = _hand_edited(tmp_path, core_plant, contract=False)
+    rc, text = run(["run", str(plain), "--stop-time", "1", "--out", str(tmp_path / "r2"),
+                    "--quiet"], capsys)
+    assert rc == 2 and "the FMU has no variable" in text, text
+
+
+def test_metrics_from_what_the_system_provides(fmus, tmp_path):
+    """Without the optional outputs (the exosystem's ref_pos, the plant's thrust_applied,
+    the controller's y): summary() computes ||y|| from o_world and target_pos and says
+    why max ||o_A - o_r|| is missing; limit_numbers computes y = o_world - target_pos and
+    takes applied = command (limits inert) -- y as the controller's own to rounding
+    (1e-9 m: the same difference of the same doubles, up to the order of operations),
+    applied exactly; the plots are drawn without the reference."""
+    assert main(["run", "case_iii", "--stop-time", "2", "--out", str(tmp_path / "r"),
+                 "--no-plots", "--quiet", "--step", "0.01"]) == 0
+    csv = tmp_path / "r" / "results.csv"
+    full = Results(csv)
+    assert "plant.thrust_applied" not in full.columns
+    lines = (tmp_path / "r" / "results.csv").read_text().splitlines()
+    head = lines[0].split(",")
+    keep = [i for i, c in enumerate(head) if not re.match(r"exosystem\.ref_pos|controller\.y\[", c)]
+    stripped = tmp_path / "stripped.csv"
+    stripped.write_text("\n".join(",".join(row.split(",")[i] for i in keep) for row in lines)
+                        + "\n")
+    s_full, s = summary(full), summary(Results(stripped))
+    assert s["max_norm_y"] == s_full["max_norm_y"]
+    assert "max_norm_oA_minus_or_last_10s" not in s and "ref_pos" in s["notes"][0]
+    paths = plot_run(stripped, tmp_path / "plots")
+    assert all(p.read_bytes()[:4] == b"\x89PNG" for p in paths)
+    # limits.py: y and the applied commands from what is recorded
+    notes = []
+    r = Results(stripped)
+    y = tracking_error(r, notes)
+    assert np.abs(y - full.vector("controller.y")).max() <= 1e-9
+    act = applied(r, notes)
+    assert np.array_equal(act[:, 0], full["controller.thrust"])
+    assert any("o_world - exosystem.target_pos" in x for x in notes)
+    assert any("taken as the commands" in x for x in notes)
