@@ -197,3 +197,21 @@ def test_metrics_from_what_the_system_provides(fmus, tmp_path):
     assert np.array_equal(act[:, 0], full["controller.thrust"])
     assert any("o_world - exosystem.target_pos" in x for x in notes)
     assert any("taken as the commands" in x for x in notes)
+
+
+def test_libcosim_runs_the_packed_core_only_loop(core_plant, tmp_path):
+    """The .ssp packed from the old SSD with a core-only plant declares no absent connector,
+    so libcosim loads it and runs it; the extension inert, the plant computes what fltrack's
+    plant computes, so libcosim gives the positions of fltrack's own packed case (iii) to the
+    bit (bound 0 m: the same binaries stepped by the same tool)."""
+    pytest.importorskip("libcosimpy")
+    from fltrack.toolchains.libcosim_ecos import run_libcosim
+    toml = _hand_edited(tmp_path, core_plant)
+    assert main(["pack", str(toml), "--out", str(tmp_path / "core.ssp")]) == 0
+    assert main(["pack", "case_iii", "--out", str(tmp_path / "own.ssp")]) == 0
+    names = [f"plant.o_world[{i}]" for i in (1, 2, 3)]
+    run_libcosim(tmp_path / "core.ssp", 0.01, 1.0, names, tmp_path / "core.csv")
+    run_libcosim(tmp_path / "own.ssp", 0.01, 1.0, names, tmp_path / "own.csv")
+    a, b = Results(tmp_path / "core.csv"), Results(tmp_path / "own.csv")
+    assert len(a.time) == len(b.time) > 90
+    assert np.array_equal(a.vector("plant.o_world"), b.vector("plant.o_world"))
