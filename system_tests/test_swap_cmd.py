@@ -11,6 +11,7 @@ results.csv must be byte-identical to fltrack's own loop.
 """
 import json
 import re
+import zipfile
 
 import numpy as np
 import pytest
@@ -215,3 +216,23 @@ def test_libcosim_runs_the_packed_core_only_loop(core_plant, tmp_path):
     a, b = Results(tmp_path / "core.csv"), Results(tmp_path / "own.csv")
     assert len(a.time) == len(b.time) > 90
     assert np.array_equal(a.vector("plant.o_world"), b.vector("plant.o_world"))
+
+
+def test_c_host_plan_and_container_of_the_core_only_loop(core_plant, tmp_path):
+    """The C host's plan and the container FMU are written from the checked coupling, so
+    the absent limit variables of a core-only plant named by the old SSD are in neither
+    (no parameter line, no mapping for them), and the rest of the loop is."""
+    from fltrack.studies.scenario import load_scenario
+    from fltrack.toolchains.c_host import write_plan
+    from fltrack.toolchains.container import build_container
+    toml = _hand_edited(tmp_path, core_plant)
+    plan, _ = write_plan(toml, tmp_path / "plan.txt", step=0.01, stop=0.1)
+    text = plan.read_text()
+    assert "fmu plant " in text and "link plant " in text
+    assert "param plant real" in text            # M, I, the initial state of case (iii)
+    assert "param plant boolean" not in text     # limits, the plant's only Boolean: absent
+    sc = load_scenario(toml)
+    out = build_container(sc.system_def(), sc.parameter_sets(), 0.01, tmp_path / "c.fmu")
+    with zipfile.ZipFile(out) as zf:
+        md = zf.read("modelDescription.xml").decode()
+    assert 'name="plant.M"' in md and "plant.limits" not in md and "plant.thrust_max" not in md
