@@ -236,3 +236,27 @@ def test_c_host_plan_and_container_of_the_core_only_loop(core_plant, tmp_path):
     with zipfile.ZipFile(out) as zf:
         md = zf.read("modelDescription.xml").decode()
     assert 'name="plant.M"' in md and "plant.limits" not in md and "plant.thrust_max" not in md
+
+
+def test_verify_takes_the_swapped_scenario_as_is(fmus3, tmp_path, capsys):
+    """`fltrack verify` on case (iii) with a core-only FMI 3 plant (CS + ME) swapped in:
+    the same reference (coupled ME) and, the extension being inert, the same deviations as
+    fltrack's own loop -- measured equal to the bit on this 2 s, two-step study (bound:
+    equal); verify.json and the console say which extension is assumed inert."""
+    fmu = core_only_fmu(fmus3["plant"], tmp_path / "core_plant3.fmu")
+    assert main(["swap", "case_iii", f"plant={fmu}", "--out", str(tmp_path / "s")]) == 0
+    capsys.readouterr()
+    args = ["--stop-time", "2", "--steps", "0.01", "0.005"]
+    rc, text = run(["verify", str(tmp_path / "s" / "case_iii_swapped.toml"), *args, "--out",
+                    str(tmp_path / "v")], capsys)
+    assert rc == 0, text
+    assert "plant: optional extension 'actuator_limits' absent: assumed inert" in text
+    assert main(["verify", "case_iii", *args, "--out", str(tmp_path / "own")]) == 0
+    a = json.loads((tmp_path / "v" / "verify.json").read_text())
+    b = json.loads((tmp_path / "own" / "verify.json").read_text())
+    assert a["extensions"] == {"plant": {"actuator_limits": "absent: assumed inert"}}
+    assert "extensions" not in b
+    assert a["reference"]["kind"] == b["reference"]["kind"] == "model_exchange"
+    for alg in b["table"]:
+        assert ([r["max_dev_o"] for r in a["table"][alg]]
+                == [r["max_dev_o"] for r in b["table"][alg]])

@@ -120,6 +120,19 @@ def monolithic_check(scenario, grid, o_me, method, rtol, atol, notes=None, names
     return max_deviation(o_me, positions(ref.column, names)), ref.nfev
 
 
+def assumed_inert(scenario, progress=print) -> dict:
+    """{component: {extension: status}} of the optional extensions the scenario's FMUs lack
+    (fltrack.master.optional, the decision every master makes), each said once; refused
+    there (MasterError) where the scenario uses one."""
+    from ..master.optional import effective_system
+    from ..master.system import model_infos, read_with_parameters
+    sysdef, params = read_with_parameters(scenario.system_def(), scenario.parameter_sets())
+    eff = effective_system(sysdef, model_infos(sysdef), params, scenario.record)
+    for note in eff.notes:
+        progress(f"  {note}")
+    return eff.extensions
+
+
 def verify(scenario, steps=VERIFY_STEPS, algorithms=("gauss-seidel", "jacobi"), method="DOP853",
            rtol=1e-10, atol=1e-10, out_dir=None, progress=print, fit_max_h=FIT_MAX_H,
            reference="auto", levels=RICHARDSON_LEVELS, h0=None, jacobian="auto"):
@@ -137,6 +150,7 @@ def verify(scenario, steps=VERIFY_STEPS, algorithms=("gauss-seidel", "jacobi"), 
     out_dir = Path(out_dir or tempfile.mkdtemp(prefix="fltrack-verify-"))
     out_dir.mkdir(parents=True, exist_ok=True)
     names = vehicles(scenario.system_def())
+    extensions = assumed_inert(scenario, progress)
     why_not_me = missing_me(scenario.system_def())
     if reference == "me" and why_not_me:
         raise MasterError(f"no coupled-ME reference: {why_not_me}")
@@ -192,6 +206,8 @@ def verify(scenario, steps=VERIFY_STEPS, algorithms=("gauss-seidel", "jacobi"), 
         report = study(scenario, steps, algorithms, bisect=False, progress=progress,
                        truth=(grid_dt, o_ref, ref_info), fit_max_h=fit_max_h, names=names)
     report.update(reference=ref_info, model_exchange=me_report, monolithic_check=check)
+    if extensions:
+        report["extensions"] = extensions
     report["ok"] = check["status"] != "failed" and ref_info.get("status", "ok") == "ok"
     return report
 
