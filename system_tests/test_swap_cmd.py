@@ -260,3 +260,20 @@ def test_verify_takes_the_swapped_scenario_as_is(fmus3, tmp_path, capsys):
     for alg in b["table"]:
         assert ([r["max_dev_o"] for r in a["table"][alg]]
                 == [r["max_dev_o"] for r in b["table"][alg]])
+
+
+def test_a_sweep_axis_on_an_absent_extension_is_refused(core_plant, tmp_path, capsys):
+    """A sweep over plant.limits of the swapped core-only scenario: refused when the sweep
+    file is read (before any run), naming the axis, the component, the extension and the
+    variable."""
+    assert main(["swap", "case_iii", f"plant={core_plant}", "--out", str(tmp_path / "s")]) == 0
+    (tmp_path / "s" / "sweep.toml").write_text(
+        'scenario = "case_iii_swapped.toml"\n\n[[axis]]\nname = "plant.limits"\n'
+        "values = [true, false]\n")
+    capsys.readouterr()
+    rc, text = run(["sweep", str(tmp_path / "s" / "sweep.toml"), "--out", str(tmp_path / "w")],
+                   capsys)
+    assert rc == 2
+    assert ("axis 1 ('plant.limits'): component 'plant' has no optional extension "
+            "'actuator_limits' (its FMU lacks 'limits')" in text), text
+    assert not (tmp_path / "w" / "runs.csv").exists()

@@ -323,7 +323,15 @@ def _scenario_variables(path, scenario):
         b = f"{con.end_element}.{con.end_connector}"
         connected[a], connected[b] = b, a   # SSP allows either way round
     known, types, base = {}, {}, {}
+    from ...master.optional import contract_interface
     for comp in sysdef.components:
+        iface = contract_interface(comp)
+        for v in (iface.variables if iface is not None else ()):
+            if v.extension is not None and v.name not in infos[comp.name].variables:
+                # an optional extension the FMU lacks (fltrack.master.optional): not settable
+                known[f"{comp.name}.{v.name}"] = (
+                    f"component '{comp.name}' has no optional extension '{v.extension}' (its FMU "
+                    f"lacks '{v.name}'), so {comp.name}.{v.name} cannot be swept")
         for name, v in infos[comp.name].variables.items():
             full = f"{comp.name}.{name}"
             if v.causality == "parameter":
