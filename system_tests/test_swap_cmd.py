@@ -166,6 +166,33 @@ def test_old_ssd_with_a_core_only_plant_runs_and_packs_without_the_absent_connec
     assert rc == 2 and "the FMU has no variable" in text, text
 
 
+def _strip(csv, out, pattern):
+    """A copy of a results CSV without the columns matching pattern (a regex)."""
+    import csv as csvmod
+    with open(csv, newline="") as f:
+        rows = list(csvmod.reader(f))
+    keep = [i for i, c in enumerate(rows[0]) if not re.match(pattern, c)]
+    with open(out, "w", newline="") as f:
+        csvmod.writer(f, lineterminator="\n").writerows([[r[i] for i in keep] for r in rows])
+    return out
+
+
+def test_formation_plots_without_the_reference(fmus, tmp_path):
+    """A formation whose exosystems record no ref_pos (an optional output): the metrics
+    come from the vehicles and targets (the same shape error and ||y|| as with it), the
+    reference is None, and the figures are drawn without it instead of a KeyError."""
+    from fltrack.studies.plots import formation_metrics, plot_formation
+    assert main(["run", "formation_nominal", "--stop-time", "1", "--out", str(tmp_path / "r"),
+                 "--no-plots", "--quiet"]) == 0
+    csv = tmp_path / "r" / "results.csv"
+    stripped = _strip(csv, tmp_path / "s.csv", r".*exosystem\.ref_pos")
+    full, m = formation_metrics(Results(csv)), formation_metrics(Results(stripped))
+    assert full["reference"] is not None and m["reference"] is None
+    assert np.array_equal(full["shape"], m["shape"])
+    paths = plot_formation(stripped, tmp_path / "plots", gif=True, snapshots=(0.0, 1.0))
+    assert paths and all(p.stat().st_size > 0 for p in paths)
+
+
 def test_metrics_from_what_the_system_provides(fmus, tmp_path):
     """Without the optional outputs (the exosystem's ref_pos, the plant's thrust_applied,
     the controller's y): summary() computes ||y|| from o_world and target_pos and says
@@ -178,12 +205,7 @@ def test_metrics_from_what_the_system_provides(fmus, tmp_path):
     csv = tmp_path / "r" / "results.csv"
     full = Results(csv)
     assert "plant.thrust_applied" not in full.columns
-    lines = (tmp_path / "r" / "results.csv").read_text().splitlines()
-    head = lines[0].split(",")
-    keep = [i for i, c in enumerate(head) if not re.match(r"exosystem\.ref_pos|controller\.y\[", c)]
-    stripped = tmp_path / "stripped.csv"
-    stripped.write_text("\n".join(",".join(row.split(",")[i] for i in keep) for row in lines)
-                        + "\n")
+    stripped = _strip(csv, tmp_path / "stripped.csv", r"exosystem\.ref_pos|controller\.y\[")
     s_full, s = summary(full), summary(Results(stripped))
     assert s["max_norm_y"] == s_full["max_norm_y"]
     assert "max_norm_oA_minus_or_last_10s" not in s and "ref_pos" in s["notes"][0]

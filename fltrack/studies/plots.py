@@ -250,7 +250,9 @@ def formation_metrics(results):
     D[:, np.arange(len(agents)), np.arange(len(agents))] = np.inf
     return {"agents": [a for a, *_ in agents], "shape": shape, "y": ys,
             "min_distance": D.min(axis=(1, 2)), "positions": P,
-            "reference": results.vector(f"{e0}.ref_pos")[:, :d]}
+            # the reference o_r: an optional exosystem output (None where not recorded)
+            "reference": (results.vector(f"{e0}.ref_pos")[:, :d]
+                          if f"{e0}.ref_pos[1]" in results else None)}
 
 
 def _path_axes(fig, spatial, **kw):
@@ -289,8 +291,9 @@ def plot_formation(csv_path, out_dir, title="", gif=True, snapshots=(0.0, 2.0, 5
     for k, a in enumerate(m["agents"]):
         ax.plot(*P[:, k].T, lw=0.7, alpha=0.8,
                 label="vehicle paths $o_{A,i}$ (a colour each)" if k == 0 else None)
-    ax.plot(*m["reference"].T, color="k", ls=(0, (4, 3)), lw=0.9,
-            label="reference $o_r$ (on top)")
+    if m["reference"] is not None:
+        ax.plot(*m["reference"].T, color="k", ls=(0, (4, 3)), lw=0.9,
+                label="reference $o_r$ (on top)")
     cmap = plt.get_cmap("viridis")
     shown = [s for s in snapshots if s <= t[-1] + 1e-9]
     for j, s in enumerate(shown):
@@ -349,7 +352,8 @@ def animate_formation(r, m, path, title="", fps=10, every_s=0.25, trail_s=3.0):
 
     def draw(i):
         ax.cla()
-        ax.plot(*ref.T, "k--", lw=0.5)
+        if ref is not None:
+            ax.plot(*ref.T, "k--", lw=0.5)
         j0 = int(np.searchsorted(t, t[i] - trail_s))
         for k in range(P.shape[1]):
             ax.plot(*P[j0:i + 1, k].T, lw=0.8)
