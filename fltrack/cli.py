@@ -342,21 +342,14 @@ def cmd_pack(args):
             where = f"{comp.origin}: " if comp.origin else ""
             raise MasterError(f"{where}component '{comp.name}': "
                               + not_found(comp.path, "component source"))
-    sysdef = effective_for_packing(sysdef, scenario.parameter_sets(), scenario.record)
+    sysdef, notes = effective_for_packing(sysdef, scenario.parameter_sets(), scenario.record)
+    for note in notes:
+        _say(f"  {note}")
     system, resources = packed(sysdef, (), ex.start, ex.stop)
     out = Path(args.out or RESULTS_DIR / f"{scenario.name}.ssp")
     _fresh_file(out, args.force)
     write_ssp(out, ssd_bytes(system, step=ex.step), resources)
     print(f"wrote {out}")
-    return 0
-
-
-def cmd_swap(args):
-    """A scenario with components' FMUs replaced, checked against their block contracts
-    (fltrack.studies.swap; docs/byo_block.md)."""
-    from .studies.swap import parse_pairs, swap
-    report = swap(args.scenario, parse_pairs(args.pairs), args.out, args.force)
-    _say("\n".join(report.lines))
     return 0
 
 
@@ -712,14 +705,8 @@ def main(argv=None):
     p.add_argument("--force", **force)
     p.set_defaults(func=cmd_pack)
 
-    p = sub.add_parser("swap", help="a new scenario with components' FMUs replaced (bring "
-                       "your own block), checked against the block contracts first")
-    p.add_argument("scenario", help="scenario name under scenarios/ (case_iii) or a .toml path")
-    p.add_argument("pairs", nargs="+", metavar="COMPONENT=PATH.fmu",
-                   help="the component and the FMU that replaces it (several allowed)")
-    p.add_argument("--out", help="the new scenario's folder (default results/<scenario>_swapped)")
-    p.add_argument("--force", **force)
-    p.set_defaults(func=cmd_swap)
+    from .studies.swap import add_command as add_swap
+    add_swap(sub, force)
 
     p = sub.add_parser("container", help="write a scenario's whole loop as one container FMU")
     p.add_argument("scenario", help="scenario name under scenarios/ (case_iii) or a .toml path")

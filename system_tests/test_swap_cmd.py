@@ -222,19 +222,21 @@ def test_metrics_from_what_the_system_provides(fmus, tmp_path):
     assert any("taken as the commands" in x for x in notes)
 
 
-def test_libcosim_runs_the_packed_core_only_loop(core_plant, tmp_path):
+@pytest.mark.parametrize("tool", ["libcosim", "ecos"])
+def test_libcosim_and_ecos_run_the_packed_core_only_loop(core_plant, tmp_path, tool):
     """The .ssp packed from the old SSD with a core-only plant declares no absent connector,
-    so libcosim loads it and runs it; the extension inert, the plant computes what fltrack's
-    plant computes, so libcosim gives the positions of fltrack's own packed case (iii) to the
-    bit (bound 0 m: the same binaries stepped by the same tool)."""
-    pytest.importorskip("libcosimpy")
-    from fltrack.toolchains.libcosim_ecos import run_libcosim
+    so libcosim and ecos load it and run it; the extension inert, the plant computes what
+    fltrack's plant computes, so the tool gives the positions of fltrack's own packed case
+    (iii) to the bit (bound 0 m: the same binaries stepped by the same tool)."""
+    pytest.importorskip("libcosimpy" if tool == "libcosim" else "ecospy")
+    from fltrack.toolchains.libcosim_ecos import run_ecos, run_libcosim
+    runner = run_libcosim if tool == "libcosim" else run_ecos
     toml = _hand_edited(tmp_path, core_plant)
     assert main(["pack", str(toml), "--out", str(tmp_path / "core.ssp")]) == 0
     assert main(["pack", "case_iii", "--out", str(tmp_path / "own.ssp")]) == 0
     names = [f"plant.o_world[{i}]" for i in (1, 2, 3)]
-    run_libcosim(tmp_path / "core.ssp", 0.01, 1.0, names, tmp_path / "core.csv")
-    run_libcosim(tmp_path / "own.ssp", 0.01, 1.0, names, tmp_path / "own.csv")
+    runner(tmp_path / "core.ssp", 0.01, 1.0, names, tmp_path / "core.csv")
+    runner(tmp_path / "own.ssp", 0.01, 1.0, names, tmp_path / "own.csv")
     a, b = Results(tmp_path / "core.csv"), Results(tmp_path / "own.csv")
     assert len(a.time) == len(b.time) > 90
     assert np.array_equal(a.vector("plant.o_world"), b.vector("plant.o_world"))
@@ -299,3 +301,29 @@ def test_a_sweep_axis_on_an_absent_extension_is_refused(core_plant, tmp_path, ca
     assert ("axis 1 ('plant.limits'): component 'plant' has no optional extension "
             "'actuator_limits' (its FMU lacks 'limits')" in text), text
     assert not (tmp_path / "w" / "runs.csv").exists()
+
+
+def test_swap_two_blocks_one_of_them_model_exchange_only(fmus3, tmp_path, capsys):
+    """Two pairs in one call: a core-only, Model-Exchange-only plant (fltrack's FMI 3 plant,
+    its extension variables and its CoSimulation element deleted) and fltrack's FMI 3
+    controller.  The report says ME only and the scenario gets interface = "me"; the run
+    integrates the plant over each step (DOP853, rtol = atol = 1e-8) instead of the CS
+    plant's RKMK4 at 10 ms substeps: over 10 s that difference was measured 6.0e-6 m
+    (system_tests/foreign/test_swaps.py, bound 1e-4 m there); here 4 s, same bound."""
+    plant = core_only_fmu(fmus3["plant"], tmp_path / "me_plant.fmu", me_only=True)
+    rc, text = run(["swap", "case_iii", f"plant={plant}", f"controller={fmus3['controller']}",
+                    "--out", str(tmp_path / "s")], capsys)
+    assert rc == 0, text
+    assert "FMI 3.0, Model Exchange)" in text and "Model Exchange only" in text
+    assert "controller: controller.fmu" in text
+    toml = tmp_path / "s" / "case_iii_swapped.toml"
+    assert '[components.plant]\ninterface = "me"' in toml.read_text()
+    rc, text = run(["run", str(toml), "--stop-time", STOP, "--out", str(tmp_path / "r"),
+                    "--no-plots"], capsys)
+    assert rc == 0, text
+    assert "plant: Model Exchange, integrated by the master" in text
+    assert main(["run", "case_iii", "--stop-time", STOP, "--out", str(tmp_path / "own"),
+                 "--no-plots", "--quiet"]) == 0
+    a, b = Results(tmp_path / "r" / "results.csv"), Results(tmp_path / "own" / "results.csv")
+    d = np.linalg.norm(a.vector("plant.o_world") - b.vector("plant.o_world"), axis=1).max()
+    assert d <= 1e-4, d

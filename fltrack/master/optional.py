@@ -188,7 +188,8 @@ def effective_for_packing(system, parameter_sets=(), record=()):
     """The SystemDef `fltrack pack` writes: the effective system of the FMUs the system
     names with every component's final parameter values inline (its own bindings, the
     system's, then parameter_sets), the absent-but-inert optional connectors, bindings and
-    connections dropped -- so the .ssp that libcosim and ecos run declares none of them."""
+    connections dropped -- so the .ssp that libcosim and ecos run declares none of them.
+    Returns (SystemDef, the notes of effective_system)."""
     from ..ssp import SspError, component_parameters
     from .system import model_infos
     try:
@@ -200,4 +201,4 @@ def effective_for_packing(system, parameter_sets=(), record=()):
     out.parameters = {}
     for comp in out.components:
         comp.parameters = dict(eff.parameters.get(comp.name, {}))
-    return out
+    return out, eff.notes

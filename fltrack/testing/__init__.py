@@ -581,14 +581,16 @@ def loop_blocks(vehicle="quadrotor"):
     return [block(n) for n in entry(vehicle).blocks.values()]
 
 
-def core_only_fmu(src, dest, block="plant", keep=(), drop=()):
+def core_only_fmu(src, dest, block="plant", keep=(), drop=(), me_only=False):
     """A copy of fltrack's FMU src at dest whose modelDescription.xml declares only the core
     of `block`'s contract (every variable of an optional extension deleted, except the names
     in keep; plus the names in drop deleted too, e.g. a core variable): a stand-in for a
     core-only FMU another tool exported.  FMI 2 and 3; the ModelStructure is rewritten (FMI
     2 indices renumbered, deleted dependencies removed).  The binary is unchanged: fltrack's
     FMUs (Python and compiled) map variables by value reference, so the variables left work
-    as before and the deleted ones stay at their start values.  Returns dest."""
+    as before and the deleted ones stay at their start values.  me_only: the CoSimulation
+    element deleted too (an FMU with both interfaces becomes Model-Exchange-only).  Returns
+    dest."""
     import re
     import xml.etree.ElementTree as ET
     from ..blocks import block as get_block
@@ -598,6 +600,10 @@ def core_only_fmu(src, dest, block="plant", keep=(), drop=()):
         files = {i.filename: zf.read(i) for i in zf.infolist()}
     root = ET.fromstring(files["modelDescription.xml"])
     mv = root.find("ModelVariables")
+    if me_only:
+        if root.find("ModelExchange") is None:
+            raise ValueError(f"{src} has no Model Exchange interface")
+        root.remove(root.find("CoSimulation"))
     if root.get("fmiVersion") == "2.0":
         old = list(mv)
         index = {}
