@@ -80,6 +80,8 @@ def exercised(argv, tmp, k, short_scenario):
         return argv + ["--stop-time", "1", "--steps", "0.01", "0.02", "--out", out]
     if cmd == "sweep":   # the shipped sweep file as it is, on one worker
         return _with(argv, "--out", out) + ["--workers", "1"]
+    if cmd == "swap":    # into the temporary folder
+        return _with(argv, "--out", out)
     if cmd in ("pack", "container"):
         return argv + ["--out", str(tmp / f"out{k}.{'ssp' if cmd == 'pack' else 'fmu'}")]
     if cmd == "refs":
