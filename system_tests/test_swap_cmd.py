@@ -327,3 +327,29 @@ def test_swap_two_blocks_one_of_them_model_exchange_only(fmus3, tmp_path, capsys
     a, b = Results(tmp_path / "r" / "results.csv"), Results(tmp_path / "own" / "results.csv")
     d = np.linalg.norm(a.vector("plant.o_world") - b.vector("plant.o_world"), axis=1).max()
     assert d <= 1e-4, d
+
+
+def test_core_only_controller_and_plant_together(fmus, core_plant, tmp_path, capsys):
+    """A core-only controller (no anti_windup variables) and a core-only plant swapped in one
+    call: both extensions assumed inert, case (iii)'s results.csv byte-identical to
+    fltrack's own loop (the extensions are off in case (iii)); case_iii_limited_aw, which
+    switches anti-windup on, is refused naming the controller's extension and its line."""
+    ctrl = core_only_fmu(fmus["controller"], tmp_path / "core_ctrl.fmu", block="controller")
+    assert main(["swap", "case_iii", f"controller={ctrl}", f"plant={core_plant}", "--out",
+                 str(tmp_path / "s")]) == 0
+    capsys.readouterr()
+    rc, text = run(["run", str(tmp_path / "s" / "case_iii_swapped.toml"), "--stop-time", STOP,
+                    "--out", str(tmp_path / "r"), "--no-plots"], capsys)
+    assert rc == 0, text
+    assert json.loads((tmp_path / "r" / "summary.json").read_text())["extensions"] == {
+        "plant": {"actuator_limits": "absent: assumed inert"},
+        "controller": {"anti_windup": "absent: assumed inert"}}
+    assert main(["run", "case_iii", "--stop-time", STOP, "--out", str(tmp_path / "own"),
+                 "--no-plots", "--quiet"]) == 0
+    assert ((tmp_path / "r" / "results.csv").read_bytes()
+            == (tmp_path / "own" / "results.csv").read_bytes())
+    rc, text = run(["swap", "case_iii_limited_aw", f"controller={ctrl}", "--out",
+                    str(tmp_path / "aw")], capsys)
+    assert rc == 2 and not (tmp_path / "aw").exists()
+    assert re.search(r"case_iii_limited_aw\.ssv:\d+: component 'controller' has no optional "
+                     r"extension 'anti_windup' .*anti_windup = 1 \(start 0\)", text), text
