@@ -353,3 +353,22 @@ def test_core_only_controller_and_plant_together(fmus, core_plant, tmp_path, cap
     assert rc == 2 and not (tmp_path / "aw").exists()
     assert re.search(r"case_iii_limited_aw\.ssv:\d+: component 'controller' has no optional "
                      r"extension 'anti_windup' .*anti_windup = 1 \(start 0\)", text), text
+
+
+@pytest.mark.parametrize("pair, expected", [
+    ("plnt={plant}", "has no component 'plnt'"),
+    ("plant={missing}", "FMU {missing} not found"),
+    ("plant", "expected COMPONENT=PATH.fmu"),
+    ("exosystem={plant}", "core variable(s) of the exosystem contract"),
+])
+def test_swap_errors_are_one_line_and_write_nothing(fmus, tmp_path, capsys, pair, expected):
+    """Bad arguments: one line naming the thing at fault, exit 2, no folder written (the
+    plant's FMU offered as the exosystem lacks the exosystem's core: its gains, the target
+    outputs, ...)."""
+    fill = {"plant": fmus["plant"], "missing": tmp_path / "nope.fmu"}
+    rc, text = run(["swap", "case_iii", pair.format(**fill), "--out", str(tmp_path / "s")],
+                   capsys)
+    assert rc == 2
+    line, = text.strip().splitlines()
+    assert expected.format(**fill) in line, line
+    assert not (tmp_path / "s").exists()

@@ -117,7 +117,9 @@ def effective_system(system, infos: dict, parameters: dict, record=()) -> Effect
             values = {v.name: params[v.name].value for v in ext_vars if v.name in params}
             inert[(comp_name, ext)] = ok = iface.inert(ext, values)
             gone = [v.name for v in ext_vars if missing.get(v.name) == ext]
-            for v in ext_vars:   # an absent variable set away from its start: refused
+            switch = iface.extensions[ext].switch
+            # an absent variable set away from its start: refused (the switch named first)
+            for v in sorted(ext_vars, key=lambda v: v.name != switch):
                 if v.name in gone and v.name in values and not ok and not at_start(v, values[v.name]):
                     p = params[v.name]
                     raise MasterError(

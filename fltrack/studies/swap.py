@@ -240,7 +240,7 @@ def swap(scenario_ref, pairs: dict, out=None, force=False) -> SwapReport:
         lines += more
         data["components"][name] = d
         comp.path, comp.contract = path.resolve(), (block, iface.version)
-        if me_only:
+        if me_only:     # (a scenario's interface = "cs" cannot stand for an ME-only FMU)
             components.setdefault(name, {})["interface"] = "me"
         elif components.get(name, {}).get("interface") == "me" and not model_info_from_fmu(
                 path).can_me:
