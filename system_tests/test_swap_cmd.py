@@ -209,6 +209,10 @@ def test_metrics_from_what_the_system_provides(fmus, tmp_path):
     s_full, s = summary(full), summary(Results(stripped))
     assert s["max_norm_y"] == s_full["max_norm_y"]
     assert "max_norm_oA_minus_or_last_10s" not in s and "ref_pos" in s["notes"][0]
+    from fltrack.studies.sweep.engine import _figures   # a sweep's row: the same note
+    f = _figures(stripped, 10.0)
+    assert f["max_track_last"] is None and f["max_y_last"] is not None
+    assert "ref_pos" in f["notes"][0]
     paths = plot_run(stripped, tmp_path / "plots")
     assert all(p.read_bytes()[:4] == b"\x89PNG" for p in paths)
     # limits.py: y and the applied commands from what is recorded

@@ -124,6 +124,8 @@ def run_one(ctx: dict, run, reuse: bool = True, csv_path=None) -> dict:
                                              "peak_torque")})
     row["t_end"] = result.time if result is not None and result.rows else None
     row["status"], row["reason"] = classify(error, figures, ctx)
+    if not row["reason"] and figures.get("notes"):   # e.g. max_track_last: no ref_pos recorded
+        row["reason"] = "; ".join(figures["notes"])
     row["wall_s"] = round(time.perf_counter() - t0, 6)
     row["worker"] = f"{socket.gethostname()}:{os.getpid()}"
     return row
@@ -139,6 +141,8 @@ def _figures(csv_path, window) -> dict:
     out = {"max_y_last": s.get(f"max_norm_y_last_{window:g}s"),
            "max_track_last": s.get(f"max_norm_oA_minus_or_last_{window:g}s"),
            "peak_thrust": s.get("peak_thrust"), "peak_torque": s.get("peak_torque")}
+    if s.get("notes"):      # a figure the recorded columns do not allow (results.summary)
+        out["notes"] = s["notes"]
     return out
 
 
