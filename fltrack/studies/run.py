@@ -179,11 +179,11 @@ def _run(scenario, out, model_exchange, me_options, instances, plots, gif, progr
             formation, plots = False, False
         # the plots are a vehicle's (a system without one: rows and figures only); an
         # interrupted run skips them
-        if plots and pending() is None and not all(
-                res.components_with(v) for v in ("o_world", "target_pos")):
+        vehicle = plots and pending() is None and res.components_with("o_world")
+        if vehicle and not res.components_with("target_pos"):
             info.setdefault("notes", []).append(
-                "plots not drawn: no component records o_world and target_pos")
-        elif plots and pending() is None:
+                "plots not drawn: no component records target_pos")
+        elif vehicle:
             title = f"{scenario.name} ({scheme})"
             _plot(lambda: (plot_formation(csv_path, out, title, gif=gif) if formation
                            else plot_run(csv_path, out, title)), report, log)
