@@ -751,12 +751,14 @@ def main(argv=None):
     from .master.interrupts import Interrupted, deferred, pending
     # the commands that run simulations defer SIGINT/SIGTERM to their next communication
     # point (fltrack.master.interrupts); the others keep Python's default
-    scope = (deferred() if args.command in ("run", "sweep", "verify", "convergence")
-             else nullcontext())
+    simulating = args.command in ("run", "sweep", "verify", "convergence")
+    scope = deferred() if simulating else nullcontext()
     try:
         with scope:
             rc = args.func(args)
-            if pending() is not None and rc != 128 + pending():   # after the last simulation
+            # after the last simulation (a signal left from an earlier deferred scope in this
+            # process, e.g. a test's, is no interruption of a command that defers none)
+            if simulating and pending() is not None and rc != 128 + pending():
                 print(f"interrupted ({signal.Signals(pending()).name})", file=sys.stderr)
                 return 128 + pending()
             return rc
