@@ -376,3 +376,23 @@ def test_swap_errors_are_one_line_and_write_nothing(fmus, tmp_path, capsys, pair
     line, = text.strip().splitlines()
     assert expected.format(**fill) in line, line
     assert not (tmp_path / "s").exists()
+
+
+def test_the_contract_of_a_component_without_annotation():
+    """swap's contract lookup: the annotation; else the block of the FMU the component names
+    (by modelName); else, for another tool's FMU, the block of the component's name in the
+    vehicle whose blocks the other components' FMUs are (a PVTOL loop's 'plant' is the
+    pvtol_plant block, not the quadrotor's plant)."""
+    from fltrack.master.model_info import ModelInfo
+    from fltrack.ssp.files import ComponentDef
+    from fltrack.studies.swap import contract_for
+    comp = ComponentDef("plant", "x.fmu", None)
+    pvtol = {"plant": ModelInfo("someone_elses_plant", {}),
+             "controller": ModelInfo("fltrack_pvtol_controller", {}),
+             "exosystem": ModelInfo("fltrack_exosystem", {})}
+    assert contract_for(comp, pvtol)[0] == "pvtol_plant"
+    assert contract_for(comp, {**pvtol, "plant": ModelInfo("fltrack_unicycle_plant", {})})[0] \
+        == "unicycle_plant"
+    assert contract_for(comp, {"plant": ModelInfo("someone_elses_plant", {})})[0] == "plant"
+    comp.contract = ("rigidbody_plant", 1)
+    assert contract_for(comp, pvtol)[0] == "rigidbody_plant"

@@ -80,17 +80,24 @@ def parse_pairs(pairs):
     return out
 
 
-def contract_for(comp, current_info):
+def contract_for(comp, current):
     """(block name, Interface) the component implements: its annotation, else the block of
-    the FMU it names (by modelName), else the block of the vehicle table of its name."""
+    the FMU it names (by modelName), else the block of its name in the vehicle table -- of
+    the vehicle whose blocks the other components' FMUs are (current: {component:
+    ModelInfo} of the system as it is)."""
     iface = contract_interface(comp)
     if iface is not None:
         return comp.contract[0], iface
-    b = by_model_name(current_info.model_name) if current_info is not None else None
+    b = by_model_name(current[comp.name].model_name) if comp.name in current else None
     if b is None:
         from ..ssp.vehicles import VEHICLES
-        name = next((v.blocks[comp.name] for v in VEHICLES.values() if comp.name in v.blocks),
-                    None)
+
+        def fits(v):    # how many components' FMUs are this vehicle's blocks
+            return sum(1 for c, blk in v.blocks.items() if c in current
+                       and current[c].model_name == get_block(blk).model_name)
+        vehicles = [v for v in VEHICLES.values() if comp.name in v.blocks]
+        best = max(vehicles, key=fits, default=None)   # ties: the table's first
+        name = best.blocks[comp.name] if best is not None else None
         try:
             b = get_block(name or comp.name)
         except UnknownBlock:
@@ -235,7 +242,7 @@ def swap(scenario_ref, pairs: dict, out=None, force=False) -> SwapReport:
     components = {k: dict(v) for k, v in sc.components.items()}
     for name, path in pairs.items():
         comp = system.component(name)
-        block, iface = contract_for(comp, current[name])
+        block, iface = contract_for(comp, current)
         more, d, me_only = check_fmu(name, path.resolve(), block, iface, params.get(name, {}))
         lines += more
         data["components"][name] = d
