@@ -257,6 +257,7 @@ def test_c_host_plan_and_container_of_the_core_only_loop(core_plant, tmp_path):
     plan, _ = write_plan(toml, tmp_path / "plan.txt", step=0.01, stop=0.1)
     text = plan.read_text()
     assert "fmu plant " in text and "link plant " in text
+    assert "# plant: optional extension 'actuator_limits' absent: assumed inert" in text
     assert "param plant real" in text            # M, I, the initial state of case (iii)
     assert "param plant boolean" not in text     # limits, the plant's only Boolean: absent
     sc = load_scenario(toml)

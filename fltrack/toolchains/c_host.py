@@ -161,6 +161,8 @@ def plan_lines(sim, experiment, work_dir):
     lines = ["# fltrack C host plan (format: c_host/fmi2_host.c)",
              f"experiment {float(experiment.start)!r} {float(experiment.stop)!r} "
              f"{float(experiment.step)!r} {every}"]
+    # the optional extensions some FMU lacks, assumed inert (fltrack.master.optional)
+    lines += [f"# {note}" for note in cp.extension_notes]
     cache = {}
     for name in cp.order:
         info = sim.infos[name]
