@@ -294,7 +294,8 @@ def _write(sc, system, components, pairs, out, force, lines, data):
     if components:
         raw["components"] = components
     toml = out / f"{sc.name}_swapped.toml"
-    files[toml] = _toml(raw).encode()
+    files[toml] = (f"# written by fltrack swap from {sc.path} ({swapped}); the check's "
+                   f"report: swap.txt\n" + _toml(raw)).encode()
     lines.append(f"wrote {toml} (run it: fltrack run {toml}; fltrack verify {toml})")
     files[out / "swap.txt"] = ("\n".join(lines) + "\n").encode()
     files[out / "swap.json"] = (json.dumps(data, indent=2) + "\n").encode()
