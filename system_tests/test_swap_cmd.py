@@ -397,3 +397,43 @@ def test_the_contract_of_a_component_without_annotation():
     assert contract_for(comp, {"plant": ModelInfo("someone_elses_plant", {})})[0] == "plant"
     comp.contract = ("rigidbody_plant", 1)
     assert contract_for(comp, pvtol)[0] == "rigidbody_plant"
+
+
+def _edited(src, dest, old, new):
+    """A copy of the FMU src whose modelDescription.xml has old replaced by new (once)."""
+    with zipfile.ZipFile(src) as zf:
+        files = {i.filename: zf.read(i) for i in zf.infolist()}
+    md = files["modelDescription.xml"].decode()
+    assert md.count(old) == 1, old
+    files["modelDescription.xml"] = md.replace(old, new).encode()
+    with zipfile.ZipFile(dest, "w") as zf:
+        for name, data in files.items():
+            zf.writestr(name, data)
+    return dest
+
+
+@pytest.mark.parametrize("old, new, expected", [
+    ('name="M" valueReference="0" description="actual mass M_A of the vehicle" '
+     'causality="parameter" variability="fixed" initial="exact">\n      <Real start="1.0" '
+     'unit="kg" />',
+     'name="M" valueReference="0" description="actual mass M_A of the vehicle" '
+     'causality="parameter" variability="fixed" initial="exact">\n      <Real start="1.0" '
+     'unit="m" />',
+     "variable 'M' is in m [m], the contract's in kg: different dimensions"),
+    ('name="M" valueReference="0" description="actual mass M_A of the vehicle" '
+     'causality="parameter"',
+     'name="M" valueReference="0" description="actual mass M_A of the vehicle" '
+     'causality="input"',
+     "variable 'M' has causality 'input', the contract's is 'parameter'"),
+])
+def test_swap_checks_units_by_definition_and_causality(core_plant, tmp_path, capsys, old, new,
+                                                       expected):
+    """A plant whose mass is declared in metres (a unit of another dimension, by its
+    definition) or as an input: refused by swap in one line naming the variable, nothing
+    written."""
+    fmu = _edited(core_plant, tmp_path / "bad.fmu", old, new)
+    rc, text = run(["swap", "case_iii", f"plant={fmu}", "--out", str(tmp_path / "s")], capsys)
+    assert rc == 2
+    line, = text.strip().splitlines()
+    assert expected in line, line
+    assert not (tmp_path / "s").exists()
