@@ -332,6 +332,7 @@ def cmd_maps(args):
 
 def cmd_pack(args):
     """A self-contained .ssp of a scenario: FMUs inside, all parameter values inline."""
+    from .master.optional import effective_for_packing
     from .ssp import packed, ssd_bytes, write_ssp
     from .studies.scenario import load_scenario, with_options
     scenario = with_options(load_scenario(args.scenario), allow_external=args.allow_external)
@@ -342,7 +343,10 @@ def cmd_pack(args):
             where = f"{comp.origin}: " if comp.origin else ""
             raise MasterError(f"{where}component '{comp.name}': "
                               + not_found(comp.path, "component source"))
-    system, resources = packed(sysdef, scenario.parameter_sets(), ex.start, ex.stop)
+    sysdef, notes = effective_for_packing(sysdef, scenario.parameter_sets(), scenario.record)
+    for note in notes:
+        _say(f"  {note}")
+    system, resources = packed(sysdef, (), ex.start, ex.stop)
     out = Path(args.out or RESULTS_DIR / f"{scenario.name}.ssp")
     _fresh_file(out, args.force)
     write_ssp(out, ssd_bytes(system, step=ex.step), resources)
@@ -706,6 +710,9 @@ def main(argv=None):
     p.add_argument("--force", **force)
     p.set_defaults(func=cmd_pack)
 
+    from .studies.swap import add_command as add_swap
+    add_swap(sub, force)
+
     p = sub.add_parser("container", help="write a scenario's whole loop as one container FMU")
     p.add_argument("scenario", help="scenario name under scenarios/ (case_iii) or a .toml path")
     p.add_argument("--step", type=float,
@@ -749,12 +756,14 @@ def main(argv=None):
     from .master.interrupts import Interrupted, deferred, pending
     # the commands that run simulations defer SIGINT/SIGTERM to their next communication
     # point (fltrack.master.interrupts); the others keep Python's default
-    scope = (deferred() if args.command in ("run", "sweep", "verify", "convergence")
-             else nullcontext())
+    simulating = args.command in ("run", "sweep", "verify", "convergence")
+    scope = deferred() if simulating else nullcontext()
     try:
         with scope:
             rc = args.func(args)
-            if pending() is not None and rc != 128 + pending():   # after the last simulation
+            # after the last simulation (a signal left from an earlier deferred scope in this
+            # process, e.g. a test's, is no interruption of a command that defers none)
+            if simulating and pending() is not None and rc != 128 + pending():
                 print(f"interrupted ({signal.Signals(pending()).name})", file=sys.stderr)
                 return 128 + pending()
             return rc

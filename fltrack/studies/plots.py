@@ -63,28 +63,35 @@ def plot_run(csv_path, out_dir, title=""):
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     t = r.time
+    # the reference o_r is an optional exosystem output: without it the plots show the
+    # vehicle and the target only (and say so in the legend)
+    has_ref = bool(r.components_with("ref_pos"))
     o, target, ref = planar(r.vector(find(r, "o_world")), r.vector(find(r, "target_pos")),
-                            r.vector(find(r, "ref_pos")))
+                            r.vector(find(r, "ref_pos")) if has_ref else None)
     spatial = o.shape[1] == 3
     paths = []
 
     fig = plt.figure(figsize=(7, 6))
     # drawn in the order given (the reference last, on top: it often coincides with the target)
     ax = _path_axes(fig, spatial, computed_zorder=False)
-    scale = max(float(np.ptp(np.vstack([o, target, ref]), axis=0).max()), 1e-12)
-    gap_t = float(np.linalg.norm(target - ref, axis=1).max())
+    scale = max(float(np.ptp(np.vstack([o, target] + ([ref] if has_ref else [])),
+                             axis=0).max()), 1e-12)
+    gap_t = float(np.linalg.norm(target - ref, axis=1).max()) if has_ref else np.inf
     gap_o = float(np.linalg.norm(o - target, axis=1).max())
     ax.plot(*o.T, color="tab:blue", lw=2.2, alpha=0.75, label="vehicle $o_A$"
             + (f" (on the target within {gap_o:.2g} m)" if gap_o < 2e-3 * scale else ""))
     ax.plot(*target.T, color="tab:orange", lw=1.4, label="target $o_V + R_V b_V$"
-            + (f" (= $o_r$ within {gap_t:.2g} m)" if gap_t < 2e-3 * scale else ""))
-    ax.plot(*ref.T, color="k", ls=(0, (4, 3)), lw=0.9, label="reference $o_r$")
+            + (f" (= $o_r$ within {gap_t:.2g} m)" if gap_t < 2e-3 * scale else "")
+            + ("" if has_ref else " (reference $o_r$ not recorded)"))
+    if has_ref:
+        ax.plot(*ref.T, color="k", ls=(0, (4, 3)), lw=0.9, label="reference $o_r$")
     ax.scatter(*o[0], color="tab:blue", edgecolor="k", marker="o", s=40,
                label=f"vehicle at t = {t[0]:g} s")
     ax.scatter(*o[-1], color="tab:blue", edgecolor="k", marker="s", s=40,
                label=f"vehicle at t = {t[-1]:g} s")
-    ax.scatter(*ref[0], color="tab:red", marker="X", edgecolor="k", s=70,
-               label=f"reference at t = {t[0]:g} s")
+    if has_ref:
+        ax.scatter(*ref[0], color="tab:red", marker="X", edgecolor="k", s=70,
+                   label=f"reference at t = {t[0]:g} s")
     ax.set_xlabel("x [m]")
     ax.set_ylabel("y [m]")
     if spatial:
@@ -97,8 +104,10 @@ def plot_run(csv_path, out_dir, title=""):
     plt.close(fig)
 
     fig, ax = plt.subplots(figsize=(8, 4.5))
-    _semilog_errors(ax, t, [np.linalg.norm(o - target, axis=1), np.linalg.norm(o - ref, axis=1)],
-                    [r"$\|y\| = \|o_A - (o_V + R_V b_V)\|$", r"$\|o_A - o_r\|$"])
+    _semilog_errors(ax, t, [np.linalg.norm(o - target, axis=1)]
+                    + ([np.linalg.norm(o - ref, axis=1)] if has_ref else []),
+                    [r"$\|y\| = \|o_A - (o_V + R_V b_V)\|$"]
+                    + ([r"$\|o_A - o_r\|$"] if has_ref else []))
     ax.set_xlabel("time [s]")
     ax.set_ylabel("error [m]")
     ax.legend()
@@ -241,7 +250,9 @@ def formation_metrics(results):
     D[:, np.arange(len(agents)), np.arange(len(agents))] = np.inf
     return {"agents": [a for a, *_ in agents], "shape": shape, "y": ys,
             "min_distance": D.min(axis=(1, 2)), "positions": P,
-            "reference": results.vector(f"{e0}.ref_pos")[:, :d]}
+            # the reference o_r: an optional exosystem output (None where not recorded)
+            "reference": (results.vector(f"{e0}.ref_pos")[:, :d]
+                          if f"{e0}.ref_pos[1]" in results else None)}
 
 
 def _path_axes(fig, spatial, **kw):
@@ -280,8 +291,9 @@ def plot_formation(csv_path, out_dir, title="", gif=True, snapshots=(0.0, 2.0, 5
     for k, a in enumerate(m["agents"]):
         ax.plot(*P[:, k].T, lw=0.7, alpha=0.8,
                 label="vehicle paths $o_{A,i}$ (a colour each)" if k == 0 else None)
-    ax.plot(*m["reference"].T, color="k", ls=(0, (4, 3)), lw=0.9,
-            label="reference $o_r$ (on top)")
+    if m["reference"] is not None:
+        ax.plot(*m["reference"].T, color="k", ls=(0, (4, 3)), lw=0.9,
+                label="reference $o_r$ (on top)")
     cmap = plt.get_cmap("viridis")
     shown = [s for s in snapshots if s <= t[-1] + 1e-9]
     for j, s in enumerate(shown):
@@ -340,7 +352,8 @@ def animate_formation(r, m, path, title="", fps=10, every_s=0.25, trail_s=3.0):
 
     def draw(i):
         ax.cla()
-        ax.plot(*ref.T, "k--", lw=0.5)
+        if ref is not None:
+            ax.plot(*ref.T, "k--", lw=0.5)
         j0 = int(np.searchsorted(t, t[i] - trail_s))
         for k in range(P.shape[1]):
             ax.plot(*P[j0:i + 1, k].T, lw=0.8)

@@ -119,7 +119,7 @@ def _run(scenario, out, model_exchange, me_options, instances, plots, gif, progr
             log("  note: isolation applies to co-simulation; the coupled model exchange runs "
                 "the FMUs in this process")
         cp = sim.coupling
-        for line in cp.feedthrough_notes + [
+        for line in cp.extension_notes + cp.feedthrough_notes + [
                 f"algebraic loop {{{', '.join(loop)}}}: solved at every right-hand side"
                 for loop in cp.loops] + [f"warning: {w}" for w in cp.warnings]:
             log(f"  {line}")
@@ -160,6 +160,8 @@ def _run(scenario, out, model_exchange, me_options, instances, plots, gif, progr
             else status_of(result.error)}
     if result.terminated is not None:
         info["terminated"] = result.terminated.as_dict()
+    if sim.coupling.extensions:   # optional extensions some FMU lacks (master/optional.py)
+        info["extensions"] = sim.coupling.extensions
     info["fmus"] = {c.name: str(c.path) for c in sim.system.components} if (
         model_exchange or instances == "fmu") else None
     if result.error is not None:
@@ -187,11 +189,16 @@ def _run(scenario, out, model_exchange, me_options, instances, plots, gif, progr
             formation, plots = False, False
         # the plots are a vehicle's (a system without one: rows and figures only); an
         # interrupted run skips them
-        if plots and pending() is None and all(
-                res.components_with(v) for v in ("o_world", "target_pos", "ref_pos")):
+        vehicle = plots and pending() is None and res.components_with("o_world")
+        if vehicle and not res.components_with("target_pos"):
+            info.setdefault("notes", []).append(
+                "plots not drawn: no component records target_pos")
+        elif vehicle:
             title = f"{scenario.name} ({scheme})"
             _plot(lambda: (plot_formation(csv_path, out, title, gif=gif) if formation
                            else plot_run(csv_path, out, title)), report, log)
+    for note in info.get("notes", []):
+        log(f"  note: {note}")
     wrote = write_text(out / "summary.json", json.dumps(info, indent=2) + "\n", warn)
     if result.error is None:   # a failed run's files are reported with its error (fltrack run)
         if result.terminated is not None:
@@ -254,6 +261,7 @@ def header_lines(sim) -> list[str]:
                 extra = f" ({o.method}, rtol {o.rtol:g}, atol {o.atol:g})"
             out.append(f"{name}: {KIND_NAMES[kind]}{extra}")
     cp = sim.coupling
+    out += cp.extension_notes
     how = {"declared": "as declared by the model descriptions",
            "measured": "as measured at initialization"}[sim.feedthrough]
     out.append(f"feedthrough: {how}" + (f"; {'; '.join(cp.feedthrough_notes)}"
