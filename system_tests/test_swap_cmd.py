@@ -25,11 +25,15 @@ from fltrack.studies.results import Results, summary
 from fltrack.testing import core_only_fmu
 
 STOP = "4"
+#: what a core-only copy of fltrack's plant / controller lacks: every one of its extensions
+PLANT_INERT = {e: "absent: assumed inert" for e in ("numerics", "actuator_limits", "diagnostics")}
+CONTROLLER_INERT = {e: "absent: assumed inert"
+                    for e in ("coefficients", "numerics", "anti_windup", "diagnostics")}
 
 
 @pytest.fixture(scope="module")
 def core_plant(fmus, tmp_path_factory):
-    """fltrack's FMI 2 plant without its actuator_limits variables."""
+    """fltrack's FMI 2 plant without its optional variables (every extension's)."""
     return core_only_fmu(fmus["plant"], tmp_path_factory.mktemp("core") / "core_plant.fmu")
 
 
@@ -60,11 +64,11 @@ def test_swap_core_only_plant_runs_case_iii_byte_identical(fmus, core_plant, tmp
     assert rc == 0, text
     assert "plant: optional extension 'actuator_limits' absent: assumed inert" in text
     info = json.loads((tmp_path / "r" / "summary.json").read_text())
-    assert info["extensions"] == {"plant": {"actuator_limits": "absent: assumed inert"}}
+    assert info["extensions"] == {"plant": PLANT_INERT}
     assert main(["run", "case_iii", "--stop-time", STOP, "--out", str(tmp_path / "own"),
                  "--no-plots", "--quiet"]) == 0
-    assert ((tmp_path / "r" / "results.csv").read_bytes()
-            == (tmp_path / "own" / "results.csv").read_bytes())
+    _same_but(tmp_path / "r" / "results.csv", tmp_path / "own" / "results.csv",
+              {"plant.orthonormality_error"})
 
 
 def test_swap_fltracks_fmi3_plant_into_case_iii(fmus3, tmp_path, capsys):
@@ -124,15 +128,25 @@ def test_run_refuses_an_absent_extension_set_by_set(core_plant, tmp_path, capsys
 
 
 def _hand_edited(tmp_path, fmu, contract=True):
-    """case_iii's own system file (every connector and binding declared: an "old SSD")
-    with the plant's source replaced by hand, and (contract) the plant annotated with its
-    block contract."""
-    ssd = (SCENARIO_DIR / "quadrotor" / "SystemStructure.ssd").read_text()
-    ssd = ssd.replace('source="../../fmus/plant.fmu">', f'source="{fmu.name}">' + (
-        '<ssd:Annotations><ssc:Annotation type="org.fltrack.contract">'
-        '<fltrack:Contract xmlns:fltrack="urn:fltrack:ssp:contract" block="plant" version="1"/>'
-        '</ssc:Annotation></ssd:Annotations>' if contract else ""), 1)
-    ssd = ssd.replace('source="../../fmus/', f'source="{FMU_DIR}/')
+    """An "old SSD": case_iii's system as the generators wrote it before the contract tiers
+    (every variable of every block declared as a connector, every parameter bound) with the
+    plant's source replaced by hand, and (contract) the plant annotated with its block
+    contract (else the plant carries no annotation)."""
+    from fltrack import blocks
+    from fltrack.ssp.files import ssd_bytes
+    from fltrack.ssp.vehicles import connectors_of, parameters_of
+    system = read_system(SCENARIO_DIR / "quadrotor" / "SystemStructure.ssd")
+    for comp in system.components:
+        iface = blocks.block(comp.contract[0]).interface
+        comp.connectors = connectors_of(iface)
+        comp.parameters = parameters_of(iface, {k: p.value for k, p in comp.parameters.items()})
+        comp.source = str(FMU_DIR / comp.source.rsplit("/", 1)[-1])
+    plant = system.component("plant")
+    plant.source = fmu.name
+    if not contract:
+        plant.contract = None
+    ssd = ssd_bytes(system).decode()
+    assert 'name="limits"' in ssd and 'name="thrust_applied"' in ssd
     folder = tmp_path / ("annotated" if contract else "plain")
     folder.mkdir()
     (folder / fmu.name).write_bytes(fmu.read_bytes())
@@ -165,6 +179,20 @@ def test_old_ssd_with_a_core_only_plant_runs_and_packs_without_the_absent_connec
     rc, text = run(["run", str(plain), "--stop-time", "1", "--out", str(tmp_path / "r2"),
                     "--quiet"], capsys)
     assert rc == 2 and "the FMU has no variable" in text, text
+
+
+def _same_but(swapped, own, missing):
+    """The swapped run's results.csv is fltrack's own, byte for byte in every column, but for
+    the columns `missing` (the optional diagnostics outputs the core-only copies lack, which
+    are recorded only where they exist)."""
+    import csv as csvmod
+    with open(swapped, newline="") as f:
+        a = list(csvmod.reader(f))
+    with open(own, newline="") as f:
+        b = list(csvmod.reader(f))
+    assert set(b[0]) - set(a[0]) == set(missing) and set(a[0]) <= set(b[0]), (a[0], b[0])
+    keep = [i for i, c in enumerate(b[0]) if c not in missing]
+    assert a == [[r[i] for i in keep] for r in b]
 
 
 def _strip(csv, out, pattern):
@@ -284,7 +312,7 @@ def test_verify_takes_the_swapped_scenario_as_is(fmus3, tmp_path, capsys):
     assert main(["verify", "case_iii", *args, "--out", str(tmp_path / "own")]) == 0
     a = json.loads((tmp_path / "v" / "verify.json").read_text())
     b = json.loads((tmp_path / "own" / "verify.json").read_text())
-    assert a["extensions"] == {"plant": {"actuator_limits": "absent: assumed inert"}}
+    assert a["extensions"] == {"plant": PLANT_INERT}
     assert "extensions" not in b
     assert a["reference"]["kind"] == b["reference"]["kind"] == "model_exchange"
     for alg in b["table"]:
@@ -349,12 +377,12 @@ def test_core_only_controller_and_plant_together(fmus, core_plant, tmp_path, cap
                     "--out", str(tmp_path / "r"), "--no-plots"], capsys)
     assert rc == 0, text
     assert json.loads((tmp_path / "r" / "summary.json").read_text())["extensions"] == {
-        "plant": {"actuator_limits": "absent: assumed inert"},
-        "controller": {"anti_windup": "absent: assumed inert"}}
+        "plant": PLANT_INERT, "controller": CONTROLLER_INERT}
     assert main(["run", "case_iii", "--stop-time", STOP, "--out", str(tmp_path / "own"),
                  "--no-plots", "--quiet"]) == 0
-    assert ((tmp_path / "r" / "results.csv").read_bytes()
-            == (tmp_path / "own" / "results.csv").read_bytes())
+    _same_but(tmp_path / "r" / "results.csv", tmp_path / "own" / "results.csv",
+              {"plant.orthonormality_error", "controller.y[1]", "controller.y[2]",
+               "controller.y[3]"})
     rc, text = run(["swap", "case_iii_limited_aw", f"controller={ctrl}", "--out",
                     str(tmp_path / "aw")], capsys)
     assert rc == 2 and not (tmp_path / "aw").exists()
