@@ -170,6 +170,15 @@ def compare(model, mode, rows, summary, fmu, series):
             err = np.abs(col("counter") - (1 + np.floor(t)))[off].max()
             text += f", counter vs 1 + floor(t) {err:g}"
         return text
+    if mode == "cs" and model == "StateSpace" and "m.y[1]" in rows[0]:
+        tf, ref = fmpy_cs(fmu, model)      # fmpy gives the array y as one (n, 3) column
+        k = min(len(tf), len(t))
+        e = max(float(np.abs(col(f"y[{i + 1}]")[:k] - ref["y"][:k, i]).max()) for i in range(3))
+        return f"vs fmpy CS {e:.1e}"
+    if model == "StateSpace" and "m.y[1]" in rows[0]:
+        # A = B = C = D = I (3 x 3), x0 = 0, u = (1, 2, 3) held: x = u (e^t - 1), y = u e^t
+        e = max(float(np.abs(col(f"y[{i}]") / (i * np.exp(t)) - 1.0).max()) for i in (1, 2, 3))
+        return f"y vs u e^t, relative {e:.1e}"
     if model == "Resource" and "m.y" in rows[0]:
         return f"y = {col('y')[-1]:g} (97 = 'a', the first byte of resources/y.txt)"
     return ""
@@ -202,7 +211,8 @@ def main(argv=None):
                     toml.write_text(toml.read_text().replace(
                         json.dumps([f"m.{v}" for v in OPTIONAL[model]]), "[]"))
                     rc, summary, rows, err = run(toml, mode, where / "out2")
-                status = summary.get("status", "?")
+                # a refusal before stepping leaves no finished summary: say refused
+                status = "refused" if rc == 2 else summary.get("status", "?")
                 res = f"exit {rc}, {status}"
                 if status == "terminated":
                     res += f" at {summary.get('terminated', {}).get('time', '?')} s"
