@@ -1,168 +1,308 @@
-"""Each block swapped for an FMU another tool exported (exporters.py), through the system
-file alone, in the paper's case (iii): `fltrack run` with both algorithms and `fltrack
-verify`, against fltrack's own block.
+"""The frozen foreign FMUs swapped into the paper's case (iii), alone and together, with no
+hand edit but the component's source (issue 20, item 5): through a copy of the committed
+system file with that one attribute changed ("hand"), and through `fltrack swap SCENARIO
+COMPONENT=PATH.fmu --out DIR` ("swap"); then `fltrack run`, `fltrack verify` and, for the
+FMI 2 Co-Simulation ones, the packed .ssp in libcosim.
 
-* **CasADi plant (FMI 3.0, Model Exchange only, no units)**: the co-simulation master
-  integrates it over each step with its inputs held (DOP853, rtol = atol = 1e-8).
-  Against fltrack's plant as FMI 2.0 CS the difference is the plant's integration error
-  of fltrack's RKMK4 at 10 ms substeps (the coupling is the same): measured 6.0e-6 m
-  (Gauss-Seidel) and 2.9e-5 m (Jacobi) over 10 s; bound 1e-4 m.  Against fltrack's own
-  FMI 3 plant wrapped the same way (same equations, the same solver and tolerances; only
-  CasADi's states are deviations from the initial values, so rounding differs) the bound
-  is 1e-9 m (measured 1.1e-13 / 1.3e-13 m).
-* **pythonfmu plant (FMI 2.0 CS, no dependencies, no units)**: by the FMI rule its outputs
-  depend on every input, so plant and controller form an algebraic loop the master solves
-  at every communication point.  The plant's outputs are in truth states: the iteration
-  converges at once and the controller sees what it sees with fltrack's plant; the same
-  core does the same floating-point operations: bit-identical (bound 0 m, both algorithms).
-* **pythonfmu3 controller (FMI 3.0 CS, no dependencies)**: the same core, stepped through
-  fmi3DoStep: bit-identical to fltrack's controller (bound 0 m).
+These FMUs expose the paper's interface only (paper_interface.py): no actuator limits, no
+anti-windup, no diagnostics.  The masters must take them with every extension inert at its
+default and say so (issue 20, item 3); until the `tiers` and `optional` work is on the branch
+they are refused ("connector 'limits': the FMU has no variable 'limits'"), and `fltrack swap`
+does not exist: these tests then fail, as they should.
 
-Runs of the pythonfmu FMUs happen in subprocesses (`python -m fltrack.cli`): their stock
+**What "tracks case (iii) within 5 % of fltrack's own loop" means here.**  The criterion of
+the issue is the paper's figure, max ||o - p|| over the last 10 s of the 40 s run (fltrack:
+5.5516 m): it must be within 5 % of fltrack's own loop.  Measured on this machine (scratch
+system files with the extension connectors removed, the only way to run them before the
+masters accept them): 6.9e-8 (CasADi plant), 5.7e-8 (pythonfmu plant), 8.2e-7 (pythonfmu
+controller), 7.6e-7 (both pythonfmu) relative -- the FMUs integrate with other 4th-order
+methods (DOP853 under the master, RK4 at 5 ms with re-orthonormalization, the 3/8 rule at
+5 ms) than fltrack's (RKMK4 and RK4 at 10 ms), and nothing else differs.  5 % is what the issue
+asks and what a user can expect of an independent implementation with any consistent
+integrator: it is 10x fltrack's own coupling-scheme spread (Jacobi instead of Gauss-Seidel:
+-0.34 %, libcosim's fixed-step master: -0.45 %).  But 5 % does *not* catch a wrong convention:
+Delta_T added inside I^-1 instead of after it moves the figure by -2.8 %, Delta_chi read as a
+body-frame vector by +3.7 % (both measured with mutants of the pythonfmu plant).  So each
+swap must also stay within TRAJECTORY = 1e-3 m of fltrack's own loop at every output point
+over the whole run: 100x the largest measured difference (1.0e-5 m, CasADi plant with the
+pythonfmu controller; in libcosim 7.4e-5 m against fltrack's own packed case), 78x below the
+Gauss-Seidel/Jacobi difference (0.078 m), and 460x below the mutants (0.46 m, 0.69 m).
+test_a_wrong_convention_is_within_5_percent_but_not_the_trajectory_bound shows both.
+
+The pythonfmu FMUs run only in subprocesses (python -m fltrack.cli, or a probe): their stock
 binaries touch freed memory at process exit (test_foreign_fmus.py).
 """
-import importlib.util
+import csv
 import json
 import os
+import subprocess
 import sys
-from pathlib import Path
 
 import numpy as np
 import pytest
 
+from foreign_common import exporters
+
 from fltrack.master import CoSimulation
-from fltrack.ssp import read_system
-from fltrack.studies.results import Results
-from fltrack.studies.scenario import load_scenario, with_options
-from fltrack.testing import cli, swapped_scenario
+from fltrack.studies.scenario import load_scenario
+from fltrack.testing import cli, scenario_with_fmus
 
-HERE = Path(__file__).resolve().parent
-_spec = importlib.util.spec_from_file_location("fltrack_foreign_exporters_s", HERE / "exporters.py")
-exporters = importlib.util.module_from_spec(_spec)
-sys.modules[_spec.name] = exporters
-_spec.loader.exec_module(exporters)
+CASADI, PFMU, PCTRL = (exporters.CASADI_PLANT_ID, exporters.PYTHONFMU_PLANT_ID,
+                       exporters.PYTHONFMU_CONTROLLER_ID)
+#: the swaps: name -> {block: foreign FMU id}
+COMBOS = {"casadi_plant": {"plant": CASADI},
+          "pythonfmu_plant": {"plant": PFMU},
+          "pythonfmu_controller": {"controller": PCTRL},
+          "casadi_plant+pythonfmu_controller": {"plant": CASADI, "controller": PCTRL},
+          "pythonfmu_plant+pythonfmu_controller": {"plant": PFMU, "controller": PCTRL}}
+#: the swaps of FMI 2 Co-Simulation FMUs only (libcosim takes no FMI 3, no Model Exchange)
+CS2 = [c for c, s in COMBOS.items() if CASADI not in s.values()]
+ROUTES = ("hand", "swap")
+#: an extension each block's foreign FMU lacks, which the masters must report as inert
+INERT = {"plant": "actuator_limits", "controller": "anti_windup"}
 
-STOP = 10.0
-SWAPS = {"casadi": ("plant", exporters.build_casadi_plant_me, 1e-4),
-         "pythonfmu": ("plant", exporters.build_pythonfmu_plant_cs, 0.0),
-         "pythonfmu3": ("controller", exporters.build_pythonfmu3_controller_cs, 0.0)}
-ALGORITHMS = ("gauss-seidel", "jacobi")
+PAPER_FIGURE = 5.5516     # m: fltrack's max ||o - p|| over the last 10 s of case (iii)
+RELATIVE = 0.05           # the issue's criterion on that figure
+TRAJECTORY = 1e-3         # m: see the module docstring
+VERIFY_STOP = 4.0         # s: verify over the flip, where the co-simulation error peaks
+VERIFY_STEPS = ("0.0025", "0.005", "0.01")
+
+
+def load_csv(path):
+    with open(path, newline="") as fh:
+        rows = list(csv.reader(fh))
+    data = np.array(rows[1:], dtype=float)
+    return {name: data[:, k] for k, name in enumerate(rows[0])}
+
+
+def position(d, name="plant.o_world"):
+    return np.stack([d[f"{name}[{i}]"] for i in (1, 2, 3)], axis=1)
+
+
+def paper_figure(d):
+    """max ||o - p|| over the last 10 s of the run."""
+    t = d["time"]
+    err = np.linalg.norm(position(d) - position(d, "exosystem.target_pos"), axis=1)
+    return float(err[t >= t[-1] - 10.0 - 1e-9].max())
+
+
+def trajectory_gap(a, b):
+    """max ||o_a - o_b|| over the output points both have (the same grid)."""
+    assert np.array_equal(a["time"], b["time"])
+    return float(np.linalg.norm(position(a) - position(b), axis=1).max())
+
+
+def assert_tracks(d, own, what):
+    figure, ref = paper_figure(d), paper_figure(own)
+    assert abs(figure - ref) <= RELATIVE * ref, (what, figure, ref)
+    gap = trajectory_gap(d, own)
+    assert gap <= TRAJECTORY, (what, gap)
+    return figure, gap
+
+
+# ------------------------------------------------------------------------------ fixtures
+
+@pytest.fixture(scope="module")
+def own(fmus, tmp_path_factory):
+    """fltrack's own case (iii) over 40 s (Gauss-Seidel, the scenario's grid): the columns."""
+    sc = load_scenario("case_iii")
+    path = tmp_path_factory.mktemp("own") / "results.csv"
+    result = CoSimulation(sc.system, sc.parameter_sets(), sc.record).run(sc.experiment, path)
+    assert result.completed, result.error
+    d = load_csv(path)
+    assert round(paper_figure(d), 4) == PAPER_FIGURE
+    return d
+
+
+def _swap(source, block, fmu, out):
+    """`fltrack swap source block=fmu --out out`: the scenario TOML it wrote."""
+    rc, text = cli("swap", source, f"{block}={fmu}", "--out", out)
+    assert rc == 0, text
+    assert "Traceback" not in text, text
+    written = sorted(out.glob("*.toml"))
+    assert len(written) == 1, (written, text)
+    return written[0], text
 
 
 @pytest.fixture(scope="module")
-def swapped(fmus, fmus3, tmp_path_factory):
-    """{swap: (block, FMU path, scenario TOML)}: each foreign FMU built once."""
-    out = {}
-    for name, (block, builder, _) in SWAPS.items():
-        folder = tmp_path_factory.mktemp(name)
-        try:
-            fmu = builder(folder / "fmu")
-        except exporters.ExporterMissing as exc:
-            if os.environ.get("FLTRACK_REQUIRE_ALL"):
-                pytest.fail(str(exc))
-            pytest.skip(str(exc))
-        out[name] = (block, fmu, swapped_scenario(folder / "scenario", block, fmu))
-    return out
+def scenario(foreign_fmu, fmus, tmp_path_factory):
+    """scenario(combo, route) -> the scenario TOML of that swap, written once."""
+    cache = {}
+
+    def get(combo, route):
+        if (combo, route) not in cache:
+            swaps = {block: foreign_fmu(fmu_id) for block, fmu_id in COMBOS[combo].items()}
+            folder = tmp_path_factory.mktemp(f"{route}-{combo.replace('+', '-')}")
+            if route == "hand":
+                cache[combo, route] = scenario_with_fmus(folder, swaps)
+            else:
+                source = "case_iii"
+                for k, (block, fmu) in enumerate(swaps.items()):
+                    source, text = _swap(source, block, fmu, folder / str(k))
+                    # the report names what the FMU lacks and that it is optional
+                    assert INERT[block] in text, text
+                cache[combo, route] = source
+        return cache[combo, route]
+
+    return get
 
 
-@pytest.fixture(scope="module")
-def references(fmus, tmp_path_factory):
-    """fltrack's own case (iii) over STOP, by algorithm: Results."""
-    out = {}
-    for alg in ALGORITHMS:
-        sc = with_options(load_scenario("case_iii"), stop=STOP, algorithm=alg)
-        path = tmp_path_factory.mktemp("ref") / "r.csv"
-        result = CoSimulation(sc.system, sc.parameter_sets(), sc.record).run(sc.experiment, path)
-        assert result.completed, result.error
-        out[alg] = Results(path)
-    return out
+# ------------------------------------------------------------------------------ fltrack run
 
-
-def deviation(a, b):
-    return float(np.linalg.norm(a.vector("plant.o_world") - b.vector("plant.o_world"), axis=1).max())
-
-
-HEADER = {
-    "casadi": ["plant: Model Exchange, integrated by the master (DOP853, rtol 1e-08, atol 1e-08)",
-               "18 connection(s) plant -> controller: the source declares no unit"],
-    "pythonfmu": ["plant: 26 output(s) without declared dependencies depend on every input "
-                  "(FMI rule)",
-                  "algebraic loop {plant, controller}: solved at every communication point "
-                  "(auto, tolerance 1e-10, at most 100 iterations)"],
-    "pythonfmu3": ["controller: FMI 3.0 Co-Simulation",
-                   "controller: 11 output(s) without declared dependencies depend on every "
-                   "input (FMI rule)"],
-}
-KINDS = {"casadi": {"plant": "me", "exosystem": "cs2", "controller": "cs2"},
-         "pythonfmu": {"plant": "cs2", "exosystem": "cs2", "controller": "cs2"},
-         "pythonfmu3": {"plant": "cs2", "exosystem": "cs2", "controller": "cs3"}}
-
-
-@pytest.mark.parametrize("algorithm", ALGORITHMS)
-@pytest.mark.parametrize("swap", list(SWAPS))
-def test_fltrack_run_with_the_swapped_block(swapped, references, tmp_path, swap, algorithm):
-    block, fmu, toml = swapped[swap]
+@pytest.mark.parametrize("route", ROUTES)
+@pytest.mark.parametrize("combo", list(COMBOS))
+def test_fltrack_run(scenario, own, tmp_path, combo, route):
     out = tmp_path / "run"
-    rc, text = cli("run", toml, "--stop-time", STOP, "--algorithm",
-                   "gs" if algorithm == "gauss-seidel" else algorithm, "--quiet", "--no-plots",
-                   "--out", out)
+    rc, text = cli("run", scenario(combo, route), "--quiet", "--no-plots", "--out", out)
     assert rc == 0, text
-    for line in HEADER[swap]:
-        assert line in text, text
     summary = json.loads((out / "summary.json").read_text())
-    assert summary["completed"] and summary["components"] == KINDS[swap]
-    if swap == "pythonfmu":
-        loops = summary["algebraic_loops"]
-        assert loops["loops"] == [["plant", "controller"]]
-        assert loops["solves"] == 2 + round(STOP / 0.01)
-        # the plant has no true feedthrough: the iteration settles once the values of both
-        # sides are new, at most two iterations a point (Gauss-Seidel: one, the controller
-        # already saw the plant's new outputs when it stepped; Jacobi and the first exchange
-        # of the initialization: two)
-        assert loops["max_iterations"] <= 2
-        assert loops["iterations"] <= (loops["solves"] + 2 if algorithm == "gauss-seidel"
-                                       else 2 * loops["solves"])
-        assert loops["jacobians"] <= 1         # auto may turn to Newton at the first one
-    dev = deviation(Results(out / "results.csv"), references[algorithm])
-    assert dev <= SWAPS[swap][2], (swap, algorithm, dev)
+    assert summary["completed"], summary
+    for block in COMBOS[combo]:
+        # which extension is assumed inert, for which component: console and summary
+        assert INERT[block] in text, text
+        assert INERT[block] in json.dumps(summary), summary
+    kinds = summary["components"]
+    assert kinds["plant"] == ("me" if COMBOS[combo].get("plant") == CASADI else "cs2")
+    assert kinds["controller"] == "cs2" and kinds["exosystem"] == "cs2"
+    assert_tracks(load_csv(out / "results.csv"), own, (combo, route))
+    assert abs(summary["max_norm_y_last_10s"] - PAPER_FIGURE) <= RELATIVE * PAPER_FIGURE
 
 
-@pytest.mark.parametrize("algorithm", ALGORITHMS)
-def test_the_casadi_plant_is_fltracks_plant_wrapped_the_same_way(swapped, tmp_path, algorithm):
-    """fltrack's FMI 3 plant, stepped as Model Exchange by the same master with the same
-    solver settings, against the CasADi export: only rounding differs (bound 1e-9 m)."""
-    _, _, toml = swapped["casadi"]
-    sc = with_options(load_scenario(toml), stop=STOP, algorithm=algorithm)
-    a = CoSimulation(sc.system, sc.parameter_sets(), sc.record)
-    assert a.run(sc.experiment, tmp_path / "casadi.csv").completed
-    own = read_system(with_options(load_scenario("case_iii")).system)
-    fmi3 = Path(own.component("plant").path).parent / "fmi3" / "plant.fmu"
-    own.component("plant").path = fmi3
-    b = CoSimulation(own, sc.parameter_sets(), sc.record,
-                     component_options={"plant": {"interface": "me"}})
-    assert b.kinds["plant"] == "me"
-    assert b.run(sc.experiment, tmp_path / "own.csv").completed
-    dev = deviation(Results(tmp_path / "casadi.csv"), Results(tmp_path / "own.csv"))
-    assert dev <= 1e-9, dev
-
-
-@pytest.mark.parametrize("swap", list(SWAPS))
-def test_fltrack_verify_with_the_swapped_block(swapped, tmp_path, swap):
-    """verify picks its reference by what the blocks offer: coupled model exchange where
-    every block has ME (the CasADi plant has its own; the monolithic check then uses
-    fltrack's plant core, the contract it implements: within verify's 1e-6 m), else the
-    Richardson extrapolation of the co-simulation (the CS-only pythonfmu FMUs)."""
-    block, fmu, toml = swapped[swap]
-    out = tmp_path / "verify"
-    rc, text = cli("verify", toml, "--stop-time", 4, "--steps", 0.0025, 0.005, 0.01, "--out", out)
+def test_a_wrong_convention_is_within_5_percent_but_not_the_trajectory_bound(
+        fmus, own, tmp_path):
+    """A pythonfmu plant with Delta_T added inside I^-1 (the paper's (5) adds it after): the
+    paper figure moves by -2.8 % (within the issue's 5 %), the trajectory by 0.46 m (far out
+    of TRAJECTORY): the trajectory bound is what tells a wrong implementation."""
+    old = ("acc = mat_vec(I_inv, (IWxW[0] + tau[0], IWxW[1] + tau[1], IWxW[2] + tau[2]))\n"
+           "    dW = (acc[0] + d_T[0], acc[1] + d_T[1], acc[2] + d_T[2])")
+    new = ("acc = mat_vec(I_inv, (IWxW[0] + tau[0] + d_T[0], IWxW[1] + tau[1] + d_T[1], "
+           "IWxW[2] + tau[2] + d_T[2]))\n    dW = acc")
+    try:
+        fmu = exporters.build_pythonfmu_plant_cs(tmp_path / "fmu",
+                                                 edits={"paper_plant": [(old, new)]})
+    except exporters.ExporterMissing as exc:
+        pytest.skip(str(exc))
+    toml = scenario_with_fmus(tmp_path / "sc", {"plant": fmu})
+    rc, text = cli("run", toml, "--quiet", "--no-plots", "--out", tmp_path / "run")
     assert rc == 0, text
-    assert "run 'fltrack build'" not in text
+    d = load_csv(tmp_path / "run" / "results.csv")
+    figure, ref = paper_figure(d), paper_figure(own)
+    assert 0.01 * ref < abs(figure - ref) <= RELATIVE * ref, (figure, ref)
+    assert trajectory_gap(d, own) > 100 * TRAJECTORY
+
+
+def test_an_actuator_limit_with_a_core_only_plant_is_refused(scenario, tmp_path):
+    """Setting the plant's limits on (away from the extension's inert default) with a plant
+    that has no limits: refused before stepping, naming the extension; no traceback."""
+    toml = scenario("pythonfmu_plant", "hand")
+    rc, text = cli("run", toml, "--quiet", "--no-plots", "--set", "plant.limits=true",
+                   "--out", tmp_path / "run")
+    assert rc != 0, text
+    assert "actuator_limits" in text and "plant" in text and "Traceback" not in text, text
+    assert not (tmp_path / "run" / "results.csv").is_file() or \
+        len((tmp_path / "run" / "results.csv").read_text().splitlines()) <= 1
+
+
+# ------------------------------------------------------------------------------ fltrack verify
+
+@pytest.fixture(scope="module")
+def own_verify(fmus, tmp_path_factory):
+    """own_verify(reference) -> verify.json of fltrack's own case (iii) ('me' or
+    'richardson'), over VERIFY_STOP with VERIFY_STEPS."""
+    cache = {}
+
+    def get(reference):
+        if reference not in cache:
+            out = tmp_path_factory.mktemp(f"verify-own-{reference}")
+            rc, text = cli("verify", "case_iii", "--reference", reference, "--stop-time",
+                           VERIFY_STOP, "--steps", *VERIFY_STEPS, "--out", out, "--force")
+            assert rc == 0, text
+            cache[reference] = json.loads((out / "verify.json").read_text())
+        return cache[reference]
+
+    return get
+
+
+@pytest.mark.parametrize("route", ROUTES)
+@pytest.mark.parametrize("combo", list(COMBOS))
+def test_fltrack_verify(scenario, own_verify, tmp_path, combo, route):
+    """verify takes the swapped system as it is: coupled model exchange where every block has
+    ME (the CasADi plant alone), else the Richardson extrapolation of the co-simulation; the
+    co-simulation error is first order as for fltrack's own blocks and its constant C within
+    5 % of fltrack's own verify against the same kind of reference (measured: CasADi plant
+    0.7319 against 0.7314 m/s, the pythonfmu swaps 0.749044 against 0.749042 m/s)."""
+    out = tmp_path / "verify"
+    rc, text = cli("verify", scenario(combo, route), "--stop-time", VERIFY_STOP, "--steps",
+                   *VERIFY_STEPS, "--out", out)
+    assert rc == 0, text
     rep = json.loads((out / "verify.json").read_text())
-    if swap == "casadi":
-        assert "Reference: **coupled model exchange" in text
-        assert rep["monolithic_check"]["status"] == "ok", rep["monolithic_check"]
-    else:
-        assert "Reference: **Richardson extrapolation of the co-simulation" in text
-        assert rep["monolithic_check"]["status"] == "skipped"
-    fit = rep["fits"]["gauss-seidel"]
-    assert 0.9 <= fit["order"] <= 1.1, fit      # first order, as for fltrack's own blocks
+    me = COMBOS[combo] == {"plant": CASADI}
+    assert rep["reference"]["kind"] == ("model_exchange" if me else "richardson"), rep["reference"]
+    ref = own_verify("me" if me else "richardson")
+    for alg in ("gauss-seidel", "jacobi"):
+        fit, own_fit = rep["fits"][alg], ref["fits"][alg]
+        assert 0.9 <= fit["order"] <= 1.1, (alg, fit)
+        assert abs(fit["C_fit"] - own_fit["C_fit"]) <= RELATIVE * own_fit["C_fit"], \
+            (alg, fit, own_fit)
+
+
+# ------------------------------------------------------------------------------ libcosim
+
+def _libcosim_missing():
+    try:
+        import libcosimpy._internal as internal
+        internal.libcosimc()
+    except Exception as exc:
+        return (f"libcosim cannot be imported ({type(exc).__name__}: {exc}); pip install "
+                "libcosimpy; apt-get install -y libtbb12")
+    return None
+
+
+_LIBCOSIM = _libcosim_missing()
+needs_libcosim = pytest.mark.skipif(_LIBCOSIM is not None and not os.environ.get(
+    "FLTRACK_REQUIRE_ALL"), reason=str(_LIBCOSIM))
+
+_LIBCOSIM_PROBE = r'''
+import sys
+from fltrack.toolchains.libcosim_ecos import run_libcosim
+V = [f"plant.o_world[{i}]" for i in (1, 2, 3)] + [f"exosystem.target_pos[{i}]" for i in (1, 2, 3)]
+run_libcosim(sys.argv[1], 0.01, 40.0, V, sys.argv[2])
+'''
+
+
+def libcosim(ssp, out_csv):
+    """The packed system in libcosim (40 s at 10 ms), in a child process (the pythonfmu
+    binaries' exit-time defect): the columns."""
+    r = subprocess.run([sys.executable, "-c", _LIBCOSIM_PROBE, str(ssp), str(out_csv)],
+                       capture_output=True, text=True, timeout=600)
+    assert r.returncode == 0, r.stdout[-3000:] + r.stderr[-3000:]
+    d = load_csv(out_csv)
+    keep = np.isclose(d["time"] / 0.05, np.round(d["time"] / 0.05))  # the 0.05 s output grid
+    return {k: v[keep] for k, v in d.items()}
+
+
+def pack(toml, ssp):
+    rc, text = cli("pack", toml, "--out", ssp)
+    assert rc == 0, text
+    return ssp
+
+
+@pytest.fixture(scope="module")
+def own_libcosim(fmus, tmp_path_factory):
+    folder = tmp_path_factory.mktemp("libcosim-own")
+    return libcosim(pack("case_iii", folder / "case_iii.ssp"), folder / "own.csv")
+
+
+@needs_libcosim
+@pytest.mark.parametrize("route", ROUTES)
+@pytest.mark.parametrize("combo", CS2)
+def test_libcosim_runs_the_packed_ssp(scenario, own, own_libcosim, tmp_path, combo, route):
+    """The swapped scenario packed by `fltrack pack` and run by libcosim: within 5 % of
+    fltrack's own loop on the paper figure (libcosim's own master moves it by -0.45 %), and
+    within TRAJECTORY of fltrack's own packed case (iii) in libcosim (measured 7.4e-5 m for
+    both pythonfmu FMUs)."""
+    ssp = pack(scenario(combo, route), tmp_path / "swapped.ssp")
+    d = libcosim(ssp, tmp_path / "libcosim.csv")
+    figure, ref = paper_figure(d), paper_figure(own)
+    assert abs(figure - ref) <= RELATIVE * ref, (figure, ref)
+    assert trajectory_gap(d, own_libcosim) <= TRAJECTORY
