@@ -16,13 +16,15 @@ Each builder is ``(out_dir: Path) -> Path`` of the .fmu written:
 * :func:`build_pythonfmu_controller_cs` -- the controller as an FMI 2.0 Co-Simulation FMU by
   pythonfmu's builder: slaves/pythonfmu_controller_cs.py around
   paper_controller.TrackingController (eqs. (21)-(25)).
+* :func:`build_pythonfmu3_controller_cs` -- the same controller as an FMI 3.0 Co-Simulation FMU
+  by pythonfmu3's builder (slaves/pythonfmu3_controller_cs.py).
 
 Nothing inside an exported FMU is edited: the files are what the tool wrote (the CasADi
 sources are compiled and zipped, which that tool leaves to the user).  A missing tool raises
 :class:`ExporterMissing` naming the pip package.  The pythonfmu FMUs are pure Python (standard
 library only): pythonfmu bundles the project files it is given and nothing else -- no numpy.
 
-Packages: casadi==3.8.2, pythonfmu==0.7.0 (fmpy only for its FMI 3 C headers), gcc.
+Packages: casadi==3.8.2, pythonfmu==0.7.0, pythonfmu3==0.3.4 (fmpy only for its FMI 3 C headers), gcc.
 """
 import importlib
 import importlib.util
@@ -40,10 +42,11 @@ HERE = Path(__file__).resolve().parent
 CASADI_PLANT_ID = "casadi_plant_me"
 PYTHONFMU_PLANT_ID = "pythonfmu_plant_cs"
 PYTHONFMU_CONTROLLER_ID = "pythonfmu_controller_cs"
+PYTHONFMU3_CONTROLLER_ID = "pythonfmu3_controller_cs"
 
 #: the pip requirement of each exporter (what CI installs)
 REQUIREMENTS = {"casadi": "casadi==3.8.2", "pythonfmu": "pythonfmu==0.7.0",
-                "fmpy": "fmpy==0.3.32"}
+                "pythonfmu3": "pythonfmu3==0.3.4", "fmpy": "fmpy==0.3.32"}
 
 #: fixed zip time stamp of the archives this module writes itself (CasADi's)
 _ZIP_DATE = (1980, 1, 1, 0, 0, 0)
@@ -218,11 +221,12 @@ def build_casadi_plant_me(out_dir):
 
 
 # ---------------------------------------------------------------------------------------------
-# b./c. pythonfmu: Co-Simulation slaves around paper_plant / paper_controller
+# b./c. pythonfmu, pythonfmu3: Co-Simulation slaves around paper_plant / paper_controller
 
 #: the modules of this folder each pythonfmu FMU bundles (in the package <id>_lib)
 BUNDLES = {PYTHONFMU_PLANT_ID: ("paper_interface", "paper_plant"),
-           PYTHONFMU_CONTROLLER_ID: ("paper_interface", "paper_controller")}
+           PYTHONFMU_CONTROLLER_ID: ("paper_interface", "paper_controller"),
+           PYTHONFMU3_CONTROLLER_ID: ("paper_interface", "paper_controller")}
 
 
 def _run_builder(tool, script, project_files, dest, cwd):
@@ -282,15 +286,22 @@ def build_pythonfmu_controller_cs(out_dir):
     return _build_python_fmu(PYTHONFMU_CONTROLLER_ID, out_dir)
 
 
+def build_pythonfmu3_controller_cs(out_dir):
+    """The controller as an FMI 3.0 Co-Simulation FMU built by pythonfmu3 0.3.4's own builder
+    (the same equations; the slave registers the independent variable FMI 3 requires)."""
+    return _build_python_fmu(PYTHONFMU3_CONTROLLER_ID, out_dir, tool="pythonfmu3")
+
+
 BUILDERS = {CASADI_PLANT_ID: build_casadi_plant_me,
             PYTHONFMU_PLANT_ID: build_pythonfmu_plant_cs,
-            PYTHONFMU_CONTROLLER_ID: build_pythonfmu_controller_cs}
+            PYTHONFMU_CONTROLLER_ID: build_pythonfmu_controller_cs,
+            PYTHONFMU3_CONTROLLER_ID: build_pythonfmu3_controller_cs}
 
 #: the block each FMU implements, and the exporter package it needs
 BLOCK = {CASADI_PLANT_ID: "plant", PYTHONFMU_PLANT_ID: "plant",
-         PYTHONFMU_CONTROLLER_ID: "controller"}
+         PYTHONFMU_CONTROLLER_ID: "controller", PYTHONFMU3_CONTROLLER_ID: "controller"}
 TOOLS = {CASADI_PLANT_ID: "casadi", PYTHONFMU_PLANT_ID: "pythonfmu",
-         PYTHONFMU_CONTROLLER_ID: "pythonfmu"}
+         PYTHONFMU_CONTROLLER_ID: "pythonfmu", PYTHONFMU3_CONTROLLER_ID: "pythonfmu3"}
 
 
 if __name__ == "__main__":

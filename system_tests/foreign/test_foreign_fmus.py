@@ -24,8 +24,9 @@ import pytest
 
 from foreign_common import REQUIRE_ALL, exporters, model_description
 
-CASADI, PFMU, PCTRL = (exporters.CASADI_PLANT_ID, exporters.PYTHONFMU_PLANT_ID,
-                       exporters.PYTHONFMU_CONTROLLER_ID)
+CASADI, PFMU, PCTRL, PCTRL3 = (exporters.CASADI_PLANT_ID, exporters.PYTHONFMU_PLANT_ID,
+                               exporters.PYTHONFMU_CONTROLLER_ID,
+                               exporters.PYTHONFMU3_CONTROLLER_ID)
 ALL = list(exporters.BUILDERS)
 paper = exporters.local("paper_interface")
 
@@ -50,9 +51,15 @@ def test_builds_and_carries_no_fltrack_file(foreign_fmu, fmu_id, record_property
             assert not any(n.startswith("resources/") for n in names)
         else:
             lib = f"resources/{fmu_id}_lib/"
-            assert {f"binaries/linux64/{fmu_id}.so", f"binaries/win64/{fmu_id}.dll",
-                    f"resources/{fmu_id}.py", "resources/slavemodule.txt",
-                    "resources/pythonfmu/fmi2slave.py", f"{lib}__init__.py"} <= names
+            assert {f"resources/{fmu_id}.py", "resources/slavemodule.txt",
+                    f"{lib}__init__.py"} <= names
+            if fmu_id == PCTRL3:
+                assert {f"binaries/x86_64-linux/{fmu_id}.so",
+                        f"binaries/x86_64-windows/{fmu_id}.dll",
+                        "resources/pythonfmu3/fmi3slave.py"} <= names
+            else:
+                assert {f"binaries/linux64/{fmu_id}.so", f"binaries/win64/{fmu_id}.dll",
+                        "resources/pythonfmu/fmi2slave.py"} <= names
             bundled = {n[len(lib):] for n in names if n.startswith(lib)}
             assert bundled == {"__init__.py"} | {f"{m}.py" for m in exporters.BUNDLES[fmu_id]}
             for m in exporters.BUNDLES[fmu_id]:
@@ -88,6 +95,12 @@ def test_fmpy_validation_pythonfmu(foreign_fmu, fmu_id):
     assert problems[0].startswith("ModelStructure/InitialUnknowns does not contain the "
                                   "expected set of variables")
     assert problems[0].endswith("but was {}.")
+
+
+def test_fmpy_validation_pythonfmu3(foreign_fmu):
+    """Valid -- because the slave registers a 'time' independent variable (pythonfmu3 adds
+    none; without it fmpy reports 'Exactly one independent variable must be defined.')."""
+    assert _validate(foreign_fmu(PCTRL3)) == []
 
 
 # ------------------------------------------------------------------------------ what each tool writes
@@ -141,6 +154,22 @@ def test_model_description_pythonfmu(foreign_fmu, fmu_id):
     assert len(unknowns) == len(paper.names(rows, "output"))
     assert all("dependencies" not in u.attrib for u in unknowns)   # = depends on everything
     assert ms.find("InitialUnknowns") is None and ms.find("Derivatives") is None
+
+
+def test_model_description_pythonfmu3(foreign_fmu):
+    root = model_description(foreign_fmu(PCTRL3))
+    assert root.get("fmiVersion") == "3.0" and root.get("generationTool") == "PythonFMU3 0.3.4"
+    assert root.find("ModelExchange") is None                 # CS only
+    assert dict(root.find("CoSimulation").attrib) == {
+        "modelIdentifier": PCTRL3, "needsExecutionTool": "true",
+        "canBeInstantiatedOnlyOncePerProcess": "false", "canGetAndSetFMUState": "false",
+        "canSerializeFMUState": "false", "canHandleVariableCommunicationStepSize": "true"}
+    assert root.find("UnitDefinitions") is None
+    assert not [v for v in root.find("ModelVariables") if "unit" in v.attrib]
+    ms = root.find("ModelStructure")
+    outputs, initial = ms.findall("Output"), ms.findall("InitialUnknown")
+    assert len(outputs) == len(initial) == 4
+    assert all("dependencies" not in o.attrib for o in outputs + initial)
 
 
 @pytest.mark.parametrize("fmu_id", ALL)
@@ -300,6 +329,16 @@ print(json.dumps({"worst": worst, "steps": n, "init": worst_init}))
 '''
 
 _CONTROLLER_PROBE = _COMMON + r'''
+if md.fmiVersion == "3.0":
+    from fmpy.fmi3 import FMU3Slave
+    def slave(name):
+        s = FMU3Slave(guid=md.guid, unzipDirectory=unzipped, instanceName=name,
+                      modelIdentifier=md.coSimulation.modelIdentifier)
+        s.instantiate(loggingOn=True)
+        s.setFloat64([vr[n] for n in params], list(params.values()))
+        s.setReal, s.getReal = s.setFloat64, s.getFloat64
+        s.enterInitializationMode = lambda f=s.enterInitializationMode: f(startTime=0.0)
+        return s
 from scipy.spatial.transform import Rotation
 from fltrack.controller.core import ControllerCore
 from fltrack.controller.interface import INTERFACE
@@ -358,8 +397,9 @@ def test_pythonfmu_plant_steps_agree_with_fltracks_core(foreign_fmu, record_prop
     assert out["steps"] == 10 and out["worst"] <= 1e-6 and out["init"] <= 1e-12, out
 
 
-def test_pythonfmu_controller_agrees_with_fltracks_core(foreign_fmu, record_property):
-    """The pythonfmu controller (eqs. (21)-(25) written apart) against fltrack's
+@pytest.mark.parametrize("fmu_id", [PCTRL, PCTRL3])
+def test_pythonfmu_controller_agrees_with_fltracks_core(foreign_fmu, record_property, fmu_id):
+    """The pythonfmu and pythonfmu3 controllers (eqs. (21)-(25) written apart) against fltrack's
     ControllerCore: the commands at the same state (t = 0) and inputs agree to rounding
     (measured 3.9e-16 relative, bound 1e-12); after steps (3/8-rule RK at <= 5 ms against
     RK4 at <= 10 ms; y is constant while the inputs are held, so int y is exact in both) they
@@ -369,7 +409,7 @@ def test_pythonfmu_controller_agrees_with_fltracks_core(foreign_fmu, record_prop
               if n in paper.names(paper.CONTROLLER, "parameter")}
     params.update({"M0": 1.2, "g": 9.81, "pole": 3.0, "f0": 11.0, "f0_rate": 0.4,
                    "I0[1,2]": 0.05, "yI0[2]": 0.01})
-    out = _probe(_CONTROLLER_PROBE, foreign_fmu(PCTRL), 11, json.dumps(params))
+    out = _probe(_CONTROLLER_PROBE, foreign_fmu(fmu_id), 11, json.dumps(params))
     record_property("max_rel_command_difference", out["commands"])
     record_property("max_rel_step_difference", out["step"])
     assert out["steps"] == 10 and out["commands"] <= 1e-12 and out["step"] <= 1e-5, out
@@ -380,19 +420,27 @@ def test_pythonfmu_controller_agrees_with_fltracks_core(foreign_fmu, record_prop
 _INSTANTIATE_PROBE = r'''
 import gc, json, sys
 from fmpy import extract, read_model_description
-from fmpy.fmi2 import FMU2Slave
 path, n = sys.argv[1], int(sys.argv[2])
 md = read_model_description(path, validate=False)
+fmi3 = md.fmiVersion == "3.0"
+if fmi3:
+    from fmpy.fmi3 import FMU3Slave as Slave
+else:
+    from fmpy.fmi2 import FMU2Slave as Slave
 unzipped = extract(path)
 module = open(f"{unzipped}/resources/slavemodule.txt").read().strip()
 path0 = len(sys.path)
 counts, live = [], []
 def instance(k):
-    s = FMU2Slave(guid=md.guid, unzipDirectory=unzipped, instanceName=f"i{k}",
-                  modelIdentifier=md.coSimulation.modelIdentifier)
+    s = Slave(guid=md.guid, unzipDirectory=unzipped, instanceName=f"i{k}",
+              modelIdentifier=md.coSimulation.modelIdentifier)
     s.instantiate(loggingOn=True)
-    s.setupExperiment(startTime=0.0)
-    s.enterInitializationMode(); s.exitInitializationMode()
+    if fmi3:
+        s.enterInitializationMode(startTime=0.0)
+    else:
+        s.setupExperiment(startTime=0.0)
+        s.enterInitializationMode()
+    s.exitInitializationMode()
     s.doStep(0.0, 0.01)
     return s
 for k in range(n):                       # one after the other
@@ -431,17 +479,33 @@ def test_pythonfmu_repeated_instantiation(foreign_fmu, fmu_id):
     assert out["sys_path_growth"] == n + 3
 
 
+def test_pythonfmu3_repeated_instantiation(foreign_fmu):
+    """pythonfmu3 0.3.4 imports the entry module once and takes the class by attribute: the
+    namespace's reference count stays constant.  sys.path still grows by one per instance."""
+    n = 12
+    out = _probe(_INSTANTIATE_PROBE, foreign_fmu(PCTRL3), n)
+    assert len(set(out["refcounts"])) == 1, out["refcounts"]
+    assert out["sys_path_growth"] == n + 3
+
+
 _VALGRIND_PROBE = r'''
 import sys
 from fmpy import extract, read_model_description
-from fmpy.fmi2 import FMU2Slave
 path = sys.argv[1]
 md = read_model_description(path, validate=False)
-s = FMU2Slave(guid=md.guid, unzipDirectory=extract(path), instanceName="probe",
-              modelIdentifier=md.coSimulation.modelIdentifier)
+if md.fmiVersion == "3.0":
+    from fmpy.fmi3 import FMU3Slave as Slave
+else:
+    from fmpy.fmi2 import FMU2Slave as Slave
+s = Slave(guid=md.guid, unzipDirectory=extract(path), instanceName="probe",
+          modelIdentifier=md.coSimulation.modelIdentifier)
 s.instantiate()
-s.setupExperiment(startTime=0.0)
-s.enterInitializationMode(); s.exitInitializationMode(); s.doStep(0.0, 0.01)
+if md.fmiVersion == "3.0":
+    s.enterInitializationMode(startTime=0.0)
+else:
+    s.setupExperiment(startTime=0.0)
+    s.enterInitializationMode()
+s.exitInitializationMode(); s.doStep(0.0, 0.01)
 s.terminate(); s.freeInstance()
 '''
 
@@ -449,19 +513,22 @@ VALGRIND = shutil.which("valgrind")
 
 
 @pytest.mark.skipif(VALGRIND is None and not REQUIRE_ALL, reason="valgrind not installed")
-def test_exit_time_use_after_free(foreign_fmu, tmp_path):
+@pytest.mark.parametrize("fmu_id, reads", [(PFMU, ["4"]), (PCTRL3, ["8", "4"])])
+def test_exit_time_use_after_free(foreign_fmu, tmp_path, fmu_id, reads):
     """The stock binary's library destructor finalizePythonInterpreter assigns to a static
-    shared_ptr that the C++ static destructors have already destroyed: valgrind reports one
-    invalid read (size 4) 8 bytes inside a freed 128-byte block at every process exit for
-    pythonfmu 0.7.0 (fltrack patches this out of its own FMUs; these carry it).  The process
+    shared_ptr that the C++ static destructors have already destroyed: valgrind reports
+    invalid reads 8 bytes inside a freed 128-byte block at every process exit, one (size 4)
+    for pythonfmu 0.7.0, two (sizes 8 and 4) for pythonfmu3 0.3.4 (fltrack patches this out
+    of its own FMUs; these carry it).  The process
     still exits with 0 here."""
     assert VALGRIND, "valgrind is required (FLTRACK_REQUIRE_ALL)"
     script = tmp_path / "probe.py"
     script.write_text(_VALGRIND_PROBE)
     r = subprocess.run([VALGRIND, "--error-limit=no", sys.executable, str(script),
-                        str(foreign_fmu(PFMU))], capture_output=True, text=True, timeout=600)
+                        str(foreign_fmu(fmu_id))], capture_output=True, text=True,
+                       timeout=600)
     assert r.returncode == 0, r.stderr[-3000:]
     blocks = r.stderr.split("Invalid ")[1:]     # one per invalid read/write report
     in_finalize = [b for b in blocks if "finalizePythonInterpreter" in b.split("Address")[0]]
-    assert [b.split()[3] for b in in_finalize] == ["4"], r.stderr[-3000:]
+    assert [b.split()[3] for b in in_finalize] == reads, r.stderr[-3000:]
     assert all("8 bytes inside a block of size 128 free'd" in b for b in in_finalize)

@@ -117,7 +117,8 @@ def test_the_guard_fails_when_the_core_grows():
 
 
 FILES = ["paper_interface.py", "paper_plant.py", "paper_controller.py", "exporters.py",
-         "slaves/pythonfmu_plant_cs.py", "slaves/pythonfmu_controller_cs.py"]
+         "slaves/pythonfmu_plant_cs.py", "slaves/pythonfmu_controller_cs.py",
+         "slaves/pythonfmu3_controller_cs.py"]
 
 
 @pytest.mark.parametrize("name", FILES)
@@ -135,4 +136,5 @@ def test_the_foreign_side_imports_nothing_from_fltrack(name):
     if name.startswith("paper_"):
         assert all(m.split(".")[0] in sys.stdlib_module_names for m in imported), imported
     elif name.startswith("slaves/"):
-        assert {m.split(".")[0] for m in imported} <= {"pythonfmu", Path(name).stem + "_lib"}
+        assert {m.split(".")[0] for m in imported} <= {"pythonfmu", "pythonfmu3",
+                                                       Path(name).stem + "_lib"}

@@ -47,16 +47,18 @@ from fltrack.master import CoSimulation
 from fltrack.studies.scenario import load_scenario
 from fltrack.testing import cli, scenario_with_fmus
 
-CASADI, PFMU, PCTRL = (exporters.CASADI_PLANT_ID, exporters.PYTHONFMU_PLANT_ID,
-                       exporters.PYTHONFMU_CONTROLLER_ID)
+CASADI, PFMU, PCTRL, PCTRL3 = (exporters.CASADI_PLANT_ID, exporters.PYTHONFMU_PLANT_ID,
+                               exporters.PYTHONFMU_CONTROLLER_ID,
+                               exporters.PYTHONFMU3_CONTROLLER_ID)
 #: the swaps: name -> {block: foreign FMU id}
 COMBOS = {"casadi_plant": {"plant": CASADI},
           "pythonfmu_plant": {"plant": PFMU},
           "pythonfmu_controller": {"controller": PCTRL},
+          "pythonfmu3_controller": {"controller": PCTRL3},
           "casadi_plant+pythonfmu_controller": {"plant": CASADI, "controller": PCTRL},
           "pythonfmu_plant+pythonfmu_controller": {"plant": PFMU, "controller": PCTRL}}
 #: the swaps of FMI 2 Co-Simulation FMUs only (libcosim takes no FMI 3, no Model Exchange)
-CS2 = [c for c, s in COMBOS.items() if CASADI not in s.values()]
+CS2 = [c for c, s in COMBOS.items() if not {CASADI, PCTRL3} & set(s.values())]
 ROUTES = ("hand", "swap")
 #: an extension each block's foreign FMU lacks, which the masters must report as inert
 INERT = {"plant": "actuator_limits", "controller": "anti_windup"}
@@ -163,7 +165,9 @@ def test_fltrack_run(scenario, own, tmp_path, combo, route):
         assert INERT[block] in json.dumps(summary), summary
     kinds = summary["components"]
     assert kinds["plant"] == ("me" if COMBOS[combo].get("plant") == CASADI else "cs2")
-    assert kinds["controller"] == "cs2" and kinds["exosystem"] == "cs2"
+    assert kinds["controller"] == ("cs3" if COMBOS[combo].get("controller") == PCTRL3
+                                   else "cs2")
+    assert kinds["exosystem"] == "cs2"
     assert_tracks(load_csv(out / "results.csv"), own, (combo, route))
     assert abs(summary["max_norm_y_last_10s"] - PAPER_FIGURE) <= RELATIVE * PAPER_FIGURE
 
