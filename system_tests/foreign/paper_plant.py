@@ -1,7 +1,8 @@
 """The quadrotor of Maithripala & Berg, eqs. (2)-(5), written for the foreign FMUs.
 
-Independent of fltrack: it imports nothing (not even the standard library's math beyond
-sqrt), so the same functions evaluate on floats (the pythonfmu plant, which bundles this file)
+Independent of fltrack: it imports nothing at all, and the equations (rhs, outputs, inverse3)
+use only + - * /, so the same
+functions evaluate on floats (the pythonfmu plant, which bundles this file)
 and on CasADi symbols (the CasADi plant, exporters.py).  Conventions (the paper's, as the
 frozen interface fixes them, paper_interface.py): R maps body to world coordinates and is
 stored row-major; the position o and Delta_chi are world-frame, V, Omega, the torque and
@@ -56,8 +57,7 @@ def rhs(M, I, I_inv, g, x, u):
     g gravity, x the state (18), u the inputs (10)."""
     R, V, W = x[0:9], x[12:15], x[15:18]
     f, tau, d_chi, d_T = u[0], u[1:4], u[4:7], u[7:10]
-    # (2): R' = R W^, row i of R W^ is (row i of R) x W... as R W^ v = R (W x v):
-    # (R W^)_{ij} = sum_k R_ik (W^)_kj, W^ = [[0, -W3, W2], [W3, 0, -W1], [-W2, W1, 0]]
+    # (2): R' = R W^, (R W^)_ij = sum_k R_ik (W^)_kj, W^ = [[0, -W3, W2], [W3, 0, -W1], [-W2, W1, 0]]
     hat = (0.0, -W[2], W[1], W[2], 0.0, -W[0], -W[1], W[0], 0.0)
     dR = tuple(sum(R[3 * i + k] * hat[3 * k + j] for k in range(3))
                for i in range(3) for j in range(3))
