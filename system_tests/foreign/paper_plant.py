@@ -1,9 +1,8 @@
 """The quadrotor of Maithripala & Berg, eqs. (2)-(5), written for the foreign FMUs.
 
 Independent of fltrack: it imports nothing at all, and the equations (rhs, outputs, inverse3)
-use only + - * /, so the same
-functions evaluate on floats (the pythonfmu plant, which bundles this file)
-and on CasADi symbols (the CasADi plant, exporters.py).  Conventions (the paper's, as the
+use only + - * /, so the same functions evaluate on floats (the pythonfmu plant, which
+bundles this file) and on CasADi symbols (the CasADi plant, exporters.py).  Conventions (the paper's, as the
 frozen interface fixes them, paper_interface.py): R maps body to world coordinates and is
 stored row-major; the position o and Delta_chi are world-frame, V, Omega, the torque and
 Delta_T body-frame; the thrust acts along body e3; gravity is -g e3 (world).
