@@ -15,8 +15,9 @@ Each block is a tuple of rows ``(name, causality, variability, type, unit, start
 ``start`` is None for outputs.  Units are the strings of fltrack's unit table; the FMUs built
 here declare none (their tools write none by default), the rows say what the values mean.
 
-The exosystem's frozen interface lives in ``exosystem/paper_interface.py`` (its own helper
-owns it) as ``EXOSYSTEM`` in the same row format; :func:`blocks` picks it up if present.
+The exosystem's frozen interface lives in ``exosystem_interface.py`` (its own helper owns
+it) as ``VARIABLES``, rows of the same fields plus a description; :func:`blocks` picks it up
+if present.
 """
 from pathlib import Path
 
@@ -158,11 +159,12 @@ def starts(rows):
 
 def blocks():
     """{fltrack block registry name: rows} of every frozen interface: the plant and the
-    controller here, the exosystem from exosystem/paper_interface.py where that file is."""
+    controller here, the exosystem from exosystem_interface.py where that file is (its rows
+    cut to these FIELDS)."""
     out = {"plant": PLANT, "controller": CONTROLLER}
-    exo = Path(__file__).resolve().parent / "exosystem" / "paper_interface.py"
+    exo = Path(__file__).resolve().parent / "exosystem_interface.py"
     if exo.is_file():
         namespace = {}
         exec(compile(exo.read_text(), str(exo), "exec"), namespace)
-        out["exosystem"] = namespace["EXOSYSTEM"]
+        out["exosystem"] = tuple(tuple(r[:len(FIELDS)]) for r in namespace["VARIABLES"])
     return out
