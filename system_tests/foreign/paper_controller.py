@@ -19,7 +19,9 @@ tau_1, tau_2 (rows 1, 2).
 
 State (5): f, f', int(y) dt (3).  The co-simulation step holds the measured inputs: y is then
 constant, int(y) advances exactly by h y, and (f, f') is integrated by the 3/8-rule Runge-Kutta
-method in substeps of at most SUBSTEP seconds.
+method in substeps of at most SUBSTEP seconds (10 ms, the paper's communication step).  With
+the inputs held, (f, f') obey a linear ODE with an affine forcing, on which this method gives
+classical RK4's step up to terms of order h^5 in the forcing.
 """
 
 F_MIN = 1e-3      # N: the law divides by f
@@ -36,7 +38,7 @@ class LawError(ValueError):
 
 
 class TrackingController:
-    SUBSTEP = 0.005
+    SUBSTEP = 0.01
 
     def __init__(self, p):
         """p: {variable name: value} of the frozen interface's parameters.  Raises

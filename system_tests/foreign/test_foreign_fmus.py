@@ -401,10 +401,10 @@ def test_pythonfmu_plant_steps_agree_with_fltracks_core(foreign_fmu, record_prop
 def test_pythonfmu_controller_agrees_with_fltracks_core(foreign_fmu, record_property, fmu_id):
     """The pythonfmu and pythonfmu3 controllers (eqs. (21)-(25) written apart) against fltrack's
     ControllerCore: the commands at the same state (t = 0) and inputs agree to rounding
-    (measured 3.9e-16 relative, bound 1e-12); after steps (3/8-rule RK at <= 5 ms against
-    RK4 at <= 10 ms; y is constant while the inputs are held, so int y is exact in both) they
-    differ by the integration error of the thrust chain, measured 1.7e-7 relative over 5 steps
-    of up to 50 ms; bound 1e-5."""
+    (measured 3.9e-16 relative, bound 1e-12); after steps (the 3/8-rule RK against classical
+    RK4, both at <= 10 ms; y is constant while the inputs are held, so int y is exact in both)
+    they differ by the two methods' different h^5 terms, measured 4.4e-8 relative over 5 steps
+    of up to 50 ms with random inputs; bound 1e-5."""
     params = {n: v for n, v in paper.starts(paper.CONTROLLER).items()
               if n in paper.names(paper.CONTROLLER, "parameter")}
     params.update({"M0": 1.2, "g": 9.81, "pole": 3.0, "f0": 11.0, "f0_rate": 0.4,

@@ -7,25 +7,27 @@ FMI 2 Co-Simulation ones, the packed .ssp in libcosim.
 These FMUs expose the paper's interface only (paper_interface.py): no actuator limits, no
 anti-windup, no diagnostics.  The masters must take them with every extension inert at its
 default and say so (issue 20, item 3); until the `tiers` and `optional` work is on the branch
-they are refused ("connector 'limits': the FMU has no variable 'limits'"), and `fltrack swap`
-does not exist: these tests then fail, as they should.
+they are refused ("connector 'max_substep': the FMU has no variable 'max_substep'"), and
+`fltrack swap` does not exist: these tests then fail, as they should.  (Checked on a trial
+merge with the tiers at a5050c7 and optional at 7910329: all 32 pass, 129 s.)
 
 **What "tracks case (iii) within 5 % of fltrack's own loop" means here.**  The criterion of
 the issue is the paper's figure, max ||o - p|| over the last 10 s of the 40 s run (fltrack:
 5.5516 m): it must be within 5 % of fltrack's own loop.  Measured on this machine (scratch
 system files with the extension connectors removed, the only way to run them before the
-masters accept them): 6.9e-8 (CasADi plant), 5.7e-8 (pythonfmu plant), 8.2e-7 (pythonfmu
-controller), 7.6e-7 (both pythonfmu) relative -- the FMUs integrate with other 4th-order
-methods (DOP853 under the master, RK4 at 5 ms with re-orthonormalization, the 3/8 rule at
-5 ms) than fltrack's (RKMK4 and RK4 at 10 ms), and nothing else differs.  5 % is what the issue
+masters accept them): 6.9e-8 (CasADi plant), 5.7e-8 (pythonfmu plant, also with the
+pythonfmu controller), 6.7e-16 (pythonfmu and pythonfmu3 controllers) relative -- the plants
+integrate with other 4th-order methods (DOP853 under the master, RK4 at 5 ms with
+re-orthonormalization) than fltrack's (RKMK4 at 10 ms); the controllers' 3/8-rule step at
+10 ms gives RK4's step on the thrust chain to rounding; nothing else differs.  5 % is what the issue
 asks and what a user can expect of an independent implementation with any consistent
 integrator: it is 10x fltrack's own coupling-scheme spread (Jacobi instead of Gauss-Seidel:
 -0.34 %, libcosim's fixed-step master: -0.45 %).  But 5 % does *not* catch a wrong convention:
 Delta_T added inside I^-1 instead of after it moves the figure by -2.8 %, Delta_chi read as a
 body-frame vector by +3.7 % (both measured with mutants of the pythonfmu plant).  So each
 swap must also stay within TRAJECTORY = 1e-3 m of fltrack's own loop at every output point
-over the whole run: 100x the largest measured difference (1.0e-5 m, CasADi plant with the
-pythonfmu controller; in libcosim 7.4e-5 m against fltrack's own packed case), 78x below the
+over the whole run: 170x the largest measured difference (6.0e-6 m, the CasADi plant; in
+libcosim 6.2e-5 m against fltrack's own packed case, both pythonfmu FMUs), 78x below the
 Gauss-Seidel/Jacobi difference (0.078 m), and 460x below the mutants (0.46 m, 0.69 m).
 test_a_wrong_convention_is_within_5_percent_but_not_the_trajectory_bound shows both.
 
@@ -234,7 +236,7 @@ def test_fltrack_verify(scenario, own_verify, tmp_path, combo, route):
     ME (the CasADi plant alone), else the Richardson extrapolation of the co-simulation; the
     co-simulation error is first order as for fltrack's own blocks and its constant C within
     5 % of fltrack's own verify against the same kind of reference (measured: CasADi plant
-    0.7319 against 0.7314 m/s, the pythonfmu swaps 0.749044 against 0.749042 m/s)."""
+    0.7319 against 0.7314 m/s, the pythonfmu plant 0.749044 against 0.749042 m/s)."""
     out = tmp_path / "verify"
     rc, text = cli("verify", scenario(combo, route), "--stop-time", VERIFY_STOP, "--steps",
                    *VERIFY_STEPS, "--out", out)
@@ -303,8 +305,8 @@ def own_libcosim(fmus, tmp_path_factory):
 def test_libcosim_runs_the_packed_ssp(scenario, own, own_libcosim, tmp_path, combo, route):
     """The swapped scenario packed by `fltrack pack` and run by libcosim: within 5 % of
     fltrack's own loop on the paper figure (libcosim's own master moves it by -0.45 %), and
-    within TRAJECTORY of fltrack's own packed case (iii) in libcosim (measured 7.4e-5 m for
-    both pythonfmu FMUs)."""
+    within TRAJECTORY of fltrack's own packed case (iii) in libcosim (measured 5.2e-5 m with
+    the pythonfmu plant, 1.6e-5 m with the controller, 6.2e-5 m with both)."""
     ssp = pack(scenario(combo, route), tmp_path / "swapped.ssp")
     d = libcosim(ssp, tmp_path / "libcosim.csv")
     figure, ref = paper_figure(d), paper_figure(own)
