@@ -124,14 +124,16 @@ def largest_stable_step(scenario, algorithm, h_ok, h_bad, instances="fmu", resol
 
 
 def contract_twin(path):
-    """The name of the fltrack block whose interface contract an FMU implements (same
-    variable names and causalities; units the same by definition, or not declared by the
-    FMU), or None."""
+    """The name of the fltrack block whose interface contract an FMU implements (the
+    variables of its core contract, Interface.core, with the same names and causalities;
+    units the same by definition, or not declared by the FMU; optional extensions may be
+    absent: at their defaults they are inert), or None."""
     info = model_info_from_fmu(path)
     for block in blocks.BLOCKS:
         want = model_info_from_interface(block.interface).variables
-        if all(n in info.variables and info.variables[n].causality == v.causality
-               and _same_unit(info.variables[n].unit_def, v.unit_def) for n, v in want.items()):
+        core = [v.name for v in block.interface.core]
+        if all(n in info.variables and info.variables[n].causality == want[n].causality
+               and _same_unit(info.variables[n].unit_def, want[n].unit_def) for n in core):
             return block.name
     return None
 

@@ -233,7 +233,8 @@ def own_verify(fmus, tmp_path_factory):
 @pytest.mark.parametrize("combo", list(COMBOS))
 def test_fltrack_verify(scenario, own_verify, tmp_path, combo, route):
     """verify takes the swapped system as it is: coupled model exchange where every block has
-    ME (the CasADi plant alone), else the Richardson extrapolation of the co-simulation; the
+    ME (the CasADi plant alone; its monolithic check then uses fltrack's plant core, the core
+    contract it implements), else the Richardson extrapolation of the co-simulation; the
     co-simulation error is first order as for fltrack's own blocks and its constant C within
     5 % of fltrack's own verify against the same kind of reference (measured: CasADi plant
     0.7319 against 0.7314 m/s, the pythonfmu plant 0.749044 against 0.749042 m/s)."""
@@ -244,6 +245,10 @@ def test_fltrack_verify(scenario, own_verify, tmp_path, combo, route):
     rep = json.loads((out / "verify.json").read_text())
     me = COMBOS[combo] == {"plant": CASADI}
     assert rep["reference"]["kind"] == ("model_exchange" if me else "richardson"), rep["reference"]
+    if me:
+        # the CasADi plant implements the plant's core contract: the coupled ME result is
+        # checked against the monolithic solution with fltrack's plant core (verify's bound)
+        assert rep["monolithic_check"]["status"] == "ok", rep["monolithic_check"]
     ref = own_verify("me" if me else "richardson")
     for alg in ("gauss-seidel", "jacobi"):
         fit, own_fit = rep["fits"][alg], ref["fits"][alg]
