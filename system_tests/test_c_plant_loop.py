@@ -233,8 +233,9 @@ BROKEN = {
         "in m [m]: different dimensions"),
     "missing variable": (
         _rename("torque_body[3]", "tau[3]"),
-        "SystemStructure.ssd:{line}: component 'plant' connector 'torque_body[3]': the FMU has "
-        "no variable 'torque_body[3]' (did you mean 'torque_body[2]'?)"),
+        "SystemStructure.ssd:{line}: component 'plant': the FMU has no variable 'torque_body[3]' "
+        "(did you mean 'torque_body[2]'?), a core variable of the plant contract (version 1): "
+        "every FMU that implements the block must have it"),
     "wrong causality": (
         _thrust_as_parameter,
         "SystemStructure.ssd:{line}: component 'plant' connector 'thrust': declared "

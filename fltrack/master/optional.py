@@ -28,7 +28,7 @@ dropped connectors and bindings).
 import copy
 from dataclasses import dataclass, field
 
-from .errors import MasterError
+from .errors import MasterError, suggest
 
 INERT = "absent: assumed inert"
 
@@ -102,7 +102,8 @@ def effective_system(system, infos: dict, parameters: dict, record=()) -> Effect
             var = iface.var(name)
             if var.extension is None:
                 raise MasterError(f"{comp.origin}: component '{comp.name}': the FMU has no "
-                                  f"variable '{name}', a core variable of the {comp.contract[0]} "
+                                  f"variable '{name}'{suggest(name, info.variables)}, a core "
+                                  f"variable of the {comp.contract[0]} "
                                   f"contract (version {comp.contract[1]}): every FMU that "
                                   "implements the block must have it",
                                   component=comp.name, variable=name)
