@@ -2,7 +2,9 @@
 hand edit but the component's source (issue 20, item 5): through a copy of the committed
 system file with that one attribute changed ("hand"), and through `fltrack swap SCENARIO
 COMPONENT=PATH.fmu --out DIR` ("swap"); then `fltrack run`, `fltrack verify` and, for the
-FMI 2 Co-Simulation ones, the packed .ssp in libcosim.
+FMI 2 Co-Simulation ones, the packed .ssp in libcosim.  "all_foreign" swaps all three blocks
+at once (the pythonfmu plant and controller and the foreign exosystem of
+foreign_exosystem.py): nothing of fltrack's in the loop but the master.
 
 These FMUs expose the paper's interface only (paper_interface.py): no actuator limits, no
 anti-windup, no diagnostics.  The masters must take them with every extension inert at its
@@ -52,18 +54,23 @@ from fltrack.testing import cli, scenario_with_fmus
 CASADI, PFMU, PCTRL, PCTRL3 = (exporters.CASADI_PLANT_ID, exporters.PYTHONFMU_PLANT_ID,
                                exporters.PYTHONFMU_CONTROLLER_ID,
                                exporters.PYTHONFMU3_CONTROLLER_ID)
+#: the foreign exosystem (foreign_exosystem.py, built by its own module, not exporters.py)
+EXO = "pythonfmu_exosystem_cs"
 #: the swaps: name -> {block: foreign FMU id}
 COMBOS = {"casadi_plant": {"plant": CASADI},
           "pythonfmu_plant": {"plant": PFMU},
           "pythonfmu_controller": {"controller": PCTRL},
           "pythonfmu3_controller": {"controller": PCTRL3},
           "casadi_plant+pythonfmu_controller": {"plant": CASADI, "controller": PCTRL},
-          "pythonfmu_plant+pythonfmu_controller": {"plant": PFMU, "controller": PCTRL}}
+          "pythonfmu_plant+pythonfmu_controller": {"plant": PFMU, "controller": PCTRL},
+          # all three blocks foreign at once: nothing of fltrack's in the loop but the master
+          "all_foreign": {"plant": PFMU, "controller": PCTRL, "exosystem": EXO}}
 #: the swaps of FMI 2 Co-Simulation FMUs only (libcosim takes no FMI 3, no Model Exchange)
 CS2 = [c for c, s in COMBOS.items() if not {CASADI, PCTRL3} & set(s.values())]
 ROUTES = ("hand", "swap")
 #: an extension each block's foreign FMU lacks, which the masters must report as inert
-INERT = {"plant": "actuator_limits", "controller": "anti_windup"}
+INERT = {"plant": "actuator_limits", "controller": "anti_windup",
+         "exosystem": "reference_kinds"}
 
 PAPER_FIGURE = 5.5516     # m: fltrack's max ||o - p|| over the last 10 s of case (iii)
 RELATIVE = 0.05           # the issue's criterion on that figure
@@ -129,13 +136,35 @@ def _swap(source, block, fmu, out):
 
 
 @pytest.fixture(scope="module")
-def scenario(foreign_fmu, fmus, tmp_path_factory):
+def any_foreign(foreign_fmu, tmp_path_factory):
+    """any_foreign(fmu_id) -> path: exporters.py's FMUs, and the foreign exosystem (EXO)."""
+    built = {}
+
+    def get(fmu_id):
+        if fmu_id != EXO:
+            return foreign_fmu(fmu_id)
+        if EXO not in built:
+            import importlib.util
+            from pathlib import Path
+            spec = importlib.util.spec_from_file_location(
+                "fltrack_foreign_exosystem_builder",
+                Path(__file__).resolve().parent / "foreign_exosystem.py")
+            module = importlib.util.module_from_spec(spec)
+            spec.loader.exec_module(module)
+            built[EXO] = module.build_pythonfmu_exosystem_cs(tmp_path_factory.mktemp(EXO))
+        return built[EXO]
+
+    return get
+
+
+@pytest.fixture(scope="module")
+def scenario(any_foreign, fmus, tmp_path_factory):
     """scenario(combo, route) -> the scenario TOML of that swap, written once."""
     cache = {}
 
     def get(combo, route):
         if (combo, route) not in cache:
-            swaps = {block: foreign_fmu(fmu_id) for block, fmu_id in COMBOS[combo].items()}
+            swaps = {block: any_foreign(fmu_id) for block, fmu_id in COMBOS[combo].items()}
             folder = tmp_path_factory.mktemp(f"{route}-{combo.replace('+', '-')}")
             if route == "hand":
                 cache[combo, route] = scenario_with_fmus(folder, swaps)
