@@ -1,4 +1,5 @@
 """Interface contract of the exosystem (the virtual structure V, paper eqs. 6-16, 26)."""
+from ..contract import SUBSTEP_NUMERICS as NUMERICS
 from ..contract import Extension, Interface, Var, matrix3, symmetric3, tagged, vector
 from ..geometry import IDENTITY
 from .references import KINDS
@@ -62,10 +63,6 @@ PLANAR_EXTENSION = Extension(
     "the planar virtual structure on SE(2) x R^2: inert while dimension is 3, its start "
     "value (spatial, the paper's SE(3) x R^3); no outputs",
     switch="dimension")
-NUMERICS = Extension(
-    "numerics",
-    "the integrator's substep limit max_substep: inert at its start value 0.01 s (an FMU "
-    "without it integrates by its own numerics); no outputs")
 DIAGNOSTICS = Extension(
     "diagnostics",
     "the reference o_r(t) and the virtual structure (o_V, R_V, b_V) as outputs: no "

@@ -156,6 +156,15 @@ def tagged(variables, extension):
     return variables
 
 
+#: the optional extension of a block whose one numerical setting is its integrator's substep
+#: limit (the parameter max_substep, start 0.01 s): the plants' and the exosystem's
+SUBSTEP_NUMERICS = Extension(
+    "numerics",
+    "the integrator's substep limit max_substep: inert at its start value 0.01 s (an FMU "
+    "without it integrates by its own numerics; a scenario that sets another value needs "
+    "an FMU that has it); no outputs")
+
+
 class State(NamedTuple):
     """A group of continuous states of a core, in state-vector order: size 1 (a scalar), 9
     (a row-major 3x3 matrix) or n (an n-vector), a unit of :data:`UNITS` and a description."""

@@ -21,6 +21,7 @@ The arithmetic is that of the quadrotor plant before this module existed, operat
 operation (its tests compare runs bit for bit).  Traceable (fltrack.build.compiled): no
 value branches.
 """
+from .contract import SUBSTEP_NUMERICS as NUMERICS
 from .contract import Extension, ModelError, Var, matrix3, tagged, vector
 from .geometry import (IDENTITY, branch, dexpinv, inverse3, mul_exp, orthonormality_error,
                        orthonormalize)
@@ -146,11 +147,6 @@ def substep(rates, h, x, u):
 # ---------------------------------------------------------------------- interface
 #: the rigid-body plants' optional extensions (contract tiers) of initial_condition_variables
 #: and state_outputs: the substep limit and the drift diagnostic
-NUMERICS = Extension(
-    "numerics",
-    "the integrator's substep limit max_substep: inert at its start value 0.01 s (an FMU "
-    "without it integrates by its own numerics; a scenario that sets another value needs "
-    "an FMU that has it); no outputs")
 DIAGNOSTICS = Extension(
     "diagnostics",
     "orthonormality_error, the integrator's drift of R_A off SO(3): an output no block reads, "

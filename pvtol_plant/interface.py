@@ -1,5 +1,6 @@
 """Interface contract of the planar vehicle (PVTOL / hovercraft): SE(2), thrust along body e2."""
 from ..actuators import ACTUATOR_LIMITS, plant_limit_variables
+from ..contract import SUBSTEP_NUMERICS as NUMERICS
 from ..contract import Extension, Interface, Var, tagged, vector
 
 #: the actuator limits (fltrack/actuators.py, docs/actuators.md): parameters, applied outputs
@@ -12,10 +13,6 @@ DRAG = Extension(
     "drag",
     "linear drag in the body axes (drag_body, the hovercraft's): inert at its start value 0 "
     "(no drag, the paper's vehicle); no outputs")
-NUMERICS = Extension(
-    "numerics",
-    "the integrator's substep limit max_substep: inert at its start value 0.01 s (an FMU "
-    "without it integrates by its own numerics); no outputs")
 
 #: the entries of the 2 x 2 attitude R(theta), row-major: R[1,1] R[1,2] R[2,1] R[2,2]
 R_NAMES = ("R[1,1]", "R[1,2]", "R[2,1]", "R[2,2]")

@@ -1,5 +1,6 @@
 """Interface contract of the unicycle plant (differential-drive robot, no-slip constraint)."""
 from ..actuators import ACTUATOR_LIMITS, plant_limit_variables
+from ..contract import SUBSTEP_NUMERICS as NUMERICS
 from ..contract import Extension, Interface, Var, tagged, vector
 
 #: the actuator limits (fltrack/actuators.py, docs/actuators.md): the forward force's box
@@ -15,10 +16,6 @@ FRICTION = Extension(
     "viscous friction (b_v, b_Omega) and rolling resistance (F_roll, its speed scale v_roll): "
     "inert at their start values (b_v = F_roll = b_Omega = 0: no friction, v_roll then "
     "unused); no outputs")
-NUMERICS = Extension(
-    "numerics",
-    "the integrator's substep limit max_substep: inert at its start value 0.01 s (an FMU "
-    "without it integrates by its own numerics); no outputs")
 DIAGNOSTICS = Extension(
     "diagnostics",
     "constraint_force, the no-slip constraint's Lagrange multiplier: an output no block "
