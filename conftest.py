@@ -15,7 +15,7 @@ FMU_FIXTURES = {"fmus", "fmus3", "c_plant_fmu", "compiled_plant_fmu", "compiled_
 def pytest_collection_modifyitems(config, items):
     for item in items:
         rel = Path(item.fspath).resolve().relative_to(ROOT)
-        if (rel.parts[0] not in ("system_tests", "c_plant")
+        if (rel.parts[0] != "system_tests" and rel.parts[:2] != ("plant", "quadrotor_c")
                 and not FMU_FIXTURES & set(getattr(item, "fixturenames", ()))):
             item.add_marker(pytest.mark.unit)
 

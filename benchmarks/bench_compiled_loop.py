@@ -16,7 +16,7 @@ interleaved repetitions, medians:
     one FMI call from Python: fmi2GetReal of no variable (the C function does nothing)
     through fmpy's prototype and through the master's prebuilt call, and fmpy's
     FMU2Slave.doStep of the compiled controller.
-(b) the same loop in the plain C host (c_host/fmi2_host.c): microseconds per step from the
+(b) the same loop in the plain C host (fltrack/toolchains/c/fmi2_host.c): microseconds per step from the
     host's own stepping clock (stepping + recording), with the scenario's output interval
     and with one row every 4 s (the loop alone); target <= 10 us.  If every block is
     compiled, the host runs without libpython (no LD_PRELOAD, no -p): a pythonfmu FMU
@@ -300,7 +300,7 @@ def main():
             cpu_s = c_host_steps(host, toml, tmp / "ch2", 4.0, all_compiled, short)[2]
             per_loop.append(us2)
             cpu_loop.append((cpu - cpu_s) / n_diff * 1e6)
-        print(f"\n(b) the same loop in the plain C host (c_host/fmi2_host.c), "
+        print(f"\n(b) the same loop in the plain C host (fltrack/toolchains/c/fmi2_host.c), "
               f"{'no libpython in the process' if all_compiled else 'LD_PRELOAD=libpython (a Python FMU is left)'}; "
               f"us per step, median of {args.repeat} (min): the host's wall clock of its "
               "stepping; the host's CPU time (40 s run minus 4 s run, / 3600 steps)")

@@ -24,6 +24,6 @@ EXPERIMENT = {
     "description": "the virtual structure following an external reference (a helix of radius "
                    "10 m at 0.5 rad/s, given as position, velocity and acceleration inputs)"}
 
-#: see plant/experiment.py; me_tol: measured 5.7e-5 at rtol 1e-8 (1.2e-3 at 1e-6, 5.1e-7 at 1e-10)
+#: see plant/quadrotor/experiment.py; me_tol: measured 5.7e-5 at rtol 1e-8 (1.2e-3 at 1e-6, 5.1e-7 at 1e-10)
 PROBE = {"output": "target_pos[1]", "parameter": ("kp", 0.5, 2.0),
          "state_start": {"oV0_world[1]": -50.0}, "me_tol": 5e-4}

@@ -1,7 +1,12 @@
 """The one registry of fltrack's blocks, and the project folders they live in.
 
-A block is a folder at the top of the project (``plant/``, ``exosystem/``, ``controller/``),
-installed as the package ``fltrack.<name>``, with the same file set:
+A block is a folder under one of the three kinds of block at the top of the project:
+``plant/<vehicle>/``, ``controller/<vehicle>/`` (quadrotor, pvtol, unicycle, rigidbody) and the
+shared ``exosystem/``.  The registry names each block by its folder (``plant/quadrotor``) and by
+its short name (``plant``, ``pvtol_plant``: the FMU file ``<name>.fmu``, the model identifier
+``fltrack_<name>``, the SSD contract annotation's block); both are accepted by :func:`block`.
+A block is installed as the package ``fltrack.<name>`` (``plant/pvtol/`` is ``fltrack.pvtol_plant``)
+and has the same file set:
 
 * ``core.py``       the model core: the equations, no FMI (a :class:`fltrack.contract.ModelCore`)
 * ``interface.py``  ``INTERFACE``, the block's interface contract (variables and states)
@@ -13,7 +18,8 @@ installed as the package ``fltrack.<name>``, with the same file set:
 
 Everything that needs the list of blocks reads :data:`BLOCKS`: the FMU builds, the
 in-process cores of the masters, the reference results, the interface docs, the packaging
-(``setup.py``) -- so adding a block is a new folder and one line here (CONTRIBUTING.md).
+(``setup.py``) -- so adding a vehicle is a folder under ``plant/``, one under ``controller/`` and
+one line here for each (CONTRIBUTING.md).
 
 Standard library only, and importable on its own (``setup.py`` loads this file by path).
 """
@@ -27,23 +33,28 @@ PACKAGE_DIR = Path(__file__).resolve().parent
 #: True in a checkout (a clone, or an editable install of one): the package folder sits
 #: beside setup.py and the block folders; False in an installed wheel or sdist
 IN_CHECKOUT = ((PACKAGE_DIR.parent / "setup.py").is_file()
-               and (PACKAGE_DIR.parent / "plant" / "interface.py").is_file())
+               and (PACKAGE_DIR.parent / "plant" / "quadrotor" / "interface.py").is_file())
 #: the project folder: in a checkout the clone (the block folders, scenarios/, fmus/, docs/
 #: sit here); in an installed tree the package folder, which holds the shipped data
 ROOT = PACKAGE_DIR.parent if IN_CHECKOUT else PACKAGE_DIR
 
-#: the data folders shipped in the wheel and sdist (setup.py installs each as
-#: fltrack/<name>/): the scenarios, the C host's source, the C plant's sources
-DATA = ("scenarios", "c_host", "c_plant")
+#: the data folders shipped in the wheel and sdist: {name: (folder in a checkout, folder in
+#: an installed tree)}, both relative to ROOT: the scenarios, the C host's source (package data
+#: of fltrack.toolchains, beside the code that builds and runs it), the C plant's sources (the
+#: witness of the quadrotor plant's contract, beside the Python plants; setup.py installs it
+#: as fltrack/c_plant/)
+DATA = {"scenarios": ("scenarios", "scenarios"),
+        "c_host": ("fltrack/toolchains/c", "toolchains/c"),
+        "c_plant": ("plant/quadrotor_c", "c_plant")}
 
 
 def data_dir(name: str) -> Path:
-    """The folder of shipped data `name` (one of :data:`DATA`): <clone>/<name> in a
-    checkout, <site-packages>/fltrack/<name> in an installed tree.  The one place that
-    decides where fltrack's own files are read from."""
+    """The folder of shipped data `name` (one of :data:`DATA`): its checkout folder in a
+    clone, <site-packages>/fltrack/<installed folder> in an installed tree.  The one place
+    that decides where fltrack's own files are read from."""
     if name not in DATA:
         raise KeyError(f"{name!r} is not shipped data; the data folders are {', '.join(DATA)}")
-    return ROOT / name
+    return ROOT / DATA[name][0 if IN_CHECKOUT else 1]
 
 
 def user_home() -> Path:
@@ -84,8 +95,9 @@ def shipped_fmu(path: Path) -> Path:
 
 @dataclass(frozen=True)
 class Block:
-    """One block: its folder (and FMU file) name and the classes its modules define."""
-    name: str       #: folder, package ``fltrack.<name>``, FMU file ``<name>.fmu``
+    """One block: its folder, its short name and the classes its modules define."""
+    name: str       #: package ``fltrack.<name>``, FMU file ``<name>.fmu``, SSD contract block
+    path: str       #: its folder in the project, ``<kind>/<vehicle>`` (``plant/quadrotor``)
     core: str       #: model core class in ``<name>/core.py``
     fmi2: str       #: FMI 2.0 adapter class in ``<name>/fmi2.py``
     fmi3: str       #: FMI 3.0 adapter class in ``<name>/fmi3.py``
@@ -98,7 +110,7 @@ class Block:
 
     @property
     def folder(self) -> Path:
-        """Where the block's modules are: <project>/<name>/ in a checkout (installed as
+        """Where the block's modules are: <project>/<path>/ in a checkout (installed as
         fltrack.<name>), site-packages/fltrack/<name>/ in an installed wheel."""
         return Path(importlib.import_module(self.package).__file__).resolve().parent
 
@@ -152,25 +164,29 @@ class Block:
 
 #: the blocks, in the order they are built and documented
 BLOCKS = (
-    Block("plant", core="PlantCore", fmi2="PlantFmi2", fmi3="PlantFmi3", compiled=True),
-    Block("exosystem", core="ExosystemCore", fmi2="ExosystemFmi2", fmi3="ExosystemFmi3",
+    Block("plant", "plant/quadrotor", core="PlantCore", fmi2="PlantFmi2", fmi3="PlantFmi3", compiled=True),
+    Block("exosystem", "exosystem", core="ExosystemCore", fmi2="ExosystemFmi2", fmi3="ExosystemFmi3",
           compiled=True),
-    Block("controller", core="ControllerCore", fmi2="ControllerFmi2", fmi3="ControllerFmi3",
+    Block("controller", "controller/quadrotor", core="ControllerCore", fmi2="ControllerFmi2", fmi3="ControllerFmi3",
           compiled=True),
-    Block("pvtol_plant", core="PvtolPlantCore", fmi2="PvtolPlantFmi2", fmi3="PvtolPlantFmi3"),
-    Block("pvtol_controller", core="PvtolControllerCore", fmi2="PvtolControllerFmi2",
+    Block("pvtol_plant", "plant/pvtol", core="PvtolPlantCore", fmi2="PvtolPlantFmi2", fmi3="PvtolPlantFmi3"),
+    Block("pvtol_controller", "controller/pvtol", core="PvtolControllerCore", fmi2="PvtolControllerFmi2",
           fmi3="PvtolControllerFmi3"),
-    Block("unicycle_plant", core="UnicyclePlantCore", fmi2="UnicyclePlantFmi2",
+    Block("unicycle_plant", "plant/unicycle", core="UnicyclePlantCore", fmi2="UnicyclePlantFmi2",
           fmi3="UnicyclePlantFmi3"),
-    Block("unicycle_controller", core="UnicycleControllerCore", fmi2="UnicycleControllerFmi2",
+    Block("unicycle_controller", "controller/unicycle", core="UnicycleControllerCore", fmi2="UnicycleControllerFmi2",
           fmi3="UnicycleControllerFmi3"),
-    Block("rigidbody_plant", core="RigidBodyPlantCore", fmi2="RigidBodyPlantFmi2",
+    Block("rigidbody_plant", "plant/rigidbody", core="RigidBodyPlantCore", fmi2="RigidBodyPlantFmi2",
           fmi3="RigidBodyPlantFmi3"),
-    Block("rigidbody_controller", core="RigidBodyControllerCore", fmi2="RigidBodyControllerFmi2",
+    Block("rigidbody_controller", "controller/rigidbody", core="RigidBodyControllerCore", fmi2="RigidBodyControllerFmi2",
           fmi3="RigidBodyControllerFmi3"),
 )
 
 NAMES = tuple(b.name for b in BLOCKS)
+#: the blocks' folders (``plant/quadrotor``, ...), in the order of :data:`BLOCKS`
+PATHS = tuple(b.path for b in BLOCKS)
+#: the three kinds of block: the folders at the top of the project that hold the blocks
+KINDS = ("plant", "controller", "exosystem")
 
 
 class UnknownBlock(KeyError):
@@ -181,9 +197,10 @@ class UnknownBlock(KeyError):
 
 
 def block(name: str) -> Block:
-    """The block called name ('plant'), or by its model name ('fltrack_plant')."""
+    """The block called name ('plant'), by its folder ('plant/quadrotor') or by its model
+    name ('fltrack_plant')."""
     for b in BLOCKS:
-        if name in (b.name, b.model_name):
+        if name in (b.name, b.path, b.model_name):
             return b
     raise UnknownBlock(f"unknown block {name!r}; the blocks are {', '.join(NAMES)}")
 

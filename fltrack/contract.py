@@ -424,7 +424,7 @@ def require_finite(params, names):
 
 
 class ModelCore(Protocol):
-    """What every block's core provides (plant/core.py, exosystem/core.py, controller/core.py):
+    """What every block's core provides (plant/quadrotor/core.py, exosystem/core.py, controller/quadrotor/core.py):
     the equations, no FMI.  The adapters (fmi2_runtime, fmi3_runtime), the in-process
     instances of the masters and the monolithic solution use only this.
 

@@ -87,7 +87,7 @@ GUARDS = {"abs_floor": _abs_floor, "same_sign": _same_sign}
 #: (:func:`stage_overshoot`) is halved before the failure stands.  A stage's reach past the
 #: start scales with the step (f + dt/2 f', f + dt f'), so 10 halvings shrink it 1024-fold:
 #: an overshoot left after them means |f| < ~1e-3 dt |f'|, an approach to f = 0 in all but
-#: name.  Python (controller/core.py) and the compiled FMU's C layer use this number.
+#: name.  Python (controller/quadrotor/core.py) and the compiled FMU's C layer use this number.
 STAGE_HALVINGS = 10
 
 

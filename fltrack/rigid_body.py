@@ -2,8 +2,8 @@
 
 A plant whose state is (R, o, V, Omega) -- R body-to-world (9, row-major), o world, V and
 Omega body -- has the same attitude kinematics (2), position kinematics (3) and Euler
-equation (5) of the paper, whatever its forces; only dV/dt differs (plant/: one thrust along
-e3 and gravity; rigidbody_plant/: three body forces, buoyancy, drag).  So both cores take
+equation (5) of the paper, whatever its forces; only dV/dt differs (plant/quadrotor/: one thrust along
+e3 and gravity; plant/rigidbody/: three body forces, buoyancy, drag).  So both cores take
 from here
 
 * :func:`attitude_rate`  dR/dt = R Omega^                                        (2)

@@ -1,4 +1,4 @@
-"""The FMUs in a plain C host (c_host/fmi2_host.c, driven by fltrack.toolchains.c_host).
+"""The FMUs in a plain C host (fltrack/toolchains/c/fmi2_host.c, driven by fltrack.toolchains.c_host).
 
 The minimal setup is LD_PRELOAD of this interpreter's shared libpython and nothing else: the
 runs below use an otherwise empty environment (no PATH, PYTHONHOME or PYTHONPATH).  The same

@@ -1,4 +1,4 @@
-"""The closed loop with the independent C plant (fmus/c_plant.fmu, c_plant/) swapped in for
+"""The closed loop with the independent C plant (fmus/c_plant.fmu, plant/quadrotor_c/) swapped in for
 the Python plant.
 
 The system file scenarios/quadrotor_c/SystemStructure.ssd is scenarios/quadrotor's with one

@@ -7,14 +7,14 @@ The bound.  The compiled plant performs the Python core's IEEE-754 double operat
 Python core's order (the CasADi trace records them; gcc -std=c99 -O2 neither contracts nor
 reassociates floating-point arithmetic; sin, cos and sqrt come from the same libm as
 Python's math module), and the C layer computes the substep count and size with the same
-two operations as PlantCore.step.  plant/tests/test_compiled.py measures single steps and
+two operations as PlantCore.step.  plant/quadrotor/tests/test_compiled.py measures single steps and
 ME evaluations bit-identical.  The only derived bound for the closed loop is therefore 0:
 every recorded signal must be equal, at every communication step, over 40 s.  (On a host
 whose libm differed between sin/cos and sincos, the per-step difference would be rounding
 and this test would say so.)  The same holds for the compiled controller: its law is +, -,
 *, / in the core's order and pow for the repeated pole's powers (OPS.pow: C's pow, which
 Python's float power calls; CasADi's own x**5 would be x*sq(sq(x)), not bit-identical),
-its substep count the same two operations; controller/tests/test_compiled.py measures
+its substep count the same two operations; controller/quadrotor/tests/test_compiled.py measures
 steps, feedthrough outputs and ME evaluations bit-identical.  Bound for both: 0.  And for
 all three blocks compiled (fmus/compiled/exosystem.fmu from ExosystemCore too): the
 exosystem's exact step (case (iii)'s leader: static attitude and offset) is the core's
@@ -91,7 +91,7 @@ def test_case_iii_with_the_compiled_plant_and_controller_is_the_python_loop(
 
 
 def test_the_compiled_plant_runs_in_the_c_host_without_python(compiled_plant_fmu, tmp_path):
-    """c_host/fmi2_host.c runs the compiled plant alone with no libpython in the process
+    """fltrack/toolchains/c/fmi2_host.c runs the compiled plant alone with no libpython in the process
     (setup "none", an empty environment), under valgrind's memcheck when it is there; every
     output at every step equals PlantCore.step from the same parameters (bit-identical)."""
     import csv
@@ -219,7 +219,7 @@ def test_a_formation_with_compiled_exosystems_is_the_python_one(fmus, compiled_e
 
 def test_the_three_compiled_blocks_run_in_the_c_host_without_python(
         fmus, compiled_plant_fmu, compiled_controller_fmu, compiled_exosystem_fmu, tmp_path):
-    """c_host/fmi2_host.c runs case (iii) with the three compiled FMUs and no libpython in
+    """fltrack/toolchains/c/fmi2_host.c runs case (iii) with the three compiled FMUs and no libpython in
     the process (setup "none": no LD_PRELOAD, an empty environment; the host binary does not
     need libpython, and no FMU does), 40 s: every recorded signal equals the Python-FMU loop
     in fltrack's master (bit for bit); the first 0.5 s under valgrind's memcheck when it is

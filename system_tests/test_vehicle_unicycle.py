@@ -1,6 +1,6 @@
 """The unicycle (differential-drive robot, no-slip) loop through its FMUs and the master.
 
-The law (unicycle_controller/core.py, docs/vehicles.md "## Unicycle") makes
+The law (controller/unicycle/core.py, docs/vehicles.md "## Unicycle") makes
 y''' = -a3 y'' - a2 y' - a1 y - a0 int(y) dt for the nominal model, (s + p)^4, p = 2 1/s.
 Scenarios: scenarios/unicycle_*.toml (fltrack/ssp/unicycle.py): a circle of radius r = 2 m
 at w = 0.5 rad/s (speed r w = 1 m/s), the robot 0.3 m outside it, heading along it at the

@@ -114,7 +114,7 @@ def test_installed_commands(installed):
 
 
 def test_installed_c_sources(installed):
-    """The compiled FMUs' C layer (fltrack/build/c) and the C host's source (c_host/) are
+    """The compiled FMUs' C layer (fltrack/build/c) and the C host's source (fltrack/toolchains/c/) are
     read from the installed package: a compiled plant and the host are built from them."""
     python, _, work, env, purelib = installed
     out = _run([python, "-c", "import sys\n"
@@ -124,4 +124,4 @@ def test_installed_c_sources(installed):
                 "print(compile_host(sys.argv[1]))\nprint(HOST_SOURCE)", work / "c"],
                cwd=work, env=env).split()
     assert Path(out[0]).is_file() and os.access(out[1], os.X_OK), out
-    assert Path(out[2]) == purelib / "fltrack" / "c_host" / "fmi2_host.c", out
+    assert Path(out[2]) == purelib / "fltrack" / "toolchains" / "c" / "fmi2_host.c", out

@@ -1,11 +1,11 @@
-"""Build fmus/c_plant.fmu: the independent C implementation of the plant (c_plant/), an FMI
+"""Build fmus/c_plant.fmu: the independent C implementation of the plant (plant/quadrotor_c/), an FMI
 2.0 FMU with Model Exchange and Co-Simulation in one binary that needs no Python at run time.
 
-``build_c_plant(out_dir)`` compiles ``c_plant/src/*.c`` with gcc against the FMI 2 headers
+``build_c_plant(out_dir)`` compiles ``plant/quadrotor_c/src/*.c`` with gcc against the FMI 2 headers
 shipped with fmpy (found through ``fmpy.__file__``, not copied into the repository) and
 zips
 
-    modelDescription.xml              c_plant/modelDescription.xml, as written by hand
+    modelDescription.xml              plant/quadrotor_c/modelDescription.xml, as written by hand
     binaries/linux64/c_plant.so       gcc -std=c99 -O2 -fPIC -shared -Wall -Wextra -Werror, -lm
     sources/c_plant.c                 the sources (listed in <SourceFiles>), build.txt
     documentation/index.html          a short description
@@ -70,7 +70,7 @@ def fmi2_header_dir():
 
 
 def c_sources(src=C_PLANT / "src"):
-    """{name: bytes} of the .c and .h files in src (default c_plant/src), sorted by name."""
+    """{name: bytes} of the .c and .h files in src (default plant/quadrotor_c/src), sorted by name."""
     src = Path(src)
     files = sorted(p for p in src.iterdir() if p.suffix in (".c", ".h")) if src.is_dir() else []
     if not any(p.suffix == ".c" for p in files):

@@ -191,7 +191,7 @@ def write_quadrotor_scenarios(scenario_dir, source_dir=blocks.SCENARIO_DIR, fmu_
 
 
 # ------------------------------------------------------------------ the independent C plant
-#: the C plant (c_plant/, built by fltrack.build.c_plant) swapped in for the Python plant
+#: the C plant (plant/quadrotor_c/, built by fltrack.build.c_plant) swapped in for the Python plant
 C_PLANT_FMU = "c_plant.fmu"
 #: scenario name -> (parameter set of a quadrotor system, description)
 C_PLANT_CASES = {

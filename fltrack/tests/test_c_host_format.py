@@ -1,4 +1,4 @@
-"""The C host's float formatting (format_real in c_host/fmi2_host.c: the shortest digits
+"""The C host's float formatting (format_real in fltrack/toolchains/c/fmi2_host.c: the shortest digits
 that read back, made from one 17-digit printf) writes exactly what Python's repr writes:
 random bit patterns, subnormals, every power of two, exact binary ties at every digit
 count, round decimals and the times of a run."""

@@ -4,7 +4,7 @@ of the registry, against the Python FMI 3.0 FMU of the block (fmus/fmi3/<block>.
 core they are both made from: description, binary, Co-Simulation and Model Exchange numbers,
 directional and adjoint derivatives, FMU state, the messages and statuses of errors.
 
-The controller's run-time checks (the thrust guards) are in controller/tests/test_compiled.py
+The controller's run-time checks (the thrust guards) are in controller/quadrotor/tests/test_compiled.py
 beside its FMI 2 ones; the case (iii) loop in system_tests/test_compiled_loop.py."""
 import ctypes
 import functools

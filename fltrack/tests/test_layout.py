@@ -4,7 +4,8 @@
   points blocks.py and cli.py; everything else is in a subpackage and runs on the host;
 * the host-side subpackages import each other without a cycle, and no module imports a
   private name of another;
-* every block folder is in the registry, with the block file set.
+* every block folder (plant/<vehicle>/, controller/<vehicle>/, exosystem/) is in the
+  registry, with the block file set (the top level itself: test_tree.py).
 """
 import ast
 import sys
@@ -85,9 +86,27 @@ def test_no_module_imports_a_private_name_of_another():
             assert not private, f"{path.relative_to(blocks.ROOT)} imports {private} from {module}"
 
 
-@pytest.mark.parametrize("folder", sorted(p.parent.name for p in blocks.ROOT.glob("*/interface.py")))
+def _block_folders():
+    """Every folder that looks like a block (an interface.py) at the top of the project or
+    one level under it (plant/quadrotor/), as a path relative to the project."""
+    found = [*blocks.ROOT.glob("*/interface.py"), *blocks.ROOT.glob("*/*/interface.py")]
+    return sorted(p.parent.relative_to(blocks.ROOT).as_posix() for p in found
+                  if p.parent.relative_to(blocks.ROOT).parts[0] != "fltrack")
+
+
+def test_the_registry_names_a_folder_per_block_under_its_kind():
+    """plant/<vehicle>, controller/<vehicle>, exosystem: the path says the kind of block."""
+    assert sorted(blocks.PATHS) == _block_folders()
+    for b in blocks.BLOCKS:
+        kind = b.path.split("/")[0]
+        assert kind in blocks.KINDS, f"{b.path}: not under one of {blocks.KINDS}"
+        assert b.folder == (blocks.ROOT / b.path).resolve(), f"{b.package} is not {b.path}/"
+        assert blocks.block(b.path) is b and blocks.block(b.name) is b
+
+
+@pytest.mark.parametrize("folder", _block_folders())
 def test_every_block_folder_is_registered_with_the_block_file_set(folder):
-    assert folder in blocks.NAMES, f"{folder}/ looks like a block: add it to fltrack/blocks.py"
+    assert folder in blocks.PATHS, f"{folder}/ looks like a block: add it to fltrack/blocks.py"
     b = blocks.block(folder)
     for f in ("__init__.py", "core.py", "interface.py", "fmi2.py", "fmi3.py", "experiment.py"):
         assert (b.folder / f).is_file(), f"{folder}/{f} missing"

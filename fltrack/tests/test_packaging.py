@@ -11,7 +11,8 @@ def test_checkout_folders_are_the_clones():
     root = Path(__file__).resolve().parents[2]
     assert blocks.IN_CHECKOUT and blocks.ROOT == root
     assert blocks.FMU_DIR == root / "fmus" and blocks.SCENARIO_DIR == root / "scenarios"
-    assert blocks.data_dir("c_plant") == root / "c_plant"
+    assert blocks.data_dir("c_plant") == root / "plant" / "quadrotor_c"
+    assert blocks.data_dir("c_host") == root / "fltrack" / "toolchains" / "c"
     with pytest.raises(KeyError, match="not shipped data"):
         blocks.data_dir("docs")
 
@@ -23,20 +24,30 @@ def test_every_data_file_is_packaged():
     text = (blocks.ROOT / "setup.py").read_text()
     ns = {}
     exec(text[text.index("PACKAGE_DATA = {"):text.index("assert set(PACKAGE_DATA)")], ns)
-    patterns = {f"fltrack/{k}": v for k, v in ns["PACKAGE_DATA"].items()}
+    patterns = {f"fltrack/{blocks.DATA[k][1]}": v for k, v in ns["PACKAGE_DATA"].items()}
     pyproject = tomllib.loads((blocks.ROOT / "pyproject.toml").read_text())
     patterns["fltrack/build"] = pyproject["tool"]["setuptools"]["package-data"]["fltrack.build"]
     wanted = {"fltrack/scenarios": [p for p in blocks.SCENARIO_DIR.rglob("*") if p.is_file()],
-              "fltrack/c_host": list(blocks.data_dir("c_host").glob("*.c")),
+              "fltrack/toolchains/c": list(blocks.data_dir("c_host").glob("*.c")),
               "fltrack/c_plant": [blocks.data_dir("c_plant") / "modelDescription.xml",
                                   *(blocks.data_dir("c_plant") / "src").iterdir()],
               "fltrack/build": list((blocks.ROOT / "fltrack" / "build" / "c").iterdir())}
+    data = {f"fltrack/{installed}": name for name, (_, installed) in blocks.DATA.items()}
     for pkg, files in wanted.items():
         folder = blocks.ROOT / "fltrack" / "build" if pkg == "fltrack/build" else \
-            blocks.data_dir(pkg.split("/")[1])
+            blocks.data_dir(data[pkg])
         for f in files:
             rel = f.relative_to(folder)
             assert any(rel.match(p) for p in patterns[pkg]), f"{f} is not package data of {pkg}"
+
+
+def test_installed_tree_reads_the_data_from_the_package(monkeypatch, tmp_path):
+    """Installed, every data folder is under the package (setup.py puts it there)."""
+    monkeypatch.setattr(blocks, "IN_CHECKOUT", False)
+    monkeypatch.setattr(blocks, "ROOT", tmp_path / "fltrack")
+    assert blocks.data_dir("c_plant") == tmp_path / "fltrack" / "c_plant"
+    assert blocks.data_dir("c_host") == tmp_path / "fltrack" / "toolchains" / "c"
+    assert blocks.data_dir("scenarios") == tmp_path / "fltrack" / "scenarios"
 
 
 def test_installed_tree_rebases_the_shipped_fmu_folder(monkeypatch, tmp_path):

@@ -1,7 +1,7 @@
-"""Run the FMUs in a plain C host: compile ``c_host/fmi2_host.c``, write its plan file from
+"""Run the FMUs in a plain C host: compile ``fltrack/toolchains/c/fmi2_host.c``, write its plan file from
 fltrack's own checked wiring, run it and get a CSV like the Python master's.
 
-The C host (see the comment at the top of ``c_host/fmi2_host.c`` for the plan format) makes
+The C host (see the comment at the top of ``fltrack/toolchains/c/fmi2_host.c`` for the plan format) makes
 the same FMI calls in the same order as :class:`fltrack.master.CoSimulation` with the
 Gauss-Seidel algorithm, so both masters give the same results for the same scenario.
 
@@ -158,7 +158,7 @@ def plan_lines(sim, experiment, work_dir):
     cp = sim.coupling
     refuse_unsupported(sim, "the C host", CHostError)
     paths = {c.name: c.path for c in sim.system.components}
-    lines = ["# fltrack C host plan (format: c_host/fmi2_host.c)",
+    lines = ["# fltrack C host plan (format: fltrack/toolchains/c/fmi2_host.c)",
              f"experiment {float(experiment.start)!r} {float(experiment.stop)!r} "
              f"{float(experiment.step)!r} {every}"]
     # the optional extensions some FMU lacks, assumed inert (fltrack.master.optional)

@@ -365,7 +365,7 @@ int core_set_discrete(Core *c, const char *fname, unsigned r, double value)
 /* ------------------------------------------------------------------ step, derivatives */
 /* One traced substep of x (in place) from tk over dt, halved where its guards report a
  * stage overshoot, at most STAGE_HALVINGS times, as the core's step does in Python
- * (controller/core.py): 0, or 1 and the core's message.  ref0 (set by the first call,
+ * (controller/quadrotor/core.py): 0, or 1 and the core's message.  ref0 (set by the first call,
  * *first then 0) and t0: the step's start, which the messages name. */
 static int substep_halving(const double *p, const double *u, double tk, double dt, double *x,
                            int depth, double *ref0, int *first, double t0, char *msg, size_t len)

@@ -157,7 +157,7 @@ def classify(error, figures, ctx):
         text = _one_line(error)
         if isinstance(error, Diverged):
             return "diverged", text
-        # the controller's run-time errors (controller/core.py: THRUST_*; the compiled FMU
+        # the controller's run-time errors (controller/quadrotor/core.py: THRUST_*; the compiled FMU
         # logs the same text): the thrust reached zero, or its state is not finite
         if "singular at f = 0" in text:
             return "diverged", f"singularity (the thrust reached zero: the loop lost the flip): {text}"

@@ -1,5 +1,5 @@
 """FMI 3.0 adapter of the plant (Model Exchange and Co-Simulation): the generic instance bound
-to the plant core (its continuous states are named in plant/interface.py)."""
+to the plant core (its continuous states are named in plant/quadrotor/interface.py)."""
 from ..fmi3_runtime import BlockSlave3
 from .core import PlantCore
 

@@ -1,8 +1,8 @@
-"""The independent C plant (c_plant/, built into fmus/c_plant.fmu by fltrack.build.c_plant): the
+"""The independent C plant (plant/quadrotor_c/, built into fmus/c_plant.fmu by fltrack.build.c_plant): the
 interface contract, FMI compliance, the model against the Python plant, and its errors.
 
-The C plant shares no code with plant/: the contract (names, units, causality, start
-values) is what the two have in common, and it is checked here against plant/interface.py
+The C plant shares no code with plant/quadrotor/: the contract (names, units, causality, start
+values) is what the two have in common, and it is checked here against plant/quadrotor/interface.py
 and the Python plant's own modelDescription.xml.
 
 Agreement with the Python plant, and where the tolerances come from.  Both plants integrate
@@ -163,7 +163,7 @@ def _value(start, kind):
 
 
 def test_contract_names_units_causality_start(c_plant_fmu, fmus):
-    """Every variable of plant/interface.py, with the same causality, variability, initial,
+    """Every variable of plant/quadrotor/interface.py, with the same causality, variability, initial,
     type, unit and start as in the Python plant's modelDescription; nothing else is an
     input, output or parameter; the value references are the C plant's own."""
     md = read_model_description(str(c_plant_fmu))
@@ -776,7 +776,7 @@ def test_variable_step_sizes_and_substeps(c_plant_fmu):
 
 # ------------------------------------------------------------------ a host without Python
 def test_runs_in_the_plain_c_host_without_python(c_plant_fmu, tmp_path):
-    """c_host/fmi2_host.c, no LD_PRELOAD, no -p, an empty environment (no PATH, PYTHONHOME,
+    """fltrack/toolchains/c/fmi2_host.c, no LD_PRELOAD, no -p, an empty environment (no PATH, PYTHONHOME,
     PYTHONPATH): exit 0, and the CSV equals the same FMU stepped from Python with the same
     calls bit for bit (the host prints floats as repr() does)."""
     from fltrack.toolchains.c_host import compile_host, run_host, write_single_plan

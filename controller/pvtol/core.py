@@ -1,6 +1,6 @@
 """Planar vehicle controller core: eqs. (21)-(24) of the paper for d = 2.  No FMI here.
 
-The plant as the law models it (pvtol_plant/core.py with the nominal M0, J0, an isotropic
+The plant as the law models it (plant/pvtol/core.py with the nominal M0, J0, an isotropic
 nominal drag c0 and no disturbance): with n = R e1 = (cos, sin), u = R e2 = (-sin, cos)
 (the thrust axis), dn/dt = omega u, du/dt = -omega n,
 

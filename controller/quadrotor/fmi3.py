@@ -1,5 +1,5 @@
 """FMI 3.0 adapter of the controller (Model Exchange and Co-Simulation): the generic instance
-bound to the controller core (its continuous states are named in controller/interface.py)."""
+bound to the controller core (its continuous states are named in controller/quadrotor/interface.py)."""
 from ..fmi3_runtime import BlockSlave3
 from .core import ControllerCore
 

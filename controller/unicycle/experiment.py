@@ -1,7 +1,7 @@
 """The robot controller's reference experiment and the probes the every-block FMU tests use.
 
 Host side only: no FMU adapter imports this module, so it is not bundled into the FMUs
-(see plant/experiment.py for what reads EXPERIMENT and PROBE).
+(see plant/quadrotor/experiment.py for what reads EXPERIMENT and PROBE).
 """
 import math
 
@@ -27,6 +27,6 @@ EXPERIMENT = {
     "description": "the control law alone, open loop, fed with a robot on a circle 0.3 m "
                    "outside the target's"}
 
-#: see plant/experiment.py; me_tol: measured 1.1e-5 at rtol 1e-8
+#: see plant/quadrotor/experiment.py; me_tol: measured 1.1e-5 at rtol 1e-8
 PROBE = {"output": "force", "parameter": ("pole", 2.0, 3.0),
          "state_start": {"Omega": 0.5, "target_pos[1]": 1.0}, "me_tol": 1e-4}

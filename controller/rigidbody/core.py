@@ -2,7 +2,7 @@
 body".  No FMI here.
 
 Output error y = o_A - p, p the exosystem's target point with derivatives p1, p2.  The
-nominal model (mass M0, buoyancy B0, drag d0; the plant: rigidbody_plant/core.py) gives
+nominal model (mass M0, buoyancy B0, drag d0; the plant: plant/rigidbody/core.py) gives
 
     y'' = R (F - d0 o V) / M0 + (B0 / M0 - g) e3 - p2                          (18)
 

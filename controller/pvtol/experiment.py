@@ -1,7 +1,7 @@
 """The planar controller's reference experiment and the probes the every-block FMU tests use.
 
 Host side only: no FMU adapter imports this module, so it is not bundled into the FMUs
-(see plant/experiment.py for what reads EXPERIMENT and PROBE).
+(see plant/quadrotor/experiment.py for what reads EXPERIMENT and PROBE).
 """
 
 
@@ -17,6 +17,6 @@ EXPERIMENT = {
     "description": "the planar control law alone, open loop, fed with the measured vehicle and "
                    "target signals of pvtol_mismatch (first 5 s: the flip from upside down)"}
 
-#: see plant/experiment.py
+#: see plant/quadrotor/experiment.py
 PROBE = {"output": "thrust", "parameter": ("pole", 5.0, 3.0),
          "state_start": {"omega": 0.5, "target_pos[1]": 1.0}, "me_tol": 5e-5}

@@ -1,6 +1,6 @@
 """Unicycle controller core: dynamic feedback linearization, relative degree 3.  No FMI here.
 
-The plant (unicycle_plant/core.py) as the law models it, with the nominal M0, J0 and no
+The plant (plant/unicycle/core.py) as the law models it, with the nominal M0, J0 and no
 friction or disturbance: do/dt = v e1, dtheta/dt = Omega, dv/dt = F / M0,
 dOmega/dt = tau / J0, where e1 = R e1 = (cos theta, sin theta), e2 = R e2 =
 (-sin theta, cos theta), de1/dt = Omega e2, de2/dt = -Omega e1.  Output error y = o - p,

@@ -1,7 +1,7 @@
 """The robot's reference experiment and the probes the every-block FMU tests use.
 
 Host side only: no FMU adapter imports this module, so it is not bundled into the FMUs
-(see plant/experiment.py for what reads EXPERIMENT and PROBE).
+(see plant/quadrotor/experiment.py for what reads EXPERIMENT and PROBE).
 """
 import math
 
@@ -19,6 +19,6 @@ EXPERIMENT = {
     "description": "the robot alone, moving at 1 m/s, driven by a sinusoidal force and torque, "
                    "with friction and constant disturbances"}
 
-#: see plant/experiment.py; me_tol: measured 6.8e-6 at rtol 1e-8
+#: see plant/quadrotor/experiment.py; me_tol: measured 6.8e-6 at rtol 1e-8
 PROBE = {"output": "o_world[1]", "parameter": ("v0", 1.0, 2.0),
          "state_start": {"force": 0.5, "torque": 0.2}, "me_tol": 7e-5}

@@ -1,5 +1,5 @@
 """FMI 3.0 adapter of the unicycle controller (Model Exchange and Co-Simulation): the generic
-instance bound to its core (its continuous states are named in unicycle_controller/interface.py)."""
+instance bound to its core (its continuous states are named in controller/unicycle/interface.py)."""
 from ..fmi3_runtime import BlockSlave3
 from .core import UnicycleControllerCore
 

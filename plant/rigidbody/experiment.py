@@ -1,7 +1,7 @@
 """The fully actuated body's reference experiment and the probes the every-block FMU tests use.
 
 Host side only: no FMU adapter imports this module, so it is not bundled into the FMUs
-(see plant/experiment.py for what reads EXPERIMENT and PROBE).
+(see plant/quadrotor/experiment.py for what reads EXPERIMENT and PROBE).
 """
 import math
 
@@ -24,7 +24,7 @@ EXPERIMENT = {
                    "than neutral, with drag, driven by sinusoidal forces and torques and "
                    "constant disturbances"}
 
-#: see plant/experiment.py
+#: see plant/quadrotor/experiment.py
 PROBE = {"output": "o_world[3]", "parameter": ("M", 1.0, 3.0),
          "state_start": {"R0[2,2]": -1.0, "R0[3,3]": -1.0, "force_body[1]": 0.5,
                          "torque_body[1]": 0.3},

@@ -1,7 +1,7 @@
 """The rigid-body controller's reference experiment and the probes the every-block FMU tests use.
 
 Host side only: no FMU adapter imports this module, so it is not bundled into the FMUs
-(see plant/experiment.py for what reads EXPERIMENT and PROBE).
+(see plant/quadrotor/experiment.py for what reads EXPERIMENT and PROBE).
 """
 import math
 
@@ -29,6 +29,6 @@ EXPERIMENT = {
     "description": "the rigid-body control law alone, open loop, fed with a tumbling, moving "
                    "vehicle and a target on a 2 m circle at 0.5 rad/s"}
 
-#: see plant/experiment.py
+#: see plant/quadrotor/experiment.py
 PROBE = {"output": "force_body[3]", "parameter": ("M0", 1.0, 3.0),
          "state_start": {"Omega_body[1]": 0.5, "target_pos[1]": 1.0}, "me_tol": 5e-5}

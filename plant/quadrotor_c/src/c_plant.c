@@ -3,7 +3,7 @@
  * Model Exchange and Co-Simulation in one binary.  Plain C99, libm only; no Python.
  *
  * This is an independent implementation of the plant whose interface contract is
- * plant/interface.py (docs/interfaces.md): same variable names, units, causalities and
+ * plant/quadrotor/interface.py (docs/interfaces.md): same variable names, units, causalities and
  * start values, but its own value references (see modelDescription.xml) and its own code.
  *
  * Model (frames: world W, body B; R maps body to world coordinates):

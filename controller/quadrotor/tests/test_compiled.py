@@ -352,7 +352,7 @@ def test_the_floor_in_fmi3_model_exchange(fmus3, compiled3):
     assert seen["compiled"][0] == seen["python"][0] == want
 def test_a_stage_overshoot_is_halved_in_c_as_in_the_core(fmus, compiled_controller_fmu):
     """A start whose first substep overshoots f = 0 only at its RK4 stages
-    (controller/tests/test_core.py OVERSHOOT): the core's step halves the substep and goes
+    (controller/quadrotor/tests/test_core.py OVERSHOOT): the core's step halves the substep and goes
     on; the C layer halves the traced substep the same way (geometry.STAGE_HALVINGS): both
     FMUs step OK and agree with the core to the bit over 5 steps, the Python FMU too."""
     p = dict(INTERFACE.start_values(), f0=1e-3, f0_rate=-0.3, f_min=1e-9)

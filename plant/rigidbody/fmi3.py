@@ -1,5 +1,5 @@
 """FMI 3.0 adapter of the rigid body (Model Exchange and Co-Simulation): the generic instance
-bound to its core (its continuous states are named in rigidbody_plant/interface.py)."""
+bound to its core (its continuous states are named in plant/rigidbody/interface.py)."""
 from ..fmi3_runtime import BlockSlave3
 from .core import RigidBodyPlantCore
 

@@ -1,7 +1,7 @@
 """The planar vehicle's reference experiment and the probes the every-block FMU tests use.
 
 Host side only: no FMU adapter imports this module, so it is not bundled into the FMUs
-(see plant/experiment.py for what reads EXPERIMENT and PROBE).
+(see plant/quadrotor/experiment.py for what reads EXPERIMENT and PROBE).
 """
 import math
 
@@ -20,6 +20,6 @@ EXPERIMENT = {
                    "with anisotropic drag, driven by thrust 3 + sin t N, a sinusoidal torque "
                    "and constant disturbances"}
 
-#: see plant/experiment.py
+#: see plant/quadrotor/experiment.py
 PROBE = {"output": "o_world[2]", "parameter": ("M", 1.0, 3.0),
          "state_start": {"theta0": 3.0, "thrust": 2.0, "torque": 0.3}, "me_tol": 5e-4}

@@ -18,6 +18,6 @@ EXPERIMENT = {
     "description": "the control law alone, open loop, fed with the measured vehicle and target "
                    "signals of the paper's case (iii) (first 5 s)"}
 
-#: see plant/experiment.py; me_tol: measured 4.9e-6 at rtol 1e-8 (3.2e-4 at 1e-6, 9.7e-8 at 1e-10)
+#: see plant/quadrotor/experiment.py; me_tol: measured 4.9e-6 at rtol 1e-8 (3.2e-4 at 1e-6, 9.7e-8 at 1e-10)
 PROBE = {"output": "thrust", "parameter": ("pole", 5.0, 3.0),
          "state_start": {"Omega_body[1]": 0.5, "target_pos[1]": 1.0}, "me_tol": 5e-5}
