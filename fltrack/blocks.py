@@ -202,7 +202,8 @@ def block(name: str) -> Block:
     for b in BLOCKS:
         if name in (b.name, b.path, b.model_name):
             return b
-    raise UnknownBlock(f"unknown block {name!r}; the blocks are {', '.join(NAMES)}")
+    raise UnknownBlock(f"unknown block {name!r}; the blocks are {', '.join(NAMES)} "
+                       f"(by folder: {', '.join(PATHS)})")
 
 
 def by_model_name(model_name: str):

@@ -9,6 +9,7 @@
 """
 import re
 import subprocess
+from types import SimpleNamespace
 
 import pytest
 
@@ -101,3 +102,16 @@ def test_every_block_folder_is_in_the_picture():
     picture = (ROOT / "docs" / "architecture.md").read_text().split("```")[1]
     for path in blocks.PATHS + (blocks.DATA["c_plant"][0],):
         assert f"{path}/" in picture, f"{path}/ is not in docs/architecture.md's picture"
+
+
+@pytest.mark.parametrize("name", ["pvtol_controller", "controller/pvtol"])
+def test_a_contract_annotation_names_a_block_by_its_short_name_or_its_folder(name):
+    """Users' SSDs carry block="pvtol_controller" (what fltrack writes): it keeps working, and
+    the folder name means the same block; anything else is refused naming the known ones."""
+    from fltrack.master.errors import MasterError
+    from fltrack.master.optional import contract_interface
+    comp = SimpleNamespace(name="controller", origin="x.ssd", contract=(name, "1"))
+    assert contract_interface(comp) is blocks.block("pvtol_controller").interface
+    comp.contract = ("controller/pvtol_x", "1")
+    with pytest.raises(MasterError, match=r"unknown block 'controller/pvtol_x'.*controller/pvtol"):
+        contract_interface(comp)
