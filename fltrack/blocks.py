@@ -98,9 +98,9 @@ class Block:
     """One block: its folder, its short name and the classes its modules define."""
     name: str       #: package ``fltrack.<name>``, FMU file ``<name>.fmu``, SSD contract block
     path: str       #: its folder in the project, ``<kind>/<vehicle>`` (``plant/quadrotor``)
-    core: str       #: model core class in ``<name>/core.py``
-    fmi2: str       #: FMI 2.0 adapter class in ``<name>/fmi2.py``
-    fmi3: str       #: FMI 3.0 adapter class in ``<name>/fmi3.py``
+    core: str       #: model core class in ``<path>/core.py``
+    fmi2: str       #: FMI 2.0 adapter class in ``<path>/fmi2.py``
+    fmi3: str       #: FMI 3.0 adapter class in ``<path>/fmi3.py``
     #: also generated as a compiled, Python-free FMU (fltrack/build/compiled.py)
     compiled: bool = False
 
@@ -157,7 +157,7 @@ class Block:
         """PROBE of the block's experiment.py (KeyError naming the file if it has none)."""
         ex = self.experiment or {}
         if "PROBE" not in ex:
-            raise KeyError(f"{self.name}/experiment.py defines no PROBE (the tests over every "
+            raise KeyError(f"{self.path}/experiment.py defines no PROBE (the tests over every "
                            "block read it: CONTRIBUTING.md, adding a block)")
         return ex["PROBE"]
 

@@ -30,13 +30,13 @@ DEFAULT_OUT = blocks.FMU_DIR
 
 def slave_class_name(name):
     """The FMI 2 adapter class the registry names for the block, checked to be the one
-    BlockSlave subclass of <block>/fmi2.py."""
+    BlockSlave subclass of <kind>/<vehicle>/fmi2.py."""
     b = get_block(name)
     mod = b.module("fmi2")
     names = [n for n, obj in vars(mod).items()
              if isinstance(obj, type) and issubclass(obj, BlockSlave) and obj is not BlockSlave]
     if names != [b.fmi2]:
-        raise BuildError(f"{name}/fmi2.py must define exactly one BlockSlave subclass, the "
+        raise BuildError(f"{b.path}/fmi2.py must define exactly one BlockSlave subclass, the "
                          f"registry's {b.fmi2!r} (fltrack/blocks.py); found {names}")
     return names[0]
 

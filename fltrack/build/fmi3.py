@@ -41,20 +41,20 @@ PLATFORMS = {"x86_64-linux": ("libpythonfmu-export.so", ".so"),
 
 def instance_class(block):
     """The FMI 3 adapter class the registry names for the block, checked to be the one
-    BlockSlave3 subclass of <block>/fmi3.py, with a core whose state vector its interface
+    BlockSlave3 subclass of <kind>/<vehicle>/fmi3.py, with a core whose state vector its interface
     names in full."""
     b = get_block(block)
     mod = b.module("fmi3")
     found = [obj for obj in vars(mod).values()
              if isinstance(obj, type) and issubclass(obj, BlockSlave3) and obj is not BlockSlave3]
     if [c.__name__ for c in found] != [b.fmi3]:
-        raise BuildError(f"{block}/fmi3.py must define exactly one BlockSlave3 subclass, the "
+        raise BuildError(f"{b.path}/fmi3.py must define exactly one BlockSlave3 subclass, the "
                          f"registry's {b.fmi3!r} (fltrack/blocks.py); found "
                          f"{[c.__name__ for c in found]}")
     cls = found[0]
     n = cls.core_class.interface.n_states
     if n != cls.core_class.n_states:
-        raise BuildError(f"{block}/interface.py names {n} continuous states, the core has "
+        raise BuildError(f"{b.path}/interface.py names {n} continuous states, the core has "
                          f"{cls.core_class.n_states}")
     return cls
 
