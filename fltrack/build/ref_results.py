@@ -48,7 +48,7 @@ def recorded_inputs(scenario="case_iii", controller="controller", stop=5.0):
     return r.time, {n: r[src] for n, src in wired.items()}
 
 
-#: the reference experiment of each block, from the block's own folder (<block>/experiment.py,
+#: the reference experiment of each block, from the block's own folder (<kind>/<vehicle>/experiment.py,
 #: EXPERIMENT): start, stop, step, parameters (different from the start values), the input
 #: signals (``signals(t) -> {input: value}``, or a recorded ``table() -> (times, {input:
 #: values})``) and a description.  A block without one gets :func:`experiment`'s default: its
