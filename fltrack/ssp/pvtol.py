@@ -11,7 +11,7 @@ mismatch M = 2 M0, J = 2 J0 of cases (ii)-(iii).  The reference is the circle of
 """
 import math
 
-from .vehicles import vector_values
+from .vehicle_base import TARGET, Vehicle, register, vector_values
 
 #: plant outputs measured by the controller, and the controller's commands to the plant
 MEASUREMENTS = ("o_world", "R", "v_world", "omega")
@@ -117,3 +117,22 @@ def hovercraft_cases():
     nominal = {"plant.M": 1.0, "plant.J": 1.0, **UNDISTURBED}
     return {"nominal": nominal,
             "figure8": {**nominal, "exosystem.reference": FIGURE8, "exosystem.ref_rate": 0.5}}
+
+
+# ------------------------------------------------------------------ the vehicle table's entries
+#: the PVTOL and the hovercraft: the same blocks and wiring, other values
+_PLANAR = dict(plant="pvtol_plant", controller="pvtol_controller", dimension=2,
+               measurements=MEASUREMENTS, commands=COMMANDS, target=TARGET,
+               force="thrust", torque="torque")
+PVTOL_VEHICLE = register(
+    Vehicle("pvtol", **_PLANAR, defaults=PVTOL,
+            description=("planar VTOL (SE(2), one thrust along body e2, g = 1) tracking a "
+                         "circle of 50 m at 1 rad/s from a 135 degree tilt"),
+            nominal="pvtol_nominal"),
+    cases, SYSTEMS)
+HOVERCRAFT_VEHICLE = register(
+    Vehicle("hovercraft", **_PLANAR, defaults=HOVERCRAFT,
+            description=("hovercraft: the planar vehicle with g = 0 and linear drag "
+                         "0.2 1/s, tracking a circle of 50 m at 1 rad/s"),
+            nominal="hovercraft_nominal"),
+    hovercraft_cases)

@@ -1,6 +1,7 @@
 """Generate SSP systems from the block interfaces (nobody writes them by hand).
 
-The quadrotor is VEHICLES["quadrotor"] (vehicles.py: the generic wiring).
+The quadrotor is VEHICLES["quadrotor"] (:data:`QUADROTOR`, registered here; vehicle_base.py:
+the generic wiring).
 ``quadrotor_system()`` is the paper's Section IV loop: plant, exosystem and controller with
 every measured output wired to the controller and the controller's thrust and torques to the
 plant; its bindings hold the values common to cases (i)-(iii), and it names core
@@ -14,11 +15,12 @@ import math
 from pathlib import Path
 
 from .. import blocks
-from . import vehicles
+from . import vehicle_base
 from .files import ssd_bytes
 from .sets import FMU_SETS, PYTHON
 # the generic helpers, imported from here by older code (formation.py, tests)
-from .vehicles import connectors_of, parameters_of, typed, vector_values, wire  # noqa: F401
+from .vehicle_base import (Vehicle, connectors_of, parameters_of, register, typed,  # noqa: F401
+                           vector_values, wire)
 
 PLANT = blocks.block("plant").interface
 EXOSYSTEM = blocks.block("exosystem").interface
@@ -136,13 +138,13 @@ def paper_cases():
 
 
 def loop_connections(plant="plant", exo="exosystem", ctrl="controller"):
-    return vehicles.loop_connections(vehicles.vehicle("quadrotor"), plant, exo, ctrl)
+    return vehicle_base.loop_connections(QUADROTOR, plant, exo, ctrl)
 
 
 def quadrotor_system(fmu_dir="../../fmus", fmu_set=PYTHON):
     """The Section IV loop (VEHICLES["quadrotor"]); its components' sources are the FMUs of
     fmu_set (sets.py)."""
-    return vehicles.vehicle_system(vehicles.vehicle("quadrotor"), fmu_dir, fmu_set)
+    return vehicle_base.vehicle_system(QUADROTOR, fmu_dir, fmu_set)
 
 
 def hover_case():
@@ -163,13 +165,22 @@ def cases():
             "hover": hover_case()}
 
 
-#: the systems of the cases that use optional extensions (vehicles.vehicle_systems):
+#: the systems of the cases that use optional extensions (vehicle_base.vehicle_systems):
 #: scenarios/quadrotor_<name>/; the paper's cases (i)-(iii) run on scenarios/quadrotor
 SYSTEMS = {"general": "general", "case_iii_limited": "limited", "case_iii_limited_aw": "limited",
            "hover": "hover"}
 
 
 INTERFACES = {"plant": PLANT, "exosystem": EXOSYSTEM, "controller": CONTROLLER}
+
+#: the vehicle table's entry (fltrack/ssp/vehicles.py)
+QUADROTOR = register(
+    Vehicle("quadrotor", plant="plant", controller="controller", dimension=3,
+            measurements=MEASUREMENTS, commands=COMMANDS, target=TARGET,
+            force="thrust", torque="torque_body", defaults=SECTION_IV,
+            description="Maithripala & Berg Section IV: one quadrotor tracking (27)",
+            nominal="case_i"),
+    cases, SYSTEMS)
 
 
 def write_quadrotor(folder, fmu_dir="../../fmus", fmu_sets=FMU_SETS):
@@ -178,7 +189,7 @@ def write_quadrotor(folder, fmu_dir="../../fmus", fmu_sets=FMU_SETS):
     (quadrotor_limited/, ...: SYSTEMS), and each system of every other set of fmu_sets into
     its own folder beside it (quadrotor_compiled/SystemStructure.ssd: only the sources
     differ; the .ssv sets are shared); returns the paths."""
-    return vehicles.write_vehicle(folder, vehicles.vehicle("quadrotor"), cases(), fmu_dir, fmu_sets)
+    return vehicle_base.write_vehicle(folder, QUADROTOR, cases(), fmu_dir, fmu_sets)
 
 
 def write_quadrotor_scenarios(scenario_dir, source_dir=blocks.SCENARIO_DIR, fmu_sets=FMU_SETS):
@@ -186,7 +197,7 @@ def write_quadrotor_scenarios(scenario_dir, source_dir=blocks.SCENARIO_DIR, fmu_
     quadrotor's systems (quadrotor/SystemStructure.ssd: case_i, case_ii, case_iii;
     quadrotor_general/, quadrotor_limited/, quadrotor_hover/: written by hand), written into
     scenario_dir, which holds the system folders and their set folders; returns the paths."""
-    return vehicles.write_vehicle_scenarios(scenario_dir, vehicles.vehicle("quadrotor"),
+    return vehicle_base.write_vehicle_scenarios(scenario_dir, QUADROTOR,
                                             source_dir, fmu_sets)
 
 
@@ -209,7 +220,7 @@ C_PLANT_CASES = {
 
 def _system_of(case):
     """(system folder name, used) of the quadrotor system case runs on."""
-    for name, (used, members) in vehicles.vehicle_systems(vehicles.vehicle("quadrotor"),
+    for name, (used, members) in vehicle_base.vehicle_systems(QUADROTOR,
                                                            cases()).items():
         if case in members:
             return name, used
@@ -221,7 +232,7 @@ def quadrotor_c_system(fmu_dir="../../fmus", used=None):
     component's source replaced by the C plant: the only difference (connectors, bindings
     and connections are the contract's, by name)."""
     from dataclasses import replace
-    sysdef = vehicles.vehicle_system(vehicles.vehicle("quadrotor"), fmu_dir, used=used)
+    sysdef = vehicle_base.vehicle_system(QUADROTOR, fmu_dir, used=used)
     comps = [replace(c, source=f"{fmu_dir}/{C_PLANT_FMU}") if c.name == "plant" else c
              for c in sysdef.components]
     return replace(sysdef, components=comps)

@@ -22,7 +22,7 @@ kg/s known to the controller.  Cases:
 import math
 
 from ..geometry import exp_so3
-from .vehicles import vector_values
+from .vehicle_base import TARGET, Vehicle, register, vector_values
 
 
 def _mat(name, m):
@@ -122,3 +122,15 @@ def cases():
 #: scenarios/rigidbody_general/ (turning frame, offset), scenarios/rigidbody_saturated/
 #: (the limits); the others on scenarios/rigidbody/
 SYSTEMS = {"general": "general", "saturated": "saturated", "saturated_aw": "saturated"}
+
+
+#: the vehicle table's entry (fltrack/ssp/vehicles.py)
+RIGIDBODY = register(
+    Vehicle("rigidbody", plant="rigidbody_plant", controller="rigidbody_controller",
+            dimension=3, measurements=("o_world", "R", "v_world", "Omega_body"),
+            commands=("force_body", "torque_body"), target=TARGET[0:3], force="force_body",
+            torque="torque_body", defaults=DEFAULTS,
+            description=("A fully actuated rigid body (an underwater vehicle without added "
+                         "mass) tracking a descending helix"),
+            nominal="rigidbody_nominal"),
+    cases, SYSTEMS)

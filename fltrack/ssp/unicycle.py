@@ -13,7 +13,7 @@ circle (theta0 = pi/2), 0.3 m outside it: a transient that keeps v far from v_mi
 """
 import math
 
-from .vehicles import vector_values
+from .vehicle_base import TARGET, Vehicle, register, vector_values
 
 #: the circle: radius (m) and angular rate (rad/s)
 RADIUS, RATE = 2.0, 0.5
@@ -98,3 +98,13 @@ def saturated(anti_windup):
             **{f"plant.{k}": v for k, v in lim.items()},
             **{f"controller.{k}": v for k, v in lim.items()},
             "controller.anti_windup": anti_windup}
+
+
+#: the vehicle table's entry (fltrack/ssp/vehicles.py)
+UNICYCLE = register(
+    Vehicle("unicycle", plant="unicycle_plant", controller="unicycle_controller",
+            dimension=2, measurements=("o_world", "R", "v_world", "Omega"),
+            commands=("force", "torque"), target=TARGET[:4], force="force", torque="torque",
+            defaults=DEFAULTS, nominal="unicycle_nominal",
+            description="Differential-drive robot (unicycle, no-slip) tracking a circle"),
+    cases, SYSTEMS)

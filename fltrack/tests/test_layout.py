@@ -2,7 +2,8 @@
 
 * the top of fltrack/ is what goes into the FMUs (standard library only), plus the two entry
   points blocks.py and cli.py; everything else is in a subpackage and runs on the host;
-* the host-side subpackages import each other without a cycle, and no module imports a
+* the host-side subpackages import each other without a cycle, no two host modules import
+  each other (through any chain, function-level imports included), and no module imports a
   private name of another;
 * every block folder is in the registry, with the block file set.
 """
@@ -76,6 +77,51 @@ def test_subpackages_import_each_other_without_a_cycle():
         assert free, f"import cycle among fltrack subpackages: {sorted(left)} ({left})"
         for s in free:
             del left[s]
+
+
+def _module_graph():
+    """{module: {module it imports}} of fltrack's host modules (tests and block folders left
+    out), function-level imports included; ``from X import y`` is an edge to X.y where that
+    is a module, to X otherwise; an import of something outside fltrack is no edge."""
+    skip = set(blocks.NAMES) | set(blocks.DATA)
+    mods = {}
+    for path in PKG.rglob("*.py"):
+        rel = path.relative_to(PKG).parts
+        if rel[0] in skip or "tests" in rel:
+            continue
+        parts = list(path.relative_to(blocks.ROOT).with_suffix("").parts)
+        mods[".".join(parts[:-1] if parts[-1] == "__init__" else parts)] = path
+    graph = {}
+    for name, path in mods.items():
+        graph[name] = set()
+        for module, names, level in _imports(path):
+            base = _resolve(path, module, level)
+            for target in ([f"{base}.{n}" for n in names] or [base]):
+                while target and target not in mods:
+                    target = target.rpartition(".")[0]
+                if target and target != name:
+                    graph[name].add(target)
+    return graph
+
+
+def test_no_import_cycle_between_fltrack_modules():
+    """Module by module, not only between subpackages: a cycle through a function-level
+    import (the vehicle table <-> the vehicle modules, the ecos command line <-> its API, as
+    measured before the shared bases existed) is a cycle too."""
+    graph = _module_graph()
+    assert "fltrack.ssp.vehicle_base" in graph and graph["fltrack.ssp.vehicles"], "graph"
+    left = {m: set(deps) for m, deps in graph.items()}
+    while left:                     # Kahn: an acyclic graph empties
+        free = [m for m, deps in left.items() if not deps & set(left)]
+        if not free:
+            # one cycle to name: walk from any module left until a module repeats
+            path = [next(iter(left))]
+            while path[-1] not in path[:-1]:
+                path.append(sorted(left[path[-1]] & set(left))[0])
+            cycle = path[path.index(path[-1]):]
+            raise AssertionError("import cycle between fltrack modules: " + " -> ".join(cycle))
+        for m in free:
+            del left[m]
 
 
 def test_no_module_imports_a_private_name_of_another():

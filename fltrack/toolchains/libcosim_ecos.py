@@ -76,6 +76,9 @@ import zipfile
 from contextlib import contextmanager
 from pathlib import Path, PurePosixPath
 
+# shared with the ecos command line (ecos_cli.py); ssp_needs_libpython re-exported (tests import it here)
+from .ecos_binaries import EcosCliError, ecos_program, ssp_needs_libpython  # noqa: F401
+
 SSD_NS = "http://ssp-standard.org/SSP1/SystemStructureDescription"
 SSV_NS = "http://ssp-standard.org/SSP1/SystemStructureParameterValues"
 SSD_FILE = "SystemStructure.ssd"
@@ -486,35 +489,10 @@ def run_ecos(ssp_path, step, stop, variables, out_csv, log_level="warn"):
 def _ecos_program():
     """ecospy's ``ecos`` program, made executable where the wheel installed it without the
     execute bit (fltrack.toolchains.ecos_cli, which the documented command line uses too)."""
-    from .ecos_cli import EcosCliError, ecos_program
     try:
         return ecos_program("ecos")
     except EcosCliError as exc:
         raise RuntimeError(f"ecos: {exc}") from None
-
-
-def ssp_needs_libpython(path):
-    """True if an FMU of the SSP (archive or folder) has a Linux binary that needs libpython
-    (fltrack.toolchains.c_host.needs_libpython: Python symbols left undefined)."""
-    from .c_host import needs_libpython
-    with tempfile.TemporaryDirectory(prefix="fltrack-ssp-bin-") as tmp:
-        fmus = (sorted(Path(path).rglob("*.fmu")) if Path(path).is_dir() else [])
-        if not fmus:
-            with zipfile.ZipFile(path) as zf:
-                for name in zf.namelist():
-                    if name.endswith(".fmu"):
-                        out = Path(tmp) / f"{len(fmus)}.fmu"
-                        out.write_bytes(zf.read(name))
-                        fmus.append(out)
-        for k, fmu in enumerate(fmus):
-            with zipfile.ZipFile(fmu) as zf:
-                for name in zf.namelist():
-                    if name.startswith("binaries/linux64/") and name.endswith(".so"):
-                        so = Path(tmp) / f"{k}.so"
-                        so.write_bytes(zf.read(name))
-                        if needs_libpython(so):
-                            return True
-    return False
 
 
 def run_ecos_cli(ssp_path, step, stop, variables, out_csv, preload="auto", timeout=600):
