@@ -21,75 +21,19 @@ deviation the masters handle.  The reasons, gate by gate, are at :func:`fmpy_fin
 :func:`probe_findings`.  fltrack's own FMUs have no finding at all (tested).
 
 :func:`findings` is the list of one FMU; :func:`report` the text ``fltrack check`` prints;
-:func:`audit` the findings as text (empty: nothing to remark).
+:func:`audit` the findings as text (empty: nothing to remark).  The findings and their
+grading are findings.py, the probe (parent and child) is probe.py; both re-exported here.
 """
-import json
 import re
 import subprocess
 import sys
-import tempfile
 import zipfile
-from dataclasses import dataclass
 from pathlib import Path
 
-ERROR, WARNING = "error", "warning"
-
-#: how many subjects a grouped line names
-FIRST = 5
-
-
-@dataclass(frozen=True)
-class Finding:
-    """One finding of one gate.
-
-    severity: ERROR or WARNING; source: the gate ("fmpy validate", "fmutool", "audit",
-    "masters", "probe"); message: what is wrong and what follows from it; kind and subject:
-    findings of one kind (a key of :data:`KINDS`) are grouped in a report, naming their
-    subjects; stops_run: fltrack's masters cannot run the FMU (only errors)."""
-    severity: str
-    source: str
-    message: str
-    kind: str = ""
-    subject: str = ""
-    stops_run: bool = False
-
-    def __str__(self):
-        return f"{self.source}: {self.message}"
-
-    def to_json(self):
-        return dict(severity=self.severity, source=self.source, message=self.message,
-                    kind=self.kind, subject=self.subject, stops_run=self.stops_run)
-
-
-def _error(source, message, kind="", subject="", stops_run=False):
-    return Finding(ERROR, source, message, kind, subject, stops_run)
-
-
-def _warning(source, message, kind="", subject=""):
-    return Finding(WARNING, source, message, kind, subject)
-
-
-#: kind -> how a group of them reads: "<n> <plural>: <subjects>[ -- <note>]"
-KINDS = {
-    "no description": ("variables have no description", ""),
-    "no unit": ("Real variables have no unit", ""),
-    "undefined unit": ("variables declare a unit without a UnitDefinitions entry",
-                       "fltrack's masters compare units by definition and read an SI name "
-                       "where they can parse it; fmpy's simulate_fmu refuses such an FMU"),
-    "undefined display unit": ("variables declare a display unit that is not defined", ""),
-    "illegal name": ("variable names are not legal under the declared naming convention",
-                     "fltrack's masters use names as they are; hosts that parse structured "
-                     "names may misread them"),
-    "no dependencies": ("outputs declare no dependencies",
-                        "by the FMI rule each depends on every input; fltrack's masters treat "
-                        "it so and iterate algebraic loops"),
-    "not real": ("inputs and outputs are not Real",
-                 "fltrack's masters record them but connect Real (Float32/Float64) variables "
-                 "only; an unconnected input keeps its start value or the value given"),
-    "array": ("variables are arrays",
-              "fltrack's masters connect, set and record them element by element (name[i], "
-              "row-major); structural parameters stay at their start values"),
-}
+# the findings and the probe gate, re-exported (the names fltrack's tests and users import here)
+from .findings import (ERROR, FIRST, FMI3_FLAGS, KINDS, SEVERAL, WARNING, Finding,  # noqa: F401
+                       capability_flag, error_finding, warning_finding)
+from .probe import probe_child, probe_findings
 
 
 # ---------------------------------------------------------------------- fmpy validate
@@ -125,8 +69,8 @@ def grade_fmpy(message):
         m = pattern.search(message)
         if m:
             text = _initial_unknowns(message) if kind == "initial unknowns" else message
-            return _warning("fmpy validate", text, kind, subject.format(**m.groupdict()))
-    return _error("fmpy validate", message)
+            return warning_finding("fmpy validate", text, kind, subject.format(**m.groupdict()))
+    return error_finding("fmpy validate", message)
 
 
 def _initial_unknowns(message):
@@ -166,7 +110,7 @@ def fmutool_findings(path):
     (the gate did not run)."""
     exe = Path(sys.executable).with_name("fmutool")
     if not exe.exists():
-        return [_warning("fmutool", "not installed, its checks were skipped: pip install "
+        return [warning_finding("fmutool", "not installed, its checks were skipped: pip install "
                                     "fmu-manipulation-toolbox")]
     proc = subprocess.run([str(exe), "-input", str(path), "-check"], capture_output=True,
                           text=True, timeout=300)
@@ -174,11 +118,11 @@ def fmutool_findings(path):
     lines = [re.sub(r"^(ERROR|CRITICAL)\s*\|\s*", "", line.strip()) for line in text.splitlines()
              if re.search(r"\b(ERROR|CRITICAL)\b", line)]
     specific = [line for line in lines if not _FMUTOOL_SUMMARY.search(line)]
-    out = [_error("fmutool", line) for line in (specific or lines)]
+    out = [error_finding("fmutool", line) for line in (specific or lines)]
     if not out and ("seems to be compliant" not in text or "No semantic error" not in text):
-        out.append(_error("fmutool", "no conformity/semantic verdict in its output:\n" + text[-2000:]))
+        out.append(error_finding("fmutool", "no conformity/semantic verdict in its output:\n" + text[-2000:]))
     if proc.returncode != 0 and not out:
-        out.append(_error("fmutool", f"exited with status {proc.returncode}:\n{text[-2000:]}"))
+        out.append(error_finding("fmutool", f"exited with status {proc.returncode}:\n{text[-2000:]}"))
     return out
 
 
@@ -208,7 +152,7 @@ def structure_findings(md, initial_unknowns=True):
     listed = {u.variable.name for u in md.outputs}
     missing = sorted(outputs - listed)
     if missing:
-        out.append(_error("audit", f"ModelStructure/Outputs misses {missing[:FIRST]} "
+        out.append(error_finding("audit", f"ModelStructure/Outputs misses {missing[:FIRST]} "
                                    f"({len(missing)} in all): the standard requires every output "
                                    "there (fltrack's masters assume it depends on every input)"))
     if initial_unknowns:
@@ -216,28 +160,18 @@ def structure_findings(md, initial_unknowns=True):
         calculated = {v.name for v in md.modelVariables
                       if v.causality == "output" and v.initial in (None, "calculated", "approx")}
         if calculated - initial:
-            out.append(_warning("audit", "ModelStructure/InitialUnknowns misses "
+            out.append(warning_finding("audit", "ModelStructure/InitialUnknowns misses "
                                          f"{sorted(calculated - initial)[:FIRST]} "
                                          f"({len(calculated - initial)} in all)"))
     for v in md.modelVariables:
         if not (v.description or "").strip():
-            out.append(_warning("audit", f"variable '{v.name}' has no description",
+            out.append(warning_finding("audit", f"variable '{v.name}' has no description",
                                 "no description", v.name))
         if v.type in REAL_TYPES and not (v.unit or (v.declaredType and v.declaredType.unit)):
-            out.append(_warning("audit", f"variable '{v.name}' (Real) has no unit", "no unit", v.name))
+            out.append(warning_finding("audit", f"variable '{v.name}' (Real) has no unit", "no unit", v.name))
     return out
 
 
-# ---------------------------------------------------------------------- the masters' rules
-def _flag(iface, name):
-    value = getattr(iface, name, False)
-    return value in (True, "true", "1") if isinstance(value, (str, bool)) else bool(value)
-
-
-#: FMI 2 capability flag -> its FMI 3 name
-_FMI3_FLAGS = {"canGetAndSetFMUstate": "canGetAndSetFMUState",
-               "canSerializeFMUstate": "canSerializeFMUState",
-               "providesDirectionalDerivative": "providesDirectionalDerivatives"}
 
 
 def binary_name(md, model_identifier):
@@ -283,14 +217,14 @@ def master_findings(md, names=None):
     out = []
     version = md.fmiVersion or "?"
     if version != "2.0" and not version.startswith("3."):
-        out.append(_error("masters", f"FMI {version}: fltrack's masters run FMI 2.0 and 3.0 FMUs "
+        out.append(error_finding("masters", f"FMI {version}: fltrack's masters run FMI 2.0 and 3.0 FMUs "
                                      "only", stops_run=True))
         return out
     cs, me = md.coSimulation, md.modelExchange
     if cs is None and me is None:
         se = (" (only Scheduled Execution, which they do not run)"
               if getattr(md, "scheduledExecution", None) is not None else "")
-        out.append(_error("masters", "no Co-Simulation and no Model Exchange interface"
+        out.append(error_finding("masters", "no Co-Simulation and no Model Exchange interface"
                                      f"{se}: fltrack's masters need one of them", stops_run=True))
         return out
     iface, kind = (cs, "Co-Simulation") if cs is not None else (me, "Model Exchange")
@@ -301,20 +235,20 @@ def master_findings(md, names=None):
                                 if n.startswith("binaries/") and n.count("/") >= 2})
             has_sources = any(n.startswith("sources/") and n.endswith((".c", ".cc", ".cpp"))
                               for n in names)
-            out.append(_error("masters", f"no binary for this platform: {binary} is not in the "
+            out.append(error_finding("masters", f"no binary for this platform: {binary} is not in the "
                                          f"FMU (binaries for: {', '.join(platforms) or 'none'}"
                                          f"{'; it has sources, which fltrack does not compile' if has_sources else ''})",
                               stops_run=True))
     for u in md.outputs:
         if u.dependencies is None:
             name = u.variable.name
-            out.append(_warning("masters", f"output '{name}' declares no dependencies: by the FMI "
+            out.append(warning_finding("masters", f"output '{name}' declares no dependencies: by the FMI "
                                            "rule it depends on every input; fltrack's masters treat "
                                            "it so (algebraic loops are iterated)",
                                 "no dependencies", name))
     clocks = [v.name for v in md.modelVariables if v.type == "Clock"]
     if clocks:
-        out.append(_error("masters", f"Clock variable(s) {', '.join(clocks[:5])}"
+        out.append(error_finding("masters", f"Clock variable(s) {', '.join(clocks[:5])}"
                                      f"{' ...' if len(clocks) > 5 else ''}: fltrack's masters "
                                      "cannot tick clocks", stops_run=True))
     for v in md.modelVariables:
@@ -322,29 +256,29 @@ def master_findings(md, names=None):
             continue
         if v.causality not in ("input", "output"):
             if getattr(v, "dimensions", None):
-                out.append(_warning("masters", f"variable '{v.name}' is an array: fltrack's masters "
+                out.append(warning_finding("masters", f"variable '{v.name}' is an array: fltrack's masters "
                                                "set and record it element by element",
                                     "array", v.name))
             continue
         if getattr(v, "dimensions", None):
-            out.append(_warning("masters", f"{v.causality} '{v.name}' is an array: fltrack's masters "
+            out.append(warning_finding("masters", f"{v.causality} '{v.name}' is an array: fltrack's masters "
                                            "connect and record it element by element",
                                 "array", v.name))
         elif v.type not in ("Real", "Float64"):
-            out.append(_warning("masters", f"{v.causality} '{v.name}' is {v.type}: fltrack's "
+            out.append(warning_finding("masters", f"{v.causality} '{v.name}' is {v.type}: fltrack's "
                                            "masters record it but connect Real (Float64) "
                                            "variables only",
                                 "not real", f"{v.name} ({v.type})"))
-    if _flag(iface, "canBeInstantiatedOnlyOncePerProcess"):
-        out.append(_warning("masters", f"{kind}: declares canBeInstantiatedOnlyOncePerProcess: "
+    if capability_flag(iface, "canBeInstantiatedOnlyOncePerProcess"):
+        out.append(warning_finding("masters", f"{kind}: declares canBeInstantiatedOnlyOncePerProcess: "
                                        f"{SEVERAL}"))
-    if not _flag(iface, "canGetAndSetFMUstate"):
-        name = _FMI3_FLAGS["canGetAndSetFMUstate"] if version.startswith("3.") else "canGetAndSetFMUstate"
-        out.append(_warning("masters", f"{kind}: no {name}: the adaptive "
+    if not capability_flag(iface, "canGetAndSetFMUstate"):
+        name = FMI3_FLAGS["canGetAndSetFMUstate"] if version.startswith("3.") else "canGetAndSetFMUstate"
+        out.append(warning_finding("masters", f"{kind}: no {name}: the adaptive "
                                        "communication step (fltrack run --adaptive) needs it to "
                                        "roll back; fixed steps run"))
-    if cs is not None and not _flag(cs, "canHandleVariableCommunicationStepSize"):
-        out.append(_warning("masters", "Co-Simulation: no canHandleVariableCommunicationStepSize: "
+    if cs is not None and not capability_flag(cs, "canHandleVariableCommunicationStepSize"):
+        out.append(warning_finding("masters", "Co-Simulation: no canHandleVariableCommunicationStepSize: "
                                        "the adaptive communication step needs it; fixed steps run"))
     return out
 
@@ -356,18 +290,18 @@ def findings(path, probe=True, timeout=120):
     from fmpy import read_model_description
     path = Path(path)
     if not path.exists():
-        return [_error("masters", f"{path} not found", stops_run=True)]
+        return [error_finding("masters", f"{path} not found", stops_run=True)]
     try:
         with zipfile.ZipFile(path) as zf:
             names = set(zf.namelist())
     except (zipfile.BadZipFile, IsADirectoryError, OSError) as exc:
-        return [_error("masters", f"{path} is not an FMU (not a zip archive: {exc})",
+        return [error_finding("masters", f"{path} is not an FMU (not a zip archive: {exc})",
                        stops_run=True)]
     out = fmpy_findings(path) + fmutool_findings(path)
     try:
         md = read_model_description(str(path), validate=False)
     except Exception as exc:
-        return out + [_error("masters", f"the model description cannot be read: {exc}",
+        return out + [error_finding("masters", f"the model description cannot be read: {exc}",
                              stops_run=True)]
     fmpy_initial = any(f.kind == "initial unknowns" for f in out)
     out += structure_findings(md, initial_unknowns=not fmpy_initial)
@@ -434,441 +368,8 @@ def report(path, found):
     return [head] + _grouped(found) + ["  " + verdict(found)]
 
 
-# ---------------------------------------------------------------------- the probe (parent)
-def probe_findings(path, timeout=120, retries=4):
-    """The live probe of one FMU (:func:`_probe`) in a child process.
-
-    The child writes a line before and after each probe step; when it dies, the step it was
-    in is named: "instantiating twice in one process crashed (signal 11)" is an error (a
-    formation and the studies need several instances; stock pythonfmu 0.7.0 FMUs whose
-    entry module defines nothing do this, docs/architecture.md).  The probe is then run
-    again without that step, so the later steps still run (up to ``retries`` crashes;
-    after a crash in an essential step -- instantiation, initialization -- nothing else can
-    run).  A child that finished every step but died at exit gives a warning (results of a
-    run are written before; the host process ends with a crash)."""
-    crashes, skip = [], []
-    for _ in range(retries + 1):
-        status, lines, stderr = _run_child(path, skip, timeout)
-        found = [Finding(**line["finding"]) for line in lines if "finding" in line]
-        begun = {line["begin"]: line for line in lines if "begin" in line}
-        ended = {line["end"] for line in lines if "end" in line}
-        done = any("done" in line for line in lines)
-        if status == 0 and done:
-            return crashes + found
-        open_steps = [begun[k] for k in begun if k not in ended]
-        how = _how(status, timeout)
-        if done:
-            return crashes + found + [_warning("probe", f"the probe process {how} at exit, after "
-                                                        "every probe step had finished (a host "
-                                                        "using this FMU may end with a crash)")]
-        if not open_steps:
-            return crashes + found + [_error("probe", f"the probe process {how} outside a probe "
-                                                      f"step: {stderr.strip()[-1500:] or 'no output'}")]
-        step = open_steps[-1]
-        crashes.append(_error("probe", f"{step['label']} {how}", stops_run=step["stops"]))
-        if step["essential"]:
-            return crashes + found
-        skip.append(step["begin"])
-    return crashes
-
-
-def _how(status, timeout):
-    if status is None:
-        return f"did not answer in {timeout} s (killed)"
-    if status < 0:
-        return f"crashed (signal {-status})"
-    return f"exited with status {status}"
-
-
-def _run_child(path, skip, timeout):
-    """(exit status or None on timeout, [JSON lines], stderr) of one child probe run."""
-    with tempfile.TemporaryDirectory(prefix="fltrack_probe_") as tmp:
-        out = Path(tmp) / "probe.jsonl"
-        cmd = [sys.executable, "-m", "fltrack.toolchains.compliance", "probe", str(path),
-               str(out), ",".join(skip)]
-        try:
-            proc = subprocess.run(cmd, capture_output=True, text=True, timeout=timeout)
-            status, stderr = proc.returncode, proc.stderr
-        except subprocess.TimeoutExpired as exc:
-            status, stderr = None, exc.stderr or ""
-        lines = []
-        if out.exists():
-            for line in out.read_text(errors="replace").splitlines():
-                try:
-                    lines.append(json.loads(line))
-                except ValueError:
-                    pass  # a line cut by the crash
-        return status, lines, stderr if isinstance(stderr, str) else stderr.decode(errors="replace")
-
-
-# ---------------------------------------------------------------------- the probe (child)
-class _Recorder:
-    """The child's side of the protocol: one JSON object a line, flushed at once."""
-
-    def __init__(self, out, skip):
-        self.fh = open(out, "w", buffering=1)
-        self.skip = set(skip)
-
-    def emit(self, **obj):
-        self.fh.write(json.dumps(obj) + "\n")
-        self.fh.flush()
-
-    def finding(self, f):
-        self.emit(finding=f.to_json())
-
-
-class _Step:
-    """One probe step: announced before it runs (so that a crash names it), ended after.
-    An exception inside is a failure of the step (an error finding); so is an error the FMU
-    logged during the step while its calls returned OK (fltrack's masters stop there)."""
-
-    def __init__(self, rec, api, key, label, stops=False, essential=False):
-        self.rec, self.api, self.key, self.label = rec, api, f"{api.kind_key}.{key}", label
-        self.stops, self.essential = stops, essential
-        self.failed = False
-
-    def __enter__(self):
-        self.rec.emit(begin=self.key, label=self.label, stops=self.stops, essential=self.essential)
-        self._mark = len(self.api.log_errors())
-        return self
-
-    def fail(self, message):
-        self.failed = True
-        self.rec.finding(_error("probe", message, stops_run=self.stops))
-
-    def __exit__(self, typ, exc, tb):
-        if isinstance(exc, Exception):
-            self.fail(f"{self.label} failed: {exc}{self.api.log_text(self._mark)}")
-        new = self.api.log_errors()[self._mark:]
-        if new and not self.failed:
-            self.fail(f"{self.label}: the FMU logged errors although its calls returned OK "
-                      f"(fltrack's masters stop at a logged error): {new[:3]}")
-        self.rec.emit(end=self.key)
-        return isinstance(exc, Exception)
-
-
-class _Api:
-    """The calls of one interface of one FMU (FMI 2 or 3, CS or ME) behind one protocol."""
-
-    def __init__(self, md, unzipdir, me):
-        self.md, self.unzipdir, self.me = md, unzipdir, me
-        self.v3 = md.fmiVersion.startswith("3.")
-        self.iface = md.modelExchange if me else md.coSimulation
-        self.kind = "Model Exchange" if me else "Co-Simulation"
-        self.kind_key = "me" if me else "cs"
-        real = ("Float64",) if self.v3 else ("Real",)
-        scalars = [v for v in md.modelVariables if not getattr(v, "dimensions", None)]
-        self.outs = [v.valueReference for v in scalars if v.causality == "output" and v.type in real]
-        self.ins = [v.valueReference for v in scalars if v.causality == "input" and v.type in real]
-        self.nx = md.numberOfContinuousStates if self.v3 else len(md.derivatives)
-        self.flags = self._flags3(unzipdir) if self.v3 else None
-        self._logs = []
-        if not self.v3:
-            from ..master.fmi_log import FmiLogger
-            self.logger = FmiLogger()
-        self.instances = []
-        self.names = []
-
-    def _flags3(self, unzipdir):
-        """The interface's attributes read from the XML itself (fmpy keeps some FMI 3
-        capability flags under their FMI 2 names and drops others)."""
-        from xml.etree import ElementTree as ET
-        root = ET.parse(Path(unzipdir) / "modelDescription.xml").getroot()
-        tag = "ModelExchange" if self.me else "CoSimulation"
-        return next((dict(el.attrib) for el in root if el.tag == tag), {})
-
-    def name(self, flag):
-        """A capability flag's name in this FMI version (given its FMI 2 name)."""
-        return _FMI3_FLAGS.get(flag, flag) if self.v3 else flag
-
-    def flag(self, name):
-        """A capability flag by its FMI 2 name (FMI 3: ...FMUState, ...Derivatives)."""
-        if self.v3:
-            return self.flags.get(self.name(name), "false") in ("true", "1")
-        return _flag(self.iface, name)
-
-    def max_output_derivative_order(self):
-        if self.v3:
-            return int(self.flags.get("maxOutputDerivativeOrder", 0) or 0)
-        return int(getattr(self.iface, "maxOutputDerivativeOrder", 0) or 0)
-
-    # logging
-    def log_errors(self):
-        if self.v3:
-            return [m for log in self._logs for s, m in log.messages if s >= 3]
-        return [m for name in self.names for _, m in self.logger.messages(name, "error")]
-
-    def log_text(self, mark=0):
-        new = self.log_errors()[mark:]
-        return f" (logged: {new[:3]})" if new else ""
-
-    # instances
-    def new(self, name):
-        """An instantiated instance."""
-        if self.v3:
-            from fmpy.fmi3 import FMU3Model, FMU3Slave
-            log = _Log3()
-            self._logs.append(log)
-            fmu = (FMU3Model if self.me else FMU3Slave)(
-                guid=self.md.guid, unzipDirectory=self.unzipdir,
-                modelIdentifier=self.iface.modelIdentifier, instanceName=name)
-            fmu.instantiate(loggingOn=True, logMessage=log)
-        else:
-            from fmpy.fmi2 import FMU2Model, FMU2Slave
-            fmu = (FMU2Model if self.me else FMU2Slave)(
-                guid=self.md.guid, unzipDirectory=self.unzipdir,
-                modelIdentifier=self.iface.modelIdentifier, instanceName=name)
-            self.logger.ensure()
-            fmu.instantiate(callbacks=self.logger.callbacks, loggingOn=True)
-        self.instances.append(fmu)
-        self.names.append(name)
-        return fmu
-
-    def initialize(self, fmu):
-        if self.v3:
-            fmu.enterInitializationMode(startTime=0.0)
-            fmu.exitInitializationMode()
-            if self.me:
-                for _ in range(100):
-                    if not fmu.updateDiscreteStates()[0]:
-                        break
-                fmu.enterContinuousTimeMode()
-        else:
-            fmu.setupExperiment(startTime=0.0)
-            fmu.enterInitializationMode()
-            fmu.exitInitializationMode()
-            if self.me:
-                for _ in range(100):
-                    if not fmu.newDiscreteStates()[0]:
-                        break
-                fmu.enterContinuousTimeMode()
-
-    def close(self, fmu):
-        fmu.terminate()
-        fmu.freeInstance()
-        self.instances.remove(fmu)
-
-    # values
-    def outputs(self, fmu):
-        if not self.outs:
-            return []
-        return list(fmu.getFloat64(self.outs) if self.v3 else fmu.getReal(self.outs))
-
-    def states(self, fmu):
-        """(states, derivatives) of an ME instance."""
-        from ctypes import c_double
-        n = max(self.nx, 1)
-        x, dx = (c_double * n)(), (c_double * n)()
-        if self.nx:
-            fmu.getContinuousStates(x, self.nx)
-            (fmu.getContinuousStateDerivatives if self.v3 else fmu.getDerivatives)(dx, self.nx)
-        return list(x)[:self.nx], list(dx)[:self.nx]
-
-    def snapshot(self, fmu):
-        values = self.outputs(fmu)
-        if self.me and self.nx:
-            x, dx = self.states(fmu)
-            values += x + dx
-        return values
-
-    def advance(self, fmu, t, h):
-        """From t to t + h: a step (CS), or an explicit Euler step of the states (ME)."""
-        if not self.me:
-            fmu.doStep(t, h)
-            return
-        from ctypes import c_double
-        fmu.setTime(t + h)
-        if self.nx:
-            x, dx = self.states(fmu)
-            fmu.setContinuousStates((c_double * self.nx)(*[a + h * b for a, b in zip(x, dx)]),
-                                    self.nx)
-
-    def get_state(self, fmu):
-        return fmu.getFMUState() if self.v3 else fmu.getFMUstate()
-
-    def set_state(self, fmu, state):
-        return fmu.setFMUState(state) if self.v3 else fmu.setFMUstate(state)
-
-    def free_state(self, fmu, state):
-        return fmu.freeFMUState(state) if self.v3 else fmu.freeFMUstate(state)
-
-    def roundtrip(self, fmu, state):
-        if self.v3:
-            return fmu.deserializeFMUState(fmu.serializeFMUState(state))
-        return fmu.deSerializeFMUstate(fmu.serializeFMUstate(state))
-
-    def directional(self, fmu):
-        if self.v3:
-            return fmu.getDirectionalDerivative([self.outs[0]], [self.ins[0]], [1.0], 1)
-        return fmu.getDirectionalDerivative([self.outs[0]], [self.ins[0]], [1.0])
-
-
-#: why several instances in one process matter
-SEVERAL = ("a formation has several instances, and 'fltrack convergence' and 'verify' "
-           "instantiate every FMU again for each run")
-
-
-class _Log3:
-    """Collects an FMI 3 instance's log messages (the callback must outlive the instance)."""
-
-    def __init__(self):
-        self.messages = []
-
-    def __call__(self, env, status, category, message):
-        self.messages.append((status, message.decode("utf-8", "replace")))
-
-
-def _probe_interface(rec, api):
-    """The probe steps of one interface; findings and step marks go to rec.  Steps in
-    rec.skip (they crashed in an earlier run) are left out."""
-    import math
-    k = api.kind
-    h = 0.01
-
-    def step(key, label, **kw):
-        return _Step(rec, api, key, f"{k}: {label}", **kw)
-
-    def wanted(key):
-        return f"{api.kind_key}.{key}" not in rec.skip
-
-    with step("instantiate", "instantiating", stops=True, essential=True) as s:
-        fmu = api.new(f"probe_{api.kind_key}")
-    if s.failed:
-        return
-    initialized = False
-    try:
-        with step("initialize", "initializing with the start values", stops=True,
-                  essential=True) as s:
-            api.initialize(fmu)
-        if s.failed:
-            return
-        initialized = True
-        t = 0.0
-        if api.me:
-            if wanted("states"):
-                with step("states", "the continuous states and derivatives at the start",
-                          stops=True) as s:
-                    x, dx = api.states(fmu)
-                    if not all(math.isfinite(a) for a in x + dx):
-                        s.fail(f"{k}: the continuous states or their derivatives at the start "
-                               f"are not finite{api.log_text()}")
-        elif wanted("step"):
-            with step("step", f"a first step of {h} s", stops=True) as s:
-                api.advance(fmu, t, h)
-                t += h
-            if api.flag("canHandleVariableCommunicationStepSize") and not s.failed \
-                    and wanted("variable-step"):
-                with step("variable-step", "steps of 0.005 s and 0.02 s (declared "
-                                           "canHandleVariableCommunicationStepSize)") as s:
-                    for hv in (0.005, 0.02):
-                        try:
-                            api.advance(fmu, t, hv)
-                            t += hv
-                        except Exception as exc:
-                            s.fail(f"{k}: declares canHandleVariableCommunicationStepSize but a "
-                                   f"step of {hv} s failed: {exc}{api.log_text()}")
-                            break
-        if api.flag("canGetAndSetFMUstate") and wanted("fmu-state"):
-            sk = api.flag("canSerializeFMUstate")
-            get_set, ser = api.name("canGetAndSetFMUstate"), api.name("canSerializeFMUstate")
-            fn = "fmi3SetFMUState" if api.v3 else "fmi2SetFMUstate"
-            with step("fmu-state", "saving and restoring the FMU state (declared "
-                                   f"{get_set}{', ' + ser if sk else ''})") as s:
-                try:
-                    state = api.get_state(fmu)
-                    before = api.snapshot(fmu)
-                    api.advance(fmu, t, h)
-                    api.set_state(fmu, state)
-                    if api.snapshot(fmu) != before:
-                        s.fail(f"{k}: declares {get_set} but {fn} does not "
-                               "restore the outputs (and states): fltrack's adaptive step would "
-                               "compute wrong results")
-                    if sk:
-                        copy = api.roundtrip(fmu, state)
-                        api.advance(fmu, t, h)
-                        api.set_state(fmu, copy)
-                        if api.snapshot(fmu) != before:
-                            s.fail(f"{k}: declares {ser} but a deserialized state "
-                                   "does not restore the outputs")
-                    api.free_state(fmu, state)
-                except Exception as exc:
-                    s.fail(f"{k}: declares {get_set} (serialize: {sk}) but it failed: "
-                           f"{exc}{api.log_text()} (fltrack's adaptive step would fail)")
-        if not api.flag("canBeInstantiatedOnlyOncePerProcess") and wanted("second-instance"):
-            with step("second-instance", "instantiating twice in one process", stops=True) as s:
-                try:
-                    other = api.new(f"probe_{api.kind_key}_2")
-                    api.initialize(other)
-                    api.close(other)
-                except Exception as exc:
-                    s.fail(f"{k}: does not declare canBeInstantiatedOnlyOncePerProcess but a "
-                           f"second instance failed: {exc}{api.log_text()} ({SEVERAL})")
-        if api.flag("providesDirectionalDerivative") and api.outs and api.ins \
-                and wanted("directional"):
-            with step("directional", "directional derivatives") as s:
-                try:
-                    api.directional(fmu)
-                except Exception as exc:
-                    s.fail(f"{k}: declares {api.name('providesDirectionalDerivative')} but it "
-                           f"failed: {exc}")
-        if not api.me and not api.v3 and _flag(api.iface, "canInterpolateInputs") and api.ins \
-                and wanted("input-derivatives"):
-            with step("input-derivatives", "fmi2SetRealInputDerivatives") as s:
-                try:
-                    fmu.setRealInputDerivatives([api.ins[0]], [1], [0.0])
-                except Exception as exc:
-                    s.fail(f"declares canInterpolateInputs but fmi2SetRealInputDerivatives "
-                           f"failed: {exc}")
-        order = api.max_output_derivative_order()
-        if not api.me and order > 0 and api.outs and wanted("output-derivatives"):
-            with step("output-derivatives", "output derivatives") as s:
-                try:
-                    if api.v3:
-                        fmu.getOutputDerivatives([api.outs[0]], [1])
-                    else:
-                        fmu.getRealOutputDerivatives([api.outs[0]], [1])
-                except Exception as exc:
-                    fname = "fmi3GetOutputDerivatives" if api.v3 else "fmi2GetRealOutputDerivatives"
-                    s.fail(f"declares maxOutputDerivativeOrder = {order} but {fname} failed: {exc}")
-    finally:
-        if not initialized:  # after a failed initialization only free, quietly
-            for inst in list(api.instances):
-                try:
-                    inst.freeInstance()
-                except Exception:
-                    pass
-        elif wanted("free"):
-            with step("free", "terminating and freeing the instances"):
-                for inst in list(api.instances):
-                    api.close(inst)
-    if initialized and not api.flag("canBeInstantiatedOnlyOncePerProcess") and wanted("again"):
-        with step("again", "instantiating again after freeing the first instance",
-                  stops=True) as s:
-            try:
-                again = api.new(f"probe_{api.kind_key}_3")
-                api.initialize(again)
-                api.advance(again, 0.0, h)
-                api.close(again)
-            except Exception as exc:
-                s.fail(f"{k}: instantiating again after freeing the first instance failed: "
-                       f"{exc}{api.log_text()} ({SEVERAL})")
-
-
-def _probe(path, out, skip=()):
-    """The child: probe every interface of the FMU at path, writing to the file out."""
-    from fmpy import extract, read_model_description
-    rec = _Recorder(out, skip)
-    md = read_model_description(str(path), validate=False)
-    unzipdir = extract(str(path))
-    for me, iface in ((False, md.coSimulation), (True, md.modelExchange)):
-        if iface is not None:
-            _probe_interface(rec, _Api(md, unzipdir, me))
-    rec.emit(done=True)
-    rec.fh.close()
-
-
 if __name__ == "__main__":
     if len(sys.argv) >= 4 and sys.argv[1] == "probe":
-        _probe(sys.argv[2], sys.argv[3], [s for s in (sys.argv[4:5] or [""])[0].split(",") if s])
+        probe_child(sys.argv[2], sys.argv[3], [s for s in (sys.argv[4:5] or [""])[0].split(",") if s])
     else:
         sys.exit("usage: python -m fltrack.toolchains.compliance probe FMU OUT [SKIP,...]")
