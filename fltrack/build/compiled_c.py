@@ -17,11 +17,7 @@ from .compiled_trace import SUBSTEP_PARAMETER, require_casadi, trace
 
 
 C_DIR = Path(__file__).parent / "c"
-
-
 C_LAYER = C_DIR / "fmi2_block.c"
-
-
 #: the C both FMI layers share (block_core.h: the state, the checks, the step, the Jacobian)
 C_CORE = (C_DIR / "block_core.h", C_DIR / "block_core.c")
 

@@ -8,9 +8,6 @@ import zipfile
 from pathlib import Path
 
 
-
-
-
 #: valgrind is missing and not required (under FLTRACK_REQUIRE_ALL=1, .ci/run, it is)
 VALGRIND_MISSING = shutil.which("valgrind") is None and not os.environ.get("FLTRACK_REQUIRE_ALL")
 

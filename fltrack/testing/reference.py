@@ -4,8 +4,6 @@ staircase inputs, the decay of a formation's consensus error."""
 import numpy as np
 
 
-
-
 def companion(a):
     """State matrix of y_I^(n) + a_(n-1) y_I^(n-1) + ... + a0 y_I = 0 for (y_I, y, y', ...)
     with a = (a0, ..., a_(n-1)): n = 5 for the quadrotor, 3 for a relative-degree-2 vehicle."""

@@ -6,9 +6,6 @@ import sys
 from pathlib import Path
 
 
-
-
-
 def swapped_scenario(folder, block, fmu, case="case_iii"):
     """A copy of the paper's scenario `case` in folder whose system has fltrack's FMU of
     `block` replaced by `fmu` -- only that component's source in the system file changes

@@ -172,8 +172,6 @@ def structure_findings(md, initial_unknowns=True):
     return out
 
 
-
-
 def binary_name(md, model_identifier):
     """The archive name of the shared library fltrack's masters load on this platform."""
     import fmpy

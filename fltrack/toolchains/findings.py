@@ -4,8 +4,6 @@ from dataclasses import dataclass
 
 
 ERROR, WARNING = "error", "warning"
-
-
 #: how many subjects a grouped line names
 FIRST = 5
 
@@ -74,7 +72,6 @@ def capability_flag(iface, name):
 FMI3_FLAGS = {"canGetAndSetFMUstate": "canGetAndSetFMUState",
                "canSerializeFMUstate": "canSerializeFMUState",
                "providesDirectionalDerivative": "providesDirectionalDerivatives"}
-
 #: why several instances in one process matter
 SEVERAL = ("a formation has several instances, and 'fltrack convergence' and 'verify' "
            "instantiate every FMU again for each run")

@@ -281,7 +281,6 @@ class _Api:
         return fmu.getDirectionalDerivative([self.outs[0]], [self.ins[0]], [1.0])
 
 
-
 class _Log3:
     """Collects an FMI 3 instance's log messages (the callback must outlive the instance)."""
 

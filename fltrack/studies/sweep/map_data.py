@@ -12,18 +12,10 @@ import numpy as np
 #: the columns after the swept quantities, in the engine's order
 RESULT_COLUMNS = ("status", "reason", "max_y_last", "max_track_last", "peak_thrust",
                   "peak_torque", "t_end", "wall_s", "worker")
-
-
 STATUSES = ("converged", "bounded", "diverged", "error")
-
-
 #: the runs that did not diverge (a boundary separates them from the diverged ones)
 STAYED = ("converged", "bounded")
-
-
 POLE, STEP = "controller.pole", "experiment.step"
-
-
 #: axis labels of the derived and experiment axes (the others from the interface contract)
 LABELS = {POLE: "pole p of $(s + p)^5$ [1/s]", STEP: "communication step h [s]",
           "mass_ratio": "mass ratio: the scale of the scenario's plant.M [-]",
