@@ -19,13 +19,13 @@ from pathlib import Path
 
 import numpy as np
 
-from .. import blocks
 from ..master import CoSimulation, MasterError
-from ..master.instances import core_for
-from ..master.model_info import model_info_from_fmu, model_info_from_interface
+from ..master.model_info import model_info_from_fmu
 from ..master.interrupts import raise_if_interrupted
 from ..master.monolithic import monolithic_solution
-from ..master.units import UnitError, conversion
+# which FMU stands in for a component (fltrack's own, its contract twin) is decided in
+# fltrack.master.variants; the names are re-exported here
+from ..master.variants import contract_twin, core_system, is_fltrack_model, missing_core  # noqa: F401
 from ..ssp import read_system
 from .results import Results
 from .richardson import ASYMPTOTIC_TOL, richardson
@@ -124,73 +124,6 @@ def largest_stable_step(scenario, algorithm, h_ok, h_bad, instances="fmu", resol
         else:
             h_bad = mid
     return h_ok, h_bad
-
-
-def contract_twin(path):
-    """The name of the fltrack block whose interface contract an FMU implements (the
-    variables of its core contract, Interface.core, with the same names and causalities;
-    units the same by definition, or not declared by the FMU; optional extensions may be
-    absent: at their defaults they are inert), or None."""
-    info = model_info_from_fmu(path)
-    for block in blocks.BLOCKS:
-        want = model_info_from_interface(block.interface).variables
-        core = [v.name for v in block.interface.core]
-        if all(n in info.variables and info.variables[n].causality == want[n].causality
-               and _same_unit(info.variables[n].unit_def, want[n].unit_def) for n in core):
-            return block.name
-    return None
-
-
-def _same_unit(have, want):
-    """The FMU's unit is the contract's by definition, or the FMU declares none."""
-    if have is None or not have.defined:
-        return True
-    try:
-        return conversion(have, want)[0].identity
-    except UnitError:
-        return False
-
-
-def is_fltrack_model(path):
-    """True if the FMU is one of fltrack's models (it has an in-process core)."""
-    try:
-        core_for(path)
-        return True
-    except MasterError:
-        return False
-
-
-def missing_core(system):
-    """Why the monolithic solution of a system's cores cannot be built (the first component
-    that is not one of fltrack's models and implements no fltrack block's contract), or None."""
-    system = read_system(system) if isinstance(system, (str, Path)) else system
-    for comp in system.components:
-        if not is_fltrack_model(comp.path) and contract_twin(comp.path) is None:
-            return (f"component '{comp.name}' ({Path(comp.path).name}) is not one of fltrack's "
-                    "models and implements no fltrack block's contract (variable names, "
-                    "causalities and units), so it has no in-process model core")
-    return None
-
-
-def core_system(system, notes=None):
-    """A copy of the system in which a component that is not one of fltrack's models (a
-    plant from another tool) is replaced by fltrack's model of the same contract, so that
-    the monolithic reference of the cores can be built; None if some component has no twin
-    (missing_core() says which)."""
-    from copy import deepcopy
-    system = read_system(system) if isinstance(system, (str, Path)) else deepcopy(system)
-    for comp in system.components:
-        if is_fltrack_model(comp.path):
-            continue
-        block = contract_twin(comp.path)
-        if block is None:
-            return None
-        twin = blocks.FMU_DIR / f"{block}.fmu"
-        if notes is not None:
-            notes.append(f"{comp.name}: {Path(comp.path).name} is not an fltrack model; its "
-                         f"contract is fltrack_{block}'s, so the reference uses that core")
-        comp.path = twin
-    return system
 
 
 def error_summary(error):

@@ -38,7 +38,7 @@ import numpy as np
 
 from ..master import MasterError, MeExperiment, ModelExchange
 from ..master.jacobian import JACOBIANS
-from .verify import me_variant
+from ..master.variants import me_variant
 
 #: relative error of the Jacobian: exact directional derivatives (rounding, with margin),
 #: and central differences (truncation + rounding ~ u^(2/3) = 3.7e-11, with margin for the

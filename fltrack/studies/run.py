@@ -95,7 +95,7 @@ def me_experiment(ex, me_options) -> MeExperiment:
 
 
 def _run(scenario, out, model_exchange, me_options, instances, plots, gif, progress, log):
-    from .verify import me_variant
+    from ..master.variants import me_variant
     ex = scenario.experiment
     oi = ex.output_interval or ex.step
     if not model_exchange and not ex.adaptive and oi > ex.stop - ex.start:

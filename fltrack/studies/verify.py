@@ -24,77 +24,24 @@
    and Jacobi: deviation of the vehicle position from the reference against h, with the
    fitted order and constant of dev = C h^p.
 """
-from copy import deepcopy
 from pathlib import Path
 
-from .convergence import (RICHARDSON_LEVELS, common_interval, contract_twin,  # noqa: F401
-                          core_system, is_fltrack_model, max_deviation, md_text, missing_core,
-                          position_columns, positions, reference_statement, richardson_lines,
-                          richardson_reference, richardson_steps, study, vehicles)
+from .convergence import (RICHARDSON_LEVELS, common_interval, max_deviation,  # noqa: F401
+                          md_text, position_columns, positions, reference_statement,
+                          richardson_lines, richardson_reference, richardson_steps, study,
+                          vehicles)
 from ..master import MasterError, MeExperiment, ModelExchange
 from ..master.interrupts import Interrupted
-from ..master.model_info import model_info_from_fmu, unsupported
-from ..ssp import read_system
+# which FMU a component loads (its ME variant, fltrack's own, its contract twin) is decided
+# in fltrack.master.variants; the names are re-exported here, where tests import them
+from ..master.variants import (contract_twin, core_system, is_fltrack_model,  # noqa: F401
+                               me_twin, me_variant, missing_core, missing_me)
 from .results import Results
 
 VERIFY_STEPS = (0.001, 0.002, 0.005, 0.01, 0.02)
 FIT_MAX_H = 0.005     # fitted over the asymptotic range (docs/verification.md)
 ME_VS_MONOLITHIC = 1e-6   # m, the check of step 2
 REFERENCES = ("auto", "me", "richardson")
-
-
-def me_twin(path):
-    """The ME variant standing in for a CS-only FMU: for one of fltrack's FMUs, its FMI 3.0
-    FMU ``fmi3/<file>`` beside it (which may not be built yet); None for anyone else's FMU."""
-    if not is_fltrack_model(path):
-        return None
-    return Path(path).parent / "fmi3" / Path(path).name
-
-
-def missing_me(system):
-    """Why the coupled-ME reference cannot be built -- the first component that has no Model
-    Exchange interface and is not one of fltrack's FMUs (so has no ME twin) -- or None."""
-    system = read_system(system) if isinstance(system, (str, Path)) else system
-    for comp in system.components:
-        info = model_info_from_fmu(comp.path)
-        if not info.can_me and me_twin(comp.path) is None:
-            return (f"component '{comp.name}' ({Path(comp.path).name}, FMI {info.fmi_version}) "
-                    "has no Model Exchange interface and is not one of fltrack's FMUs, so "
-                    "there is no ME variant to stand in for it")
-    return None
-
-
-def me_variant(system, notes=None):
-    """A copy of the system whose components all have Model Exchange (see module doc)."""
-    system = read_system(system) if isinstance(system, (str, Path)) else deepcopy(system)
-    for comp in system.components:
-        info = model_info_from_fmu(comp.path)
-        why = unsupported(info)
-        if why:
-            raise MasterError(f"component '{comp.name}': {comp.path} {why}", component=comp.name)
-        if info.can_me:
-            continue
-        alt = me_twin(comp.path)
-        if alt is None:
-            raise MasterError(f"component '{comp.name}': {comp.path} (FMI {info.fmi_version}) has "
-                              "Co-Simulation only and is not one of fltrack's FMUs, so there is "
-                              "no Model Exchange variant to stand in for it; the coupled ME "
-                              "master needs ME for every component ('fltrack verify' then uses "
-                              "the Richardson extrapolation of the co-simulation)",
-                              component=comp.name)
-        if not alt.is_file():
-            raise MasterError(f"component '{comp.name}': {comp.path} has no Model Exchange "
-                              f"interface and there is no {alt} (run 'fltrack build')",
-                              component=comp.name)
-        alt_info = model_info_from_fmu(alt)
-        if not alt_info.can_me:
-            raise MasterError(f"component '{comp.name}': {alt} has no Model Exchange interface",
-                              component=comp.name)
-        if notes is not None:
-            notes.append(f"{comp.name}: {comp.path} (FMI {info.fmi_version}, CS only) -> {alt} "
-                         f"(FMI {alt_info.fmi_version}, ME)")
-        comp.path = alt
-    return system
 
 
 def run_me(scenario, grid_dt, out_csv, method="DOP853", rtol=1e-10, atol=1e-10, record=(),

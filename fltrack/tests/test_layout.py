@@ -124,6 +124,29 @@ def test_no_import_cycle_between_fltrack_modules():
             del left[m]
 
 
+def test_variant_resolution_is_decided_in_one_module():
+    """Which FMU a component loads (its ME variant, fltrack's own, its contract twin, the FMU
+    set's scenario) is fltrack.master.variants': the study modules that used to define these
+    only re-export them (the same objects), and no host module outside variants.py defines
+    a function of the same name."""
+    import importlib
+    from fltrack.master import variants
+    names = {"me_variant", "me_twin", "missing_me", "is_fltrack_model", "contract_twin",
+             "core_system", "missing_core", "set_twin"}
+    for mod in ("fltrack.studies.verify", "fltrack.studies.convergence"):
+        m = importlib.import_module(mod)
+        for n in names & set(vars(m)):
+            assert getattr(m, n) is getattr(variants, n), f"{mod}.{n} is not variants.{n}"
+    for path in _host_modules():
+        if path.name == "variants.py":
+            continue
+        for node in ast.walk(ast.parse(path.read_text())):
+            if isinstance(node, ast.FunctionDef):
+                assert node.name not in names, (
+                    f"{path.relative_to(blocks.ROOT)} defines {node.name}: variant resolution "
+                    "belongs in fltrack/master/variants.py")
+
+
 def test_no_module_imports_a_private_name_of_another():
     for path in [p for p in PKG.rglob("*.py") if "tests" not in p.relative_to(PKG).parts]:
         for module, names, level in _imports(path):

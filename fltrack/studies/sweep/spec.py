@@ -64,7 +64,8 @@ from pathlib import Path
 
 from ...master import ALGORITHMS, MasterError
 from ...master.errors import suggest
-from ...ssp.sets import FMU_SETS, PYTHON, scenario_in_set
+from ...master.variants import set_twin
+from ...ssp.sets import FMU_SETS, PYTHON
 
 # the runs, re-exported (spec.load_sweep makes them; their names were imported from here)
 from .runs import EXPERIMENT_KEYS, Run, assign, draw, make_runs, run_key  # noqa: F401
@@ -281,18 +282,11 @@ RESERVED = ("run", "key", "status", "reason", "max_y_last", "max_track_last", "p
 
 
 def _twin(spath, fmu_set, path):
-    """The scenario file of the chosen FMU set (fltrack/ssp/sets.py): the generated twin
-    beside it (case_iii -> case_iii_compiled, and back)."""
-    stem = spath.stem
-    if fmu_set is None:
-        return spath
-    base = stem
-    for other in FMU_SETS:
-        if other != PYTHON and stem.endswith(f"_{other}"):
-            base = stem.removesuffix(f"_{other}")
-    twin = Path(scenario_in_set(spath.with_name(f"{base}.toml"), fmu_set))
-    if not twin.is_file():
-        raise _err(path, f"set = {fmu_set!r}: scenario {stem} has no {fmu_set} twin {twin}")
+    """The scenario file of the chosen FMU set (fltrack.master.variants.set_twin), which
+    must exist."""
+    twin = set_twin(spath, fmu_set)
+    if fmu_set is not None and not twin.is_file():
+        raise _err(path, f"set = {fmu_set!r}: scenario {spath.stem} has no {fmu_set} twin {twin}")
     return twin
 
 
