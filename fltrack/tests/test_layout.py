@@ -147,6 +147,23 @@ def test_variant_resolution_is_decided_in_one_module():
                     "belongs in fltrack/master/variants.py")
 
 
+#: the most lines a module of fltrack/ or system_tests/ may have (CONTRIBUTING.md: split by job)
+MAX_LINES = 600
+
+
+def test_no_module_is_over_600_lines():
+    """fltrack's host and bundled modules, its tests and the system tests stay under
+    MAX_LINES.  The block folders are not walked yet: they move in issue 21's tree change,
+    and two of their files are still over (exosystem/core.py, c_plant/tests/test_c_plant.py)."""
+    skip = set(blocks.NAMES) | set(blocks.DATA)
+    paths = [p for p in PKG.rglob("*.py") if p.relative_to(PKG).parts[0] not in skip]
+    paths += list((blocks.ROOT / "system_tests").rglob("*.py"))
+    assert len(paths) > 100, "the walk found the modules"
+    long = {str(p.relative_to(blocks.ROOT)): n for p in paths
+            if (n := len(p.read_text().splitlines())) > MAX_LINES}
+    assert not long, f"modules over {MAX_LINES} lines (split them by job): {long}"
+
+
 def test_no_module_imports_a_private_name_of_another():
     for path in [p for p in PKG.rglob("*.py") if "tests" not in p.relative_to(PKG).parts]:
         for module, names, level in _imports(path):
