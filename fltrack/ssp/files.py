@@ -32,6 +32,7 @@ from .system_def import (CONTRACT_ANNOTATION, CONTRACT_NS, FMU_MIME, NSMAP, PARA
 from .writing import OSP, packed, ssd_bytes, ssv_bytes, write_files, write_ssp  # noqa: F401
 
 
+# ------------------------------------------------------------------ reading
 def _origin(path, el):
     return f"{Path(path).name}:{el.sourceline}"
 

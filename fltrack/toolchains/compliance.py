@@ -172,6 +172,7 @@ def structure_findings(md, initial_unknowns=True):
     return out
 
 
+# ---------------------------------------------------------------------- the masters' rules
 def binary_name(md, model_identifier):
     """The archive name of the shared library fltrack's masters load on this platform."""
     import fmpy

@@ -62,7 +62,7 @@ KINDS = {
 }
 
 
-# ---------------------------------------------------------------------- the masters' rules
+# ---------------------------------------------------------------------- capability flags
 def capability_flag(iface, name):
     value = getattr(iface, name, False)
     return value in (True, "true", "1") if isinstance(value, (str, bool)) else bool(value)
