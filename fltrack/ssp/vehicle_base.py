@@ -240,8 +240,7 @@ def vehicle_systems(vehicle, cases):
     own, <vehicle>_<name> with name from the vehicle module's SYSTEMS ({case: name}; cases
     of one name share the system, which declares what any of them binds).  used: {component:
     {optional variable}} the system declares beyond the vehicle's."""
-    entry = REGISTRY.get(vehicle.name)
-    names = entry.systems if entry is not None else {}
+    names = registered(vehicle.name).systems
     base = declared(vehicle_system(vehicle))
     out = {vehicle.name: ({}, [])}
     for case, values in cases.items():
@@ -310,10 +309,18 @@ def write_vehicle_scenarios(scenario_dir, vehicle, source_dir=blocks.SCENARIO_DI
     return paths
 
 
+def registered(name):
+    """The :class:`Registered` entry of the vehicle called name, or a KeyError saying that no
+    vehicle module registered it."""
+    try:
+        return REGISTRY[name]
+    except KeyError:
+        raise KeyError(f"vehicle {name!r}: no vehicle module registered it (fltrack/ssp/"
+                       f"{name}.py calls vehicle_base.register; fltrack.ssp.vehicles imports "
+                       "the vehicle modules)") from None
+
+
 def vehicle_cases(v):
     """The cases of vehicle v: those its module registered (:func:`register`)."""
-    entry = REGISTRY.get(v.name)
-    if entry is None:
-        raise AttributeError(f"vehicle {v.name!r}: no module registered its cases() "
-                             "(its parameter sets)")
+    entry = registered(v.name)
     return entry.cases() if callable(entry.cases) else entry.cases

@@ -27,9 +27,9 @@ from .sets import FMU_SETS
 # the shared base, re-exported: the public names of the vehicle table's module
 from .vehicle_base import (COMPONENTS, REGISTRY, TARGET, Registered, Vehicle, at_start,  # noqa: F401
                            bound, component_values, connectors_of, declared, loop_connections,
-                           optional_used, parameters_of, register, typed, vector_values,
-                           vehicle_cases, vehicle_files, vehicle_system, vehicle_systems, wire,
-                           write_vehicle, write_vehicle_scenarios)
+                           optional_used, parameters_of, register, registered, typed,
+                           vector_values, vehicle_cases, vehicle_files, vehicle_system,
+                           vehicle_systems, wire, write_vehicle, write_vehicle_scenarios)
 
 #: the vehicle classes in the order they are generated and documented; a new class adds its
 #: name at the end (its module registers the entry)
