@@ -64,3 +64,13 @@ def test_every_vehicle_has_its_blocks_groups_and_cases():
 def test_an_unknown_vehicle_names_the_known_ones():
     with pytest.raises(KeyError, match="unknown vehicle 'boat'; the vehicles are quadrotor"):
         vehicle("boat")
+
+
+def test_a_vehicle_no_module_registered_is_refused_by_name():
+    """The generic code reads the cases and SYSTEMS from the registry the vehicle modules
+    fill: a table entry nobody registered is named, not taken as a vehicle without cases."""
+    from dataclasses import replace
+    boat = replace(VEHICLES["pvtol"], name="boat")
+    for call in (vehicles.vehicle_cases, lambda v: vehicles.vehicle_systems(v, {})):
+        with pytest.raises(KeyError, match="vehicle 'boat': no vehicle module registered it"):
+            call(boat)
