@@ -81,22 +81,36 @@ def test_subpackages_import_each_other_without_a_cycle():
 
 
 def _module_graph():
-    """{module: {module it imports}} of fltrack's host modules (tests and block folders left
-    out), function-level imports included; ``from X import y`` is an edge to X.y where that
-    is a module, to X otherwise; an import of something outside fltrack is no edge."""
+    """{module: {module it imports}} of fltrack's host modules and of the block folders'
+    modules (as installed: plant/pvtol/core.py is fltrack.pvtol_plant.core), tests left out,
+    function-level imports included; ``from X import y`` is an edge to X.y where that is a
+    module, to X otherwise; an import of something outside fltrack is no edge."""
     skip = set(blocks.NAMES) | set(blocks.DATA)
-    mods = {}
+    mods = {}       # dotted name -> (path, its package's dotted name)
     for path in PKG.rglob("*.py"):
         rel = path.relative_to(PKG).parts
         if rel[0] in skip or "tests" in rel:
             continue
         parts = list(path.relative_to(blocks.ROOT).with_suffix("").parts)
-        mods[".".join(parts[:-1] if parts[-1] == "__init__" else parts)] = path
+        name = ".".join(parts[:-1] if parts[-1] == "__init__" else parts)
+        mods[name] = (path, ".".join(parts[:-1]))
+    for b in blocks.BLOCKS:
+        for path in (blocks.ROOT / b.path).rglob("*.py"):
+            rel = list(path.relative_to(blocks.ROOT / b.path).with_suffix("").parts)
+            if "tests" in rel:
+                continue
+            package = ".".join([b.package, *rel[:-1]])
+            mods[package if rel[-1] == "__init__" else f"{package}.{rel[-1]}"] = (path, package)
+    assert "fltrack.pvtol_plant.core" in mods, "the block folders are walked"
     graph = {}
-    for name, path in mods.items():
+    for name, (path, package) in mods.items():
         graph[name] = set()
         for module, names, level in _imports(path):
-            base = _resolve(path, module, level)
+            if level == 0:
+                base = module
+            else:
+                up = package.split(".")[:len(package.split(".")) - (level - 1)]
+                base = ".".join(up + ([module] if module else []))
             for target in ([f"{base}.{n}" for n in names] or [base]):
                 while target and target not in mods:
                     target = target.rpartition(".")[0]
@@ -106,7 +120,8 @@ def _module_graph():
 
 
 def test_no_import_cycle_between_fltrack_modules():
-    """Module by module, not only between subpackages: a cycle through a function-level
+    """Module by module, the block folders' modules included, not only between subpackages:
+    a cycle through a function-level
     import (the vehicle table <-> the vehicle modules, the ecos command line <-> its API, as
     measured before the shared bases existed) is a cycle too."""
     graph = _module_graph()
@@ -153,13 +168,14 @@ MAX_LINES = 600
 
 
 def test_no_module_is_over_600_lines():
-    """fltrack's host and bundled modules, its tests and the system tests stay under
-    MAX_LINES.  The block folders are not walked yet: they move in issue 21's tree change,
-    and two of their files are still over (exosystem/core.py, c_plant/tests/test_c_plant.py)."""
+    """fltrack's host and bundled modules, the block folders (plant/, controller/,
+    exosystem/: cores, adapters, their tests), the tests and the system tests stay under
+    MAX_LINES."""
     skip = set(blocks.NAMES) | set(blocks.DATA)
     paths = [p for p in PKG.rglob("*.py") if p.relative_to(PKG).parts[0] not in skip]
-    paths += list((blocks.ROOT / "system_tests").rglob("*.py"))
-    assert len(paths) > 100, "the walk found the modules"
+    for top in ("system_tests", "plant", "controller", "exosystem"):
+        paths += list((blocks.ROOT / top).rglob("*.py"))
+    assert len(paths) > 150, "the walk found the modules"
     long = {str(p.relative_to(blocks.ROOT)): n for p in paths
             if (n := len(p.read_text().splitlines())) > MAX_LINES}
     assert not long, f"modules over {MAX_LINES} lines (split them by job): {long}"
