@@ -261,16 +261,18 @@ def test_verify_fails_on_a_swapped_in_plant_with_a_frame_error(ready, root, tmp_
     body frame) passes every interface check, but its coupled-ME run leaves the monolithic
     reference of the contract's core (measured 0.479 m within 4 s; case (iii) has a
     disturbance), so the check fails and the command exits 1."""
+    from fltrack.blocks import data_dir
     from fltrack.build.c_plant import zip_bytes, compile_shared_library
+    c_plant = data_dir("c_plant")      # plant/quadrotor_c/ in a checkout
     src = tmp_path / "src"
     src.mkdir()
-    text = (root / "c_plant" / "src" / "c_plant.c").read_text()
+    text = (c_plant / "src" / "c_plant.c").read_text()
     assert FRAME_BUG[0] in text
     (src / "c_plant.c").write_text(text.replace(FRAME_BUG[0], FRAME_BUG[1]))
     so = compile_shared_library(tmp_path / "c_plant.so", src=src)
     fmu = tmp_path / "c_plant.fmu"
     fmu.write_bytes(zip_bytes({
-        "modelDescription.xml": (root / "c_plant" / "modelDescription.xml").read_bytes(),
+        "modelDescription.xml": (c_plant / "modelDescription.xml").read_bytes(),
         "binaries/linux64/c_plant.so": so.read_bytes()}))
     ssd = (root / "scenarios" / "quadrotor_c" / "SystemStructure.ssd").read_text()
     assert ssd.count('source="../../fmus/c_plant.fmu"') == 1
