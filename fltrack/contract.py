@@ -87,6 +87,17 @@ class Var:
         self.group = group or name
         self.extension = extension
 
+    def at_start(self, value) -> bool:
+        """True if value is this variable's start value: a Boolean by truth (the texts
+        "true"/"1" and "false"/"0" too), a number by value; False for what is neither."""
+        try:
+            if self.type == "Boolean":
+                given = value.strip().lower() in ("true", "1") if isinstance(value, str) else value
+                return bool(given) == bool(self.start)
+            return float(value) == float(self.start)
+        except (TypeError, ValueError):
+            return False
+
     @property
     def full_description(self):
         if self.frame:
@@ -291,12 +302,7 @@ class Interface:
         parameter and input of it at its start value."""
         e = self.extensions[extension]
         def at_start(v):
-            if v.name not in values:
-                return True
-            given = values[v.name]
-            if v.type == "Boolean":
-                return bool(given) == bool(v.start)
-            return float(given) == float(v.start)
+            return v.name not in values or v.at_start(values[v.name])
         if e.switch:
             return at_start(self.var(e.switch))
         return all(at_start(v) for v in self.extension_variables(extension)

@@ -64,17 +64,6 @@ def contract_interface(comp):
     return iface
 
 
-def at_start(var, value) -> bool:
-    """True if value equals the contract variable var's start value (by its type)."""
-    try:
-        if var.type == "Boolean":
-            given = value.strip().lower() in ("true", "1") if isinstance(value, str) else value
-            return bool(given) == bool(var.start)
-        return float(value) == float(var.start)
-    except (TypeError, ValueError):
-        return False
-
-
 def _show(value):
     return str(value).lower() if isinstance(value, bool) else repr(value)
 
@@ -121,7 +110,7 @@ def effective_system(system, infos: dict, parameters: dict, record=()) -> Effect
             switch = iface.extensions[ext].switch
             # an absent variable set away from its start: refused (the switch named first)
             for v in sorted(ext_vars, key=lambda v: v.name != switch):
-                if v.name in gone and v.name in values and not ok and not at_start(v, values[v.name]):
+                if v.name in gone and v.name in values and not ok and not v.at_start(values[v.name]):
                     p = params[v.name]
                     raise MasterError(
                         f"{p.origin or system.path}: component '{comp_name}' has no optional "

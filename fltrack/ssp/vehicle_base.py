@@ -88,13 +88,6 @@ def vector_values(name, v):
     return {f"{name}[{i + 1}]": float(x) for i, x in enumerate(v)}
 
 
-def at_start(var, value):
-    """True if value is var's start value (a Boolean by truth, numbers by value)."""
-    if var.type == "Boolean":
-        return bool(value) == bool(var.start)
-    return float(value) == float(var.start)
-
-
 def bound(iface, values):
     """values ({name: value}) without the optional variables at their start values: a system
     file binds an extension's variable only where the case sets it away from its start
@@ -103,7 +96,7 @@ def bound(iface, values):
     if unknown:
         raise KeyError(f"{iface.model_name}: no variables {sorted(unknown)}")
     return {n: x for n, x in values.items()
-            if iface.var(n).extension is None or not at_start(iface.var(n), x)}
+            if iface.var(n).extension is None or not iface.var(n).at_start(x)}
 
 
 def parameters_of(iface, values):
@@ -126,7 +119,7 @@ def typed(iface_by_component, values):
         comp, _, var = full.partition(".")
         iface = iface_by_component[comp]
         v = iface.var(var)
-        if v.extension is not None and at_start(v, val):
+        if v.extension is not None and v.at_start(val):
             continue
         out[full] = Parameter(v.type, val, v.unit if v.type == "Real" else "")
     return out
@@ -147,7 +140,7 @@ def optional_used(iface_by_component, values):
     for full, val in values.items():
         comp, _, var = full.partition(".")
         v = iface_by_component[comp].var(var)
-        if v.extension is not None and not at_start(v, val):
+        if v.extension is not None and not v.at_start(val):
             out.setdefault(comp, set()).add(var)
     return out
 

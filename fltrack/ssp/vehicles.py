@@ -25,7 +25,7 @@ from .. import blocks
 from . import hovercraft, pvtol, quadrotor, rigidbody, unicycle  # noqa: F401
 from .sets import FMU_SETS
 # the shared base, re-exported: the public names of the vehicle table's module
-from .vehicle_base import (COMPONENTS, REGISTRY, TARGET, Registered, Vehicle, at_start,  # noqa: F401
+from .vehicle_base import (COMPONENTS, REGISTRY, TARGET, Registered, Vehicle,  # noqa: F401
                            bound, component_values, connectors_of, declared, loop_connections,
                            optional_used, parameters_of, register, registered, typed,
                            vector_values, vehicle_cases, vehicle_files, vehicle_system,

@@ -32,7 +32,7 @@ from ..blocks import FMU_DIR, RESULTS_DIR, UnknownBlock, by_model_name
 from ..blocks import block as get_block
 from ..master.errors import MasterError, suggest
 from ..master.model_info import model_info_from_fmu
-from ..master.optional import at_start, contract_interface, effective_system
+from ..master.optional import contract_interface, effective_system
 from ..master.system import model_infos
 from ..master.units import UnitDef, UnitError, conversion, describe
 from ..master.wiring import check_coupling, default_record
@@ -165,7 +165,7 @@ def check_fmu(comp_name, path, block, iface, params):
             given = params.get(cv.name)
             if given is not None and not _same(v, given.value):
                 set_by.append(f"{cv.name} {v.start} -> {given.value!r} ({given.origin})")
-            elif given is None and not at_start(cv, _number(v)):
+            elif given is None and not cv.at_start(_number(v)):
                 starts.append(f"{cv.name}: FMU start {v.start}, the contract's {cv.start!r} "
                               "(the scenario sets none: the FMU's start is used)")
     absent = {e: [v.name for v in iface.extension_variables(e) if v.name not in info.variables]

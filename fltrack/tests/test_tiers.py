@@ -16,7 +16,7 @@ from fltrack import blocks
 from fltrack.blocks import BLOCKS, SCENARIO_DIR
 from fltrack.contract import ParameterError
 from fltrack.ssp import read_ssv, read_system
-from fltrack.ssp.vehicles import VEHICLES, at_start, loop_connections, vehicle_systems, \
+from fltrack.ssp.vehicles import VEHICLES, loop_connections, vehicle_systems, \
     vehicle_cases
 
 #: every block's core at contract version 1: "name=start" for the parameters and inputs,
@@ -311,7 +311,7 @@ def test_a_system_declares_an_optional_variable_only_where_it_is_used():
         for comp in system.components:
             iface = blocks.block(comp.contract[0]).interface
             u.update((comp.name, n) for n, p in comp.parameters.items()
-                     if not iface.is_core(n) and not at_start(iface.var(n), p.value))
+                     if not iface.is_core(n) and not iface.var(n).at_start(p.value))
         for con in system.connections:
             u.update({(con.start_element, con.start_connector),
                       (con.end_element, con.end_connector)})
@@ -321,7 +321,7 @@ def test_a_system_declares_an_optional_variable_only_where_it_is_used():
                 comp, _, var = full.partition(".")
                 iface = blocks.block(system.component(comp).contract[0]).interface
                 value = p.value if hasattr(p, "value") else p
-                if not iface.is_core(var) and not at_start(iface.var(var), value):
+                if not iface.is_core(var) and not iface.var(var).at_start(value):
                     assert (comp, var) in declared, f"{toml.name}: {full} is not declared"
                     u.add((comp, var))
     for toml, system, _, _ in _systems():
