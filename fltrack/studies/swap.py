@@ -35,7 +35,7 @@ from ..master.model_info import model_info_from_fmu
 from ..master.optional import contract_interface, effective_system
 from ..master.system import model_infos
 from ..master.units import UnitDef, UnitError, conversion, describe
-from ..master.wiring import check_coupling, default_record
+from ..master.wiring import check_coupling, default_record, equals_start
 from ..ssp import SspError, component_parameters, ssd_bytes, write_files
 from .scenario import load_scenario
 
@@ -163,9 +163,9 @@ def check_fmu(comp_name, path, block, iface, params):
                 converted.append(f"{cv.name} ({v.unit} -> {cv.unit})")
         if cv.causality in ("parameter", "input") and v.start not in (None, ""):
             given = params.get(cv.name)
-            if given is not None and not _same(v, given.value):
+            if given is not None and not equals_start(v, given.value):
                 set_by.append(f"{cv.name} {v.start} -> {given.value!r} ({given.origin})")
-            elif given is None and not cv.at_start(_number(v)):
+            elif given is None and not cv.at_start(v.start):
                 starts.append(f"{cv.name}: FMU start {v.start}, the contract's {cv.start!r} "
                               "(the scenario sets none: the FMU's start is used)")
     absent = {e: [v.name for v in iface.extension_variables(e) if v.name not in info.variables]
@@ -198,24 +198,6 @@ def check_fmu(comp_name, path, block, iface, params):
             "no_unit": no_unit, "start_values_set": set_by,
             "start_values_unset": starts, "me_only": me_only}
     return lines, data, me_only
-
-
-def _number(v):
-    s = v.start
-    if v.type == "Boolean":
-        return str(s).strip().lower() in ("true", "1")
-    try:
-        return float(s)
-    except (TypeError, ValueError):
-        return s
-
-
-def _same(v, value):
-    got = _number(v)
-    try:
-        return bool(got) == bool(value) if v.type == "Boolean" else float(got) == float(value)
-    except (TypeError, ValueError):
-        return False
 
 
 def swap(scenario_ref, pairs: dict, out=None, force=False) -> SwapReport:
