@@ -10,7 +10,7 @@ from pathlib import Path
 
 from ..blocks import not_found
 from .errors import MasterError
-from .units import BASE, UnitDef, unit_definitions, variable_unit
+from .units import UnitDef, contract_unit, unit_definitions, variable_unit
 
 
 @dataclass
@@ -287,11 +287,9 @@ TYPE_NAMES = {"Float64": "Real", "Float32": "Real", "Int32": "Integer", "Int64":
 def model_info_from_interface(iface) -> ModelInfo:
     """ModelInfo of an interface table (fltrack.contract.Interface): value references are
     table positions, dependencies the declared feedthrough."""
-    from ..contract import UNITS
     variables = {v.name: ModelVar(v.name, i, v.causality, v.type, v.unit,
                                   "fixed" if v.causality == "parameter" else "continuous", v.start,
-                                  UnitDef(v.unit, tuple(UNITS[v.unit].get(b, 0) for b in BASE))
-                                  if v.unit else None)
+                                  contract_unit(v.unit))
                  for i, v in enumerate(iface.variables)}
     feed = {n: set(iface.var(n).feedthrough) for n in iface.outputs}
     return ModelInfo(iface.model_name, variables, feed, can_get_state=True)

@@ -159,6 +159,13 @@ def _product(text: str):
     return exps, factor
 
 
+def contract_unit(unit: str) -> UnitDef | None:
+    """The UnitDef of a unit of fltrack's contracts (fltrack.contract.UNITS: exponents of the
+    SI base units, factor 1); None for '' (no unit)."""
+    from ..contract import UNITS
+    return UnitDef(unit, tuple(UNITS[unit].get(b, 0) for b in BASE)) if unit else None
+
+
 def parse_si(name: str) -> UnitDef | None:
     """Parse a common SI unit name; None for anything not understood (never guesses).
 

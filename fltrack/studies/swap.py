@@ -34,7 +34,7 @@ from ..master.errors import MasterError, suggest
 from ..master.model_info import model_info_from_fmu
 from ..master.optional import contract_interface, effective_system
 from ..master.system import model_infos
-from ..master.units import UnitDef, UnitError, conversion, describe
+from ..master.units import UnitError, contract_unit, conversion, describe
 from ..master.wiring import check_coupling, default_record, equals_start
 from ..ssp import SspError, component_parameters, ssd_bytes, write_files
 from .scenario import load_scenario
@@ -108,12 +108,6 @@ def contract_for(comp, current):
     return b.name, b.interface
 
 
-def _unit_def(unit):
-    from ..contract import UNITS
-    from ..master.units import BASE
-    return UnitDef(unit, tuple(UNITS[unit].get(b, 0) for b in BASE)) if unit else None
-
-
 def check_fmu(comp_name, path, block, iface, params):
     """(report lines, data, ME-only?) of the FMU at path against the block contract iface;
     MasterError (one line) where it cannot implement it."""
@@ -152,7 +146,7 @@ def check_fmu(comp_name, path, block, iface, params):
                               component=comp_name, variable=cv.name)
         if cv.type == "Real" and cv.unit:
             try:
-                conv, warn = conversion(v.unit_def, _unit_def(cv.unit))
+                conv, warn = conversion(v.unit_def, contract_unit(cv.unit))
             except UnitError:
                 raise MasterError(f"{w} is in {describe(v.unit_def)}, the contract's in "
                                   f"{cv.unit}: different dimensions", component=comp_name,
