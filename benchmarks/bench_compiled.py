@@ -45,6 +45,7 @@ def slave(path, name):
 C_TIMER = r"""#define _POSIX_C_SOURCE 199309L
 #include <stdio.h>
 #include <time.h>
+#include "blk_names.h"  /* blk_substep: the plant's prefixed fltrack_plant_blk_substep */
 #include "blk_gen.h"
 int main(void) {
     double p[27] = {1, 1, 1, 2, 0, 0, 0, 1, 0, 0, 0, 1, 0, 0, 0, 1, 0, 0, 0, 1, 0, 0, 0, 0.1, -0.2, 0.3, 0.01};
@@ -73,7 +74,7 @@ def substep_in_c(fmu):
     if shutil.which("gcc") is None:
         return None
     with tempfile.TemporaryDirectory() as tmp, zipfile.ZipFile(fmu) as zf:
-        for n in ("blk_gen.c", "blk_gen.h"):
+        for n in ("blk_gen.c", "blk_gen.h", "blk_names.h"):
             (Path(tmp) / n).write_bytes(zf.read(f"sources/{n}"))
         (Path(tmp) / "main.c").write_text(C_TIMER)
         exe = Path(tmp) / "timer"

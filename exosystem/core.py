@@ -52,6 +52,10 @@ TRANS, GEN, ROT, OMEGA, TV, TVR, OFF = (_AT[n] for n in ("oV_world", "gen_c", "R
 class ExosystemCore:
     interface = INTERFACE
     n_states = N_STATES
+    #: traced by fltrack.build.compiled as functions of their own that the substep's four
+    #: stages and the derivatives call (their C written once, not five times; the consensus
+    #: and the reference stay inlined: docs/compiled.md, "Build time")
+    TRACED_CALLS = ("_attitude_rates", "_offset_rates")
 
     def __init__(self, params):
         # the checks, all through Params (fltrack.build.compiled records them for the C FMU),

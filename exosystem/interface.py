@@ -1,8 +1,9 @@
 """Interface contract of the exosystem (the virtual structure V, paper eqs. 6-16, 26)."""
 from ..contract import SUBSTEP_NUMERICS as NUMERICS
-from ..contract import Extension, Interface, Var, matrix3, symmetric3, tagged, vector
+from ..contract import (Extension, Interface, Var, matrix3, read_when, symmetric3, tagged,
+                        vector)
 from ..geometry import IDENTITY
-from .references import KINDS
+from .references import EXTERNAL, KINDS
 
 N_PORTS = 6
 #: the values of the dimension parameter
@@ -75,13 +76,14 @@ EXTENSIONS = (REFERENCE_KINDS, EXTERNAL_REFERENCE, TURNING_FRAME, OFFSET, ATTITU
 def _ports():
     out = []
     for k in range(1, N_PORTS + 1):
-        out.append(Var(f"nbr{k}_t", "input", "s", f"time at which neighbour {k}'s generator state "
-                       "holds (it is propagated from there)", start=0.0))
+        port = [Var(f"nbr{k}_t", "input", "s", f"time at which neighbour {k}'s generator state "
+                    "holds (it is propagated from there)", start=0.0)]
         for g in GEN_GROUPS:
-            out += vector(f"nbr{k}_{g}", "input", "m" if g != "v" and g != "a" else
-                          ("m/s" if g == "v" else "m/s2"),
-                          f"neighbour {k}'s reference generator state, {GEN_DESC[g]}",
-                          frame="world")
+            port += vector(f"nbr{k}_{g}", "input", "m" if g != "v" and g != "a" else
+                           ("m/s" if g == "v" else "m/s2"),
+                           f"neighbour {k}'s reference generator state, {GEN_DESC[g]}",
+                           frame="world")
+        out += read_when(port, f"nbr{k}_weight")   # a port of weight 0 is not read
     return out
 
 
@@ -194,13 +196,13 @@ INTERFACE = Interface(
                    "3-vectors, z = 0, and an external reference's z inputs are not read)",
                    start=3, type="Integer", items=DIMENSIONS), PLANAR_EXTENSION),
         # --- inputs
-        *tagged([
+        *read_when(tagged([
             *vector("ref_pos_in", "input", "m", "external reference position o_r",
                     frame="world"),
             *vector("ref_vel_in", "input", "m/s", "external reference velocity do_r/dt",
                     frame="world"),
             *vector("ref_acc_in", "input", "m/s2", "external reference acceleration d2o_r/dt2",
-                    frame="world")], EXTERNAL_REFERENCE),
+                    frame="world")], EXTERNAL_REFERENCE), "reference", EXTERNAL),
         *tagged(_ports(), FORMATION),
         # --- outputs
         vector("target_pos", "output", "m", "target point o_V + R_V b_V for the vehicle",

@@ -161,3 +161,57 @@ def test_fmu_error_names_component_and_function(host, fmus, tmp_path):
     assert "mass must be > 0 kg" in run.stderr            # the FMU's own log message
     assert "fmi2_host: component 'plant': fmi2" in run.stderr
 
+
+
+def test_the_compiled_fmi3_set_gives_the_compiled_fmi2_sets_csv(compiled_fmus, compiled3, host,
+                                                                tmp_path):
+    """Case (iii) over 40 s in the C host on the compiled FMI 3.0 FMUs (fmus/compiled/fmi3/:
+    "fmu3" plan lines, fmi3_shim.c behind the host's FMI 2 calls) and on the compiled FMI 2.0
+    set: the two CSVs are the same bytes.  Derived bound: 0 - both layers
+    (fltrack/build/c/fmi2_block.c, fmi3_block.c) call the same generated code through the same
+    block_core.c with the same arguments (the host passes the same doubles: start, stop,
+    t = start + k * step, step), and the host writes both with repr()'s digits.  No
+    libpython in the process (setup "none", an empty environment); the first 0.5 s under
+    valgrind's memcheck when it is there (the shim's allocations freed, no invalid access)."""
+    import shutil
+
+    from fltrack.testing import loop_blocks, scenario_with_fmus
+    loop = {b.name for b in loop_blocks()}
+    toml3 = scenario_with_fmus(tmp_path / "cc3", {b: p for b, p in compiled3.items() if b in loop})
+    plan3, _ = write_plan(toml3, tmp_path / "fmi3.plan", tmp_path / "unzipped3", step=H, stop=STOP)
+    plan2, _ = write_plan(scenario_in_set("case_iii", COMPILED), tmp_path / "fmi2.plan",
+                          tmp_path / "unzipped2", step=H, stop=STOP)
+    fmu_lines = [l for l in plan3.read_text().splitlines() if l.startswith("fmu")]
+    assert len(fmu_lines) == len(loop) and all(l.startswith("fmu3 ") for l in fmu_lines)
+    assert all("_compiled_fmi3 " in l for l in fmu_lines)
+    runs = {}
+    for std, plan in (("fmi3", plan3), ("fmi2", plan2)):
+        runs[std] = run_host(host, plan, tmp_path / f"{std}.csv", setup="auto", env={})
+        assert_clean(runs[std])
+        assert runs[std].setup == "none" and runs[std].env == {}
+    _, rows = read_csv(runs["fmi3"].csv_path)
+    assert len(rows) == round(STOP / H) + 1 and rows[-1][0] == STOP
+    assert all(d == 0.0 for d in compare(runs["fmi3"].csv_path, runs["fmi2"].csv_path).values())
+    assert runs["fmi3"].csv_path.read_bytes() == runs["fmi2"].csv_path.read_bytes()
+    if shutil.which("valgrind"):
+        short, _ = write_plan(toml3, tmp_path / "short.plan", tmp_path / "unzipped3", step=H,
+                              stop=0.5)
+        vg = run_host(host, short, tmp_path / "vg.csv", setup="none", env={},
+                      wrapper=["valgrind", "--error-exitcode=99", "--leak-check=full", "-q"])
+        assert vg.returncode == 0, vg.stderr
+
+
+def test_an_fmi3_fmu_error_names_the_fmi3_function(compiled3, host, tmp_path):
+    """A bad parameter in an FMI 3 FMU: the host stops with exit 1 and names the component
+    and the FMI 3 function (not the FMI 2 name it called the shim by), after the FMU's own
+    message reached the host's logger."""
+    from fltrack.testing import loop_blocks, scenario_with_fmus
+    loop = {b.name for b in loop_blocks()}
+    toml3 = scenario_with_fmus(tmp_path / "cc3", {b: p for b, p in compiled3.items() if b in loop})
+    sc = with_options(load_scenario(toml3), overrides={"plant.M": -1.0})
+    plan, _ = write_plan(sc, tmp_path / "bad.plan", tmp_path / "unzipped", step=H, stop=1.0)
+    run = run_host(host, plan, tmp_path / "bad.csv", env={})
+    assert run.returncode == 1, run.stderr
+    assert "mass must be > 0 kg" in run.stderr
+    assert "fmi2_host: component 'plant': fmi3" in run.stderr and "fmi2" not in run.stderr.replace(
+        "fmi2_host", "")

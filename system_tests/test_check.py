@@ -117,6 +117,13 @@ def kinds(found, severity=WARNING):
 
 
 # ---------------------------------------------------------------------- fltrack's FMUs
+
+def last_verdict(out):
+    """The verdict line of an FMU's report ("runs in fltrack's masters: ..."), the last line
+    but the platforms line fltrack check ends each report with."""
+    lines = [ln for ln in out.rstrip().splitlines() if not ln.startswith("  platforms:")]
+    return lines[-1].strip()
+
 def test_fltracks_fmus_have_no_finding_and_run(fmus, fmus3, c_plant_fmu, compiled_fmus,
                                                compiled3, capsys):
     """All of them (FMI 2 CS, FMI 3 ME + CS, the C plant, the compiled FMU of every block
@@ -131,7 +138,11 @@ def test_fltracks_fmus_have_no_finding_and_run(fmus, fmus3, c_plant_fmu, compile
     assert "warning:" not in out and "error:" not in out
     # every block in FMI 2 and FMI 3, the C plant, the compiled blocks in FMI 2 and FMI 3
     assert out.count(YES) == len(paths) == 2 * len(fmus) + 1 + 2 * len(compiled_fmus)
-    assert len(compiled_fmus) == 3 and {"plant", "exosystem", "controller"} <= set(fmus)
+    from fltrack.build.compiled import COMPILED_BLOCKS
+    assert set(compiled_fmus) == set(COMPILED_BLOCKS) >= {
+        "plant", "exosystem", "controller", "pvtol_plant", "pvtol_controller", "unicycle_plant",
+        "unicycle_controller", "rigidbody_plant", "rigidbody_controller"}
+    assert {"plant", "exosystem", "controller"} <= set(fmus)
 
 
 def test_the_compiled_set_passes_the_gates_on_its_own(compiled_fmus, capsys):
@@ -158,7 +169,7 @@ def test_a_pythonfmu_fmu_without_units_or_dependencies_runs_with_warnings(gain2,
     assert f"{gain2}: 0 errors, {len(found)} warnings" in out
     assert "  warning: audit: 5 Real variables have no unit: k, u1, u2, y1, y2\n" in out
     assert "  warning: masters: 2 outputs declare no dependencies: y1, y2 -- by the FMI rule" in out
-    assert out.rstrip().endswith(YES)
+    assert last_verdict(out) == YES
 
 
 def test_a_pythonfmu3_fmu_without_units_or_dependencies_runs_with_warnings(gain3, capsys):
@@ -169,7 +180,7 @@ def test_a_pythonfmu3_fmu_without_units_or_dependencies_runs_with_warnings(gain3
     assert any("no canGetAndSetFMUState" in f.message for f in found)  # FMI 3 spelling
     assert verdict(found) == YES
     code, out = run_check(capsys, gain3)
-    assert code == 0 and "0 errors" in out and out.rstrip().endswith(YES)
+    assert code == 0 and "0 errors" in out and last_verdict(out) == YES
     # six variables with no unit, grouped, the first five named
     assert "6 Real variables have no unit: time, k, u1, u2, y1, ... (first 5)" in out
 
@@ -255,7 +266,7 @@ def test_an_fmu_the_masters_cannot_run_is_an_error(tmp_path, capsys, xml, files,
     code, out = run_check(capsys, fmu)
     assert code == 1
     assert f"  error: masters: {because}" in out
-    assert out.rstrip().splitlines()[-1].startswith("  " + NO + because)
+    assert last_verdict(out).startswith(NO + because)
 
 
 def test_an_fmu_without_a_binary_for_this_platform_is_an_error(gain2, tmp_path):

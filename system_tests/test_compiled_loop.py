@@ -141,7 +141,7 @@ def test_case_iii_with_the_compiled_fmi3_blocks_is_the_python_fmi3_loop(
     from fltrack.testing import loop_blocks
     loop = {b.name for b in loop_blocks()}      # case (iii)'s blocks, not every block's
     py = scenario_with_fmus(tmp_path / "py3", {b: p for b, p in fmus3.items() if b in loop})
-    cc = scenario_with_fmus(tmp_path / "cc3", dict(compiled3))
+    cc = scenario_with_fmus(tmp_path / "cc3", {b: p for b, p in compiled3.items() if b in loop})
     runs = {}
     for kind, toml, mids in (("python", py, ("fltrack_plant_fmi3", "fltrack_controller_fmi3")),
                              ("compiled", cc, ("fltrack_plant_compiled_fmi3",

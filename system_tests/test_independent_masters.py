@@ -50,14 +50,14 @@ default is 1.5), o_world(0) = (-50, -50, -50) m, and the thrust history agrees w
 to < 1 N where plant.M = 1 instead of 2 changes it by 86 N; the runners also read every
 SSD parameter back from the FMUs.
 """
-import importlib
-import os
 import zipfile
 
 import numpy as np
 import pytest
 
 from fltrack.testing import loop_blocks
+from fltrack.testing.osp_emulation import TOOLS, needs as _needs
+from fltrack.testing.osp_emulation import emulate as osp_emulate
 from fltrack.master import CoSimulation
 from fltrack.ssp.sets import COMPILED, scenario_in_set
 from fltrack.studies.results import Results
@@ -74,29 +74,6 @@ TOLERANCE = {"plant.o_world": 0.1, "exosystem.target_pos": 1e-9, "controller.thr
 TRANSIENT = 2.0   # s: torque compared from here on
 
 
-def _why_not(tool):
-    """None if the tool's Python package can be imported and its library loaded."""
-    try:
-        if tool == "libcosim":
-            importlib.import_module("libcosimpy.CosimExecution")
-            importlib.import_module("libcosimpy._internal").libcosimc()
-        else:
-            importlib.import_module("ecospy")
-    except Exception as exc:
-        return (f"{tool} cannot be imported ({type(exc).__name__}: {exc}); "
-                "pip install libcosimpy ecospy; apt-get install -y libtbb12")
-    return None
-
-
-def _needs(tool):
-    """Skip when the tool is not installed -- except under FLTRACK_REQUIRE_ALL=1 (.ci/run),
-    where the test runs and fails on the import."""
-    why = _why_not(tool)
-    return pytest.mark.skipif(why is not None and not os.environ.get("FLTRACK_REQUIRE_ALL"),
-                              reason=str(why))
-
-
-TOOLS = [pytest.param(t, marks=_needs(t)) for t in ("libcosim", "ecos")]
 
 
 def _pack(case, folder):
@@ -157,68 +134,9 @@ def tool_run(packed, tmp_path_factory):
 
 
 def emulate(tool, h=0.01):
-    """case_iii through our own FMU wrappers, stepped with the tool's algorithm:
-    {variable: array} with "time".  Uses the master's loaded instances and checked wiring
-    (private API: this is a test of the explanation, not a feature)."""
-    sc = with_options(load_scenario("case_iii"), step=h, output_interval=h)
-    sim = CoSimulation(sc.system, sc.parameter_sets(), VARIABLES, record_defaults=False)
-    sim._load()
-    try:
-        cp, inst = sim.coupling, sim.instances
-        names = list(cp.order)
-        src = {n: [(l.src, cp.fetch[l.src].index(l.src_var)) for l in cp.links[n]] for n in names}
-        rec = [(c, cp.fetch[c].index(v)) for c, v in (x.split(".", 1) for x in VARIABLES)]
-        for n in names:
-            inst[n].instantiate()
-        for n in names:
-            inst[n].setup(0.0, STOP)
-            inst[n].set_parameters(cp.parameters.get(n, {}))
-            inst[n].configure([l.dst_var for l in cp.links[n]], cp.fetch[n])
-        for n in names:
-            inst[n].enter_init()
-        outs = {n: list(inst[n].get_outputs(0.0)) for n in names}
-
-        def transfer():
-            return {n: [outs[a][b] for a, b in src[n]] for n in names}
-
-        # initialisation: N set/get rounds with transfers, then exit and one more transfer
-        pending = transfer()
-        for _ in names:
-            for n in names:
-                inst[n].set_inputs(pending[n], 0.0)
-                outs[n] = list(inst[n].get_outputs(0.0))
-            pending = transfer()
-        for n in names:
-            inst[n].set_inputs(pending[n], 0.0)
-            inst[n].exit_init()
-            outs[n] = list(inst[n].get_outputs(0.0))
-        pending = transfer()
-        times, rows = [0.0], [[outs[c][k] for c, k in rec]]
-        n_steps, h_ns, t = round(STOP / h), round(h * 1e9), 0.0
-        for k in range(n_steps):
-            if tool == "libcosim":      # integer nanoseconds, converted per call
-                t, dt = k * h_ns / 1e9, (k + 1) * h_ns / 1e9 - k * h_ns / 1e9
-            else:                       # ecos: t accumulates, h fixed
-                dt = h
-            for n in names:             # Jacobi: inputs from the last transfer
-                inst[n].set_inputs(pending[n], t)
-                inst[n].do_step(t, dt)
-                outs[n] = list(inst[n].get_outputs(t + dt))   # read right after the step
-            pending = transfer()
-            t_new = (k + 1) * h_ns / 1e9 if tool == "libcosim" else t + dt
-            if tool == "ecos":          # ecos: apply the new inputs and read again (recorded,
-                for n in names:         # not transferred)
-                    inst[n].set_inputs(pending[n], t_new)
-                    outs[n] = list(inst[n].get_outputs(t_new))
-            t = t_new
-            times.append(t)
-            rows.append([outs[c][k] for c, k in rec])
-    finally:
-        sim._close()
-    data = np.array(rows)
-    out = {v: data[:, j] for j, v in enumerate(VARIABLES)}
-    out["time"] = np.array(times)
-    return out
+    """case_iii through our own FMU wrappers, stepped with the tool's algorithm
+    (fltrack.testing.osp_emulation)."""
+    return osp_emulate(tool, "case_iii", VARIABLES, STOP, h)
 
 
 def _base(variable):

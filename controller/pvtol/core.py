@@ -53,7 +53,7 @@ class PvtolControllerCore(ControllerCore):
         p.require_finite([n for n in INTERFACE.parameters if n != "anti_windup"])
         self.M0 = p.positive("M0", "nominal mass", "kg")
         self.J0 = p.positive("J0", "nominal moment of inertia", "kg m2")
-        p.check("drag0", not p["drag0"] >= 0.0,
+        p.check("drag0", geometry.not_(p["drag0"] >= 0.0),
                 "nominal drag per unit mass must be >= 0 1/s, got ", show=True)
         self.a = p.choose("use_coefficients", lambda: self._given_coefficients(p),
                           lambda: repeated_pole_coefficients(
@@ -116,7 +116,11 @@ class PvtolControllerCore(ControllerCore):
         if self.aw is True:
             return self.anti_windup_rates(t, x, u)
         fdd, _, y = self.linearizing(t, x, u)
-        return [x[1], fdd, y[0], y[1]]
+        plain = [x[1], fdd, y[0], y[1]]
+        if self.aw is False:
+            return plain
+        # traced (anti_windup a symbol): both, chosen per component
+        return [select(self.aw, a, b) for a, b in zip(self.anti_windup_rates(t, x, u), plain)]
 
     def anti_windup_rates(self, t, x, u):
         """dx/dt with conditional integration (anti_windup = 1, docs/actuators.md): the
@@ -126,7 +130,9 @@ class PvtolControllerCore(ControllerCore):
         contribution: d int(y)/dt = y changes Q by -M0 a0 y, hence f'' by u . dQ and omega'
         by -(n . dQ)/f, tau by J0 times that."""
         lo, hi, (tmax,) = self.lim
-        f, fd = actuators.saturate(x[0], lo, hi), x[1]
+        # (select: traced, both branches run, and the thrust floor guard of this one must
+        # then see the plain branch's f when anti_windup is 0, as the quadrotor's)
+        f, fd = select(self.aw, actuators.saturate(x[0], lo, hi), x[0]), x[1]
         fdd, wd, y = self.linearizing(t, (f, fd, x[2], x[3]), u)
         df, dfd = actuators.clamped_chain(x[0], fd, fdd, lo, hi, self.a[4])
         r11, r12, r21, r22 = u[2:6]

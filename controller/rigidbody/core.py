@@ -34,7 +34,8 @@ int(y) stops while a force component at its limit would be pushed further out by
 """
 from .. import actuators, integrators
 from ..contract import Params
-from ..geometry import branch, mat_mul, orthonormality_error, orthonormalize, transpose, vee
+from ..geometry import (all_, any_, branch, mat_mul, not_, orthonormality_error, orthonormalize,
+                        select, transpose, vee)
 from .interface import INTERFACE
 
 N_STATES = INTERFACE.n_states
@@ -56,11 +57,11 @@ class RigidBodyControllerCore:
         p = params if isinstance(params, Params) else Params(params)
         p.require_finite([n for n in INTERFACE.parameters if n != "anti_windup"])
         p.positive("M0", "nominal mass", "kg")
-        p.check("buoyancy0", not p["buoyancy0"] >= 0.0, "nominal buoyancy must be >= 0 N, got ",
+        p.check("buoyancy0", not_(p["buoyancy0"] >= 0.0), "nominal buoyancy must be >= 0 N, got ",
                 show=True)
         for i in (1, 2, 3):
             name = f"drag0_body[{i}]"
-            p.check(name, not p[name] >= 0.0, "nominal drag coefficient must be >= 0 kg/s, got ",
+            p.check(name, not_(p[name] >= 0.0), "nominal drag coefficient must be >= 0 kg/s, got ",
                     show=True)
         p.positive("pole", "the repeated pole", "1/s", " (stable)")
         p.positive("k_R", "attitude stiffness", "N m", " to hold the attitude (zero dynamics)")
@@ -69,7 +70,7 @@ class RigidBodyControllerCore:
         p.rotation("Rd", "desired attitude", RD_TOLERANCE)
         actuators.check_anti_windup(p)
         for i in (1, 2, 3):
-            p.check(f"force_max[{i}]", not p[f"force_max[{i}]"] > 0.0,
+            p.check(f"force_max[{i}]", not_(p[f"force_max[{i}]"] > 0.0),
                     "force limit must be > 0 N, got ", True)
         self._setup(p)
 
@@ -123,12 +124,13 @@ class RigidBodyControllerCore:
         return ((-kR * eR[0] - kW * u[15], -kR * eR[1] - kW * u[16], -kR * eR[2] - kW * u[17]),
                 eR, psi)
 
-    def integrating(self, x, u):
-        """False while anti-windup holds the integral (conditional integration, docs/
+    def holding(self, x, u):
+        """True while anti-windup holds the integral (conditional integration, docs/
         actuators.md): some force component is at its nominal limit and the integral's own
-        contribution to it, d F / dt = R^T (-M0 a0 y), points further out."""
-        if not self.aw:
-            return True
+        contribution to it, d F / dt = R^T (-M0 a0 y), points further out.  False (a Python
+        bool, nothing computed) without anti-windup on floats; a condition while traced."""
+        if self.aw is False:
+            return False
         F = self.force(x, u)
         y = self.output_error(u)
         c = -self.M0 * self.a[0]
@@ -136,13 +138,16 @@ class RigidBodyControllerCore:
         dF = (c * (r[0] * y[0] + r[3] * y[1] + r[6] * y[2]),
               c * (r[1] * y[0] + r[4] * y[1] + r[7] * y[2]),
               c * (r[2] * y[0] + r[5] * y[1] + r[8] * y[2]))
-        return not any(actuators.pushes_out(f, d, -m, m) for f, d, m in zip(F, dF, self.fmax))
+        return all_([self.aw, any_([actuators.pushes_out(f, d, -m, m)
+                                    for f, d, m in zip(F, dF, self.fmax)])])
 
     # ----------------------------------------------------------------- ModelCore
     def derivatives(self, t, x, u):
-        if not self.integrating(x, u):
+        hold = self.holding(x, u)
+        if hold is True:
             return [0.0, 0.0, 0.0]
-        return list(self.output_error(u))
+        y = list(self.output_error(u))
+        return y if hold is False else [select(hold, 0.0, v) for v in y]
 
     def outputs(self, t, x, u):
         """force_body (3), torque_body (3), y (3), yI (3), attitude_error (3), attitude_psi."""
@@ -153,7 +158,14 @@ class RigidBodyControllerCore:
     def step(self, t, h, x, u):
         """int(y) over [t, t+h] with u held: y is constant, the step is exact (with
         anti-windup: held over the step if the rule holds it at the step's start)."""
-        if not self.integrating(x, u):
+        return self.substep(t, h, x, u)
+
+    def substep(self, t, h, x, u):
+        """The step (one substep over the whole of [t, t+h]: the interface has no
+        max_substep, and the compiled FMU calls this one, traced, once per step)."""
+        hold = self.holding(x, u)
+        if hold is True:
             return list(x[0:3])
         y = self.output_error(u)
-        return [x[0] + h * y[0], x[1] + h * y[1], x[2] + h * y[2]]
+        x1 = [x[0] + h * y[0], x[1] + h * y[1], x[2] + h * y[2]]
+        return x1 if hold is False else [select(hold, a, b) for a, b in zip(x[0:3], x1)]

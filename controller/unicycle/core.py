@@ -34,8 +34,9 @@ box after each substep; int(y) stops while F or tau is at its limit and the inte
 contribution to it points further out: d int(y)/dt = y changes q by -a0 y, so F' by
 -M0 a0 (e1 . y) and tau by -J0 a0 (e2 . y) / v.
 """
-from .. import actuators, integrators
+from .. import actuators, geometry, integrators
 from ..contract import ModelError, Params
+from ..geometry import guard, select
 from ..integrators import rk4, substeps
 from .interface import INTERFACE
 
@@ -54,6 +55,8 @@ def repeated_pole_coefficients(p):
 
 
 class UnicycleControllerCore:
+    """Traceable (fltrack.build.compiled): the checks through Params, the value branches
+    through geometry (select, any_), the speed check through geometry.guard."""
     interface = INTERFACE
     n_states = N_STATES
 
@@ -71,15 +74,19 @@ class UnicycleControllerCore:
         self.v_min = p.positive("v_min", "the forward-speed threshold", "m/s",
                                 ": the law is singular at v = 0")
         self.max_substep = p.positive("max_substep", "the substep", "s")
-        self.x0 = [float(p["F0"]), float(p["yI0[1]"]), float(p["yI0[2]"])]
+        num = p.number  # float (symbols as they are while traced)
+        self.x0 = [num(p["F0"]), num(p["yI0[1]"]), num(p["yI0[2]"])]
 
     def initial_state(self):
         return list(self.x0)
 
     def speed(self, t, u):
-        """The measured forward speed v = e1 . v_world (an error below v_min)."""
+        """The measured forward speed v = e1 . v_world (an error below v_min: a run-time
+        check generated as one, geometry.guard; the float path makes the plain test)."""
         v = u[2] * u[6] + u[4] * u[7]
-        if not abs(v) >= self.v_min:
+        ok = abs(v) >= self.v_min
+        if ok is not True and guard("abs_floor", (v, self.v_min, t), SPEED_NOT_FINITE,
+                                    SPEED_BELOW):
             if v != v:
                 raise ModelError(SPEED_NOT_FINITE % t)
             raise ModelError(SPEED_BELOW % (abs(v), self.v_min, t))
@@ -110,18 +117,26 @@ class UnicycleControllerCore:
 
     def derivatives(self, t, x, u):
         Fd, tau, _, y = self.law(t, x, u)
-        if not self.aw:
-            return [Fd, y[0], y[1]]
-        # conditional integration (module docstring)
+        plain = [Fd, y[0], y[1]]
+        if self.aw is False:
+            return plain
+        aw = self.anti_windup_rates(t, x, u, Fd, tau, y)
+        if self.aw is True:
+            return aw
+        return [select(self.aw, a, b) for a, b in zip(aw, plain)]  # traced: both, chosen
+
+    def anti_windup_rates(self, t, x, u, Fd, tau, y):
+        """dx/dt with conditional integration (module docstring), from the law's F', tau
+        and y."""
         lo, hi, (tmax,) = self.lim
         F, a0, v = x[0], self.a[0], self.speed(t, u)
         e11, e12, e21, e22 = u[2], u[4], u[3], u[5]
         dF = -self.M0 * a0 * (e11 * y[0] + e12 * y[1])
         dtau = -self.J0 * a0 * (e21 * y[0] + e22 * y[1]) / v
-        freeze = (actuators.pushes_out(F, dF, lo, hi)
-                  or actuators.pushes_out(tau, dtau, -tmax, tmax))
-        return [0.0 if actuators.pushes_out(F, Fd, lo, hi) else Fd,
-                0.0 if freeze else y[0], 0.0 if freeze else y[1]]
+        freeze = geometry.any_([actuators.pushes_out(F, dF, lo, hi),
+                                actuators.pushes_out(tau, dtau, -tmax, tmax)])
+        return [select(actuators.pushes_out(F, Fd, lo, hi), 0.0, Fd),
+                select(freeze, 0.0, y[0]), select(freeze, 0.0, y[1])]
 
     def outputs(self, t, x, u):
         """force, torque, force_rate, y (2), yI (2) (interface order)."""
@@ -141,9 +156,9 @@ class UnicycleControllerCore:
         """One RK4 substep; with anti-windup F is then projected back into [force_min,
         force_max] (a substep may pass a limit by up to h |F'| before the switch sees it)."""
         x = rk4(lambda s, z: self.derivatives(s, z, u), t, list(x), h)
-        if self.aw:
+        if self.aw is not False:
             lo, hi, _ = self.lim
-            x[0] = actuators.saturate(x[0], lo, hi)
+            x[0] = select(self.aw, actuators.saturate(x[0], lo, hi), x[0])
         return x
 
     def output_derivatives(self, t, x, u):

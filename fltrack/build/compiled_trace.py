@@ -8,6 +8,7 @@ from contextlib import contextmanager
 from .. import blocks, geometry
 from ..contract import Params
 from .c_plant import CBuildError
+from .compiled_calls import SharedCalls
 
 
 #: the parameter that sets the substep of the co-simulation step
@@ -19,7 +20,7 @@ def require_casadi():
         import casadi
     except ImportError:
         raise CBuildError("the compiled FMUs are generated with CasADi, which is not "
-                          "installed (pip install casadi==3.8.2)") from None
+                          "installed: pip install 'fltrack[compiled]' (CasADi 3.8.2)") from None
     return casadi
 
 
@@ -30,6 +31,7 @@ class SxOps:
     def __init__(self, ca):
         self.ca = ca
         self.sqrt, self.sin, self.cos, self.abs = ca.sqrt, ca.sin, ca.cos, ca.fabs
+        self.tanh = ca.tanh
         self.guards = []  # the run-time checks of the function being traced, in call order
 
     def guard(self, kind, values, texts):
@@ -193,6 +195,7 @@ def trace(block):
     t = ca.SX.sym("t")
     h = ca.SX.sym("h")
     t0 = ca.SX.sym("t0")  # the step's start (the substep at t is one of the step from t0)
+    v = ca.SX.sym("v", iface.n_states + len(iface.inputs))  # a seed of (x, u)
     params = RecordingParams({n: p[k] for k, n in enumerate(iface.parameters)})
     xs = [x[k] for k in range(iface.n_states)]
     us = [u[k] for k in range(len(iface.inputs))]
@@ -204,7 +207,9 @@ def trace(block):
         if ops.guards:
             raise CBuildError(f"{block}: a run-time guard in _setup/initial_state is not generated")
         takes_t0 = "t0" in inspect.signature(core.substep).parameters
-        x1 = core.substep(t, h, xs, us, t0) if takes_t0 else core.substep(t, h, xs, us)
+        calls = SharedCalls(ca, ops, core, block)  # TRACED_CALLS: called, not inlined
+        with calls.installed():
+            x1 = core.substep(t, h, xs, us, t0) if takes_t0 else core.substep(t, h, xs, us)
         guards["substep"] = ops.guards
         ops.guards = []
         exact = hasattr(core, "exact_step")
@@ -215,9 +220,16 @@ def trace(block):
             xe = core.exact_step(t, h, xs, us, [cs[k] for k in range(len(ec))])
             if ops.guards:
                 raise CBuildError(f"{block}: a run-time guard in exact_step is not generated")
-        dx = core.derivatives(t, xs, us)
+        dx = core.derivatives(t, xs, us)  # inlined: the jvp's (AD through no call)
         guards["derivatives"] = ops.guards
         ops.guards = []
+        dx_called = dx
+        if calls:  # blk_derivatives calls what the substep's stages call
+            with calls.installed():
+                dx_called = core.derivatives(t, xs, us)
+            if len(ops.guards) != len(guards["derivatives"]):
+                raise CBuildError(f"{block}: the derivatives' guards differ with TRACED_CALLS")
+            ops.guards = []
         y = core.outputs(t, xs, us)
         guards["outputs"] = ops.guards
     checks = params.checks
@@ -239,15 +251,16 @@ def trace(block):
         "blk_substep": ca.Function("blk_substep", [p, x, u, t, h, t0], [vc(*x1), gvec("substep")],
                                    ["p", "x", "u", "t", "h", "t0"], ["x1", "g"]),
         "blk_derivatives": ca.Function("blk_derivatives", [p, x, u, t],
-                                       [vc(*dx), gvec("derivatives")],
+                                       [vc(*dx_called), gvec("derivatives")],
                                        ["p", "x", "u", "t"], ["dx", "g"]),
         "blk_outputs": ca.Function("blk_outputs", [p, x, u, t], [vc(*y), gvec("outputs")],
                                    ["p", "x", "u", "t"], ["y", "g"]),
-        # d(dx, y)/d(x, u), dense and column-major: fmi2GetDirectionalDerivative
-        "blk_jacobian": ca.Function(
-            "blk_jacobian", [p, x, u, t],
-            [ca.densify(ca.jacobian(vc(vc(*dx), vc(*y)), vc(x, u)))],
-            ["p", "x", "u", "t"], ["J"]),
+        # d(dx, y)/d(x, u) v, forward mode (fmi2GetDirectionalDerivative; the adjoint one
+        # column at a time): a quarter of the dense Jacobian's instructions
+        "blk_jvp": ca.Function(
+            "blk_jvp", [p, x, u, t, v],
+            [ca.densify(ca.jtimes(vc(vc(*dx), vc(*y)), vc(x, u), v))],
+            ["p", "x", "u", "t", "v"], ["Jv"]),
     }
     if exact:
         fns["blk_step_mode"] = ca.Function("blk_step_mode", [p], [vc(mode)], ["p"], ["exact"])

@@ -10,7 +10,8 @@ with pythonfmu3 0.3.4's FMI 3 binary instead of pythonfmu's.  For each block the
 * writes the FMI 3.0 modelDescription.xml from the interface table: the table's variables
   with the value references of the FMI 2 FMU, then ``time`` (independent), the core's
   continuous states (local Float64) and their derivatives (``derivative=``), ModelStructure
-  (Output, ContinuousStateDerivative, InitialUnknown with dependencies), unit definitions,
+  (Output, ContinuousStateDerivative, InitialUnknown with dependencies), unit definitions and
+  a Float64Type per unit (variables name it with declaredType, as the Reference-FMUs do),
   log categories, default experiment, and an instantiationToken that is a hash of
   everything in the FMU;
 * adds pythonfmu3's binaries, renamed to the modelIdentifier, the Linux one with its
@@ -126,10 +127,13 @@ def model_description3(interface, cls, token="{00000000-0000-0000-0000-000000000
     for _, _, unit, _, of in extra:
         units[unit] = UNITS[unit] if unit in UNITS else derivative_unit(_unit_of(extra, of))[1]
     header_elements(root, interface, units, LOG_CATEGORIES)
+    type_definitions3(root, units)
     mv = ET.SubElement(root, "ModelVariables")
     for vr, v in enumerate(interface.variables):
         attrs, tattrs = variable_attributes(vr, v)
-        attrs.update((k, tattrs[k]) for k in ("unit", "min", "max", "start") if k in tattrs)
+        if "unit" in tattrs:
+            attrs["declaredType"] = float64_type(tattrs["unit"])
+        attrs.update((k, tattrs[k]) for k in ("min", "max", "start") if k in tattrs)
         ET.SubElement(mv, FMI3_TYPES[v.type], attrs)
     for vr, name, unit, desc, of in extra:
         attrs = {"name": name, "valueReference": str(vr), "description": desc}
@@ -137,7 +141,7 @@ def model_description3(interface, cls, token="{00000000-0000-0000-0000-000000000
             attrs.update(causality="independent", variability="continuous")
         else:
             attrs.update(causality="local", variability="continuous", initial="calculated")
-        attrs["unit"] = unit
+        attrs["declaredType"] = float64_type(unit)
         if of is not None:
             attrs["derivative"] = str(of)
         ET.SubElement(mv, "Float64", attrs)
@@ -168,6 +172,23 @@ def model_description3(interface, cls, token="{00000000-0000-0000-0000-000000000
         ET.SubElement(ms, "InitialUnknown", {"valueReference": str(vr)})
     ET.indent(root, space="  ")
     return b'<?xml version="1.0" encoding="UTF-8"?>\n' + ET.tostring(root, encoding="utf-8") + b"\n"
+
+
+def float64_type(unit):
+    """Name of the <Float64Type> that carries unit (type_definitions3)."""
+    return f"Float64_{unit}"
+
+
+def type_definitions3(root, units):
+    """<TypeDefinitions> after <UnitDefinitions> (the schema's order): one <Float64Type> per
+    unit, named float64_type(unit), the unit on the type.  Every Float64 variable refers to its
+    unit's type with declaredType instead of carrying unit= itself, as the Reference-FMUs do:
+    both are valid FMI 3.0, but some parsers (fmi-sim 0.7.0: 'unknown field "unit" in element
+    "FmiFloat64"') read a unit only on a type definition."""
+    td = ET.Element("TypeDefinitions")
+    for u in sorted(units):
+        ET.SubElement(td, "Float64Type", {"name": float64_type(u), "unit": u})
+    root.insert(list(root).index(root.find("UnitDefinitions")) + 1, td)
 
 
 def _unit_of(extra, vr):

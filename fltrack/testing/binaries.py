@@ -52,10 +52,13 @@ def build_fixture(src, folder, fmi3=False):
 
 def shared_library_imports(fmu, member, folder):
     """(undefined dynamic symbols, NEEDED libraries, nm's text) of the shared library
-    `member` of an FMU, extracted into folder (nm -D --undefined-only, readelf -d)."""
+    `member` of an FMU, extracted into folder (nm -D --undefined-only, readelf -d; ELF of any
+    machine).  The FMU has one library per platform folder (the compiled FMUs carry several
+    platforms: fltrack/build/platforms.py), member among them."""
     with zipfile.ZipFile(fmu) as zf:
-        libs = [n for n in zf.namelist() if n.endswith(".so")]
-        assert libs == [member], libs
+        libs = [n for n in zf.namelist() if n.endswith((".so", ".dll", ".dylib"))]
+        assert member in libs, libs
+        assert len({n.split("/")[1] for n in libs}) == len(libs), libs
         path = Path(folder) / "lib.so"
         path.write_bytes(zf.read(member))
     out = subprocess.run(["nm", "-D", "--undefined-only", str(path)], capture_output=True,
@@ -152,3 +155,14 @@ def core_only_fmu(src, dest, block="plant", keep=(), drop=(), me_only=False):
         for name, data in files.items():
             zf.writestr(name, data)
     return dest
+
+
+def exported_symbols(path):
+    """The names of the defined dynamic symbols of a shared library (nm -D --defined-only):
+    what a host loading it with global symbols can bind."""
+    import pytest
+    if shutil.which("nm") is None:
+        pytest.fail("nm (binutils) is needed to list the binary's exported symbols")
+    out = subprocess.run(["nm", "-D", "--defined-only", str(path)], capture_output=True,
+                         text=True, check=True).stdout
+    return sorted(line.split()[-1] for line in out.splitlines() if line.strip())

@@ -9,7 +9,7 @@ import subprocess
 
 import pytest
 
-from fltrack.toolchains.c_host import HOST_SOURCE, fmi2_headers
+from fltrack.toolchains.c_host import FMI3_SHIM_SOURCE, HOST_SOURCE, fmi2_headers
 
 HARNESS = r"""
 #define main host_main
@@ -42,7 +42,8 @@ def test_the_c_host_writes_floats_as_repr(tmp_path):
     shutil.copy(HOST_SOURCE, tmp_path / "fmi2_host.c")
     exe = tmp_path / "harness"
     subprocess.run(["gcc", "-std=c99", "-O2", f"-I{fmi2_headers()}", f"-I{tmp_path}",
-                    str(tmp_path / "harness.c"), "-o", str(exe), "-ldl", "-lm"], check=True)
+                    str(tmp_path / "harness.c"), str(FMI3_SHIM_SOURCE), "-o", str(exe), "-ldl",
+                    "-lm"], check=True)   # the host calls the FMI 3 shim (fmi3_shim.c)
     vals = _values()
     stdin = "".join("%x\n" % struct.unpack("<Q", struct.pack("<d", v))[0] for v in vals)
     got = subprocess.run([str(exe)], input=stdin, capture_output=True, text=True,

@@ -119,11 +119,10 @@ def test_the_description_is_the_python_fmi3_fmus(fmus3, compiled3, block):
 
 
 def test_the_build_is_reproducible(compiled3, block, tmp_path):
-    """A second build gives the same bytes (generated sources, gcc output, zip, token).  Not
-    the exosystem: its gcc run takes minutes (2.4 MB of generated C); the plant and the
-    controller go through the same generator, layer and compiler."""
-    if block == "exosystem":
-        pytest.skip("a second gcc run of the exosystem's generated C takes minutes")
+    """A second build gives the same bytes (generated sources, gcc output, zip, token), the
+    exosystem's too: its derivatives traced as a function of their own (TRACED_CALLS) come
+    out the same in every trace, and its gcc run takes seconds since they are called, not
+    inlined (docs/compiled.md)."""
     from fltrack.build import compiled
     from fltrack.build.compiled import build_compiled3
     compiled.clear_caches()  # trace and compile again, not the process's cached sources
@@ -394,7 +393,12 @@ def test_integer_parameters(fmus3, compiled3, block):
 
 
 # ---------------------------------------------------------------------- errors
-BAD = {"max_substep": -1.0}  # every compiled block has it (the substep of a CS step), > 0
+def _bad(block):
+    """(name, {name: -1.0}): a parameter the block's core requires > 0 -- its substep
+    max_substep, or for a block without one (the rigid-body controller, whose step is exact)
+    its pole."""
+    name = "max_substep" if "max_substep" in _iface(block).parameters else "pole"
+    return name, {name: -1.0}
 
 
 def test_a_bad_parameter_gives_the_python_fmi3_fmus_messages(fmus3, compiled3, block):
@@ -403,15 +407,16 @@ def test_a_bad_parameter_gives_the_python_fmi3_fmus_messages(fmus3, compiled3, b
     and doStep statuses (its fmi3ExitInitializationMode cannot return fmi3Error: the compiled
     one does).  ME: fmi3UpdateDiscreteStates asks for termination with the same message."""
     seen = {}
+    name, bad = _bad(block)
     for kind, fmu in (("python", fmus3[block]), ("compiled", compiled3[block])):
         r = Fmu3Runner(fmu, f"bad_{kind}")
-        st = r.init(BAD)
+        st = r.init(bad)
         assert st == [OK, OK, ERROR if kind == "compiled" else OK]
         assert r.step(0.01) == (ERROR, True)
         seen[kind] = r.errors()
         r.free()
         me = Fmu3Runner(fmu, f"bad_me_{kind}", me=True)
-        me.init(BAD)
+        me.init(bad)
         assert me.terminate_requested
         seen[kind, "me"] = me.errors()
         st, dx = me.states("fmi3GetContinuousStateDerivatives")
@@ -424,7 +429,7 @@ def test_a_bad_parameter_gives_the_python_fmi3_fmus_messages(fmus3, compiled3, b
     assert seen["compiled"] == seen["python"]
     assert seen["compiled", "me"] == seen["python", "me"]
     msg = seen["python"][0]
-    assert msg.startswith(f"{_iface(block).model_name}: parameter 'max_substep': ")
+    assert msg.startswith(f"{_iface(block).model_name}: parameter '{name}': ")
     assert seen["python"][1] == f"{_iface(block).model_name}: cannot step: {msg}"
     assert seen["python", "me"][1].endswith(f"requesting termination: {msg.split(': ', 1)[1]}")
     why = msg.split(": ", 1)[1]

@@ -4,6 +4,7 @@ errors, independence of instances, FMU state, many instantiations, the binary pa
 import math
 import sys
 import zipfile
+from xml.etree import ElementTree as ET
 
 import numpy as np
 import pytest
@@ -78,8 +79,7 @@ def test_fmi3_fmus_pass_every_compliance_gate(fmus3, block):
      "declares providesDirectionalDerivatives"),
     (lambda s: s.replace('maxOutputDerivativeOrder="0"', 'maxOutputDerivativeOrder="1"'),
      "declares maxOutputDerivativeOrder"),
-    (lambda s: s.replace('causality="parameter" variability="fixed" initial="exact" unit="kg"',
-                         'causality="parameter" variability="fixed" initial="exact"', 1),
+    (lambda s: s.replace('initial="exact" declaredType="Float64_kg"', 'initial="exact"', 1),
      "variable 'M' (Real) has no unit"),
     (lambda s: s.replace('<InitialUnknown valueReference="48" ', '<Output valueReference="48" ', 1),
      "fmutool"),
@@ -110,7 +110,8 @@ def test_model_description_matches_the_fmi2_fmu_and_the_core(fmus, fmus3, block)
     v3 = {v.name: v for v in md3.modelVariables}
     for v in md2.modelVariables:
         w = v3[v.name]
-        assert (w.valueReference, w.causality, w.unit, w.start, w.type) == \
+        unit = w.declaredType.unit if w.declaredType is not None else None
+        assert (w.valueReference, w.causality, unit, w.start, w.type) == \
                (v.valueReference, v.causality, v.unit, v.start, types[v.type]), v.name
     # time, the core's states and their derivatives follow the table
     assert md3.numberOfContinuousStates == n
@@ -130,6 +131,26 @@ def test_model_description_matches_the_fmi2_fmu_and_the_core(fmus, fmus3, block)
         assert ("time" in deps) == cls.time_in_outputs
     assert md3.modelExchange.modelIdentifier == md3.coSimulation.modelIdentifier \
         == model_identifier(iface) != md2.coSimulation.modelIdentifier
+
+
+@pytest.mark.parametrize("block", NAMES)
+def test_units_are_on_float64_types(fmus3, block):
+    """As the Reference-FMUs write them (and fmi-sim 0.7.0 needs: it refuses a unit attribute
+    on a Float64 variable): no variable carries unit=, every Float64 names with declaredType a
+    <Float64Type> of TypeDefinitions whose unit is in UnitDefinitions; TypeDefinitions comes
+    between UnitDefinitions and LogCategories (the schema's order)."""
+    with zipfile.ZipFile(fmus3[block]) as zf:
+        root = ET.fromstring(zf.read("modelDescription.xml"))
+    assert [c.tag for c in root][2:5] == ["UnitDefinitions", "TypeDefinitions", "LogCategories"]
+    units = {u.get("name") for u in root.find("UnitDefinitions")}
+    types = {t.get("name"): t.get("unit") for t in root.find("TypeDefinitions")}
+    assert set(types.values()) == units and all(t.tag == "Float64Type"
+                                                for t in root.find("TypeDefinitions"))
+    variables = list(root.find("ModelVariables"))
+    assert all(v.get("unit") is None for v in variables)
+    floats = [v for v in variables if v.tag == "Float64"]
+    assert floats and all(v.get("declaredType") in types for v in floats)
+    assert all(v.get("declaredType") is None for v in variables if v.tag != "Float64")
 
 
 def test_bundles_have_names_unique_to_their_fmu(fmus, fmus3):

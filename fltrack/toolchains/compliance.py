@@ -296,6 +296,10 @@ def findings(path, probe=True, timeout=120):
     except (zipfile.BadZipFile, IsADirectoryError, OSError) as exc:
         return [error_finding("masters", f"{path} is not an FMU (not a zip archive: {exc})",
                        stops_run=True)]
+    from ..master.model_info import description_problem
+    problem = description_problem(path, zip_errors=False)   # no or another FMI version
+    if problem:   # (fmpy's validator has only a Python error for these)
+        return fmutool_findings(path) + [error_finding("masters", problem, stops_run=True)]
     out = fmpy_findings(path) + fmutool_findings(path)
     try:
         md = read_model_description(str(path), validate=False)

@@ -88,6 +88,10 @@ def build_container(system, parameter_sets, step, out_path, record=(), start=0.0
               "parallelDoStep": False, "variables": cfg_vars, "components": components,
               "connections": early + late}
     out_path = Path(out_path)
+    from ..studies.console import phase
+    size = sum(Path(c.path).stat().st_size for c in sim.system.components)
+    phase(f"container: unpacking the {len(components)} FMUs of {sim.system.name} ({size / 1e6:.1f} "
+          f"MB zipped) and packing them with fmpy's container binary into {out_path} ...")
     with tempfile.TemporaryDirectory() as d:
         root = Path(d)
         for comp in sim.system.components:

@@ -28,18 +28,24 @@ substeps.  SO(2) is abelian and theta is its exponential coordinate, so RK4 on t
 the Runge-Kutta-Munthe-Kaas method: R(theta) is a rotation at every stage (no drift to
 correct, no projection).
 """
-from .. import actuators
+from .. import actuators, geometry
 from ..contract import Params
-from ..geometry import OPS
-from ..integrators import checked_rk4
+from ..geometry import not_
+from ..integrators import NONFINITE_AFTER, checked_rk4, rk4
 from .interface import INTERFACE
 
 N_STATES = INTERFACE.n_states
 
 
 class PvtolPlantCore:
+    """Traceable (fltrack.build.compiled): the checks through Params, the value branches
+    through geometry (not_, select in actuators), the functions through geometry.OPS (looked
+    up at each call: the generator swaps it)."""
     interface = INTERFACE
     n_states = N_STATES
+    #: the model error of a non-finite state after a step, a printf format of (t, h)
+    #: (checked_rk4's; the compiled FMU logs the same text)
+    NONFINITE_TEXT = "the vehicle state" + NONFINITE_AFTER
 
     def __init__(self, params):
         p = params if isinstance(params, Params) else Params(params)
@@ -49,7 +55,7 @@ class PvtolPlantCore:
         self.g = p["g"]
         self.c = (p["drag_body[1]"], p["drag_body[2]"])
         for i in (1, 2):
-            p.check(f"drag_body[{i}]", not p[f"drag_body[{i}]"] >= 0.0,
+            p.check(f"drag_body[{i}]", not_(p[f"drag_body[{i}]"] >= 0.0),
                     f"drag per unit mass along body e{i} must be >= 0 1/s (a negative drag "
                     "feeds energy in), got ", show=True)
         self.max_substep = p.positive("max_substep", "the substep", "s")
@@ -79,7 +85,7 @@ class PvtolPlantCore:
         """dx/dt for the applied commands u."""
         _, _, v1, v2, th, w = x
         f, tau, d1, d2, a = u
-        c, s = OPS.cos(th), OPS.sin(th)
+        c, s = geometry.OPS.cos(th), geometry.OPS.sin(th)
         c1, c2 = self.c
         # body velocity V = R^T v and the drag R C V in world coordinates
         V1, V2 = c * v1 + s * v2, -s * v1 + c * v2
@@ -94,7 +100,7 @@ class PvtolPlantCore:
         """o_world, v_world, V_body, theta, R, omega, thrust_applied, torque_applied
         (interface order)."""
         o1, o2, v1, v2, th, w = x
-        c, s = OPS.cos(th), OPS.sin(th)
+        c, s = geometry.OPS.cos(th), geometry.OPS.sin(th)
         return [o1, o2, v1, v2, c * v1 + s * v2, -s * v1 + c * v2, th, c, -s, s, c, w,
                 *self.applied(u)[0:2]]
 
@@ -104,3 +110,9 @@ class PvtolPlantCore:
         u = self.applied(u)
         return checked_rk4(lambda s, z: self._rates(z, u), t, x, h, self.max_substep,
                            "the vehicle state")
+
+    def substep(self, t, h, x, u):
+        """One classical RK4 substep over [t, t+h] (step makes ceil(h/max_substep) of them;
+        the compiled FMU calls this one, traced, in a loop)."""
+        u = self.applied(u)
+        return rk4(lambda s, z: self._rates(z, u), t, list(x), h)

@@ -21,7 +21,7 @@ body axis): F and tau above are the applied values, F_i clipped to +-force_max[i
 +-torque_max[i]; without it (the default) they are the commands, unchanged.
 """
 from .. import rigid_body
-from ..actuators import saturate
+from ..actuators import BIG, saturate
 from ..contract import Params
 from ..geometry import not_, select
 from .interface import INTERFACE
@@ -54,10 +54,10 @@ class RigidBodyPlantCore(rigid_body.RigidBodyCore):
         p.require_finite([n for n in INTERFACE.parameters if n != "limits"])
         p.positive("M", "mass", "kg")
         p.inertia("I", "inertia tensor")
-        p.check("buoyancy", not p["buoyancy"] >= 0.0, "buoyancy must be >= 0 N, got ", show=True)
+        p.check("buoyancy", not_(p["buoyancy"] >= 0.0), "buoyancy must be >= 0 N, got ", show=True)
         for i in (1, 2, 3):
             name = f"drag_body[{i}]"
-            p.check(name, not p[name] >= 0.0, "drag coefficient must be >= 0 kg/s (a negative "
+            p.check(name, not_(p[name] >= 0.0), "drag coefficient must be >= 0 kg/s (a negative "
                     "one feeds energy in), got ", show=True)
         p.rotation("R0", "initial attitude", rigid_body.R0_TOLERANCE)
         p.positive("max_substep", "the substep", "s")
@@ -77,10 +77,14 @@ class RigidBodyPlantCore(rigid_body.RigidBodyCore):
 
     def applied(self, u):
         """u with the force and torques replaced by the applied (saturated) values if limits;
-        u itself otherwise."""
+        u itself otherwise.  Traced (limits a condition), the box is selected, not the result:
+        [-BIG, BIG] clips no finite command, and a -0.0 command stays -0.0 in C
+        (actuators.applied's rule; docs/compiled.md)."""
         if self.limits is False:
             return u
-        return [select(self.limits, saturate(c, -m, m), c) for c, m in zip(u[0:6], self.lim)] + list(u[6:])
+        on = self.limits
+        return [saturate(c, select(on, -m, -BIG), select(on, m, BIG))
+                for c, m in zip(u[0:6], self.lim)] + list(u[6:])
 
     # ----------------------------------------------------------------- equations
     def _rates(self, R, V, W, u):

@@ -29,11 +29,10 @@ SO(2) is abelian: integrating theta' = Omega with Runge-Kutta is the exact Lie-g
 (R = exp(theta J) never leaves SO(2)), and the velocity v e1 has no lateral component by
 construction, so the constraint holds to rounding at every step.
 """
-import math
-
-from .. import actuators
+from .. import actuators, geometry
 from ..contract import Params
-from ..integrators import checked_rk4, rk4
+from ..geometry import not_
+from ..integrators import NONFINITE_AFTER, checked_rk4, rk4
 from .interface import INTERFACE
 
 N_STATES = INTERFACE.n_states
@@ -41,13 +40,18 @@ N_STATES = INTERFACE.n_states
 
 def nonnegative(p, name, what, unit):
     """The value of name, which must be >= 0 (else a ParameterError naming it)."""
-    p.check(name, not p[name] >= 0.0, f"{what} must be >= 0 {unit}, got ", show=True)
+    p.check(name, not_(p[name] >= 0.0), f"{what} must be >= 0 {unit}, got ", show=True)
     return p[name]
 
 
 class UnicyclePlantCore:
+    """Traceable (fltrack.build.compiled): the checks through Params, the value branches
+    through geometry (not_, select in actuators), cos, sin, tanh through geometry.OPS."""
     interface = INTERFACE
     n_states = N_STATES
+    #: the model error of a non-finite state after a step, a printf format of (t, h)
+    #: (checked_rk4's; the compiled FMU logs the same text)
+    NONFINITE_TEXT = "the robot's state" + NONFINITE_AFTER
 
     def __init__(self, params):
         p = params if isinstance(params, Params) else Params(params)
@@ -62,8 +66,9 @@ class UnicyclePlantCore:
         self.v_roll = p.positive("v_roll", "the rolling resistance's speed scale", "m/s")
         self.b_W = nonnegative(p, "b_Omega", "yaw friction rate", "1/s")
         self.max_substep = p.positive("max_substep", "the substep", "s")
-        self.x0 = [float(p["o0_world[1]"]), float(p["o0_world[2]"]), float(p["theta0"]),
-                   float(p["v0"]), float(p["Omega0"])]
+        num = p.number  # float (symbols as they are while traced)
+        self.x0 = [num(p["o0_world[1]"]), num(p["o0_world[2]"]), num(p["theta0"]),
+                   num(p["v0"]), num(p["Omega0"])]
 
     def initial_state(self):
         return list(self.x0)
@@ -81,8 +86,9 @@ class UnicyclePlantCore:
         _, _, th, v, W = x
         F, tau = self.applied(u)
         d1, d2, a = u[2], u[3], u[4]
-        c, s = math.cos(th), math.sin(th)
-        vd = (F / self.M - self.b_v * v - self.F_roll / self.M * math.tanh(v / self.v_roll)
+        ops = geometry.OPS
+        c, s = ops.cos(th), ops.sin(th)
+        vd = (F / self.M - self.b_v * v - self.F_roll / self.M * ops.tanh(v / self.v_roll)
               + d1 * c + d2 * s)
         return [v * c, v * s, W, vd, tau / self.J - self.b_W * W + a]
 
@@ -91,7 +97,7 @@ class UnicyclePlantCore:
         torque_applied (interface order)."""
         o1, o2, th, v, W = x
         d1, d2 = u[2], u[3]
-        c, s = math.cos(th), math.sin(th)
+        c, s = geometry.OPS.cos(th), geometry.OPS.sin(th)
         lam = self.M * (v * W - (-d1 * s + d2 * c))
         return [o1, o2, th, c, -s, s, c, v * c, v * s, v, W, lam, *self.applied(u)]
 

@@ -12,18 +12,16 @@ from fltrack.contract import ModelError
 from fltrack.controller.core import ControllerCore
 from fltrack.controller.interface import INTERFACE
 from fltrack.geometry import exp_so3
-from fltrack.testing import (FmuRunner, core_parameter_message, assert_needs_only_libc_and_libm,
-                             directional_derivative_gap, model_exchange_evaluation,
-                             model_exchange_instance,
-                             serialized_state_replay)
+from fltrack.testing import FmuRunner, assert_needs_only_libc_and_libm, model_exchange_instance
+from fltrack.testing.compiled_block import (DISCARD, ERROR, OK, THRUST_GUARD_FAILURES,
+                                            bad_parameters_message, core_failure,
+                                            exact_entries_and_free, jacobian_at_a_random_point,
+                                            law_failure_in_both, model_exchange_at_random_points,
+                                            rebuilt_bytes, rel_diff, stage_overshoot_in_both,
+                                            state_round_trip, validation_problems)
 
-OK, DISCARD, ERROR = 0, 2, 3
 #: the agreement asked for; measured: 0 (bit-identical) on every case below
 REL_TOL = 1e-12
-
-
-def rel_diff(a, b):
-    return max(abs(x - y) / max(1.0, abs(y)) for x, y in zip(a, b))
 
 
 def random_params(rng, **extra):
@@ -101,27 +99,12 @@ def test_steps_and_feedthrough_outputs_agree_with_the_core(compiled_controller_f
 @pytest.mark.parametrize("extra", [{}, ANTI_WINDUP], ids=["plain", "anti-windup"])
 def test_model_exchange_derivatives_and_outputs_agree_with_the_core(compiled_controller_fmu,
                                                                     extra):
-    from fmpy.fmi2 import fmi2Real
-    rng = random.Random(7)
-    p = random_params(rng, **extra)
-    md, m, vr = model_exchange_instance(compiled_controller_fmu, "me", p)
-    core = ControllerCore(p)
-    n = INTERFACE.n_states
-    x = (fmi2Real * n)()
-    m.getContinuousStates(x, n)
-    assert list(x) == core.initial_state()
-    worst = 0.0
-    for _ in range(20):
-        xs = [xi + rng.uniform(-0.5, 0.5) for xi in core.initial_state()]
-        u = random_inputs(rng)
-        t = rng.uniform(0, 10)
-        dx, y = model_exchange_evaluation(m, vr, INTERFACE, t, xs, u)
-        worst = max(worst, rel_diff(dx, core.derivatives(t, xs, u)),
-                    rel_diff(y, core.outputs(t, xs, u)))
+    """fmi2GetDerivatives, the der(x.*) variables (equal) and the outputs at 20 random points
+    against ControllerCore: 1e-12 relative (REL_TOL)."""
+    worst, _ = model_exchange_at_random_points(compiled_controller_fmu, ControllerCore,
+                                               random_params, random_inputs, extra)
     print(f"ME: max relative difference {worst:.3g}")
     assert worst <= REL_TOL
-    m.terminate()
-    m.freeInstance()
 
 
 def test_the_binary_needs_only_libc_and_libm(compiled_controller_fmu, tmp_path):
@@ -129,8 +112,7 @@ def test_the_binary_needs_only_libc_and_libm(compiled_controller_fmu, tmp_path):
 
 
 def test_validate_fmu_is_clean(compiled_controller_fmu):
-    from fmpy.validation import validate_fmu
-    assert validate_fmu(str(compiled_controller_fmu)) == []
+    assert validation_problems(compiled_controller_fmu) == []
 
 
 BAD = [{"M0": -1.0}, {"M0": -1.5e-7}, {"g": math.nan}, {"I0[1,2]": 5.0}, {"I0[1,1]": -1.0},
@@ -144,14 +126,9 @@ BAD = [{"M0": -1.0}, {"M0": -1.5e-7}, {"g": math.nan}, {"I0[1,2]": 5.0}, {"I0[1,
 
 @pytest.mark.parametrize("bad", BAD, ids=[str(b) for b in BAD])
 def test_bad_parameters_give_the_cores_message_with_fmi2error(compiled_controller_fmu, bad):
-    p = dict(INTERFACE.start_values(), **bad)
-    want = core_parameter_message(ControllerCore, p)
-    r = FmuRunner(compiled_controller_fmu, "bad")
-    st = r.init(**bad)
-    assert st[-1] == ERROR  # fmi2ExitInitializationMode
-    assert [m for _, m in r.messages("error")][:1] == [want]
-    assert r.step(0.01) == ERROR
-    r.free()
+    want, got, exit_status, step = bad_parameters_message(compiled_controller_fmu, ControllerCore,
+                                                          bad)
+    assert (got, exit_status, step) == (want, ERROR, ERROR)  # fmi2ExitInitializationMode, doStep
 
 
 def test_a_check_under_the_other_boolean_value_is_not_made(compiled_controller_fmu):
@@ -164,24 +141,7 @@ def test_a_check_under_the_other_boolean_value_is_not_made(compiled_controller_f
         r.free()
 
 
-def _core_failure(p, h, u, steps):
-    core = ControllerCore(p)
-    x, t = core.initial_state(), 0.0
-    for k in range(steps):
-        try:
-            x = core.step(t, h, x, u)
-        except ModelError as exc:
-            return k, f"{INTERFACE.model_name}: {exc}"
-        t += h
-    raise AssertionError("the core did not fail")
-
-
-FAILURES = [("below f_min in a stage", {"f0": 0.0105, "f0_rate": -1.0, "f_min": 0.01}, 0.01),
-            ("below f_min after 4 steps", {"f0": 1.0, "f0_rate": -40.0, "f_min": 0.04}, 0.01),
-            ("crossed zero", {"f0": 0.01, "f0_rate": -5.0, "f_min": 1e-9}, 0.01),
-            ("crossed zero, 4 substeps", {"f0": 0.2, "f0_rate": -20.0, "f_min": 1e-9}, 0.04),
-            ("crossed zero, 4 substeps, second step",
-             {"f0": 1.0, "f0_rate": -40.0, "f_min": 1e-9}, 0.04)]
+FAILURES = THRUST_GUARD_FAILURES
 
 
 @pytest.mark.parametrize("what, p, h", FAILURES, ids=[f[0] for f in FAILURES])
@@ -191,20 +151,8 @@ def test_the_laws_model_errors_are_the_cores(fmus, compiled_controller_fmu, what
     fmi2Error, doStep fmi2Discard and terminated; later steps too -- the same messages and
     statuses as the Python FMU (fmus/controller.fmu) gives."""
     u = [INTERFACE.var(n).start for n in INTERFACE.inputs]
-    at, want = _core_failure(dict(INTERFACE.start_values(), **p), h, u, 200)
-    seen = {}
-    for kind, fmu in (("compiled", compiled_controller_fmu), ("python", fmus["controller"])):
-        r = FmuRunner(fmu, f"law_{kind}")
-        assert r.init(**p) == [OK] * (3 + len(p))
-        for _ in range(at):
-            assert r.step(h) == OK
-        assert r.step(h) == DISCARD
-        assert [m for _, m in r.messages("error")] == [want]
-        assert r.terminated() == (OK, True)
-        assert r.step(h) == DISCARD
-        seen[kind] = r.messages("error")
-        assert seen[kind][-1][1] == f"{INTERFACE.model_name}: cannot step: {want}"
-        r.free()
+    seen = law_failure_in_both({"compiled": compiled_controller_fmu, "python": fmus["controller"]},
+                               ControllerCore, p, h, u)
     assert seen["compiled"] == seen["python"]
 
 
@@ -253,13 +201,9 @@ def test_the_floor_in_the_outputs_and_derivatives_me(compiled_controller_fmu, ca
 def test_fmu_state_round_trip_is_bit_identical(compiled_controller_fmu):
     """Replay from a saved and serialized FMU state is bit-identical (and a truncated
     serialized state is refused)."""
-    r = FmuRunner(compiled_controller_fmu, "state")
-    rng = random.Random(3)
-    r.init(**random_params(rng))
-    r.set_many(dict(zip(INTERFACE.inputs, random_inputs(rng))))
-    after, replayed = serialized_state_replay(r, INTERFACE.outputs)
+    after, replayed = state_round_trip(compiled_controller_fmu, INTERFACE, random_params,
+                                       random_inputs)
     assert replayed == after
-    r.free()
 
 
 def test_directional_derivatives_agree_with_finite_differences_of_the_core(
@@ -267,40 +211,16 @@ def test_directional_derivatives_agree_with_finite_differences_of_the_core(
     """fmi2GetDirectionalDerivative of the derivatives and outputs with respect to the
     states and inputs against central differences of ControllerCore (step 1e-6, bound 1e-6
     relative to max(1, |entry|)), and d tau_3 / d Omega_3 = -k_Omega exactly."""
-    rng = random.Random(11)
-    p = random_params(rng)
-    md, m, vr = model_exchange_instance(compiled_controller_fmu, "jac", p)
-    assert md.modelExchange.providesDirectionalDerivative
-    from fmpy.fmi2 import fmi2Real
-    core = ControllerCore(p)
-    n = INTERFACE.n_states
-    xs = [xi + rng.uniform(-0.3, 0.3) for xi in core.initial_state()]
-    u = random_inputs(rng)
-    m.setContinuousStates((fmi2Real * n)(*xs), n)
-    m.setReal([vr[k] for k in INTERFACE.inputs], u)
-    states = [v.name for v in md.modelVariables if v.name.startswith("x.")]
-    unknowns = [vr[f"der({s})"] for s in states] + [vr[k] for k in INTERFACE.outputs]
-    knowns = [vr[s] for s in states] + [vr[k] for k in INTERFACE.inputs]
-
-    def f(z):
-        return core.derivatives(0.0, z[:n], z[n:]) + core.outputs(0.0, z[:n], z[n:])
-
-    worst = directional_derivative_gap(m, unknowns, knowns, f, xs + u, 1e-6, True)
+    worst, m, vr, p = jacobian_at_a_random_point(compiled_controller_fmu, ControllerCore,
+                                                 random_params, random_inputs, relative=True)
     print(f"directional derivatives vs central differences: max relative difference {worst:.3g}")
     assert worst <= 1e-6
-    d = m.getDirectionalDerivative([vr["torque_body[3]"]], [vr["Omega_body[3]"]], [1.0])
-    assert list(d) == [-p["k_Omega"]]
-    m.terminate()
-    m.freeInstance()
+    assert exact_entries_and_free(m, vr, [("torque_body[3]", "Omega_body[3]")]) == [[-p["k_Omega"]]]
 
 
 def test_the_build_is_reproducible(compiled_controller_fmu, tmp_path):
     """A second build gives the same bytes (generated sources, gcc output, zip)."""
-    from fltrack.build import compiled
-    from fltrack.build.compiled import build_compiled
-    compiled.clear_caches()  # trace and compile again, not the process's cached sources
-    again = build_compiled("controller", tmp_path)
-    assert again.read_bytes() == compiled_controller_fmu.read_bytes()
+    assert rebuilt_bytes("controller", tmp_path) == compiled_controller_fmu.read_bytes()
 
 
 # ---------------------------------------------------------------------- FMI 3.0
@@ -312,7 +232,7 @@ def test_the_laws_model_errors_in_fmi3_are_the_python_fmi3_fmus(fmus3, compiled3
     status for status what the Python FMI 3 FMU (fmus/fmi3/controller.fmu) gives."""
     from fltrack.testing import Fmu3Runner
     u = [INTERFACE.var(n).start for n in INTERFACE.inputs]
-    at, want = _core_failure(dict(INTERFACE.start_values(), **p), h, u, 200)
+    at, want = core_failure(ControllerCore, dict(INTERFACE.start_values(), **p), h, u, 200)
     seen = {}
     for kind, fmu in (("compiled", compiled3["controller"]), ("python", fmus3["controller"])):
         r = Fmu3Runner(fmu, f"law3_{kind}")
@@ -355,20 +275,5 @@ def test_a_stage_overshoot_is_halved_in_c_as_in_the_core(fmus, compiled_controll
     (controller/quadrotor/tests/test_core.py OVERSHOOT): the core's step halves the substep and goes
     on; the C layer halves the traced substep the same way (geometry.STAGE_HALVINGS): both
     FMUs step OK and agree with the core to the bit over 5 steps, the Python FMU too."""
-    p = dict(INTERFACE.start_values(), f0=1e-3, f0_rate=-0.3, f_min=1e-9)
-    core = ControllerCore(p)
-    u = [INTERFACE.var(n).start for n in INTERFACE.inputs]
-    x, h = core.initial_state(), 0.01
-    x1, stages = core._rk4(0.0, h, x, u)
-    assert x1[0] > 0.0 and min(stages) <= 0.0   # a stage overshoot at the full substep
-    want = []
-    for k in range(5):
-        x = core.step(k * h, h, x, u)
-        want.append(core.outputs((k + 1) * h, x, u))
-    for kind, fmu in (("compiled", compiled_controller_fmu), ("python", fmus["controller"])):
-        r = FmuRunner(fmu, f"overshoot_{kind}")
-        assert r.init(**{k: p[k] for k in ("f0", "f0_rate", "f_min")}) == [OK] * 6
-        for k in range(5):
-            assert r.step(h) == OK, r.messages("error")
-            assert r.get(*INTERFACE.outputs) == want[k], kind
-        r.free()
+    stage_overshoot_in_both({"compiled": compiled_controller_fmu, "python": fmus["controller"]},
+                            ControllerCore, {"f0": 1e-3, "f0_rate": -0.3, "f_min": 1e-9})

@@ -10,6 +10,7 @@
 #include <string.h>
 
 #include "block_core.h"
+#include "blk_names.h"  /* blk_init, ... are this block's prefixed functions (fltrack_plant_blk_init) */
 #include "blk_gen.h"
 
 /* ------------------------------------------------------------------ logging */
@@ -70,19 +71,31 @@ static void at_point(const Core *c, double *p, double *u, const double **arg)
     arg[0] = p; arg[1] = c->s.x; arg[2] = u; arg[3] = &c->s.time;
 }
 
-static void call(int (*f)(const casadi_real **, casadi_real **, casadi_int *, casadi_real *, int),
-                 const double **arg, double **res)
-{
-    /* the largest work sizes of the functions (SX functions: no integer work) */
+/* The work sizes of the generated functions, summed (an upper bound of the largest): a
+ * function that calls another (a traced call, TRACED_CALLS) uses arg and res beyond its own
+ * inputs and outputs, and w, for the call's arguments and results. */
 #if HAS_EXACT_STEP
-#define EXACT_SZ_W (blk_step_mode_SZ_W + blk_exact_prep_SZ_W + blk_exact_step_SZ_W)
+#define EXACT_SZ(k) (blk_step_mode_SZ_##k + blk_exact_prep_SZ_##k + blk_exact_step_SZ_##k)
 #else
-#define EXACT_SZ_W 0
+#define EXACT_SZ(k) 0
 #endif
-    casadi_real w[blk_init_SZ_W + blk_checks_SZ_W + blk_substep_SZ_W + blk_derivatives_SZ_W
-                  + blk_outputs_SZ_W + blk_jacobian_SZ_W + EXACT_SZ_W + 1];
-    f(arg, res, NULL, w, 0);
+#define ALL_SZ(k) (blk_init_SZ_##k + blk_checks_SZ_##k + blk_substep_SZ_##k \
+                   + blk_derivatives_SZ_##k + blk_outputs_SZ_##k + blk_jvp_SZ_##k + EXACT_SZ(k))
+
+/* f(arg, res) with n_in inputs and n_out outputs (the generated function's own counts) */
+static void call_n(int (*f)(const casadi_real **, casadi_real **, casadi_int *, casadi_real *, int),
+                   casadi_int n_in, casadi_int n_out, const double **arg, double **res)
+{
+    const casadi_real *a[ALL_SZ(ARG) + 1];
+    casadi_real *r[ALL_SZ(RES) + 1];
+    casadi_int iw[ALL_SZ(IW) + 1];
+    casadi_real w[ALL_SZ(W) + 1];
+    casadi_int k;
+    for (k = 0; k < n_in; k++) a[k] = arg[k];
+    for (k = 0; k < n_out; k++) r[k] = res[k];
+    f(a, r, iw, w, 0);
 }
+#define call(f, arg, res) call_n(f, f##_n_in(), f##_n_out(), arg, res)
 
 /* The guards of a traced function (values g, in call order): 0 if all pass, else 1 and
  * the core's message.  ref0: for GUARD_SAME_SIGN, the reference value at the start of the
@@ -155,7 +168,9 @@ static int eval_outputs(Core *c)
 /* The core's parameter checks, in the core's order, with its messages (0: all pass). */
 static int check_parameters(Core *c, char *msg, size_t n)
 {
-    double p[N_PAR], cv[N_CHECK_VALUES + 1];
+    /* + 12: room for the widest check kind's values past its offset (CHECK_HURWITZ: 12),
+     * so that gcc's bounds analysis of the kinds a small block does not use holds */
+    double p[N_PAR], cv[N_CHECK_VALUES + 12];
     const double *arg[1];
     double *res[1];
     char num[64];
@@ -447,9 +462,14 @@ int core_do_step(Core *c, double t, double h)
         goto stepped;
     }
 #endif
-    /* the core's step: n = max(1, ceil(h/max_substep - 1e-9)) equal substeps */
+    /* the core's step: n = max(1, ceil(h/max_substep - 1e-9)) equal substeps (one without
+     * a max_substep parameter: the core's step is its substep over h) */
+#if SUBSTEP_PAR >= 0
     n = (int)ceil(h / p[SUBSTEP_PAR] - 1e-9);
     if (n < 1) n = 1;
+#else
+    n = 1;
+#endif
     dt = h / n;
     memcpy(x1, c->s.x, sizeof x1);
     for (k = 0; k < n; k++) {
@@ -530,27 +550,32 @@ int core_input_index(unsigned vr)
     return -1;
 }
 
+/* The directional derivatives of (dx, y) with respect to (x, u): forward, out = J seed
+ * (rows of d(dx, y), cols of d(x, u)), one call of blk_jvp = J v; adjoint, out = seed^T J,
+ * one call per column (J e_col). */
 int core_sensitivities(Core *c, const int *rows, size_t nrows, const int *cols, size_t ncols,
                        const double *seed, double *out, int adjoint)
 {
-    double p[N_PAR], u[N_IN], J[JAC_ROWS * JAC_COLS];
-    const double *arg[4];
+    double p[N_PAR], u[N_IN], v[JAC_COLS], Jv[JAC_ROWS];
+    const double *arg[5];
     double *res[1];
     size_t i, k;
     if (!core_ensure_parameters(c)) return 0;
     at_point(c, p, u, arg);
-    res[0] = J;
-    call(blk_jacobian, arg, res);  /* dense, column-major */
+    arg[4] = v;
+    res[0] = Jv;
+    memset(v, 0, sizeof v);
     if (!adjoint) {
-        for (i = 0; i < nrows; i++) {
-            double sum = 0.0;
-            for (k = 0; k < ncols; k++) sum += J[cols[k] * JAC_ROWS + rows[i]] * seed[k];
-            out[i] = sum;
-        }
+        for (k = 0; k < ncols; k++) v[cols[k]] += seed[k];
+        call(blk_jvp, arg, res);
+        for (i = 0; i < nrows; i++) out[i] = Jv[rows[i]];
     } else {
         for (k = 0; k < ncols; k++) {
             double sum = 0.0;
-            for (i = 0; i < nrows; i++) sum += seed[i] * J[cols[k] * JAC_ROWS + rows[i]];
+            v[cols[k]] = 1.0;
+            call(blk_jvp, arg, res);
+            v[cols[k]] = 0.0;
+            for (i = 0; i < nrows; i++) sum += seed[i] * Jv[rows[i]];
             out[k] = sum;
         }
     }

@@ -13,6 +13,14 @@
 
 #include "block.h"
 
+/* Nothing declared here leaves the FMU's binary: the only exported symbols are the FMI
+ * functions of the layer (FMI2_Export / FMI3_Export), so that two compiled FMUs in one
+ * process, even loaded with RTLD_GLOBAL, never bind each other's core (the build also passes
+ * -fvisibility=hidden; this holds for a rebuild without it). */
+#if defined(__GNUC__) && !defined(_WIN32) && !defined(__CYGWIN__)
+#pragma GCC visibility push(hidden)
+#endif
+
 #define MSG_LEN 1024
 
 enum { CORE_OK = 0, CORE_WARNING = 1, CORE_DISCARD = 2, CORE_ERROR = 3 };
@@ -83,8 +91,8 @@ int core_get_states(Core *c, const char *fname, double *x, size_t nx);
 /* index k of vr in the outputs / inputs of the table, or -1 */
 int core_output_index(unsigned vr);
 int core_input_index(unsigned vr);
-/* sensitivities from the traced Jacobian J = d(dx, y)/d(x, u) at the current point: rows[i]
- * and cols[k] index J; forward: out[i] = sum_k J[rows[i], cols[k]] seed[k]; adjoint:
+/* sensitivities of the traced J = d(dx, y)/d(x, u) at the current point (blk_jvp: J v,
+ * forward mode; the adjoint one column at a time): rows[i] and cols[k] index J; forward: out[i] = sum_k J[rows[i], cols[k]] seed[k]; adjoint:
  * out[k] = sum_i seed[i] J[rows[i], cols[k]].  0 if the parameters are unusable. */
 int core_sensitivities(Core *c, const int *rows, size_t nrows, const int *cols, size_t ncols,
                        const double *seed, double *out, int adjoint);
@@ -96,5 +104,9 @@ int core_state_serialize(Core *c, const char *fname, const char *magic, const vo
                          unsigned char *buf, size_t size);
 State *core_state_deserialize(Core *c, const char *fname, const char *magic,
                               const unsigned char *buf, size_t size, void *existing);
+
+#if defined(__GNUC__) && !defined(_WIN32) && !defined(__CYGWIN__)
+#pragma GCC visibility pop
+#endif
 
 #endif

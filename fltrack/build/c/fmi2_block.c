@@ -4,12 +4,13 @@
  *              the guard tables (the run-time checks of the traced functions)
  *   blk_gen.c  the block's core traced with CasADi: blk_init(p) -> x0, blk_checks(p) -> c,
  *              blk_substep(p, x, u, t, h, t0) -> (x1, g), blk_derivatives(p, x, u, t) -> (dx, g),
- *              blk_outputs(p, x, u, t) -> (y, g), blk_jacobian(p, x, u, t) -> d(dx, y)/d(x, u)
+ *              blk_outputs(p, x, u, t) -> (y, g), blk_jvp(p, x, u, t, v) -> d(dx, y)/d(x, u) v
  *              (g: the values the guards of the function test, in the order of the calls)
  * What does not depend on the FMI version (the calls of the generated functions, the checks,
  * the step, the Jacobian, the FMU state) is block_core.c's, shared with fmi3_block.c.
  * Value references: 0 .. N_VARS-1 the interface table, then the N_X states, then their
  * N_X derivatives (Model Exchange).  Needs libc and libm only. */
+#include <ctype.h>
 #include <math.h>
 #include <stdio.h>
 #include <stdlib.h>
@@ -17,6 +18,7 @@
 
 #include "fmi2Functions.h"
 #include "block_core.h"
+#include "guid.h"  /* FMU_GUID: the modelDescription.xml's guid this binary was built with */
 
 #define VR_X N_VARS
 #define VR_DX (N_VARS + N_X)
@@ -45,6 +47,26 @@ static void log_fmi2(Core *core, int status, const char *msg)
 #define LOG_ERROR(c, ...) CORE_ERR(&(c)->core, __VA_ARGS__)
 
 /* ------------------------------------------------------------------ life cycle */
+/* FMI 2.0 (2.1.6, fmi2Instantiate): fmuResourceLocation is a URI (RFC 3986) of the FMU's
+ * resources directory, and an FMU must understand the file scheme: file:///path,
+ * file:/path, file://localhost/path or file://host/share, percent-encoded.  These FMUs have
+ * no resources directory, so it is never read; NULL and "" are accepted for it (hosts pass
+ * them for an FMU without resources).  1 if uri is one of these, 0 otherwise. */
+static int resource_uri_ok(const char *uri)
+{
+    const char *q;
+    if (!uri || !*uri) return 1;
+    if (strncmp(uri, "file:", 5) != 0) return 0;
+    q = uri + 5;
+    if (q[0] != '/') return 0;
+    for (; *q; q++) {
+        if (*q == '%' && !(isxdigit((unsigned char)q[1]) && isxdigit((unsigned char)q[2])))
+            return 0;
+        if ((unsigned char)*q <= ' ') return 0;  /* no space or control character in a URI */
+    }
+    return 1;
+}
+
 const char *fmi2GetTypesPlatform(void) { return fmi2TypesPlatform; }
 const char *fmi2GetVersion(void) { return fmi2Version; }
 
@@ -54,8 +76,22 @@ fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType, fmi2Str
                               fmi2Boolean loggingOn)
 {
     Instance *c;
-    (void)fmuGUID; (void)fmuResourceLocation; (void)visible;
+    const char *who = instanceName ? instanceName : MODEL_NAME;
+    (void)visible;
     if (!functions) return NULL;
+    if (!fmuGUID || strcmp(fmuGUID, FMU_GUID) != 0) {
+        if (functions->logger)
+            functions->logger(functions->componentEnvironment, who, fmi2Error, "logStatusError",
+                              "%s: fmi2Instantiate: GUID %s is not this binary's %s (its "
+                              "modelDescription.xml is another build's)", MODEL_NAME,
+                              fmuGUID ? fmuGUID : "(null)", FMU_GUID);
+        return NULL;
+    }
+    if (!resource_uri_ok(fmuResourceLocation) && functions->logger)
+        functions->logger(functions->componentEnvironment, who, fmi2Warning, "logStatusWarning",
+                          "%s: fmi2Instantiate: fmuResourceLocation '%s' is not a file URI "
+                          "(file:///.../resources); ignored: the FMU has no resources",
+                          MODEL_NAME, fmuResourceLocation);
     c = (Instance *)calloc(1, sizeof(Instance));
     if (!c) return NULL;
     c->cb = *functions;

@@ -17,6 +17,7 @@
 
 #include "fmi3Functions.h"
 #include "block_core.h"
+#include "guid.h"  /* FMU_GUID: the modelDescription.xml's instantiationToken of this binary */
 
 #define VR_TIME N_VARS
 #define VR_X (N_VARS + 1)
@@ -104,11 +105,24 @@ fmi3Status fmi3SetDebugLogging(fmi3Instance instance, fmi3Boolean loggingOn, siz
     return fmi3OK;
 }
 
-static Instance *instantiate(fmi3String instanceName, fmi3Boolean loggingOn,
+/* FMI 3.0: instantiationToken must be the modelDescription.xml's (else NULL and a message,
+ * to logMessage with loggingOn as every message of this layer); resourcePath is a native path
+ * of the resources directory or NULL -- these FMUs have no resources, so it is never read. */
+static Instance *instantiate(fmi3String instanceName, fmi3String token, fmi3Boolean loggingOn,
                              fmi3InstanceEnvironment env, fmi3LogMessageCallback logMessage,
                              int model_exchange)
 {
-    Instance *c = (Instance *)calloc(1, sizeof(Instance));
+    Instance *c;
+    if (!token || strcmp(token, FMU_GUID) != 0) {
+        char msg[512];
+        snprintf(msg, sizeof msg, "%s: %s: instantiationToken %s is not this binary's %s (its "
+                 "modelDescription.xml is another build's)", MODEL_NAME,
+                 model_exchange ? "fmi3InstantiateModelExchange" : "fmi3InstantiateCoSimulation",
+                 token ? token : "(null)", FMU_GUID);
+        if (logMessage && loggingOn) logMessage(env, fmi3Error, "logStatusError", msg);
+        return NULL;
+    }
+    c = (Instance *)calloc(1, sizeof(Instance));
     if (!c) return NULL;
     c->env = env;
     c->logMessage = logMessage;
@@ -125,8 +139,9 @@ fmi3Instance fmi3InstantiateModelExchange(fmi3String instanceName, fmi3String in
                                           fmi3Boolean loggingOn, fmi3InstanceEnvironment instanceEnvironment,
                                           fmi3LogMessageCallback logMessage)
 {
-    (void)instantiationToken; (void)resourcePath; (void)visible;
-    return instantiate(instanceName, loggingOn, instanceEnvironment, logMessage, 1);
+    (void)resourcePath; (void)visible;
+    return instantiate(instanceName, instantiationToken, loggingOn, instanceEnvironment,
+                       logMessage, 1);
 }
 
 fmi3Instance fmi3InstantiateCoSimulation(fmi3String instanceName, fmi3String instantiationToken,
@@ -139,7 +154,7 @@ fmi3Instance fmi3InstantiateCoSimulation(fmi3String instanceName, fmi3String ins
                                          fmi3LogMessageCallback logMessage,
                                          fmi3IntermediateUpdateCallback intermediateUpdate)
 {
-    (void)instantiationToken; (void)resourcePath; (void)visible; (void)earlyReturnAllowed;
+    (void)resourcePath; (void)visible; (void)earlyReturnAllowed;
     (void)requiredIntermediateVariables; (void)nRequiredIntermediateVariables;
     (void)intermediateUpdate;
     if (eventModeUsed) {  /* hasEventMode="false": the FMU has no events to handle */
@@ -149,7 +164,8 @@ fmi3Instance fmi3InstantiateCoSimulation(fmi3String instanceName, fmi3String ins
                        "(hasEventMode=\"false\")");
         return NULL;
     }
-    return instantiate(instanceName, loggingOn, instanceEnvironment, logMessage, 0);
+    return instantiate(instanceName, instantiationToken, loggingOn, instanceEnvironment,
+                       logMessage, 0);
 }
 
 fmi3Instance fmi3InstantiateScheduledExecution(fmi3String instanceName, fmi3String instantiationToken,

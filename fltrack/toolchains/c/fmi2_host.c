@@ -1,5 +1,6 @@
 /*
- * fmi2_host.c - a minimal FMI 2.0 Co-Simulation master in plain C99.
+ * fmi2_host.c - a minimal FMI 2.0 Co-Simulation master in plain C99 (FMI 3.0 Co-Simulation
+ * FMUs too, through fmi3_shim.c: the plan line "fmu3" below).
  *
  * It loads the FMUs named in a plan file (already unzipped), sets their parameters, runs
  * the initial exchange and steps the closed loop with a fixed communication step in
@@ -30,10 +31,18 @@
  *       of STEP); a CSV row at START and after every EVERY steps (default 1).
  *   fmu NAME MODEL_IDENTIFIER GUID FEEDTHROUGH DIR
  *       An instance NAME of the unzipped FMU in DIR (the rest of the line, may contain
- *       blanks): binary DIR/binaries/linux64/MODEL_IDENTIFIER.so, resources DIR/resources.
+ *       blanks): binary DIR/binaries/PLATFORM/MODEL_IDENTIFIER.EXT, resources DIR/resources
+ *       (PLATFORM and EXT: linux64 .so; win64 .dll built for Windows; aarch64-linux .so
+ *       built for 64-bit ARM Linux, see "Platforms" below).
  *       FEEDTHROUGH is 1 if the outputs depend directly on the inputs driven by links (its
  *       inputs are then set before its outputs are read in the initial exchange), else 0.
- *       The order of the fmu lines is the stepping (Gauss-Seidel) order.
+ *       The order of the fmu (and fmu3) lines is the stepping (Gauss-Seidel) order.
+ *   fmu3 NAME MODEL_IDENTIFIER TOKEN FEEDTHROUGH DIR
+ *       The same for an FMI 3.0 Co-Simulation FMU: binary
+ *       DIR/binaries/PLATFORM3/MODEL_IDENTIFIER.EXT (x86_64-linux, x86_64-windows,
+ *       aarch64-linux), instantiation token TOKEN, resource
+ *       path DIR/resources/.  It is called through the FMI 2 names below (fmi3_shim.c,
+ *       compiled with this file, maps each call; messages give the FMI 3 names).
  *   param NAME real|integer|boolean VR VALUE
  *       Set before initialization, in file order (boolean VALUE: true/false/1/0).
  *   link DST DST_VR SRC SRC_VR
@@ -51,11 +60,19 @@
  * outputs; t = START + k * STEP.  Then fmi2Terminate and fmi2FreeInstance for all, dlclose.
  * Per component the outputs fetched each step (one fmi2GetReal) are the link sources and
  * the recorded variables, in the order they first appear in the plan.
+ *
+ * Platforms: the same source builds with gcc on Linux (x86_64 or aarch64: cc ... -ldl) and
+ * with mingw-w64 for Windows (x86_64-w64-mingw32-gcc ... -o fmi2_host.exe); only the
+ * loading differs (the shim below: dlopen/dlsym, or LoadLibrary/GetProcAddress under
+ * _WIN32).  On Windows DIR is a Windows path (C:\fmus\plant or, under wine, Z:\tmp\...)
+ * and the resource location is file:///C:/fmus/plant/resources.
  */
+#if defined(_WIN32) && !defined(__USE_MINGW_ANSI_STDIO)
+#define __USE_MINGW_ANSI_STDIO 1   /* mingw's C99 printf/strtod, not msvcrt's: same digits */
+#endif
 #define _POSIX_C_SOURCE 200809L
 
 #include <ctype.h>
-#include <dlfcn.h>
 #include <errno.h>
 #include <float.h>
 #include <math.h>
@@ -67,6 +84,114 @@
 #include <time.h>
 
 #include "fmi2FunctionTypes.h"
+
+/* FMI 3.0 Co-Simulation FMUs behind the FMI 2 calls: fmi3_shim.c */
+void *fmi3_shim_load(void *(*sym)(void *ctx, const char *name), void *ctx);
+fmi2Component fmi3_shim_instantiate(void *api, fmi2String name, fmi2String token,
+                                    const char *dir, const fmi2CallbackFunctions *cb,
+                                    fmi2Boolean logging_on);
+const char *fmi3_shim_name(const char *fmi2_name);
+fmi2FreeInstanceTYPE fmi3_shim_free_instance;
+fmi2SetupExperimentTYPE fmi3_shim_setup_experiment;
+fmi2EnterInitializationModeTYPE fmi3_shim_enter_init;
+fmi2ExitInitializationModeTYPE fmi3_shim_exit_init;
+fmi2TerminateTYPE fmi3_shim_terminate;
+fmi2SetRealTYPE fmi3_shim_set_real;
+fmi2SetIntegerTYPE fmi3_shim_set_integer;
+fmi2SetBooleanTYPE fmi3_shim_set_boolean;
+fmi2GetRealTYPE fmi3_shim_get_real;
+fmi2DoStepTYPE fmi3_shim_do_step;
+
+/* ------------------------------------------------------------------ platform shim */
+#ifdef _WIN32
+#include <fcntl.h>
+#include <io.h>
+#include <windows.h>
+#define PLATFORM_DIR "win64"
+#define PLATFORM_DIR3 "x86_64-windows"
+#define LIB_EXT ".dll"
+#define PATH_SEP '\\'
+#define RTLD_NOW 0
+#define RTLD_LOCAL 0
+#define RTLD_GLOBAL 0
+#define LOAD_HINT " (the DLL, or a DLL it needs, is missing or not built for 64-bit Windows)"
+static char lib_message[1024];
+static const char *lib_path = "";
+static void *dlopen(const char *path, int mode)
+{
+    (void)mode;   /* its dependencies are looked up in the library's own folder first */
+    lib_path = path;
+    return (void *)LoadLibraryExA(path, NULL, LOAD_WITH_ALTERED_SEARCH_PATH);
+}
+static void *dlsym(void *lib, const char *name)
+{
+    FARPROC p = GetProcAddress((HMODULE)lib, name);
+    void *q;
+    memcpy(&q, &p, sizeof q);
+    return q;
+}
+static int dlclose(void *lib) { return FreeLibrary((HMODULE)lib) ? 0 : -1; }
+static const char *dlerror(void)
+{
+    DWORD code = GetLastError();
+    int n = snprintf(lib_message, sizeof lib_message / 2, "LoadLibrary(%s): Windows error %lu: ",
+                     lib_path, (unsigned long)code);
+    if (n < 0) n = 0;
+    if ((size_t)n >= sizeof lib_message / 2) n = (int)(sizeof lib_message / 2) - 1;
+    if (!FormatMessageA(FORMAT_MESSAGE_FROM_SYSTEM | FORMAT_MESSAGE_IGNORE_INSERTS, NULL, code,
+                        0, lib_message + n, (DWORD)(sizeof lib_message - (size_t)n), NULL))
+        lib_message[n] = '\0';
+    lib_message[strcspn(lib_message, "\r\n")] = '\0';
+    return lib_message;
+}
+static ssize_t getline(char **buf, size_t *cap, FILE *fp)
+{
+    size_t n = 0;
+    int ch;
+    while ((ch = fgetc(fp)) != EOF) {
+        if (n + 2 > *cap) {
+            char *q = realloc(*buf, *cap = n + 128);
+            if (!q) return -1;
+            *buf = q;
+        }
+        (*buf)[n++] = (char)ch;
+        if (ch == '\n') break;
+    }
+    if (n == 0) return -1;
+    (*buf)[n] = '\0';
+    return (ssize_t)n;
+}
+#ifndef strtok_r
+#define strtok_r strtok_s
+#endif
+#define clock_gettime host_clock   /* mingw's own is in winpthread, another DLL */
+#ifndef CLOCK_MONOTONIC
+#define CLOCK_MONOTONIC 1
+#endif
+static int clock_gettime(int clock, struct timespec *ts)
+{
+    LARGE_INTEGER f, c;
+    (void)clock;
+    QueryPerformanceFrequency(&f);
+    QueryPerformanceCounter(&c);
+    ts->tv_sec = (time_t)(c.QuadPart / f.QuadPart);
+    ts->tv_nsec = (long)((c.QuadPart % f.QuadPart) * 1000000000LL / f.QuadPart);
+    return 0;
+}
+#else
+#include <dlfcn.h>
+#if defined(__aarch64__)
+#define PLATFORM_DIR "aarch64-linux"   /* FMI 2 names no ARM folder: fltrack/build/platforms.py */
+#define PLATFORM_DIR3 "aarch64-linux"
+#else
+#define PLATFORM_DIR "linux64"
+#define PLATFORM_DIR3 "x86_64-linux"
+#endif
+#define LIB_EXT ".so"
+#define PATH_SEP '/'
+#define LOAD_HINT " (an FMU that embeds Python needs libpython loaded globally first: " \
+    "LD_PRELOAD=/path/to/libpython3.X.so.1.0 or -p /path/to/libpython3.X.so.1.0)"
+#endif
 
 #define EXIT_FMI 1
 #define EXIT_SETUP 2
@@ -86,6 +211,9 @@ typedef struct {
 typedef struct {
     char *name, *ident, *guid, *dir;
     int feedthrough;
+    const char *platform; /* binaries/ folder: PLATFORM_DIR (FMI 2) or PLATFORM_DIR3 (FMI 3) */
+    int fmi3;             /* an fmu3 line: an FMI 3.0 FMU */
+    void *api3;           /* an FMI 3 FMU's functions (fmi3_shim_load), else NULL */
     void *lib;
     fmi2Component c;
     int fatal;            /* an fmi2Fatal was returned: call nothing more on it */
@@ -182,6 +310,7 @@ static void check(Fmu *f, fmi2Status st, const char *fname, const char *detail, 
 {
     char when[64] = "";
     if (st <= fmi2Warning && f->logged_errors == f->seen_errors) return;
+    if (f->api3) fname = fmi3_shim_name(fname);
     if (timed) snprintf(when, sizeof when, " at t = %.17g s", t);
     if (st > fmi2Warning)
         fprintf(stderr, "fmi2_host: component '%s': %s%s returned %s%s\n", f->name, fname,
@@ -267,7 +396,7 @@ static void read_plan(const char *path)
         tok[n] = strtok_r(p, " \t", &save);
         while (tok[n] && n < MAXTOK - 1) {
             n++;
-            if (n == 5 && strcmp(tok[0], "fmu") == 0) {
+            if (n == 5 && (strcmp(tok[0], "fmu") == 0 || strcmp(tok[0], "fmu3") == 0)) {
                 tok[n] = strtok_r(NULL, "", &save);
                 if (tok[n]) {
                     while (isspace((unsigned char)*tok[n])) tok[n]++;
@@ -286,9 +415,10 @@ static void read_plan(const char *path)
             if (!(t_step > 0.0) || !(t_stop > t_start) || out_every < 1 || !isfinite(t_stop - t_start))
                 die_setup("%s:%ld: need STEP > 0, STOP > START and EVERY >= 1", path, line);
             have_experiment = 1;
-        } else if (strcmp(tok[0], "fmu") == 0) {
+        } else if (strcmp(tok[0], "fmu") == 0 || strcmp(tok[0], "fmu3") == 0) {
             Fmu *f;
-            if (n != 6) die_setup("%s:%ld: fmu NAME MODEL_IDENTIFIER GUID FEEDTHROUGH DIR", path, line);
+            if (n != 6) die_setup("%s:%ld: %s NAME MODEL_IDENTIFIER %s FEEDTHROUGH DIR", path, line,
+                                  tok[0], tok[0][3] ? "TOKEN" : "GUID");
             for (i = 0; i < nfmus; i++)
                 if (strcmp(fmus[i].name, tok[1]) == 0)
                     die_setup("%s:%ld: fmu '%s' declared twice", path, line, tok[1]);
@@ -300,6 +430,8 @@ static void read_plan(const char *path)
             f->guid = xstrdup(tok[3]);
             f->feedthrough = (int)parse_int(tok[4], "feedthrough", line) != 0;
             f->dir = xstrdup(tok[5]);
+            f->fmi3 = tok[0][3] != '\0';
+            f->platform = f->fmi3 ? PLATFORM_DIR3 : PLATFORM_DIR;
         } else if (strcmp(tok[0], "param") == 0) {
             Fmu *f;
             Param *q;
@@ -366,25 +498,47 @@ static void read_plan(const char *path)
 static void *symbol(Fmu *f, const char *name)
 {
     void *p = dlsym(f->lib, name);
-    if (!p) die_setup("component '%s': %s/binaries/linux64/%s.so has no function %s", f->name,
-                      f->dir, f->ident, name);
+    if (!p) die_setup("component '%s': %s/binaries/%s/%s" LIB_EXT " has no function %s",
+                      f->name, f->dir, f->platform, f->ident, name);
     return p;
 }
 
 /* dlsym returns void*; C99 has no cast from it to a function pointer, POSIX guarantees it. */
 #define LOAD(f, field, name) do { void *p_ = symbol(f, name); memcpy(&(f)->field, &p_, sizeof p_); } while (0)
 
+static void *symbol3(void *f, const char *name) { return symbol(f, name); }
+
+/* An FMI 3 FMU: its functions (fmi3_shim_load) behind the FMI 2 table (fmi3_shim.c). */
+static void load3(Fmu *f)
+{
+    if (!(f->api3 = fmi3_shim_load(symbol3, f))) die_setup("out of memory");
+    f->free_instance = fmi3_shim_free_instance;
+    f->setup_experiment = fmi3_shim_setup_experiment;
+    f->enter_init = fmi3_shim_enter_init;
+    f->exit_init = fmi3_shim_exit_init;
+    f->terminate = fmi3_shim_terminate;
+    f->set_real = fmi3_shim_set_real;
+    f->set_integer = fmi3_shim_set_integer;
+    f->set_boolean = fmi3_shim_set_boolean;
+    f->get_real = fmi3_shim_get_real;
+    f->do_step = fmi3_shim_do_step;
+}
+
 static void load(Fmu *f)
 {
-    size_t len = strlen(f->dir) + strlen(f->ident) + 32;
-    char *path = xrealloc(NULL, len);
-    snprintf(path, len, "%s/binaries/linux64/%s.so", f->dir, f->ident);
+    size_t len = strlen(f->dir) + strlen(f->ident) + 48;
+    char *path = xrealloc(NULL, len), *s;
+    snprintf(path, len, "%s/binaries/%s/%s" LIB_EXT, f->dir, f->platform, f->ident);
+    for (s = path; *s; s++)
+        if (*s == '/') *s = PATH_SEP;
     f->lib = dlopen(path, RTLD_NOW | RTLD_LOCAL);
     if (!f->lib)
-        die_setup("component '%s': dlopen failed: %s%s", f->name, dlerror(),
-                  " (an FMU that embeds Python needs libpython loaded globally first: "
-                  "LD_PRELOAD=/path/to/libpython3.X.so.1.0 or -p /path/to/libpython3.X.so.1.0)");
+        die_setup("component '%s': dlopen failed: %s%s", f->name, dlerror(), LOAD_HINT);
     free(path);
+    if (f->fmi3) {
+        load3(f);
+        return;
+    }
     LOAD(f, instantiate, "fmi2Instantiate");
     LOAD(f, free_instance, "fmi2FreeInstance");
     LOAD(f, setup_experiment, "fmi2SetupExperiment");
@@ -398,7 +552,8 @@ static void load(Fmu *f)
     LOAD(f, do_step, "fmi2DoStep");
 }
 
-/* file URI of DIR/resources (pythonfmu's binary strips "file://" and decodes only %20) */
+/* file URI of DIR/resources (pythonfmu's binary strips "file://" and decodes only %20);
+ * a Windows DIR C:\x gives file:///C:/x/resources */
 static char *resource_uri(const char *dir)
 {
     size_t n = 0;
@@ -406,11 +561,11 @@ static char *resource_uri(const char *dir)
     char *uri, *d;
     for (s = dir; *s; s++) n += *s == ' ' ? 3 : 1;
     uri = xrealloc(NULL, n + 32);
-    strcpy(uri, "file://");
+    strcpy(uri, dir[0] && dir[1] == ':' ? "file:///" : "file://");
     d = uri + strlen(uri);
     for (s = dir; *s; s++) {
         if (*s == ' ') { memcpy(d, "%20", 3); d += 3; }
-        else *d++ = *s;
+        else *d++ = *s == '\\' ? '/' : *s;
     }
     strcpy(d, "/resources");
     return uri;
@@ -432,6 +587,10 @@ static void cleanup(void)
             dlclose(fmus[i].lib);
             fmus[i].lib = NULL;
         }
+    for (i = 0; i < nfmus; i++) {
+        free(fmus[i].api3);
+        fmus[i].api3 = NULL;
+    }
 }
 
 /* ------------------------------------------------------------------ stepping */
@@ -631,12 +790,92 @@ static void write_row(FILE *fp, double t)
     fputs("\r\n", fp); /* csv.writer's default line terminator */
 }
 
+/* The CSV header: time, then <component>.<label> of each record line, \r\n-terminated. */
+static void put_header(FILE *out)
+{
+    size_t r;
+    csv_field(out, "time");
+    for (r = 0; r < nrecords; r++) {
+        size_t len = strlen(fmus[records[r].fmu].name) + strlen(records[r].label) + 2;
+        char *col = xrealloc(NULL, len);
+        snprintf(col, len, "%s.%s", fmus[records[r].fmu].name, records[r].label);
+        fputc(',', out);
+        csv_field(out, col);
+        free(col);
+    }
+    fputs("\r\n", out);
+}
+
+/* Instantiate every FMU for co-simulation, set up the experiment [t_start, t_stop], set the
+ * parameters, then enter and exit initialization mode with an exchange after each: what the
+ * host's main and the batch runner's run (fmi2_batch.c) do before the first row.  A NULL
+ * instance is fatal: cleanup, then exit(EXIT_FMI) (the batch runner's exit is its longjmp). */
+static void instantiate_and_initialize(double t_start, double t_stop)
+{
+    size_t i, r;
+
+    for (i = 0; i < nfmus; i++) {
+        Fmu *f = &fmus[i];
+        char *uri = resource_uri(f->dir);
+        if (f->api3)
+            f->c = fmi3_shim_instantiate(f->api3, f->name, f->guid, f->dir, &callbacks, fmi2True);
+        else
+            f->c = f->instantiate(f->name, fmi2CoSimulation, f->guid, uri, &callbacks, fmi2False,
+                                  fmi2True);
+        free(uri);
+        if (!f->c) {
+            fprintf(stderr, "fmi2_host: component '%s': %s returned NULL\n", f->name,
+                    f->api3 ? fmi3_shim_name("fmi2Instantiate") : "fmi2Instantiate");
+            cleanup();
+            exit(EXIT_FMI);
+        }
+        check(f, fmi2OK, "fmi2Instantiate", "", 0.0, 0);
+    }
+    for (i = 0; i < nfmus; i++) {
+        Fmu *f = &fmus[i];
+        check(f, f->setup_experiment(f->c, fmi2False, 0.0, t_start, fmi2True, t_stop),
+              "fmi2SetupExperiment", "", 0.0, 0);
+        for (r = 0; r < f->nparams; r++) {
+            Param *q = &f->params[r];
+            char detail[48];
+            fmi2Integer iv = q->integer;
+            fmi2Boolean bv = q->integer ? fmi2True : fmi2False;
+            snprintf(detail, sizeof detail, " (value reference %u)", (unsigned)q->vr);
+            if (q->type == 'r')
+                check(f, f->set_real(f->c, &q->vr, 1, &q->real), "fmi2SetReal", detail, 0.0, 0);
+            else if (q->type == 'i')
+                check(f, f->set_integer(f->c, &q->vr, 1, &iv), "fmi2SetInteger", detail, 0.0, 0);
+            else
+                check(f, f->set_boolean(f->c, &q->vr, 1, &bv), "fmi2SetBoolean", detail, 0.0, 0);
+        }
+    }
+    for (i = 0; i < nfmus; i++)
+        check(&fmus[i], fmus[i].enter_init(fmus[i].c), "fmi2EnterInitializationMode", "", 0.0, 0);
+    exchange(t_start, 1);
+    for (i = 0; i < nfmus; i++)
+        check(&fmus[i], fmus[i].exit_init(fmus[i].c), "fmi2ExitInitializationMode", "", 0.0, 0);
+    exchange(t_start, 1);
+}
+
+/* One communication step of every FMU from t by h: its inputs set (at t), fmi2DoStep, its
+ * outputs read at t + h. */
+static void step_all(double t, double h)
+{
+    size_t i;
+    for (i = 0; i < nfmus; i++) {
+        Fmu *f = &fmus[i];
+        set_inputs(f, t, 1);
+        check(f, f->do_step(f->c, t, h, fmi2True), "fmi2DoStep", "", t, 1);
+        get_outputs(f, t + h, 1);
+    }
+}
+
 /* ------------------------------------------------------------------ main */
 int main(int argc, char **argv)
 {
     const char *libpython = NULL, *csv_path = NULL;
     FILE *out = stdout;
-    size_t i, r;
+    size_t i;
     int a = 1;
     long k, n_steps, rows = 0;
     double t, n;
@@ -665,59 +904,17 @@ int main(int argc, char **argv)
     /* never closed: pythonfmu's binary finalizes the interpreter it started at process exit
      * (dlclose does not unload it: its C++ STB_GNU_UNIQUE symbols make it NODELETE) */
 
-    if (csv_path && !(out = fopen(csv_path, "w")))
+#ifdef _WIN32
+    _setmode(_fileno(stdout), _O_BINARY);   /* the rows end in \r\n as written, not \r\r\n */
+#endif
+    if (csv_path && !(out = fopen(csv_path, "wb")))
         die_setup("cannot write %s: %s", csv_path, strerror(errno));
 
-    csv_field(out, "time");
-    for (r = 0; r < nrecords; r++) {
-        size_t len = strlen(fmus[records[r].fmu].name) + strlen(records[r].label) + 2;
-        char *col = xrealloc(NULL, len);
-        snprintf(col, len, "%s.%s", fmus[records[r].fmu].name, records[r].label);
-        fputc(',', out);
-        csv_field(out, col);
-        free(col);
-    }
-    fputs("\r\n", out);
+    put_header(out);
     fflush(out);
 
     for (i = 0; i < nfmus; i++) load(&fmus[i]);
-    for (i = 0; i < nfmus; i++) {
-        Fmu *f = &fmus[i];
-        char *uri = resource_uri(f->dir);
-        f->c = f->instantiate(f->name, fmi2CoSimulation, f->guid, uri, &callbacks, fmi2False,
-                              fmi2True);
-        free(uri);
-        if (!f->c) {
-            fprintf(stderr, "fmi2_host: component '%s': fmi2Instantiate returned NULL\n", f->name);
-            cleanup();
-            return EXIT_FMI;
-        }
-        check(f, fmi2OK, "fmi2Instantiate", "", 0.0, 0);
-    }
-    for (i = 0; i < nfmus; i++) {
-        Fmu *f = &fmus[i];
-        check(f, f->setup_experiment(f->c, fmi2False, 0.0, t_start, fmi2True, t_stop),
-              "fmi2SetupExperiment", "", 0.0, 0);
-        for (r = 0; r < f->nparams; r++) {
-            Param *q = &f->params[r];
-            char detail[48];
-            fmi2Integer iv = q->integer;
-            fmi2Boolean bv = q->integer ? fmi2True : fmi2False;
-            snprintf(detail, sizeof detail, " (value reference %u)", (unsigned)q->vr);
-            if (q->type == 'r')
-                check(f, f->set_real(f->c, &q->vr, 1, &q->real), "fmi2SetReal", detail, 0.0, 0);
-            else if (q->type == 'i')
-                check(f, f->set_integer(f->c, &q->vr, 1, &iv), "fmi2SetInteger", detail, 0.0, 0);
-            else
-                check(f, f->set_boolean(f->c, &q->vr, 1, &bv), "fmi2SetBoolean", detail, 0.0, 0);
-        }
-    }
-    for (i = 0; i < nfmus; i++)
-        check(&fmus[i], fmus[i].enter_init(fmus[i].c), "fmi2EnterInitializationMode", "", 0.0, 0);
-    exchange(t_start, 1);
-    for (i = 0; i < nfmus; i++)
-        check(&fmus[i], fmus[i].exit_init(fmus[i].c), "fmi2ExitInitializationMode", "", 0.0, 0);
-    exchange(t_start, 1);
+    instantiate_and_initialize(t_start, t_stop);
 
     write_row(out, t_start);
     rows++;
@@ -725,12 +922,7 @@ int main(int argc, char **argv)
     clock_gettime(CLOCK_MONOTONIC, &w0);
     t = t_start;
     for (k = 1; k <= n_steps; k++) {
-        for (i = 0; i < nfmus; i++) {
-            Fmu *f = &fmus[i];
-            set_inputs(f, t, 1);
-            check(f, f->do_step(f->c, t, t_step, fmi2True), "fmi2DoStep", "", t, 1);
-            get_outputs(f, t + t_step, 1);
-        }
+        step_all(t, t_step);
         t = t_start + (double)k * t_step;
         if (k % out_every == 0) {
             write_row(out, t);

@@ -9,21 +9,18 @@ import pytest
 from fltrack.geometry import exp_so3
 from fltrack.plant.core import PlantCore
 from fltrack.plant.interface import INTERFACE
-from fltrack.testing import (FmuRunner, core_parameter_message, assert_needs_only_libc_and_libm,
-                             directional_derivative_gap, model_exchange_evaluation,
-                             model_exchange_instance,
-                             serialized_state_replay)
+from fltrack.testing import FmuRunner, assert_needs_only_libc_and_libm
+from fltrack.testing.compiled_block import (ERROR, OK, bad_parameters_message, diverging_state,
+                                            exact_entries_and_free, jacobian_at_a_random_point,
+                                            model_exchange_at_random_points, nearly_orthonormal_r0,
+                                            non_finite_inputs, rebuilt_bytes, rel_diff,
+                                            state_round_trip, validation_problems)
 
-OK, ERROR = 0, 3
 #: the agreement the brief asks for; measured: 0 (bit-identical) on every case below
 REL_TOL = 1e-12
 
 
-def rel_diff(a, b):
-    return max(abs(x - y) / max(1.0, abs(y)) for x, y in zip(a, b))
-
-
-def random_params(rng, omega_scale=1.0):
+def random_params(rng, omega_scale=1.0, **extra):
     """Parameters with a random initial state (R0 a random rotation) and inertia."""
     p = INTERFACE.start_values()
     R0 = exp_so3(tuple(rng.uniform(-2, 2) for _ in range(3)))
@@ -34,6 +31,7 @@ def random_params(rng, omega_scale=1.0):
         p[f"Omega0_body[{k}]"] = omega_scale * rng.uniform(-3, 3)
     p.update({"M": rng.uniform(0.5, 3), "g": 9.81, "I[1,1]": 1.3, "I[2,2]": 1.1, "I[3,3]": 2.2,
               "I[1,2]": 0.1, "I[1,3]": -0.05, "I[2,3]": 0.02, "max_substep": 0.01})
+    p.update(extra)
     return p
 
 
@@ -80,30 +78,12 @@ def test_one_step_agrees_with_the_core(compiled_plant_fmu, what, omega_scale, h,
 
 
 def test_model_exchange_derivatives_and_outputs_agree_with_the_core(compiled_plant_fmu):
-    from fmpy.fmi2 import fmi2Real
-    rng = random.Random(7)
-    p = random_params(rng)
-    md, m, vr = model_exchange_instance(compiled_plant_fmu, "me", p)
-    core = PlantCore(p)
-    n = INTERFACE.n_states
-    x = (fmi2Real * n)()
-    m.getContinuousStates(x, n)
-    assert list(x) == core.initial_state()
-    worst = 0.0
-    for _ in range(20):
-        xs = [xi + rng.uniform(-0.5, 0.5) for xi in core.initial_state()]
-        u = random_inputs(rng)
-        t = rng.uniform(0, 10)
-        dx, y = model_exchange_evaluation(m, vr, INTERFACE, t, xs, u)
-        # the derivative variables der(x.*) by value reference, too
-        der = m.getReal([vr[f"der({v.name})"] for v in md.modelVariables if v.name.startswith("x.")])
-        assert der == dx
-        worst = max(worst, rel_diff(dx, core.derivatives(t, xs, u)),
-                    rel_diff(y, core.outputs(t, xs, u)))
+    """fmi2GetDerivatives, the der(x.*) variables (equal) and the outputs at 20 random points
+    against PlantCore: 1e-12 relative (REL_TOL)."""
+    worst, _ = model_exchange_at_random_points(compiled_plant_fmu, PlantCore, random_params,
+                                               random_inputs, {})
     print(f"ME: max relative difference {worst:.3g}")
     assert worst <= REL_TOL
-    m.terminate()
-    m.freeInstance()
 
 
 def test_the_binary_needs_only_libc_and_libm(compiled_plant_fmu, tmp_path):
@@ -111,8 +91,7 @@ def test_the_binary_needs_only_libc_and_libm(compiled_plant_fmu, tmp_path):
 
 
 def test_validate_fmu_is_clean(compiled_plant_fmu):
-    from fmpy.validation import validate_fmu
-    assert validate_fmu(str(compiled_plant_fmu)) == []
+    assert validation_problems(compiled_plant_fmu) == []
 
 
 BAD = [{"M": -1.0}, {"M": 0.0}, {"M": -0.0}, {"M": -1.5e-7}, {"M": math.nan}, {"g": math.inf},
@@ -125,39 +104,22 @@ BAD = [{"M": -1.0}, {"M": 0.0}, {"M": -0.0}, {"M": -1.5e-7}, {"M": math.nan}, {"
 
 @pytest.mark.parametrize("bad", BAD, ids=[str(b) for b in BAD])
 def test_bad_parameters_give_the_cores_message_with_fmi2error(compiled_plant_fmu, bad):
-    p = dict(INTERFACE.start_values(), **bad)
-    want = core_parameter_message(PlantCore, p)
-    r = FmuRunner(compiled_plant_fmu, "bad")
-    st = r.init(**bad)
-    assert st[-1] == ERROR  # fmi2ExitInitializationMode
-    msgs = r.messages("error")
-    assert [m for _, m in msgs][:1] == [want]
-    assert r.step(0.01) == ERROR
-    r.free()
+    want, got, exit_status, step = bad_parameters_message(compiled_plant_fmu, PlantCore, bad)
+    assert (got, exit_status, step) == (want, ERROR, ERROR)  # fmi2ExitInitializationMode, doStep
 
 
 def test_a_nearly_orthonormal_r0_is_projected_as_the_core_does(compiled_plant_fmu):
-    p = INTERFACE.start_values()
-    p["R0[1,2]"] = 3e-7
-    want = PlantCore(p).initial_state()
-    assert want[0:9] != [p[f"R0[{i},{j}]"] for i in (1, 2, 3) for j in (1, 2, 3)]
-    r = FmuRunner(compiled_plant_fmu, "nearly")
-    assert r.init(**{"R0[1,2]": 3e-7}) == [OK] * 4
-    assert r.get(*[f"R[{i},{j}]" for i in (1, 2, 3) for j in (1, 2, 3)]) == want[0:9]
-    r.free()
+    want, got = nearly_orthonormal_r0(compiled_plant_fmu, PlantCore)
+    assert got == want
 
 
 def test_non_finite_inputs_are_refused(compiled_plant_fmu):
-    r = FmuRunner(compiled_plant_fmu, "nan_input")
-    assert r.init() == [OK] * 3
-    assert r.step(0.01) == OK
-    assert r.set_many({"thrust": math.nan, "torque_body[2]": -math.inf}) == [ERROR, ERROR]
-    msgs = [m for _, m in r.messages("error")]
+    st, msgs, back, step = non_finite_inputs(compiled_plant_fmu, {"thrust": math.nan,
+                                                                  "torque_body[2]": -math.inf})
+    assert st == [ERROR, ERROR] and step == OK
     assert msgs == ["fltrack_plant: input 'thrust' = nan is not finite (at t = 0.01 s)",
                     "fltrack_plant: input 'torque_body[2]' = -inf is not finite (at t = 0.01 s)"]
-    assert r.get("thrust", "torque_body[2]") == [1.0, 0.0]  # not stored
-    assert r.step(0.01) == OK
-    r.free()
+    assert back == [1.0, 0.0]  # not stored ("thrust", "torque_body[2]")
 
 
 def test_setting_an_output_or_a_fixed_parameter(compiled_plant_fmu):
@@ -173,30 +135,16 @@ def test_setting_an_output_or_a_fixed_parameter(compiled_plant_fmu):
 def test_fmu_state_round_trip_is_bit_identical(compiled_plant_fmu):
     """Replay from a saved and serialized FMU state is bit-identical (and a truncated
     serialized state is refused)."""
-    r = FmuRunner(compiled_plant_fmu, "state")
-    rng = random.Random(3)
-    r.init(**random_params(rng))
-    r.set_many(dict(zip(INTERFACE.inputs, random_inputs(rng))))
-    after, replayed = serialized_state_replay(r, INTERFACE.outputs)
+    after, replayed = state_round_trip(compiled_plant_fmu, INTERFACE, random_params, random_inputs)
     assert replayed == after
-    r.free()
 
 
 def test_a_diverging_state_is_the_cores_model_error(compiled_plant_fmu):
-    r = FmuRunner(compiled_plant_fmu, "diverge")
-    r.init()
-    r.set_many({"thrust": 1e308, "torque_body[1]": 1e308})
-    st = OK
-    for _ in range(50):
-        st = r.step(1.0)
-        if st != OK:
-            break
-    assert st == ERROR
-    msgs = [m for _, m in r.messages("error")]
+    init, st, msgs, after = diverging_state(compiled_plant_fmu,
+                                            {"thrust": 1e308, "torque_body[1]": 1e308})
+    assert init == [OK] * 3 and st == ERROR and after == ERROR
     assert msgs and msgs[0].startswith(
         "fltrack_plant: the vehicle state became non-finite in the step from t = "), msgs
-    assert r.step(1.0) == ERROR
-    r.free()
 
 
 def test_directional_derivatives_agree_with_finite_differences_of_the_core(compiled_plant_fmu):
@@ -204,41 +152,16 @@ def test_directional_derivatives_agree_with_finite_differences_of_the_core(compi
     states and inputs against central differences of PlantCore.derivatives/outputs (step
     1e-6: truncation ~1e-12 x third derivative, rounding ~1e-10; bound 1e-7), and one
     entry exactly: d(dV3/dt)/d thrust = 1/M."""
-    from fmpy.fmi2 import fmi2Real
-    rng = random.Random(11)
-    p = random_params(rng)
-    md, m, vr = model_exchange_instance(compiled_plant_fmu, "jac", p)
-    assert md.modelExchange.providesDirectionalDerivative
-    assert md.coSimulation.providesDirectionalDerivative
-    core = PlantCore(p)
-    n = INTERFACE.n_states
-    xs = [xi + rng.uniform(-0.3, 0.3) for xi in core.initial_state()]
-    u = random_inputs(rng)
-    m.setContinuousStates((fmi2Real * n)(*xs), n)
-    m.setReal([vr[k] for k in INTERFACE.inputs], u)
-    states = [v.name for v in md.modelVariables if v.name.startswith("x.")]
-    unknowns = [vr[f"der({s})"] for s in states] + [vr[k] for k in INTERFACE.outputs]
-    knowns = [vr[s] for s in states] + [vr[k] for k in INTERFACE.inputs]
-
-    def f(z):
-        return core.derivatives(0.0, z[:n], z[n:]) + core.outputs(0.0, z[:n], z[n:])
-
-    worst = directional_derivative_gap(m, unknowns, knowns, f, xs + u, 1e-6, False)
+    worst, m, vr, p = jacobian_at_a_random_point(compiled_plant_fmu, PlantCore, random_params,
+                                                 random_inputs, relative=False)
     print(f"directional derivatives vs central differences: max difference {worst:.3g}")
     assert worst <= 1e-7
-    d = m.getDirectionalDerivative([vr["der(x.V_body[3])"]], [vr["thrust"]], [1.0])
-    assert list(d) == [1.0 / p["M"]]
-    m.terminate()
-    m.freeInstance()
+    assert exact_entries_and_free(m, vr, [("der(x.V_body[3])", "thrust")]) == [[1.0 / p["M"]]]
 
 
 def test_the_build_is_reproducible(compiled_plant_fmu, tmp_path):
     """A second build gives the same bytes (generated sources, gcc output, zip)."""
-    from fltrack.build import compiled
-    from fltrack.build.compiled import build_compiled
-    compiled.clear_caches()  # trace and compile again, not the process's cached sources
-    again = build_compiled("plant", tmp_path)
-    assert again.read_bytes() == compiled_plant_fmu.read_bytes()
+    assert rebuilt_bytes("plant", tmp_path) == compiled_plant_fmu.read_bytes()
 
 
 def test_the_build_says_what_is_missing(monkeypatch, tmp_path):
