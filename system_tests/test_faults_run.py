@@ -147,7 +147,9 @@ def test_a_full_disk_keeps_the_whole_rows_and_says_so(fmus, tmpfs, tmp_path):
     """The disk fills mid-run (a 192 kB tmpfs; results.csv of case (iii) at 10 ms rows is
     ~1.8 MB): 'the disk is full (ENOSPC)' naming results.csv and the time, exit 1; the rows
     before stay whole; summary.json and error.txt are still written, into the room the run
-    reserved for them at its start (fltrack.studies.output.reserve)."""
+    reserved for them at its start (fltrack.studies.output.reserve).  --max-values inf: the
+    bound that refuses a run whose CSV cannot fit the free disk (master/output_size.py)
+    replaced, so that the disk fills mid-run."""
     disk = tmpfs("size=192k")
     if disk is None:   # no mount: every write of results.csv fails (/dev/full)
         out = tmp_path / "out"
@@ -156,7 +158,7 @@ def test_a_full_disk_keeps_the_whole_rows_and_says_so(fmus, tmpfs, tmp_path):
     else:
         out = disk / "out"
     r = fltrack("run", "case_iii", "--output-interval", "0.01", "--out", out, "--no-plots",
-                "--quiet")
+                "--quiet", "--max-values", "inf")
     assert r.returncode == 1, r.stderr
     assert "Traceback" not in r.stderr
     assert "results.csv" in r.stderr and "the disk is full (ENOSPC)" in r.stderr
@@ -310,8 +312,13 @@ def test_a_system_without_an_exosystem_shows_the_real_error(fmus, tmp_path):
                     if 'Element="exosystem"' not in line)
     ssd = ssd.replace('source="../../fmus/', f'source="{ROOT / "fmus"}/')
     (tmp_path / "SystemStructure.ssd").write_text(ssd)
+    # the controller's reference inputs bound at their start values 0 (what they held when
+    # unconnected): an undriven core input is refused since issue 23 (master/undriven.py)
+    bound = "".join(f'"controller.target_{q}[{i}]" = 0.0\n'
+                    for q in ("pos", "vel", "acc", "jerk", "snap") for i in (1, 2, 3))
     (tmp_path / "s.toml").write_text('system = "SystemStructure.ssd"\n'
-                                     "[experiment]\nstop = 1.0\nstep = 0.01\n")
+                                     "[experiment]\nstop = 1.0\nstep = 0.01\n"
+                                     "[parameters]\n" + bound)
     r = fltrack("run", tmp_path / "s.toml", "--out", tmp_path / "out", "--no-plots", "--quiet")
     assert "Traceback" not in r.stderr and "KeyError" not in r.stderr
     assert r.returncode == 1 and "error: the run diverged" in r.stderr

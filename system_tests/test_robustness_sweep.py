@@ -137,3 +137,50 @@ def test_outside_the_linear_band_the_error_grows_at_the_predicted_rate(run_scena
     assert sigma > 0.0
     for k in range(2, len(w) - 1):
         assert w[k + 1] / w[k] == pytest.approx(math.exp(20.0 * sigma), rel=0.15), (k, w)
+
+
+def test_the_seed_29_monte_carlo_divergence_is_shown_as_diverged(compiled_fmus, tmp_path):
+    """The shipped Monte Carlo of case (iii) drawn with 100 samples and seed 29 (the draw a
+    tester found "all bounded" in the docs but not in the runs): its run 53 (M = 1.001 kg,
+    the rest as drawn) loses the initial flip — the thrust reaches zero at 0.11 s, the
+    feedback linearization's singularity.  Run through the sweep engine's worker (run_one,
+    this process, the compiled set) with run 0 of the same draw, into a result table; the
+    table says diverged with the reason, and the Monte-Carlo figure draws it as diverged
+    (at the top, counted in the legend), not among the bounded.  The whole draw, through
+    `fltrack sweep`: 99 bounded, 1 diverged (docs/robustness.md, section 6)."""
+    import csv
+    from fltrack.blocks import ROOT
+    from fltrack.studies.sweep import maps
+    from fltrack.studies.sweep.engine import context, run_one
+    from fltrack.studies.sweep.runs import make_runs
+    from fltrack.studies.sweep.spec import load_sweep
+    from fltrack.studies.sweep.table import columns_of, row_values
+    text = (ROOT / "scenarios/sweeps/monte_carlo_case_iii.toml").read_text()
+    path = tmp_path / "monte_carlo_seed29.toml"
+    path.write_text(text.replace("samples = 400", "samples = 100").replace("seed = 14", "seed = 29"))
+    sweep = load_sweep(path)
+    runs = make_runs(sweep)
+    assert len(runs) == 100 and runs[53].values["plant.M"] == pytest.approx(1.001049, abs=1e-6)
+    ctx = context(sweep)
+    rows = [run_one(ctx, runs[k], reuse=False, csv_path=tmp_path / f"r{k}.csv") for k in (0, 53)]
+    assert [r["status"] for r in rows] == ["bounded", "diverged"]
+    assert rows[1]["reason"].startswith("singularity (the thrust reached zero")
+    assert rows[1]["t_end"] == pytest.approx(0.11, abs=0.011)
+    cols = columns_of(sweep)
+    with open(tmp_path / "runs.csv", "w", newline="") as fh:
+        w = csv.writer(fh)
+        w.writerow(cols)
+        for r in rows:
+            w.writerow(row_values(cols, r))
+    table = maps.read_table(tmp_path / "runs.csv")
+    stats = {}
+    fig = maps.monte_carlo_figure(table, ["plant.M"], sweep.window, stats)
+    try:
+        assert stats["counts"]["diverged"] == 1 and stats["left_out"] == 1
+        drawn = {c.get_label().split(" ")[0]: c.get_offsets() for c in fig.axes[1].collections}
+        assert drawn["diverged"][0, 0] == runs[53].values["plant.M"]
+        assert drawn["diverged"][0, 1] == 3.0 * rows[0]["max_y_last"]
+        assert list(drawn["bounded"][:, 0]) == [runs[0].values["plant.M"]]
+    finally:
+        import matplotlib.pyplot as plt
+        plt.close(fig)

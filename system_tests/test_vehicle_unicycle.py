@@ -116,13 +116,14 @@ def test_constant_disturbance_rejected_up_to_its_turning_part(run_scenario, pole
     """Constant unknown force and yaw moment: the integral rejects what is constant in the
     world (the mean of y over whole periods is ~0, below 2 % of the residual), and what the
     constraint turns with the robot stays below disturbance_bound (derived in its docstring:
-    0.0673 m at p = 2, 0.0107 m at p = 4; measured 0.0627 and 0.0104)."""
+    0.0673 m at p = 2, 0.0107 m at p = 4; measured 0.0627 and 0.0103: the triangle
+    inequality's bound, 7.3 % and 3.6 % above)."""
     _, r = run_scenario("unicycle_disturbed", overrides={"controller.pole": pole})
     y = vec2(r, "controller.y")
     late = late_window(r)
     amp = np.linalg.norm(y[late], axis=1).max()
     assert amp <= disturbance_bound(pole), (amp, disturbance_bound(pole))
-    assert amp >= 0.5 * disturbance_bound(pole)   # the bound is tight: the analysis is right
+    assert amp >= 0.5 * disturbance_bound(pole)   # within 2x of the bound: the analysis holds
     mean = np.linalg.norm(y[late][:-1].mean(axis=0))
     assert mean < 0.02 * amp, (mean, amp)
 
@@ -134,8 +135,8 @@ MISMATCH_BOUND = {2.0: 0.147, 4.0: 0.023}
 
 def test_mismatch_bounded_and_a_higher_gain_shrinks_the_bound(run_scenario):
     """Mass and inertia twice the nominal with the disturbances: the error stays bounded
-    (MISMATCH_BOUND, stated) and the higher pole shrinks it by the ratio of the nominal loop's
-    disturbance_bound (6.3 for p = 2 -> 4) within 25 %: the mismatch scales the disturbance's
+    (MISMATCH_BOUND, stated) and the higher pole shrinks it by about the ratio of the nominal
+    loop's two disturbance_bound values (6.3 for p = 2 -> 4; a ratio of bounds) within 25 %: the mismatch scales the disturbance's
     effect, the loop's filter sets how much of it passes.  Without disturbances the mismatch
     alone leaves no error on the steady circle (F = 0 and tau = 0 there: the nominal values
     multiply zero)."""
@@ -146,8 +147,8 @@ def test_mismatch_bounded_and_a_higher_gain_shrinks_the_bound(run_scenario):
         amps[pole] = np.linalg.norm(y[late_window(r)], axis=1).max()
         assert amps[pole] <= MISMATCH_BOUND[pole], (pole, amps[pole])
         assert np.all(np.isfinite(y))
-    predicted = disturbance_bound(2.0) / disturbance_bound(4.0)
-    assert 0.75 * predicted < amps[2.0] / amps[4.0] < 1.25 * predicted, (amps, predicted)
+    bounds = disturbance_bound(2.0) / disturbance_bound(4.0)
+    assert 0.75 * bounds < amps[2.0] / amps[4.0] < 1.25 * bounds, (amps, bounds)
     _, r = run_scenario("unicycle_mismatch", overrides={"plant.dist_accel_world[1]": 0.0,
                                                         "plant.dist_accel_world[2]": 0.0,
                                                         "plant.dist_angaccel": 0.0})

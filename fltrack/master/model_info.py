@@ -8,7 +8,7 @@ import zipfile
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from ..blocks import not_found
+from ..blocks import not_a_file
 from .errors import MasterError
 from .units import UnitDef, contract_unit, unit_definitions, variable_unit
 
@@ -31,6 +31,8 @@ class ModelVar:
     array: str = ""
     shape: tuple = ()
     index: int = -1
+    #: the variable's description attribute ("" if it has none)
+    description: str = ""
 
 
 @dataclass
@@ -161,14 +163,57 @@ def check_model_description_size(path: Path):
                           f"the limit of {max_vars} (FLTRACK_MAX_VARIABLES raises it)")
 
 
+#: the root element's start tag up to the next element (an attribute value holds no '<',
+#: but may hold a '>')
+_ROOT_TAG = re.compile(rb"<fmiModelDescription[\s>/]([^<]*)")
+_VERSION = re.compile(rb"""\bfmiVersion\s*=\s*["']([^"']*)["']""")
+
+
+def description_problem(path, zip_errors=True) -> str | None:
+    """What makes a file no FMU the masters can read, said before fmpy parses it (whose
+    errors for these are a KeyError or a NoneType message), or None: no zip archive (with
+    zip_errors), no modelDescription.xml, no fmiVersion, an FMI version other than 2.0 or
+    3.x, or a version whose variable elements are the other version's."""
+    try:
+        with zipfile.ZipFile(path) as zf:
+            try:
+                with zf.open("modelDescription.xml") as fh:
+                    head = fh.read(1 << 20)
+            except KeyError:
+                return "no modelDescription.xml in the archive (not an FMU)"
+    except (zipfile.BadZipFile, OSError) as exc:
+        return f"not an FMU (not a zip archive: {exc})" if zip_errors else None
+    root = _ROOT_TAG.search(head)
+    if root is None:
+        return "modelDescription.xml has no <fmiModelDescription> element"
+    version = _VERSION.search(root.group(1))
+    if version is None:
+        return "modelDescription.xml declares no fmiVersion (FMI 2.0 and 3.0 FMUs do)"
+    v = version.group(1).decode(errors="replace")
+    if v != "2.0" and not v.startswith("3."):
+        return f"FMI {v}: fltrack's masters run FMI 2.0 and 3.0 FMUs only"
+    fmi2, fmi3 = (bool(_VARIABLE_TAGS[k].search(head)) for k in ("2", "3"))
+    if v == "2.0" and fmi3 and not fmi2:
+        return ("modelDescription.xml declares fmiVersion=\"2.0\" but its variables are FMI 3.0 "
+                "elements (<Float64>, <Int32>, ...; FMI 2.0 has <ScalarVariable>): the version "
+                "and the content disagree")
+    if v != "2.0" and fmi2 and not fmi3:
+        return (f"modelDescription.xml declares fmiVersion=\"{v}\" but its variables are FMI "
+                "2.0 <ScalarVariable> elements: the version and the content disagree")
+    return None
+
+
 def model_info_from_fmu(path: str | Path) -> ModelInfo:
     """ModelInfo from an FMU's modelDescription.xml (via fmpy), after the size limits
     (:func:`check_model_description_size`)."""
     from fmpy import read_model_description
     path = Path(path)
     if not path.is_file():
-        raise MasterError(not_found(path, "FMU"))
+        raise MasterError(not_a_file(path, "FMU"))
     check_model_description_size(path)
+    problem = description_problem(path, zip_errors=False)
+    if problem:
+        raise MasterError(f"FMU {path}: {problem}")
     try:
         md = read_model_description(str(path), validate=False)
     except Exception as exc:
@@ -180,7 +225,8 @@ def model_info_from_fmu(path: str | Path) -> ModelInfo:
     for v in md.modelVariables:
         unit = v.unit or (v.declaredType.unit if v.declaredType else "") or ""
         var = ModelVar(v.name, v.valueReference, v.causality, TYPE_NAMES.get(v.type, v.type),
-                       unit, v.variability, v.start, variable_unit(units, v), v.type)
+                       unit, v.variability, v.start, variable_unit(units, v), v.type,
+                       description=v.description or "")
         if not getattr(v, "dimensions", None):
             variables[v.name] = var
             continue
@@ -289,7 +335,7 @@ def model_info_from_interface(iface) -> ModelInfo:
     table positions, dependencies the declared feedthrough."""
     variables = {v.name: ModelVar(v.name, i, v.causality, v.type, v.unit,
                                   "fixed" if v.causality == "parameter" else "continuous", v.start,
-                                  contract_unit(v.unit))
+                                  contract_unit(v.unit), description=v.description)
                  for i, v in enumerate(iface.variables)}
     feed = {n: set(iface.var(n).feedthrough) for n in iface.outputs}
     return ModelInfo(iface.model_name, variables, feed, can_get_state=True)

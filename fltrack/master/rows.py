@@ -59,10 +59,15 @@ def write_error(path, exc: OSError, t=None, rows=None) -> WriteError:
 class RowWriter:
     """results.csv: the header, then one whole row per :meth:`row` (see the module)."""
 
-    def __init__(self, path, columns, append=False):
+    def __init__(self, path, columns, append=False, tap=None):
         """append: add rows to a file that ends on a whole row (its header written before:
-        a resumed sweep's table) instead of starting it anew."""
+        a resumed sweep's table) instead of starting it anew; tap: an object told the columns
+        (tap.begin(columns)) and each row once it is written (tap.row(values)): the run's
+        streaming figures (fltrack.studies.metrics.RunMetrics)."""
         self.path = Path(path)
+        self._tap = tap
+        if tap is not None:
+            tap.begin(list(columns))
         self.rows = 0
         self.size = 0
         self._buf = io.StringIO()
@@ -98,6 +103,8 @@ class RowWriter:
         """Write one row (values[0] is the time, named in a write error unless not timed)."""
         self._put(values, values[0] if timed else None)
         self.rows += 1
+        if self._tap is not None:
+            self._tap.row(values)
 
     def close(self):
         if self._fd is not None:

@@ -29,6 +29,47 @@ _FMI3 = {t: (f"fmi3Get{t}", f"fmi3Set{t}", c) for t, c in (
     ("UInt64", ctypes.c_uint64), ("Boolean", ctypes.c_bool))}
 _FMI3["Enumeration"] = ("fmi3GetInt64", "fmi3SetInt64", ctypes.c_int64)
 
+#: the values an integer type holds (FMI 2 Integer and Enumeration: fmi2Integer, int32; FMI 3
+#: by type, its Enumeration an Int64); a value outside is refused before it reaches an FMU
+#: (ctypes would wrap it: 4294967297 into an int32 is 1)
+INTEGER_RANGES = {t: (-(1 << (n - 1)), (1 << (n - 1)) - 1) if t[0] == "I" else (0, (1 << n) - 1)
+                  for t, n in (("Int8", 8), ("UInt8", 8), ("Int16", 16), ("UInt16", 16),
+                               ("Int32", 32), ("UInt32", 32), ("Int64", 64), ("UInt64", 64))}
+#: the largest finite Real (a C double); a larger integer given for a Real is refused
+REAL_MAX = 1.7976931348623157e308
+
+
+def shown(value) -> str:
+    """A value for a message: a long integer by its first digits and its length."""
+    text = repr(value)
+    return text if len(text) <= 24 else f"{text[:12]}...{text[-4:]} ({len(text)} digits)"
+
+
+def value_refused(value, var, fmi_version="2.0") -> str | None:
+    """Why a number (an int or a float of a parameter value) cannot be given to the variable
+    var (a ModelVar: its type and fmi_type), or None: an integer type's value outside the
+    type's range, a Real's value beyond a double's (a 400-digit integer) or not finite."""
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        return None
+    if var.type == "Real":
+        if isinstance(value, int):
+            return None if abs(value) <= REAL_MAX else (
+                f"value {shown(value)} is beyond the range of a Real (|x| <= {REAL_MAX:.6g})")
+        return None if math.isfinite(value) else f"value {value!r} is not finite"
+    if var.type not in ("Integer", "Enumeration"):
+        return None
+    if isinstance(value, float) and not value.is_integer():
+        return None   # the type check names it
+    kind = var.fmi_type if var.fmi_type in INTEGER_RANGES else (
+        "Int64" if var.type == "Enumeration" and not fmi_version.startswith("2") else "Int32")
+    lo, hi = INTEGER_RANGES[kind]
+    if lo <= int(value) <= hi:
+        return None
+    named = (f"FMI 2 {var.type} (a 32-bit int)" if fmi_version.startswith("2")
+             else f"{var.fmi_type or kind}")
+    return f"value {shown(value)} is out of the range of {named}: {lo} .. {hi}"
+
+
 #: the types the masters read and record (ModelVar.type: FMI 2 names, FMI 3 mapped by
 #: model_info.TYPE_NAMES); String, Binary and Clock are not
 RECORDABLE = ("Real", "Integer", "Enumeration", "Boolean")

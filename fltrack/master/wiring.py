@@ -19,14 +19,14 @@ step solves it by iteration (:mod:`fltrack.master.exchange`).
 import dataclasses
 import fnmatch
 import heapq
-import math
 from collections.abc import Iterable
 from dataclasses import dataclass, field
 
 from .errors import MasterError, suggest
 from .model_info import ModelInfo
-from .typed_io import RECORDABLE
+from .typed_io import RECORDABLE, value_refused
 from .optional import effective_system
+from .undriven import undriven_inputs
 from .units import Conversion, UnitError, conversion, describe, parse_si
 
 #: outputs recorded for every component that has them: vehicle, target and reference
@@ -66,6 +66,9 @@ class Coupling:
     extensions: dict = field(default_factory=dict)
     #: what the optional-variable decision assumed and dropped, one line each (the console)
     extension_notes: list = field(default_factory=list)
+    #: {component: [input]}: inputs neither connected nor bound that the block may read
+    #: (fltrack.master.undriven; each component's also a line of ``warnings``)
+    undriven: dict = field(default_factory=dict)
 
 
 def equals_start(v, value) -> bool:
@@ -184,13 +187,15 @@ def check_coupling(system, infos: dict[str, ModelInfo], parameters: dict,
                                   component=comp, variable=var)
             ok = (p.type == v.type or (p.type == "Enumeration" and v.type == "Integer")
                   or (p.type == "Integer" and v.type == "Real")
-                  or (p.type == "Real" and v.type == "Integer" and float(p.value).is_integer()))
+                  or (p.type == "Real" and v.type == "Integer"
+                      and (isinstance(p.value, int) or (isinstance(p.value, float)
+                                                        and p.value.is_integer()))))
             if not ok:
                 raise MasterError(f"{where}: value of type {p.type} for a variable of type {v.type}",
                                   component=comp, variable=var)
-            if v.type == "Real" and not math.isfinite(float(p.value)):
-                raise MasterError(f"{where}: value {p.value!r} is not finite", component=comp,
-                                  variable=var)
+            refused = value_refused(p.value, v, info.fmi_version)
+            if refused:
+                raise MasterError(f"{where}: {refused}", component=comp, variable=var)
             if p.unit and v.type == "Real" and p.unit != v.unit:
                 given = parse_si(p.unit)
                 try:
@@ -210,6 +215,8 @@ def check_coupling(system, infos: dict[str, ModelInfo], parameters: dict,
     for (comp, why), names_ in unset.items():
         warnings.append(f"{len(names_)} parameter value(s) of {comp}: {why}, so the units "
                         f"cannot be checked; values set unchanged ({_shown(names_)})")
+    undriven, lines = undriven_inputs(system, infos, links, parameters)
+    warnings += lines
     # a value equal to the FMU's declared start value is not set: by FMI 2 and 3 the variable
     # has its start value after instantiation (and after fmiReset), so setting it changes
     # nothing -- and some exported FMUs refuse the call (CasADi 3.8.2's FMI 3 export returns
@@ -252,7 +259,7 @@ def check_coupling(system, infos: dict[str, ModelInfo], parameters: dict,
             notes.append(f"{comp}: {len(undeclared)} output(s) without declared dependencies "
                          "depend on every input (FMI rule)")
     return Coupling(order, links, fetch, rec, parameters, loops, warnings, notes,
-                    eff.extensions, eff.notes)
+                    eff.extensions, eff.notes, undriven)
 
 
 def _link(con, ends, links, driven, unchecked):

@@ -95,6 +95,9 @@ def _read_parameter_set(path, root):
         return out
     for pel in params.findall(qname("ssv", "Parameter")):
         name, p = _parse_value(path, pel)
+        if name in out:   # which one was meant cannot be told: not the last silently
+            raise SspError(f"{_origin(path, pel)}: parameter '{name}' is listed twice in one "
+                           f"parameter set (first at {out[name].origin}): keep one")
         out[name] = p
     return out
 
@@ -212,6 +215,44 @@ def _confinement(path, from_archive, allow_external):
             + (f" and {', '.join(str(f) for f in extra)}" if extra else ""))
 
 
+#: the shared config of a folder of scenarios ``fltrack init`` wrote, beside its TOMLs: where
+#: the FMUs its system files name ``../../fmus/<file>`` are (a system file in
+#: <folder>/<system>/ names <folder>/fmus.toml's folder, as the shipped scenarios in
+#: scenarios/<system>/ name fltrack's fmus/): nothing in the folder is an absolute path
+FOLDER_CONFIG = "fmus.toml"
+SHARED_PREFIX = "../../fmus/"
+FOLDER_CONFIG_TEXT = """\
+# Written by fltrack init: the shared config of this folder of scenarios.  Its system files
+# (<system>/SystemStructure.ssd) name their FMUs ../../fmus/<file>, as fltrack's shipped
+# scenarios do; fltrack reads those from the folder below.  "fltrack": the FMU folder of the
+# fltrack that runs them (where 'fltrack build' writes; 'fltrack list fmus' names it), so this
+# folder keeps working when it is moved, copied or run by another installation.  Or a
+# folder of your own, relative to this file (or absolute; a folder outside this one and
+# fltrack's needs --allow-external, as any source from elsewhere).
+folder = "fltrack"
+"""
+
+
+def folder_fmu_dir(ssd_path, source):
+    """The FMU folder that a system file of a folder written by fltrack init means by
+    ``../../fmus/`` (its FOLDER_CONFIG's ``folder``), or None: not such a source, or no
+    such folder.  SspError for a config that cannot be read."""
+    if not source.startswith(SHARED_PREFIX):
+        return None
+    config = Path(ssd_path).parent.parent / FOLDER_CONFIG
+    if not config.is_file():
+        return None
+    import tomllib
+    try:
+        folder = tomllib.loads(config.read_text()).get("folder", "fltrack")
+    except (OSError, UnicodeDecodeError, tomllib.TOMLDecodeError) as exc:
+        raise SspError(f"{config}: cannot read the folder's FMU setting: {exc}") from None
+    if not isinstance(folder, str) or not folder:
+        raise SspError(f"{config}: folder must be \"fltrack\" (fltrack's FMU folder) or a "
+                       f"folder's path, not {folder!r}")
+    return FMU_DIR if folder == "fltrack" else (config.parent / folder)
+
+
 def _local_source(path, el, what, source, base, roots, where):
     """The resolved local path of a source attribute (a component's FMU, a parameter file):
     URLs refused, file: URIs taken as paths, and a path outside roots (None: anywhere)
@@ -227,6 +268,12 @@ def _local_source(path, el, what, source, base, roots, where):
                        "URL; fltrack reads local files only (fetch it yourself and name the file)")
     else:
         target = base / source
+        shared = folder_fmu_dir(path, source)
+        if shared is not None:    # a folder of fltrack init: ../../fmus/ is its fmus.toml's
+            target = shared / source[len(SHARED_PREFIX):]
+            folder = Path(path).parent.parent.resolve()
+            if roots is not None and shared.resolve().is_relative_to(folder):
+                roots = [*roots, folder]    # its own FMUs, named by its own config
     # the shipped scenarios' ../../fmus/ is the user's FMU folder in an installed tree
     target = shipped_fmu(target.resolve())
     if roots is not None and not any(target.is_relative_to(r) for r in roots):

@@ -69,18 +69,22 @@ _SYSTEM_LINE = re.compile(r'^system\s*=\s*"([^"]*)"\s*$', re.M)
 _DESCRIPTION_LINE = re.compile(r'^description\s*=\s*"([^"]*)"\s*$', re.M)
 
 
-def set_description(fmu_set):
-    """What a set's scenarios add to their description."""
-    # the compiled blocks only: a block without a compiled FMU runs as its Python FMU, and
-    # listing every such block of the registry would name blocks the system does not use
-    compiled = [b.name for b in blocks.BLOCKS if b.compiled]
-    return f"compiled FMU set: {', '.join(compiled)} from fmus/compiled/"
+def set_description(fmu_set, used=None):
+    """What a set's scenarios add to their description: the compiled blocks among `used`
+    (the system's block names; None: every block of the registry), and those of `used`
+    that stay their Python FMUs (a block without a compiled FMU)."""
+    names = [b.name for b in blocks.BLOCKS if used is None or b.name in set(used)]
+    compiled = [n for n in names if blocks.block(n).compiled]
+    python = [n for n in names if not blocks.block(n).compiled] if used is not None else []
+    return (f"compiled FMU set: {', '.join(compiled)} from fmus/compiled/"
+            + (f", {', '.join(python)} as Python FMUs" if python else ""))
 
 
-def scenario_variant(text, system_folder, fmu_set, origin="scenario"):
+def scenario_variant(text, system_folder, fmu_set, origin="scenario", used=None):
     """The text of a scenario TOML (on `system_folder`/SystemStructure.ssd) in another set:
-    its system line points at the set's folder, its description says which set.  Everything
-    else (parameter sets, experiment, record, coupling) is kept as written."""
+    its system line points at the set's folder, its description says which set (of the
+    system's blocks `used`: set_description).  Everything else (parameter sets, experiment,
+    record, coupling) is kept as written."""
     system = tomllib.loads(text).get("system")
     want = f"{system_folder}/SystemStructure.ssd"
     matches = _SYSTEM_LINE.findall(text)
@@ -96,7 +100,7 @@ def scenario_variant(text, system_folder, fmu_set, origin="scenario"):
         text, count=1)
     desc = _DESCRIPTION_LINE.search(new)
     if desc:
-        new = (new[:desc.start(1)] + f"{desc.group(1)} [{set_description(fmu_set)}]"
+        new = (new[:desc.start(1)] + f"{desc.group(1)} [{set_description(fmu_set, used)}]"
                + new[desc.end(1):])
     return new
 
@@ -115,25 +119,26 @@ def scenarios_on(scenario_dir, system_folder):
     return out
 
 
-def set_scenario_files(sources, system_folder, out_dir=None, fmu_sets=FMU_SETS[1:]):
+def set_scenario_files(sources, system_folder, out_dir=None, fmu_sets=FMU_SETS[1:], used=None):
     """{path: bytes} of the variants <stem>_<set>.toml, for every set of fmu_sets, of the
     scenario TOMLs sources ({path: text}, all on `system_folder`/SystemStructure.ssd, e.g.
-    'quadrotor'), beside each or in out_dir (the relative paths stay valid when out_dir
-    mirrors the TOMLs' folder)."""
+    'quadrotor', whose blocks are `used`), beside each or in out_dir (the relative paths
+    stay valid when out_dir mirrors the TOMLs' folder)."""
     out = {}
     for fmu_set in fmu_sets:
         for src, text in sources.items():
             src = Path(src)
             dst = Path(out_dir if out_dir is not None else src.parent) / f"{in_set(src.stem, fmu_set)}.toml"
-            out[dst] = scenario_variant(text, system_folder, _check(fmu_set), src.name).encode()
+            out[dst] = scenario_variant(text, system_folder, _check(fmu_set), src.name,
+                                        used).encode()
     return out
 
 
-def write_set_scenarios(tomls, system_folder, out_dir=None, fmu_sets=FMU_SETS[1:]):
+def write_set_scenarios(tomls, system_folder, out_dir=None, fmu_sets=FMU_SETS[1:], used=None):
     """Write the variants of set_scenario_files for the scenario TOML files tomls; returns
     the paths."""
     files = set_scenario_files({Path(t): Path(t).read_text() for t in tomls}, system_folder,
-                               out_dir, fmu_sets)
+                               out_dir, fmu_sets, used)
     for dst, data in files.items():
         dst.parent.mkdir(parents=True, exist_ok=True)
         dst.write_bytes(data)

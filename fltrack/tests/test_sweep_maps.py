@@ -190,3 +190,56 @@ def test_fltrack_maps_redraws_from_a_folder_and_names_a_missing_table(tmp_path, 
     assert fit["exponent"] == pytest.approx(-3.2)
     assert cli.main(["maps", str(tmp_path / "none")]) == 2
     assert "no result table" in capsys.readouterr().err
+
+
+def test_monte_carlo_draws_diverged_runs_as_diverged(tmp_path):
+    """Diverged runs carry the max ||y|| of a window cut short (here 1.0 m, inside the
+    bounded cloud of 5-15 m, and 1e17 m): no bound.  They are drawn at the top of each
+    panel with their count in the legend, never among the bounded; the axes stay at the
+    bounded range (1e17 does not stretch them); the statistics say they are over the
+    runs that stayed bounded and how many were left out."""
+    rng = np.random.default_rng(0)
+    rows = [(m, "bounded", 5.0 * m) for m in rng.uniform(1.0, 3.0, 40)]
+    rows += [(0.51, "diverged", 1.0), (0.55, "diverged", 1e17), (0.52, "error", None)]
+    table = maps.read_table(_write(tmp_path / "mc.csv", ["plant.M"], rows))
+    stats = {}
+    fig = maps.monte_carlo_figure(table, ["plant.M"], 10.0, stats)
+    try:
+        assert stats["counts"] == {"converged": 0, "bounded": 40, "diverged": 2, "error": 1}
+        assert stats["statistics_over"] == 40 and stats["left_out"] == 3
+        assert stats["max"] == pytest.approx(max(r[2] for r in rows[:40]))
+        hist, scatter = fig.axes[:2]
+        assert "over the 40 that stayed bounded (3 left out)" in hist.get_title()
+        top = 3.0 * stats["max"]
+        drawn = {}
+        for coll in scatter.collections:
+            drawn[coll.get_label().split(" ")[0]] = coll.get_offsets()
+        assert len(drawn["bounded"]) == 40 and drawn["bounded"][:, 1].max() == stats["max"]
+        assert sorted(drawn["diverged"][:, 0]) == [0.51, 0.55]
+        assert list(drawn["diverged"][:, 1]) == [top, top]          # not at 1.0, not at 1e17
+        assert list(drawn["error"][:, 1]) == [top]
+        assert scatter.get_ylim()[1] < 10 * top
+    finally:
+        import matplotlib.pyplot as plt
+        plt.close(fig)
+
+
+def test_a_state_that_became_non_finite_is_a_divergence():
+    """The plant's own check (rigid_body.NONFINITE_TEXT, run 624 of the 1,000-sample Monte
+    Carlo: M = 0.514) and the ME instance's non-finite derivatives are divergences, with
+    the message as the reason; another failure stays an error."""
+    from fltrack.master import MasterError
+    from fltrack.rigid_body import NONFINITE_TEXT
+    from fltrack.studies.sweep.engine import classify
+    ctx = {"converged": 0.05, "bounded": 1000.0}
+    msg = "component 'plant': " + NONFINITE_TEXT % (0.17, 0.01)
+    assert classify(MasterError(msg), {}, ctx) == ("diverged", msg)
+    assert classify(MasterError("fmi2DoStep returned fmi2Error"), {}, ctx)[0] == "error"
+
+
+def test_a_mass_scale_is_not_called_a_mass_ratio_in_the_legends():
+    """The example sweep's mass_ratio axis scales case (iii)'s plant.M, which is 2 M0: a
+    legend "M/M0 = 1.25" would say 1.25 where M/M0 is 2.5."""
+    assert maps._short("mass_ratio") == "M scale"
+    assert "M/M" not in maps.xname_symbol("mass_ratio")
+    assert "scale" in maps.label("mass_ratio")

@@ -11,7 +11,8 @@ per-worker runner :func:`run_one`.
   parameters -- not unpacked and loaded again.  A run that leaves an FMU unable to reset
   frees it and the next run loads it again.
 * **Rows.**  Only this process writes runs.csv: a row per finished run, as it arrives
-  (:mod:`.table`).  A run that fails is a row with its status and reason; the sweep goes
+  (:mod:`.table`; runs go to the workers in chunks of about CHUNK_S of work, so the rows
+  of a chunk arrive together).  A run that fails is a row with its status and reason; the sweep goes
   on.  A worker killed mid-run: Dask runs that run again elsewhere, and its row is written
   once (one future, one result).  A lost scheduler: a named error, the rows kept, exit 1.
 * **Interrupts.**  SIGINT / SIGTERM (:mod:`fltrack.master.interrupts`) stop the
@@ -32,10 +33,11 @@ import time
 from pathlib import Path
 
 from ...master import CoSimulation, MasterError
-from ...master.interrupts import Interrupted, deferred, pending
+from ...master.interrupts import Interrupted, deferred, on_second, pending
 from ...master.rows import Diverged
 from ..output import fresh_folder, locked, refuse_if_in_use, write_text
-from ..results import Results, summary
+from ..metrics import RunMetrics, rounded
+from .preflight import check_runs
 from .progress import SweepProgress
 from .spec import SweepError, load_sweep, run_scenario_of
 from .table import Table, finite, write_parquet
@@ -53,12 +55,15 @@ OUTPUTS = ("runs.csv", "runs.parquet", "sweep.json")
 
 _SIMS = {}        # this process's loaded co-simulations (see the module docstring)
 _TMP = []         # this process's folder for the runs' results.csv
+#: what else drop_cache frees (the native runner's loaded systems: it adds its own)
+DROPS = []
 
 
 def _tmp_csv() -> Path:
     if not _TMP:
         _TMP.append(tempfile.mkdtemp(prefix="fltrack-sweep-"))
         atexit.register(shutil.rmtree, _TMP[0], True)
+        on_second(lambda say: shutil.rmtree(_TMP[0], True))   # os._exit skips atexit
     return Path(_TMP[0]) / "results.csv"
 
 
@@ -88,6 +93,8 @@ def drop_cache():
     for sim in _SIMS.values():
         sim.close()
     _SIMS.clear()
+    for drop in DROPS:
+        drop()
 
 
 def _one_line(text: str) -> str:
@@ -101,13 +108,21 @@ def run_one(ctx: dict, run, reuse: bool = True, csv_path=None) -> dict:
     process's loaded FMUs (else loaded for this run and freed); csv_path: where the run's
     results.csv goes (default: a scratch file of this process, overwritten by each run)."""
     t0 = time.perf_counter()
+    native = ctx.get("native")
+    if native is not None and reuse and csv_path is None:
+        # a system of C FMUs alone: the native loop (fltrack.toolchains.sweep_native)
+        row = native(ctx, run, t0)
+        if row is not None:
+            return row
     row = {"run": run.index, "key": run.key, **run.values}
     csv_path = Path(csv_path) if csv_path is not None else _tmp_csv()
     result = None
     try:
         scenario = run_scenario_of(ctx["scenario"], run)
         sim = _simulation(scenario, ctx["fmu_set"], reuse)
-        result = sim.run(scenario.experiment, csv_path)
+        # a sweep's figures are a vehicle's (metrics.summary), streamed while it steps
+        metrics = RunMetrics(last=ctx["window"], path=csv_path.name, kind="vehicle")
+        result = sim.run(scenario.experiment, csv_path, tap=metrics)
         # a run an FMU ended early has no tracking figures over the whole window: its row
         # says so (status "error", the reason the request to end the simulation)
         error = result.error if result.error is not None else result.terminated
@@ -119,12 +134,19 @@ def run_one(ctx: dict, run, reuse: bool = True, csv_path=None) -> dict:
     figures = {}
     if result is not None and result.rows >= 1:
         try:
-            figures = _figures(csv_path, ctx["window"])
+            figures = _figures(metrics, ctx["window"])
         except (KeyError, ValueError) as exc:
             figures = {"note": f"figures not computed: {exc}"}
+    t_end = result.time if result is not None and result.rows else None
+    return finish_row(row, figures, error, t_end, ctx, t0)
+
+
+def finish_row(row, figures, error, t_end, ctx, t0) -> dict:
+    """A run's row from its figures (:func:`_figures`), error (None if it completed) and
+    last row's time: the master's runs and the native ones (fltrack.toolchains.sweep_native) alike."""
     row.update({k: figures.get(k) for k in ("max_y_last", "max_track_last", "peak_thrust",
                                              "peak_torque")})
-    row["t_end"] = result.time if result is not None and result.rows else None
+    row["t_end"] = t_end
     row["status"], row["reason"] = classify(error, figures, ctx)
     if not row["reason"] and figures.get("notes"):   # e.g. max_track_last: no ref_pos recorded
         row["reason"] = "; ".join(figures["notes"])
@@ -133,17 +155,14 @@ def run_one(ctx: dict, run, reuse: bool = True, csv_path=None) -> dict:
     return row
 
 
-def _figures(csv_path, window) -> dict:
-    """The headline figures of results.py over the run's last window."""
-    import warnings
-    from ..results import IncompleteRowWarning
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore", IncompleteRowWarning)
-        s = summary(Results(csv_path), last=window)
+def _figures(metrics, window) -> dict:
+    """The headline figures of results.py over the run's last window, streamed while the
+    run stepped (fltrack.studies.metrics: the run's CSV is not read back)."""
+    s = rounded(metrics.figures())
     out = {"max_y_last": s.get(f"max_norm_y_last_{window:g}s"),
            "max_track_last": s.get(f"max_norm_oA_minus_or_last_{window:g}s"),
            "peak_thrust": s.get("peak_thrust"), "peak_torque": s.get("peak_torque")}
-    if s.get("notes"):      # a figure the recorded columns do not allow (results.summary)
+    if s.get("notes"):      # a figure the recorded columns do not allow (metrics.summary)
         out["notes"] = s["notes"]
     return out
 
@@ -161,7 +180,9 @@ def classify(error, figures, ctx):
         # logs the same text): the thrust reached zero, or its state is not finite
         if "singular at f = 0" in text:
             return "diverged", f"singularity (the thrust reached zero: the loop lost the flip): {text}"
-        if "is not finite" in text:
+        # a state or a derivative that became non-finite (the plants' NONFINITE_TEXT, the ME
+        # instance's check): the run exploded, whoever noticed it first
+        if "is not finite" in text or "non-finite" in text:
             return "diverged", text
         return "error", text
     if "note" in figures:
@@ -183,7 +204,8 @@ def classify(error, figures, ctx):
 def context(sweep) -> dict:
     """What a worker needs of the sweep besides the run (small: sent with every task)."""
     return {"scenario": sweep.scenario, "fmu_set": sweep.fmu_set, "window": sweep.window,
-            "converged": sweep.converged, "bounded": sweep.bounded}
+            "converged": sweep.converged, "bounded": sweep.bounded,
+            "native": getattr(sweep, "native", None)}
 
 
 # ----------------------------------------------------------------- the client side
@@ -244,17 +266,21 @@ def _quiet(logging):
 
 
 def run_sweep(sweep_file, out_dir, *, scheduler=None, workers=None, fmt="csv", force=False,
-              log=None, progress_every: float = 10.0) -> dict:
+              log=None, progress_every: float = 10.0, native=None) -> dict:
     """Run (or resume) the sweep of sweep_file into out_dir; returns the summary written to
     sweep.json (status completed | interrupted | error, counts).  Bad input raises
     SweepError before anything is written; a lost scheduler raises MasterError after the
-    rows are kept (exit 1); an interrupt raises Interrupted (exit 130 / 143)."""
+    rows are kept (exit 1); an interrupt raises Interrupted (exit 130 / 143).  native: the
+    worker's native runner, tried first for each run (run_one; ``fltrack sweep`` passes
+    fltrack.toolchains.sweep_native.native_row), or None: every run through the master."""
     log = log or (lambda line: print(line, file=sys.stderr))
     if fmt not in FORMATS:
         raise SweepError(f"--format must be one of {', '.join(FORMATS)}, not {fmt!r}")
     if workers is not None and (not isinstance(workers, int) or workers < 1):
         raise SweepError(f"--workers must be a whole number >= 1, not {workers!r}")
     sweep = load_sweep(sweep_file)
+    check_runs(sweep)   # what a run's assignment would find, before the cluster and any line
+    sweep.native = native
     if fmt == "parquet":
         try:
             import pyarrow  # noqa: F401
@@ -350,7 +376,8 @@ def _shutdown(client, cluster):
 
 
 def _drive(client, sweep, todo, table, progress, window):
-    """Submit the runs (at most window in flight), write each row as its run finishes; stop
+    """Submit the runs (in chunks of about CHUNK_S of work each, :class:`_Chunks`; at most
+    window tasks in flight), write each row as its task finishes; stop
     on a signal (Interrupted) or a lost scheduler (SchedulerLost)."""
     import asyncio
 
@@ -368,17 +395,52 @@ def _drive(client, sweep, todo, table, progress, window):
         raise _lost(client, table, _one_line(exc).split(" Futures: ")[0]) from None
 
 
+#: a task's work: runs go to the workers in chunks of about this many seconds (a task's own
+#: cost -- scheduler, client, messages: milliseconds -- is then small against a native run's
+#: ~10 ms), at most MAX_CHUNK runs
+CHUNK_S = 1.0
+MAX_CHUNK = 64
+
+
+def run_many(ctx: dict, runs) -> list:
+    """The rows of several runs in one task (:func:`run_one` each, in order)."""
+    return [run_one(ctx, run) for run in runs]
+
+
+class _Chunks:
+    """How many runs go in the next task: one until rows say how long a run takes, then
+    about CHUNK_S of work (at most MAX_CHUNK), never more than leaves each worker two
+    tasks of what is left (the last ones spread over the workers)."""
+
+    def __init__(self, workers):
+        self.workers = max(1, workers)
+        self.walls = []
+
+    def seen(self, row):
+        if isinstance(row.get("wall_s"), float):
+            self.walls = self.walls[-63:] + [row["wall_s"]]
+
+    def size(self, left):
+        if not self.walls:
+            return 1
+        per_run = sorted(self.walls)[len(self.walls) // 2]
+        k = int(CHUNK_S / max(per_run, 1e-4))
+        return max(1, min(MAX_CHUNK, k, left // (2 * self.workers), left))
+
+
 def _loop(client, sweep, todo, table, progress, window):
     from distributed import wait
     ctx = context(sweep)
     queue = list(reversed(todo))
     inflight = {}
     lost_since = None
+    chunks = _Chunks(window // 4)
     while queue or inflight:
         while queue and len(inflight) < window:
-            run = queue.pop()
-            fut = client.submit(run_one, ctx, run, pure=False, key=f"run-{run.index}-{run.key}")
-            inflight[fut] = run
+            runs = [queue.pop() for _ in range(chunks.size(len(queue)))]
+            fut = client.submit(run_many, ctx, runs, pure=False,
+                                key=f"run-{runs[0].index}-{runs[0].key}-{len(runs)}")
+            inflight[fut] = runs
         if pending() is not None:
             raise Interrupted(pending(), where=f": {table.written} run(s) finished in this "
                                                f"session are in {table.path}")
@@ -389,20 +451,22 @@ def _loop(client, sweep, todo, table, progress, window):
         settled = 0
         for fut in done:
             if fut.status == "finished":
-                row = fut.result()
+                rows = fut.result()
             elif fut.status == "cancelled" or _scheduler_gone(client):
                 raise _lost(client, table)
             elif fut.status == "error":   # the task itself failed (KilledWorker: its worker
                 exc = fut.exception()     # died allowed-failures times while running it)
-                row = {"run": inflight[fut].index, "key": inflight[fut].key,
-                       **inflight[fut].values, "status": "error",
-                       "reason": _one_line(f"{type(exc).__name__}: {exc}")}
+                rows = [{"run": run.index, "key": run.key, **run.values, "status": "error",
+                         "reason": _one_line(f"{type(exc).__name__}: {exc}")}
+                        for run in inflight[fut]]
             else:   # "lost": the worker holding its result died; the scheduler runs it again
                 continue
             inflight.pop(fut)
             settled += 1
-            table.add(row)
-            progress.update(row["status"] in ("error", "diverged"))
+            for row in rows:
+                chunks.seen(row)
+                table.add(row)
+                progress.update(row["status"] in ("error", "diverged"))
         if done and not settled:
             time.sleep(0.1)   # only lost futures: wait for their runs to be redone
         if not done:

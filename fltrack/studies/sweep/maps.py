@@ -80,7 +80,9 @@ def _group_values(table, mask, keys):
 
 
 def _short(name):
-    return {POLE: "p", STEP: "h", "mass_ratio": "M/M0"}.get(name, name)
+    """A legend's name of an axis.  "mass_ratio" scales the scenario's plant.M (case (iii)'s
+    is 2 M0 already): it is a scale of M, not M/M0."""
+    return {POLE: "p", STEP: "h", "mass_ratio": "M scale"}.get(name, name)
 
 
 def _fmt(v):
@@ -210,7 +212,7 @@ def _bound_plot(table, xname, path, window, fits_out, log_x=True, pred=None):
 
 
 def xname_symbol(name):
-    return {POLE: "$p$", "mass_ratio": "$(M/M_0)$"}.get(name, name).replace("$", "")
+    return {POLE: "$p$", "mass_ratio": "(M scale)"}.get(name, name).replace("$", "")
 
 
 def _edges(v, log):
@@ -363,10 +365,24 @@ def _correlations(table, names, ok):
 
 
 def _monte_carlo(table, names, path, window, stats_out):
+    fig = monte_carlo_figure(table, names, window, stats_out)
+    fig.savefig(path, dpi=110)
+    _pyplot().close(fig)
+    return path
+
+
+def monte_carlo_figure(table, names, window, stats_out):
+    """The distribution of the bound over the runs that stayed bounded, and the bound
+    against the random quantities; the runs that diverged or failed are counted in every
+    title and drawn as such (a row of markers above the bounded range, at no bound: their
+    window was cut short, so their max ||y|| is no bound), never among the bounded."""
     plt = _pyplot()
     status = table["status"]
     y = table["max_y_last"]
     ok = np.isin(status, STAYED) & np.isfinite(y) & (y > 0)
+    bad = {st: status == st for st in ("diverged", "error")}
+    counts = {s: int(np.count_nonzero(status == s)) for s in STATUSES}
+    left_out = table.n - int(ok.sum())
     corr = _correlations(table, names, ok)
     names = sorted(names, key=lambda n: -abs(corr[n] or 0.0))[:5]   # the most telling first
     cols = min(3, 1 + len(names))
@@ -385,21 +401,30 @@ def _monte_carlo(table, names, path, window, stats_out):
         for v, ls in zip(q, ("-", "--", ":")):
             ax.axvline(v, color="k", ls=ls, lw=1.0)
         stats_out.update({"median": float(q[0]), "p95": float(q[1]), "max": float(q[2])})
-    counts = {s: int(np.count_nonzero(status == s)) for s in STATUSES}
     stats_out.update({"runs": table.n, "counts": counts,
+                      # the statistics above are over these runs only (converged + bounded)
+                      "statistics_over": int(ok.sum()), "left_out": left_out,
                       "correlation_log_bound": corr})
     w = f"{window:g} s" if window else "window"
     ax.set_xlabel(fr"max $\|y\|$ over the last {w} [m]")
     ax.set_ylabel("runs")
     ax.set_title("; ".join(f"{k} {v}" for k, v in counts.items() if v) +
-                 "\n(median -, 95 % --, max :)", fontsize=9)
+                 f"\nover the {int(ok.sum())} that stayed bounded"
+                 + (f" ({left_out} left out)" if left_out else "")
+                 + ": median -, 95 % --, max :", fontsize=9)
+    top = 3.0 * float(y[ok].max()) if ok.any() else 1.0
     for a, name in zip(panels[1:], names):
-        for st in STATUSES:
-            m = (status == st) & np.isfinite(y)
+        for st in STAYED:
+            m = (status == st) & ok
             if m.any():
                 c, mk = STYLE[st]
-                a.scatter(table[name][m], np.where(y[m] > 0, y[m], np.nan), color=c, marker=mk,
-                          s=10, alpha=0.6, label=st)
+                a.scatter(table[name][m], y[m], color=c, marker=mk, s=10, alpha=0.6,
+                          label=f"{st} ({int(m.sum())})")
+        for st, m in bad.items():
+            if m.any():
+                c, mk = STYLE[st]
+                a.scatter(table[name][m], np.full(int(m.sum()), top), color=c, marker=mk,
+                          s=40, zorder=5, label=f"{st} ({int(m.sum())}, drawn at the top: no bound)")
         a.set_yscale("log")
         a.set_xlabel(label(name))
         a.set_ylabel(r"max $\|y\|$ [m]")
@@ -408,9 +433,7 @@ def _monte_carlo(table, names, path, window, stats_out):
     fig.suptitle(f"Monte Carlo: {table.n} runs (the bound against the random quantities that "
                  "correlate most with it)", fontsize=11)
     fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return path
+    return fig
 
 
 # ----------------------------------------------------------------------- the entry
