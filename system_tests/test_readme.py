@@ -24,6 +24,7 @@ needs a way to be exercised below.  What is changed, and why (all else is as wri
 
 The README's Python blocks run as written, in the temporary folder (``out.csv`` lands there).
 """
+import json
 import re
 import shlex
 import subprocess
@@ -32,6 +33,7 @@ import sys
 import pytest
 
 from fltrack.cli import main
+from fltrack.testing import cli
 
 FLTRACK = ".venv/bin/fltrack"
 
@@ -53,6 +55,9 @@ def _with(argv, option, value):
     return argv + [option, value]
 
 
+#: the README's --out of a run -> this test's folder for it (a later `fltrack report` reads it)
+RUN_OUTS = {}
+
 THIRD_EXAMPLE = ["run", "case_i", "--step", "0.005", "--algorithm", "jacobi", "--set",
                  "controller.pole=6"]
 
@@ -69,6 +74,8 @@ def exercised(argv, tmp, k, short_scenario):
     if cmd == "run":
         if (tmp / argv[1]).is_file():
             argv = [cmd, str(tmp / argv[1])] + argv[2:]
+        if "--out" in argv:
+            RUN_OUTS[argv[argv.index("--out") + 1]] = out
         argv = _with(argv, "--out", out) + ["--quiet"]
         if argv[:len(THIRD_EXAMPLE)] != THIRD_EXAMPLE and "--stop-time" not in argv:
             argv += ["--stop-time", "2"]
@@ -88,8 +95,10 @@ def exercised(argv, tmp, k, short_scenario):
         return argv + ["--out", out]
     if cmd == "check":
         return argv + ["fmus/plant.fmu"]
-    if cmd in ("validate", "formation", "linearize"):
+    if cmd in ("validate", "formation", "linearize", "list"):
         return argv
+    if cmd == "report":  # the folder an earlier README line ran into (its --out here)
+        return [cmd, RUN_OUTS[argv[1]]]
     raise AssertionError(f"README command 'fltrack {' '.join(argv)}': this test does not know "
                          "how to exercise it (add it to system_tests/test_readme.py)")
 
@@ -167,3 +176,67 @@ def test_readme_commands_write_nowhere_outside_the_clone(root, text):
     not the README's business, and this test redirects only --out."""
     for argv in readme_commands(root):
         assert not any(a.startswith(text) for a in argv), argv
+
+
+def digits(shown: str, value: float) -> bool:
+    """value, rounded to the significant digits shown (the mantissa as printed), is shown."""
+    mant = shown.split("e")[0].replace(".", "").lstrip("0")
+    return float(f"{value:.{max(len(mant), 1)}g}") == float(shown)
+
+
+def test_readme_results_table_is_what_the_runs_give(compiled_fmus, tmp_path):
+    """The README's table of the three cases (max ||y|| over the last 10 s, peak thrust,
+    peak torque) against the runs of the scenarios as shipped (the compiled set: its
+    results.csv equals the Python set's byte for byte, system_tests/test_compiled_loop.py),
+    each number to the digits the README prints, and the every-step peaks it quotes."""
+    from fltrack.blocks import ROOT
+    text = (ROOT / "README.md").read_text()
+    rows = re.findall(r"^\| \((i+)\) [^|]*\| ([0-9.e-]+) m[^|]*\| ([0-9.]+) N \| ([0-9.]+) N m \|$",
+                      text, re.M)
+    assert [r[0] for r in rows] == ["i", "ii", "iii"], rows
+
+    for case, y, thrust, torque in rows:
+        out = tmp_path / case
+        rc, log = cli("run", f"case_{case}_compiled", "--no-plots", "--quiet", "--out", out)
+        assert rc == 0, log
+        s = json.loads((out / "summary.json").read_text())
+        for shown, key in ((y, "max_norm_y_last_10s"), (thrust, "peak_thrust"),
+                           (torque, "peak_torque")):
+            assert digits(shown, s[key]), (case, key, shown, s[key])
+    m = re.search(r"case\s+\(i\)'s torque peak is ([0-9.]+) N m, case \(iii\)'s thrust peak "
+                  r"([0-9.]+) N", text)
+    assert m, "the every-step peaks sentence"
+    peaks = {}
+    for case in ("i", "iii"):
+        out = tmp_path / f"{case}_every"
+        rc, log = cli("run", f"case_{case}_compiled", "--no-plots", "--quiet", "--out", out,
+                      "--output-interval", "0.01")
+        assert rc == 0, log
+        peaks[case] = json.loads((out / "summary.json").read_text())
+    assert digits(m.group(1), peaks["i"]["peak_torque"])
+    assert digits(m.group(2), peaks["iii"]["peak_thrust"])
+
+
+def test_readme_anti_windup_sentence_is_what_the_runs_give(compiled_fmus, tmp_path):
+    """The README's actuator-limits sentence: with anti-windup 9.4e-3 m over the last 10 s,
+    9.0e-3 m for the same reference without limits (case_iii_limited with the plant's
+    limits switched off), without anti-windup a thrust command of 1.8e5 N and 1145 m."""
+    from fltrack.blocks import ROOT
+    text = " ".join((ROOT / "README.md").read_text().split())
+    m = re.search(r"recovers: max ‖y‖ over the last 10 s ([0-9.e-]+) m, against ([0-9.e-]+) m "
+                  r"for the same reference without limits; without it \(`case_iii_limited`\) "
+                  r"the thrust command winds up to ([0-9.e]+) N and the vehicle is lost "
+                  r"\(([0-9.]+) m\)", text)
+    assert m, "the README's anti-windup sentence"
+    got = {}
+    for name, args in (("aw", ("case_iii_limited_aw_compiled",)),
+                       ("free", ("case_iii_limited_compiled", "--set", "plant.limits=false")),
+                       ("wound", ("case_iii_limited_compiled",))):
+        rc, log = cli("run", *args, "--no-plots", "--quiet", "--out", tmp_path / name)
+        assert rc == 0, log
+        got[name] = json.loads((tmp_path / name / "summary.json").read_text())
+
+    assert digits(m.group(1), got["aw"]["max_norm_y_last_10s"])
+    assert digits(m.group(2), got["free"]["max_norm_y_last_10s"])
+    assert digits(m.group(3), got["wound"]["peak_thrust"])
+    assert digits(m.group(4), got["wound"]["max_norm_y_last_10s"])

@@ -269,6 +269,18 @@ BAD = [
     ('[sweep]\nsamples = 4\n[[axis]]\nname = "p"\nset = ["controller.pole"]\n'
      'distribution = "uniform"\nlow = 3.0\nhigh = 1.0\n', "needs low < high"),
     ('[[axis]\n', "not valid TOML"),
+    # a bad value type for the variable: refused with the file, not run as "True" twice
+    ('[[axis]]\nname = "plant.limits"\nvalues = [false, 2]\n',
+     "axis 1 ('plant.limits'): plant.limits is Boolean: 0 or 1 (false or true) only, not 2"),
+    ('[sweep]\nsamples = 2\n[[axis]]\nname = "exosystem.reference"\ndistribution = "uniform"\n'
+     'low = 1.0\nhigh = 2.0\n', "a random axis draws real numbers; exosystem.reference is Integer"),
+    # values the file's checks allow but the block refuses when a run assigns them (the
+    # core's parameter checks: fltrack.studies.sweep.preflight), named before any run
+    ('[[axis]]\nname = "exosystem.reference"\nvalues = [1, 7]\n',
+     "run 1 (exosystem.reference = 7): component 'exosystem': parameter 'reference': unknown "
+     "reference 7"),
+    ('[[axis]]\nname = "m"\nscale = ["plant.M"]\nvalues = [1.0, -0.5]\n',
+     "run 1 (m = -0.5): component 'plant': parameter 'M': mass must be > 0 kg"),
 ]
 
 
@@ -282,3 +294,6 @@ def test_bad_sweep_files_are_named_before_any_run(body, message, fmus, tmp_path)
     assert message in r.stderr and "bad.toml" in r.stderr, r.stderr
     assert "Traceback" not in r.stderr
     assert not out.exists(), "something was written"
+    # refused before the cluster starts and before any progress line: the error is all
+    assert r.stderr.strip().splitlines() == [r.stderr.strip()], r.stderr
+    assert r.stdout == "", r.stdout

@@ -4,33 +4,35 @@ import sys
 from pathlib import Path
 
 from ..blocks import (FMU_DIR, FMU_SOURCE_DIR, RESULTS_DIR, SCENARIO_DIR, built_by_fltrack,
-                      not_found)
+                      not_a_file, not_found)
 from ..master import MasterError
 from .common import fmus_in, fresh_file, say
 
 
 def cmd_init(args):
     """Copy the scenarios (scenarios/: the TOMLs, their system files and parameter sets) to
-    a folder to edit; their FMUs stay fltrack's (the system files' sources point at FMU_DIR
-    by absolute path: the copies are run from anywhere, and the trust rule of
-    fltrack.master.system admits that folder)."""
+    a folder to edit, as they are: every path in them relative, the system files naming
+    their FMUs ../../fmus/<file> as the shipped ones do.  The folder's fmus.toml (its shared
+    config: fltrack.ssp.files.FOLDER_CONFIG) says where those are: fltrack's FMU folder (what
+    fltrack build writes, wherever the fltrack that runs them keeps it), so the folder keeps
+    working when it is moved or copied, and when fltrack's own folder moves."""
+    from ..ssp.files import FOLDER_CONFIG, FOLDER_CONFIG_TEXT
     dest = Path(args.dir)
     files = sorted(p for p in SCENARIO_DIR.rglob("*") if p.is_file() and p.suffix in
                    (".toml", ".ssd", ".ssv"))
     targets = [dest / p.relative_to(SCENARIO_DIR) for p in files]
-    existing = [t for t in targets if t.exists()]
+    existing = [t for t in targets + [dest / FOLDER_CONFIG] if t.exists()]
     if existing and not args.force:
         raise MasterError(f"{dest} already holds scenario files ({len(existing)}, e.g. "
                           f"{existing[0]}): pass --force to replace them, or init another folder")
     from ..studies.output import write_text
     for src, target in zip(files, targets):
         target.parent.mkdir(parents=True, exist_ok=True)
-        text = src.read_text()
-        if src.suffix == ".ssd":    # ../../fmus/ is fltrack's FMU folder from scenarios/<system>/
-            text = text.replace('source="../../fmus/', f'source="{FMU_DIR.as_posix()}/')
-        write_text(target, text)
-    say(f"wrote {len(targets)} scenario files to {dest} (FMUs from {FMU_DIR}); run one with "
-         f"fltrack run {dest / 'case_iii.toml'}")
+        write_text(target, src.read_text())
+    write_text(dest / FOLDER_CONFIG, FOLDER_CONFIG_TEXT)
+    say(f"wrote {len(targets)} scenario files and {dest / FOLDER_CONFIG} (their FMUs: "
+        f"fltrack's, now {FMU_DIR}) to {dest}; run one with "
+        f"fltrack run {dest / 'case_iii.toml'}")
     return 0
 
 
@@ -43,6 +45,9 @@ def cmd_build(args):
     from ..build.fmi2 import build_all
     from ..build.fmi3 import build_all3
     out = Path(args.out)
+    compiled = not (args.fmi2_only or args.no_compiled)
+    if compiled:  # a bad --platforms is refused before anything is built
+        _compiled_platforms(getattr(args, "platforms", None))
     for path in build_all(out):
         print(f"built {path}")
     if not args.fmi2_only:
@@ -52,16 +57,31 @@ def cmd_build(args):
             print(f"built {build_c_plant(out)}")
         except CBuildError as exc:  # the C plant is optional for everything but its tests
             print(f"skipped {out / 'c_plant.fmu'}: {exc}", file=sys.stderr)
-        # the blocks compiled from their cores (needs casadi and gcc; docs/compiled.md)
-        from ..build.compiled import COMPILED_BLOCKS, build_compiled, build_compiled3
-        for b in () if args.no_compiled else COMPILED_BLOCKS:
-            for build, folder in ((build_compiled, out / "compiled"),
-                                  (build_compiled3, out / "compiled" / "fmi3")):
-                try:
-                    print(f"built {build(b, folder)}")
-                except CBuildError as exc:
-                    print(f"skipped {folder / (b + '.fmu')}: {exc}", file=sys.stderr)
+        if compiled:
+            _build_compiled(out, getattr(args, "platforms", None))
     return 0
+
+
+def _build_compiled(out, platforms):
+    """The blocks compiled from their cores (needs casadi and gcc; docs/compiled.md), with
+    binaries for the platforms asked (--platforms), or every one whose cross compiler is
+    here: says which it builds and which it skips and why."""
+    from ..build.c_plant import CBuildError
+    from ..build.compiled import COMPILED_BLOCKS, build_compiled, build_compiled3
+    chosen, skipped = _compiled_platforms(platforms)
+    if chosen is None:
+        print(f"skipped {out / 'compiled'}: {skipped}", file=sys.stderr)
+        return
+    print("compiled blocks for " + ", ".join(p.name for p in chosen))
+    for name, why in skipped:
+        print(f"skipped platform {name}: {why}", file=sys.stderr)
+    for b in COMPILED_BLOCKS:
+        for build, folder in ((build_compiled, out / "compiled"),
+                              (build_compiled3, out / "compiled" / "fmi3")):
+            try:
+                print(f"built {build(b, folder, platforms=[p.name for p in chosen])}")
+            except CBuildError as exc:
+                print(f"skipped {folder / (b + '.fmu')}: {exc}", file=sys.stderr)
 
 
 def cmd_pack(args):
@@ -76,7 +96,7 @@ def cmd_pack(args):
         if not comp.path.is_file():
             where = f"{comp.origin}: " if comp.origin else ""
             raise MasterError(f"{where}component '{comp.name}': "
-                              + not_found(comp.path, "component source"))
+                              + not_a_file(comp.path, "component source"))
     sysdef, notes = effective_for_packing(sysdef, scenario.parameter_sets(), scenario.record)
     for note in notes:
         say(f"  {note}")
@@ -157,11 +177,44 @@ def cmd_check(args):
     bad = 0
     for f in fmus:
         found = findings(f)
-        print("\n".join(report(f, found)))
+        lines = report(f, found)
+        print("\n".join(lines + [_platforms_line(f)]))
         bad += bool(errors(found))
     if len(fmus) > 1:
         print(f"{len(fmus)} FMUs, {bad} with errors")
     return 1 if bad else 0
+
+
+def _compiled_platforms(platforms):
+    """(platforms, skipped) of --platforms (comma-separated; None: the portable set), or
+    (None, why) when the host compiler is missing; a platform asked for that cannot be
+    built is the user's error (MasterError)."""
+    from ..build.c_plant import CBuildError
+    from ..build.platforms import resolve
+    names = None if not platforms else [n.strip() for n in platforms.split(",") if n.strip()]
+    try:
+        return resolve(names)
+    except CBuildError as exc:
+        if names is not None:
+            raise MasterError(f"--platforms {platforms}: {exc}") from None
+        return None, str(exc)
+
+
+def _platforms_line(path):
+    """'  platforms: linux64, win64, aarch64-linux; C sources' -- the binary folders of an FMU
+    (and whether it carries C sources), or why it has none."""
+    import zipfile
+
+    from ..build.platforms import fmu_platforms
+    try:
+        with zipfile.ZipFile(path) as zf:
+            names = zf.namelist()
+    except (OSError, zipfile.BadZipFile):
+        return "  platforms: none (not a zip archive)"
+    found = fmu_platforms(names)
+    sources = any(n.startswith("sources/") and n.endswith(".c") for n in names)
+    return ("  platforms: " + (", ".join(found) or "no binaries")
+            + ("; C sources" if sources else ""))
 
 
 def cmd_validate(args):
@@ -171,10 +224,44 @@ def cmd_validate(args):
         print(problem, file=sys.stderr)
         return 1
     bad = 0
-    for f in fmus:
-        problems = validate_fmu(str(f))
+    for f in fmus:   # every FMU reported, a broken one included
+        problems = _validation_problems(f, validate_fmu)
         print(f"{f}: " + ("ok" if not problems else f"{len(problems)} problem(s)"))
         for p in problems:
             print(f"  {p}")
         bad += bool(problems)
     return 1 if bad else 0
+
+
+def cmd_report(args):
+    """report.md and report.html of a run's folder (fltrack.studies.report), written again."""
+    from ..studies.report import ReportError, write_report
+    try:
+        paths = write_report(args.dir)
+    except ReportError as exc:
+        raise MasterError(str(exc)) from None
+    except OSError as exc:
+        raise MasterError(f"cannot write the report into {args.dir}: {exc.strerror or exc}") from None
+    print("wrote " + ", ".join(str(p) for p in paths))
+    return 0
+
+
+def cmd_swap(args):
+    """fltrack swap (fltrack.studies.swap: its parser is the command line's, its work loads
+    when it runs)."""
+    from ..studies.swap import command
+    return command(args)
+
+
+def _validation_problems(path, validate_fmu) -> list:
+    """fmpy's validation problems of one FMU; a file that is no FMU fltrack reads (no zip,
+    no model description, no or another FMI version) is one problem saying so, and a failure
+    of fmpy's validator itself is a problem naming it (never a traceback)."""
+    from ..master.model_info import description_problem
+    problem = description_problem(path)
+    if problem:
+        return [problem]
+    try:
+        return list(validate_fmu(str(path)))
+    except Exception as exc:   # fmpy's validator on a malformed file
+        return [f"fmpy's validator failed on it: {type(exc).__name__}: {exc}"]

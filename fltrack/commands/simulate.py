@@ -4,10 +4,10 @@ import json
 import sys
 from pathlib import Path
 
-from ..blocks import RESULTS_DIR
 from ..master import ALGORITHMS, MasterError
-from .common import (RUN_OUTPUTS, fresh_folder, isolation_options, progress, say,
-                     study_folder)
+from .common import (RUN_OUTPUTS, default_folder, fresh_folder, isolation_options,
+                     output_folder, progress,
+                     say, study_folder, warn)
 
 
 def cmd_run(args):
@@ -28,7 +28,8 @@ def cmd_run(args):
                             overrides=overrides, adaptive=True if args.adaptive else None,
                             tolerance=args.tolerance, coupling=coupling,
                             allow_external=args.allow_external,
-                            terminate="error" if args.terminate_is_error else None)
+                            terminate="error" if args.terminate_is_error else None,
+                            max_values=args.max_values)
     me = args.model_exchange
     if me:
         given = [f for f, v in (("--step", args.step), ("--algorithm", args.algorithm),
@@ -44,28 +45,34 @@ def cmd_run(args):
     elif (args.method, args.rtol, args.atol, args.max_step, args.jacobian) != (None,) * 5:
         raise MasterError("--method, --rtol, --atol, --max-step and --jacobian apply to "
                           "--model-exchange only")
-    suffix = "-me" if me else "-adaptive" if scenario.experiment.adaptive else ""
-    out = Path(args.out or RESULTS_DIR / (scenario.name + suffix))
-    fresh_folder(out, RUN_OUTPUTS, args.force)
+    kind = "me" if me else "adaptive" if scenario.experiment.adaptive else ""
+    out = output_folder(args.out, default_folder(scenario.name, kind, args, RUN_NAMING))
+    # an earlier run's outputs are replaced only once this run has passed every check and
+    # written its first row (fltrack.studies.run: replace)
+    fresh_folder(out, RUN_OUTPUTS, args.force, remove=False)
     say(f"{scenario.name}: {scenario.description}")
     report = run_scenario(scenario, out, model_exchange=me,
                           me_options={"method": args.method, "rtol": args.rtol,
                                       "atol": args.atol, "max_step": args.max_step,
                                       "jacobian": args.jacobian},
                           instances=args.instances, plots=not args.no_plots,
-                          gif=not args.no_gif, progress=None if args.quiet else progress,
-                          log=say)
+                          gif=not args.no_gif, progress=None if args.quiet else progress(),
+                          log=say, replace=RUN_OUTPUTS)
     result, info = report.result, report.summary
     if result.error is not None:
-        print(f"error: {result.error}", file=sys.stderr)
+        warn(f"error: {result.error}")
         if result.rows:
-            print(f"  results up to t = {result.time:g} s ({result.rows} rows) are in "
-                  f"{out / 'results.csv'}", file=sys.stderr)
+            warn(f"  results up to t = {result.time:g} s ({result.rows} rows) are in "
+                 f"{out / 'results.csv'}")
+        elif report.restored:
+            warn(f"  no results: the run stopped before its first row; the earlier results "
+                 f"in {out} are kept")
+            return getattr(result.error, "exit_code", 1)
         else:
-            print(f"  no results: the run stopped before its first row ({out / 'results.csv'} "
-                  "holds the header only)", file=sys.stderr)
-        print(f"  the error is in {out / 'error.txt'}, the run's settings in "
-              f"{out / 'summary.json'}", file=sys.stderr)
+            warn(f"  no results: the run stopped before its first row ({out / 'results.csv'} "
+                 "holds the header only)")
+        warn(f"  the error is in {out / 'error.txt'}, the run's settings in "
+              f"{out / 'summary.json'}")
         return getattr(result.error, "exit_code", 1)
     st = result.stats or {}
     if me and "nfev" in st:
@@ -79,10 +86,26 @@ def cmd_run(args):
     return 0
 
 
+#: the options of fltrack run that name its default folder (their defaults: no part);
+#: --adaptive is the kind, the trust and isolation options change no result
+RUN_NAMING = {"step": None, "stop_time": None, "output_interval": None, "algorithm": None,
+              "set": [], "tolerance": None, "instances": "fmu", "method": None, "rtol": None,
+              "atol": None, "max_step": None, "jacobian": None, "feedthrough": None,
+              "no_feedthrough": [], "terminate_is_error": False}
+
+
+#: the same for fltrack verify
+VERIFY_NAMING = {"reference": "auto", "stop_time": None, "steps": None, "method": "DOP853",
+                 "rtol": 1e-10, "atol": 1e-10, "jacobian": "auto", "richardson_h0": None,
+                 "richardson_levels": 4}
+
+
 def cmd_sweep(args):
     from ..studies.sweep import run_sweep
+    output_folder(args.out, None)   # not empty, not a file
+    from ..toolchains.sweep_native import native_row   # C FMUs alone: runs in a native loop
     info = run_sweep(args.sweepfile, args.out, scheduler=args.scheduler, workers=args.workers,
-                     fmt=args.format, force=args.force)
+                     fmt=args.format, force=args.force, native=native_row)
     counts = ", ".join(f"{n} {s}" for s, n in info["counts"].items())
     say(f"  wrote {Path(args.out) / 'runs.csv'} ({info['rows']} runs: {counts})"
          + (f" and {Path(args.out) / 'runs.parquet'}" if args.format == "parquet" else ""))
@@ -102,14 +125,51 @@ def cmd_convergence(args):
     from ..studies.convergence import DEFAULT_STEPS, study
     from ..studies.scenario import load_scenario
     scenario = load_scenario(args.scenario)
-    steps = tuple(args.steps) if args.steps else DEFAULT_STEPS
-    out = Path(args.out or RESULTS_DIR / f"{scenario.name}-convergence")
+    steps = _study_steps(args.steps, DEFAULT_STEPS)
+    out = output_folder(args.out, default_folder(
+        scenario.name, "convergence", args, {"steps": None, "instances": "fmu",
+                                             "reference": "auto", "no_bisect": False}))
+    _check_study(scenario, out, args.instances)
     fresh_folder(out, ("convergence.json", "convergence.md", "convergence.png"), args.force)
     with study_folder(out):
         report = study(scenario, steps, instances=args.instances, bisect=not args.no_bisect,
                        reference=args.reference, levels=args.richardson_levels,
                        h0=args.richardson_h0, progress=say)
         return _convergence_files(scenario, report, out)
+
+
+def _study_steps(given, default):
+    """--steps of a study (default: default), each a finite step > 0 s (MasterError)."""
+    import math
+    steps = tuple(given) if given else default
+    for h in steps:
+        if not (math.isfinite(h) and h > 0):
+            raise MasterError(f"--steps: {h!r} is not a communication step > 0 s")
+    return steps
+
+
+def _check_study(scenario, out, instances="fmu"):
+    """A study's checks before its folder is touched (an earlier study's outputs removed
+    with --force, error.txt written): the folder not in use, the scenario's experiment,
+    and its system, parameters and options as the co-simulation master builds them."""
+    import math
+    from ..master.typed_io import REAL_MAX, shown
+    from ..studies.output import refuse_if_in_use
+    from ..studies.run import prepare
+    refuse_if_in_use(out)
+    ex = scenario.experiment   # (its step and grid are the study's own)
+    for name in ("start", "stop"):
+        v = getattr(ex, name)
+        if not (isinstance(v, (int, float)) and abs(v) <= REAL_MAX and math.isfinite(v)):
+            raise MasterError(f"experiment: {name} = {shown(v)} is not a finite number")
+    if not ex.stop > ex.start:
+        raise MasterError(f"experiment: stop time {ex.stop!r} must be after start time "
+                          f"{ex.start!r}")
+    if instances == "fmu":
+        prepare(scenario)
+    else:   # as fltrack.studies.convergence.run_cosim builds the in-process cores
+        from ..master import CoSimulation
+        CoSimulation(scenario.system, scenario.parameter_sets(), [], instances=instances)
 
 
 def _convergence_files(scenario, report, out):
@@ -136,8 +196,9 @@ def cmd_verify(args):
     from ..studies.verify import VERIFY_STEPS, verify
     scenario = with_options(load_scenario(args.scenario), stop=args.stop_time,
                             coupling=isolation_options(args), allow_external=args.allow_external)
-    out = Path(args.out or RESULTS_DIR / f"{scenario.name}-verify")
-    steps = tuple(args.steps) if args.steps else VERIFY_STEPS
+    out = output_folder(args.out, default_folder(scenario.name, "verify", args, VERIFY_NAMING))
+    steps = _study_steps(args.steps, VERIFY_STEPS)
+    _check_study(scenario, out)
     fresh_folder(out, ("verify.json", "verify.md", "verify.png", "model_exchange.csv"),
                   args.force)
     with study_folder(out):

@@ -17,6 +17,7 @@ from contextlib import contextmanager
 from pathlib import Path
 
 from ..master import MasterError
+from ..master.interrupts import second_signal_cleanup
 from ..master.rows import write_error
 
 LOCK = ".fltrack.lock"
@@ -41,6 +42,12 @@ def _holder(text: str) -> dict:
 
 
 def _in_use(folder, holder) -> MasterError:
+    if not isinstance(holder.get("pid"), int) or not holder.get("host"):
+        # no pid and host: not a lock fltrack wrote whole (a run writes them at once)
+        return MasterError(
+            f"output folder {folder}: its lock {Path(folder) / LOCK} names no run (no pid and "
+            "host: not a lock fltrack wrote, or one cut short); if no run uses the folder, "
+            "remove that file, or choose another --out")
     return MasterError(
         f"output folder {folder} is in use by another run: pid {holder.get('pid')} on host "
         f"{holder.get('host')}, started {holder.get('started', '?')} "
@@ -65,10 +72,12 @@ def refuse_if_in_use(folder):
         raise _in_use(folder, holder)
 
 
-def fresh_folder(out, names, force, what="an earlier run"):
+def fresh_folder(out, names, force, what="an earlier run", remove=True):
     """Refuse a folder holding the outputs (names) of `what` unless force; with force,
     remove those outputs (only those) so that nothing of the earlier run is left beside the
-    new one.  A folder another live run holds is refused first, naming that run."""
+    new one -- or, with remove=False, leave them for the run to replace (:func:`set_aside`,
+    once every check of the run has passed).  A folder another live run holds is refused
+    first, naming that run."""
     out = Path(out)
     refuse_if_in_use(out)
     old = [out / n for n in names if (out / n).exists()]
@@ -76,8 +85,90 @@ def fresh_folder(out, names, force, what="an earlier run"):
         raise MasterError(f"{out} holds the results of {what} ("
                           f"{', '.join(p.name for p in old)}): pass --force to replace them, "
                           "or --out another folder")
-    for p in old:
+    for p in old if remove else ():
         p.unlink()
+
+
+#: where a run keeps the earlier outputs it replaces until it has written its first row
+REPLACED = ".fltrack-replaced"
+
+
+def has_row(csv_path) -> bool:
+    """True if the CSV holds a row beyond its header (read up to its second line end)."""
+    try:
+        with open(csv_path, "rb") as fh:
+            lines = 0
+            while chunk := fh.read(1 << 16):
+                lines += chunk.count(b"\n")
+                if lines >= 2:
+                    return True
+    except OSError:
+        return False
+    return False
+
+
+def _move(names, src, dst):
+    for n in names:
+        if (src / n).exists():
+            os.replace(src / n, dst / n)
+
+
+def _drop(folder):
+    import shutil
+    shutil.rmtree(folder)
+
+
+def set_aside(out, names, log=lambda line: None) -> list:
+    """Under the folder's lock, before a run writes: move the earlier outputs (names) of
+    the folder into its REPLACED subfolder, so that a run that ends before its first row
+    can put them back (:func:`settle`).  A REPLACED folder left by a run killed outright is
+    settled first: dropped if that run had written a row (its results replaced the earlier
+    ones), else put back.  Returns the names set aside."""
+    out = Path(out)
+    keep = out / REPLACED
+    if not names:
+        return []
+    try:
+        if keep.is_dir():
+            stepped = has_row(out / "results.csv")
+            log(f"  note: {keep} holds the outputs an interrupted run was replacing; "
+                + ("dropped (that run had written rows)" if stepped else "put back (that run "
+                   "wrote no row)"))
+            if not stepped:   # that run's own files say nothing: the earlier ones back
+                for n in names:
+                    (out / n).unlink(missing_ok=True)
+                _move(names, keep, out)
+            _drop(keep)
+        old = [n for n in names if (out / n).exists()]
+        if old:
+            keep.mkdir()
+            _move(old, out, keep)
+    except OSError as exc:
+        raise write_error(keep, exc) from None
+    return old
+
+
+def settle(out, earlier, names, log=lambda line: None) -> bool:
+    """After a run (or its failure): the earlier outputs set aside are dropped if the run
+    wrote a row, else the run's own outputs are removed and the earlier ones put back
+    (True).  A failure to do so is a warning (the files stay where they are)."""
+    out = Path(out)
+    keep = out / REPLACED
+    if not earlier or not keep.is_dir():
+        return False
+    try:
+        if has_row(out / "results.csv"):
+            _drop(keep)
+            return False
+        for n in names:
+            (out / n).unlink(missing_ok=True)
+        _move(earlier, keep, out)
+        _drop(keep)
+    except OSError as exc:
+        log(f"  warning: {write_error(keep, exc)}")
+        return False
+    log(f"  the run wrote no row: the earlier results in {out} are kept")
+    return True
 
 
 @contextmanager
@@ -120,13 +211,22 @@ def locked(folder, log=lambda line: None):
             path.unlink(missing_ok=True)
             raise write_error(path, exc) from None
         os.close(fd)
-        yield path
+        with second_signal_cleanup(lambda say: _release(path, me, say)):
+            yield path
     finally:
-        try:
-            if _holder(path.read_text()).get("pid") == me["pid"]:
-                path.unlink()
-        except OSError:
-            pass
+        _release(path, me)
+
+
+def _release(path, me, say=None):
+    """Remove the lock if it is still this process's (say: the line of a second signal's
+    cleanup, fltrack.master.interrupts)."""
+    try:
+        if _holder(path.read_text()).get("pid") == me["pid"]:
+            if say is not None:
+                say(f"  releasing the lock {path}")
+            path.unlink()
+    except OSError:
+        pass
 
 
 def reserve(path, text: str, size: int):

@@ -70,11 +70,13 @@ def test_run_refuses_an_earlier_runs_folder_without_force(tmp_path, capsys):
     err = capsys.readouterr().err
     assert "holds the results of an earlier run (results.csv, inputs.png)" in err
     assert (tmp_path / "results.csv").exists()
-    # with --force the earlier outputs go (only they): here the run then fails on a bad
-    # scenario setting before it writes anything new
+    # with --force the earlier outputs are replaced only by a run that starts: one refused
+    # for a bad scenario setting leaves them (and everything else) as they were (issue 23)
     assert cli.main(["run", "case_iii", "--out", str(tmp_path), "--force", "--step", "0",
                      "--quiet"]) == 2
-    assert not (tmp_path / "results.csv").exists() and not (tmp_path / "inputs.png").exists()
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["inputs.png", "notes.txt",
+                                                          "results.csv"]
+    assert (tmp_path / "results.csv").read_text() == "time\n"
     assert (tmp_path / "notes.txt").read_text() == "mine"
 
 

@@ -157,6 +157,17 @@ values = ["gs", "jacobi"]
     assert sc.experiment.step == 0.02 and sc.experiment.algorithm == "jacobi"
 
 
+def test_boolean_axis_takes_true_false_as_one_and_zero(tmp_path):
+    """A Boolean variable's axis: true/false (or 1/0) only, its column the ints 1 and 0
+    (as results.csv records Booleans); before, TOML booleans were refused and any whole
+    number was taken (2 and 3: two runs of the same True, one key)."""
+    s = load_sweep(sweep_file(tmp_path, '[[axis]]\nname = "controller.use_coefficients"\n'
+                                        'values = [false, true]\n'))
+    assert [r.values["controller.use_coefficients"] for r in s.runs] == [0, 1]
+    assert [r.params["controller.use_coefficients"] for r in s.runs] == [False, True]
+    assert len({r.key for r in s.runs}) == 2
+
+
 AXIS = '[[axis]]\nname = "controller.pole"\nvalues = [1.0]\n'
 
 BAD = [
@@ -214,6 +225,10 @@ BAD = [
      "give one of set, scale, attitude, offset"),
     ("[[axis]]\nname = \"a\"\nscale = [\"controller.use_coefficients\"]\nvalues = [1.0]\n",
      "scale multiplies Real parameters"),
+    ("[[axis]]\nname = \"controller.use_coefficients\"\nvalues = [0, 2]\n",
+     "controller.use_coefficients is Boolean: 0 or 1 (false or true) only, not 2"),
+    ("[sweep]\nsamples = 2\n[[axis]]\nname = \"controller.use_coefficients\"\n"
+     "distribution = \"uniform\"\nlow = 0.0\nhigh = 1.0\n", "a random axis draws real numbers"),
     ("set = \"gpu\"\n" + AXIS, "set must be one of python, compiled"),
 ]
 

@@ -2,7 +2,8 @@
 import numpy as np
 
 from fltrack.studies.plots import plot_run
-from fltrack.studies.results import Results, commands, summary
+from fltrack.studies.metrics import summary
+from fltrack.studies.results import Results, commands
 
 
 def _planar_csv(path, n=201):

@@ -18,6 +18,7 @@ class SweepProgress:
         self.every = every
         self.t0 = time.perf_counter()
         self._last = -1e300
+        self._said = None          # (done, failed) of the last line written
 
     def line(self) -> str:
         wall = time.perf_counter() - self.t0
@@ -39,9 +40,13 @@ class SweepProgress:
             self._write(self.line() + "\n")
 
     def finish(self):
-        self._write(("\r" + self.line() + "\033[K\n") if self.tty else self.line() + "\n")
+        if self.tty:
+            self._write("\r" + self.line() + "\033[K\n")
+        elif self._said != (self.done, self.failed):   # not the same counts twice
+            self._write(self.line() + "\n")
 
     def _write(self, text):
+        self._said = (self.done, self.failed)
         try:
             self.stream.write(text)
             self.stream.flush()

@@ -55,8 +55,9 @@ The runs: the Cartesian product of the grid axes (the first axis varies slowest)
 each grid point ``samples`` Monte-Carlo samples; sample s draws the same random values at
 every grid point (common random numbers: a map's points differ only by the grid).  Run
 index = grid point * samples + s.  Everything is checked before any run starts: each
-problem is a :class:`SweepError` naming the file, the axis and the key (exit status 2).
-"""
+problem is a :class:`SweepError` naming the file, the axis and the key (exit status 2);
+what only the scenario's system can say of a run's values (a mass <= 0) is checked by
+:mod:`.preflight` before the cluster starts (fltrack sweep)."""
 import math
 import tomllib
 from dataclasses import dataclass, field
@@ -79,6 +80,8 @@ EXPERIMENT_AXES = ("step", "algorithm", "stop", "output_interval")
 DISTRIBUTIONS = {"uniform": ("low", "high"), "normal": ("mean", "std"),
                  "loguniform": ("low", "high")}
 SETS = FMU_SETS
+#: the variable types an axis can set (runs._typed)
+SWEPT_TYPES = ("Real", "Integer", "Enumeration", "Boolean")
 
 
 class SweepError(MasterError):
@@ -128,7 +131,10 @@ def _err(path, msg):
 
 
 def _number(v):
-    return isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v)
+    """A finite number (an integer too large for a float is none: its float() overflows)."""
+    if isinstance(v, int) and not isinstance(v, bool):
+        return abs(v) <= 1.7976931348623157e308
+    return isinstance(v, float) and math.isfinite(v)
 
 
 def _table(path, data, key, allowed, where=None):
@@ -433,7 +439,11 @@ def _axis(path, i, a, scenario_name, known, types):
                     raise _err(path, f"{where}: {v!r} is not an algorithm (one of "
                                      f"{sorted(set(ALGORITHMS.values()))})")
             values = [ALGORITHMS.get(v, v) for v in values]
-        elif not all(_number(v) for v in values):
+        else:
+            # a Boolean axis may say true/false: as its column holds them, the ints 1 and 0
+            flags = all(types.get(t) == "Boolean" for t in targets)
+            values = [int(v) if flags and isinstance(v, bool) else v for v in values]
+        if not is_algorithm and not all(_number(v) for v in values):
             bad = next(v for v in values if not _number(v))
             raise _err(path, f"{where}: values must be finite numbers, not {bad!r}")
         values = tuple(values)
@@ -443,12 +453,28 @@ def _axis(path, i, a, scenario_name, known, types):
         distribution = _distribution(path, where, a)
     if is_algorithm and vk != "values":
         raise _err(path, f"{where}: experiment.algorithm takes values = [...]")
+    for t in (targets if kind in ("set", "scale") else _set_by(Axis(name, kind, targets))):
+        ty = types.get(t)
+        if t.startswith("experiment.") or ty is None:
+            continue
+        if ty not in SWEPT_TYPES:   # what the worker's assignment (runs._typed) would fail on
+            raise _err(path, f"{where}: {t} is {ty}; an axis sets {', '.join(SWEPT_TYPES)} "
+                             "variables")
+        if kind != "set" and ty != "Real":
+            raise _err(path, f"{where}: {kind} sets Real variables; {t} is {ty}")
+        if distribution is not None and ty != "Real":
+            raise _err(path, f"{where}: a random axis draws real numbers; {t} is {ty} "
+                             "(give its values = [...])")
+        if values is None or is_algorithm:
+            continue
+        if ty in ("Integer", "Enumeration", "Boolean") and not all(
+                float(v).is_integer() for v in values):
+            raise _err(path, f"{where}: {t} is {ty}: whole numbers only")
+        if ty == "Boolean" and not all(v in (0, 1) for v in values):
+            bad = next(v for v in values if v not in (0, 1))
+            raise _err(path, f"{where}: {t} is Boolean: 0 or 1 (false or true) only, not "
+                             f"{bad!r}")
     if values is not None and not is_algorithm:
-        for t in targets:
-            ty = types.get(t)
-            if ty in ("Integer", "Enumeration", "Boolean") and not all(
-                    float(v).is_integer() for v in values):
-                raise _err(path, f"{where}: {t} is {ty}: whole numbers only")
         if "experiment.step" in targets and min(values) <= 0:
             raise _err(path, f"{where}: experiment.step must be > 0")
     return Axis(name, kind, targets, vec, values, distribution)

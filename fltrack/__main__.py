@@ -1,0 +1,7 @@
+"""``python -m fltrack``: the command line (fltrack.cli)."""
+import sys
+
+from .cli import main
+
+if __name__ == "__main__":
+    sys.exit(main())
