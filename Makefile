@@ -10,7 +10,7 @@ STAMP  := $(VENV)/.fltrack-installed
 # ... and what the tests need besides (the [test] extras: pytest, ruff, casadi, the other tools)
 TEST_STAMP := $(VENV)/.fltrack-test-installed
 
-.PHONY: demo test unit lint build bench convergence verify system-deps clean
+.PHONY: demo test unit lint build bench bench-table convergence verify system-deps clean
 
 $(STAMP): pyproject.toml setup.py
 	$(PYTHON) -m venv $(VENV)
@@ -34,9 +34,12 @@ demo: $(STAMP)
 	$(BIN)/fltrack build --fmi2-only
 	$(BIN)/fltrack run case_iii --out results/case_iii --force
 
-# libtbb12 (libcosimpy, ecospy), valgrind, gcc: from apt when missing and possible
+# libtbb12 (libcosimpy, ecospy), valgrind, gcc, chromium, the cross compilers, wine, qemu:
+# from apt when missing and possible; fmi-sim 0.7.0 (an outside FMI 2/3 simulator) from
+# crates.io with cargo (libclang-dev from apt)
 system-deps:
 	@scripts/install-system-deps
+	@scripts/install-fmi-sim
 
 test: build
 	$(BIN)/python -m pytest
@@ -49,7 +52,9 @@ unit: $(TEST_STAMP)
 lint: $(TEST_STAMP)
 	$(BIN)/ruff check .
 
+# the side-by-side table first (docs/benchmarks.md), then each benchmark's own figures
 bench: build
+	$(BIN)/python benchmarks/bench_table.py
 	$(BIN)/python benchmarks/bench_paper_run.py
 	$(BIN)/python benchmarks/bench_formation.py
 	$(BIN)/python benchmarks/bench_adaptive.py
@@ -58,6 +63,10 @@ bench: build
 	$(BIN)/python benchmarks/bench_jacobians.py
 	$(BIN)/python benchmarks/bench_compiled.py
 	$(BIN)/python benchmarks/bench_compiled_loop.py
+	$(BIN)/python benchmarks/bench_sweep_native.py
+
+bench-table: build
+	$(BIN)/python benchmarks/bench_table.py
 
 verify: build
 	$(BIN)/fltrack verify case_iii --out results/case_iii-verify

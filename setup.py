@@ -17,26 +17,34 @@ package_dir = {"fltrack": "fltrack"}
 for b in _blocks.BLOCKS:
     packages.append(f"fltrack.{b.name}")
     package_dir[f"fltrack.{b.name}"] = b.path
-# the shipped data (blocks.DATA: scenarios, the C host's and the C plant's sources) in the
-# installed tree's folder blocks.DATA names, where blocks.data_dir finds them.  The data folders
-# outside fltrack/ (no __init__.py) are installed as package data of an entry of their own
-# (fltrack.scenarios, fltrack.c_plant); the C host's source fltrack/toolchains/c/ is package data
-# of fltrack.toolchains
+# the shipped data (blocks.DATA: scenarios, the C sources, the docs) in the installed tree's
+# folder blocks.DATA names, where blocks.data_dir finds them.  Every folder holding such files
+# is a data package of its own (fltrack.scenarios, fltrack.scenarios.quadrotor,
+# fltrack.toolchains.c, fltrack.docs.figures, ...; no __init__.py), listed here with its files:
+# a data folder left to be found as package data of its parent makes setuptools warn, at
+# every build, that the importable 'package' it sees is absent from `packages`
 PACKAGE_DATA = {
     "scenarios": ["*.toml", "*/*.ssd", "*/*.ssv", "sweeps/*.toml"],
     "c_host": ["*.c"],
     "c_plant": ["modelDescription.xml", "src/*.c"],
+    "c_layer": ["*.c", "*.h"],          # the FMI 2/3 layers and core glue of fltrack.build.compiled
+    "docs": ["*.md", "figures/*.png"],  # the documentation: fltrack/docs/ when installed
 }
 assert set(PACKAGE_DATA) == set(_blocks.DATA), "blocks.DATA and setup.py's PACKAGE_DATA differ"
+HERE = Path(__file__).resolve().parent
 package_data = {}
 for name, patterns in PACKAGE_DATA.items():
     checkout, installed = _blocks.DATA[name]
-    if checkout.startswith("fltrack/"):      # inside a package of fltrack: its package data
-        owner = "fltrack." + ".".join(Path(checkout).parent.relative_to("fltrack").parts)
-        package_data.setdefault(owner, []).extend(f"{Path(checkout).name}/{p}" for p in patterns)
-        continue
-    packages.append(f"fltrack.{installed}")
-    package_dir[f"fltrack.{installed}"] = checkout
-    package_data[f"fltrack.{installed}"] = patterns
+    for pattern in patterns:
+        for f in sorted((HERE / checkout).glob(pattern)):
+            sub = f.parent.relative_to(HERE / checkout).parts
+            pkg = ".".join(("fltrack", *Path(installed).parts, *sub))
+            if pkg not in package_data:
+                package_data[pkg] = []
+                if pkg not in packages:
+                    packages.append(pkg)
+                if not checkout.startswith("fltrack/"):   # fltrack/... maps by its parent
+                    package_dir[pkg] = Path(checkout, *sub).as_posix()
+            package_data[pkg].append(f.name)
 
 setup(packages=packages, package_dir=package_dir, package_data=package_data)

@@ -42,10 +42,13 @@ ROOT = PACKAGE_DIR.parent if IN_CHECKOUT else PACKAGE_DIR
 #: an installed tree)}, both relative to ROOT: the scenarios, the C host's source (package data
 #: of fltrack.toolchains, beside the code that builds and runs it), the C plant's sources (the
 #: witness of the quadrotor plant's contract, beside the Python plants; setup.py installs it
-#: as fltrack/c_plant/)
+#: as fltrack/c_plant/), the compiled FMUs' C layer (package data of fltrack.build), the
+#: documentation (docs/*.md and its figures: <site-packages>/fltrack/docs when installed)
 DATA = {"scenarios": ("scenarios", "scenarios"),
         "c_host": ("fltrack/toolchains/c", "toolchains/c"),
-        "c_plant": ("plant/quadrotor_c", "c_plant")}
+        "c_plant": ("plant/quadrotor_c", "c_plant"),
+        "c_layer": ("fltrack/build/c", "build/c"),
+        "docs": ("docs", "docs")}
 
 
 def data_dir(name: str) -> Path:
@@ -80,6 +83,10 @@ FMU_SOURCE_DIR = "../../fmus" if IN_CHECKOUT else FMU_DIR.as_posix()
 #: the default parent of a run's or a study's output folder: <clone>/results in a checkout,
 #: ./results (the current folder's) when installed
 RESULTS_DIR = ROOT / "results" if IN_CHECKOUT else Path("results")
+#: where the commands that regenerate the project's own files (fltrack docs: docs/*.md,
+#: fltrack refs: crosscheck/) write by default: the clone in a checkout (the committed
+#: files), the current folder when installed (never into site-packages)
+GENERATED_DIR = ROOT if IN_CHECKOUT else Path(".")
 
 
 def shipped_fmu(path: Path) -> Path:
@@ -169,17 +176,18 @@ BLOCKS = (
           compiled=True),
     Block("controller", "controller/quadrotor", core="ControllerCore", fmi2="ControllerFmi2", fmi3="ControllerFmi3",
           compiled=True),
-    Block("pvtol_plant", "plant/pvtol", core="PvtolPlantCore", fmi2="PvtolPlantFmi2", fmi3="PvtolPlantFmi3"),
+    Block("pvtol_plant", "plant/pvtol", core="PvtolPlantCore", fmi2="PvtolPlantFmi2", fmi3="PvtolPlantFmi3",
+          compiled=True),
     Block("pvtol_controller", "controller/pvtol", core="PvtolControllerCore", fmi2="PvtolControllerFmi2",
-          fmi3="PvtolControllerFmi3"),
+          fmi3="PvtolControllerFmi3", compiled=True),
     Block("unicycle_plant", "plant/unicycle", core="UnicyclePlantCore", fmi2="UnicyclePlantFmi2",
-          fmi3="UnicyclePlantFmi3"),
+          fmi3="UnicyclePlantFmi3", compiled=True),
     Block("unicycle_controller", "controller/unicycle", core="UnicycleControllerCore", fmi2="UnicycleControllerFmi2",
-          fmi3="UnicycleControllerFmi3"),
+          fmi3="UnicycleControllerFmi3", compiled=True),
     Block("rigidbody_plant", "plant/rigidbody", core="RigidBodyPlantCore", fmi2="RigidBodyPlantFmi2",
-          fmi3="RigidBodyPlantFmi3"),
+          fmi3="RigidBodyPlantFmi3", compiled=True),
     Block("rigidbody_controller", "controller/rigidbody", core="RigidBodyControllerCore", fmi2="RigidBodyControllerFmi2",
-          fmi3="RigidBodyControllerFmi3"),
+          fmi3="RigidBodyControllerFmi3", compiled=True),
 )
 
 NAMES = tuple(b.name for b in BLOCKS)
@@ -223,8 +231,35 @@ def built_by_fltrack(path) -> bool:
     return p in built
 
 
+def kind_of(path) -> str:
+    """What path is, for a message: 'a folder', 'a FIFO (named pipe)', 'a socket', 'a
+    device', 'a file', 'a broken symbolic link' or 'missing'."""
+    import stat
+    try:
+        mode = os.stat(path).st_mode
+    except FileNotFoundError:
+        return "a broken symbolic link" if os.path.islink(path) else "missing"
+    except OSError as exc:
+        return f"unreadable ({exc.strerror or exc})"
+    for test, name in ((stat.S_ISDIR, "a folder"), (stat.S_ISFIFO, "a FIFO (named pipe)"),
+                       (stat.S_ISSOCK, "a socket"), (stat.S_ISCHR, "a device"),
+                       (stat.S_ISBLK, "a device"), (stat.S_ISREG, "a file")):
+        if test(mode):
+            return name
+    return "not a regular file"
+
+
 def not_found(path, what: str = "") -> str:
     """The message for a missing file: the build hint for what fltrack builds, else what it is."""
     if built_by_fltrack(path):
         return f"{path} not found: run 'fltrack build' first"
     return f"{what + ' ' if what else ''}{path} not found"
+
+
+def not_a_file(path, what: str = "") -> str:
+    """The message for a path where a file was expected that is none: what it is instead (a
+    folder, a FIFO, ...), or, missing, :func:`not_found`'s."""
+    kind = kind_of(path)
+    if kind in ("missing", "a file"):
+        return not_found(path, what)
+    return f"{what + ' ' if what else ''}{path} is {kind}, not a file"

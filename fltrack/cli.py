@@ -1,16 +1,20 @@
-"""Command line: ``fltrack init | build | run | sweep | maps | convergence | verify | linearize |
-formation | pack | container | refs | check | systems | docs | validate``."""
+"""Command line: ``fltrack init | build | list | run | report | sweep | maps | convergence | verify |
+linearize | formation | pack | container | refs | check | systems | docs | validate``
+(``fltrack --version``; ``python -m fltrack`` is the same)."""
 import argparse
 import signal
 import sys
 from contextlib import nullcontext
 
-from .blocks import FMU_DIR, ROOT, SCENARIO_DIR, SCENARIO_OUT
+from .blocks import FMU_DIR, GENERATED_DIR, ROOT, SCENARIO_OUT
 from .master import ALGORITHMS, MasterError
 from .ssp import SspError
 from .commands.common import stdout_gone
+from .studies.console import end_line
 from .commands.files import (cmd_build, cmd_check, cmd_container, cmd_docs, cmd_formation,
-                             cmd_init, cmd_pack, cmd_refs, cmd_systems, cmd_validate)
+                             cmd_init, cmd_pack, cmd_refs, cmd_report, cmd_swap, cmd_systems,
+                             cmd_validate)
+from .commands.listing import cmd_list
 from .commands.simulate import (cmd_convergence, cmd_linearize, cmd_maps, cmd_run, cmd_sweep,
                                 cmd_verify)
 
@@ -50,7 +54,7 @@ def _richardson_options(p):
 
 
 def _jacobian_option(p, prefix="", default=None):
-    from .master.jacobian import JACOBIANS
+    from .master.solvers import JACOBIANS
     p.add_argument("--jacobian", choices=JACOBIANS, default=default,
                    help=prefix + "where the solver's Jacobian comes from: fmu (the FMUs' "
                         "directional derivatives through the connections, differences of a "
@@ -59,9 +63,18 @@ def _jacobian_option(p, prefix="", default=None):
                         "right-hand side); auto (default) is fmu for Radau, BDF and LSODA")
 
 
-def main(argv=None):
+def _version() -> str:
+    import platform
+    from . import __version__
+    return (f"fltrack {__version__} (Python {platform.python_version()}, "
+            f"{'checkout' if (ROOT / 'pyproject.toml').is_file() else 'installed'} at {ROOT})")
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """The command line's parser (every subcommand; main runs the one chosen)."""
     parser = argparse.ArgumentParser(prog="fltrack", description=__doc__.replace("``", ""),
                                      formatter_class=_HelpFormatter)
+    parser.add_argument("--version", action="version", version=_version())
     sub = parser.add_subparsers(dest="command", required=True)
     force = {"action": "store_true",
              "help": "replace the outputs of an earlier run (without it an existing output "
@@ -86,6 +99,11 @@ def main(argv=None):
                    help="no compiled blocks (fmus/compiled/, minutes of gcc for the "
                         "exosystem): the FMI 2.0 and 3.0 FMUs and the C plant, all that "
                         "fltrack verify needs")
+    p.add_argument("--platforms",
+                   help="comma-separated platforms of the compiled blocks' binaries, from "
+                        "x86_64-linux, x86_64-windows, aarch64-linux (each needs its cross "
+                        "compiler); default: every one whose compiler is on PATH, the others "
+                        "skipped with the reason (docs/compiled.md, Platforms)")
     p.set_defaults(func=cmd_build)
 
     p = sub.add_parser("init", help="copy the scenarios into a folder to edit (run them "
@@ -103,6 +121,9 @@ def main(argv=None):
     p.add_argument("--stop-time", type=float, help="stop time [s] (default: the scenario's)")
     p.add_argument("--output-interval", type=float,
                    help="time between recorded rows [s] (default: the scenario's)")
+    p.add_argument("--max-values", type=float,
+                   help="the most values (rows x columns) results.csv may hold (default: what "
+                        "the output folder's free disk holds, ~19 B a value; inf: no bound)")
     p.add_argument("--adaptive", action="store_true",
                    help="adaptive communication step (step doubling, rollback via FMU state); "
                         "--step is then the first step")
@@ -113,7 +134,9 @@ def main(argv=None):
                    help="gs (Gauss-Seidel) or jacobi (default: the scenario's)")
     p.add_argument("--out", help="output folder (default results/<scenario>, "
                                  "results/<scenario>-adaptive with --adaptive, "
-                                 "results/<scenario>-me with --model-exchange)")
+                                 "results/<scenario>-me with --model-exchange, and a part "
+                                 "per option given: -h0.005 for --step 0.005, -set-<hash> "
+                                 "for --set, ...: different runs never share a folder)")
     p.add_argument("--set", action="append", default=[], metavar="COMPONENT.VARIABLE=VALUE",
                    help="override a parameter (repeatable)")
     p.add_argument("--instances", choices=("fmu", "core"), default="fmu",
@@ -199,7 +222,8 @@ def main(argv=None):
     p.add_argument("--steps", type=float, nargs="+",
                    help="communication steps [s] (default: DEFAULT_STEPS of "
                         "fltrack/studies/convergence.py, 1 ms to 0.1 s)")
-    p.add_argument("--out", help="output folder (default results/<scenario>-convergence)")
+    p.add_argument("--out", help="output folder (default results/<scenario>-convergence, and "
+                                 "a part per option given: -richardson, -steps-...)")
     p.add_argument("--instances", choices=("fmu", "core"), default="fmu",
                    help="fmu: the co-simulation through the FMUs; core: the model cores "
                         "in-process")
@@ -224,7 +248,8 @@ def main(argv=None):
     p.add_argument("--rtol", type=float, default=1e-10, help="relative tolerance")
     p.add_argument("--atol", type=float, default=1e-10, help="absolute tolerance")
     _jacobian_option(p, "coupled ME, implicit methods: ", "auto")
-    p.add_argument("--out", help="output folder (default results/<scenario>-verify)")
+    p.add_argument("--out", help="output folder (default results/<scenario>-verify, and a "
+                                 "part per option given: -richardson, -radau, -t5, ...)")
     p.add_argument("--reference", choices=("auto", "me", "richardson"), default="auto",
                    help="auto (default): coupled model exchange where every component has ME "
                         "(or an fltrack FMI 3 twin), else the Richardson extrapolation of the "
@@ -268,8 +293,14 @@ def main(argv=None):
     p.add_argument("--force", **force)
     p.set_defaults(func=cmd_pack)
 
-    from .studies.swap import add_command as add_swap
-    add_swap(sub, force)
+    p = sub.add_parser("swap", help="a new scenario with components' FMUs replaced (bring "
+                       "your own block), checked against the block contracts first")
+    p.add_argument("scenario", help="scenario name under scenarios/ (case_iii) or a .toml path")
+    p.add_argument("pairs", nargs="+", metavar="COMPONENT=PATH.fmu",
+                   help="the component and the FMU that replaces it (several allowed)")
+    p.add_argument("--out", help="the new scenario's folder (default results/<scenario>_swapped)")
+    p.add_argument("--force", **force)
+    p.set_defaults(func=cmd_swap)
 
     p = sub.add_parser("container", help="write a scenario's whole loop as one container FMU")
     p.add_argument("scenario", help="scenario name under scenarios/ (case_iii) or a .toml path")
@@ -281,21 +312,21 @@ def main(argv=None):
 
     p = sub.add_parser("refs", help="regenerate the cross-check reference folders")
     p.add_argument("--fmus", default=str(FMU_DIR), help="folder of the built FMUs")
-    p.add_argument("--out", default=str(ROOT / "crosscheck"),
+    p.add_argument("--out", default=str(GENERATED_DIR / "crosscheck"),
                    help="the cross-check folder to (re)write (<out>/<model name>/)")
     p.set_defaults(func=cmd_refs)
 
     p = sub.add_parser("systems", help="regenerate the SSP system files of every vehicle (fltrack/ssp/vehicles.py)")
-    p.add_argument("--out", default=str(SCENARIO_DIR),
+    p.add_argument("--out", default=str(SCENARIO_OUT),
                    help="the scenarios folder (writes <vehicle>/ for every vehicle, its FMU sets' folders "
                         "(quadrotor_compiled/), quadrotor_c/, the sets' and the C-plant TOMLs)")
     p.set_defaults(func=cmd_systems)
 
     p = sub.add_parser("docs", help="regenerate docs/interfaces.md (from the interface tables) "
                                     "and docs/wiring.md (from the SSP files and scenarios)")
-    p.add_argument("--out", default=str(ROOT / "docs" / "interfaces.md"),
+    p.add_argument("--out", default=str(GENERATED_DIR / "docs" / "interfaces.md"),
                    help="the interface document to (re)write")
-    p.add_argument("--wiring", default=str(ROOT / "docs" / "wiring.md"),
+    p.add_argument("--wiring", default=str(GENERATED_DIR / "docs" / "wiring.md"),
                    help="the wiring document to (re)write")
     p.set_defaults(func=cmd_docs)
 
@@ -305,30 +336,53 @@ def main(argv=None):
                    help="a folder (searched recursively) or one .fmu (default: fmus/)")
     p.set_defaults(func=cmd_check)
 
+    p = sub.add_parser("report", help="write a run's report.md and report.html again (the "
+                                      "scenario, parameters, FMUs, figures with units, notes, "
+                                      "plots) from its folder")
+    p.add_argument("dir", help="the run's output folder (with its summary.json)")
+    p.set_defaults(func=cmd_report)
+
+    p = sub.add_parser("list", help="the scenarios, the sweep files and the FMUs (built or "
+                                    "missing), one line each")
+    p.add_argument("what", nargs="?", choices=("all", "scenarios", "sweeps", "fmus"),
+                   default="all", help="what to list")
+    p.set_defaults(func=cmd_list)
+
     p = sub.add_parser("validate", help="fmpy validate every FMU in a folder (or one FMU)")
     p.add_argument("dir", nargs="?", default=str(FMU_DIR),
                    help="a folder (searched recursively) or one .fmu (default: fmus/)")
     p.set_defaults(func=cmd_validate)
 
-    args = parser.parse_args(argv)
+    return parser
+
+
+def main(argv=None):
+    args = build_parser().parse_args(argv)
     from .master.interrupts import Interrupted, deferred, pending
     # the commands that run simulations defer SIGINT/SIGTERM to their next communication
     # point (fltrack.master.interrupts); the others keep Python's default
     simulating = args.command in ("run", "sweep", "verify", "convergence")
-    scope = deferred() if simulating else nullcontext()
+    scope = deferred(exit_late=True) if simulating else nullcontext()
     try:
         with scope:
+            out = getattr(args, "out", None)
+            if isinstance(out, str) and not out.strip():   # "" is no folder or file name
+                raise MasterError(f"--out {out!r}: an empty name; name a folder or file, or "
+                                  "leave --out out for the default")
             rc = args.func(args)
             # after the last simulation (a signal left from an earlier deferred scope in this
             # process, e.g. a test's, is no interruption of a command that defers none)
             if simulating and pending() is not None and rc != 128 + pending():
+                end_line()
                 print(f"interrupted ({signal.Signals(pending()).name})", file=sys.stderr)
                 return 128 + pending()
             return rc
     except Interrupted as exc:
+        end_line()
         print(f"error: {exc}", file=sys.stderr)
         return exc.exit_code
     except (MasterError, SspError) as exc:
+        end_line()     # a run's progress line, if one is open
         print(f"error: {exc}", file=sys.stderr)
         return getattr(exc, "exit_code", 2)
     except BrokenPipeError:

@@ -68,10 +68,14 @@ class Var:
     extension: None for a variable of the block's *core* contract (what the paper's block
         needs: every FMU that implements the block has it), else the name of the optional
         :class:`Extension` it belongs to (an FMU may lack it; at its start value it is inert).
+    read_when: for an input the block reads only under a setting (:func:`read_when`),
+        (parameter, value): read while that parameter equals value (value None: while it is
+        away from its start value); None: always read.  An input nothing drives is a fault
+        only where it is read (fltrack.master.undriven).
     """
 
     __slots__ = ("name", "causality", "type", "unit", "description", "start", "frame",
-                 "feedthrough", "items", "group", "extension")
+                 "feedthrough", "items", "group", "extension", "read_when")
 
     def __init__(self, name, causality, unit, description, start=None, type="Real", frame="",
                  feedthrough=(), items=None, group=None, extension=None):
@@ -86,6 +90,7 @@ class Var:
         self.items = dict(items) if items else None
         self.group = group or name
         self.extension = extension
+        self.read_when = None
 
     def at_start(self, value) -> bool:
         """True if value is this variable's start value: a Boolean by truth (the texts
@@ -155,6 +160,14 @@ class Extension(NamedTuple):
     name: str
     description: str
     switch: str = ""
+
+
+def read_when(variables, parameter, value=None):
+    """Mark inputs as read only while the parameter equals value (None: while it is away
+    from its start value): :attr:`Var.read_when`.  Returns them, in place."""
+    for v in ([variables] if isinstance(variables, Var) else variables):
+        v.read_when = (parameter, value)
+    return variables
 
 
 def tagged(variables, extension):

@@ -26,6 +26,7 @@ class FloatOps:
     sqrt = staticmethod(math.sqrt)
     sin = staticmethod(math.sin)
     cos = staticmethod(math.cos)
+    tanh = staticmethod(math.tanh)
     max = staticmethod(max)
     abs = staticmethod(abs)
     all = staticmethod(all)

@@ -25,6 +25,11 @@ def rk4(fun, t, x, h, n=1):
     return x
 
 
+#: the end of checked_rk4's message for a non-finite state, a printf format of (t, h) (a
+#: planar core's NONFINITE_TEXT is ``what`` + this: the compiled FMU logs the same text)
+NONFINITE_AFTER = " became non-finite in the step from t = %.6g s with h = %g s"
+
+
 def checked_rk4(fun, t, x, h, max_substep, what):
     """x at t + h from x at t by classical RK4 in substeps(h, max_substep) steps, for
     dx/dt = fun(t, x); a ModelError naming `what` ("the vehicle state") and the step if the
@@ -36,8 +41,7 @@ def checked_rk4(fun, t, x, h, max_substep, what):
                          f"h = {h:g} s") from None
     s = sum(x)
     if s - s != 0.0:
-        raise ModelError(f"{what} became non-finite in the step from t = {t:.6g} s with "
-                         f"h = {h:g} s")
+        raise ModelError(what + NONFINITE_AFTER % (t, h))
     return x
 
 

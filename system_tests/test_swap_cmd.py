@@ -21,7 +21,8 @@ from fltrack.blocks import FMU_DIR, SCENARIO_DIR
 from fltrack.studies.limits import applied, tracking_error
 from fltrack.ssp import read_system
 from fltrack.studies.plots import plot_run
-from fltrack.studies.results import Results, summary
+from fltrack.studies.metrics import summary
+from fltrack.studies.results import Results
 from fltrack.testing import core_only_fmu
 
 STOP = "4"
@@ -238,8 +239,12 @@ def test_metrics_from_what_the_system_provides(fmus, tmp_path):
     s_full, s = summary(full), summary(Results(stripped))
     assert s["max_norm_y"] == s_full["max_norm_y"]
     assert "max_norm_oA_minus_or_last_10s" not in s and "ref_pos" in s["notes"][0]
+    from fltrack.studies.metrics import RunMetrics
     from fltrack.studies.sweep.engine import _figures   # a sweep's row: the same note
-    f = _figures(stripped, 10.0)
+    rs = Results(stripped)
+    streamed = RunMetrics(rs.columns, last=10.0, kind="vehicle")
+    streamed.add_block(rs.data)
+    f = _figures(streamed, 10.0)
     assert f["max_track_last"] is None and f["max_y_last"] is not None
     assert "ref_pos" in f["notes"][0]
     paths = plot_run(stripped, tmp_path / "plots")

@@ -14,6 +14,7 @@ import csv
 import importlib.util
 import json
 import os
+import re
 import shutil
 import subprocess
 import sys
@@ -40,11 +41,21 @@ def installed(tmp_path_factory):
     assert importlib.util.find_spec("build") is not None, (
         "the 'build' package is missing: pip install -e '.[test]' (pyproject.toml's test extras)")
     assert shutil.which("gcc"), "gcc is required (the C plant, the compiled FMUs, the C host)"
+    import setuptools
+    assert int(setuptools.__version__.split(".")[0]) >= 77, (
+        f"setuptools {setuptools.__version__}: the build needs >= 77 (pyproject.toml's "
+        "[build-system]): pip install -e '.[test]'")
     base = tmp_path_factory.mktemp("wheel")
     dist = base / "dist"
-    # the sdist, then the wheel from the unpacked sdist: both must carry the data
-    _run([sys.executable, "-m", "build", "--no-isolation", "--outdir", dist, ROOT], cwd=base,
-         env=os.environ.copy())
+    # the sdist, then the wheel from the unpacked sdist: both must carry the data; its output
+    # kept for test_the_build_says_no_warning (PYTHONDONTWRITEBYTECODE, set in some shells,
+    # makes setuptools warn that byte-compiling is disabled: not the project's doing)
+    env = {k: v for k, v in os.environ.items() if k != "PYTHONDONTWRITEBYTECODE"}
+    built = subprocess.run([sys.executable, "-m", "build", "--no-isolation", "--outdir", str(dist),
+                            str(ROOT)], cwd=base, env=env, capture_output=True, text=True,
+                           timeout=600)
+    (base / "build.log").write_text(built.stdout + built.stderr)
+    assert built.returncode == 0, built.stdout[-3000:] + built.stderr[-3000:]
     wheels = list(dist.glob("fltrack-*.whl"))
     assert len(wheels) == 1 and list(dist.glob("fltrack-*.tar.gz")), sorted(dist.iterdir())
     venv = base / "venv"
@@ -83,10 +94,11 @@ def test_installed_commands(installed):
     from fltrack.blocks import BLOCKS
     assert sorted(p.name for p in home.glob("*.fmu")) == sorted(b.fmu_file for b in BLOCKS)
     _run([fltrack, "run", "case_iii", "--stop-time", "1"], cwd=work, env=env)
-    with open(work / "results" / "case_iii" / "results.csv") as f:
+    # the default folder names the option given (fltrack.commands.common.default_folder)
+    with open(work / "results" / "case_iii-t1" / "results.csv") as f:
         rows = list(csv.DictReader(f))
     assert abs(float(rows[-1]["time"]) - 1.0) < 1e-9 and len(rows) == 21, (len(rows), rows[-1])
-    assert json.loads((work / "results" / "case_iii" / "summary.json").read_text())
+    assert json.loads((work / "results" / "case_iii-t1" / "summary.json").read_text())
     out = _run([fltrack, "check", home / "plant.fmu"], cwd=work, env=env)
     assert "plant.fmu" in out, out
     # FMI 3 (Model Exchange, for verify) and the C plant: its sources are package data
@@ -94,7 +106,8 @@ def test_installed_commands(installed):
     assert (home / "fmi3" / "plant.fmu").is_file() and (home / "c_plant.fmu").is_file()
     _run([fltrack, "verify", "case_iii", "--stop-time", "1", "--steps", "0.01", "0.02"],
          cwd=work, env=env)
-    report = json.loads((work / "results" / "case_iii-verify" / "verify.json").read_text())
+    (verified,) = (work / "results").glob("case_iii-verify*")
+    report = json.loads((verified / "verify.json").read_text())
     assert report, report
     # the scenarios to edit: refused over an earlier copy without --force, then run
     _run([fltrack, "init", "mine"], cwd=work, env=env)
@@ -125,3 +138,90 @@ def test_installed_c_sources(installed):
                cwd=work, env=env).split()
     assert Path(out[0]).is_file() and os.access(out[1], os.X_OK), out
     assert Path(out[2]) == purelib / "fltrack" / "toolchains" / "c" / "fmi2_host.c", out
+
+
+def test_the_installed_generator_builds_the_same_compiled_set(installed, compiled_fmus, compiled3,
+                                                              tmp_path):
+    """The wheel ships the compiled FMUs' generator (fltrack.build.compiled*) and everything it
+    reads (fltrack/build/c/*.c, *.h as package data; the cores, blocks and interfaces as
+    modules): the installed package writes the checkout's compiled set, FMI 2 and FMI 3, byte
+    for byte (sources, modelDescription.xml and its GUID, buildDescription.xml, binary).
+    The plant and the controller are compiled from the installed C sources; the exosystem
+    (gcc takes minutes on its generated C) starts from a copy of the checkout's FMU, whose
+    binary build_compiled keeps only if every other member it generates is byte-equal
+    (_previous_binary), so equal bytes still mean equal generated sources."""
+    python, _, work, env, purelib = installed
+    out = {"fmi2": tmp_path / "c2", "fmi3": tmp_path / "c3"}
+    for std, fmus in (("fmi2", compiled_fmus), ("fmi3", compiled3)):
+        out[std].mkdir()
+        if "exosystem" in fmus:
+            shutil.copy(fmus["exosystem"], out[std] / "exosystem.fmu")
+    printed = _run([python, "-c", "import sys\n"
+                    "import fltrack.build.compiled as c\n"
+                    "print(c.__file__)\n"
+                    "for b in c.COMPILED_BLOCKS:\n"
+                    "    print(c.build_compiled(b, sys.argv[1]))\n"
+                    "    print(c.build_compiled3(b, sys.argv[2]))", out["fmi2"], out["fmi3"]],
+                   cwd=work, env=env, timeout=900).split()
+    assert Path(printed[0]).is_relative_to(purelib), printed[0]
+    for std, fmus in (("fmi2", compiled_fmus), ("fmi3", compiled3)):
+        for block, fmu in fmus.items():
+            got = out[std] / f"{block}.fmu"
+            assert str(got) in printed, printed
+            assert got.read_bytes() == Path(fmu).read_bytes(), (std, block)
+
+
+def test_the_build_says_no_warning(installed):
+    """python -m build (sdist, then the wheel from it) prints no setuptools warning: before,
+    every step warned that [tool.setuptools] in pyproject.toml is beta (setuptools < 69) or
+    that project.license as a TOML table is deprecated (setuptools >= 77)."""
+    log = (installed[2].parent / "build.log").read_text()
+    found = [ln for ln in log.splitlines() if re.search(r"warning|deprecat", ln, re.I)
+             and not ln.startswith(("copying ", "adding ", "creating "))]
+    assert not found, found
+
+
+def test_installed_leftovers(installed):
+    """An installed fltrack: the docs are in the wheel (fltrack/docs, as the clone's);
+    fltrack docs and fltrack refs write into the current folder, not site-packages; the
+    README's fmpy snippet runs as it is (FMU_DIR, not the clone's fmus/); a folder of
+    fltrack init runs after it and fltrack's FMU folder both moved (no absolute path in it)."""
+    python, fltrack, work, env, purelib = installed
+    home = Path(env["FLTRACK_HOME"])
+    docs = purelib / "fltrack" / "docs"
+    for md in (ROOT / "docs").glob("*.md"):
+        assert (docs / md.name).read_bytes() == md.read_bytes(), md.name
+    out = _run([python, "-c", "import fltrack.blocks as b; print(b.data_dir('docs'))"], cwd=work,
+               env=env).strip()
+    assert Path(out) == docs, out
+    if not (home / "fmus" / "plant.fmu").is_file():       # this test run alone
+        _run([fltrack, "build", "--fmi2-only"], cwd=work, env=env)
+
+    def tree():
+        return {p: p.stat().st_mtime_ns for p in (purelib / "fltrack").rglob("*")
+                if "__pycache__" not in p.parts}
+    before = tree()
+    _run([fltrack, "docs"], cwd=work, env=env)
+    _run([fltrack, "refs"], cwd=work, env=env)
+    assert (work / "docs" / "interfaces.md").read_bytes() == (docs / "interfaces.md").read_bytes()
+    assert (work / "docs" / "wiring.md").is_file()
+    assert (work / "crosscheck" / "fltrack_plant" / "fltrack_plant_ref.csv").is_file()
+    assert tree() == before, "site-packages changed"
+    # the README's plain-fmpy block, as a user pastes it, from a folder outside the clone
+    (snippet,) = [b for b in re.findall(r"```python\n(.*?)```", (ROOT / "README.md").read_text(),
+                                        re.S) if "simulate_fmu" in b]
+    z = _run([python, "-c", snippet], cwd=work, env=env).strip()
+    assert abs(float(z) - 1.0) < 1e-9, z        # 0.5 (1.5 N / 1 kg - 1 m/s^2) (2 s)^2
+    # fltrack init; then the folder moves, and so does fltrack's FMU folder (another user,
+    # another machine: $FLTRACK_HOME elsewhere)
+    _run([fltrack, "init", "moving"], cwd=work, env=env)
+    shutil.move(work / "moving", work / "moved")
+    moved_home = home.with_name("home-moved")
+    home.rename(moved_home)
+    try:
+        env2 = dict(env, FLTRACK_HOME=str(moved_home))
+        _run([fltrack, "run", "moved/case_iii.toml", "--stop-time", "0.5", "--no-plots",
+              "--out", "moved_run"], cwd=work, env=env2)
+    finally:
+        moved_home.rename(home)
+    assert (work / "moved_run" / "results.csv").is_file()

@@ -20,10 +20,26 @@ One module a concern:
 
 The names below are the public API; import them from ``fltrack.master``.
 """
-from .cosim import CoSimulation, run_system
-from .errors import MasterError, Terminated
-from .experiment import ALGORITHMS, METHODS, Experiment, MeExperiment, Result
-from .model_exchange import ModelExchange, run_model_exchange
+import importlib
+
+#: the public names and their modules: each module loads when one of its names is first used
+#: (``from fltrack.master import MasterError`` loads no numpy, scipy or fmpy: a quick start)
+_WHERE = {"CoSimulation": "cosim", "run_system": "cosim", "MasterError": "errors",
+          "Terminated": "errors", "ALGORITHMS": "experiment", "METHODS": "experiment",
+          "Experiment": "experiment", "MeExperiment": "experiment", "Result": "experiment",
+          "ModelExchange": "model_exchange", "run_model_exchange": "model_exchange"}
 
 __all__ = ["ALGORITHMS", "METHODS", "CoSimulation", "Experiment", "MasterError", "MeExperiment",
            "ModelExchange", "Result", "Terminated", "run_model_exchange", "run_system"]
+
+
+def __getattr__(name):
+    if name not in _WHERE:
+        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+    value = getattr(importlib.import_module(f".{_WHERE[name]}", __name__), name)
+    globals()[name] = value
+    return value
+
+
+def __dir__():
+    return sorted(set(globals()) | set(__all__))

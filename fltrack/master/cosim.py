@@ -45,16 +45,14 @@ import time as _time
 from collections.abc import Callable, Iterable
 from pathlib import Path
 
-from .adaptive import adaptive_loop
 from .errors import MasterError, Terminated, suggest
 from .exchange import ExchangePlan, LoopOptions, convert, gather, runs
 from .experiment import ALGORITHMS, Experiment, Progress, Result
 from .fmi_log import FmiLogger
 from .interrupts import check as check_interrupt
 from .interrupts import deferred
+from .output_size import check_output_size, check_time_resolution
 from .instances import CoreInstance, Fmu3Instance, FmuInstance, core_for, direct_inputs
-from .isolation import WorkerInstance
-from .model_exchange import MeCsInstance, SolverOptions
 from .model_info import model_info_from_interface
 from .rows import Divergence, RowWriter
 from .system import model_infos, read_with_parameters, remove_unpacked, unpack
@@ -135,6 +133,9 @@ class CoSimulation:
                                       f"{suggest(name, self.infos)}", component=name)
         for name, info in self.infos.items():
             opts = dict(options.get(name, {}))
+            if opts:   # (me_cs: the ME instances' module, loaded only to check options)
+                from .me_cs import check_component_options
+                check_component_options(name, opts)
             iso = _isolation(name, opts, isolate, call_timeout)
             self.kinds[name], self.solver_options[name] = self._kind(name, info, opts)
             if iso is not False:
@@ -193,6 +194,7 @@ class CoSimulation:
                                   "Model Exchange component takes method, rtol, atol, max_step, "
                                   "jacobian",
                                   component=name)
+            from .model_exchange import SolverOptions   # loaded for ME components only
             return "me", SolverOptions(**opts).check(name)
         if opts:
             raise MasterError(f"component '{name}': option(s) {sorted(opts)} apply to Model "
@@ -208,6 +210,7 @@ class CoSimulation:
             info = self.infos[comp.name]
             kind = self.kinds[comp.name]
             if comp.name in self.isolated:
+                from .isolation import WorkerInstance   # (multiprocessing: when isolating)
                 inst = WorkerInstance(comp.name, comp.path, kind, info, unzipped[comp.path],
                                       self.logger, self.solver_options[comp.name],
                                       self.isolated[comp.name])
@@ -216,6 +219,7 @@ class CoSimulation:
             elif kind == "cs3":
                 inst = Fmu3Instance(comp.name, comp.path, info, unzipped[comp.path], self.logger)
             elif kind == "me":
+                from .model_exchange import MeCsInstance
                 inst = MeCsInstance(comp.name, comp.path, info, unzipped[comp.path], self.logger,
                                     self.solver_options[comp.name])
             else:
@@ -225,10 +229,12 @@ class CoSimulation:
         self._loaded = True
 
     def run(self, experiment: Experiment, csv_path: str | Path,
-            progress: Callable[[float, float, float], None] | None = None) -> Result:
+            progress: Callable[[float, float, float], None] | None = None,
+            tap=None) -> Result:
         """Run the experiment and write the CSV; returns a Result.  On an FMU error the
         partial results are written and the Result carries the MasterError (re-raised by the
-        caller if wanted: see :func:`run_system`)."""
+        caller if wanted: see :func:`run_system`).  tap: told the columns and each row once written (the
+        streaming figures: fltrack.studies.metrics)."""
         n_steps, every = experiment.check()
         algorithm = ALGORITHMS[experiment.algorithm]
         cp = self.coupling
@@ -236,6 +242,9 @@ class CoSimulation:
         csv_path.parent.mkdir(parents=True, exist_ok=True)
         columns = ["time"] + [f"{c}.{v}" for c, v in cp.record]
         rec_pos = [(c, cp.fetch[c].index(v)) for c, v in cp.record]
+        check_output_size(csv_path, n_steps // every + 1, len(columns), experiment.max_values)
+        if not experiment.adaptive:
+            check_time_resolution(experiment.start, experiment.stop, experiment.step)
         rows = 0
         t = experiment.start
         last_written = None
@@ -243,7 +252,7 @@ class CoSimulation:
         self._rows, self._last_written, self._steps_done = 0, None, 0
         self._stats = None
         wall0 = _time.perf_counter()
-        with deferred(), RowWriter(csv_path, columns) as writer:
+        with deferred(), RowWriter(csv_path, columns, tap=tap) as writer:
             try:
                 if not self._loaded:
                     self._load()
@@ -429,6 +438,7 @@ class CoSimulation:
                 exchange(t + h)
 
         if ex.adaptive:
+            from .adaptive import adaptive_loop
             return adaptive_loop(self, ex, inst, outs, advance, exchange, write, progress)
         logger = self.logger
         errors0 = logger.errors

@@ -35,12 +35,17 @@ class Experiment:
     #: what an FMU's request to end the simulation is (errors.Terminated): "end" (the run
     #: ends there normally, status "terminated", exit 0) or "error" (status "error", exit 1)
     terminate: str = "end"
+    #: the bound on results.csv's rows x columns (None: what the output folder's free disk
+    #: holds; fltrack.master.output_size)
+    max_values: float | None = None
 
     def check(self) -> tuple[int, int]:
         """(number of steps, steps per output row), or MasterError naming what is wrong."""
         if self.terminate not in TERMINATE:
             raise MasterError(f"experiment: terminate = {self.terminate!r}; choose "
                               + " or ".join(map(repr, TERMINATE)))
+        _representable(self, ("start", "stop", "step", "output_interval", "tolerance",
+                              "step_min", "step_max"))
         for name in ("start", "stop", "step"):
             v = getattr(self, name)
             if not isinstance(v, (int, float)) or not math.isfinite(v):
@@ -57,8 +62,9 @@ class Experiment:
             raise MasterError(f"experiment: stop - start = {self.stop - self.start!r} s is not a "
                               f"multiple of the step {self.step!r} s")
         oi = self.output_interval if self.output_interval is not None else self.step
-        if not (isinstance(oi, (int, float)) and oi > 0.0):
-            raise MasterError(f"experiment: output interval must be > 0 s, got {oi!r}")
+        if not (isinstance(oi, (int, float)) and oi > 0.0 and math.isfinite(oi)):
+            raise MasterError(f"experiment: output interval must be a finite number > 0 s, "
+                              f"got {oi!r}")
         k = oi / self.step
         if abs(k - round(k)) > 1e-6 * max(1.0, k) or round(k) < 1:
             raise MasterError(f"experiment: output interval {oi!r} s is not a multiple of the "
@@ -70,8 +76,8 @@ class Experiment:
 
     def _check_adaptive(self):
         oi = self.output_interval
-        if not (isinstance(oi, (int, float)) and oi > 0.0):
-            raise MasterError("experiment: an adaptive step needs an output interval > 0 s")
+        if not (isinstance(oi, (int, float)) and oi > 0.0 and math.isfinite(oi)):
+            raise MasterError("experiment: an adaptive step needs a finite output interval > 0 s")
         n = (self.stop - self.start) / oi
         if abs(n - round(n)) > 1e-6 * max(1.0, n):
             raise MasterError(f"experiment: stop - start is not a multiple of the output "
@@ -121,11 +127,14 @@ class MeExperiment:
     atol: float = 1e-10
     max_step: float = math.inf
     jacobian: str = "auto"
+    #: the bound on results.csv's rows x columns (fltrack.master.output_size)
+    max_values: float | None = None
 
     def check(self) -> int:
         """The number of output intervals (the last one ends at the stop time, shorter if
         the stop time is not a multiple of the output interval), or MasterError naming what
         is wrong."""
+        _representable(self, ("start", "stop", "output_interval", "rtol", "atol", "max_step"))
         for name in ("start", "stop", "output_interval", "rtol", "atol"):
             v = getattr(self, name)
             if not isinstance(v, (int, float)) or not math.isfinite(v):
@@ -150,6 +159,17 @@ class MeExperiment:
         from .jacobian import check_jacobian
         check_jacobian(self.jacobian, self.method)
         return n_out
+
+
+def _representable(ex, names):
+    """MasterError for a setting given as an integer too large for a float (a 400-digit
+    stop time: float() of it overflows), before any arithmetic on it."""
+    from .typed_io import REAL_MAX, shown
+    for name in names:
+        v = getattr(ex, name, None)
+        if isinstance(v, int) and not isinstance(v, bool) and abs(v) > REAL_MAX:
+            raise MasterError(f"experiment: {name} = {shown(v)} is not a finite number (beyond "
+                              f"{REAL_MAX:.6g})")
 
 
 class Progress:

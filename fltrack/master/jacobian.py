@@ -35,12 +35,9 @@ import numpy as np
 
 from .errors import MasterError
 
-#: how the coupled ME master gets the Jacobian for an implicit solver: "fmu" (the chain rule
-#: above, each component's exact directional derivatives where it provides them, its own
-#: differences where not), "component-fd" (the chain rule with every component by its own
-#: differences), "fd" (scipy's finite differences of the whole coupled right-hand side);
-#: "auto" is "fmu" for the implicit methods and nothing for the explicit ones
-JACOBIANS = ("auto", "fmu", "component-fd", "fd")
+#: how the coupled ME master gets the Jacobian for an implicit solver (fltrack.master.solvers:
+#: the command line's parser reads them without numpy)
+from .solvers import JACOBIANS  # noqa: F401
 #: the scipy solvers that use a Jacobian
 IMPLICIT = ("Radau", "BDF", "LSODA")
 #: the relative step of the central differences: u^(1/3), which balances the truncation

@@ -6,11 +6,25 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .errors import MasterError, Terminated
+from .errors import MasterError, Terminated, suggest
 from .exchange import ExchangePlan
 from .experiment import MeExperiment
 from .me_instance import MeInstance
 from .me_engine import MeEngine
+
+
+#: the keys of a [components.<name>] table (fltrack.studies.scenario)
+COMPONENT_OPTIONS = ("interface", "isolate", "call_timeout", "method", "rtol", "atol",
+                     "max_step", "jacobian")
+
+
+def check_component_options(name, opts):
+    """MasterError for a component option that is none (a typo), before the CS/ME checks."""
+    unknown = sorted(set(opts) - set(COMPONENT_OPTIONS))
+    if unknown:
+        raise MasterError(f"component '{name}': unknown option(s) {unknown}"
+                          f"{suggest(unknown[0], COMPONENT_OPTIONS)} ([components.{name}] "
+                          f"takes {', '.join(COMPONENT_OPTIONS)})", component=name)
 
 
 @dataclass

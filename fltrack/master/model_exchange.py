@@ -53,6 +53,7 @@ from .experiment import MeExperiment, Progress, Result
 from .fmi_log import FmiLogger
 from .interrupts import check as check_interrupt
 from .interrupts import deferred
+from .output_size import check_output_size
 from .jacobian import check_jacobian
 from .me_instance import MeInstance
 from .rows import Divergence, RowWriter
@@ -155,19 +156,22 @@ class ModelExchange(MeEngine):
             row.append(ys[i][k] if kind == "y" else self._insts[i].u[k])
         return row
 
-    def run(self, experiment: MeExperiment, csv_path: str | Path, progress=None) -> Result:
+    def run(self, experiment: MeExperiment, csv_path: str | Path, progress=None,
+            tap=None) -> Result:
         """Integrate and write the CSV (time, then component.variable); returns a Result
-        (with .error set, and the rows so far written, if it failed)."""
+        (with .error set, and the rows so far written, if it failed); tap(row): each row once
+        written (the streaming figures: fltrack.studies.metrics)."""
         ex = experiment
         n_out = ex.check()
         cp = self.coupling
         csv_path = Path(csv_path)
         csv_path.parent.mkdir(parents=True, exist_ok=True)
         columns = ["time"] + [f"{c}.{v}" for c, v in cp.record]
+        check_output_size(csv_path, n_out + 1, len(columns), ex.max_values)
         order = cp.order
         rows, error, terminated, t, k_out, out_times = 0, None, None, ex.start, 1, [ex.start]
         wall0 = _time.perf_counter()
-        with deferred(), RowWriter(csv_path, columns) as writer:
+        with deferred(), RowWriter(csv_path, columns, tap=tap) as writer:
             try:
                 x, t_event = self._load(ex)
                 self._rec = []

@@ -8,6 +8,7 @@ from pathlib import Path
 
 from ..ssp import SspError, SystemDef, component_parameters, read_system
 from .errors import MasterError
+from .interrupts import on_second
 from .model_info import ModelInfo, model_info_from_fmu, unsupported
 
 
@@ -56,6 +57,20 @@ def remove_unpacked(folders: Iterable[str]):
 
 
 atexit.register(lambda: remove_unpacked(_UNPACKED))
+
+
+def _remove_unpacked_now(say):
+    """The second signal's cleanup (fltrack.master.interrupts): the FMUs are not freed, their
+    unpacked folders are removed all the same (a loaded library stays mapped)."""
+    if _UNPACKED:
+        say(f"  removing {len(_UNPACKED)} unpacked FMU folder(s) "
+            f"({', '.join(sorted(_UNPACKED))})")
+        remove_unpacked(_UNPACKED)
+    else:   # the run had freed its FMUs before this signal came
+        say("  removing the unpacked FMU folders: none left (the FMUs were freed already)")
+
+
+on_second(_remove_unpacked_now)
 
 
 def model_infos(system: SystemDef) -> dict[str, ModelInfo]:

@@ -9,8 +9,8 @@ answer, and the calls in between are skipped.  Every answer is (result, error, l
 is (message, component, variable, time) of a MasterError, log the FMU's messages since the
 last answer as (instance, status, text).
 
-SIGINT and SIGTERM are ignored (a terminal or a service manager sends them to the whole
-process group: the master decides what they do and closes the worker); the worker dies with
+SIGINT, SIGTERM and SIGHUP are ignored (a terminal or a service manager sends them to the
+whole process group: the master decides what they do and closes the worker); the worker dies with
 the master (PR_SET_PDEATHSIG on Linux, and an end of file on its socket)."""
 import ctypes
 import mmap
@@ -98,7 +98,7 @@ class Worker:
 
 def main(argv):
     fd, page_fd, parent = int(argv[1]), int(argv[2]), int(argv[3])
-    for sig in (signal.SIGINT, signal.SIGTERM):   # sent to the whole process group too
+    for sig in (signal.SIGINT, signal.SIGTERM, signal.SIGHUP):   # sent to the whole group too
         signal.signal(sig, signal.SIG_IGN)
     _die_with_parent(parent)
     conn = Connection(fd)

@@ -327,7 +327,8 @@ def write_formation(folder, f, fmu_dir="../../fmus", scenario_dir=None, prefix="
                 'algorithm = "gauss-seidel"\n\n'
                 f"[record]\nvariables = [\n    {rec},\n]\n").encode()
         tomls = {p: data.decode() for p, data in files.items() if p.suffix == ".toml"}
-        files.update(set_scenario_files(tomls, sysrel.as_posix(), fmu_sets=others))
+        files.update(set_scenario_files(tomls, sysrel.as_posix(), fmu_sets=others,
+                                        used=tuple(_vehicle(f.vehicle).blocks.values())))
     return write_files(files, force, unchanged)
 
 

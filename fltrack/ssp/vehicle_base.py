@@ -50,9 +50,10 @@ class Vehicle:
 
     @property
     def compiled(self):
-        """True if the vehicle has a compiled variant: its plant or controller is compiled
-        (the exosystem alone compiled does not make a vehicle's compiled set)."""
-        return any(blocks.block(b).compiled for b in (self.plant, self.controller))
+        """True if the vehicle has a compiled variant: one of its loop's blocks is compiled
+        (the exosystem every loop shares is: so every vehicle has its compiled twins, whose
+        blocks without a compiled FMU stay their Python FMUs, sets.fmu_source)."""
+        return any(blocks.block(b).compiled for b in self.blocks.values())
 
     def fmu_sets(self, fmu_sets=FMU_SETS):
         """The sets of fmu_sets this vehicle's systems exist in."""
@@ -298,7 +299,7 @@ def write_vehicle_scenarios(scenario_dir, vehicle, source_dir=blocks.SCENARIO_DI
     paths = []
     for name in vehicle_systems(vehicle, vehicle_cases(vehicle)):
         paths += write_set_scenarios(scenarios_on(source_dir, name), name, out_dir=scenario_dir,
-                                     fmu_sets=others)
+                                     fmu_sets=others, used=tuple(vehicle.blocks.values()))
     return paths
 
 

@@ -7,5 +7,6 @@
 * ``richardson``     the reference from the co-simulation under step halving (the math)
 * ``verify``         co-simulation against coupled model exchange or that reference (``fltrack verify``)
 * ``plots``          the figures
+* ``console``        what is printed on stderr while working: phase lines, a run's progress
 * ``sweep``          many runs of a scenario over grids and distributions, on Dask (``fltrack sweep``)
 """

@@ -189,7 +189,8 @@ TYPES = {"description": (lambda v: isinstance(v, str), "a string"),
          "coupling.loop_tolerance": (_number, "a number"),
          "coupling.loop_max_iterations": (lambda v: isinstance(v, int)
                                           and not isinstance(v, bool), "a whole number")}
-for _k in ("start", "stop", "step", "output_interval", "tolerance", "step_min", "step_max"):
+for _k in ("start", "stop", "step", "output_interval", "tolerance", "step_min", "step_max",
+           "max_values"):
     TYPES[f"experiment.{_k}"] = (_number, "a number (no quotes)")
 
 
@@ -203,10 +204,26 @@ def _check_types(path, data):
                               f"{where[name]!r}")
 
 
+def _scenario_text(path):
+    """The scenario file's text, or a one-line MasterError: unreadable, or not UTF-8 text
+    (a binary file; an .ssp archive, which is a system, not a scenario)."""
+    try:
+        data = path.read_bytes()
+    except OSError as exc:
+        raise MasterError(f"scenario {path}: cannot be read: {exc.strerror or exc}") from None
+    try:
+        return data.decode("utf-8")
+    except UnicodeDecodeError as exc:
+        hint = (f"; an .ssp archive is a system, not a scenario: name it in a scenario's "
+                f"system = \"{path.name}\"" if data[:4] == b"PK\x03\x04" else "")
+        raise MasterError(f"scenario {path}: not a text file (a scenario is a TOML file in "
+                          f"UTF-8; byte {exc.start} is {data[exc.start]:#04x}){hint}") from None
+
+
 def load_scenario(ref):
     path = find_scenario(ref)
     try:
-        data = tomllib.loads(path.read_text())
+        data = tomllib.loads(_scenario_text(path))
     except tomllib.TOMLDecodeError as exc:
         raise MasterError(f"scenario {path}: not valid TOML: {exc}") from None
     base = path.parent
@@ -226,7 +243,7 @@ def load_scenario(ref):
             raise MasterError(f"scenario {path.name}: parameter set {f} not found")
     ex = data.get("experiment", {})
     unknown = set(ex) - {"start", "stop", "step", "output_interval", "algorithm", "adaptive",
-                         "tolerance", "step_min", "step_max", "terminate"}
+                         "tolerance", "step_min", "step_max", "terminate", "max_values"}
     if unknown:
         raise MasterError(f"scenario {path.name}: unknown experiment keys {sorted(unknown)}")
     experiment = Experiment(start=ex.get("start", 0.0), stop=ex.get("stop", 1.0),
@@ -234,7 +251,12 @@ def load_scenario(ref):
                             algorithm=ex.get("algorithm", "gauss-seidel"),
                             adaptive=ex.get("adaptive", False), tolerance=ex.get("tolerance", 1e-3),
                             step_min=ex.get("step_min", 1e-5), step_max=ex.get("step_max"),
-                            terminate=ex.get("terminate", "end"))
+                            terminate=ex.get("terminate", "end"), max_values=ex.get("max_values"))
+    unknown = set(data.get("record", {})) - {"variables"}
+    if unknown:
+        from ..master.errors import suggest
+        raise MasterError(f"scenario {path.name}: unknown [record] keys {sorted(unknown)}"
+                          f"{suggest(min(unknown), ['variables'])} ([record] takes variables)")
     record = list(data.get("record", {}).get("variables", []))
     coupling = dict(data.get("coupling", {}))
     unknown = set(coupling) - {"no_feedthrough", "feedthrough", "measure_feedthrough",
@@ -262,7 +284,7 @@ def load_scenario(ref):
 
 def with_options(scenario, step=None, stop=None, algorithm=None, output_interval=None,
                  overrides=None, adaptive=None, tolerance=None, coupling=None,
-                 allow_external=None, terminate=None):
+                 allow_external=None, terminate=None, max_values=None):
     """A copy with command-line options applied.  A new step keeps the output interval a
     multiple of it (the interval becomes max(interval, step) rounded to a multiple)."""
     ex = scenario.experiment
@@ -285,6 +307,8 @@ def with_options(scenario, step=None, stop=None, algorithm=None, output_interval
         changes["tolerance"] = tolerance
     if terminate is not None:
         changes["terminate"] = terminate
+    if max_values is not None:
+        changes["max_values"] = max_values
     new = replace(scenario, experiment=replace(ex, **changes))
     if coupling:
         new = replace(new, coupling={**scenario.coupling, **coupling})

@@ -47,18 +47,6 @@ class SwapReport:
     data: dict = field(default_factory=dict)    #: the report, as swap.json
 
 
-def add_command(sub, force):
-    """The `fltrack swap` subcommand on the argparse subparsers sub (fltrack/cli.py)."""
-    p = sub.add_parser("swap", help="a new scenario with components' FMUs replaced (bring "
-                       "your own block), checked against the block contracts first")
-    p.add_argument("scenario", help="scenario name under scenarios/ (case_iii) or a .toml path")
-    p.add_argument("pairs", nargs="+", metavar="COMPONENT=PATH.fmu",
-                   help="the component and the FMU that replaces it (several allowed)")
-    p.add_argument("--out", help="the new scenario's folder (default results/<scenario>_swapped)")
-    p.add_argument("--force", **force)
-    p.set_defaults(func=command)
-
-
 def command(args):
     """A scenario with components' FMUs replaced, checked against their block contracts
     (docs/byo_block.md)."""

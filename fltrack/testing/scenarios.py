@@ -49,7 +49,7 @@ def scenario_with_fmus(folder, fmus, case="case_iii", name=None):
     (folder / "SystemStructure.ssd").write_text(ssd)
     text = text.replace(f'"{system}"', f'"{folder / "SystemStructure.ssd"}"')
     # the parameter sets, relative to scenarios/, made absolute
-    text = re.sub(r'"(quadrotor[a-z_]*)/', lambda m: f'"{SCENARIO_DIR / m.group(1)}/', text)
+    text = re.sub(r'"([A-Za-z0-9_]+)/', lambda m: f'"{SCENARIO_DIR / m.group(1)}/', text)
     toml = folder / (name or f"{case}_with_{'_'.join(fmus)}.toml")
     toml.write_text(text)
     return toml

@@ -1,10 +1,11 @@
 """The formation generator: graphs, checks, the generated system."""
 import pytest
 
-from fltrack.ssp.formation import FormationError, formation_system, make_formation
+from fltrack.ssp.formation import (FormationError, formation_cases, formation_system,
+                                  make_formation)
 from fltrack.master.model_info import model_info_from_interface
 from fltrack.master.wiring import check_coupling
-from fltrack.ssp import component_parameters
+from fltrack.ssp import Parameter, component_parameters
 from fltrack.ssp.quadrotor import CONTROLLER, EXOSYSTEM, PLANT
 
 
@@ -43,7 +44,11 @@ def test_generated_system_passes_the_masters_checks():
     for c in system.components:
         iface = {"plant": PLANT, "exosystem": EXOSYSTEM, "controller": CONTROLLER}[c.name.split("_")[-1]]
         infos[c.name] = model_info_from_interface(iface)
-    coupling = check_coupling(system, infos, component_parameters(system))
+    # with its nominal case's values, as a run has them (the .ssv binds the plants'
+    # disturbance inputs, core inputs that an undriven input check refuses unbound)
+    nominal = {k: Parameter({bool: "Boolean", int: "Integer"}.get(type(v), "Real"), v)
+               for k, v in formation_cases(f)["nominal"].items()}
+    coupling = check_coupling(system, infos, component_parameters(system, [nominal]))
     # the exosystems feed through nothing from their neighbours: no algebraic loop in the ring
     assert coupling.order.index("a1_controller") > coupling.order.index("a1_exosystem")
     params = component_parameters(system)

@@ -1,5 +1,6 @@
 """Committed files generated from the interface tables are up to date."""
 import tomllib
+from pathlib import Path
 
 import pytest
 
@@ -23,6 +24,13 @@ def test_quadrotor_system_files_are_generated(root, tmp_path):
             f"{committed} is stale: run 'fltrack systems'")
 
 
+def _blocks_of(ssd):
+    """The block names of a system file's components (by their FMU files)."""
+    from fltrack.blocks import BLOCKS
+    by_file = {b.fmu_file: b.name for b in BLOCKS}
+    return tuple(by_file[Path(c.source).name] for c in read_system(ssd).components)
+
+
 def test_every_scenario_on_a_generated_system_has_its_set_twin(root):
     """No scenario on a generated system lacks its compiled twin, and no twin is orphaned
     or differs from its scenario in more than the system line and the description."""
@@ -35,9 +43,32 @@ def test_every_scenario_on_a_generated_system_has_its_set_twin(root):
         if p.stem in twins or not (scenarios / f"{folder}_compiled").is_dir():
             continue
         twin = scenarios / f"{p.stem}_compiled.toml"
-        assert twin.read_text() == scenario_variant(p.read_text(), folder, FMU_SETS[1]), twin
+        used = _blocks_of(scenarios / folder / "SystemStructure.ssd")  # its description's
+        assert twin.read_text() == scenario_variant(p.read_text(), folder, FMU_SETS[1],
+                                                    used=used), twin
         made.add(twin.stem)
-    assert made == twins and len(made) == 11, (sorted(made), sorted(twins))
+    assert made == twins and len(made) == 32, (sorted(made), sorted(twins))
+
+
+def test_every_generated_system_has_its_compiled_twin(root):
+    """Every system the generators write (each vehicle's systems, the formations) has its
+    compiled twin folder, whose components load fmus/compiled/<block>.fmu for exactly the
+    blocks the registry marks compiled (the others stay their Python FMUs)."""
+    from fltrack.blocks import BLOCKS
+    from fltrack.ssp.vehicles import VEHICLES, vehicle_cases, vehicle_systems
+    by_file = {b.fmu_file: b for b in BLOCKS}
+    names = [name for v in VEHICLES.values() for name in vehicle_systems(v, vehicle_cases(v))]
+    names += ["formation", "formation_late", "formation_pvtol"]
+    assert {"pvtol", "pvtol_limited", "hovercraft", "unicycle", "unicycle_saturated",
+            "rigidbody", "rigidbody_general", "rigidbody_saturated"} <= set(names)
+    for name in names:
+        python = read_system(root / "scenarios" / name / "SystemStructure.ssd")
+        twin = read_system(root / "scenarios" / f"{name}_compiled" / "SystemStructure.ssd")
+        assert [c.name for c in twin.components] == [c.name for c in python.components], name
+        for pc, cc in zip(python.components, twin.components):
+            b = by_file[Path(pc.source).name]
+            want = f"../../fmus/compiled/{b.fmu_file}" if b.compiled else pc.source
+            assert Path(cc.source).as_posix() == want, (name, cc.name, cc.source)
 
 
 @pytest.mark.parametrize("folder, prefix, phase, cases, vehicle, n", [

@@ -17,7 +17,7 @@ from fltrack import blocks
 from fltrack.build.bundle import bundle_sources
 
 PKG = blocks.ROOT / "fltrack"
-ENTRY_POINTS = {"__init__.py", "blocks.py", "cli.py"}
+ENTRY_POINTS = {"__init__.py", "__main__.py", "blocks.py", "cli.py"}
 
 
 def _imports(path):

@@ -13,29 +13,28 @@ def test_checkout_folders_are_the_clones():
     assert blocks.FMU_DIR == root / "fmus" and blocks.SCENARIO_DIR == root / "scenarios"
     assert blocks.data_dir("c_plant") == root / "plant" / "quadrotor_c"
     assert blocks.data_dir("c_host") == root / "fltrack" / "toolchains" / "c"
+    assert blocks.data_dir("docs") == root / "docs"      # shipped too (issue 24)
+    assert blocks.GENERATED_DIR == root
     with pytest.raises(KeyError, match="not shipped data"):
-        blocks.data_dir("docs")
+        blocks.data_dir("fmus")
 
 
 def test_every_data_file_is_packaged():
-    """Each file of a data folder the code reads, and of fltrack/build/c, is matched by a
-    package-data pattern (setup.py, pyproject.toml): what the wheel would miss fails here."""
-    import tomllib
+    """Each file of a data folder the code reads (fltrack/build/c and the docs among them) is
+    matched by a package-data pattern (setup.py): what the wheel would miss fails here."""
     text = (blocks.ROOT / "setup.py").read_text()
     ns = {}
     exec(text[text.index("PACKAGE_DATA = {"):text.index("assert set(PACKAGE_DATA)")], ns)
     patterns = {f"fltrack/{blocks.DATA[k][1]}": v for k, v in ns["PACKAGE_DATA"].items()}
-    pyproject = tomllib.loads((blocks.ROOT / "pyproject.toml").read_text())
-    patterns["fltrack/build"] = pyproject["tool"]["setuptools"]["package-data"]["fltrack.build"]
     wanted = {"fltrack/scenarios": [p for p in blocks.SCENARIO_DIR.rglob("*") if p.is_file()],
               "fltrack/toolchains/c": list(blocks.data_dir("c_host").glob("*.c")),
               "fltrack/c_plant": [blocks.data_dir("c_plant") / "modelDescription.xml",
                                   *(blocks.data_dir("c_plant") / "src").iterdir()],
-              "fltrack/build": list((blocks.ROOT / "fltrack" / "build" / "c").iterdir())}
+              "fltrack/build/c": list(blocks.data_dir("c_layer").iterdir()),
+              "fltrack/docs": [p for p in blocks.data_dir("docs").rglob("*") if p.is_file()]}
     data = {f"fltrack/{installed}": name for name, (_, installed) in blocks.DATA.items()}
     for pkg, files in wanted.items():
-        folder = blocks.ROOT / "fltrack" / "build" if pkg == "fltrack/build" else \
-            blocks.data_dir(data[pkg])
+        folder = blocks.data_dir(data[pkg])
         for f in files:
             rel = f.relative_to(folder)
             assert any(rel.match(p) for p in patterns[pkg]), f"{f} is not package data of {pkg}"
@@ -48,6 +47,7 @@ def test_installed_tree_reads_the_data_from_the_package(monkeypatch, tmp_path):
     assert blocks.data_dir("c_plant") == tmp_path / "fltrack" / "c_plant"
     assert blocks.data_dir("c_host") == tmp_path / "fltrack" / "toolchains" / "c"
     assert blocks.data_dir("scenarios") == tmp_path / "fltrack" / "scenarios"
+    assert blocks.data_dir("docs") == tmp_path / "fltrack" / "docs"
 
 
 def test_installed_tree_rebases_the_shipped_fmu_folder(monkeypatch, tmp_path):

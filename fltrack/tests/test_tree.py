@@ -19,7 +19,8 @@ ROOT = blocks.ROOT
 
 #: the card's top level, and what a Python project needs beside it (issue 21)
 CARD = {"pyproject.toml", "README.md", "fmus", "plant", "controller", "exosystem", "system_tests"}
-BESIDE = {"fltrack", "scenarios", "docs", "benchmarks", "scripts", "crosscheck", ".ci", "Makefile",
+BESIDE = {"fltrack", "scenarios", "docs", "examples", "benchmarks", "scripts", "crosscheck", ".ci",
+          "Makefile",
           "setup.py", "MANIFEST.in", "CONTRIBUTING.md", "conftest.py", ".gitignore"}
 
 
