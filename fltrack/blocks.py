@@ -252,8 +252,21 @@ def kind_of(path) -> str:
 def not_found(path, what: str = "") -> str:
     """The message for a missing file: the build hint for what fltrack builds, else what it is."""
     if built_by_fltrack(path):
-        return f"{path} not found: run 'fltrack build' first"
+        return f"{path} not found: run 'fltrack build' first" + _compiled_hint(path)
     return f"{what + ' ' if what else ''}{path} not found"
+
+
+def _compiled_hint(path) -> str:
+    """For a compiled FMU fltrack builds, what its build needs that is missing here (CasADi:
+    the [compiled] extra; gcc), else ''."""
+    import importlib.util
+    import shutil
+    root = (FMU_DIR / "compiled").resolve()
+    if root not in (p := Path(path).resolve(), *p.parents):
+        return ""
+    needs = ([] if importlib.util.find_spec("casadi") else
+             ["CasADi (pip install 'fltrack[compiled]')"]) + ([] if shutil.which("gcc") else ["gcc"])
+    return f" (the compiled FMUs need {' and '.join(needs)}, missing here)" if needs else ""
 
 
 def not_a_file(path, what: str = "") -> str:

@@ -15,6 +15,8 @@ system_tests/test_compiled_loop.py).
 """
 import csv
 import math
+import os
+from pathlib import Path
 
 import pytest
 
@@ -120,6 +122,40 @@ def test_other_ways_to_provide_libpython(setup, host, plans, master_csv, tmp_pat
         run = run_host(host, plans(SHORT_STOP), tmp_path / "c_host.csv", setup="dlopen", env={})
     assert_clean(run)
     assert_identical(run.csv_path, master_csv(SHORT_STOP))
+
+
+#: the CPython versions the README says the Python FMUs were tested with in a C host
+README_PYTHONS = ("3.9", "3.10", "3.11", "3.12", "3.13")
+
+
+def _pyenv_libpython(version):
+    """The shared libpython of a pyenv-installed CPython version (the newest patch), or None."""
+    root = Path(os.environ.get("PYENV_ROOT", Path.home() / ".pyenv")) / "versions"
+    found = sorted(root.glob(f"{version}.*/lib/libpython{version}.so.1.0"),
+                   key=lambda p: [int(x) for x in p.parts[-3].split(".") if x.isdigit()])
+    return found[-1] if found else None
+
+
+@pytest.mark.parametrize("version", README_PYTHONS)
+def test_the_python_fmus_run_with_each_readme_libpython(version, host, plans, master_csv,
+                                                         tmp_path):
+    """The README's "3.9 to 3.13 tested": the Python FMUs in the C host with each of those
+    CPython versions' shared libpython preloaded (and nothing else: an empty environment)
+    give the Python master's CSV byte for byte (the FMUs need only the standard library)."""
+    lib = _pyenv_libpython(version)
+    if lib is None:
+        pytest.skip(f"no shared libpython {version} under $PYENV_ROOT/versions "
+                    f"(pyenv install {version} with --enable-shared)")
+    run = run_host(host, plans(SHORT_STOP), tmp_path / "c_host.csv", setup="ld_preload",
+                   libpython=lib, env={})
+    assert_clean(run)
+    assert run.env == {"LD_PRELOAD": str(lib)}
+    assert_identical(run.csv_path, master_csv(SHORT_STOP))
+
+
+def test_the_readme_names_those_pythons(root):
+    text = " ".join((root / "README.md").read_text().split())
+    assert f"{README_PYTHONS[0]} to {README_PYTHONS[-1]} tested" in text
 
 
 def test_without_libpython_the_host_says_why(host, plans, tmp_path):

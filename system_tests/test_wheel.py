@@ -101,9 +101,23 @@ def test_installed_commands(installed):
     assert json.loads((work / "results" / "case_iii-t1" / "summary.json").read_text())
     out = _run([fltrack, "check", home / "plant.fmu"], cwd=work, env=env)
     assert "plant.fmu" in out, out
-    # FMI 3 (Model Exchange, for verify) and the C plant: its sources are package data
-    _run([fltrack, "build", "--no-compiled"], cwd=work, env=env)
+    # FMI 3 (Model Exchange, for verify) and the C plant: its sources are package data.
+    # The whole default build, as from a wheel installed without the [compiled] extra
+    # (CasADi hidden from this process): it builds what it can and its last line says how
+    # much it skipped and what that needs; a compiled scenario's missing FMU says the same.
+    no_casadi = ("import sys; sys.modules['casadi'] = None; from fltrack.cli import main; "
+                 "sys.exit(main(sys.argv[1:]))")
+    log = _run([python, "-c", no_casadi, "build"], cwd=work, env=env).strip().splitlines()
+    n = len(BLOCKS)
+    assert log[-1] == (f"built {2 * n + 1} of {4 * n + 1} FMUs into {home}; skipped {2 * n}: "
+                       "the compiled FMUs are generated with CasADi, which is not installed: "
+                       "pip install 'fltrack[compiled]' ('fltrack list fmus' shows which)"), log[-3:]
     assert (home / "fmi3" / "plant.fmu").is_file() and (home / "c_plant.fmu").is_file()
+    missing = subprocess.run([str(python), "-c", no_casadi, "run", "case_iii_compiled"],
+                             cwd=work, env=env, capture_output=True, text=True)
+    assert missing.returncode == 2 and (
+        f"{home}/compiled/plant.fmu not found: run 'fltrack build' first (the compiled FMUs "
+        "need CasADi (pip install 'fltrack[compiled]'), missing here)") in missing.stderr, missing
     _run([fltrack, "verify", "case_iii", "--stop-time", "1", "--steps", "0.01", "0.02"],
          cwd=work, env=env)
     (verified,) = (work / "results").glob("case_iii-verify*")

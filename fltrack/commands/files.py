@@ -40,7 +40,9 @@ def cmd_build(args):
     """The FMI 2.0 CS FMUs (fmus/), their FMI 3.0 ME + CS variants (fmus/fmi3/), the
     independent C plant (fmus/c_plant.fmu, needs gcc) and the blocks compiled from their
     cores (fmus/compiled/ FMI 2.0 and fmus/compiled/fmi3/ FMI 3.0, the registry's compiled
-    blocks; needs casadi and gcc)."""
+    blocks; needs casadi and gcc).  What it cannot build (no gcc, no CasADi, a platform's
+    cross compiler missing) is skipped with its reason, and the last line says how many of
+    the asked FMUs it built and what the rest needs: a partial set is never silent."""
     from ..build.c_plant import CBuildError, build_c_plant
     from ..build.fmi2 import build_all
     from ..build.fmi3 import build_all3
@@ -48,40 +50,82 @@ def cmd_build(args):
     compiled = not (args.fmi2_only or args.no_compiled)
     if compiled:  # a bad --platforms is refused before anything is built
         _compiled_platforms(getattr(args, "platforms", None))
+    built, skipped = [], []
     for path in build_all(out):
         print(f"built {path}")
+        built.append(path)
     if not args.fmi2_only:
         for path in build_all3(out / "fmi3"):
             print(f"built {path}")
+            built.append(path)
         try:
-            print(f"built {build_c_plant(out)}")
+            path = build_c_plant(out)
+            print(f"built {path}")
+            built.append(path)
         except CBuildError as exc:  # the C plant is optional for everything but its tests
             print(f"skipped {out / 'c_plant.fmu'}: {exc}", file=sys.stderr)
+            skipped.append((1, str(exc)))
         if compiled:
-            _build_compiled(out, getattr(args, "platforms", None))
+            b, s = _build_compiled(out, getattr(args, "platforms", None))
+            built += b
+            skipped += s
+    print(build_summary(out, len(built), skipped))
     return 0
+
+
+def build_summary(out, built: int, skipped) -> str:
+    """The last line of ``fltrack build``: how many FMUs it wrote into out and, when it
+    skipped some ((count, why) each), how many and why, once per reason."""
+    if not skipped:
+        return f"built {built} FMUs into {out}"
+    reasons = {}
+    for n, why in skipped:
+        reasons[why] = reasons.get(why, 0) + n
+    total = built + sum(reasons.values())
+    return (f"built {built} of {total} FMUs into {out}; skipped "
+            + "; ".join(f"{n}: {why}" for why, n in reasons.items())
+            + " ('fltrack list fmus' shows which)")
+
+
+def compiled_prerequisite() -> str | None:
+    """Why the compiled blocks cannot be generated here (CasADi missing: the [compiled]
+    extra), or None."""
+    import importlib.util
+    if importlib.util.find_spec("casadi") is None:
+        return ("the compiled FMUs are generated with CasADi, which is not installed: "
+                "pip install 'fltrack[compiled]'")
+    return None
 
 
 def _build_compiled(out, platforms):
     """The blocks compiled from their cores (needs casadi and gcc; docs/compiled.md), with
     binaries for the platforms asked (--platforms), or every one whose cross compiler is
-    here: says which it builds and which it skips and why."""
+    here: says which it builds and which it skips and why.  Returns (built paths,
+    [(count, why)] of the FMUs skipped)."""
     from ..build.c_plant import CBuildError
     from ..build.compiled import COMPILED_BLOCKS, build_compiled, build_compiled3
+    targets = [(b, build, folder) for b in COMPILED_BLOCKS
+               for build, folder in ((build_compiled, out / "compiled"),
+                                     (build_compiled3, out / "compiled" / "fmi3"))]
     chosen, skipped = _compiled_platforms(platforms)
-    if chosen is None:
-        print(f"skipped {out / 'compiled'}: {skipped}", file=sys.stderr)
-        return
+    why = skipped if chosen is None else compiled_prerequisite()
+    if why:   # one line for the whole compiled set, not one per FMU
+        print(f"skipped {out / 'compiled'} ({len(targets)} compiled FMUs): {why}",
+              file=sys.stderr)
+        return [], [(len(targets), why)]
     print("compiled blocks for " + ", ".join(p.name for p in chosen))
-    for name, why in skipped:
-        print(f"skipped platform {name}: {why}", file=sys.stderr)
-    for b in COMPILED_BLOCKS:
-        for build, folder in ((build_compiled, out / "compiled"),
-                              (build_compiled3, out / "compiled" / "fmi3")):
-            try:
-                print(f"built {build(b, folder, platforms=[p.name for p in chosen])}")
-            except CBuildError as exc:
-                print(f"skipped {folder / (b + '.fmu')}: {exc}", file=sys.stderr)
+    for name, reason in skipped:
+        print(f"skipped platform {name}: {reason}", file=sys.stderr)
+    built, failed = [], []
+    for b, build, folder in targets:
+        try:
+            path = build(b, folder, platforms=[p.name for p in chosen])
+            print(f"built {path}")
+            built.append(path)
+        except CBuildError as exc:
+            print(f"skipped {folder / (b + '.fmu')}: {exc}", file=sys.stderr)
+            failed.append((1, str(exc)))
+    return built, failed
 
 
 def cmd_pack(args):
@@ -91,6 +135,8 @@ def cmd_pack(args):
     from ..studies.scenario import load_scenario, with_options
     scenario = with_options(load_scenario(args.scenario), allow_external=args.allow_external)
     ex = scenario.experiment
+    out = Path(args.out or RESULTS_DIR / f"{scenario.name}.ssp")
+    fresh_file(out, args.force)   # (before the FMUs are looked at: the cheaper refusal first)
     sysdef = scenario.system_def()
     for comp in sysdef.components:
         if not comp.path.is_file():
@@ -101,8 +147,6 @@ def cmd_pack(args):
     for note in notes:
         say(f"  {note}")
     system, resources = packed(sysdef, (), ex.start, ex.stop)
-    out = Path(args.out or RESULTS_DIR / f"{scenario.name}.ssp")
-    fresh_file(out, args.force)
     write_ssp(out, ssd_bytes(system, step=ex.step), resources)
     print(f"wrote {out}")
     return 0

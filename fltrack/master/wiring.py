@@ -32,8 +32,9 @@ from .units import Conversion, UnitError, conversion, describe, parse_si
 #: outputs recorded for every component that has them: vehicle, target and reference
 #: positions (the interface contracts fix these names), then default diagnostics
 ALWAYS_RECORDED = ("o_world", "target_pos", "ref_pos")
-DEFAULT_RECORDED = ("y", "thrust", "torque_body", "Omega_body", "v_world", "orthonormality_error",
-                    "torque", "omega", "theta")   # the last three: a planar vehicle's
+#: (R: the attitude, for attitude.png, so the paper's initial flip is visible in every run)
+DEFAULT_RECORDED = ("y", "thrust", "torque_body", "Omega_body", "v_world", "R",
+                    "orthonormality_error", "torque", "omega", "theta")  # the last 3: planar
 
 
 @dataclass
