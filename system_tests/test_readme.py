@@ -200,6 +200,8 @@ def test_readme_results_table_is_what_the_runs_give(compiled_fmus, tmp_path):
         rc, log = cli("run", f"case_{case}_compiled", "--no-plots", "--quiet", "--out", out)
         assert rc == 0, log
         s = json.loads((out / "summary.json").read_text())
+        if case == "iii":   # the sentence above the table quotes it too
+            assert f"gives a bounded {y} m error" in " ".join(text.split())
         for shown, key in ((y, "max_norm_y_last_10s"), (thrust, "peak_thrust"),
                            (torque, "peak_torque")):
             assert digits(shown, s[key]), (case, key, shown, s[key])
@@ -240,3 +242,194 @@ def test_readme_anti_windup_sentence_is_what_the_runs_give(compiled_fmus, tmp_pa
     assert digits(m.group(2), got["free"]["max_norm_y_last_10s"])
     assert digits(m.group(3), got["wound"]["peak_thrust"])
     assert digits(m.group(4), got["wound"]["max_norm_y_last_10s"])
+
+
+def test_readme_formation_sentence_is_what_the_runs_give(compiled_fmus, tmp_path):
+    """The README's formation sentence: with the followers' clocks 0.5 rad late the shape
+    error falls from 4.9 m to below 4 mm over the last 10 s, the closest pair stays above
+    7.8 m; under case (iii)'s mismatch every vehicle is 5.5 m off, the shape holds to
+    micrometres (below 1e-5 m).  (0.5 rad late: the committed formation_late files are
+    generated with that phase error, fltrack/tests/test_generated_files.py.)"""
+    from fltrack.blocks import ROOT
+    text = " ".join((ROOT / "README.md").read_text().split())
+    m = re.search(r"late the shape error falls from ([0-9.]+) m to below ([0-9.]+) mm over the "
+                  r"last 10 s, the closest pair stays above ([0-9.]+) m; under the mismatch of "
+                  r"case \(iii\) every vehicle is ([0-9.]+) m off but the shape holds to "
+                  r"micrometres", text)
+    assert m, "the README's formation sentence"
+    got = {}
+    for name in ("late_nominal", "mismatch"):
+        out = tmp_path / name
+        rc, log = cli("run", f"formation_{name}_compiled", "--no-plots", "--quiet", "--out", out)
+        assert rc == 0, log
+        got[name] = json.loads((out / "summary.json").read_text())
+    late, mis = got["late_nominal"], got["mismatch"]
+    assert digits(m.group(1), late["max_shape_error"]), late
+    assert late["max_shape_error_last_10s"] < float(m.group(2)) * 1e-3, late
+    assert late["min_distance"] > float(m.group(3)), late
+    assert digits(m.group(4), mis["max_agent_norm_y_last_10s"]), mis
+    assert mis["max_shape_error"] < 1e-5, mis
+
+
+def test_readme_settings_are_the_shipped_ones(fmus, root):
+    """The settings the README states, read from what ships: the scenarios' step and output
+    interval, case (iii)'s mismatch (M = 2 M0, I = 2 I0), the limits' thrust <= 2x hover,
+    the hovercraft's g = 0 and drag, the example sweep's 6 runs, the formation command's 21
+    FMU instances, the plant FMU's own start values (M = 1 kg, g = 1 m/s^2: 1.5 N gives
+    0.5 m/s^2), the default call timeout, the Python and pythonfmu versions."""
+    import tomllib
+
+    from fmpy import read_model_description
+
+    from fltrack.master.isolation import DEFAULT_CALL_TIMEOUT
+    from fltrack.ssp import read_system
+    from fltrack.ssp.system_def import component_parameters
+    from fltrack.studies.scenario import load_scenario
+    from fltrack.studies.sweep.spec import load_sweep
+    text = " ".join((root / "README.md").read_text().split())
+
+    def values(scenario):
+        sc = load_scenario(scenario)
+        p = component_parameters(sc.system_def(), sc.parameter_sets())
+        return sc, {(c, v): q.value for c, vs in p.items() for v, q in vs.items()}
+
+    m = re.search(r"h = (\d+) ms, Gauss-Seidel, through the FMUs", text)
+    sc, iii = values("case_iii")
+    assert m and sc.experiment.step == int(m.group(1)) * 1e-3
+    assert sc.experiment.algorithm == "gauss-seidel"
+    m = re.search(r"those of the recorded rows, every (\d+) ms \(the scenarios' output interval\)",
+                  text)
+    assert m and {load_scenario(c).experiment.output_interval for c in ("case_i", "case_ii",
+                                                                        "case_iii")} == {
+        int(m.group(1)) * 1e-3}
+    assert "(iii) M = 2 M0, I = 2 I0, Delta_chi, Delta_T |" in text
+    m0 = iii["controller", "M0"]
+    assert iii["plant", "M"] == 2 * m0
+    assert all(iii["plant", f"I[{k},{k}]"] == 2 * iii["controller", f"I0[{k},{k}]"]
+               for k in (1, 2, 3))
+    assert "thrust <= 2x hover" in text
+    _, lim = values("case_iii_limited")
+    assert lim["plant", "thrust_max"] == pytest.approx(2 * lim["plant", "M"] * lim["plant", "g"])
+    assert "g = 0 and linear drag make it a hovercraft" in text
+    _, hov = values("hovercraft_nominal")
+    assert hov["plant", "g"] == 0 and hov["plant", "drag_body[1]"] > 0
+
+    m = re.search(r"# (\d+) runs on Dask \(poles x mass ratios\)", text)
+    sweep = load_sweep(root / "scenarios" / "sweeps" / "example.toml")
+    assert m and len(sweep.runs) == int(m.group(1))
+    assert [a.name for a in sweep.axes] == ["controller.pole", "mass_ratio"]
+    m = re.search(r"fltrack formation --n 7 --radius 10 --graph wheel # SSP system of a "
+                  r"7-agent formation \((\d+) FMU instances\)", text)
+    formation = read_system(root / "scenarios" / "formation" / "SystemStructure.ssd")
+    assert m and len(formation.components) == int(m.group(1)) == 3 * 7
+
+    m = re.search(r"unit-mass vehicle \(M = (\d+) kg, g = (\d+) m/s\^2\) upright at the origin, "
+                  r"so a thrust of ([0-9.]+) N lifts it with ([0-9.]+) m/s\^2", text)
+    start = {v.name: v.start for v in read_model_description(str(fmus["plant"])).modelVariables}
+    M, g = float(start["M"]), float(start["g"])
+    assert m and (M, g) == (float(m.group(1)), float(m.group(2)))
+    assert float(m.group(3)) / M - g == float(m.group(4))
+
+    m = re.search(r"`--call-timeout` \(default (\d+) s\)", text)
+    assert m and DEFAULT_CALL_TIMEOUT == float(m.group(1))
+    project = tomllib.loads((root / "pyproject.toml").read_text())["project"]
+    m = re.search(r"`python3` \((\d+\.\d+)\+\)", text)
+    assert m and project["requires-python"] == f">={m.group(1)}"
+    m = re.search(r"which pythonfmu (\d+\.\d+\.\d+)'s binary alone", text)
+    assert m and f"pythonfmu=={m.group(1)}" in project["dependencies"]
+
+
+#: The numbers the README shows and what checks each: a test ("file::function", which must
+#: exist) or, for a number that names something rather than claims a value (a standard's
+#: version, the paper's equation numbers, the exponent of a unit), why it is none.  A number
+#: in the README's prose, table or comments that no pattern covers fails
+#: test_every_readme_number_is_checked: a new figure needs its test first.
+_HERE = "system_tests/test_readme.py::"
+README_NUMBERS = [
+    (r"FMI [23](?:\.0)?(?: or 3\.0)?\b|SSP 1\.0|CPython 3 library", "name: a standard's version"),
+    (r"\((?:\d+)\)(?:-\((?:\d+)\))?|Figs\. 5-6|Theorem 1|derivatives 1-4",
+     "name: the paper's equation, figure and theorem numbers"),
+    (r"S[OE]\([23]\)|R\^3|m/s\^2|rad/s\^2|\(s \+ p\)\^\d|\(2 s\)\^2",
+     "name: a group, a space, a unit's exponent, a design polynomial's order"),
+    (r"eigenvalues vs \(s \+ 5\)\^5",
+     "system_tests/test_jacobians.py::test_linearize_finds_the_pole_placement"),
+    (r"g = 0 and linear drag", _HERE + "test_readme_settings_are_the_shipped_ones"),
+    (r"`python3` \(3\.11\+\)", _HERE + "test_readme_settings_are_the_shipped_ones"),
+    (r"pythonfmu 0\.7\.0's", _HERE + "test_readme_settings_are_the_shipped_ones"),
+    (r"Jacobi at 5 ms, faster poles \(at h = 20 ms this loses the flip\)",
+     _HERE + "test_readme_third_example_and_its_claim"),
+    (r"# 6 runs on Dask", _HERE + "test_readme_settings_are_the_shipped_ones"),
+    (r"a 7-agent formation \(21 FMU instances\)", _HERE + "test_readme_settings_are_the_shipped_ones"),
+    (r"exit code 1\)\. The same holds", "system_tests/test_cli.py::test_failed_run_exits_1_and_keeps_results"),
+    (r"max\(1, \|start value\|\) / eps: status `diverged`, exit code 1",
+     "system_tests/test_faults_run.py::test_a_diverged_run_is_not_a_success"),
+    (r"exit code 130 / 143",
+     "system_tests/test_faults_run.py::test_a_signal_stops_a_run_at_a_communication_point"),
+    (r"/ 129", "system_tests/test_faults_signals.py::test_a_closed_terminal_is_a_clean_stop"),
+    (r"\(exit code 2\)", "system_tests/test_faults_run.py::test_scenario_type_errors_are_named"),
+    (r"`--call-timeout` \(default 60 s\)", _HERE + "test_readme_settings_are_the_shipped_ones"),
+    (r"\(M = 1 kg, g = 1 m/s\^2\) upright at the origin, so a thrust of 1\.5 N lifts it with "
+     r"0\.5 m/s\^2", _HERE + "test_readme_settings_are_the_shipped_ones"),
+    (r"# 1\.0 m = 0\.5 \(1\.5 N / 1 kg - 1 m/s\^2\)", _HERE + "test_readme_python_blocks_run"),
+    (r"h = 10 ms, Gauss-Seidel", _HERE + "test_readme_settings_are_the_shipped_ones"),
+    (r"every 50 ms", _HERE + "test_readme_settings_are_the_shipped_ones"),
+    (r"M = 2 M0, I = 2 I0", _HERE + "test_readme_settings_are_the_shipped_ones"),
+    (r"bounded 5\.55 m error|last 10 s \| peak thrust|\| [0-9.e-]+ m (?:\(the O\(h\) "
+     r"co-simulation floor\) )?\| [0-9.]+ N \| [0-9.]+ N m \||`--output-interval 0\.01`\), case "
+     r"\(i\)'s torque peak is 431 N m, case \(iii\)'s thrust peak 164\.09 N",
+     _HERE + "test_readme_results_table_is_what_the_runs_give"),
+    (r"thrust <= 2x hover", _HERE + "test_readme_settings_are_the_shipped_ones"),
+    (r"`controller\.anti_windup = 1`\) recovers: max ‖y‖ over the last 10 s 9\.4e-3 m, against "
+     r"9\.0e-3 m for the same reference without limits; without it \(`case_iii_limited`\) the "
+     r"thrust command winds up to 1\.8e5 N and the vehicle is lost \(1145 m\)",
+     _HERE + "test_readme_anti_windup_sentence_is_what_the_runs_give"),
+    (r"clocks 0\.5 rad late",
+     "fltrack/tests/test_generated_files.py::test_formation_files_are_generated"),
+    (r"falls from 4\.9 m to below 4 mm over the last 10 s, the closest pair stays above 7\.8 m; "
+     r"under the mismatch of case \(iii\) every vehicle is 5\.5 m off",
+     _HERE + "test_readme_formation_sentence_is_what_the_runs_give"),
+    (r"3\.9 to 3\.13 tested",
+     "system_tests/test_c_host.py::test_the_python_fmus_run_with_each_readme_libpython"),
+]
+
+#: a number: digits, a decimal part or version parts, an exponent, an "x" of a factor; not
+#: part of a name (fmi2.py, e3, C99, int32, libpython3.X.so.1.0, I[1,1])
+_NUMBER = re.compile(r"(?<![\w.\-/\[^])(\d+(?:\.\d+)*(?:e-?\d+)?x?)(?![\w\]])")
+
+
+def readme_claims(text):
+    """The README as its claims read: prose and tables, and of its code blocks the comments
+    (the commands and Python code themselves run in the tests above), whitespace joined."""
+    out, pos = [], 0
+    for m in re.finditer(r"```(\w*)\n(.*?)```", text, re.S):
+        out.append(text[pos:m.start()])
+        for line in m.group(2).splitlines():
+            if m.group(1) in ("sh", "python"):
+                i = 0 if line.startswith("#") else line.find(" #" if m.group(1) == "sh" else "#")
+                line = line[i:] if i >= 0 else ""
+            out.append(line)
+        pos = m.end()
+    out.append(text[pos:])
+    return " ".join(" ".join(out).split())
+
+
+def test_every_readme_number_is_checked(root):
+    """Every number of the README lies inside a README_NUMBERS pattern, every pattern still
+    matches, and every test a pattern names exists."""
+    import ast
+    text = readme_claims((root / "README.md").read_text())
+    covered = []
+    for pattern, checker in README_NUMBERS:
+        spans = [m.span() for m in re.finditer(pattern, text)]
+        assert spans, f"README_NUMBERS: {pattern!r} no longer matches the README: remove it"
+        covered += spans
+        if not checker.startswith("name: "):
+            path, _, func = checker.partition("::")
+            tree = ast.parse((root / path).read_text())
+            assert func in {n.name for n in ast.walk(tree) if isinstance(n, ast.FunctionDef)}, (
+                f"README_NUMBERS names {checker}, which does not exist")
+    unchecked = [f"{m.group(1)!r} in ...{text[max(0, m.start() - 60):m.end() + 20]}..."
+                 for m in _NUMBER.finditer(text)
+                 if not any(a <= m.start() and m.end() <= b for a, b in covered)]
+    assert not unchecked, ("README numbers no test checks (add a test and a README_NUMBERS "
+                           "entry):\n" + "\n".join(unchecked))
