@@ -13,7 +13,14 @@ Rows (the compiled set, fmus/compiled/, unless named):
 * libcosim and ecos (libcosimpy, ecospy) on the same FMUs packed as an .ssp (``fltrack
   pack``), their own timers of the run (each records every step: 4001 samples);
 * a sweep's runs per CPU second of one worker, native and through the master
-  (engine.run_one: wall time is not the figure on a shared machine).
+  (engine.run_one: wall time is not the figure on a shared machine);
+* the seven-quadrotor formation (formation_late_nominal_compiled: 21 FMUs, 40 s at 10 ms),
+  through fltrack's master and in the C host: its real-time factor (40 s / wall time);
+* whole processes a user waits for: ``fltrack --help`` and ``fltrack run case_iii_compiled
+  --no-plots --quiet`` (interpreter start, imports, checks, the run, the summary).
+
+Below the table: the master's ratio to the C host's stepping (both write the same 801
+rows: the target of a lean master step is <= 2x) and the formation's real-time factors.
 
 Repetitions are interleaved (one of each per round), medians; the ratio is the row's time
 over the native loop's (for the sweep rates, the native rate over the row's).  The machine
@@ -105,6 +112,25 @@ def other_tool(tool, tmp):
     return once, None
 
 
+def process(argv, tmp):
+    """A callable: seconds of one whole fltrack process (argv after 'fltrack')."""
+    import subprocess
+    exe = Path(sys.executable).with_name("fltrack")
+
+    # as on a user's machine: Python caches the compiled bytecode (a sandbox's
+    # PYTHONDONTWRITEBYTECODE would make every start compile fltrack's modules again), warm
+    env = {k: v for k, v in os.environ.items() if k != "PYTHONDONTWRITEBYTECODE"}
+
+    def once():
+        out = Path(tmp) / "proc"
+        t0 = time.perf_counter()
+        subprocess.run([str(exe), *[a.replace("{out}", str(out)) for a in argv]], check=True,
+                       capture_output=True, env=env)
+        return time.perf_counter() - t0
+    once()
+    return once
+
+
 def sweep_rates(n, tmp):
     from bench_sweep_native import one_worker
     return one_worker(n, tmp)
@@ -132,6 +158,14 @@ def main():
             skipped[f"{tool}, compiled"] = why
         else:
             timers[f"{tool} (own run timer, every step recorded), compiled"] = once
+    formation = "formation_late_nominal_compiled"
+    timers["formation of 7 (21 FMUs), fltrack master, compiled"] = (
+        lambda: master_time(formation, tmp))
+    host_f = c_host(formation, tmp)
+    timers["formation of 7 (21 FMUs), C host stepping, compiled"] = lambda: host_f()[0]
+    timers["process: fltrack --help"] = process(["--help"], tmp)
+    timers["process: fltrack run case_iii_compiled --no-plots"] = process(
+        ["run", "case_iii_compiled", "--no-plots", "--quiet", "--force", "--out", "{out}"], tmp)
     if not a.no_python:
         timers["fltrack master, Python set"] = lambda: master_time("case_iii", tmp)
         host_p = c_host("case_iii", tmp)
@@ -149,14 +183,27 @@ def main():
     print(f"|{'-' * 60}|{'-' * 12}|{'-' * 11}|{'-' * 10}|")
     for k, v in times.items():
         m = statistics.median(v)
-        print(f"| {k:58s} | {m * 1e3:7.1f} ms | {m / 4000 * 1e6:6.2f} us | {m / native:7.2f}x |")
+        step = "" if k.startswith("process") else f"{m / 4000 * 1e6:6.2f} us"
+        print(f"| {k:58s} | {m * 1e3:7.1f} ms | {step:>9s} | {m / native:7.2f}x |")
     for k, why in skipped.items():
         print(f"| {k:58s} | not run: {why[:60]}")
+    med = {k: statistics.median(v) for k, v in times.items()}
     n_cpu, m_cpu = rates["native"][1], rates["master"][1]
     print(f"| {'sweep, one worker, native: runs per CPU second':58s} | {n_cpu:10.1f} |"
           f" {'':9s} | {1.0:7.2f}x |")
     print(f"| {'sweep, one worker, master: runs per CPU second':58s} | {m_cpu:10.1f} |"
           f" {'':9s} | {n_cpu / m_cpu:7.2f}x |")
+    ratio = med["fltrack master, compiled"] / med["C host stepping (801 rows), compiled"]
+    print(f"\nfltrack master / C host stepping, compiled set, same 801 rows: {ratio:.2f}x "
+          f"(target <= 2x: {'met' if ratio <= 2 else 'NOT met'})")
+    for what in ("fltrack master", "C host stepping"):
+        wall = med[f"formation of 7 (21 FMUs), {what}, compiled"]
+        print(f"formation of 7 (21 FMUs), 40 s, {what}: real-time factor {40.0 / wall:.0f}")
+    for what, target in (("fltrack --help", 0.15), ("fltrack run case_iii_compiled --no-plots",
+                                                      0.35)):
+        m = med[f"process: {what}"]
+        print(f"{what}: {m:.3f} s whole process (target <= {target} s: "
+              f"{'met' if m <= target else 'NOT met'})")
 
 
 if __name__ == "__main__":

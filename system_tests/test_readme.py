@@ -247,7 +247,7 @@ def test_readme_anti_windup_sentence_is_what_the_runs_give(compiled_fmus, tmp_pa
 def test_readme_formation_sentence_is_what_the_runs_give(compiled_fmus, tmp_path):
     """The README's formation sentence: with the followers' clocks 0.5 rad late the shape
     error falls from 4.9 m to below 4 mm over the last 10 s, the closest pair stays above
-    7.8 m; under case (iii)'s mismatch every vehicle is 5.5 m off, the shape holds to
+    7.8 m; under case (iii)'s mismatch every vehicle is 5.55 m off, the shape holds to
     micrometres (below 1e-5 m).  (0.5 rad late: the committed formation_late files are
     generated with that phase error, fltrack/tests/test_generated_files.py.)"""
     from fltrack.blocks import ROOT
@@ -273,7 +273,7 @@ def test_readme_formation_sentence_is_what_the_runs_give(compiled_fmus, tmp_path
 
 def test_readme_settings_are_the_shipped_ones(fmus, root):
     """The settings the README states, read from what ships: the scenarios' step and output
-    interval, case (iii)'s mismatch (M = 2 M0, I = 2 I0), the limits' thrust <= 2x hover,
+    interval, case (iii)'s mismatch (M = 2 M0, I = 2 I0), the limits' thrust bound,
     the hovercraft's g = 0 and drag, the example sweep's 6 runs, the formation command's 21
     FMU instances, the plant FMU's own start values (M = 1 kg, g = 1 m/s^2: 1.5 N gives
     0.5 m/s^2), the default call timeout, the Python and pythonfmu versions."""
@@ -307,9 +307,11 @@ def test_readme_settings_are_the_shipped_ones(fmus, root):
     assert iii["plant", "M"] == 2 * m0
     assert all(iii["plant", f"I[{k},{k}]"] == 2 * iii["controller", f"I0[{k},{k}]"]
                for k in (1, 2, 3))
-    assert "thrust <= 2x hover" in text
+    m = re.search(r"thrust <= ([0-9.]+) N = M × 2 g_earth, the acceleration a real quadrotor's "
+                  r"2x hover thrust gives, where the paper's g is (\d+) m/s\^2", text)
     _, lim = values("case_iii_limited")
-    assert lim["plant", "thrust_max"] == pytest.approx(2 * lim["plant", "M"] * lim["plant", "g"])
+    assert m and lim["plant", "thrust_max"] == float(m.group(1)) == pytest.approx(
+        lim["plant", "M"] * 2 * 9.81) and lim["plant", "g"] == float(m.group(2))
     assert "g = 0 and linear drag make it a hovercraft" in text
     _, hov = values("hovercraft_nominal")
     assert hov["plant", "g"] == 0 and hov["plant", "drag_body[1]"] > 0
@@ -378,7 +380,8 @@ README_NUMBERS = [
      r"co-simulation floor\) )?\| [0-9.]+ N \| [0-9.]+ N m \||`--output-interval 0\.01`\), case "
      r"\(i\)'s torque peak is 431 N m, case \(iii\)'s thrust peak 164\.09 N",
      _HERE + "test_readme_results_table_is_what_the_runs_give"),
-    (r"thrust <= 2x hover", _HERE + "test_readme_settings_are_the_shipped_ones"),
+    (r"thrust <= 39\.24 N = M × 2 g_earth, the acceleration a real quadrotor's 2x hover thrust "
+     r"gives, where the paper's g is 1 m/s\^2", _HERE + "test_readme_settings_are_the_shipped_ones"),
     (r"`controller\.anti_windup = 1`\) recovers: max ‖y‖ over the last 10 s 9\.4e-3 m, against "
      r"9\.0e-3 m for the same reference without limits; without it \(`case_iii_limited`\) the "
      r"thrust command winds up to 1\.8e5 N and the vehicle is lost \(1145 m\)",
@@ -386,7 +389,7 @@ README_NUMBERS = [
     (r"clocks 0\.5 rad late",
      "fltrack/tests/test_generated_files.py::test_formation_files_are_generated"),
     (r"falls from 4\.9 m to below 4 mm over the last 10 s, the closest pair stays above 7\.8 m; "
-     r"under the mismatch of case \(iii\) every vehicle is 5\.5 m off",
+     r"under the mismatch of case \(iii\) every vehicle is 5\.55 m off",
      _HERE + "test_readme_formation_sentence_is_what_the_runs_give"),
     (r"3\.9 to 3\.13 tested",
      "system_tests/test_c_host.py::test_the_python_fmus_run_with_each_readme_libpython"),

@@ -39,6 +39,7 @@ written (an output time or not) and the run ends there; a request before the ste
 with the adaptive step) ends it at the last row written.  Result.terminated says so; the
 Result has no error.
 """
+import ctypes
 import dataclasses
 import math
 import time as _time
@@ -48,7 +49,7 @@ from pathlib import Path
 from .errors import MasterError, Terminated, suggest
 from .exchange import ExchangePlan, LoopOptions, convert, gather, runs
 from .experiment import ALGORITHMS, Experiment, Progress, Result
-from .fmi_log import FmiLogger
+from .fmi_log import FMI_WARNING, FmiLogger
 from .interrupts import check as check_interrupt
 from .interrupts import deferred
 from .output_size import check_output_size, check_time_resolution
@@ -418,9 +419,40 @@ class CoSimulation:
             ended.append(exc)
             inst[i] = _Ended(inst[i])   # its inputs are not set again
 
+        fused = _fused_calls(inst, direct, sources) if (
+            algorithm == "gauss-seidel" and not plan.loops and not ex.adaptive) else None
+        _double, _true = ctypes.c_double, ctypes.c_int(1)
+
+        def advance_fused(t, h):
+            """advance(t, h) of a Gauss-Seidel step whose components are all FMI 2 FMUs fed
+            buffer to buffer: the same C calls in the same order (copy each input run, set,
+            step, get), made from one flat loop instead of five Python calls deep."""
+            td, hd = _double(t), _double(h)
+            for i, c, copies, setf, stepf, getf in fused:
+                for copy in copies:
+                    copy()
+                if setf is not None:
+                    st = setf()
+                    if st > FMI_WARNING:
+                        c.set_status(st, t)
+                st = stepf(td, hd, _true)
+                if st > FMI_WARNING:
+                    try:
+                        c.step_status(st, t)
+                    except Terminated as exc:
+                        end_at(i, exc, t + h)
+                        if ended and ended[-1] is exc:   # its inputs are not set again
+                            fused[i] = (i, c, (), None, stepf, getf)
+                if getf is not None:
+                    st = getf()
+                    if st > FMI_WARNING:
+                        c.get_status(st, t + h)
+
         def advance(t, h):
             """One communication step of every component, from t to t + h."""
-            if algorithm == "gauss-seidel" and not plan.loops:
+            if fused is not None:
+                advance_fused(t, h)
+            elif algorithm == "gauss-seidel" and not plan.loops:
                 for i in range(ncomp):
                     step_one(i, t, h)
             elif algorithm == "gauss-seidel":
@@ -535,6 +567,21 @@ class CoSimulation:
         remove_unpacked(getattr(self, "_unzipped", ()))
         self._unzipped = []
         self._loaded = False
+
+
+def _fused_calls(inst, direct, sources):
+    """[(i, instance, input copies, set, step, get)] of a Gauss-Seidel step's components in
+    order (:meth:`FmuInstance.raw_calls`), when every one is an FMI 2 FMU instance whose
+    inputs come buffer to buffer (:func:`direct_inputs`) or that has none; else None."""
+    out = []
+    for i, c in enumerate(inst):
+        calls = c.raw_calls() if type(c) is FmuInstance else None
+        if calls is None or (sources[i] is not None and direct[i] is None):
+            return None
+        setf, stepf, getf = calls
+        copies = direct[i].copies if direct[i] is not None else ()
+        out.append((i, c, copies, setf if direct[i] is not None else None, stepf, getf))
+    return out
 
 
 class _Ended:

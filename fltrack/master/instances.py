@@ -179,9 +179,30 @@ class FmuInstance:
         # noSetFMUStatePriorToCurrentCommunicationPoint = fmi2True
         st = self._step(_double(t), _double(h), _TRUE)
         if st > FMI_WARNING:
-            if st == FMI_DISCARD:
-                self._discarded(t)
-            self._check(st, "fmi2DoStep", t)
+            self.step_status(st, t)
+
+    def step_status(self, st, t):
+        """What a fmi2DoStep status above fmi2Warning means: Terminated (the FMU asks to end
+        at its last successful time) or the MasterError of the failure."""
+        if st == FMI_DISCARD:
+            self._discarded(t)
+        self._check(st, "fmi2DoStep", t)
+
+    def raw_calls(self):
+        """The stepping hot path's C calls of this instance, prebuilt (configure): (set the
+        input buffer, do a step (t, h as c_double; fmi2True), get into the output buffer);
+        each returns the fmi2Status, which the caller hands to set_status, step_status or
+        get_status above fmi2Warning.  set/get are None without inputs/outputs.  None for an
+        instance with typed reads or writes (Integer, Boolean: typed_io.attach)."""
+        if "get_outputs" in self.__dict__ or "set_buffered_inputs" in self.__dict__:
+            return None
+        return (self._set if self._n_in else None, self._step, self._get if self._n_out else None)
+
+    def set_status(self, st, t):
+        self._check(st, "fmi2SetReal", t)
+
+    def get_status(self, st, t):
+        self._check(st, "fmi2GetReal", t)
 
     def _discarded(self, t):
         """fmi2DoStep returned fmi2Discard: Terminated if fmi2GetBooleanStatus(fmi2Terminated)
@@ -461,6 +482,7 @@ def direct_inputs(dst, source_runs, instances):
         for copy in copies:
             copy()
         send(t)
+    copy_and_set.copies = tuple(copies)   # (the fused Gauss-Seidel step calls them itself)
     return copy_and_set
 
 
