@@ -41,12 +41,32 @@ def unpack(system: SystemDef) -> dict[Path, str]:
             _UNPACKED.add(folder)
             unzipped[comp.path] = folder
             try:
-                extract(str(comp.path), unzipdir=folder)
+                extract(str(comp.path), unzipdir=folder, include=_needed(comp.path))
             except Exception as exc:
                 remove_unpacked(unzipped.values())
                 raise MasterError(f"component '{comp.name}': cannot unpack {comp.path}: {exc}",
                                   component=comp.name) from None
     return unzipped
+
+
+def _needed(path):
+    """The filter of the archive members a run on this machine uses, or None (all): where
+    the FMU has a binary for this platform (FMI 2 'linux64', FMI 3 'x86_64-linux', ...), its
+    C sources and the other platforms' binaries (a portable FMU carries several, ~3 MB for
+    the compiled exosystem) are not unpacked."""
+    import zipfile
+
+    import fmpy
+    mine = {f"binaries/{fmpy.platform}/", f"binaries/{fmpy.platform_tuple}/"}
+    try:
+        with zipfile.ZipFile(path) as zf:
+            names = zf.namelist()
+    except (OSError, zipfile.BadZipFile):
+        return None   # fmpy's extract says what is wrong with it
+    if not any(n.startswith(p) and not n.endswith("/") for n in names for p in mine):
+        return None
+    return lambda n: not (n.startswith("sources/")
+                          or (n.startswith("binaries/") and not any(n.startswith(p) for p in mine)))
 
 
 def remove_unpacked(folders: Iterable[str]):
