@@ -1,4 +1,6 @@
 """The master's algorithms and bookkeeping, on the in-process cores and on the FMUs."""
+import csv
+
 import numpy as np
 import pytest
 
@@ -63,12 +65,12 @@ def test_an_integer_parameter_is_recorded_as_an_integer(fmus, tmp_path):
     sim = CoSimulation(sc.system, sc.parameter_sets(),
                        ["exosystem.reference", "controller.use_coefficients"])
     sim.run(Experiment(0.0, 0.1, 0.01, 0.05), tmp_path / "r.csv")
-    lines = (tmp_path / "r.csv").read_text().splitlines()
-    head = lines[0].split(",")
+    # (a CSV reader: matrix columns such as plant.R[1,1] are quoted names with commas)
+    head, *rows = list(csv.reader((tmp_path / "r.csv").read_text().splitlines()))
     col, flag = head.index("exosystem.reference"), head.index("controller.use_coefficients")
-    assert [line.split(",")[col] for line in lines[1:]] == ["1", "1", "1"]
+    assert [row[col] for row in rows] == ["1", "1", "1"]
     # an FMI 2 Boolean (false in case_i) is written as 0
-    assert [line.split(",")[flag] for line in lines[1:]] == ["0", "0", "0"]
+    assert [row[flag] for row in rows] == ["0", "0", "0"]
 
 
 def test_progress_is_reported(fmus, tmp_path):
