@@ -440,9 +440,8 @@ class CoSimulation:
                     try:
                         c.step_status(st, t)
                     except Terminated as exc:
-                        end_at(i, exc, t + h)
-                        if ended and ended[-1] is exc:   # its inputs are not set again
-                            fused[i] = (i, c, (), None, stepf, getf)
+                        end_at(i, exc, t + h)   # (returns: the run ends after this step)
+                        fused[i] = (i, c, (), None, stepf, getf)   # inputs no longer set
                 if getf is not None:
                     st = getf()
                     if st > FMI_WARNING:

@@ -105,3 +105,45 @@ def test_a_missing_fmu_gets_the_build_hint_only_if_fltrack_builds_it(tmp_path, m
         model_info_from_fmu(tmp_path / "fmus" / "plant.fmu")
     with pytest.raises(MasterError, match=r"^FMU \S+/vendor/acme.fmu not found$"):
         model_info_from_fmu(tmp_path / "vendor" / "acme.fmu")
+
+
+def test_the_fused_gauss_seidel_step_is_the_plain_one(fmus, tmp_path, monkeypatch):
+    """The fused Gauss-Seidel step (cosim._fused_calls: FMI 2 instances fed buffer to buffer)
+    is taken for case (iii) and writes the plain step's CSV byte for byte (the same C calls
+    on the same values in the same order)."""
+    import fltrack.master.cosim as cosim
+    sc = with_options(load_scenario("case_iii"), stop=2.0)
+    used = []
+    fused = cosim._fused_calls
+    monkeypatch.setattr(cosim, "_fused_calls", lambda *a: used.append(fused(*a)) or used[-1])
+    a = CoSimulation(sc.system, sc.parameter_sets()).run(sc.experiment, tmp_path / "fused.csv")
+    assert used and used[0] is not None and len(used[0]) == 3
+    monkeypatch.setattr(cosim, "_fused_calls", lambda *a: None)
+    b = CoSimulation(sc.system, sc.parameter_sets()).run(sc.experiment, tmp_path / "plain.csv")
+    assert a.completed and b.completed and a.rows == b.rows == 41
+    assert (tmp_path / "fused.csv").read_bytes() == (tmp_path / "plain.csv").read_bytes()
+
+
+def test_a_run_unpacks_only_this_platforms_binary(tmp_path):
+    """system._needed: of a portable FMU with a binary for this platform, the C sources and
+    the other platforms' binaries stay in the archive; an FMU without one (a source FMU, a
+    foreign platform's) is unpacked whole."""
+    import zipfile
+
+    import fmpy
+
+    from fltrack.master.system import _needed
+    names = ["modelDescription.xml", "resources/r.txt", f"binaries/{fmpy.platform}/m.so",
+             "binaries/other-os/m.dll", "sources/m.c", "sources/buildDescription.xml"]
+    fmu = tmp_path / "m.fmu"
+    with zipfile.ZipFile(fmu, "w") as zf:
+        for n in names:
+            zf.writestr(n, "x")
+    keep = _needed(fmu)
+    assert [n for n in names if keep(n)] == names[:3]
+    with zipfile.ZipFile(fmu, "w") as zf:
+        for n in names[:2] + names[3:]:
+            zf.writestr(n, "x")
+    assert _needed(fmu) is None
+    (tmp_path / "bad.fmu").write_bytes(b"not a zip")
+    assert _needed(tmp_path / "bad.fmu") is None
