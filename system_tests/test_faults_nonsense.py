@@ -119,7 +119,7 @@ def test_a_run_whose_results_cannot_fit_the_disk_is_refused(fmus, tmp_path):
                 timeout=60)
     assert r.returncode == 2 and "Traceback" not in r.stderr, r.stderr
     free = shutil.disk_usage(tmp_path).free
-    assert "the run would write 2e+301 rows x 24 columns = 4.8e+302 values" in r.stderr
+    assert "the run would write 2e+301 rows x 33 columns = 6.6e+302 values" in r.stderr
     assert re.search(r"about [\d.e+]+ TB at ~19 B a value, but .* has [\d.]+ [kMGT]?B free: the "
                      "run cannot finish", r.stderr), r.stderr
     assert "--max-values N" in r.stderr and free > 0
@@ -127,7 +127,7 @@ def test_a_run_whose_results_cannot_fit_the_disk_is_refused(fmus, tmp_path):
     # an explicit bound replaces the disk's, and is kept to
     r = fltrack("run", "case_i", "--stop-time", "10", "--max-values", "1000", "--out", out,
                 "--no-plots", "--quiet", "--force")
-    assert r.returncode == 2 and "201 rows x 24 columns = 4824 values" in r.stderr, r.stderr
+    assert r.returncode == 2 and "201 rows x 33 columns = 6633 values" in r.stderr, r.stderr
     assert "more than max_values = 1000" in r.stderr
 
 
