@@ -19,7 +19,7 @@ def test_api_example_runs(fmus, compiled_fmus, tmp_path):
                        capture_output=True, text=True, cwd=tmp_path, timeout=600)
     assert r.returncode == 0, r.stdout + r.stderr
     assert "pole 4: completed" in r.stdout and "pole 6: completed" in r.stdout, r.stdout
-    assert "81 rows x 24 columns" in r.stdout, r.stdout      # 4 s at the 50 ms output interval
+    assert "81 rows x 33 columns" in r.stdout, r.stdout      # 4 s at the 50 ms output interval
     # the swap: the Python plant for the compiled one, generated from the same core
     assert "the same rows as the compiled plant's: True" in r.stdout, r.stdout
     assert (tmp_path / "errors.png").stat().st_size > 10_000
@@ -44,7 +44,7 @@ def test_quickstart_notebook_executes(fmus, compiled_fmus, tmp_path):
     assert not [o for c in nb.cells if c.cell_type == "code" for o in c.outputs
                 if o.output_type == "error"]
     assert "pole 4: completed" in text and "pole 6: completed" in text, text
-    assert "(81, 24)" in text, text
+    assert "(81, 33)" in text, text
     assert "the same rows as the compiled plant's: True" in text, text
     images = [o for c in nb.cells if c.cell_type == "code" for o in c.outputs
               if "image/png" in o.get("data", {})]
