@@ -362,11 +362,24 @@ class CoSimulation:
         diverged = Divergence([f"{n}.{v}" for n in cp.order for v in cp.fetch[n]],
                               [y for o in outs for y in o])
 
+        # the recorded columns as contiguous slices of the output buffers (a row is a few
+        # slices, not one indexing per column)
+        rec_runs = runs([(None, a, b) for a, b in rec])
+        # an FMU's output buffer (a ctypes array, the same object at every step) read through
+        # a memoryview of its doubles: iterating that is several times quicker
+        bufs = list(outs)
+        views = [memoryview(o).cast("B").cast("d") if isinstance(o, ctypes.Array) else None
+                 for o in bufs]
+
         def write(t):
-            writer.row([t] + [outs[a][b] for a, b in rec])  # csv writes repr(float)
+            now = [v if o is b and v is not None else o for o, b, v in zip(outs, bufs, views)]
+            row = [t]
+            for a, b, e in rec_runs:
+                row += now[a][b:e]
+            writer.row(row)  # csv writes repr(float)
             self._rows += 1
             self._last_written = t
-            diverged.check([y for o in outs for y in o], t)
+            diverged.check_buffers(now, t)
 
         write(t0)
         conversions = plan.conversions

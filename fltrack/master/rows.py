@@ -56,6 +56,10 @@ def write_error(path, exc: OSError, t=None, rows=None) -> WriteError:
     return WriteError(f"cannot write {path}{at}: {_why(exc)}{kept}", time=t)
 
 
+#: the types whose csv field is their repr, unquoted (a row of only these is joined directly)
+_PLAIN = frozenset((float, int, bool))
+
+
 class RowWriter:
     """results.csv: the header, then one whole row per :meth:`row` (see the module)."""
 
@@ -83,11 +87,18 @@ class RowWriter:
             self._put(columns, None, header=True)
 
     def _put(self, values, t, header=False):
-        buf = self._buf
-        buf.seek(0)
-        buf.truncate()
-        self._csv.writerow(values)
-        data = memoryview(buf.getvalue().encode())
+        if not header and _PLAIN.issuperset(map(type, values)):
+            # numbers only: what the csv module writes for them (repr of a float, an int,
+            # a bool; no quoting), joined directly, a third faster on a row of floats
+            text = ",".join(map(repr, values)) + "\r\n"
+        else:
+            buf = self._buf
+            buf.seek(0)
+            buf.truncate()
+            self._csv.writerow(values)
+            text = buf.getvalue()
+        data = memoryview(text.encode())
+        whole = len(data)
         try:
             while data:
                 data = data[os.write(self._fd, data):]
@@ -97,7 +108,7 @@ class RowWriter:
             except OSError:
                 pass
             raise write_error(self.path, exc, t, None if header else self.rows) from None
-        self.size = os.lseek(self._fd, 0, os.SEEK_CUR)
+        self.size += whole   # (the file's end: every byte written, no seek asked)
 
     def row(self, values, timed=True):
         """Write one row (values[0] is the time, named in a write error unless not timed)."""
@@ -126,11 +137,25 @@ class Divergence:
         self.names = list(names)
         self.start = [float(v) for v in start_values]
         self.limits = [max(1.0, abs(v)) / EPS for v in self.start]
+        self._lowest = min(self.limits, default=float("inf"))
 
     def check(self, values, t):
         for v, lim in zip(values, self.limits):
             if not abs(v) <= lim:
                 self._fail(values, t)
+
+    def check_buffers(self, buffers, t):
+        """check() of the values of several sequences in turn (the components' output
+        buffers), quick where nothing is near a limit: the largest magnitude within the
+        smallest limit and the sum finite (a NaN or an infinity makes it NaN or infinite,
+        whatever max() makes of a NaN) pass without a per-value comparison."""
+        big, total = 0.0, 0.0
+        for b in buffers:
+            if len(b):
+                big = max(big, max(map(abs, b)))
+                total += sum(b)
+        if not (big <= self._lowest and total - total == 0.0):
+            self.check([v for b in buffers for v in b], t)
 
     def _fail(self, values, t):
         for name, v, s, lim in zip(self.names, values, self.start, self.limits):

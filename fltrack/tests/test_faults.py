@@ -18,7 +18,9 @@ from fltrack.studies.results import IncompleteRowWarning, Results
 def test_rows_are_the_csv_modules_bytes(tmp_path):
     import csv
     import io
-    rows = [[0.0, 1.5, -2e-300], [0.1, float("inf"), 3]]
+    rows = [[0.0, 1.5, -2e-300], [0.1, float("inf"), 3], [0.2, float("nan"), -0.0],
+            [0.3, True, False], [0.4, 5e-324, -(2 ** 70)], [0.5, 1 / 3, 1e300],
+            [0.6, "a,b", 'q"'], [0.7, float("-inf"), None]]   # (the last two: not numbers)
     p = tmp_path / "r.csv"
     with RowWriter(p, ["time", "a", "b"]) as w:
         for r in rows:
@@ -26,7 +28,7 @@ def test_rows_are_the_csv_modules_bytes(tmp_path):
     buf = io.StringIO()
     csv.writer(buf).writerows([["time", "a", "b"]] + rows)
     assert p.read_bytes() == buf.getvalue().encode()
-    assert w.rows == 2
+    assert w.rows == len(rows)
 
 
 def test_a_failed_write_names_the_failure_and_keeps_no_torn_row(tmp_path):
@@ -49,6 +51,34 @@ def test_divergence_threshold_is_the_start_values_rounding_unit():
         d.check([0.0, -2.3e17], 2.0)
     with pytest.raises(Diverged, match="a = nan is not finite"):
         d.check([float("nan"), 0.0], 3.0)
+
+
+@pytest.mark.parametrize("bad, message", [
+    ([[1.0, 2.0], [3.0], [float("nan")]], "c = nan is not finite"),
+    ([[float("nan"), 1e300], [3.0], [4.0]], "a = nan is not finite"),
+    ([[0.0, float("-inf")], [3.0], [4.0]], "b = -inf is not finite"),
+    ([[float("inf"), float("-inf")], [0.0], [0.0]], "a = inf is not finite"),
+    ([[0.0, 0.0], [-2.3e17], [0.0]], "x = -2.3e\\+17 exceeds"),   # within a's limit, not x's
+    ([[0.0, 0.0], [], [9.1e15]], "c = 9.1e\\+15 exceeds"),
+])
+def test_the_quick_divergence_check_of_buffers_is_the_per_value_one(bad, message):
+    """Divergence.check_buffers (the rows' check over the output buffers) raises what
+    check() raises on the flattened values, also for a NaN that max() would skip, an
+    infinity and a value within another signal's limit, and lets the values at the limits
+    pass."""
+    names = ["a", "b", "x", "c"]
+    d = Divergence(names, [1000.0, 0.0, 1.0, 2.0])
+    d.check_buffers([[1000 / EPS, -1 / EPS], [1 / EPS], [2 / EPS]], 1.0)
+    d.check_buffers([[], [], []], 1.0)
+    lengths = [len(b) for b in bad]
+    if lengths != [2, 1, 1]:   # a buffer of another length: only the flattened order counts
+        d = Divergence(["a", "b", "x"][:sum(lengths) - 1] + ["c"], [1000.0, 0.0, 1.0, 2.0][
+            :sum(lengths) - 1] + [2.0])
+    flat = [v for b in bad for v in b]
+    with pytest.raises(Diverged, match=message):
+        d.check(flat, 2.0)
+    with pytest.raises(Diverged, match=message):
+        d.check_buffers(bad, 2.0)
 
 
 def test_a_file_ending_mid_row_is_read_without_that_row(tmp_path):
