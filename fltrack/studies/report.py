@@ -26,13 +26,20 @@ class ReportError(ValueError):
 
 def _fmu_identity(path) -> dict:
     """modelName, fmiVersion, GUID / instantiationToken and interfaces of an FMU file."""
-    try:
-        with zipfile.ZipFile(path) as zf:
-            root = ET.fromstring(zf.read("modelDescription.xml"))
+    root, kinds = None, []
+    try:   # the root and the interface elements, which come before the (long) variables
+        with zipfile.ZipFile(path) as zf, zf.open("modelDescription.xml") as f:
+            for _, el in ET.iterparse(f, events=("start",)):
+                if root is None:
+                    root = el
+                elif el.tag in ("ModelExchange", "CoSimulation", "ScheduledExecution"):
+                    kinds.append(el.tag)
+                elif el.tag == "ModelVariables":
+                    break
     except (OSError, KeyError, zipfile.BadZipFile, ET.ParseError) as exc:
         return {"error": f"unreadable ({type(exc).__name__})"}
-    kinds = [k for k in ("ModelExchange", "CoSimulation", "ScheduledExecution")
-             if root.find(k) is not None]
+    if root is None:
+        return {"error": "unreadable (empty modelDescription.xml)"}
     return {"model": root.get("modelName", ""), "fmi": root.get("fmiVersion", ""),
             "guid": root.get("guid") or root.get("instantiationToken") or "",
             "tool": root.get("generationTool", ""), "interfaces": ", ".join(kinds)}
