@@ -243,8 +243,9 @@ def _cluster(scheduler, workers):
         raise SweepError("fltrack sweep runs on Dask distributed: pip install "
                          "'fltrack[sweep]'") from None
     import logging
-    # the client's and the cluster's own log lines (reconnect attempts, closing workers)
-    # are not the user's: the sweep says what happened in its own words
+    # the client's and the cluster's own log lines (reconnect attempts, closing workers, a
+    # worker's heartbeat traceback when its scheduler has just closed) are not the user's:
+    # the sweep says what happened in its own words (a failed task: its row's reason)
     _quiet(logging)
     if scheduler:
         try:
@@ -253,7 +254,7 @@ def _cluster(scheduler, workers):
             raise MasterError(f"cannot reach the Dask scheduler at {scheduler}: {exc}") from None
     n = workers or os.cpu_count() or 1
     cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
-                           dashboard_address=":0", silence_logs=logging.ERROR,
+                           dashboard_address=":0", silence_logs=logging.CRITICAL,
                            preload=["fltrack.studies.sweep.worker"])
     return Client(cluster), cluster
 
