@@ -178,6 +178,13 @@ def test_readme_commands_write_nowhere_outside_the_clone(root, text):
         assert not any(a.startswith(text) for a in argv), argv
 
 
+def summary_of(out, *args):
+    """summary.json of ``fltrack run *args --no-plots --quiet --out out``, which must pass."""
+    rc, log = cli("run", *args, "--no-plots", "--quiet", "--out", out)
+    assert rc == 0, log
+    return json.loads((out / "summary.json").read_text())
+
+
 def digits(shown: str, value: float) -> bool:
     """value, rounded to the significant digits shown (the mantissa as printed), is shown."""
     mant = shown.split("e")[0].replace(".", "").lstrip("0")
@@ -196,10 +203,7 @@ def test_readme_results_table_is_what_the_runs_give(compiled_fmus, tmp_path):
     assert [r[0] for r in rows] == ["i", "ii", "iii"], rows
 
     for case, y, thrust, torque in rows:
-        out = tmp_path / case
-        rc, log = cli("run", f"case_{case}_compiled", "--no-plots", "--quiet", "--out", out)
-        assert rc == 0, log
-        s = json.loads((out / "summary.json").read_text())
+        s = summary_of(tmp_path / case, f"case_{case}_compiled")
         if case == "iii":   # the sentence above the table quotes it too
             assert f"gives a bounded {y} m error" in " ".join(text.split())
         for shown, key in ((y, "max_norm_y_last_10s"), (thrust, "peak_thrust"),
@@ -208,13 +212,8 @@ def test_readme_results_table_is_what_the_runs_give(compiled_fmus, tmp_path):
     m = re.search(r"case\s+\(i\)'s torque peak is ([0-9.]+) N m, case \(iii\)'s thrust peak "
                   r"([0-9.]+) N", text)
     assert m, "the every-step peaks sentence"
-    peaks = {}
-    for case in ("i", "iii"):
-        out = tmp_path / f"{case}_every"
-        rc, log = cli("run", f"case_{case}_compiled", "--no-plots", "--quiet", "--out", out,
-                      "--output-interval", "0.01")
-        assert rc == 0, log
-        peaks[case] = json.loads((out / "summary.json").read_text())
+    peaks = {case: summary_of(tmp_path / f"{case}_every", f"case_{case}_compiled",
+                              "--output-interval", "0.01") for case in ("i", "iii")}
     assert digits(m.group(1), peaks["i"]["peak_torque"])
     assert digits(m.group(2), peaks["iii"]["peak_thrust"])
 
@@ -230,13 +229,10 @@ def test_readme_anti_windup_sentence_is_what_the_runs_give(compiled_fmus, tmp_pa
                   r"the thrust command winds up to ([0-9.e]+) N and the vehicle is lost "
                   r"\(([0-9.]+) m\)", text)
     assert m, "the README's anti-windup sentence"
-    got = {}
-    for name, args in (("aw", ("case_iii_limited_aw_compiled",)),
-                       ("free", ("case_iii_limited_compiled", "--set", "plant.limits=false")),
-                       ("wound", ("case_iii_limited_compiled",))):
-        rc, log = cli("run", *args, "--no-plots", "--quiet", "--out", tmp_path / name)
-        assert rc == 0, log
-        got[name] = json.loads((tmp_path / name / "summary.json").read_text())
+    got = {name: summary_of(tmp_path / name, *args) for name, args in (
+        ("aw", ("case_iii_limited_aw_compiled",)),
+        ("free", ("case_iii_limited_compiled", "--set", "plant.limits=false")),
+        ("wound", ("case_iii_limited_compiled",)))}
 
     assert digits(m.group(1), got["aw"]["max_norm_y_last_10s"])
     assert digits(m.group(2), got["free"]["max_norm_y_last_10s"])
@@ -257,13 +253,8 @@ def test_readme_formation_sentence_is_what_the_runs_give(compiled_fmus, tmp_path
                   r"case \(iii\) every vehicle is ([0-9.]+) m off but the shape holds to "
                   r"micrometres", text)
     assert m, "the README's formation sentence"
-    got = {}
-    for name in ("late_nominal", "mismatch"):
-        out = tmp_path / name
-        rc, log = cli("run", f"formation_{name}_compiled", "--no-plots", "--quiet", "--out", out)
-        assert rc == 0, log
-        got[name] = json.loads((out / "summary.json").read_text())
-    late, mis = got["late_nominal"], got["mismatch"]
+    late, mis = (summary_of(tmp_path / name, f"formation_{name}_compiled")
+                 for name in ("late_nominal", "mismatch"))
     assert digits(m.group(1), late["max_shape_error"]), late
     assert late["max_shape_error_last_10s"] < float(m.group(2)) * 1e-3, late
     assert late["min_distance"] > float(m.group(3)), late
