@@ -256,16 +256,25 @@ def not_found(path, what: str = "") -> str:
     return f"{what + ' ' if what else ''}{path} not found"
 
 
+#: how CasADi, which generates the compiled FMUs, is installed with fltrack
+COMPILED_EXTRA = "pip install 'fltrack[compiled]'"
+
+
+def has_casadi() -> bool:
+    """Whether CasADi (the compiled FMUs' generator: the [compiled] extra) can be imported."""
+    import importlib.util
+    return importlib.util.find_spec("casadi") is not None
+
+
 def _compiled_hint(path) -> str:
     """For a compiled FMU fltrack builds, what its build needs that is missing here (CasADi:
     the [compiled] extra; gcc), else ''."""
-    import importlib.util
     import shutil
     root = (FMU_DIR / "compiled").resolve()
     if root not in (p := Path(path).resolve(), *p.parents):
         return ""
-    needs = ([] if importlib.util.find_spec("casadi") else
-             ["CasADi (pip install 'fltrack[compiled]')"]) + ([] if shutil.which("gcc") else ["gcc"])
+    needs = ([] if has_casadi() else [f"CasADi ({COMPILED_EXTRA})"]) + (
+        [] if shutil.which("gcc") else ["gcc"])
     return f" (the compiled FMUs need {' and '.join(needs)}, missing here)" if needs else ""
 
 

@@ -251,3 +251,24 @@ def test_an_fmi3_fmu_error_names_the_fmi3_function(compiled3, host, tmp_path):
     assert "mass must be > 0 kg" in run.stderr
     assert "fmi2_host: component 'plant': fmi3" in run.stderr and "fmi2" not in run.stderr.replace(
         "fmi2_host", "")
+
+
+def test_the_stop_time_always_gets_its_row(compiled_fmus, host, tmp_path):
+    """A plan whose stop time is no multiple of its output interval (EVERY 5 steps, 7 steps):
+    the host writes the rows at 0, 0.05 s and the stop time 0.07 s, as fltrack's master does
+    (cosim: ``k % every == 0 or k == n_steps``), the last the same as the every-step run's."""
+    import csv
+    every1, _ = write_plan("case_iii_compiled", tmp_path / "every1.plan", tmp_path / "unzipped",
+                           step=0.01, stop=0.07)
+    text = every1.read_text()
+    line = next(ln for ln in text.splitlines() if ln.startswith("experiment "))
+    assert len(line.split()) in (4, 5), line
+    every5 = tmp_path / "every5.plan"
+    every5.write_text(text.replace(line, " ".join(line.split()[:4] + ["5"])))
+    rows = {}
+    for name, plan in (("1", every1), ("5", every5)):
+        run = run_host(host, plan, tmp_path / f"every{name}.csv", setup="none", env={})
+        assert_clean(run)
+        rows[name] = list(csv.reader(open(run.csv_path, newline="")))
+    assert [float(r[0]) for r in rows["5"][1:]] == [0.0, 0.05, 0.07]
+    assert rows["5"][-1] == rows["1"][-1] and rows["5"][2] == rows["1"][6]

@@ -82,3 +82,38 @@ def test_fltrack_report_writes_the_same_files_again(run_dir, tmp_path):
         assert (copy / n).read_text() == body, n
     rc, text = cli("report", tmp_path / "nothing_here")
     assert rc == 2 and text.count("\n") == 1 and "summary.json" in text, text
+
+
+@pytest.mark.parametrize("summary, columns", [
+    ({"parameter_sets": None, "fmus": [1, 2], "components": "x", "notes": "a note",
+      "warnings": {"a": 1}, "overrides": [], "extensions": 3}, None),
+    ({}, {"columns": [], "summary": ["max_norm_y_last_10s"]}),
+    ({}, {"columns": {}, "summary": {"max_norm_y_last_10s": "m"}}),
+    ({}, [1, 2, 3]),
+])
+def test_fltrack_report_on_a_summary_of_another_shape_is_no_traceback(run_dir, tmp_path,
+                                                                      summary, columns):
+    """A summary.json or results.columns.json edited by hand (valid JSON, other shapes): the
+    report leaves out what it cannot read, or refuses in one line; never a traceback."""
+    copy = tmp_path / "copy"
+    shutil.copytree(run_dir, copy)
+    info = json.loads((copy / "summary.json").read_text())
+    (copy / "summary.json").write_text(json.dumps({**info, **summary}))
+    if columns is not None:
+        (copy / "results.columns.json").write_text(json.dumps(columns))
+    rc, text = cli("report", copy)
+    assert rc in (0, 2) and "Traceback" not in text, text
+    assert rc == 2 or (copy / "report.md").read_text().startswith("# Run report: ")
+
+
+def test_the_report_shows_the_runs_warnings(run_dir, tmp_path):
+    """summary.json's warnings (what the wiring check let pass, undriven inputs) are in the
+    report's warnings."""
+    copy = tmp_path / "copy"
+    shutil.copytree(run_dir, copy)
+    info = json.loads((copy / "summary.json").read_text())
+    info["warnings"] = ["component 'x': input 'u' is driven by nothing (start value 0 used)"]
+    (copy / "summary.json").write_text(json.dumps(info))
+    rc, text = cli("report", copy)
+    assert rc == 0, text
+    assert "input 'u' is driven by nothing" in (copy / "report.md").read_text()

@@ -12,9 +12,9 @@ from ..studies.console import RunProgress, end_line
 
 #: the files a run writes into its folder (fltrack.studies.run, .plots): what --force replaces
 RUN_OUTPUTS = ("results.csv", "summary.json", "error.txt", "adaptive_steps.csv", "path3d.png",
-               "path2d.png", "errors.png", "inputs.png", "formation_paths.png", "formation_errors.png",
-               "formation_min_distance.png", "formation.gif", "results.columns.json",
-               "report.md", "report.html")
+               "path2d.png", "errors.png", "attitude.png", "inputs.png", "formation_paths.png",
+               "formation_errors.png", "formation_min_distance.png", "formation.gif",
+               "results.columns.json", "report.md", "report.html")
 
 
 def fresh_folder(out, names, force, remove=True):

@@ -90,10 +90,9 @@ def build_summary(out, built: int, skipped) -> str:
 def compiled_prerequisite() -> str | None:
     """Why the compiled blocks cannot be generated here (CasADi missing: the [compiled]
     extra), or None."""
-    import importlib.util
-    if importlib.util.find_spec("casadi") is None:
-        return ("the compiled FMUs are generated with CasADi, which is not installed: "
-                "pip install 'fltrack[compiled]'")
+    from ..blocks import COMPILED_EXTRA, has_casadi
+    if not has_casadi():
+        return f"the compiled FMUs are generated with CasADi, which is not installed: {COMPILED_EXTRA}"
     return None
 
 

@@ -13,7 +13,7 @@ One module a concern:
 * ``system``          loading a system file with its parameter sets
 * ``experiment``      experiments, results, progress
 * ``cosim``           the co-simulation master (Gauss-Seidel / Jacobi, fixed or adaptive step;
-                      ``adaptive``: the adaptive step)
+                      ``adaptive``: the adaptive step; ``stepping``: its hot path)
 * ``model_exchange``  the coupled model-exchange master (one scipy solver, events;
                       ``me_instance``: one ME FMU's calls, by the FMI state machine)
 * ``monolithic``      the monolithic solution of the in-process cores (the reference)

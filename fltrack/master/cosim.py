@@ -49,13 +49,14 @@ from pathlib import Path
 from .errors import MasterError, Terminated, suggest
 from .exchange import ExchangePlan, LoopOptions, convert, gather, runs
 from .experiment import ALGORITHMS, Experiment, Progress, Result
-from .fmi_log import FMI_WARNING, FmiLogger
+from .fmi_log import FmiLogger
 from .interrupts import check as check_interrupt
 from .interrupts import deferred
 from .output_size import check_output_size, check_time_resolution
-from .instances import CoreInstance, Fmu3Instance, FmuInstance, core_for, direct_inputs
+from .instances import CoreInstance, Fmu3Instance, FmuInstance, core_for
 from .model_info import model_info_from_interface
 from .rows import Divergence, RowWriter
+from .stepping import Ended, direct_inputs, fused_advance, fused_calls
 from .system import model_infos, read_with_parameters, remove_unpacked, unpack
 from .wiring import check_coupling, default_record, feedthrough_order
 
@@ -243,7 +244,7 @@ class CoSimulation:
         csv_path.parent.mkdir(parents=True, exist_ok=True)
         columns = ["time"] + [f"{c}.{v}" for c, v in cp.record]
         rec_pos = [(c, cp.fetch[c].index(v)) for c, v in cp.record]
-        check_output_size(csv_path, n_steps // every + 1, len(columns), experiment.max_values)
+        check_output_size(csv_path, experiment.rows(), len(columns), experiment.max_values)
         if not experiment.adaptive:
             check_time_resolution(experiment.start, experiment.stop, experiment.step)
         rows = 0
@@ -430,35 +431,11 @@ class CoSimulation:
                 raise exc
             exc.time = t_end
             ended.append(exc)
-            inst[i] = _Ended(inst[i])   # its inputs are not set again
+            inst[i] = Ended(inst[i])   # its inputs are not set again
 
-        fused = _fused_calls(inst, direct, sources) if (
+        fused = fused_calls(inst, direct, sources) if (
             algorithm == "gauss-seidel" and not plan.loops and not ex.adaptive) else None
-        _double, _true = ctypes.c_double, ctypes.c_int(1)
-
-        def advance_fused(t, h):
-            """advance(t, h) of a Gauss-Seidel step whose components are all FMI 2 FMUs fed
-            buffer to buffer: the same C calls in the same order (copy each input run, set,
-            step, get), made from one flat loop instead of five Python calls deep."""
-            td, hd = _double(t), _double(h)
-            for i, c, copies, setf, stepf, getf in fused:
-                for copy in copies:
-                    copy()
-                if setf is not None:
-                    st = setf()
-                    if st > FMI_WARNING:
-                        c.set_status(st, t)
-                st = stepf(td, hd, _true)
-                if st > FMI_WARNING:
-                    try:
-                        c.step_status(st, t)
-                    except Terminated as exc:
-                        end_at(i, exc, t + h)   # (returns: the run ends after this step)
-                        fused[i] = (i, c, (), None, stepf, getf)   # inputs no longer set
-                if getf is not None:
-                    st = getf()
-                    if st > FMI_WARNING:
-                        c.get_status(st, t + h)
+        advance_fused = fused_advance(fused, end_at) if fused is not None else None
 
         def advance(t, h):
             """One communication step of every component, from t to t + h."""
@@ -579,39 +556,6 @@ class CoSimulation:
         remove_unpacked(getattr(self, "_unzipped", ()))
         self._unzipped = []
         self._loaded = False
-
-
-def _fused_calls(inst, direct, sources):
-    """[(i, instance, input copies, set, step, get)] of a Gauss-Seidel step's components in
-    order (:meth:`FmuInstance.raw_calls`), when every one is an FMI 2 FMU instance whose
-    inputs come buffer to buffer (:func:`direct_inputs`) or that has none; else None."""
-    out = []
-    for i, c in enumerate(inst):
-        calls = c.raw_calls() if type(c) is FmuInstance else None
-        if calls is None or (sources[i] is not None and direct[i] is None):
-            return None
-        setf, stepf, getf = calls
-        copies = direct[i].copies if direct[i] is not None else ()
-        out.append((i, c, copies, setf if direct[i] is not None else None, stepf, getf))
-    return out
-
-
-class _Ended:
-    """An instance that asked to end the simulation at the end of the current step: its
-    outputs are read, its inputs no longer set (FMI 2: fmi2SetReal is not allowed after a
-    discarded step)."""
-
-    def __init__(self, inst):
-        self._inst = inst
-
-    def set_inputs(self, values, t):
-        pass
-
-    def set_buffered_inputs(self, t):
-        pass
-
-    def __getattr__(self, name):
-        return getattr(self._inst, name)
 
 
 def run_system(system, experiment: Experiment, csv_path: str | Path,

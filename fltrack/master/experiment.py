@@ -39,6 +39,12 @@ class Experiment:
     #: holds; fltrack.master.output_size)
     max_values: float | None = None
 
+    def rows(self) -> int:
+        """The rows of results.csv a whole run writes: the start, every output interval, and
+        the stop time when it is not at one (a fixed step; an adaptive run's estimate)."""
+        n_steps, every = self.check()
+        return n_steps // every + 1 + (1 if n_steps % every else 0)
+
     def check(self) -> tuple[int, int]:
         """(number of steps, steps per output row), or MasterError naming what is wrong."""
         if self.terminate not in TERMINATE:

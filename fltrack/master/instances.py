@@ -452,40 +452,6 @@ class Fmu3Instance:
             pass
 
 
-_memmove = ctypes.CFUNCTYPE(ctypes.c_void_p)(ctypes.cast(ctypes.memmove, ctypes.c_void_p).value)
-
-
-def direct_inputs(dst, source_runs, instances):
-    """For an FMU instance dst whose inputs all come from FMU instances (FMI 2 or 3, with
-    no unit conversion): a callable(t) that copies the sources' output buffers (what their
-    last get_outputs returned) straight into dst's input buffer, one memmove per run of
-    :func:`fltrack.master.exchange.runs` (source, first, stop), and sets them with one
-    fmi2SetReal / fmi3SetFloat64 -- what set_inputs(gather(outs, runs), t) does, without
-    making a Python float of each value.  None when this does not apply."""
-    kinds = (FmuInstance, Fmu3Instance)
-    if not (isinstance(dst, kinds) and source_runs
-            and all(isinstance(instances[a], kinds) for a, _, _ in source_runs)):
-        return None
-    size = ctypes.sizeof(ctypes.c_double)
-    at = ctypes.addressof(dst._in_val)
-    copies = []
-    for a, b, e in source_runs:
-        src = ctypes.addressof(instances[a]._out_val) + b * size
-        copies.append(partial(_memmove, ctypes.c_void_p(at), ctypes.c_void_p(src),
-                              ctypes.c_size_t((e - b) * size)))
-        at += (e - b) * size
-    if at != ctypes.addressof(dst._in_val) + dst._n_in * size:
-        raise MasterError(f"internal error: the links into '{dst.name}' do not fill its inputs")
-    send = dst.set_buffered_inputs
-
-    def copy_and_set(t):
-        for copy in copies:
-            copy()
-        send(t)
-    copy_and_set.copies = tuple(copies)   # (the fused Gauss-Seidel step calls them itself)
-    return copy_and_set
-
-
 class CoreInstance:
     """The same protocol around a model core in this process (no FMI): the direct loop."""
 

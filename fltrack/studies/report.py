@@ -70,10 +70,20 @@ def gather(folder) -> dict:
     try:
         side = json.loads((folder / COLUMNS).read_text())
     except (OSError, ValueError):
-        side = {"columns": {}, "summary": {}}
-    units = side.get("summary", {})
-    figures = [(k, info[k], units[k]["unit"], units[k]["description"]) for k in units
-               if k in info and k not in SETTINGS]
+        side = {}
+    if not isinstance(side, dict):
+        side = {}
+    side = {k: v if isinstance(v, dict) else {} for k, v in
+            (("columns", side.get("columns")), ("summary", side.get("summary")))}
+    # (a hand-edited or foreign file: whatever is not of the shape a run writes is left out)
+    for key, kind in (("components", dict), ("fmus", dict), ("overrides", dict),
+                      ("extensions", dict), ("parameter_sets", list), ("notes", list),
+                      ("warnings", list)):
+        if not isinstance(info.get(key), kind):
+            info.pop(key, None)
+    units = {k: u for k, u in side["summary"].items() if isinstance(u, dict)}
+    figures = [(k, info[k], units[k].get("unit", ""), units[k].get("description", ""))
+               for k in units if k in info and k not in SETTINGS]
     settings = [(k, info[k], units.get(k, {}).get("unit", "")) for k in SETTINGS if k in info]
     comps = info.get("components") or {}
     fmus = []
@@ -86,7 +96,8 @@ def gather(folder) -> dict:
             "overrides": info.get("overrides") or {}, "fmus": fmus, "plots": plots,
             "notes": list(info.get("notes", [])) + ([info["summary_note"]]
                                                    if info.get("summary_note") else []),
-            "warnings": [f"{k}: {v}" for k, v in (info.get("extensions") or {}).items()],
+            "warnings": [f"{k}: {v}" for k, v in (info.get("extensions") or {}).items()]
+            + [str(w) for w in info.get("warnings", [])],
             "error": info.get("error"), "columns": side.get("columns", {})}
 
 

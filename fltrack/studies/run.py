@@ -136,8 +136,7 @@ def _check_size(scenario, out, model_exchange, me_options, sim):
     if model_exchange:
         rows = me_experiment(ex, me_options).check() + 1
     else:
-        n_steps, every = ex.check()
-        rows = n_steps // every + 1
+        rows = ex.rows()
     check_output_size(folder / "results.csv", rows, columns, ex.max_values)
     if not model_exchange and not ex.adaptive:    # in the co-simulation master's order
         check_time_resolution(ex.start, ex.stop, ex.step)
@@ -309,8 +308,8 @@ def _run(scenario, out, model_exchange, me_options, instances, plots, gif, progr
     from .report import ReportError, write_report
     try:
         report.files += write_report(out, lambda path, text: write_text(path, text, warn))
-    except ReportError as exc:     # summary.json could not be written (a full disk)
-        warn(f"warning: no report written: {exc}")
+    except (ReportError, OSError) as exc:   # summary.json not written (a full disk), a plot
+        warn(f"warning: no report written: {exc}")  # unreadable: the run's results stand
     return report
 
 

@@ -73,7 +73,8 @@ def test_every_status_is_checked_and_named(compiled_plant_fmu):
 
 def test_direct_inputs_copy_what_gather_would_set(compiled_plant_fmu):
     from fltrack.master.exchange import gather
-    from fltrack.master.instances import CoreInstance, core_for, direct_inputs
+    from fltrack.master.instances import CoreInstance, core_for
+    from fltrack.master.stepping import direct_inputs
     a, _, _, _ = _instance(compiled_plant_fmu)
     b, _, ins, _ = _instance(compiled_plant_fmu)
     try:

@@ -108,17 +108,17 @@ def test_a_missing_fmu_gets_the_build_hint_only_if_fltrack_builds_it(tmp_path, m
 
 
 def test_the_fused_gauss_seidel_step_is_the_plain_one(fmus, tmp_path, monkeypatch):
-    """The fused Gauss-Seidel step (cosim._fused_calls: FMI 2 instances fed buffer to buffer)
+    """The fused Gauss-Seidel step (stepping.fused_calls: FMI 2 instances fed buffer to buffer)
     is taken for case (iii) and writes the plain step's CSV byte for byte (the same C calls
     on the same values in the same order)."""
     import fltrack.master.cosim as cosim
     sc = with_options(load_scenario("case_iii"), stop=2.0)
     used = []
-    fused = cosim._fused_calls
-    monkeypatch.setattr(cosim, "_fused_calls", lambda *a: used.append(fused(*a)) or used[-1])
+    fused = cosim.fused_calls
+    monkeypatch.setattr(cosim, "fused_calls", lambda *a: used.append(fused(*a)) or used[-1])
     a = CoSimulation(sc.system, sc.parameter_sets()).run(sc.experiment, tmp_path / "fused.csv")
     assert used and used[0] is not None and len(used[0]) == 3
-    monkeypatch.setattr(cosim, "_fused_calls", lambda *a: None)
+    monkeypatch.setattr(cosim, "fused_calls", lambda *a: None)
     b = CoSimulation(sc.system, sc.parameter_sets()).run(sc.experiment, tmp_path / "plain.csv")
     assert a.completed and b.completed and a.rows == b.rows == 41
     assert (tmp_path / "fused.csv").read_bytes() == (tmp_path / "plain.csv").read_bytes()
@@ -147,3 +147,13 @@ def test_a_run_unpacks_only_this_platforms_binary(tmp_path):
     assert _needed(fmu) is None
     (tmp_path / "bad.fmu").write_bytes(b"not a zip")
     assert _needed(tmp_path / "bad.fmu") is None
+
+
+def test_the_rows_of_a_run_count_the_stop_time_row():
+    """Experiment.rows (the size bound's count): the start, each output interval and the
+    stop time's own row where it falls between two (system_tests/test_faults_run.py::
+    test_the_stop_time_always_gets_its_row counts the same rows in the files)."""
+    assert Experiment(0.0, 1.03, 0.01, 0.05).rows() == 22
+    assert Experiment(0.0, 1.0, 0.01, 0.05).rows() == 21
+    assert Experiment(0.0, 0.07, 0.01, 0.05).rows() == 3
+    assert Experiment(0.0, 1.0, 0.01, 0.01).rows() == 101

@@ -392,17 +392,20 @@ def wine_environment(env=None):
 
 
 def windows_plan(plan, out_path, env=None):
-    """A copy of a plan for the Windows host under wine: each fmu line's folder as the
-    Windows path wine maps it to (``winepath -w``: /tmp/x -> Z:\\tmp\\x)."""
+    """A copy of a plan for the Windows host under wine: each fmu (or fmu3) line's folder as
+    the Windows path wine maps it to (``winepath -w``: /tmp/x -> Z:\\tmp\\x)."""
     lines = Path(plan).read_text().splitlines()
-    folders = [line.split(None, 5)[5] for line in lines if line.startswith("fmu ")]
+
+    def is_fmu(line):
+        return line.split(None, 1)[:1] in (["fmu"], ["fmu3"])
+    folders = [line.split(None, 5)[5] for line in lines if is_fmu(line)]
     proc = subprocess.run(["winepath", "-w", *folders], capture_output=True, text=True,
                           env=wine_environment(env), timeout=300)
     mapped = proc.stdout.splitlines()
     if proc.returncode != 0 or len(mapped) != len(folders):
         raise CHostError(f"winepath -w failed (status {proc.returncode}): {proc.stderr.strip()}")
     it = iter(mapped)
-    out = [(" ".join(line.split(None, 5)[:5]) + " " + next(it)) if line.startswith("fmu ")
+    out = [(" ".join(line.split(None, 5)[:5]) + " " + next(it)) if is_fmu(line)
            else line for line in lines]
     Path(out_path).write_text("\n".join(out) + "\n")
     return Path(out_path)

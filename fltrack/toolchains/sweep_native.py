@@ -58,7 +58,7 @@ def native_row(ctx, run, t0):
     if key not in _SYSTEMS:
         try:
             _SYSTEMS[key] = NativeSystem(scenario)
-        except (NotNative, MasterError, OSError, RuntimeError):
+        except Exception:   # (NotNative, a bad archive, ...): the master runs it, and says why
             _SYSTEMS[key] = None
     system = _SYSTEMS[key]
     if system is None:

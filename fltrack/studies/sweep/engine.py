@@ -436,9 +436,18 @@ def _loop(client, sweep, todo, table, progress, window):
     inflight = {}
     lost_since = None
     chunks = _Chunks(window // 4)
+    singles = set()   # the runs of a task that failed as a whole: again, one per task
+
+    def take(n):
+        runs = [queue.pop()]
+        while (len(runs) < n and queue and runs[0].index not in singles
+               and queue[-1].index not in singles):
+            runs.append(queue.pop())
+        return runs
+
     while queue or inflight:
         while queue and len(inflight) < window:
-            runs = [queue.pop() for _ in range(chunks.size(len(queue)))]
+            runs = take(chunks.size(len(queue)))
             fut = client.submit(run_many, ctx, runs, pure=False,
                                 key=f"run-{runs[0].index}-{runs[0].key}-{len(runs)}")
             inflight[fut] = runs
@@ -455,6 +464,14 @@ def _loop(client, sweep, todo, table, progress, window):
                 rows = fut.result()
             elif fut.status == "cancelled" or _scheduler_gone(client):
                 raise _lost(client, table)
+            elif fut.status == "error" and len(inflight[fut]) > 1:
+                # which of its runs broke the task (a crash killing its worker) cannot be
+                # told: each goes again in a task of its own, the others are no errors
+                runs = inflight.pop(fut)
+                singles.update(run.index for run in runs)
+                queue.extend(reversed(runs))
+                settled += 1
+                continue
             elif fut.status == "error":   # the task itself failed (KilledWorker: its worker
                 exc = fut.exception()     # died allowed-failures times while running it)
                 rows = [{"run": run.index, "key": run.key, **run.values, "status": "error",

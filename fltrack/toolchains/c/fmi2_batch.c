@@ -127,6 +127,7 @@ int batch_open(const char *plan)
     batch_armed = 1;
     if (setjmp(batch_jump)) {
         batch_armed = 0;
+        cleanup();   /* the FMUs loaded before the one that failed */
         end_messages();
         return batch_code;
     }

@@ -577,11 +577,12 @@ static void cleanup(void)
 {
     size_t i;
     fflush(stdout);
-    for (i = 0; i < nfmus; i++)
-        if (fmus[i].c && !fmus[i].fatal) {
-            fmus[i].free_instance(fmus[i].c);
-            fmus[i].c = NULL;
-        }
+    for (i = 0; i < nfmus; i++) {
+        /* an instance that returned fmi2Fatal gets no further call, fmi2FreeInstance
+         * included; its pointer is dropped all the same (its library is closed below) */
+        if (fmus[i].c && !fmus[i].fatal) fmus[i].free_instance(fmus[i].c);
+        fmus[i].c = NULL;
+    }
     for (i = 0; i < nfmus; i++)
         if (fmus[i].lib) {
             dlclose(fmus[i].lib);
@@ -924,7 +925,7 @@ int main(int argc, char **argv)
     for (k = 1; k <= n_steps; k++) {
         step_all(t, t_step);
         t = t_start + (double)k * t_step;
-        if (k % out_every == 0) {
+        if (k % out_every == 0 || k == n_steps) {   /* the stop time always gets its row */
             write_row(out, t);
             rows++;
         }
