@@ -178,6 +178,14 @@ def test_readme_commands_write_nowhere_outside_the_clone(root, text):
         assert not any(a.startswith(text) for a in argv), argv
 
 
+def readme_match(pattern, what):
+    """The match of pattern in the README (whitespace joined), which must be there."""
+    from fltrack.blocks import ROOT
+    m = re.search(pattern, " ".join((ROOT / "README.md").read_text().split()))
+    assert m, f"the README's {what}"
+    return m
+
+
 def summary_of(out, *args):
     """summary.json of ``fltrack run *args --no-plots --quiet --out out``, which must pass."""
     rc, log = cli("run", *args, "--no-plots", "--quiet", "--out", out)
@@ -222,13 +230,10 @@ def test_readme_anti_windup_sentence_is_what_the_runs_give(compiled_fmus, tmp_pa
     """The README's actuator-limits sentence: with anti-windup 9.4e-3 m over the last 10 s,
     9.0e-3 m for the same reference without limits (case_iii_limited with the plant's
     limits switched off), without anti-windup a thrust command of 1.8e5 N and 1145 m."""
-    from fltrack.blocks import ROOT
-    text = " ".join((ROOT / "README.md").read_text().split())
-    m = re.search(r"recovers: max ‖y‖ over the last 10 s ([0-9.e-]+) m, against ([0-9.e-]+) m "
-                  r"for the same reference without limits; without it \(`case_iii_limited`\) "
-                  r"the thrust command winds up to ([0-9.e]+) N and the vehicle is lost "
-                  r"\(([0-9.]+) m\)", text)
-    assert m, "the README's anti-windup sentence"
+    m = readme_match(r"recovers: max ‖y‖ over the last 10 s ([0-9.e-]+) m, against ([0-9.e-]+) m "
+                     r"for the same reference without limits; without it \(`case_iii_limited`\) "
+                     r"the thrust command winds up to ([0-9.e]+) N and the vehicle is lost "
+                     r"\(([0-9.]+) m\)", "anti-windup sentence")
     got = {name: summary_of(tmp_path / name, *args) for name, args in (
         ("aw", ("case_iii_limited_aw_compiled",)),
         ("free", ("case_iii_limited_compiled", "--set", "plant.limits=false")),
@@ -246,13 +251,10 @@ def test_readme_formation_sentence_is_what_the_runs_give(compiled_fmus, tmp_path
     7.8 m; under case (iii)'s mismatch every vehicle is 5.55 m off, the shape holds to
     micrometres (below 1e-5 m).  (0.5 rad late: the committed formation_late files are
     generated with that phase error, fltrack/tests/test_generated_files.py.)"""
-    from fltrack.blocks import ROOT
-    text = " ".join((ROOT / "README.md").read_text().split())
-    m = re.search(r"late the shape error falls from ([0-9.]+) m to below ([0-9.]+) mm over the "
-                  r"last 10 s, the closest pair stays above ([0-9.]+) m; under the mismatch of "
-                  r"case \(iii\) every vehicle is ([0-9.]+) m off but the shape holds to "
-                  r"micrometres", text)
-    assert m, "the README's formation sentence"
+    m = readme_match(r"late the shape error falls from ([0-9.]+) m to below ([0-9.]+) mm over "
+                     r"the last 10 s, the closest pair stays above ([0-9.]+) m; under the mismatch "
+                     r"of case \(iii\) every vehicle is ([0-9.]+) m off but the shape holds to "
+                     r"micrometres", "formation sentence")
     late, mis = (summary_of(tmp_path / name, f"formation_{name}_compiled")
                  for name in ("late_nominal", "mismatch"))
     assert digits(m.group(1), late["max_shape_error"]), late
