@@ -29,7 +29,7 @@ import numpy as np
 from fltrack.master import CoSimulation
 from fltrack.studies.results import Results
 from fltrack.studies.scenario import load_scenario, with_options
-from fltrack.testing import swap_second, swapped_scenario
+from fltrack.testing import csv_gap, swap_second, swapped_scenario
 
 STOP = 40.0
 H = 0.01
@@ -224,7 +224,6 @@ def test_the_three_compiled_blocks_run_in_the_c_host_without_python(
     need libpython, and no FMU does), 40 s: every recorded signal equals the Python-FMU loop
     in fltrack's master (bit for bit); the first 0.5 s under valgrind's memcheck when it is
     there (clean: no invalid access, no leak)."""
-    import csv
     import shutil
     import subprocess
 
@@ -248,16 +247,10 @@ def test_the_three_compiled_blocks_run_in_the_c_host_without_python(
                       wrapper=["valgrind", "--error-exitcode=99", "--leak-check=full", "-q"])
         assert vg.returncode == 0, vg.stderr
     py = _run("case_iii", tmp_path / "python.csv", "fltrack_plant")
-    with open(run.csv_path, newline="") as fh:
-        rows = list(csv.reader(fh))
-    cols = rows[0]
-    assert len(rows) == 1 + round(STOP / H) + 1
-    worst = 0.0
-    for j, name in enumerate(cols[1:], start=1):
-        got = np.array([float(r[j]) for r in rows[1:]])
-        worst = max(worst, float(np.max(np.abs(got - py[name]))))
+    rows, cols, worst = csv_gap(run.csv_path, py)
+    assert len(rows) == round(STOP / H) + 1
     print(f"C host, three compiled FMUs, no libpython: max |C host - python master| over "
-          f"{STOP} s: {worst!r} ({len(cols) - 1} signals)")
+          f"{STOP} s: {worst!r} ({len(cols)} signals)")
     assert worst == 0.0
 
 

@@ -21,7 +21,7 @@ import json
 import pytest
 
 from fltrack import blocks
-from fltrack.testing import cli
+from fltrack.testing import cli, csv_gap
 
 #: one scenario per generated system: {scenario: its system folder}
 SCENARIOS = {
@@ -91,10 +91,7 @@ def test_the_compiled_twin_runs_in_the_c_host_without_python(fmus, compiled_fmus
     recorded signal at every 10 ms step equals fltrack's master on the Python set (bound 0,
     derived as above: the host calls the same binaries in the master's Gauss-Seidel order);
     the first 0.2 s clean under valgrind's memcheck when it is there."""
-    import csv
     import shutil
-
-    import numpy as np
 
     from fltrack.master import CoSimulation
     from fltrack.studies.results import Results
@@ -118,15 +115,8 @@ def test_the_compiled_twin_runs_in_the_c_host_without_python(fmus, compiled_fmus
     sim = CoSimulation(sc.system, sc.parameter_sets(), sc.record)
     result = sim.run(sc.experiment, tmp_path / "python.csv")
     assert result.completed, result.error
-    py = Results(tmp_path / "python.csv")
-    with open(run.csv_path, newline="") as fh:
-        rows = list(csv.reader(fh))
-    cols = rows[0]
-    assert len(rows) == 1 + round(stop / h) + 1 and len(cols) > 10
-    worst = 0.0
-    for j, name in enumerate(cols[1:], start=1):
-        got = np.array([float(r[j]) for r in rows[1:]])
-        worst = max(worst, float(np.max(np.abs(got - py[name]))))
+    rows, cols, worst = csv_gap(run.csv_path, Results(tmp_path / "python.csv"))
+    assert len(rows) == round(stop / h) + 1 and len(cols) >= 10
     print(f"{scenario}: C host, compiled twin, no libpython: max |C host - python master| "
-          f"over {stop} s: {worst!r} ({len(cols) - 1} signals)")
+          f"over {stop} s: {worst!r} ({len(cols)} signals)")
     assert worst == 0.0

@@ -7,8 +7,8 @@ are re-exported here, where the tests import them."""
 from .binaries import (VALGRIND_MISSING, assert_needs_only_libc_and_libm, build_fixture,
                        core_only_fmu, exit_errors_under_valgrind, shared_library_imports)
 from .fmi3_instance import Inst3, quiet
-from .reference import (FORMATION_SAFETY, check_consensus_decay, companion, linear_response,
-                        staircase)
+from .reference import (FORMATION_SAFETY, check_consensus_decay, companion, csv_gap,
+                        linear_response, staircase)
 from .runners import (STATUS, Fmu3Runner, FmuRunner, core_parameter_message,
                       directional_derivative_gap, model_exchange_evaluation,
                       model_exchange_instance, refused_initialization, serialized_state_replay)
@@ -17,7 +17,7 @@ from .scenarios import (assert_fmu_set, cli, compiled_scenario, loop_blocks, sce
 
 __all__ = ["FORMATION_SAFETY", "STATUS", "VALGRIND_MISSING", "Fmu3Runner", "FmuRunner", "Inst3",
            "assert_fmu_set", "assert_needs_only_libc_and_libm", "build_fixture",
-           "check_consensus_decay", "cli", "companion", "compiled_scenario",
+           "check_consensus_decay", "cli", "companion", "compiled_scenario", "csv_gap",
            "core_only_fmu", "core_parameter_message", "directional_derivative_gap",
            "exit_errors_under_valgrind", "linear_response", "loop_blocks",
            "model_exchange_evaluation", "model_exchange_instance", "quiet", "refused_initialization",

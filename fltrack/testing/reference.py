@@ -1,5 +1,6 @@
 """Reference values tests compare with: the response of a linear system in companion form,
-staircase inputs, the decay of a formation's consensus error."""
+staircase inputs, the decay of a formation's consensus error, the gap of a CSV to a reference
+run."""
 
 import numpy as np
 
@@ -62,3 +63,17 @@ def check_consensus_decay(t, shape, final):
     bound = 2.0 * s10 * np.exp(-0.25 * (t[after] - 10.0))
     assert np.all(shape[after] <= bound + 1e-4), (shape[after] / bound).max()
     assert shape[t >= 30.0].max() < final
+
+
+def csv_gap(csv_path, reference):
+    """(rows without the header, column names without time, max |value - reference[name]|
+    over every column and row) of a CSV written by another host (the C host) against a run's
+    columns (reference[name]: an array, e.g. fltrack.studies.results.Results)."""
+    import csv
+    with open(csv_path, newline="") as fh:
+        rows = list(csv.reader(fh))
+    cols, worst = rows[0], 0.0
+    for j, name in enumerate(cols[1:], start=1):
+        got = np.array([float(r[j]) for r in rows[1:]])
+        worst = max(worst, float(np.max(np.abs(got - reference[name]))))
+    return rows[1:], cols[1:], worst
